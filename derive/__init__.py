@@ -1,0 +1,4 @@
+"""Energies → Lagrange equations → element kernels → assembly of the ring.
+
+Depends on :mod:`rheology` only.
+"""

@@ -1,0 +1,40 @@
+"""`beltlab derive`: write every generated file, or check that none is stale."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+from derive._io import write_text
+from derive.codegen import generate, module_name
+from derive.docs import equations_markdown
+from rheology import LAWS
+
+PACKAGE = Path(__file__).resolve().parent
+GENERATED = PACKAGE / "generated"
+DOCS = PACKAGE.parent / "docs" / "equations.md"
+
+
+def outputs() -> dict[Path, str]:
+    files = {GENERATED / f"{module_name(law)}.py": generate(law) for law in LAWS.values()}
+    files[DOCS] = equations_markdown()
+    return files
+
+
+def stale(files: dict[Path, str] | None = None) -> list[Path]:
+    """Generated files that are missing, differ, or belong to no law."""
+    files = outputs() if files is None else files
+    bad = [p for p, text in files.items() if not p.exists() or p.read_text("utf-8") != text]
+    extra = [p for p in GENERATED.glob("*.py") if p.name != "__init__.py" and p not in files]
+    return sorted(bad + extra)
+
+
+def write() -> list[Path]:
+    """Regenerate everything; return the files that changed."""
+    files = outputs()
+    changed = stale(files)
+    for path in changed:
+        if path in files:
+            write_text(path, files[path])
+        else:
+            path.unlink()
+    return changed

@@ -1,0 +1,1 @@
+"""Code written by `beltlab derive`. Never edit these files by hand."""

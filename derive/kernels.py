@@ -1,0 +1,52 @@
+"""Element kernels of a law: the generated module when it is current, else lambdify."""
+
+from __future__ import annotations
+
+import importlib
+import warnings
+from collections.abc import Callable
+from dataclasses import dataclass
+
+import sympy as sp
+
+from derive.codegen import KERNELS, arguments, kernel_expressions, module_name
+from derive.symbolic import element_equations
+from rheology import Law, energy_hash
+
+
+@dataclass(frozen=True)
+class Kernels:
+    law: type[Law]
+    source: str  # "generated" or "lambdify"
+    linear: bool
+    tension: Callable
+    tangents: Callable
+    potential: Callable
+    power: Callable
+
+
+def lambdified(law: type[Law]) -> Kernels:
+    """Kernels straight from sympy: the reference the generated code is checked against."""
+    eq = element_equations(law)
+    args = arguments(law, eq)
+    exprs = kernel_expressions(eq)
+    funcs = {}
+    for name, _ in KERNELS:
+        e = exprs[name]
+        funcs[name] = sp.lambdify(args, e[0] if len(e) == 1 else e, "numpy")
+    return Kernels(law, "lambdify", eq.linear, **funcs)
+
+
+def load(law: type[Law]) -> Kernels:
+    """The generated kernels of ``law``; a law with no current generated module
+    (a user's own, or one edited since `beltlab derive`) falls back to lambdify."""
+    try:
+        mod = importlib.import_module(f"derive.generated.{module_name(law)}")
+    except ImportError:
+        mod = None
+    if mod is not None and mod.ENERGY_HASH == energy_hash(law):
+        return Kernels(law, "generated", mod.LINEAR, *(getattr(mod, n) for n, _ in KERNELS))
+    if mod is not None:
+        warnings.warn(f"derive/generated/{module_name(law)}.py is stale; using lambdify "
+                      "(run `beltlab derive`)", stacklevel=2)
+    return lambdified(law)

@@ -1,0 +1,140 @@
+"""The `beltlab` command line.  Bad input: one line on stderr, exit code 2."""
+
+from __future__ import annotations
+
+import argparse
+import sys
+import time
+import warnings
+from pathlib import Path
+
+from experiments.errors import BeltlabError, ConfigError
+
+DEFAULT_OUT = Path("beltlab-out")
+
+
+def _positive(kind):
+    def parse(text):
+        try:
+            value = kind(text)
+        except ValueError:
+            raise argparse.ArgumentTypeError(f"{text!r} is not a {kind.__name__}") from None
+        return value
+    return parse
+
+
+def _out_file(path: str | None, force: bool, default: Path) -> Path:
+    out = Path(path) if path else default
+    if out.suffix != ".nc":
+        raise ConfigError("command line", "--out", str(out), "must be a file name ending in .nc")
+    if out.exists() and not force:
+        raise ConfigError("command line", "--out", str(out), "exists; pass --force to overwrite")
+    return out
+
+
+def cmd_run(args) -> int:
+    from experiments import config, output, run, summary
+
+    overrides = {"law": args.law, "integrator": args.integrator, "dt": args.dt,
+                 "t_end": args.t_end, "elements": args.elements}
+    cfg = config.load(args.config, overrides)
+    out = _out_file(args.out, args.force, DEFAULT_OUT / f"{cfg.conveyor['name'].lower()}.nc")
+    ds = run.simulate(cfg, progress=None)
+    output.write_netcdf(ds, out)
+    print(summary.format_summary(ds))
+    print(f"wrote {out}")
+    return 0
+
+
+def cmd_reproduce(args) -> int:
+    from experiments import config, figures, output, run, summary
+
+    start = time.perf_counter()
+    cfg = config.load(None)
+    ds = run.simulate(cfg, progress=None)
+    outdir = Path(args.out)
+    files = [output.write_netcdf(ds, outdir / "dt1307.nc"), *figures.paper_figures(ds, outdir)]
+    print(summary.format_summary(ds))
+    print("  paper (Gao 2014): peak 467.85 kN, steady 378.61 kN")
+    for f in files:
+        print(f"wrote {f}")
+    print(f"done in {time.perf_counter() - start:.1f} s")
+    return 0
+
+
+def cmd_derive(args) -> int:
+    from derive import build
+
+    if args.check:
+        stale = build.stale()
+        for path in stale:
+            print(f"stale: {path}", file=sys.stderr)
+        if stale:
+            print("beltlab: generated code is stale; run `beltlab derive`", file=sys.stderr)
+            return 1
+        print("generated code is up to date")
+        return 0
+    changed = build.write()
+    print("\n".join(f"wrote {p}" for p in changed) or "generated code is up to date")
+    return 0
+
+
+def cmd_equations(args) -> int:
+    from derive.docs import describe
+    from rheology import LAWS
+
+    if args.law not in LAWS:
+        raise ConfigError("command line", "LAW", args.law, "must be one of " + ", ".join(LAWS))
+    print(describe(LAWS[args.law], latex=args.latex), end="")
+    return 0
+
+
+def parser() -> argparse.ArgumentParser:
+    p = argparse.ArgumentParser(prog="beltlab", description=__doc__.splitlines()[0])
+    sub = p.add_subparsers(dest="command", required=True, metavar="COMMAND")
+
+    r = sub.add_parser("run", help="run one config and write a netCDF dataset")
+    r.add_argument("config", nargs="?", help="TOML config (default: the embedded DT1307)")
+    r.add_argument("--law", help="belt law, overrides [belt] law")
+    r.add_argument("--integrator", help="overrides [simulation] integrator")
+    r.add_argument("--dt", type=_positive(float), help="time step, s")
+    r.add_argument("--t-end", type=_positive(float), help="end time, s")
+    r.add_argument("--elements", type=_positive(int), help="number of loop elements (even)")
+    r.add_argument("--out", help="output file (.nc); default beltlab-out/<conveyor>.nc")
+    r.add_argument("--force", action="store_true", help="overwrite an existing output file")
+    r.set_defaults(func=cmd_run)
+
+    rp = sub.add_parser("reproduce", help="run the DT1307 default and write the paper's Figs. 4-7")
+    rp.add_argument("--out", default=str(DEFAULT_OUT), help="output folder (default ./beltlab-out)")
+    rp.set_defaults(func=cmd_reproduce)
+
+    d = sub.add_parser("derive", help="regenerate derive/generated/ and docs/equations.md")
+    d.add_argument("--check", action="store_true", help="exit 1 if generated code is stale")
+    d.set_defaults(func=cmd_derive)
+
+    e = sub.add_parser("equations", help="print a law's derived element equations")
+    e.add_argument("law", metavar="LAW")
+    e.add_argument("--latex", action="store_true", help="print LaTeX")
+    e.set_defaults(func=cmd_equations)
+    return p
+
+
+def _warn(message, category, filename, lineno, file=None, line=None):
+    print(f"beltlab: warning: {message}", file=sys.stderr)
+
+
+def main(argv: list[str] | None = None) -> int:
+    args = parser().parse_args(argv)
+    warnings.showwarning = _warn
+    try:
+        return args.func(args)
+    except BeltlabError as e:
+        print(f"beltlab: error: {e}", file=sys.stderr)
+        return 2
+    except KeyboardInterrupt:
+        print("beltlab: interrupted", file=sys.stderr)
+        return 130
+
+
+if __name__ == "__main__":
+    sys.exit(main())

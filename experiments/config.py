@@ -1,0 +1,259 @@
+"""Conveyor configs: TOML → validated dataclasses.  One validation layer for files and flags.
+
+Every error names the source, the key, the value and what is allowed.
+"""
+
+from __future__ import annotations
+
+import difflib
+import math
+import tomllib
+from dataclasses import dataclass
+from importlib import resources
+from pathlib import Path
+from typing import Any
+
+import integrators
+from experiments.errors import MISSING, ConfigError
+from rheology import LAWS, ParameterError
+
+PROFILES = ("linear", "harrison", "nordell", "parabolic", "piecewise")
+DEFAULT_NAME = "dt1307"
+
+
+# -- checks: each returns None when the value is allowed, else what is allowed ------------
+def number(lo: float | None = None, strict: bool = True, hi: float | None = None):
+    def check(v):
+        if isinstance(v, bool) or not isinstance(v, (int, float)) or not math.isfinite(v):
+            return "must be a finite number"
+        if lo is not None and (v <= lo if strict else v < lo):
+            return f"must be {'>' if strict else '>='} {lo:g}"
+        if hi is not None and v >= hi:
+            return f"must be < {hi:g}"
+        return None
+    return check
+
+
+def choice(*options):
+    def check(v):
+        return None if v in options else "must be one of " + ", ".join(map(repr, options))
+    return check
+
+
+def even_elements(v):
+    if isinstance(v, bool) or not isinstance(v, int):
+        return "must be a whole number"
+    return None if v >= 4 and v % 2 == 0 else "must be an even whole number >= 4"
+
+
+def text(v):
+    return None if isinstance(v, str) and v else "must be a non-empty string"
+
+
+def table(v):
+    return None if isinstance(v, dict) else "must be a table"
+
+
+def points(v):
+    ok = isinstance(v, list) and len(v) >= 2 and all(
+        isinstance(p, list) and len(p) == 2 and number()(p[0]) is None and number()(p[1]) is None
+        for p in v)
+    if not ok:
+        return "must be a list of at least two [t, v] pairs of finite numbers"
+    t = [p[0] for p in v]
+    if t[0] != 0 or v[0][1] != 0:
+        return "must start at [0, 0]: the belt starts from rest"
+    if any(b <= a for a, b in zip(t, t[1:], strict=False)):
+        return "times must increase strictly"
+    if any(p[1] < 0 for p in v):
+        return "speeds must be >= 0"
+    return None
+
+
+OPTIONAL = None  # default of an optional key
+SCHEMA: dict[str, dict[str, tuple[Any, Any]]] = {  # section -> key -> (check, default)
+    "conveyor": {"length": (number(0), MISSING), "elements": (even_elements, MISSING),
+                 "name": (text, "conveyor"), "gravity": (number(0), 9.81)},
+    "belt": {"law": (choice(*LAWS), MISSING), "mass": (number(0), MISSING),
+             "breaking_strength": (number(0), OPTIONAL), "parameters": (table, MISSING)},
+    "carry": {"idlers": (number(0, strict=False), 0.0), "load": (number(0, strict=False), 0.0),
+              "resistance": (number(0, strict=False), OPTIONAL),
+              "friction": (number(0, strict=False), OPTIONAL)},
+    "return": {"idlers": (number(0, strict=False), 0.0),
+               "resistance": (number(0, strict=False), OPTIONAL),
+               "friction": (number(0, strict=False), OPTIONAL)},
+    "drive": {"mode": (choice("velocity"), "velocity"), "speed": (number(0), MISSING),
+              "start_time": (number(0), MISSING), "profile": (choice(*PROFILES), "linear"),
+              "points": (points, OPTIONAL), "inertia": (number(0, strict=False), 0.0)},
+    "takeup": {"kind": (choice("gravity", "fixed"), MISSING), "mass": (number(0), OPTIONAL),
+               "position": (number(0), OPTIONAL), "tension": (number(0), OPTIONAL)},
+    "simulation": {"integrator": (choice(*integrators.REGISTRY), "wilson"), "dt": (number(0), MISSING),
+                   "t_end": (number(0), MISSING), "output_interval": (number(0), MISSING),
+                   "v_eps": (number(0), 0.01)},
+}
+
+
+@dataclass(frozen=True)
+class Strand:
+    idlers: float
+    load: float
+    resistance: float | None
+    friction: float | None
+
+
+@dataclass(frozen=True)
+class Config:
+    source: str
+    text: str
+    overrides: dict
+    conveyor: dict
+    belt: dict
+    carry: Strand
+    return_: Strand
+    drive: dict
+    takeup: dict
+    simulation: dict
+    integrator_options: dict
+
+
+def _suggest(key: str, valid) -> str:
+    close = difflib.get_close_matches(key, list(valid), n=1)
+    return f"unknown key{f'; did you mean {close[0]!r}?' if close else ''} valid: {', '.join(valid)}"
+
+
+def _section(raw: dict, name: str, source: str, extra_ok=()) -> dict:
+    data = raw.get(name, {})
+    if not isinstance(data, dict):
+        raise ConfigError(source, f"[{name}]", data, "must be a table")
+    schema = SCHEMA[name]
+    out = {}
+    for key, value in data.items():
+        if key not in schema:
+            if key in extra_ok:
+                out[key] = value
+                continue
+            raise ConfigError(source, f"{name}.{key}", value, _suggest(key, [*schema, *extra_ok]))
+    for key, (check, default) in schema.items():
+        value = data.get(key, default)
+        if value is MISSING:
+            raise ConfigError(source, f"{name}.{key}", MISSING, "required")
+        if value is not None and (why := check(value)) is not None:
+            raise ConfigError(source, f"{name}.{key}", value, why)
+        out[key] = float(value) if isinstance(value, int) and check is not even_elements and \
+            not isinstance(value, bool) else value
+    return out
+
+
+def _strand(raw: dict, name: str, source: str) -> Strand:
+    d = _section(raw, name, source)
+    if (d["resistance"] is None) == (d["friction"] is None):
+        given = {k: d[k] for k in ("resistance", "friction") if d[k] is not None}
+        raise ConfigError(source, f"{name}.resistance/friction", given or MISSING,
+                          "give exactly one: resistance (strand total, N) or friction "
+                          "(DIN 22101 coefficient f)")
+    return Strand(d["idlers"], d.get("load", 0.0), d["resistance"], d["friction"])
+
+
+def _forbid(source, section, d, keys, why):
+    for k in keys:
+        if d.get(k) is not None:
+            raise ConfigError(source, f"{section}.{k}", d[k], why)
+
+
+def _require(source, section, d, keys, why):
+    for k in keys:
+        if d.get(k) is None:
+            raise ConfigError(source, f"{section}.{k}", MISSING, why)
+
+
+def validate(raw: dict, source: str, text: str = "", overrides: dict | None = None) -> Config:
+    for name in raw:
+        if name not in SCHEMA:
+            raise ConfigError(source, f"[{name}]", raw[name], _suggest(name, list(SCHEMA)))
+    conveyor = _section(raw, "conveyor", source)
+    L, n = conveyor["length"], conveyor["elements"]
+    belt = _section(raw, "belt", source)
+    law = LAWS[belt["law"]]
+    try:
+        belt["law_object"] = law(**belt["parameters"])
+    except ParameterError as e:
+        raise ConfigError(source, f"belt.parameters.{e.key}", MISSING if e.value is None else e.value,
+                          e.allowed) from None
+    drive = _section(raw, "drive", source)
+    if drive["profile"] == "piecewise":
+        _require(source, "drive", drive, ["points"], "required for profile = 'piecewise'")
+        if drive["points"][-1][0] > drive["start_time"] or drive["points"][-1][1] != drive["speed"]:
+            raise ConfigError(source, "drive.points", drive["points"][-1],
+                              f"the last point must be [t <= start_time, speed] = "
+                              f"[<= {drive['start_time']:g}, {drive['speed']:g}]")
+    else:
+        _forbid(source, "drive", drive, ["points"], "only for profile = 'piecewise'")
+    takeup = _section(raw, "takeup", source)
+    if takeup["kind"] == "gravity":
+        _require(source, "takeup", takeup, ["mass", "position"], "required for kind = 'gravity'")
+        _forbid(source, "takeup", takeup, ["tension"], "only for kind = 'fixed'")
+        pos, l = takeup["position"], 2 * L / n
+        if not (l / 2 <= pos < L - l / 2):
+            raise ConfigError(source, "takeup.position", pos,
+                              f"must lie on the return strand, away from the drive and the tail: "
+                              f"{l / 2:g} <= position < {L - l / 2:g} m (one element l = {l:g} m "
+                              f"from s = 0 and s = L)")
+    else:
+        _require(source, "takeup", takeup, ["tension"], "required for kind = 'fixed'")
+        _forbid(source, "takeup", takeup, ["mass", "position"], "only for kind = 'gravity'")
+    integrator = raw.get("simulation", {}).get("integrator", SCHEMA["simulation"]["integrator"][1])
+    options = set(integrators.REGISTRY[integrator].options) if integrator in integrators.REGISTRY else ()
+    sim = _section(raw, "simulation", source, extra_ok=sorted(options))
+    opts = {k: sim.pop(k) for k in list(sim) if k not in SCHEMA["simulation"]}
+    for k, v in opts.items():
+        if (why := number()(v)) is not None:
+            raise ConfigError(source, f"simulation.{k}", v, why)
+    if sim["dt"] > sim["output_interval"]:
+        raise ConfigError(source, "simulation.dt", sim["dt"],
+                          f"must be <= output_interval = {sim['output_interval']:g} s")
+    if sim["output_interval"] > sim["t_end"]:
+        raise ConfigError(source, "simulation.output_interval", sim["output_interval"],
+                          f"must be <= t_end = {sim['t_end']:g} s")
+    return Config(source, text, dict(overrides or {}), conveyor, belt, _strand(raw, "carry", source),
+                  _strand(raw, "return", source), drive, takeup, sim, opts)
+
+
+FLAGS = {"law": ("belt", "law"), "integrator": ("simulation", "integrator"),
+         "dt": ("simulation", "dt"), "t_end": ("simulation", "t_end"),
+         "elements": ("conveyor", "elements")}
+
+
+def load(path: str | Path | None = None, overrides: dict | None = None) -> Config:
+    """Read a TOML config (the embedded default when ``path`` is None) and validate it.
+
+    ``overrides`` maps flag names (``law``, ``integrator``, ``dt``, ``t_end``,
+    ``elements``) or ``"section.key"`` to values; they pass the same checks.
+    """
+    if path is None:
+        source = f"<embedded {DEFAULT_NAME}.toml>"
+        text_ = resources.files("experiments.configs").joinpath(f"{DEFAULT_NAME}.toml").read_text()
+    else:
+        source = str(path)
+        try:
+            text_ = Path(path).read_text(encoding="utf-8")
+        except OSError as e:
+            raise ConfigError(source, "file", str(path), f"cannot be read ({e.strerror})") from None
+    try:
+        raw = tomllib.loads(text_)
+    except tomllib.TOMLDecodeError as e:
+        raise ConfigError(source, "TOML", "", f"is not valid TOML ({e})") from None
+    overrides = {k: v for k, v in (overrides or {}).items() if v is not None}
+    for flag, value in overrides.items():
+        section, key = FLAGS.get(flag) or flag.split(".", 1)
+        sec = raw.setdefault(section, {})
+        if not isinstance(sec, dict):
+            raise ConfigError(source, f"[{section}]", sec, "must be a table")
+        sec[key] = value
+    try:
+        return validate(raw, source, text_, overrides)
+    except ConfigError as e:
+        for flag in overrides:
+            if e.key == ".".join(FLAGS.get(flag) or [flag]):
+                raise ConfigError("command line", f"--{flag.replace('_', '-')}", e.value,
+                                  e.allowed) from None
+        raise

@@ -1,0 +1,1 @@
+"""Conveyor configs shipped with beltlab."""

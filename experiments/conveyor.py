@@ -1,0 +1,105 @@
+"""A conveyor config → the ring system, with the loop geometry the outputs need.
+
+Loop coordinate s ∈ [0, 2L) from the drive pulley exit in the direction of
+travel: the return strand is [0, L), the carry strand [L, 2L).  Node i sits at
+s = i·l; node 0 is the drive.  The drive is velocity controlled: node 0 is a
+prescribed DOF and the drive force is its reaction.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from derive.assembly import Ring
+from experiments import profiles
+from experiments.config import Config, Strand
+
+
+def units(n: int) -> dict[str, tuple[int, int]]:
+    """(node, element) of the drive unit and of mid-carry and mid-return units.
+
+    The drive unit's element is the tight side: the carry element entering the drive.
+    """
+    return {"drive": (0, n - 1), "carry": (3 * n // 4, 3 * n // 4), "return": (n // 4, n // 4)}
+
+
+@dataclass
+class Conveyor:
+    config: Config
+    ring: Ring
+    s_node: np.ndarray
+    s_element: np.ndarray
+    strand: np.ndarray  # per element: "return" / "carry"
+    node_resistance: np.ndarray  # R_i, N
+    pretension: float  # N
+    takeup_node: int | None
+
+    @property
+    def n(self) -> int:
+        return len(self.s_node)
+
+    @property
+    def element_length(self) -> float:
+        return self.ring.element_length
+
+    @property
+    def tight_element(self) -> int:
+        """The carry-strand element entering the drive."""
+        return units(self.n)["drive"][1]
+
+
+def strand_mass(cfg: Config, strand: Strand) -> float:
+    """Moving mass per metre of a strand: belt, reduced idler mass and load, kg/m."""
+    return cfg.belt["mass"] + strand.idlers + strand.load
+
+
+def strand_resistance(cfg: Config, strand: Strand) -> float:
+    """Running resistance of a whole strand, N (DIN 22101 main resistance f·g·m'·L)."""
+    if strand.resistance is not None:
+        return strand.resistance
+    return strand.friction * cfg.conveyor["gravity"] * strand_mass(cfg, strand) * cfg.conveyor["length"]
+
+
+def lumped(per_element: np.ndarray) -> np.ndarray:
+    """Node values from element values: half from each neighbouring element."""
+    return 0.5 * (per_element + np.roll(per_element, 1))
+
+
+def build(cfg: Config) -> Conveyor:
+    L, n = cfg.conveyor["length"], cfg.conveyor["elements"]
+    g = cfg.conveyor["gravity"]
+    l = 2 * L / n
+    half = n // 2
+    strand = np.array(["return"] * half + ["carry"] * half)
+    on_carry = strand == "carry"
+    mass_e = np.where(on_carry, strand_mass(cfg, cfg.carry), strand_mass(cfg, cfg.return_)) * l
+    res_e = np.where(on_carry, strand_resistance(cfg, cfg.carry),
+                     strand_resistance(cfg, cfg.return_)) / half
+    node_mass = lumped(mass_e)
+    node_mass[0] += cfg.drive["inertia"]
+    R = lumped(res_e)
+    v_eps = cfg.simulation["v_eps"]
+
+    def resistance(t, v):
+        th = np.tanh(v / v_eps)
+        return -R * th, -R / v_eps * (1 - th**2)
+
+    tk = cfg.takeup
+    if tk["kind"] == "gravity":
+        node = int(round(tk["position"] / l))
+        T0, mass_t = tk["mass"] * g / 2, tk["mass"]
+    else:
+        node, T0, mass_t = None, tk["tension"], 0.0
+    profile = profiles.make(cfg.drive)
+
+    def motion(t):
+        x, v, a = profile(t)
+        return np.atleast_1d(x), np.atleast_1d(v), np.atleast_1d(a)
+
+    ring = Ring(law=cfg.belt["law_object"], element_length=l, node_mass=node_mass,
+                pretension=np.full(n, T0), takeup_node=node, takeup_mass=mass_t, gravity=g,
+                node_force=resistance if R.any() else None, prescribed=np.array([0]),
+                motion=motion)
+    return Conveyor(cfg, ring, np.arange(n) * l, (np.arange(n) + 0.5) * l, strand, R, T0, node)

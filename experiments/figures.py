@@ -1,0 +1,63 @@
+"""Journal-ready figures: one column wide, greyscale-safe line styles, PNG at 300 dpi.
+
+The counterparts of the paper's Figs. 4-7 show the drive unit, a carry-strand
+unit and a return-strand unit.
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import matplotlib
+
+matplotlib.use("Agg")
+import matplotlib.pyplot as plt  # noqa: E402
+import xarray as xr  # noqa: E402
+
+from experiments.conveyor import units  # noqa: E402
+from experiments.output import atomic_path  # noqa: E402
+
+COLUMN = (3.5, 2.4)  # inches: one journal column
+STYLE = {
+    "font.size": 8, "axes.labelsize": 8, "legend.fontsize": 7, "xtick.labelsize": 7,
+    "ytick.labelsize": 7, "axes.linewidth": 0.6, "lines.linewidth": 1.0, "savefig.dpi": 300,
+    "font.family": "DejaVu Sans", "axes.spines.top": False, "axes.spines.right": False,
+}
+UNITS = (("drive", "-", "0.0"), ("carry", "--", "0.35"), ("return", ":", "0.55"))
+PAPER = {  # file stem: (variable, axis label, scale, label unit)
+    "fig4_tension": ("tension", "Tension", 1e-3, "kN"),
+    "fig5_speed": ("velocity", "Speed", 1.0, "m/s"),
+    "fig6_acceleration": ("acceleration", "Acceleration", 1.0, "m/s²"),
+    "fig7_displacement": ("displacement", "Displacement", 1.0, "m"),
+}
+
+
+def save(fig, path: Path) -> Path:
+    with atomic_path(path) as tmp:
+        fig.savefig(tmp, format=path.suffix[1:], bbox_inches="tight")
+    plt.close(fig)
+    return path
+
+
+def unit_histories(ds: xr.Dataset, variable: str, ylabel: str, scale: float, unit: str):
+    dim = "element" if variable == "tension" else "node"
+    s_name = "s_element" if dim == "element" else "s_node"
+    with plt.rc_context(STYLE):
+        fig, ax = plt.subplots(figsize=COLUMN, layout="constrained")
+        for name, ls, grey in UNITS:
+            idx = units(ds.sizes["node"])[name][dim == "element"]
+            s = float(ds[s_name][idx])
+            ax.plot(ds.time, ds[variable].isel({dim: idx}) * scale, ls=ls, color=grey,
+                    label=f"{name} unit (s = {s:.0f} m)")
+        ax.set_xlabel("Time (s)")
+        ax.set_ylabel(f"{ylabel} ({unit})")
+        ax.set_xlim(float(ds.time[0]), float(ds.time[-1]))
+        ax.legend(frameon=False, loc="best")
+        ax.set_title(f"{ds.attrs['conveyor']}, {ds.attrs['law']}, {ds.attrs['integrator']}",
+                     fontsize=7)
+    return fig
+
+
+def paper_figures(ds: xr.Dataset, outdir: str | Path) -> list[Path]:
+    outdir = Path(outdir)
+    return [save(unit_histories(ds, *spec), outdir / f"{stem}.png") for stem, spec in PAPER.items()]

@@ -1,0 +1,145 @@
+"""One run: config → conveyor → integrator → sampled states → xarray.Dataset."""
+
+from __future__ import annotations
+
+import math
+import warnings
+
+import numpy as np
+import xarray as xr
+
+import integrators
+from experiments import __version__
+from experiments.config import Config
+from experiments.conveyor import Conveyor, build
+from experiments.errors import BeltlabError
+
+CONVENTIONS = "CF-1.10"
+
+
+def sample_stride(dt: float, output_interval: float) -> int:
+    stride = max(1, round(output_interval / dt))
+    if not math.isclose(stride * dt, output_interval, rel_tol=1e-9):
+        warnings.warn(f"output_interval = {output_interval:g} s is not a multiple of dt = {dt:g} s; "
+                      f"saving every {stride} steps ({stride * dt:g} s)", stacklevel=2)
+    return stride
+
+
+class Recorder:
+    """Keeps the outputs at the sampled steps only, so memory follows the samples."""
+
+    def __init__(self, conv: Conveyor, n_samples: int):
+        self.conv, n = conv, conv.n
+        self.time = np.zeros(n_samples)
+        self.nodes = {k: np.zeros((n_samples, n)) for k in ("displacement", "velocity", "acceleration")}
+        self.tension = np.zeros((n_samples, n))
+        self.drive_force = np.zeros(n_samples)
+        self.takeup = np.zeros((n_samples, 2))
+        self.energy = np.zeros((n_samples, 3))
+        self.iterations = np.zeros(n_samples, dtype=np.int32)
+        self._max_iter = 0
+
+    def __call__(self, i: int, s: integrators.State) -> None:
+        ring, n = self.conv.ring, self.conv.n
+        self._max_iter = max(self._max_iter, s.iterations)
+        self.time[i] = s.t
+        for key, arr in zip(self.nodes, (s.x, s.v, s.a), strict=True):
+            self.nodes[key][i] = arr[:n]
+        self.tension[i] = ring.tension(s.x, s.v)
+        # Drive force: the reaction that makes the drive node follow its motion.
+        self.drive_force[i] = (ring.mass @ s.a)[0] - ring.force(s.t, s.x, s.v)[0]
+        if ring.takeup_node is not None:
+            self.takeup[i] = s.x[n], s.v[n]
+        self.energy[i] = ring.energies(s.x, s.v)
+        self.iterations[i], self._max_iter = self._max_iter, 0
+
+
+def simulate(cfg: Config, progress: bool | None = None) -> xr.Dataset:
+    conv = build(cfg)
+    sim = cfg.simulation
+    try:
+        stepper = integrators.create(sim["integrator"], conv.ring, sim["dt"], **cfg.integrator_options)
+    except integrators.OptionError as e:
+        raise BeltlabError(f"{cfg.source}: [simulation] {e}") from None
+    n_steps = max(1, round(sim["t_end"] / sim["dt"]))
+    stride = sample_stride(sim["dt"], sim["output_interval"])
+    rec = Recorder(conv, n_steps // stride + 1)
+    zeros = np.zeros(conv.ring.n_dof)
+    state = stepper.init(0.0, zeros, zeros)
+    try:
+        integrators.integrate(stepper, state, n_steps, stride, rec, progress)
+    except integrators.IntegratorError as e:
+        raise BeltlabError(f"run failed: {e}") from None
+    return to_dataset(conv, rec)
+
+
+def _var(dims, data, units, long_name, **attrs):
+    return xr.Variable(dims, data, {"units": units, "long_name": long_name, **attrs})
+
+
+def to_dataset(conv: Conveyor, rec: Recorder) -> xr.Dataset:
+    cfg = conv.config
+    law = cfg.belt["law_object"]
+    T, N = ("time",), ("time", "node")
+    data = {
+        "displacement": _var(N, rec.nodes["displacement"], "m", "belt displacement"),
+        "velocity": _var(N, rec.nodes["velocity"], "m s-1", "belt velocity"),
+        "acceleration": _var(N, rec.nodes["acceleration"], "m s-2", "belt acceleration"),
+        "tension": _var(("time", "element"), rec.tension, "N",
+                        "belt tension (total, pretension included)"),
+        "drive_force": _var(T, rec.drive_force, "N", "drive force on the belt at the drive pulley"),
+        "kinetic_energy": _var(T, rec.energy[:, 0], "J", "kinetic energy of belt, pulleys and carriage"),
+        "potential_energy": _var(T, rec.energy[:, 1], "J",
+                                 "stored energy: strain, pretension work and carriage gravity"),
+        "dissipation_power": _var(T, rec.energy[:, 2], "W", "power dissipated in the belt"),
+        "newton_iterations": _var(T, rec.iterations, "1",
+                                  "largest number of Newton iterations in a step since the last sample"),
+    }
+    if conv.takeup_node is not None:
+        data["takeup_displacement"] = _var(T, rec.takeup[:, 0], "m",
+                                           "take-up carriage travel (positive lengthens the loop)")
+        data["takeup_velocity"] = _var(T, rec.takeup[:, 1], "m s-1", "take-up carriage velocity")
+    coords = {
+        "time": _var(("time",), rec.time, "s", "time since start", axis="T", standard_name="time"),
+        "node": _var(("node",), np.arange(conv.n, dtype=np.int32), "1", "node index (0 = drive)"),
+        "element": _var(("element",), np.arange(conv.n, dtype=np.int32), "1",
+                        "element index (element e joins node e to node e+1)"),
+        "s_node": _var(("node",), conv.s_node, "m", "loop coordinate of the node"),
+        "s_element": _var(("element",), conv.s_element, "m", "loop coordinate of the element centre"),
+        "strand": xr.Variable(("element",), conv.strand.astype(object),
+                              {"long_name": "strand of the element (return or carry)", "units": "1"}),
+        "node_resistance": _var(("node",), conv.node_resistance, "N",
+                                "running resistance share of the node at full slip"),
+    }
+    attrs = {
+        "Conventions": CONVENTIONS,
+        "title": f"beltlab run: {cfg.conveyor['name']}",
+        "source": f"beltlab {__version__}",
+        "beltlab_version": __version__,
+        "conveyor": cfg.conveyor["name"],
+        "law": law.name,
+        "integrator": cfg.simulation["integrator"],
+        "dt": cfg.simulation["dt"],
+        "t_end": cfg.simulation["t_end"],
+        "output_interval": float(rec.time[1] - rec.time[0]) if len(rec.time) > 1 else 0.0,
+        "elements": conv.n,
+        "element_length": conv.element_length,
+        "length": cfg.conveyor["length"],
+        "pretension": conv.pretension,
+        "design_speed": cfg.drive["speed"],
+        "start_time": cfg.drive["start_time"],
+        "start_profile": cfg.drive["profile"],
+        "tight_element": conv.tight_element,
+        "kernels": conv.ring.kernels.source,
+        "config_source": cfg.source,
+        "config": cfg.text,
+        "config_overrides": repr(cfg.overrides),
+        **{f"law_{k}": v for k, v in law.values.items()},
+        **{f"integrator_{k}": v for k, v in cfg.integrator_options.items()},
+    }
+    if cfg.belt["breaking_strength"] is not None:
+        attrs["breaking_strength"] = cfg.belt["breaking_strength"]
+    if conv.takeup_node is not None:
+        attrs["takeup_node"] = conv.takeup_node
+        attrs["takeup_s"] = float(conv.s_node[conv.takeup_node])
+    return xr.Dataset(data, coords, attrs)

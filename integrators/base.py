@@ -1,0 +1,176 @@
+"""The system protocol, the step state, the integrator registry and the implicit stage solve."""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, replace
+from typing import ClassVar, Protocol
+
+import numpy as np
+import scipy.sparse as sps
+import scipy.sparse.linalg as spla
+
+
+class System(Protocol):
+    """What an integrator needs: M·a = F(t, x, v), with some DOFs prescribed."""
+
+    n_dof: int
+    mass: sps.spmatrix  # constant
+    linear: bool  # F affine in (x, v): tangents constant
+    prescribed: np.ndarray  # DOF indices
+
+    def force(self, t: float, x: np.ndarray, v: np.ndarray) -> np.ndarray: ...
+
+    def tangents(self, t: float, x: np.ndarray, v: np.ndarray) -> tuple: ...  # (-dF/dx, -dF/dv)
+
+    def motion(self, t: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]: ...
+
+    def describe_dof(self, i: int) -> str: ...
+
+
+@dataclass(frozen=True)
+class State:
+    t: float
+    x: np.ndarray
+    v: np.ndarray
+    a: np.ndarray
+    iterations: int = 0  # Newton iterations of the step that produced this state
+
+
+class IntegratorError(RuntimeError):
+    """A step failed: no convergence, or a non-finite state."""
+
+
+class OptionError(ValueError):
+    """An unknown or out-of-range integrator option."""
+
+
+REGISTRY: dict[str, type[Integrator]] = {}
+
+
+def register(cls: type[Integrator]) -> type[Integrator]:
+    REGISTRY[cls.name] = cls
+    return cls
+
+
+def create(name: str, system: System, dt: float, **options) -> Integrator:
+    if name not in REGISTRY:
+        raise OptionError(f"integrator = {name!r}: unknown; known: {', '.join(sorted(REGISTRY))}")
+    return REGISTRY[name](system, dt, **options)
+
+
+def describe(system: System, i: int) -> str:
+    return system.describe_dof(i) if hasattr(system, "describe_dof") else f"DOF {i}"
+
+
+class Integrator:
+    """A one-step method: ``init`` gives a consistent state, ``step`` advances it by dt.
+
+    Subclasses name themselves, list their options with defaults, and say in
+    ``check_options`` which values are allowed.
+    """
+
+    name: ClassVar[str]
+    options: ClassVar[dict[str, float]] = {
+        "newton_rtol": 1e-10, "newton_atol": 1e-12, "newton_max_iter": 30,
+    }
+
+    def __init__(self, system: System, dt: float, **options):
+        if not (isinstance(dt, (int, float)) and math.isfinite(dt) and dt > 0):
+            raise OptionError(f"dt = {dt!r}: must be a finite number > 0")
+        unknown = sorted(set(options) - set(self.options))
+        if unknown:
+            raise OptionError(f"{self.name}: unknown option {unknown[0]!r}; valid: "
+                              f"{', '.join(sorted(self.options))}")
+        self.opts = {**self.options, **options}
+        for key, value in self.opts.items():
+            if not (isinstance(value, (int, float)) and math.isfinite(value)):
+                raise OptionError(f"{self.name}: option {key} = {value!r}: must be a finite number")
+        self.check_options(self.opts)
+        self.system, self.dt = system, float(dt)
+        n = system.n_dof
+        self.fixed = np.asarray(system.prescribed, dtype=int)
+        self.free = np.setdiff1d(np.arange(n), self.fixed)
+        self.M = sps.csr_matrix(system.mass)
+        self.M_ff = self.M[self.free][:, self.free].tocsc()
+        self._lu = None
+
+    def check_options(self, opts: dict) -> None:
+        if opts["newton_rtol"] <= 0 or opts["newton_atol"] < 0 or opts["newton_max_iter"] < 1:
+            raise OptionError(f"{self.name}: Newton options must be positive: "
+                              f"rtol {opts['newton_rtol']}, atol {opts['newton_atol']}, "
+                              f"max_iter {opts['newton_max_iter']}")
+
+    def _motion(self, t: float):
+        if len(self.fixed) == 0:
+            return (np.zeros(0),) * 3
+        return self.system.motion(t)
+
+    def init(self, t0: float, x0: np.ndarray, v0: np.ndarray) -> State:
+        """Consistent initial accelerations: M_ff a_f = F_f - M_fp a_p."""
+        x, v = np.array(x0, dtype=float), np.array(v0, dtype=float)
+        a = np.zeros_like(x)
+        xp, vp, a[self.fixed] = self._motion(t0)
+        x[self.fixed], v[self.fixed] = xp, vp
+        rhs = self.system.force(t0, x, v)[self.free] - (self.M @ a)[self.free]
+        a[self.free] = spla.splu(self.M_ff).solve(rhs)
+        return State(float(t0), x, v, a)
+
+    def step(self, s: State) -> State:
+        raise NotImplementedError
+
+    # -- shared by the implicit methods ---------------------------------------------------
+    def solve_stage(self, t: float, x0: np.ndarray, xs: np.ndarray, nu: np.ndarray,
+                    alpha: np.ndarray, cv: float, ca: float):
+        """Solve M·a* = F(t, x*, v*) for the stage displacement x* on the free DOFs.
+
+        The method fixes v* = cv·(x* - x0) + nu and a* = ca·(x* - x0) + alpha;
+        ``xs`` holds the initial guess and the prescribed stage values.  Newton
+        uses the effective matrix K + cv·C + ca·M.  A linear system factorises
+        it once.  Otherwise the factorisation is kept across iterations and
+        steps (modified Newton) and refreshed from the current tangents
+        whenever a correction shrinks by less than ``REFRESH``, which keeps
+        full-Newton robustness at a fraction of the refactorisations.
+        Returns (x*, v*, a*, iterations).
+        """
+        f, sysm, o = self.free, self.system, self.opts
+        xs = xs.copy()
+        last = np.inf
+        for it in range(1, int(o["newton_max_iter"]) + 1):
+            vs, as_ = cv * (xs - x0) + nu, ca * (xs - x0) + alpha
+            G = (self.M @ as_)[f] - sysm.force(t, xs, vs)[f]
+            if self._lu is None:
+                self._factorise(t, xs, vs, cv, ca)
+            dx = self._lu.solve(-G)
+            size = np.max(np.abs(dx), initial=0.0)
+            if not sysm.linear and size > self.REFRESH * last and not self._fresh:
+                self._factorise(t, xs, vs, cv, ca)  # slow contraction: use current tangents
+                dx = self._lu.solve(-G)
+                size = np.max(np.abs(dx), initial=0.0)
+            self._fresh = False
+            xs[f] += dx
+            if sysm.linear or size <= o["newton_rtol"] * np.max(np.abs(xs[f] - x0[f]), initial=0.0) \
+                    + o["newton_atol"]:
+                return xs, cv * (xs - x0) + nu, ca * (xs - x0) + alpha, it
+            if not np.isfinite(size):
+                break
+            last = size
+        worst = f[int(np.nanargmax(np.abs(dx)))]
+        raise IntegratorError(
+            f"{self.name}: Newton did not converge at t = {t:.6g} s after {it} iterations "
+            f"(last correction {size:.3g} at {describe(sysm, worst)}); try a smaller dt or a "
+            f"larger newton_max_iter")
+
+    REFRESH = 0.1
+    _fresh = False
+
+    def _factorise(self, t, x, v, cv, ca):
+        K, C = self.system.tangents(t, x, v)
+        J = sps.csr_matrix(K + cv * C + ca * self.M)[self.free][:, self.free].tocsc()
+        self._lu = spla.splu(J)
+        self._fresh = True
+
+    def finish(self, s: State, t: float, x, v, a, iterations: int) -> State:
+        """Reset prescribed DOFs to their exact motion at ``t``."""
+        x[self.fixed], v[self.fixed], a[self.fixed] = self._motion(t)
+        return replace(s, t=t, x=x, v=v, a=a, iterations=iterations)

@@ -1,0 +1,44 @@
+"""Advance an integrator over a time span; what to save is the caller's observer."""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Callable
+
+import numpy as np
+
+from integrators.base import Integrator, IntegratorError, State, describe
+
+
+def steps_between(t0: float, t_end: float, dt: float) -> int:
+    n = round((t_end - t0) / dt)
+    if n < 1 or not math.isclose(n * dt, t_end - t0, rel_tol=1e-9, abs_tol=1e-12):
+        raise IntegratorError(f"t_end - t0 = {t_end - t0} is not a whole number of steps dt = {dt}")
+    return n
+
+
+def integrate(stepper: Integrator, state: State, n_steps: int, every: int,
+              observe: Callable[[int, State], None], progress: bool | None = None) -> State:
+    """Take ``n_steps`` steps; call ``observe(k, state)`` for k = 0, every, 2·every, ...
+
+    ``progress=None`` shows a bar only on a terminal.  A non-finite state stops
+    the run with an error naming the step, the time and the DOF.
+    """
+    from tqdm import tqdm
+
+    observe(0, state)
+    with tqdm(total=n_steps, disable=None if progress is None else not progress, unit="step",
+              mininterval=0.5, leave=False) as bar:
+        chunk = max(1, n_steps // 200)
+        for k in range(1, n_steps + 1):
+            state = stepper.step(state)
+            bad = ~(np.isfinite(state.x) & np.isfinite(state.v) & np.isfinite(state.a))
+            if bad.any():
+                i = int(np.argmax(bad))
+                raise IntegratorError(f"non-finite state at step {k} (t = {state.t:.6g} s), "
+                                      f"{describe(stepper.system, i)}")
+            if k % every == 0:
+                observe(k // every, state)
+            if k % chunk == 0:
+                bar.update(chunk)
+    return state

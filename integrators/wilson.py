@@ -1,0 +1,42 @@
+"""Wilson-θ (Bathe): linear acceleration over [t, t + θΔt], solved at t + θΔt."""
+
+from __future__ import annotations
+
+import warnings
+
+from integrators.base import Integrator, OptionError, State, register
+
+STABLE_THETA = 1.37
+
+
+@register
+class Wilson(Integrator):
+    name = "wilson"
+    options = {**Integrator.options, "theta": 1.4}
+
+    def check_options(self, opts):
+        super().check_options(opts)
+        theta = opts["theta"]
+        if theta < 1:
+            raise OptionError(f"wilson: theta = {theta}: must be >= 1 (>= 1.37 for unconditional "
+                              "stability)")
+        if theta < STABLE_THETA:
+            warnings.warn(f"wilson: theta = {theta} < {STABLE_THETA}: the method is then not "
+                          "unconditionally stable", stacklevel=3)
+
+    def step(self, s: State) -> State:
+        th, dt = self.opts["theta"], self.dt
+        tau = th * dt
+        a0, a1 = 6 / tau**2, 3 / tau
+        nu = -2 * s.v - tau / 2 * s.a  # v* = a1 (x* - x) + nu
+        alpha = -2 * a1 * s.v - 2 * s.a  # a* = a0 (x* - x) + alpha
+        xs = s.x + tau * s.v + tau**2 / 2 * s.a  # predictor: constant acceleration
+        if len(self.fixed):
+            # Prescribed DOFs: acceleration extrapolated linearly, as Wilson-θ treats loads.
+            ap = s.a[self.fixed] + th * (self._motion(s.t + dt)[2] - s.a[self.fixed])
+            xs[self.fixed] = s.x[self.fixed] + (ap - alpha[self.fixed]) / a0
+        xs, _, as_, it = self.solve_stage(s.t + tau, s.x, xs, nu, alpha, a1, a0)
+        a = s.a + (as_ - s.a) / th
+        v = s.v + dt / 2 * (a + s.a)
+        x = s.x + dt * s.v + dt**2 / 6 * (a + 2 * s.a)
+        return self.finish(s, s.t + dt, x, v, a, it)

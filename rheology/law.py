@@ -1,0 +1,111 @@
+"""The law base class: parameters, internal coordinates and the two energies.
+
+A law is written per element of length ``l`` in terms of its elongation
+``delta`` and elongation rate ``delta_dot``.  Parameters are per unit strain
+(an element gets stiffness EA/l), so one law serves any mesh.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import math
+from dataclasses import dataclass
+from types import SimpleNamespace
+from typing import ClassVar
+
+import sympy as sp
+
+
+class ParameterError(ValueError):
+    """A law parameter is missing, unknown or out of range."""
+
+    def __init__(self, law: str, key: str, value: object, allowed: str):
+        self.law, self.key, self.value, self.allowed = law, key, value, allowed
+        super().__init__(f"law {law!r}: parameter {key} = {value!r}: {allowed}")
+
+
+@dataclass(frozen=True)
+class Parameter:
+    name: str
+    unit: str
+    long_name: str
+    positive: bool = True  # True: value > 0; False: value >= 0
+
+    @property
+    def allowed(self) -> str:
+        return "must be a finite number " + ("> 0" if self.positive else ">= 0")
+
+    def check(self, law: str, value: object) -> float:
+        ok = isinstance(value, (int, float)) and not isinstance(value, bool)
+        ok = ok and math.isfinite(value) and (value > 0 if self.positive else value >= 0)
+        if not ok:
+            raise ParameterError(law, self.name, value, self.allowed)
+        return float(value)
+
+
+class LawSymbols(SimpleNamespace):
+    """The sympy symbols a law's energies are written in."""
+
+
+class Law:
+    """A viscoelastic belt law given by its potential U and dissipation D.
+
+    Subclasses set ``name``, ``title``, ``parameters`` and, for laws with
+    massless internal displacements, ``internal``; and implement
+    :meth:`energies`.  An instance holds validated parameter values.
+    """
+
+    name: ClassVar[str]
+    title: ClassVar[str]
+    reference: ClassVar[str] = ""
+    parameters: ClassVar[tuple[Parameter, ...]]
+    internal: ClassVar[tuple[str, ...]] = ()
+
+    def __init__(self, **values: float):
+        names = [p.name for p in self.parameters]
+        for key in values:
+            if key not in names:
+                raise ParameterError(self.name, key, values[key], f"unknown; known: {', '.join(names)}")
+        for p in self.parameters:
+            if p.name not in values:
+                raise ParameterError(self.name, p.name, None, "missing; " + p.allowed)
+        self.values = {p.name: p.check(self.name, values[p.name]) for p in self.parameters}
+
+    def __repr__(self) -> str:
+        args = ", ".join(f"{k}={v!r}" for k, v in self.values.items())
+        return f"{type(self).__name__}({args})"
+
+    @staticmethod
+    def energies(s: LawSymbols) -> tuple[sp.Expr, sp.Expr]:
+        """Return (U, D) of one element in the symbols ``s``."""
+        raise NotImplementedError
+
+    @classmethod
+    def symbols(cls) -> LawSymbols:
+        s = LawSymbols(
+            delta=sp.Symbol("delta", real=True),
+            delta_dot=sp.Symbol("delta_dot", real=True),
+            l=sp.Symbol("l", positive=True),
+        )
+        for p in cls.parameters:
+            assume = {"positive": True} if p.positive else {"nonnegative": True}
+            setattr(s, p.name, sp.Symbol(p.name, **assume))
+        s.q = tuple(sp.Symbol(q, real=True) for q in cls.internal)
+        s.q_dot = tuple(sp.Symbol(f"{q}_dot", real=True) for q in cls.internal)
+        return s
+
+    @classmethod
+    def symbolic_energies(cls) -> tuple[LawSymbols, sp.Expr, sp.Expr]:
+        s = cls.symbols()
+        U, D = cls.energies(s)
+        return s, sp.sympify(U), sp.sympify(D)
+
+
+def energy_hash(law: type[Law]) -> str:
+    """A stable digest of what defines a law: names and energy expressions."""
+    s, U, D = law.symbolic_energies()
+    text = "|".join(
+        [law.name, ",".join(p.name for p in law.parameters), ",".join(law.internal),
+         sp.srepr(U), sp.srepr(D)]
+    )
+    return hashlib.sha256(text.encode()).hexdigest()[:16]
