@@ -201,13 +201,16 @@ def validate(raw: dict, source: str, text: str = "", overrides: dict | None = No
     else:
         _require(source, "takeup", takeup, ["tension"], "required for kind = 'fixed'")
         _forbid(source, "takeup", takeup, ["mass", "position"], "only for kind = 'gravity'")
-    integrator = raw.get("simulation", {}).get("integrator", SCHEMA["simulation"]["integrator"][1])
-    options = set(integrators.REGISTRY[integrator].options) if integrator in integrators.REGISTRY else ()
-    sim = _section(raw, "simulation", source, extra_ok=sorted(options))
+    name = raw.get("simulation", {}).get("integrator", SCHEMA["simulation"]["integrator"][1])
+    if (why := SCHEMA["simulation"]["integrator"][0](name)) is not None:
+        raise ConfigError(source, "simulation.integrator", name, why)
+    stepper = integrators.REGISTRY[name]
+    sim = _section(raw, "simulation", source, extra_ok=sorted(stepper.options))
     opts = {k: sim.pop(k) for k in list(sim) if k not in SCHEMA["simulation"]}
-    for k, v in opts.items():
-        if (why := number()(v)) is not None:
-            raise ConfigError(source, f"simulation.{k}", v, why)
+    try:
+        stepper.validate(opts)
+    except integrators.OptionError as e:
+        raise ConfigError(source, f"simulation.{e.key}", e.value, e.allowed) from None
     if sim["dt"] > sim["output_interval"]:
         raise ConfigError(source, "simulation.dt", sim["dt"],
                           f"must be <= output_interval = {sim['output_interval']:g} s")
@@ -223,21 +226,8 @@ FLAGS = {"law": ("belt", "law"), "integrator": ("simulation", "integrator"),
          "elements": ("conveyor", "elements")}
 
 
-def load(path: str | Path | None = None, overrides: dict | None = None) -> Config:
-    """Read a TOML config (the embedded default when ``path`` is None) and validate it.
-
-    ``overrides`` maps flag names (``law``, ``integrator``, ``dt``, ``t_end``,
-    ``elements``) or ``"section.key"`` to values; they pass the same checks.
-    """
-    if path is None:
-        source = f"<embedded {DEFAULT_NAME}.toml>"
-        text_ = resources.files("experiments.configs").joinpath(f"{DEFAULT_NAME}.toml").read_text()
-    else:
-        source = str(path)
-        try:
-            text_ = Path(path).read_text(encoding="utf-8")
-        except OSError as e:
-            raise ConfigError(source, "file", str(path), f"cannot be read ({e.strerror})") from None
+def loads(text_: str, source: str = "<string>", overrides: dict | None = None) -> Config:
+    """Validate TOML text; see :func:`load`."""
     try:
         raw = tomllib.loads(text_)
     except tomllib.TOMLDecodeError as e:
@@ -257,3 +247,21 @@ def load(path: str | Path | None = None, overrides: dict | None = None) -> Confi
                 raise ConfigError("command line", f"--{flag.replace('_', '-')}", e.value,
                                   e.allowed) from None
         raise
+
+
+def load(path: str | Path | None = None, overrides: dict | None = None) -> Config:
+    """Read a TOML config (the embedded default when ``path`` is None) and validate it.
+
+    ``overrides`` maps flag names (``law``, ``integrator``, ``dt``, ``t_end``,
+    ``elements``) or ``"section.key"`` to values; they pass the same checks.
+    """
+    if path is None:
+        source = f"<embedded {DEFAULT_NAME}.toml>"
+        text_ = resources.files("experiments.configs").joinpath(f"{DEFAULT_NAME}.toml").read_text()
+    else:
+        source = str(path)
+        try:
+            text_ = Path(path).read_text(encoding="utf-8")
+        except OSError as e:
+            raise ConfigError(source, "file", str(path), f"cannot be read ({e.strerror})") from None
+    return loads(text_, source, overrides)

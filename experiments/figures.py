@@ -34,7 +34,7 @@ PAPER = {  # file stem: (variable, axis label, scale, label unit)
 
 def save(fig, path: Path) -> Path:
     with atomic_path(path) as tmp:
-        fig.savefig(tmp, format=path.suffix[1:], bbox_inches="tight")
+        fig.savefig(tmp, format=path.suffix[1:], dpi=STYLE["savefig.dpi"], bbox_inches="tight")
     plt.close(fig)
     return path
 

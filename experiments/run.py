@@ -57,10 +57,7 @@ class Recorder:
 def simulate(cfg: Config, progress: bool | None = None) -> xr.Dataset:
     conv = build(cfg)
     sim = cfg.simulation
-    try:
-        stepper = integrators.create(sim["integrator"], conv.ring, sim["dt"], **cfg.integrator_options)
-    except integrators.OptionError as e:
-        raise BeltlabError(f"{cfg.source}: [simulation] {e}") from None
+    stepper = integrators.create(sim["integrator"], conv.ring, sim["dt"], **cfg.integrator_options)
     n_steps = max(1, round(sim["t_end"] / sim["dt"]))
     stride = sample_stride(sim["dt"], sim["output_interval"])
     rec = Recorder(conv, n_steps // stride + 1)
@@ -130,6 +127,7 @@ def to_dataset(conv: Conveyor, rec: Recorder) -> xr.Dataset:
         "start_time": cfg.drive["start_time"],
         "start_profile": cfg.drive["profile"],
         "tight_element": conv.tight_element,
+        "v_eps": cfg.simulation["v_eps"],
         "kernels": conv.ring.kernels.source,
         "config_source": cfg.source,
         "config": cfg.text,

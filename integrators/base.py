@@ -44,6 +44,10 @@ class IntegratorError(RuntimeError):
 class OptionError(ValueError):
     """An unknown or out-of-range integrator option."""
 
+    def __init__(self, key: str, value: object, allowed: str):
+        self.key, self.value, self.allowed = key, value, allowed
+        super().__init__(f"{key} = {value!r}: {allowed}")
+
 
 REGISTRY: dict[str, type[Integrator]] = {}
 
@@ -55,7 +59,7 @@ def register(cls: type[Integrator]) -> type[Integrator]:
 
 def create(name: str, system: System, dt: float, **options) -> Integrator:
     if name not in REGISTRY:
-        raise OptionError(f"integrator = {name!r}: unknown; known: {', '.join(sorted(REGISTRY))}")
+        raise OptionError("integrator", name, f"unknown; known: {', '.join(sorted(REGISTRY))}")
     return REGISTRY[name](system, dt, **options)
 
 
@@ -77,16 +81,8 @@ class Integrator:
 
     def __init__(self, system: System, dt: float, **options):
         if not (isinstance(dt, (int, float)) and math.isfinite(dt) and dt > 0):
-            raise OptionError(f"dt = {dt!r}: must be a finite number > 0")
-        unknown = sorted(set(options) - set(self.options))
-        if unknown:
-            raise OptionError(f"{self.name}: unknown option {unknown[0]!r}; valid: "
-                              f"{', '.join(sorted(self.options))}")
-        self.opts = {**self.options, **options}
-        for key, value in self.opts.items():
-            if not (isinstance(value, (int, float)) and math.isfinite(value)):
-                raise OptionError(f"{self.name}: option {key} = {value!r}: must be a finite number")
-        self.check_options(self.opts)
+            raise OptionError("dt", dt, "must be a finite number > 0")
+        self.opts = self.validate(options)
         self.system, self.dt = system, float(dt)
         n = system.n_dof
         self.fixed = np.asarray(system.prescribed, dtype=int)
@@ -95,11 +91,24 @@ class Integrator:
         self.M_ff = self.M[self.free][:, self.free].tocsc()
         self._lu = None
 
-    def check_options(self, opts: dict) -> None:
-        if opts["newton_rtol"] <= 0 or opts["newton_atol"] < 0 or opts["newton_max_iter"] < 1:
-            raise OptionError(f"{self.name}: Newton options must be positive: "
-                              f"rtol {opts['newton_rtol']}, atol {opts['newton_atol']}, "
-                              f"max_iter {opts['newton_max_iter']}")
+    @classmethod
+    def validate(cls, options: dict) -> dict:
+        """All options with defaults filled in; OptionError for an unknown or bad one."""
+        for key, value in options.items():
+            if key not in cls.options:
+                raise OptionError(key, value, f"not an option of {cls.name}; valid: "
+                                  f"{', '.join(sorted(cls.options))}")
+            if isinstance(value, bool) or not isinstance(value, (int, float)) or not math.isfinite(value):
+                raise OptionError(key, value, "must be a finite number")
+        opts = {**cls.options, **options}
+        cls.check_options(opts)
+        return opts
+
+    @classmethod
+    def check_options(cls, opts: dict) -> None:
+        for key, lo in (("newton_rtol", 0), ("newton_atol", -1e-300), ("newton_max_iter", 0.5)):
+            if opts[key] <= lo:
+                raise OptionError(key, opts[key], "must be > 0" if lo >= 0 else "must be >= 0")
 
     def _motion(self, t: float):
         if len(self.fixed) == 0:

@@ -14,15 +14,18 @@ class Wilson(Integrator):
     name = "wilson"
     options = {**Integrator.options, "theta": 1.4}
 
-    def check_options(self, opts):
+    @classmethod
+    def check_options(cls, opts):
         super().check_options(opts)
-        theta = opts["theta"]
-        if theta < 1:
-            raise OptionError(f"wilson: theta = {theta}: must be >= 1 (>= 1.37 for unconditional "
-                              "stability)")
-        if theta < STABLE_THETA:
-            warnings.warn(f"wilson: theta = {theta} < {STABLE_THETA}: the method is then not "
-                          "unconditionally stable", stacklevel=3)
+        if opts["theta"] < 1:
+            raise OptionError("theta", opts["theta"],
+                              f"must be >= 1 (>= {STABLE_THETA} for unconditional stability)")
+
+    def __init__(self, system, dt, **options):
+        super().__init__(system, dt, **options)
+        if self.opts["theta"] < STABLE_THETA:
+            warnings.warn(f"wilson: theta = {self.opts['theta']} < {STABLE_THETA}: the method is "
+                          "then not unconditionally stable", stacklevel=2)
 
     def step(self, s: State) -> State:
         th, dt = self.opts["theta"], self.dt

@@ -1,0 +1,38 @@
+"""The energy budget of a run: drive work = ΔE + belt dissipation + resistance work.
+
+All integrals are trapezoidal over the saved samples, so a budget is only as
+good as the output interval is fine; save every step for a tight check.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import xarray as xr
+from scipy.integrate import cumulative_trapezoid
+
+
+def budget(ds: xr.Dataset) -> xr.Dataset:
+    t = ds.time.values
+    v = ds.velocity.values
+    resistance_power = (ds.node_resistance.values * np.tanh(v / ds.attrs["v_eps"]) * v).sum(axis=1)
+
+    def cum(p):
+        return cumulative_trapezoid(p, t, initial=0.0)
+
+    drive = cum(ds.drive_force.values * v[:, 0])
+    stored = (ds.kinetic_energy + ds.potential_energy).values
+    out = {
+        "drive_work": drive,
+        "stored_change": stored - stored[0],
+        "dissipated": cum(ds.dissipation_power.values),
+        "resistance_work": cum(resistance_power),
+    }
+    out["residual"] = out["drive_work"] - out["stored_change"] - out["dissipated"] - out["resistance_work"]
+    return xr.Dataset({k: ("time", val, {"units": "J", "long_name": k.replace("_", " ")})
+                       for k, val in out.items()}, coords={"time": ds.time})
+
+
+def relative_residual(ds: xr.Dataset) -> float:
+    """Largest |residual| over the run relative to the final drive work."""
+    b = budget(ds)
+    return float(np.max(np.abs(b.residual)) / abs(b.drive_work[-1]))

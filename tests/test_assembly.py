@@ -1,0 +1,72 @@
+"""The assembled ring against the symbolic Lagrange equations, and its matrix structure."""
+
+import numpy as np
+import sympy as sp
+from hypothesis import given, settings
+from hypothesis import strategies as st
+
+from derive.assembly import Ring
+from derive.symbolic import ring_equations
+from rheology import Voigt
+
+
+def make_ring(n, takeup, rng, EA=2e8, eta=1e6):
+    return Ring(law=Voigt(EA=EA, eta=eta), element_length=10.0,
+                node_mass=rng.uniform(100, 1000, n), pretension=np.zeros(n),
+                takeup_node=takeup, takeup_mass=500.0 if takeup else 0.0, gravity=9.81)
+
+
+def test_assembled_force_equals_symbolic_lagrange():
+    n, tk = 6, 2
+    rng = np.random.default_rng(3)
+    ring = make_ring(n, tk, rng)
+    eqs = ring_equations(Voigt, n, drive_inertia=False, takeup=tk)
+    x, v = rng.normal(size=n + 1) * 1e-3, rng.normal(size=n + 1) * 1e-2
+    sub = {sp.Symbol("l", positive=True): 10.0, sp.Symbol("M_t", positive=True): 500.0,
+           sp.Symbol("g", positive=True): 9.81, sp.Symbol("F_d"): 0.0}
+    sub.update({sp.Symbol(f"w_{i}"): 0.0 for i in range(n)})
+    for params in eqs.element_parameters:
+        sub.update({params["EA"]: 2e8, params["eta"]: 1e6})
+    for i, xi in enumerate(eqs.x):
+        sub.update({xi.diff(eqs.t, 2): 0.0})
+    for i, xi in enumerate(eqs.x):
+        sub.update({xi.diff(eqs.t): v[i]})
+    for i, xi in enumerate(eqs.x):
+        sub.update({xi: x[i]})
+    symbolic = np.array([float(e.subs(sub)) for e in eqs.equations])  # = -F when a = 0
+    np.testing.assert_allclose(ring.force(0.0, x, v), -symbolic, rtol=1e-10, atol=1e-6)
+
+
+@settings(max_examples=25, deadline=None, derandomize=True)
+@given(n=st.sampled_from([4, 6, 10, 16]), seed=st.integers(0, 2**16),
+       EA=st.floats(1e6, 1e9), eta=st.floats(0, 1e8))
+def test_matrices_symmetric_psd_with_rigid_body_null_space(n, seed, EA, eta):
+    ring = make_ring(n, None, np.random.default_rng(seed), EA, eta)
+    K, C = (m.toarray() for m in ring.tangents(0.0, np.zeros(n), np.zeros(n)))
+    M = ring.mass.toarray()
+    for A in (M, K, C):
+        np.testing.assert_allclose(A, A.T, atol=1e-9 * np.abs(A).max())
+    assert np.linalg.eigvalsh(M).min() > 0
+    eig = np.linalg.eigvalsh(K)
+    assert eig.min() > -1e-9 * eig.max()
+    ones = np.ones(n)
+    np.testing.assert_allclose(K @ ones, 0, atol=1e-9 * EA)  # the free ring's rigid-body mode
+    assert np.sum(eig < 1e-9 * eig.max()) == 1  # and nothing else
+
+
+def test_tangents_match_finite_differences():
+    rng = np.random.default_rng(5)
+    ring = make_ring(8, 3, rng)
+    R = rng.uniform(100, 500, 8)
+    ring.node_force = lambda t, v: (-R * np.tanh(v / 0.01), -R / 0.01 / np.cosh(v / 0.01) ** 2)
+    ring.linear = False
+    x, v = rng.normal(size=9) * 1e-3, rng.normal(size=9) * 1e-2
+    K, C = ring.tangents(0.0, x, v)
+    h = 1e-7
+    for j in range(9):
+        e = np.zeros(9)
+        e[j] = h
+        dFdx = (ring.force(0, x + e, v) - ring.force(0, x - e, v)) / (2 * h)
+        dFdv = (ring.force(0, x, v + e) - ring.force(0, x, v - e)) / (2 * h)
+        np.testing.assert_allclose(-dFdx, K[:, [j]].toarray().ravel(), rtol=1e-5, atol=1e-3)
+        np.testing.assert_allclose(-dFdv, C[:, [j]].toarray().ravel(), rtol=1e-5, atol=1e-3)

@@ -1,0 +1,107 @@
+"""Bad input: one line naming the key, exit code 2, no output file."""
+
+import subprocess
+import sys
+
+import pytest
+
+from experiments import config
+from experiments.errors import ConfigError
+from experiments.cli import main
+from tests.conftest import small_config
+
+BASE = small_config()
+
+# (name, text change (old, new), key the message must name)
+BAD = [
+    ("unknown key", ('name = "small"', 'name = "small"\nlenght = 3.0'), "conveyor.lenght"),
+    ("unknown section", ("[drive]", "[drives]\n[drive]"), "[drives]"),
+    ("negative mass", ("mass = 40.0", "mass = -40.0"), "belt.mass"),
+    ("odd elements", ("elements = 20", "elements = 21"), "conveyor.elements"),
+    ("too few elements", ("elements = 20", "elements = 2"), "conveyor.elements"),
+    ("takeup on carry strand", ("position = 50.0", "position = 700.0"), "takeup.position"),
+    ("takeup at the drive", ("position = 50.0", "position = 1.0"), "takeup.position"),
+    ("negative EA", ("EA = 1.0e8", "EA = -1.0e8"), "belt.parameters.EA"),
+    ("negative eta", ("eta = 1000000.0", "eta = -1.0"), "belt.parameters.eta"),
+    ("unknown law parameter", ("EA = 1.0e8", "EA = 1.0e8\nE = 3.0"), "belt.parameters.E"),
+    ("missing law parameter", ("EA = 1.0e8", ""), "belt.parameters.EA"),
+    ("unknown law", ('law = "voigt"', 'law = "hooke"'), "belt.law"),
+    ("string for number", ("length = 500.0", 'length = "long"'), "conveyor.length"),
+    ("nan", ("length = 500.0", "length = nan"), "conveyor.length"),
+    ("zero dt", ("dt = 0.01", "dt = 0.0"), "simulation.dt"),
+    ("negative t_end", ("t_end = 20.0", "t_end = -5.0"), "simulation.t_end"),
+    ("dt above output interval", ("dt = 0.01", "dt = 0.5"), "simulation.dt"),
+    ("zero speed", ("speed = 4.0", "speed = 0.0"), "drive.speed"),
+    ("zero start time", ("start_time = 10.0", "start_time = 0.0"), "drive.start_time"),
+    ("unknown profile", ('profile = "harrison"', 'profile = "cubic"'), "drive.profile"),
+    ("resistance and friction", ("[return]", "[return]\nresistance = 5.0"), "return.resistance/friction"),
+    ("load on return strand", ("idlers = 10.0", "idlers = 10.0\nload = 5.0"), "return.load"),
+    ("piecewise without points", ('profile = "harrison"', 'profile = "piecewise"'), "drive.points"),
+    ("piecewise times not increasing",
+     ('profile = "harrison"', 'profile = "piecewise"\npoints = [[0, 0], [5, 2], [4, 4]]'), "drive.points"),
+    ("unknown integrator option", ("dt = 0.01", "dt = 0.01\nbeta = 0.25"), "simulation.beta"),
+    ("bad theta", ("dt = 0.01", "dt = 0.01\ntheta = 0.5"), "theta"),
+    ("fixed takeup with a mass", ('kind = "gravity"', 'kind = "fixed"\ntension = 1e4'), "takeup.mass"),
+    ("not TOML", ("[conveyor]", "[conveyor"), "TOML"),
+]
+
+
+@pytest.mark.parametrize("name,change,key", BAD, ids=[b[0] for b in BAD])
+def test_bad_config(tmp_path, capsys, name, change, key):
+    old, new = change
+    assert old in BASE, old
+    path = tmp_path / "bad.toml"
+    path.write_text(BASE.replace(old, new, 1))
+    out = tmp_path / "out.nc"
+    assert main(["run", str(path), "--out", str(out)]) == 2
+    err = capsys.readouterr().err.strip()
+    assert len(err.splitlines()) == 1, err
+    assert key in err and "error" in err, err
+    assert not out.exists() and list(tmp_path.iterdir()) == [path]
+
+
+def test_messages_are_distinct():
+    messages = set()
+    for _, (old, new), _ in BAD:
+        with pytest.raises(ConfigError) as e:
+            config.loads(BASE.replace(old, new, 1))
+        messages.add(str(e.value))
+    assert len(messages) == len(BAD)
+
+
+def test_unknown_key_suggests_the_closest():
+    with pytest.raises(ConfigError, match="did you mean 'length'"):
+        config.loads(BASE.replace('name = "small"', 'name = "small"\nlenght = 3.0'))
+
+
+@pytest.mark.parametrize("flag,value,key", [("--dt", "-1", "--dt"), ("--elements", "7", "--elements"),
+                                            ("--law", "hooke", "--law"), ("--t-end", "0", "--t-end"),
+                                            ("--integrator", "euler", "--integrator")])
+def test_bad_flag(tmp_path, capsys, flag, value, key):
+    out = tmp_path / "x.nc"
+    assert main(["run", flag, value, "--out", str(out)]) == 2
+    err = capsys.readouterr().err.strip()
+    assert len(err.splitlines()) == 1 and key in err, err
+    assert not out.exists()
+
+
+def test_existing_output_needs_force(tmp_path, capsys, write_config):
+    path = write_config(t_end=0.5)
+    out = tmp_path / "x.nc"
+    out.write_text("older")
+    assert main(["run", str(path), "--out", str(out)]) == 2
+    assert "--force" in capsys.readouterr().err
+    assert out.read_text() == "older"
+    assert main(["run", str(path), "--out", str(out), "--force"]) == 0
+    assert out.read_bytes()[:4] == b"\x89HDF"
+
+
+def test_cli_process_exit_code(tmp_path):
+    """The installed console entry point, as a user runs it: one line, exit 2, no traceback."""
+    path = tmp_path / "bad.toml"
+    path.write_text(BASE.replace("mass = 40.0", "mass = -40.0"))
+    p = subprocess.run([sys.executable, "-m", "experiments.cli", "run", str(path), "--out",
+                        str(tmp_path / "o.nc")], capture_output=True, text=True)
+    assert p.returncode == 2
+    assert p.stderr.strip().count("\n") == 0 and "belt.mass = -40.0" in p.stderr
+    assert "Traceback" not in p.stderr
