@@ -26,18 +26,41 @@ def node_equations(law: type[Law]) -> dict[str, sp.Expr]:
     drive = ring_equations(law, 4)
     interior = ring_equations(law, 4, drive_inertia=False)
     tk = ring_equations(law, 4, drive_inertia=False, takeup=2)
-    return {
-        "drive node 0": _rename(drive.equations[0], drive, {0: "0", 1: "1", 3: "n-1"}),
-        "interior node i": _rename(interior.equations[1], interior, {0: "i-1", 1: "i", 2: "i+1"}),
-        "take-up node t": _rename(tk.equations[2], tk, {1: "t-1", 2: "t", 3: "t+1"}),
-        "take-up carriage y": _rename(tk.equations[4], tk, {1: "t-1", 2: "t", 3: "t+1"}),
+    rows = {
+        "drive node 0": (drive, 0, {0: "0", 1: "1", 3: "n-1"}),
+        "interior node i": (interior, 1, {0: "i-1", 1: "i", 2: "i+1"}),
+        "take-up node t": (tk, 2, {1: "t-1", 2: "t", 3: "t+1"}),
+        "take-up carriage y": (tk, 4, {1: "t-1", 2: "t", 3: "t+1"}),
     }
+    return {k: tidy(_rename(e.equations[i], e, names), e) for k, (e, i, names) in rows.items()}
+
+
+GREEK = ("eta", "tau", "mu", "alpha", "beta", "gamma", "lambda")
+
+
+def to_latex(expr: sp.Expr) -> str:
+    """LaTeX with Δ for the elongation and Greek parameter names as Greek letters."""
+    names = {}
+    for s in expr.free_symbols:
+        base, _, sub = s.name.partition("_")
+        if base == "delta":
+            names[s] = r"\dot{\Delta}" if sub == "dot" else r"\Delta"
+        elif base in GREEK or (base.rstrip("0123456789") in GREEK):
+            names[s] = "\\" + base + (f"_{sub}" if sub else "")
+    return sp.latex(expr, symbol_names=names)
+
+
+def tidy(expr: sp.Expr, eqs) -> sp.Expr:
+    """Group a node equation by displacements, velocities and accelerations."""
+    t = eqs.t
+    terms = [f for x in expr.atoms(sp.Function) for f in (x.diff(t, 2), x.diff(t), x)]
+    return sp.collect(sp.expand(expr), terms)
 
 
 def describe(law: type[Law], latex: bool = False) -> str:
     """The element equations of ``law`` as plain text or LaTeX."""
     eq = element_equations(law)
-    show = sp.latex if latex else sp.sstr
+    show = to_latex if latex else sp.sstr
     rows = [
         ("potential U", eq.potential),
         ("dissipation D", eq.dissipation),
@@ -86,10 +109,10 @@ def equations_markdown() -> str:
     for law in LAWS.values():
         parts.append(f"\n## {law.title} (`{law.name}`)\n")
         eq = element_equations(law)
-        parts.append(f"\n$$U = {sp.latex(eq.potential)},\\qquad D = {sp.latex(eq.dissipation)}$$\n")
-        parts.append(f"\nElement tension (paper eq. 8): $$T = {sp.latex(eq.tension)}$$\n")
+        parts.append(f"\n$$U = {to_latex(eq.potential)},\\qquad D = {to_latex(eq.dissipation)}$$\n")
+        parts.append(f"\nElement tension (paper eq. 8): $$T = {to_latex(eq.tension)}$$\n")
         for name, expr in node_equations(law).items():
-            parts.append(f"\n{name}: $${sp.latex(expr)} = 0$$\n")
+            parts.append(f"\n{name}: $${to_latex(expr)} = 0$$\n")
     parts.append(WILSON)
     parts.append("\n## Typos of the paper corrected here\n\n| where | printed | corrected |\n"
                  "| --- | --- | --- |\n")

@@ -27,7 +27,7 @@ def test_assembled_force_equals_symbolic_lagrange():
     sub.update({sp.Symbol(f"w_{i}"): 0.0 for i in range(n)})
     for params in eqs.element_parameters:
         sub.update({params["EA"]: 2e8, params["eta"]: 1e6})
-    for i, xi in enumerate(eqs.x):
+    for xi in eqs.x:
         sub.update({xi.diff(eqs.t, 2): 0.0})
     for i, xi in enumerate(eqs.x):
         sub.update({xi.diff(eqs.t): v[i]})

@@ -6,8 +6,8 @@ import sys
 import pytest
 
 from experiments import config
-from experiments.errors import ConfigError
 from experiments.cli import main
+from experiments.errors import ConfigError
 from tests.conftest import small_config
 
 BASE = small_config()
