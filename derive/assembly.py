@@ -1,10 +1,13 @@
 """Assembly of the ring system from the element kernels, vectorised over elements.
 
-DOFs are the n node displacements, then (with a gravity take-up) the carriage
-travel y.  Elongations are Δ = B·x with a constant incidence matrix B, so the
-internal force is Bᵀ·T and the tangents are Bᵀ·diag(dT)·B.  The class
-implements the integrators' system protocol; what forces act on the nodes
-(running resistance, drives) is passed in, not known here.
+DOFs: the n node displacements, then (with a gravity take-up) the carriage
+travel y, then the law's internal coordinates, m per element (massless).
+Each element's coordinates ε_e = (Δ_e, q_e1..q_em) are E·x + ε0 with a
+constant strain operator E (Δ_e = x_{e+1} - x_e, plus y at the take-up) and
+the pre-strain ε0 that carries the pretension.  So the internal force is
+Eᵀ·f(ε, ε̇) and the tangents are Eᵀ·blockdiag(∂f)·E.  The class implements
+the integrators' system protocol; what forces act on the nodes (running
+resistance, drives) is passed in, not known here.
 """
 
 from __future__ import annotations
@@ -22,32 +25,64 @@ NodeForce = Callable[[float, np.ndarray], tuple[np.ndarray, np.ndarray]]
 Motion = Callable[[float], tuple[np.ndarray, np.ndarray, np.ndarray]]
 
 
-def incidence(n: int, takeup: int | None) -> sps.csr_matrix:
-    """B with Δ_e = x_{(e+1) mod n} - x_e, plus y for elements takeup-1 and takeup."""
+def strain_operator(n: int, takeup: int | None, m: int) -> sps.csr_matrix:
+    """E: rows e·(m+1) + j give element e's coordinate j (0 = elongation)."""
+    size, first_q = m + 1, n + (takeup is not None)
     e = np.arange(n)
-    rows, cols, vals = [e, e], [(e + 1) % n, e], [np.ones(n), -np.ones(n)]
+    rows, cols, vals = [e * size, e * size], [(e + 1) % n, e], [np.ones(n), -np.ones(n)]
     if takeup is not None:
-        rows.append(np.array([takeup - 1, takeup]))
+        rows.append(np.array([takeup - 1, takeup]) * size)
         cols.append(np.array([n, n]))
         vals.append(np.ones(2))
-    ndof = n + (takeup is not None)
+    for j in range(1, size):
+        rows.append(e * size + j)
+        cols.append(first_q + e * m + j - 1)
+        vals.append(np.ones(n))
     return sps.csr_matrix((np.concatenate(vals), (np.concatenate(rows), np.concatenate(cols))),
-                          shape=(n, ndof))
+                          shape=(n * size, first_q + n * m))
+
+
+def prestrain(kernels: Kernels, l: float, params: tuple, tension: float) -> tuple[np.ndarray, bool]:
+    """Element coordinates at rest under ``tension``: f(ε0, 0) = (tension, 0, ..., 0).
+
+    Returns (ε0, True) for a law with a static equilibrium.  A law without one
+    (Maxwell: its dashpot creeps under any load) gets the instantaneous state,
+    the internal coordinates at zero, and False.
+    """
+    size = kernels.size
+    rhs = np.zeros(size)
+    rhs[0] = tension
+    zero = np.zeros(size)
+
+    def call(kernel, eps):
+        return np.array(kernel(eps[0], 0.0, *eps[1:], *zero[1:], l, *params), dtype=float)
+
+    for free in (slice(None), slice(0, 1)):  # full equilibrium, else the elongation alone
+        eps = np.zeros(size)
+        for _ in range(50):
+            K = call(kernels.stiffness, eps).reshape(size, size)[free, free]
+            if abs(np.linalg.det(K)) <= 1e-12 * np.abs(K).max() ** K.shape[0]:
+                break
+            step = np.linalg.solve(K, (rhs - call(kernels.forces, eps))[free])
+            eps[free] += step
+            if np.max(np.abs(step)) <= 1e-14 * max(1.0, np.max(np.abs(eps))):
+                return eps, free == slice(None)
+    raise ValueError(f"law {kernels.law.name!r}: no rest state under tension {tension:g} N")
 
 
 @dataclass
 class Ring:
     """An endless belt of n equal elements with lumped node masses.
 
-    ``node_force(t, v)`` returns external node forces and their derivative
-    with respect to the node velocity (a diagonal tangent).  The prescribed
-    DOFs follow ``motion(t) -> (x, v, a)``.
+    ``pretension`` is the uniform tension of the rest state.  ``node_force(t, v)``
+    returns external node forces and their derivative with respect to the node
+    velocity (a diagonal tangent).  The prescribed DOFs follow ``motion(t)``.
     """
 
     law: Law
     element_length: float
     node_mass: np.ndarray
-    pretension: np.ndarray  # per element, N
+    pretension: float = 0.0
     takeup_node: int | None = None
     takeup_mass: float = 0.0
     gravity: float = 9.81
@@ -57,25 +92,36 @@ class Ring:
     kernels: Kernels | None = None
 
     def __post_init__(self):
-        self.n = len(self.node_mass)
-        self.kernels = self.kernels or load(type(self.law))
-        self.B = incidence(self.n, self.takeup_node)
-        self.BT = self.B.T.tocsr()
-        self.n_dof = self.B.shape[1]
-        masses = np.append(self.node_mass, [self.takeup_mass] if self.takeup_node is not None else [])
+        self.n = n = len(self.node_mass)
+        self.kernels = k = self.kernels or load(type(self.law))
+        self.size = size = k.size
+        self.E = strain_operator(n, self.takeup_node, size - 1)
+        self.ET = self.E.T.tocsr()
+        self.n_dof = self.E.shape[1]
+        self.internal = np.arange(n + (self.takeup_node is not None), self.n_dof)
+        masses = np.zeros(self.n_dof)
+        masses[:n] = self.node_mass
+        if self.takeup_node is not None:
+            masses[n] = self.takeup_mass
         self.mass = sps.diags(masses).tocsr()
-        self.linear = self.kernels.linear and self.node_force is None
+        self.linear = k.linear and self.node_force is None
         self._params = tuple(self.law.values.values())
         self._external = np.zeros(self.n_dof)
         if self.takeup_node is not None:
-            self._external[self.n] = self.takeup_mass * self.gravity
+            self._external[n] = self.takeup_mass * self.gravity
         self.prescribed = np.asarray(self.prescribed, dtype=int)
+        eps0, self.holds_pretension = prestrain(k, self.element_length, self._params, self.pretension)
+        self._eps0 = np.tile(eps0, n)
+        self._U0 = self._sum(self._call(k.potential, np.zeros(self.n_dof), np.zeros(self.n_dof)))
+        block = np.arange(n * size).reshape(n, size)
+        self._rows = np.repeat(block, size, axis=1).ravel()
+        self._cols = np.tile(block, (1, size)).ravel()
         self._element_tangents = None
 
     # -- the integrators' system protocol -------------------------------------------------
     def force(self, t: float, x: np.ndarray, v: np.ndarray) -> np.ndarray:
         """Net generalised force F = f_ext - f_int, so that M·a = F."""
-        f = self._external - self.BT @ self.tension(x, v)
+        f = self._external - self.ET @ self.element_forces(x, v).ravel()
         if self.node_force is not None:
             f[: self.n] += self.node_force(t, v[: self.n])[0]
         return f
@@ -83,36 +129,53 @@ class Ring:
     def tangents(self, t: float, x: np.ndarray, v: np.ndarray):
         """(K, C) = (-dF/dx, -dF/dv), sparse."""
         if self._element_tangents is None or not self.kernels.linear:
-            k, c = self._element_call(self.kernels.tangents, x, v)
             self._element_tangents = tuple(
-                (self.BT @ sps.diags(np.broadcast_to(d, self.n)) @ self.B).tocsr() for d in (k, c))
+                (self.ET @ self._blocks(self._call(kern, x, v)) @ self.E).tocsr()
+                for kern in (self.kernels.stiffness, self.kernels.damping))
         K, C = self._element_tangents
         if self.node_force is not None:
             dfdv = np.zeros(self.n_dof)
             dfdv[: self.n] = self.node_force(t, v[: self.n])[1]
             C = C - sps.diags(dfdv)
-        return K.tocsr(), C.tocsr()
+        return K, C
 
     def describe_dof(self, i: int) -> str:
-        return f"node {i}" if i < self.n else "take-up carriage"
+        if i < self.n:
+            return f"node {i}"
+        if self.takeup_node is not None and i == self.n:
+            return "take-up carriage"
+        e, j = divmod(i - int(self.internal[0]), self.size - 1)
+        return f"internal coordinate {self.law.internal[j]} of element {e}"
 
-    # -- outputs ----------------------------------------------------------------------------
-    def _element_call(self, kernel, x, v):
-        return kernel(self.B @ x, self.B @ v, self.element_length, *self._params)
+    # -- element evaluation -----------------------------------------------------------------
+    def _call(self, kernel, x, v):
+        eps = (self.E @ x + self._eps0).reshape(self.n, self.size).T
+        rate = (self.E @ v).reshape(self.n, self.size).T
+        return kernel(eps[0], rate[0], *eps[1:], *rate[1:], self.element_length, *self._params)
+
+    def _blocks(self, entries) -> sps.csr_matrix:
+        data = np.stack([np.broadcast_to(np.asarray(d, dtype=float), self.n) for d in entries], axis=1)
+        N = self.n * self.size
+        return sps.csr_matrix((data.ravel(), (self._rows, self._cols)), shape=(N, N))
+
+    def _sum(self, values) -> float:
+        return float(np.sum(np.broadcast_to(values, self.n)))
+
+    def element_forces(self, x: np.ndarray, v: np.ndarray) -> np.ndarray:
+        """f per element, shape (n, 1 + m): tension, then internal residuals."""
+        f = self._call(self.kernels.forces, x, v)
+        return np.stack([np.broadcast_to(np.asarray(c, dtype=float), self.n) for c in f], axis=1)
 
     def tension(self, x: np.ndarray, v: np.ndarray) -> np.ndarray:
         """Total element tension, pretension included, N."""
-        return self.pretension + self._element_call(self.kernels.tension, x, v)
+        return self.element_forces(x, v)[:, 0]
 
     def energies(self, x: np.ndarray, v: np.ndarray) -> tuple[float, float, float]:
         """(kinetic J, potential J, dissipated power W) of the ring.
 
-        The potential counts pretension work Σ T0·Δ and the carriage's
-        gravity -M_t g y, so that it is the U of the Lagrangian.
+        The potential is U(ε) - U(ε0) - M_t·g·y, the U of the Lagrangian
+        measured from the rest state.
         """
-        delta = self.B @ x
         kinetic = 0.5 * float(v @ (self.mass @ v))
-        strain = np.broadcast_to(self._element_call(self.kernels.potential, x, v), self.n)
-        potential = float(np.sum(strain + self.pretension * delta) - self._external @ x)
-        power = float(np.sum(np.broadcast_to(self._element_call(self.kernels.power, x, v), self.n)))
-        return kinetic, potential, power
+        potential = self._sum(self._call(self.kernels.potential, x, v)) - self._U0 - self._external @ x
+        return kinetic, potential, self._sum(self._call(self.kernels.power, x, v))

@@ -28,6 +28,7 @@ import numpy  # noqa: F401  (used by printed functions such as numpy.tanh)
 LAW = "$name"
 ENERGY_HASH = "$hash"
 ARGUMENTS = $arguments
+INTERNAL = $internal
 LINEAR = $linear
 $functions''')
 
@@ -39,11 +40,15 @@ $body    return $result
 ''')
 
 KERNELS = (
-    ("tension", "Element tension beyond pretension, N."),
-    ("tangents", "Tangents of the tension: (d/d delta [N/m], d/d delta_dot [N s/m])."),
+    ("forces", "f = dU/d(delta, q) + dD/d(delta_dot, q_dot): (tension N, internal residuals...)."),
+    ("stiffness", "df/d(delta, q), row-major."),
+    ("damping", "df/d(delta_dot, q_dot), row-major."),
     ("potential", "Stored energy of the element, J."),
     ("power", "Power dissipated in the element, W."),
 )
+
+
+SCALAR = ("potential", "power")  # kernels returning one value; the rest return tuples
 
 
 def arguments(law: type[Law], eq: ElementEquations | None = None) -> tuple[sp.Symbol, ...]:
@@ -53,8 +58,9 @@ def arguments(law: type[Law], eq: ElementEquations | None = None) -> tuple[sp.Sy
 
 def kernel_expressions(eq: ElementEquations) -> dict[str, tuple[sp.Expr, ...]]:
     return {
-        "tension": (eq.tension,),
-        "tangents": (eq.stiffness, eq.damping),
+        "forces": tuple(eq.forces),
+        "stiffness": tuple(eq.stiffness),
+        "damping": tuple(eq.damping),
         "potential": (eq.potential,),
         "power": (eq.power,),
     }
@@ -69,7 +75,7 @@ def _function(name: str, doc: str, args: str, exprs: tuple[sp.Expr, ...]) -> str
     subs, reduced = sp.cse(list(exprs), symbols=sp.numbered_symbols("_x"), order="canonical")
     body = "".join(f"    {sym} = {printer.doprint(val)}\n" for sym, val in subs)
     printed = [printer.doprint(e) for e in reduced]
-    result = printed[0] if len(printed) == 1 else "(" + ", ".join(printed) + ")"
+    result = printed[0] if name in SCALAR else "(" + ", ".join(printed) + ",)"
     return FUNCTION.substitute(name=name, doc=doc, arguments=args, body=body, result=result)
 
 
@@ -87,6 +93,7 @@ def generate(law: type[Law]) -> str:
         potential=sp.sstr(eq.potential),
         dissipation=sp.sstr(eq.dissipation),
         arguments=repr(tuple(str(a) for a in args)),
+        internal=repr(tuple(law.internal)),
         linear=eq.linear,
         functions=functions,
     )

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import sympy as sp
 
+from derive.material import material_functions, operator_text
 from derive.paper import TYPOS
 from derive.symbolic import element_equations, ring_equations
 from rheology import LAWS, Law
@@ -17,6 +18,10 @@ def _rename(expr: sp.Expr, eqs, names: dict[int, str]) -> sp.Expr:
         for p, sym in eqs.element_parameters[i].items():
             sub[sym] = sp.Symbol(f"{p}_{{{name}}}")
         sub[sp.Symbol(f"m_{i}", positive=True)] = sp.Symbol(f"m_{{{name}}}")
+        for q in eqs.x:
+            base, _, idx = q.func.__name__.rpartition("_")
+            if base and base not in ("x",) and idx == str(i):
+                sub[q] = sp.Function(f"{base}_{{{name}}}")(eqs.t)
         sub[sp.Symbol(f"w_{i}")] = sp.Symbol(f"w_{{{name}}}")
     return expr.subs(sub)
 
@@ -32,6 +37,10 @@ def node_equations(law: type[Law]) -> dict[str, sp.Expr]:
         "take-up node t": (tk, 2, {1: "t-1", 2: "t", 3: "t+1"}),
         "take-up carriage y": (tk, 4, {1: "t-1", 2: "t", 3: "t+1"}),
     }
+    names = {0: "i-1", 1: "i", 2: "i+1"}
+    for q in law.internal:
+        k = next(j for j, f in enumerate(interior.x) if f.func.__name__ == f"{q}_1")
+        rows[f"internal {q} of element i"] = (interior, k, names)
     return {k: tidy(_rename(e.equations[i], e, names), e) for k, (e, i, names) in rows.items()}
 
 
@@ -70,9 +79,18 @@ def describe(law: type[Law], latex: bool = False) -> str:
         ("dissipated power", eq.power),
     ]
     rows += [(f"node equation, {k} (= 0)", v) for k, v in node_equations(law).items()]
+    m = material_functions(law)
+    rows += [("modulus E(s) per unit strain (Laplace)", m.modulus),
+             ("complex modulus E*(omega)", m.complex_modulus),
+             ("relaxation function G(t), t > 0", m.relaxation)]
+    if m.creep is not None:
+        rows.append(("creep function J(t)", m.creep))
     head = f"{law.title} ({law.name}); parameters: " + ", ".join(
         f"{p.name} [{p.unit}] {p.long_name}" for p in law.parameters)
-    return "\n".join([head, *(f"{name}:\n    {show(expr)}" for name, expr in rows)]) + "\n"
+    body = [f"{name}:\n    {show(expr)}" for name, expr in rows]
+    body.insert(len(rows) - 3 - (m.creep is not None),
+                f"tension-strain ODE, D = d/dt:\n    {operator_text(law, latex=latex)}")
+    return "\n".join([head, *body]) + "\n"
 
 
 WILSON = r"""
@@ -113,6 +131,12 @@ def equations_markdown() -> str:
         parts.append(f"\nElement tension (paper eq. 8): $$T = {to_latex(eq.tension)}$$\n")
         for name, expr in node_equations(law).items():
             parts.append(f"\n{name}: $${to_latex(expr)} = 0$$\n")
+        m = material_functions(law)
+        parts.append(f"\nTension–strain law: $${operator_text(law, latex=True)}$$\n")
+        parts.append(f"\nComplex modulus: $$E^*(\\omega) = {to_latex(m.complex_modulus)}$$\n")
+        parts.append(f"\nRelaxation function (t > 0): $$G(t) = {to_latex(m.relaxation)}$$\n")
+        if m.creep is not None:
+            parts.append(f"\nCreep function: $$J(t) = {to_latex(m.creep)}$$\n")
     parts.append(WILSON)
     parts.append("\n## Typos of the paper corrected here\n\n| where | printed | corrected |\n"
                  "| --- | --- | --- |\n")

@@ -9,7 +9,7 @@ from dataclasses import dataclass
 
 import sympy as sp
 
-from derive.codegen import KERNELS, arguments, kernel_expressions, module_name
+from derive.codegen import KERNELS, SCALAR, arguments, kernel_expressions, module_name
 from derive.symbolic import element_equations
 from rheology import Law, energy_hash
 
@@ -19,10 +19,16 @@ class Kernels:
     law: type[Law]
     source: str  # "generated" or "lambdify"
     linear: bool
-    tension: Callable
-    tangents: Callable
+    forces: Callable
+    stiffness: Callable
+    damping: Callable
     potential: Callable
     power: Callable
+
+    @property
+    def size(self) -> int:
+        """Coordinates per element: the elongation and the internal coordinates."""
+        return 1 + len(self.law.internal)
 
 
 def lambdified(law: type[Law]) -> Kernels:
@@ -33,7 +39,7 @@ def lambdified(law: type[Law]) -> Kernels:
     funcs = {}
     for name, _ in KERNELS:
         e = exprs[name]
-        funcs[name] = sp.lambdify(args, e[0] if len(e) == 1 else e, "numpy")
+        funcs[name] = sp.lambdify(args, e[0] if name in SCALAR else e, "numpy")
     return Kernels(law, "lambdify", eq.linear, **funcs)
 
 

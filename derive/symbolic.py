@@ -9,39 +9,59 @@ import sympy as sp
 from rheology import Law
 
 
+class DerivationError(ValueError):
+    """A law's energies do not give a well-posed element."""
+
+
 @dataclass(frozen=True)
 class ElementEquations:
-    """What a law implies for one element, all as sympy expressions."""
+    """What a law implies for one element, all as sympy expressions.
+
+    The element's coordinates are (Δ, q_1..q_m) and its rates (Δ̇, q̇_1..q̇_m).
+    ``forces`` is f = ∂U/∂coords + ∂D/∂rates: f[0] is the tension, and the
+    internal equations are f[j] = 0 for j >= 1 (no inertia: the q are massless).
+    """
 
     symbols: object
     potential: sp.Expr
     dissipation: sp.Expr
-    tension: sp.Expr  # generalised force conjugate to the elongation
-    stiffness: sp.Expr  # d tension / d delta
-    damping: sp.Expr  # d tension / d delta_dot
-    power: sp.Expr  # dissipated power, sum of rate * dD/d(rate)
-    internal: tuple[sp.Expr, ...]  # residuals dU/dq + dD/dq_dot = 0
+    forces: tuple[sp.Expr, ...]
+    stiffness: sp.Matrix  # ∂f/∂coords
+    damping: sp.Matrix  # ∂f/∂rates
+    power: sp.Expr  # dissipated power, Σ rate·∂D/∂rate
+
+    @property
+    def tension(self) -> sp.Expr:
+        return self.forces[0]
+
+    @property
+    def coords(self) -> tuple:
+        return (self.symbols.delta, *self.symbols.q)
+
+    @property
+    def rates(self) -> tuple:
+        return (self.symbols.delta_dot, *self.symbols.q_dot)
 
     @property
     def linear(self) -> bool:
-        s = self.symbols
-        return not ({s.delta, s.delta_dot} & (self.stiffness.free_symbols | self.damping.free_symbols))
+        state = set(self.coords) | set(self.rates)
+        return not any(state & e.free_symbols for e in (*self.stiffness, *self.damping))
 
 
 def element_equations(law: type[Law]) -> ElementEquations:
     s, U, D = law.symbolic_energies()
-    tension = sp.diff(U, s.delta) + sp.diff(D, s.delta_dot)
-    rates = (s.delta_dot, *s.q_dot)
-    return ElementEquations(
-        symbols=s,
-        potential=U,
-        dissipation=D,
-        tension=sp.simplify(tension),
-        stiffness=sp.simplify(sp.diff(tension, s.delta)),
-        damping=sp.simplify(sp.diff(tension, s.delta_dot)),
-        power=sp.simplify(sum(r * sp.diff(D, r) for r in rates)),
-        internal=tuple(sp.diff(U, q) + sp.diff(D, qd) for q, qd in zip(s.q, s.q_dot, strict=True)),
-    )
+    coords, rates = (s.delta, *s.q), (s.delta_dot, *s.q_dot)
+    if U.free_symbols & set(rates) or D.free_symbols & set(coords):
+        raise DerivationError(f"law {law.name!r}: U must depend on elongations only and D on rates only")
+    forces = tuple(sp.simplify(sp.diff(U, c) + sp.diff(D, r)) for c, r in zip(coords, rates, strict=True))
+    K = sp.Matrix([[sp.simplify(sp.diff(f, c)) for c in coords] for f in forces])
+    C = sp.Matrix([[sp.simplify(sp.diff(f, r)) for r in rates] for f in forces])
+    if s.q and sp.simplify(C[1:, 1:].det()) == 0:
+        raise DerivationError(
+            f"law {law.name!r}: the damping block of the internal coordinates {', '.join(law.internal)} "
+            "is singular; every internal coordinate needs its own dashpot (dD/dq_dot)")
+    power = sp.simplify(sum(r * sp.diff(D, r) for r in rates))
+    return ElementEquations(s, U, D, forces, K, C, power)
 
 
 @dataclass(frozen=True)
@@ -66,7 +86,8 @@ def ring_equations(law: type[Law], n: int, drive_inertia: bool = True,
     the drive: it carries the pulley inertia J/R² and the drive force F_d.
     With ``takeup = t`` a gravity carriage of mass M_t hangs in the loop at
     node t (2:1 reeving): its travel y lengthens elements t-1 and t, it adds
-    ½ M_t ẏ² to T and -M_t g y to U, and its equation comes last.
+    ½ M_t ẏ² to T and -M_t g y to U, and its equation follows the nodes'.
+    Internal coordinates q_{e,j}(t) of the law come last, massless.
     """
     t = sp.Symbol("t")
     x = tuple(sp.Function(f"x_{i}")(t) for i in range(n))
@@ -80,8 +101,6 @@ def ring_equations(law: type[Law], n: int, drive_inertia: bool = True,
     forces[0] += sp.Symbol("F_d")
     eq = element_equations(law)
     s = eq.symbols
-    if law.internal:
-        raise NotImplementedError("ring_equations: laws with internal coordinates")
     T = sum(m * v**2 for m, v in zip(masses, xd, strict=True)) / 2
     U = D = 0
     lengthening = [0] * n
@@ -100,6 +119,12 @@ def ring_equations(law: type[Law], n: int, drive_inertia: bool = True,
                for p in law.parameters}
         delta = x[(e + 1) % n] - x[e] + lengthening[e]
         sub_x = {**sub, s.delta: delta, s.delta_dot: delta.diff(t)}
+        for q, qd in zip(s.q, s.q_dot, strict=True):
+            qe = sp.Function(f"{q.name}_{e}")(t)
+            x, xd = (*x, qe), (*xd, qe.diff(t))
+            masses.append(0)
+            forces.append(0)
+            sub_x.update({q: qe, qd: qe.diff(t)})
         U += eq.potential.subs(sub_x)
         D += eq.dissipation.subs(sub_x)
         params.append({p.name: sub[getattr(s, p.name)] for p in law.parameters})

@@ -15,7 +15,7 @@ from typing import Any
 
 import integrators
 from experiments.errors import MISSING, ConfigError
-from rheology import LAWS, ParameterError
+from rheology import LAWS, ParameterError, make_law
 
 PROFILES = ("linear", "harrison", "nordell", "parabolic", "piecewise")
 DEFAULT_NAME = "dt1307"
@@ -173,9 +173,8 @@ def validate(raw: dict, source: str, text: str = "", overrides: dict | None = No
     conveyor = _section(raw, "conveyor", source)
     L, n = conveyor["length"], conveyor["elements"]
     belt = _section(raw, "belt", source)
-    law = LAWS[belt["law"]]
     try:
-        belt["law_object"] = law(**belt["parameters"])
+        belt["law_object"] = make_law(belt["law"], belt["parameters"])
     except ParameterError as e:
         raise ConfigError(source, f"belt.parameters.{e.key}", MISSING if e.value is None else e.value,
                           e.allowed) from None
@@ -233,6 +232,9 @@ def loads(text_: str, source: str = "<string>", overrides: dict | None = None) -
     except tomllib.TOMLDecodeError as e:
         raise ConfigError(source, "TOML", "", f"is not valid TOML ({e})") from None
     overrides = {k: v for k, v in (overrides or {}).items() if v is not None}
+    law = overrides.pop("law", None)
+    if law is not None and (why := SCHEMA["belt"]["law"][0](law)) is not None:
+        raise ConfigError("command line", "--law", law, why)
     for flag, value in overrides.items():
         section, key = FLAGS.get(flag) or flag.split(".", 1)
         sec = raw.setdefault(section, {})
@@ -240,13 +242,20 @@ def loads(text_: str, source: str = "<string>", overrides: dict | None = None) -
             raise ConfigError(source, f"[{section}]", sec, "must be a table")
         sec[key] = value
     try:
-        return validate(raw, source, text_, overrides)
+        cfg = validate(raw, source, text_, overrides)
     except ConfigError as e:
         for flag in overrides:
             if e.key == ".".join(FLAGS.get(flag) or [flag]):
                 raise ConfigError("command line", f"--{flag.replace('_', '-')}", e.value,
                                   e.allowed) from None
         raise
+    if law is None or law == cfg.belt["law"]:
+        return cfg
+    from experiments.equivalent import convert
+
+    cfg = convert(cfg, law)
+    cfg.overrides["law"] = law
+    return cfg
 
 
 def load(path: str | Path | None = None, overrides: dict | None = None) -> Config:

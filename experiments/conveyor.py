@@ -8,6 +8,7 @@ prescribed DOF and the drive force is its reaction.
 
 from __future__ import annotations
 
+import warnings
 from dataclasses import dataclass
 
 import numpy as np
@@ -99,7 +100,10 @@ def build(cfg: Config) -> Conveyor:
         return np.atleast_1d(x), np.atleast_1d(v), np.atleast_1d(a)
 
     ring = Ring(law=cfg.belt["law_object"], element_length=l, node_mass=node_mass,
-                pretension=np.full(n, T0), takeup_node=node, takeup_mass=mass_t, gravity=g,
+                pretension=T0, takeup_node=node, takeup_mass=mass_t, gravity=g,
                 node_force=resistance if R.any() else None, prescribed=np.array([0]),
                 motion=motion)
+    if not ring.holds_pretension:
+        warnings.warn(f"law {ring.law.name!r} cannot hold a static pretension: the belt creeps from "
+                      "t = 0 (and a gravity take-up keeps travelling)", stacklevel=2)
     return Conveyor(cfg, ring, np.arange(n) * l, (np.arange(n) + 0.5) * l, strand, R, T0, node)

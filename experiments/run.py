@@ -133,8 +133,11 @@ def to_dataset(conv: Conveyor, rec: Recorder) -> xr.Dataset:
         "config": cfg.text,
         "config_overrides": repr(cfg.overrides),
         **{f"law_{k}": v for k, v in law.values.items()},
+        "law_holds_pretension": int(conv.ring.holds_pretension),
         **{f"integrator_{k}": v for k, v in cfg.integrator_options.items()},
     }
+    if "equivalent_to" in cfg.belt:
+        attrs["law_parameters_rule"] = cfg.belt["equivalent_to"]
     if cfg.belt["breaking_strength"] is not None:
         attrs["breaking_strength"] = cfg.belt["breaking_strength"]
     if conv.takeup_node is not None:

@@ -88,7 +88,9 @@ class Integrator:
         self.fixed = np.asarray(system.prescribed, dtype=int)
         self.free = np.setdiff1d(np.arange(n), self.fixed)
         self.M = sps.csr_matrix(system.mass)
-        self.M_ff = self.M[self.free][:, self.free].tocsc()
+        has_mass = np.diff(self.M.tocsr().indptr) > 0
+        self.massive = self.free[has_mass[self.free]]
+        self.massless = self.free[~has_mass[self.free]]
         self._lu = None
 
     @classmethod
@@ -116,13 +118,30 @@ class Integrator:
         return self.system.motion(t)
 
     def init(self, t0: float, x0: np.ndarray, v0: np.ndarray) -> State:
-        """Consistent initial accelerations: M_ff a_f = F_f - M_fp a_p."""
+        """A consistent initial state, without inverting a singular mass matrix.
+
+        Massless free DOFs (internal coordinates of a law) get the rates that
+        satisfy their first-order equations F_q(x, v) = 0, by Newton on the
+        damping block; they start with zero acceleration.  The DOFs with mass
+        then get M_mm a_m = F_m - M_mp a_p.
+        """
         x, v = np.array(x0, dtype=float), np.array(v0, dtype=float)
         a = np.zeros_like(x)
         xp, vp, a[self.fixed] = self._motion(t0)
         x[self.fixed], v[self.fixed] = xp, vp
-        rhs = self.system.force(t0, x, v)[self.free] - (self.M @ a)[self.free]
-        a[self.free] = spla.splu(self.M_ff).solve(rhs)
+        q = self.massless
+        for _ in range(int(self.opts["newton_max_iter"])):
+            if len(q) == 0:
+                break
+            Fq = self.system.force(t0, x, v)[q]
+            C = sps.csr_matrix(self.system.tangents(t0, x, v)[1])[q][:, q].tocsc()
+            dv = spla.spsolve(C, Fq) if len(q) > 1 else Fq / C.toarray().ravel()
+            v[q] += dv
+            if np.max(np.abs(dv)) <= self.opts["newton_rtol"] * np.max(np.abs(v[q])) + 1e-300:
+                break
+        m = self.massive
+        rhs = self.system.force(t0, x, v)[m] - (self.M @ a)[m]
+        a[m] = spla.splu(self.M[m][:, m].tocsc()).solve(rhs)
         return State(float(t0), x, v, a)
 
     def step(self, s: State) -> State:

@@ -5,7 +5,7 @@ Nothing here knows about conveyors or time stepping.
 
 from rheology.belts import SteelCordBelt
 from rheology.law import Law, LawSymbols, Parameter, ParameterError, energy_hash
-from rheology.laws import LAWS, Voigt, get_law
+from rheology.laws import LAWS, Burgers, Maxwell, Nordell4, Prony, Voigt, Zener, get_law, make_law, prony
 
 __all__ = [
     "LAWS",
@@ -14,7 +14,14 @@ __all__ = [
     "Parameter",
     "ParameterError",
     "SteelCordBelt",
+    "Burgers",
+    "Maxwell",
+    "Nordell4",
+    "Prony",
     "Voigt",
+    "Zener",
+    "make_law",
+    "prony",
     "energy_hash",
     "get_law",
 ]

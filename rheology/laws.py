@@ -1,8 +1,21 @@
-"""The built-in belt laws and the registry of laws by name."""
+"""The built-in belt laws and the registry of laws by name.
+
+Every law is an element of length l with elongation Δ; internal coordinates
+are massless elongations inside it (a dashpot's, say).  Parameters are per
+unit strain, so each spring or dashpot of the element is the parameter / l.
+"""
 
 from __future__ import annotations
 
-from rheology.law import Law, Parameter
+from rheology.law import Law, Parameter, ParameterError
+
+
+def _stiffness(name, what="stiffness per unit strain"):
+    return Parameter(name, "N", what)
+
+
+def _dashpot(name, what="viscous coefficient per unit strain"):
+    return Parameter(name, "N s", what, positive=False)
 
 
 class Voigt(Law):
@@ -14,17 +27,135 @@ class Voigt(Law):
     name = "voigt"
     title = "Kelvin–Voigt"
     reference = "Gao Yang (2014), eq. (1) and (8)"
-    parameters = (
-        Parameter("EA", "N", "axial stiffness per unit strain"),
-        Parameter("eta", "N s", "viscous coefficient per unit strain", positive=False),
-    )
+    parameters = (_stiffness("EA", "axial stiffness per unit strain"), _dashpot("eta"))
 
     @staticmethod
     def energies(s):
         return s.EA / s.l * s.delta**2 / 2, s.eta / s.l * s.delta_dot**2 / 2
 
 
-LAWS: dict[str, type[Law]] = {law.name: law for law in (Voigt,)}
+class Maxwell(Law):
+    """Maxwell: a spring EA and a dashpot eta in series; q is the dashpot's elongation.
+
+    It cannot hold a static tension: under constant elongation the tension
+    relaxes as EA·exp(-t·EA/eta).
+    """
+
+    name = "maxwell"
+    title = "Maxwell"
+    reference = "e.g. Gao Yang (2014), Fig. 1(b)"
+    parameters = (_stiffness("EA"), Parameter("eta", "N s", "viscous coefficient per unit strain"))
+    internal = ("q",)
+
+    @staticmethod
+    def energies(s):
+        (q,), (qd,) = s.q, s.q_dot
+        return s.EA / s.l * (s.delta - q) ** 2 / 2, s.eta / s.l * qd**2 / 2
+
+
+class Nordell4(Law):
+    """Nordell's four-parameter belt: K1 ∥ eta1 ∥ (K2 in series with eta2).
+
+    The toolkit's reading of Nordell & Ciozda (1984), "Transient belt stresses
+    during starting and stopping: elastic response simulated by finite
+    element methods", Bulk Solids Handling 4(1), as used in BELTFLEX: the
+    tensile member K1 with a Kelvin dashpot eta1, in parallel with a Maxwell
+    arm K2–eta2 for the rubber's relaxation (q is eta2's elongation).
+    T = K1·Δ/l + eta1·Δ̇/l + K2·(Δ - q)/l.  The published sources show this
+    arrangement only in part; `burgers` is the other four-parameter reading.
+    """
+
+    name = "nordell4"
+    title = "Nordell four-parameter"
+    reference = "Nordell & Ciozda (1984)"
+    parameters = (_stiffness("K1", "tensile-member stiffness per unit strain"), _dashpot("eta1"),
+                  _stiffness("K2", "Maxwell-arm stiffness per unit strain"),
+                  Parameter("eta2", "N s", "Maxwell-arm viscous coefficient per unit strain"))
+    internal = ("q",)
+
+    @staticmethod
+    def energies(s):
+        (q,), (qd,) = s.q, s.q_dot
+        U = s.K1 / s.l * s.delta**2 / 2 + s.K2 / s.l * (s.delta - q) ** 2 / 2
+        D = s.eta1 / s.l * s.delta_dot**2 / 2 + s.eta2 / s.l * qd**2 / 2
+        return U, D
+
+
+class Zener(Law):
+    """Zener (standard linear solid): an equilibrium spring EA ∥ a Maxwell arm EA1–eta1.
+
+    Equilibrium modulus EA, instantaneous modulus EA + EA1, relaxation time eta1/EA1.
+    """
+
+    name = "zener"
+    title = "Zener"
+    reference = "Zener (1948); the Maxwell form of the standard linear solid"
+    parameters = (_stiffness("EA", "equilibrium stiffness per unit strain"),
+                  _stiffness("EA1", "Maxwell-arm stiffness per unit strain"),
+                  Parameter("eta1", "N s", "Maxwell-arm viscous coefficient per unit strain"))
+    internal = ("q",)
+
+    @staticmethod
+    def energies(s):
+        (q,), (qd,) = s.q, s.q_dot
+        U = s.EA / s.l * s.delta**2 / 2 + s.EA1 / s.l * (s.delta - q) ** 2 / 2
+        return U, s.eta1 / s.l * qd**2 / 2
+
+
+class Burgers(Law):
+    """Burgers: a Maxwell unit EA1–eta1 in series with a Kelvin–Voigt unit EA2 ∥ eta2.
+
+    q1 is the Maxwell dashpot's elongation and q2 the Kelvin–Voigt unit's,
+    so the spring EA1 stretches by Δ - q1 - q2.
+    """
+
+    name = "burgers"
+    title = "Burgers"
+    reference = "Burgers (1935); a four-parameter reading of belt rheology"
+    parameters = (_stiffness("EA1"), Parameter("eta1", "N s", "Maxwell dashpot per unit strain"),
+                  _stiffness("EA2"), Parameter("eta2", "N s", "Kelvin dashpot per unit strain"))
+    internal = ("q1", "q2")
+
+    @staticmethod
+    def energies(s):
+        (q1, q2), (q1d, q2d) = s.q, s.q_dot
+        U = s.EA1 / s.l * (s.delta - q1 - q2) ** 2 / 2 + s.EA2 / s.l * q2**2 / 2
+        D = s.eta1 / s.l * q1d**2 / 2 + s.eta2 / s.l * q2d**2 / 2
+        return U, D
+
+
+def prony(arms: int) -> type[Law]:
+    """Generalised Maxwell: an equilibrium spring EA_inf and ``arms`` Maxwell arms EA_k–eta_k."""
+    if not (isinstance(arms, int) and arms >= 1):
+        raise ValueError(f"prony: the number of Maxwell arms must be >= 1, got {arms!r}")
+
+    def energies(s):
+        U = s.EA_inf / s.l * s.delta**2 / 2
+        D = 0
+        for k in range(1, arms + 1):
+            q, qd = s.q[k - 1], s.q_dot[k - 1]
+            U += getattr(s, f"EA_{k}") / s.l * (s.delta - q) ** 2 / 2
+            D += getattr(s, f"eta_{k}") / s.l * qd**2 / 2
+        return U, D
+
+    params = [_stiffness("EA_inf", "equilibrium stiffness per unit strain")]
+    for k in range(1, arms + 1):
+        params += [_stiffness(f"EA_{k}", f"arm {k} stiffness per unit strain"),
+                   Parameter(f"eta_{k}", "N s", f"arm {k} viscous coefficient per unit strain")]
+    return type(f"Prony{arms}", (Law,), {
+        "name": "prony" if arms == 2 else f"prony{arms}",
+        "title": f"generalised Maxwell ({arms} arms)",
+        "reference": "Prony series; e.g. Tschoegl (1989)",
+        "parameters": tuple(params),
+        "internal": tuple(f"q_{k}" for k in range(1, arms + 1)),
+        "energies": staticmethod(energies),
+        "__doc__": prony.__doc__.replace("``arms``", str(arms)),
+    })
+
+
+Prony = prony(2)
+
+LAWS: dict[str, type[Law]] = {law.name: law for law in (Voigt, Maxwell, Nordell4, Zener, Burgers, Prony)}
 
 
 def get_law(name: str) -> type[Law]:
@@ -32,3 +163,19 @@ def get_law(name: str) -> type[Law]:
         return LAWS[name]
     except KeyError:
         raise KeyError(f"unknown law {name!r}; known: {', '.join(sorted(LAWS))}") from None
+
+
+def make_law(name: str, values: dict) -> Law:
+    """A law instance from config values.  ``prony`` takes lists ``EA`` and ``eta``
+    (one entry per arm) beside ``EA_inf``; the arm count follows from them."""
+    if name != "prony":
+        return get_law(name)(**values)
+    values = dict(values)
+    EA, eta = values.pop("EA", None), values.pop("eta", None)
+    if not isinstance(EA, list) or not EA:
+        raise ParameterError("prony", "EA", EA, "must be a non-empty list, one stiffness per arm")
+    if not isinstance(eta, list) or len(eta) != len(EA):
+        raise ParameterError("prony", "eta", eta, f"must be a list as long as EA ({len(EA)} arms)")
+    for k, (a, b) in enumerate(zip(EA, eta, strict=True), start=1):
+        values[f"EA_{k}"], values[f"eta_{k}"] = a, b
+    return (Prony if len(EA) == 2 else prony(len(EA)))(**values)

@@ -12,7 +12,7 @@ from rheology import Voigt
 
 def make_ring(n, takeup, rng, EA=2e8, eta=1e6):
     return Ring(law=Voigt(EA=EA, eta=eta), element_length=10.0,
-                node_mass=rng.uniform(100, 1000, n), pretension=np.zeros(n),
+                node_mass=rng.uniform(100, 1000, n), pretension=0.0,
                 takeup_node=takeup, takeup_mass=500.0 if takeup else 0.0, gravity=9.81)
 
 

@@ -18,10 +18,13 @@ def test_generated_matches_lambdify(name):
     args = [rng.normal(size=n), rng.normal(size=n) * 0.1,
             *(rng.normal(size=n) for _ in law.internal), *(rng.normal(size=n) for _ in law.internal),
             rng.uniform(1, 50, size=n), *(rng.uniform(1e5, 1e9, size=n) for _ in law.parameters)]
-    for field in ("tension", "tangents", "potential", "power"):
-        a = np.broadcast_arrays(*np.atleast_1d(getattr(gen, field)(*args)))
-        b = np.broadcast_arrays(*np.atleast_1d(getattr(ref, field)(*args)))
-        np.testing.assert_allclose(np.array(a, dtype=float), np.array(b, dtype=float), rtol=1e-12)
+    def values(result):
+        parts = result if isinstance(result, tuple) else (result,)
+        return np.array([np.broadcast_to(np.asarray(p, dtype=float), n) for p in parts])
+
+    for field in ("forces", "stiffness", "damping", "potential", "power"):
+        a, b = values(getattr(gen, field)(*args)), values(getattr(ref, field)(*args))
+        np.testing.assert_allclose(a, b, rtol=1e-12, atol=1e-12 * np.abs(b).max())
 
 
 @pytest.mark.parametrize("name", sorted(LAWS))

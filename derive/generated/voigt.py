@@ -11,18 +11,23 @@ import numpy  # noqa: F401  (used by printed functions such as numpy.tanh)
 LAW = "voigt"
 ENERGY_HASH = "15ae1f98d5d5ba33"
 ARGUMENTS = ('delta', 'delta_dot', 'l', 'EA', 'eta')
+INTERNAL = ()
 LINEAR = True
 
 
-def tension(delta, delta_dot, l, EA, eta):
-    """Element tension beyond pretension, N."""
-    return (EA*delta + delta_dot*eta)/l
+def forces(delta, delta_dot, l, EA, eta):
+    """f = dU/d(delta, q) + dD/d(delta_dot, q_dot): (tension N, internal residuals...)."""
+    return ((EA*delta + delta_dot*eta)/l,)
 
 
-def tangents(delta, delta_dot, l, EA, eta):
-    """Tangents of the tension: (d/d delta [N/m], d/d delta_dot [N s/m])."""
-    _x0 = l**(-1.0)
-    return (EA*_x0, _x0*eta)
+def stiffness(delta, delta_dot, l, EA, eta):
+    """df/d(delta, q), row-major."""
+    return (EA/l,)
+
+
+def damping(delta, delta_dot, l, EA, eta):
+    """df/d(delta_dot, q_dot), row-major."""
+    return (eta/l,)
 
 
 def potential(delta, delta_dot, l, EA, eta):

@@ -1,0 +1,62 @@
+"""Material functions of a law, derived from its element equations.
+
+With the internal equations condensed out, the law's tension per unit strain
+in the Laplace domain is E(s)·ε(s), E(s) = l·[K + sC]_ΔΔ - coupling·[K + sC]_qq⁻¹·coupling.
+For a nonlinear law the tangents at rest (Δ = 0) are used.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import sympy as sp
+
+from derive.symbolic import element_equations
+from rheology import Law
+
+s_, t_, w_ = sp.symbols("s t omega", positive=True)
+
+
+@dataclass(frozen=True)
+class MaterialFunctions:
+    modulus: sp.Expr  # E(s), N per unit strain
+    complex_modulus: sp.Expr  # E*(ω) = E(iω)
+    operator: tuple[sp.Poly, sp.Poly]  # (P, Q): P(d/dt) T = Q(d/dt) ε
+    relaxation: sp.Expr  # G(t), t > 0: tension for a unit strain step (an η·δ(t) term is left out)
+    creep: sp.Expr | None  # J(t): strain for a unit tension step, when closed form
+
+
+def modulus(law: type[Law]) -> sp.Expr:
+    eq = element_equations(law)
+    s = eq.symbols
+    rest = {c: 0 for c in (*eq.coords, *eq.rates)}
+    A = (eq.stiffness + s_ * eq.damping).subs(rest)
+    E = A[0, 0]
+    if A.shape[0] > 1:
+        E -= (A[0, 1:] * A[1:, 1:].inv() * A[1:, 0])[0, 0]
+    return sp.factor(sp.simplify(E * s.l))
+
+
+def _inverse_laplace(F: sp.Expr) -> sp.Expr:
+    return sp.simplify(sp.inverse_laplace_transform(sp.apart(sp.together(F), s_), s_, t_))
+
+
+def material_functions(law: type[Law], creep: bool = True) -> MaterialFunctions:
+    E = modulus(law)
+    num, den = sp.fraction(sp.together(E))
+    P, Q = sp.Poly(den, s_), sp.Poly(num, s_)
+    J = None
+    # Closed form when E's numerator splits into linear factors in s (real exponentials).
+    if creep and all(sp.degree(f, s_) <= 1 for f, _ in sp.factor_list(num, s_)[1]):
+        J = _inverse_laplace(1 / (s_ * E))
+    return MaterialFunctions(E, sp.simplify(E.subs(s_, sp.I * w_)), (P, Q),
+                             _inverse_laplace(E / s_), J)
+
+
+def operator_text(law: type[Law], latex: bool = False) -> str:
+    """The tension–strain ODE P(D)·T = Q(D)·ε with D = d/dt."""
+    P, Q = material_functions(law, creep=False).operator
+    D, T, eps = sp.symbols("D T varepsilon")
+    lhs, rhs = P.as_expr().subs(s_, D) * T, Q.as_expr().subs(s_, D) * eps
+    show = sp.latex if latex else sp.sstr
+    return f"{show(sp.collect(sp.expand(lhs), T))} = {show(sp.collect(sp.expand(rhs), eps))}"

@@ -1,0 +1,91 @@
+"""One rule for the parameters of every law on a conveyor calibrated with Kelvin–Voigt.
+
+The rule, so that law comparisons are fair and reproducible:
+
+1. ω1 is the first natural frequency of the loop: the undamped Voigt ring
+   (lumped masses, carriage included) with the drive node held.
+2. Where a law has a long-term (static) stiffness, it equals the Voigt EA.
+3. The law's loss modulus at ω1 equals the Voigt one, ω1·η.  Laws without a
+   static stiffness (Maxwell, Burgers) also match the storage modulus EA at ω1.
+4. The rest is fixed by placing relaxation times at ω1: a single Maxwell arm
+   has its loss peak at ω1 (τ = 1/ω1); Nordell's loss is split equally
+   between η1 and the arm; the two Prony arms sit at τ = 1/(3ω1) and 3/ω1 with
+   equal stiffness; Burgers' Kelvin unit has τ2 = 1/ω1 and EA2 = EA1.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+
+import numpy as np
+import scipy.linalg as sla
+import scipy.optimize as so
+import sympy as sp
+
+from derive.material import modulus, s_
+from experiments.errors import ConfigError
+from rheology import LAWS, Voigt, make_law
+
+
+def first_frequency(cfg) -> float:
+    """ω1 of the loop with the drive held, rad/s."""
+    from experiments.conveyor import build
+
+    ring = build(dataclasses.replace(cfg, belt={**cfg.belt, "law_object": Voigt(
+        EA=cfg.belt["law_object"].values["EA"], eta=0.0)})).ring
+    K = ring.tangents(0.0, np.zeros(ring.n_dof), np.zeros(ring.n_dof))[0].toarray()[1:, 1:]
+    M = ring.mass.toarray()[1:, 1:]
+    w2 = sla.eigh(K, M, eigvals_only=True, subset_by_index=[0, 0])[0]
+    return float(np.sqrt(w2))
+
+
+def complex_modulus(law, values: dict, omega: float) -> complex:
+    E = modulus(law)
+    syms = {str(x): x for x in E.free_symbols}
+    return complex(E.subs({syms[k]: v for k, v in values.items() if k in syms}).subs(s_, sp.I * omega))
+
+
+def parameters(name: str, EA: float, eta: float, omega: float) -> dict:
+    """Parameters of law ``name`` equivalent to Voigt (EA, eta) under the rule above."""
+    w, loss = omega, omega * eta
+    if name == "voigt":
+        return {"EA": EA, "eta": eta}
+    if name == "maxwell":
+        tau = EA / (w * loss)
+        k = EA * (1 + (w * tau) ** 2) / (w * tau) ** 2
+        return {"EA": k, "eta": k * tau}
+    if name == "zener":
+        return {"EA": EA, "EA1": 2 * loss, "eta1": 2 * eta}
+    if name == "nordell4":
+        return {"K1": EA, "eta1": eta / 2, "K2": loss, "eta2": eta}
+    if name == "prony":
+        taus = (1 / (3 * w), 3 / w)
+        arm = loss / sum(w * t / (1 + (w * t) ** 2) for t in taus) / 2
+        return {"EA_inf": EA, "EA": [arm, arm], "eta": [arm * t for t in taus]}
+    if name == "burgers":
+        target = complex(EA, loss)
+
+        def residual(logk):
+            k1, e1 = np.exp(logk)
+            vals = {"EA1": k1, "eta1": e1, "EA2": k1, "eta2": k1 / w}
+            return [np.log(abs(complex_modulus(LAWS["burgers"], vals, w) / target)),
+                    np.angle(complex_modulus(LAWS["burgers"], vals, w) / target)]
+
+        k1, e1 = np.exp(so.fsolve(residual, np.log([3 * EA, EA / (w * loss) * 3 * EA])))
+        return {"EA1": k1, "eta1": e1, "EA2": k1, "eta2": k1 / w}
+    raise KeyError(name)
+
+
+def convert(cfg, law: str):
+    """The config with its Voigt belt replaced by the equivalent ``law`` belt."""
+    file_law = cfg.belt["law_object"]
+    if file_law.name != "voigt":
+        raise ConfigError("command line", "--law", law,
+                          f"needs its own [belt.parameters]: equivalent parameters are derived from a "
+                          f"voigt belt, and this config's belt is {file_law.name!r}")
+    omega = first_frequency(cfg)
+    values = parameters(law, file_law.values["EA"], file_law.values["eta"], omega)
+    belt = {**cfg.belt, "law": law, "parameters": values, "law_object": make_law(law, values),
+            "equivalent_to": f"voigt EA={file_law.values['EA']:g} N, eta={file_law.values['eta']:g} N s "
+                             f"at omega1 = {omega:.6g} rad/s (experiments/equivalent.py)"}
+    return dataclasses.replace(cfg, belt=belt)
