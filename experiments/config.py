@@ -40,6 +40,10 @@ def choice(*options):
     return check
 
 
+def known_law(v):
+    return None if v in LAWS else "must be one of " + ", ".join(map(repr, LAWS))
+
+
 def even_elements(v):
     if isinstance(v, bool) or not isinstance(v, int):
         return "must be a whole number"
@@ -74,7 +78,7 @@ OPTIONAL = None  # default of an optional key
 SCHEMA: dict[str, dict[str, tuple[Any, Any]]] = {  # section -> key -> (check, default)
     "conveyor": {"length": (number(0), MISSING), "elements": (even_elements, MISSING),
                  "name": (text, "conveyor"), "gravity": (number(0), 9.81)},
-    "belt": {"law": (choice(*LAWS), MISSING), "mass": (number(0), MISSING),
+    "belt": {"law": (known_law, MISSING), "mass": (number(0), MISSING),
              "breaking_strength": (number(0), OPTIONAL), "parameters": (table, MISSING)},
     "carry": {"idlers": (number(0, strict=False), 0.0), "load": (number(0, strict=False), 0.0),
               "resistance": (number(0, strict=False), OPTIONAL),

@@ -60,7 +60,7 @@ def parameters(name: str, EA: float, eta: float, omega: float) -> dict:
         return {"K1": EA, "eta1": eta / 2, "K2": loss, "eta2": eta}
     if name == "prony":
         taus = (1 / (3 * w), 3 / w)
-        arm = loss / sum(w * t / (1 + (w * t) ** 2) for t in taus) / 2
+        arm = loss / sum(w * t / (1 + (w * t) ** 2) for t in taus)
         return {"EA_inf": EA, "EA": [arm, arm], "eta": [arm * t for t in taus]}
     if name == "burgers":
         target = complex(EA, loss)

@@ -5,7 +5,19 @@ Nothing here knows about conveyors or time stepping.
 
 from rheology.belts import SteelCordBelt
 from rheology.law import Law, LawSymbols, Parameter, ParameterError, energy_hash
-from rheology.laws import LAWS, Burgers, Maxwell, Nordell4, Prony, Voigt, Zener, get_law, make_law, prony
+from rheology.laws import (
+    LAWS,
+    Burgers,
+    Maxwell,
+    Nordell4,
+    Prony,
+    Voigt,
+    Zener,
+    get_law,
+    make_law,
+    prony,
+    register_law,
+)
 
 __all__ = [
     "LAWS",
@@ -22,6 +34,7 @@ __all__ = [
     "Zener",
     "make_law",
     "prony",
+    "register_law",
     "energy_hash",
     "get_law",
 ]

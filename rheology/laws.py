@@ -158,6 +158,12 @@ Prony = prony(2)
 LAWS: dict[str, type[Law]] = {law.name: law for law in (Voigt, Maxwell, Nordell4, Zener, Burgers, Prony)}
 
 
+def register_law(law: type[Law]) -> type[Law]:
+    """Make a user's law known by name to configs, runs and comparisons (usable as a decorator)."""
+    LAWS[law.name] = law
+    return law
+
+
 def get_law(name: str) -> type[Law]:
     try:
         return LAWS[name]
