@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import functools
+
 import sympy as sp
 
 from derive.material import material_functions, operator_text
@@ -26,6 +28,7 @@ def _rename(expr: sp.Expr, eqs, names: dict[int, str]) -> sp.Expr:
     return expr.subs(sub)
 
 
+@functools.cache
 def node_equations(law: type[Law]) -> dict[str, sp.Expr]:
     """The drive, interior, take-up and carriage rows, each as 'expr = 0'."""
     drive = ring_equations(law, 4)

@@ -7,6 +7,7 @@ For a nonlinear law the tangents at rest (Δ = 0) are used.
 
 from __future__ import annotations
 
+import functools
 from dataclasses import dataclass
 
 import sympy as sp
@@ -26,6 +27,7 @@ class MaterialFunctions:
     creep: sp.Expr | None  # J(t): strain for a unit tension step, when closed form
 
 
+@functools.cache
 def modulus(law: type[Law]) -> sp.Expr:
     eq = element_equations(law)
     s = eq.symbols
@@ -41,6 +43,7 @@ def _inverse_laplace(F: sp.Expr) -> sp.Expr:
     return sp.simplify(sp.inverse_laplace_transform(sp.apart(sp.together(F), s_), s_, t_))
 
 
+@functools.cache
 def material_functions(law: type[Law], creep: bool = True) -> MaterialFunctions:
     E = modulus(law)
     num, den = sp.fraction(sp.together(E))

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import functools
 from dataclasses import dataclass
 
 import sympy as sp
@@ -48,6 +49,7 @@ class ElementEquations:
         return not any(state & e.free_symbols for e in (*self.stiffness, *self.damping))
 
 
+@functools.cache
 def element_equations(law: type[Law]) -> ElementEquations:
     s, U, D = law.symbolic_energies()
     coords, rates = (s.delta, *s.q), (s.delta_dot, *s.q_dot)
