@@ -23,6 +23,19 @@ def _positive(kind):
     return parse
 
 
+def _settings(items: list[str] | None) -> dict:
+    out = {}
+    for item in items or []:
+        key, sep, value = item.partition("=")
+        try:
+            if not sep or not key:
+                raise ValueError
+            out[key.strip()] = float(value)
+        except ValueError:
+            raise ConfigError("command line", "--set", item, "must be KEY=NUMBER, e.g. beta=0.3") from None
+    return out
+
+
 def _out_file(path: str | None, force: bool, default: Path) -> Path:
     out = Path(path) if path else default
     if out.suffix != ".nc":
@@ -36,7 +49,7 @@ def cmd_run(args) -> int:
     from experiments import config, output, run, summary
 
     overrides = {"law": args.law, "integrator": args.integrator, "dt": args.dt,
-                 "t_end": args.t_end, "elements": args.elements}
+                 "t_end": args.t_end, "elements": args.elements, "set": _settings(args.set)}
     cfg = config.load(args.config, overrides)
     out = _out_file(args.out, args.force, DEFAULT_OUT / f"{cfg.conveyor['name'].lower()}.nc")
     ds = run.simulate(cfg, progress=None)
@@ -100,6 +113,8 @@ def parser() -> argparse.ArgumentParser:
     r.add_argument("--dt", type=_positive(float), help="time step, s")
     r.add_argument("--t-end", type=_positive(float), help="end time, s")
     r.add_argument("--elements", type=_positive(int), help="number of loop elements (even)")
+    r.add_argument("--set", action="append", metavar="KEY=VALUE",
+                   help="an integrator option, e.g. --set beta=0.3 (repeatable)")
     r.add_argument("--out", help="output file (.nc); default beltlab-out/<conveyor>.nc")
     r.add_argument("--force", action="store_true", help="overwrite an existing output file")
     r.set_defaults(func=cmd_run)

@@ -170,7 +170,8 @@ def _require(source, section, d, keys, why):
             raise ConfigError(source, f"{section}.{k}", MISSING, why)
 
 
-def validate(raw: dict, source: str, text: str = "", overrides: dict | None = None) -> Config:
+def validate(raw: dict, source: str, text: str = "", overrides: dict | None = None,
+             file_integrator: str | None = None) -> Config:
     for name in raw:
         if name not in SCHEMA:
             raise ConfigError(source, f"[{name}]", raw[name], _suggest(name, list(SCHEMA)))
@@ -204,16 +205,28 @@ def validate(raw: dict, source: str, text: str = "", overrides: dict | None = No
     else:
         _require(source, "takeup", takeup, ["tension"], "required for kind = 'fixed'")
         _forbid(source, "takeup", takeup, ["mass", "position"], "only for kind = 'gravity'")
-    name = raw.get("simulation", {}).get("integrator", SCHEMA["simulation"]["integrator"][1])
+    sim_raw = raw.get("simulation", {})
+    name = sim_raw.get("integrator", SCHEMA["simulation"]["integrator"][1])
     if (why := SCHEMA["simulation"]["integrator"][0](name)) is not None:
         raise ConfigError(source, "simulation.integrator", name, why)
-    stepper = integrators.REGISTRY[name]
-    sim = _section(raw, "simulation", source, extra_ok=sorted(stepper.options))
-    opts = {k: sim.pop(k) for k in list(sim) if k not in SCHEMA["simulation"]}
-    try:
-        stepper.validate(opts)
-    except integrators.OptionError as e:
-        raise ConfigError(source, f"simulation.{e.key}", e.value, e.allowed) from None
+    # Options: [simulation.<integrator>] tables, and plain keys for the file's own integrator.
+    file_name = file_integrator or name
+    tables = sorted(k for k in sim_raw if k in integrators.REGISTRY)
+    sim = _section(raw, "simulation", source,
+                   extra_ok=sorted(integrators.REGISTRY[file_name].options) + tables)
+    plain = {k: sim.pop(k) for k in list(sim) if k not in SCHEMA["simulation"] and k not in tables}
+    options = {k: sim.pop(k) for k in tables}
+    options[file_name] = {**plain, **options.get(file_name, {})}
+    for stepper_name, opts in options.items():
+        prefix = "simulation" if stepper_name == file_name and stepper_name not in tables else \
+            f"simulation.{stepper_name}"
+        if not isinstance(opts, dict):
+            raise ConfigError(source, prefix, opts, "must be a table of integrator options")
+        try:
+            integrators.REGISTRY[stepper_name].validate(opts)
+        except integrators.OptionError as e:
+            raise ConfigError(source, f"{prefix}.{e.key}", e.value, e.allowed) from None
+    opts = options.get(name, {})
     if sim["dt"] > sim["output_interval"]:
         raise ConfigError(source, "simulation.dt", sim["dt"],
                           f"must be <= output_interval = {sim['output_interval']:g} s")
@@ -239,14 +252,23 @@ def loads(text_: str, source: str = "<string>", overrides: dict | None = None) -
     law = overrides.pop("law", None)
     if law is not None and (why := SCHEMA["belt"]["law"][0](law)) is not None:
         raise ConfigError("command line", "--law", law, why)
+    file_integrator = raw.get("simulation", {}).get("integrator", "wilson") \
+        if isinstance(raw.get("simulation", {}), dict) else None
+    settings = overrides.pop("set", {}) or {}
     for flag, value in overrides.items():
         section, key = FLAGS.get(flag) or flag.split(".", 1)
         sec = raw.setdefault(section, {})
         if not isinstance(sec, dict):
             raise ConfigError(source, f"[{section}]", sec, "must be a table")
         sec[key] = value
+    if settings:  # --set key=value: options of the integrator that runs
+        chosen = raw.get("simulation", {}).get("integrator", "wilson")
+        if isinstance(chosen, str):
+            table = raw.setdefault("simulation", {}).setdefault(chosen, {})
+            if isinstance(table, dict):
+                table.update(settings)
     try:
-        cfg = validate(raw, source, text_, overrides)
+        cfg = validate(raw, source, text_, overrides, file_integrator)
     except ConfigError as e:
         for flag in overrides:
             if e.key == ".".join(FLAGS.get(flag) or [flag]):

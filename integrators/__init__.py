@@ -3,7 +3,7 @@
 Nothing here knows about belts or conveyors.
 """
 
-from integrators import wilson  # noqa: F401  (registers "wilson")
+from integrators import newmark, scipy_ivp, wilson  # noqa: F401  (they register themselves)
 from integrators.base import (
     REGISTRY,
     Integrator,

@@ -35,6 +35,7 @@ class State:
     v: np.ndarray
     a: np.ndarray
     iterations: int = 0  # Newton iterations of the step that produced this state
+    k: int = 0  # steps since init: t = t0 + k·dt exactly, with no accumulated rounding
 
 
 class IntegratorError(RuntimeError):
@@ -142,6 +143,7 @@ class Integrator:
         m = self.massive
         rhs = self.system.force(t0, x, v)[m] - (self.M @ a)[m]
         a[m] = spla.splu(self.M[m][:, m].tocsc()).solve(rhs)
+        self.t0 = float(t0)
         return State(float(t0), x, v, a)
 
     def step(self, s: State) -> State:
@@ -198,7 +200,11 @@ class Integrator:
         self._lu = spla.splu(J)
         self._fresh = True
 
-    def finish(self, s: State, t: float, x, v, a, iterations: int) -> State:
-        """Reset prescribed DOFs to their exact motion at ``t``."""
+    def next_time(self, s: State) -> float:
+        return self.t0 + (s.k + 1) * self.dt
+
+    def finish(self, s: State, x, v, a, iterations: int) -> State:
+        """The state one step on, with the prescribed DOFs reset to their exact motion."""
+        t = self.next_time(s)
         x[self.fixed], v[self.fixed], a[self.fixed] = self._motion(t)
-        return replace(s, t=t, x=x, v=v, a=a, iterations=iterations)
+        return replace(s, t=t, x=x, v=v, a=a, iterations=iterations, k=s.k + 1)

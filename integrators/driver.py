@@ -2,19 +2,11 @@
 
 from __future__ import annotations
 
-import math
 from collections.abc import Callable
 
 import numpy as np
 
 from integrators.base import Integrator, IntegratorError, State, describe
-
-
-def steps_between(t0: float, t_end: float, dt: float) -> int:
-    n = round((t_end - t0) / dt)
-    if n < 1 or not math.isclose(n * dt, t_end - t0, rel_tol=1e-9, abs_tol=1e-12):
-        raise IntegratorError(f"t_end - t0 = {t_end - t0} is not a whole number of steps dt = {dt}")
-    return n
 
 
 def integrate(stepper: Integrator, state: State, n_steps: int, every: int,
@@ -26,6 +18,9 @@ def integrate(stepper: Integrator, state: State, n_steps: int, every: int,
     """
     from tqdm import tqdm
 
+    if hasattr(stepper, "solve"):  # adaptive: it visits the output times itself
+        times = state.t + stepper.dt * every * np.arange(n_steps // every + 1)  # as the fixed steps
+        return stepper.solve(state, times, observe)
     observe(0, state)
     with tqdm(total=n_steps, disable=None if progress is None else not progress, unit="step",
               mininterval=0.5, leave=False) as bar:

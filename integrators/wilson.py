@@ -36,10 +36,10 @@ class Wilson(Integrator):
         xs = s.x + tau * s.v + tau**2 / 2 * s.a  # predictor: constant acceleration
         if len(self.fixed):
             # Prescribed DOFs: acceleration extrapolated linearly, as Wilson-θ treats loads.
-            ap = s.a[self.fixed] + th * (self._motion(s.t + dt)[2] - s.a[self.fixed])
+            ap = s.a[self.fixed] + th * (self._motion(self.next_time(s))[2] - s.a[self.fixed])
             xs[self.fixed] = s.x[self.fixed] + (ap - alpha[self.fixed]) / a0
         xs, _, as_, it = self.solve_stage(s.t + tau, s.x, xs, nu, alpha, a1, a0)
         a = s.a + (as_ - s.a) / th
         v = s.v + dt / 2 * (a + s.a)
         x = s.x + dt * s.v + dt**2 / 6 * (a + 2 * s.a)
-        return self.finish(s, s.t + dt, x, v, a, it)
+        return self.finish(s, x, v, a, it)

@@ -1,0 +1,104 @@
+"""The Newmark family as one generalised-α scheme; each method supplies its coefficients.
+
+Residual at the stage: M·a_{n+1-αm} = F(t_{n+1-αf}, x_{n+1-αf}, v_{n+1-αf}), with
+y_{n+1-α} = (1-α)·y_{n+1} + α·y_n and the Newmark updates
+x_{n+1} = x_n + Δt·v_n + Δt²·((½-β)·a_n + β·a_{n+1}),  v_{n+1} = v_n + Δt·((1-γ)·a_n + γ·a_{n+1}).
+The unknown is the stage displacement x* = x_{n+1-αf}.  Massless internal
+coordinates are integrated by the same velocity update (for γ = ½: the
+trapezoidal rule on their first-order equations).
+"""
+
+from __future__ import annotations
+
+from integrators.base import Integrator, OptionError, State, register
+
+
+class GeneralizedAlphaFamily(Integrator):
+    """Base of the family: subclasses return (alpha_m, alpha_f, beta, gamma) from their options."""
+
+    def coefficients(self) -> tuple[float, float, float, float]:
+        raise NotImplementedError
+
+    def step(self, s: State) -> State:
+        am, af, beta, gamma = self.coefficients()
+        dt = self.dt
+        t1 = self.next_time(s)
+        # x_{n+1} as a function of x*: x1 = (x* - af x_n) / (1 - af); evaluate the maps at x* = x_n.
+        a1_0 = (-dt * s.v - dt**2 * (0.5 - beta) * s.a) / (beta * dt**2)
+        v1_0 = s.v + dt * ((1 - gamma) * s.a + gamma * a1_0)
+        nu = (1 - af) * v1_0 + af * s.v
+        alpha = (1 - am) * a1_0 + am * s.a
+        cv = gamma / (beta * dt)
+        ca = (1 - am) / (beta * dt**2 * (1 - af))
+        xs = s.x + (1 - af) * dt * s.v  # predictor
+        if len(self.fixed):
+            xs[self.fixed] = (1 - af) * self._motion(t1)[0] + af * s.x[self.fixed]
+        xs, _, _, it = self.solve_stage(s.t + (1 - af) * dt, s.x, xs, nu, alpha, cv, ca)
+        x1 = (xs - af * s.x) / (1 - af)
+        a1 = (x1 - s.x - dt * s.v - dt**2 * (0.5 - beta) * s.a) / (beta * dt**2)
+        v1 = s.v + dt * ((1 - gamma) * s.a + gamma * a1)
+        return self.finish(s, x1, v1, a1, it)
+
+
+@register
+class Newmark(GeneralizedAlphaFamily):
+    """Newmark-β; the default is the average-acceleration (trapezoidal) rule."""
+
+    name = "newmark"
+    options = {**Integrator.options, "beta": 0.25, "gamma": 0.5}
+
+    @classmethod
+    def check_options(cls, opts):
+        super().check_options(opts)
+        if not 0 < opts["beta"] <= 0.5:
+            raise OptionError("beta", opts["beta"], "must be in (0, 0.5]")
+        if not 0.5 <= opts["gamma"] <= 1:
+            raise OptionError("gamma", opts["gamma"], "must be in [0.5, 1] (below 0.5 it is unstable)")
+
+    def coefficients(self):
+        return 0.0, 0.0, self.opts["beta"], self.opts["gamma"]
+
+
+@register
+class NewmarkLinear(Newmark):
+    """Newmark with linear acceleration (β = 1/6): conditionally stable, Δt·ω < 2√3."""
+
+    name = "newmark-linear"
+    options = {**Integrator.options, "beta": 1 / 6, "gamma": 0.5}
+
+
+@register
+class HHT(GeneralizedAlphaFamily):
+    """Hilber–Hughes–Taylor α (α ∈ [-1/3, 0]): numerical damping of the high modes."""
+
+    name = "hht"
+    options = {**Integrator.options, "alpha": -0.05}
+
+    @classmethod
+    def check_options(cls, opts):
+        super().check_options(opts)
+        if not -1 / 3 <= opts["alpha"] <= 0:
+            raise OptionError("alpha", opts["alpha"], "must be in [-1/3, 0]")
+
+    def coefficients(self):
+        a = self.opts["alpha"]
+        return 0.0, -a, (1 - a) ** 2 / 4, 0.5 - a
+
+
+@register
+class GeneralizedAlpha(GeneralizedAlphaFamily):
+    """Chung–Hulbert generalised-α, set by the spectral radius at infinity ρ∞ ∈ [0, 1]."""
+
+    name = "generalized-alpha"
+    options = {**Integrator.options, "rho_inf": 0.8}
+
+    @classmethod
+    def check_options(cls, opts):
+        super().check_options(opts)
+        if not 0 <= opts["rho_inf"] <= 1:
+            raise OptionError("rho_inf", opts["rho_inf"], "must be in [0, 1]")
+
+    def coefficients(self):
+        r = self.opts["rho_inf"]
+        am, af = (2 * r - 1) / (r + 1), r / (r + 1)
+        return am, af, (1 - am + af) ** 2 / 4, 0.5 - am + af
