@@ -75,6 +75,19 @@ def cmd_reproduce(args) -> int:
     return 0
 
 
+def cmd_crosscheck(args) -> int:
+    from experiments import config, crosscheck, figures, output
+
+    overrides = {"elements": args.elements, "t_end": args.t_end}
+    cfg = config.load(args.config, overrides)
+    outdir = Path(args.out)
+    cc = crosscheck.crosscheck(cfg)
+    print(crosscheck.report(cc))
+    for f in [output.write_netcdf(cc, outdir / "crosscheck.nc"), *figures.crosscheck_figures(cc, outdir)]:
+        print(f"wrote {f}")
+    return 0
+
+
 def cmd_derive(args) -> int:
     from derive import build
 
@@ -122,6 +135,13 @@ def parser() -> argparse.ArgumentParser:
     rp = sub.add_parser("reproduce", help="run the DT1307 default and write the paper's Figs. 4-7")
     rp.add_argument("--out", default=str(DEFAULT_OUT), help="output folder (default ./beltlab-out)")
     rp.set_defaults(func=cmd_reproduce)
+
+    c = sub.add_parser("crosscheck", help="every integrator on one problem: orders, agreement, energy")
+    c.add_argument("config", nargs="?", help="TOML config (default: the embedded DT1307, coarsened)")
+    c.add_argument("--elements", type=_positive(int), default=80, help="loop elements (default 80)")
+    c.add_argument("--t-end", type=_positive(float), default=20.0, help="end time, s (default 20)")
+    c.add_argument("--out", default=str(DEFAULT_OUT / "crosscheck"), help="output folder")
+    c.set_defaults(func=cmd_crosscheck)
 
     d = sub.add_parser("derive", help="regenerate derive/generated/ and docs/equations.md")
     d.add_argument("--check", action="store_true", help="exit 1 if generated code is stale")

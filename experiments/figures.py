@@ -12,6 +12,7 @@ import matplotlib
 
 matplotlib.use("Agg")
 import matplotlib.pyplot as plt  # noqa: E402
+import matplotlib.ticker  # noqa: E402
 import xarray as xr  # noqa: E402
 
 from experiments.conveyor import units  # noqa: E402
@@ -61,3 +62,44 @@ def unit_histories(ds: xr.Dataset, variable: str, ylabel: str, scale: float, uni
 def paper_figures(ds: xr.Dataset, outdir: str | Path) -> list[Path]:
     outdir = Path(outdir)
     return [save(unit_histories(ds, *spec), outdir / f"{stem}.png") for stem, spec in PAPER.items()]
+
+
+GREYS = ("0.0", "0.25", "0.45", "0.6", "0.75")
+MARKERS = ("o", "s", "^", "v", "D", "x", "+", "*")
+DASHES = ("-", "--", ":", "-.", (0, (5, 1, 1, 1)), (0, (3, 1)), (0, (1, 2)), (0, (6, 2)))
+
+
+def convergence(cc: xr.Dataset):
+    with plt.rc_context(STYLE):
+        fig, ax = plt.subplots(figsize=COLUMN, layout="constrained")
+        dt = cc.dt.values
+        for k, name in enumerate(cc.fixed.values):
+            ax.loglog(dt, cc.error.sel(fixed=name), marker=MARKERS[k], ms=3, ls=DASHES[k],
+                      color=GREYS[k % len(GREYS)], label=f"{name} ({float(cc.observed_order[k]):.2f})")
+        e0 = float(cc.error.max())
+        ax.loglog(dt, e0 * (dt / dt[0]) ** 2, color="0.8", lw=2, zorder=0, label="slope 2")
+        ax.xaxis.set_minor_formatter(matplotlib.ticker.NullFormatter())
+        ax.set_xticks(dt, [f"{d:g}" for d in dt])
+        ax.set_xlabel("Time step Δt (s)")
+        ax.set_ylabel("Relative error of tight-side tension")
+        ax.legend(frameon=False, fontsize=6)
+    return fig
+
+
+def overlay(cc: xr.Dataset):
+    with plt.rc_context(STYLE):
+        fig, ax = plt.subplots(figsize=COLUMN, layout="constrained")
+        ax.plot(cc.time, cc.reference_tension / 1e3, color="0.85", lw=3, label="Radau reference")
+        for k, name in enumerate(cc.integrator.values):
+            ax.plot(cc.time, cc.tight_tension.sel(integrator=name) / 1e3, ls=DASHES[k],
+                    color=GREYS[k % len(GREYS)], lw=0.8, label=name)
+        ax.set_xlabel("Time (s)")
+        ax.set_ylabel("Tight-side tension (kN)")
+        ax.legend(frameon=False, fontsize=6, ncol=2)
+    return fig
+
+
+def crosscheck_figures(cc: xr.Dataset, outdir: str | Path) -> list[Path]:
+    outdir = Path(outdir)
+    return [save(convergence(cc), outdir / "convergence.png"),
+            save(overlay(cc), outdir / "tension_overlay.png")]
