@@ -88,6 +88,45 @@ def cmd_crosscheck(args) -> int:
     return 0
 
 
+def cmd_compare(args) -> int:
+    from experiments import compare, figures, output
+
+    laws = compare.parse_list("--laws", args.laws, compare.KNOWN_LAWS, ("voigt", "maxwell", "nordell4"))
+    ints = compare.parse_list("--integrators", args.integrators, compare.KNOWN_INTEGRATORS,
+                              ("wilson", "newmark", "bdf"))
+    from experiments.config import PROFILES
+    profiles = compare.parse_list("--profiles", args.profiles, PROFILES, ()) or None
+    overrides = {"dt": args.dt, "t_end": args.t_end, "elements": args.elements}
+    outdir = Path(args.out)
+    ds = compare.compare(args.config, laws, ints, profiles, overrides)
+    files = [output.write_netcdf(ds, outdir / "compare.nc"),
+             output.write_text(outdir / "summary.csv", compare.csv(ds)) or outdir / "summary.csv",
+             output.write_text(outdir / "summary.md", compare.markdown(ds)) or outdir / "summary.md"]
+    files += figures.comparison_figures(ds, outdir)
+    print(compare.markdown(ds))
+    print("\n".join(f"wrote {f}" for f in files))
+    return 0
+
+
+def cmd_figures(args) -> int:
+    import xarray as xr
+
+    from experiments import figures
+
+    try:
+        ds = xr.open_dataset(args.file)
+    except (OSError, ValueError) as e:
+        raise ConfigError("command line", "FILE", args.file, f"is not a readable netCDF file ({e})") from None
+    outdir = Path(args.out)
+    if "law" in ds.dims:
+        files = figures.comparison_figures(ds, outdir)
+    else:
+        files = figures.paper_figures(ds, outdir) + figures.save_both(figures.space_time(ds),
+                                                                      outdir / "space_time_tension")
+    print("\n".join(f"wrote {f}" for f in files))
+    return 0
+
+
 def cmd_derive(args) -> int:
     from derive import build
 
@@ -142,6 +181,22 @@ def parser() -> argparse.ArgumentParser:
     c.add_argument("--t-end", type=_positive(float), default=20.0, help="end time, s (default 20)")
     c.add_argument("--out", default=str(DEFAULT_OUT / "crosscheck"), help="output folder")
     c.set_defaults(func=cmd_crosscheck)
+
+    m = sub.add_parser("compare", help="law x integrator (x profile) matrix on one conveyor")
+    m.add_argument("config", nargs="?", help="TOML config (default: the embedded DT1307)")
+    m.add_argument("--laws", help="comma-separated laws (default voigt,maxwell,nordell4)")
+    m.add_argument("--integrators", help="comma-separated integrators (default wilson,newmark,bdf)")
+    m.add_argument("--profiles", help="comma-separated start profiles to sweep (default: the config's)")
+    m.add_argument("--dt", type=_positive(float), help="time step, s")
+    m.add_argument("--t-end", type=_positive(float), help="end time, s")
+    m.add_argument("--elements", type=_positive(int), help="number of loop elements (even)")
+    m.add_argument("--out", default=str(DEFAULT_OUT / "compare"), help="output folder")
+    m.set_defaults(func=cmd_compare)
+
+    f = sub.add_parser("figures", help="journal figures from a run or compare netCDF file")
+    f.add_argument("file", metavar="FILE.nc")
+    f.add_argument("--out", default=str(DEFAULT_OUT / "figures"), help="output folder")
+    f.set_defaults(func=cmd_figures)
 
     d = sub.add_parser("derive", help="regenerate derive/generated/ and docs/equations.md")
     d.add_argument("--check", action="store_true", help="exit 1 if generated code is stale")

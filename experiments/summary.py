@@ -2,33 +2,54 @@
 
 from __future__ import annotations
 
-import numpy as np
 import xarray as xr
 
 STEADY_WINDOW = 10.0  # s: steady tension is the mean over the last this-many seconds
 
 
-def summarize(ds: xr.Dataset) -> dict[str, float]:
-    tight = ds.tension.isel(element=int(ds.attrs["tight_element"]))
+def summary_dataset(ds: xr.Dataset) -> xr.Dataset:
+    """Design numbers of one run or of a comparison (any leading dims: law, integrator, ...).
+
+    peak_tension is the largest tension anywhere at any time, with its time and
+    place; steady_tension is the tight side's mean over the last STEADY_WINDOW s.
+    """
+    T = ds.tension
+    stacked = T.stack(point=("time", "element"))
+    at = stacked.argmax("point")
+    peak = stacked.isel(point=at)
     t = ds.time.values
-    k = int(np.argmax(tight.values))
     window = min(STEADY_WINDOW, (t[-1] - t[0]) / 2)
-    steady = float(tight.where(ds.time >= t[-1] - window, drop=True).mean())
-    peak = float(tight.values[k])
-    mean_speed = ds.velocity.mean("node").values
-    reached = np.flatnonzero(mean_speed >= 0.99 * ds.attrs["design_speed"])
+    tight = T.isel(element=int(ds.attrs["tight_element"]))
+    steady = tight.where(ds.time >= t[-1] - window).mean("time")
+    speed = ds.velocity.mean("node") >= 0.99 * ds.attrs["design_speed"]
+    reached = ds.time.where(speed).min("time")
+    def peak_coords(da):
+        return {k: v for k, v in da.coords.items() if k in da.dims}
+
+    peak = peak.drop_vars([c for c in peak.coords if c not in peak.dims and c not in ("time", "element")])
     out = {
-        "peak_tension": peak,
-        "peak_time": float(t[k]),
-        "steady_tension": steady,
-        "overshoot": peak / steady,
-        "time_to_99pct_speed": float(t[reached[0]]) if len(reached) else float("nan"),
-        "min_tension": float(ds.tension.min()),
+        "peak_tension": (peak.drop_vars(["point", "time", "element"], errors="ignore"), "N",
+                         "largest tension anywhere during the run"),
+        "peak_tension_time": (xr.DataArray(peak["time"].values, coords=peak_coords(peak), dims=peak.dims), "s",
+                              "time of the largest tension"),
+        "peak_tension_s": (xr.DataArray(ds.s_element.values[peak["element"].values], coords=peak_coords(peak),
+                                        dims=peak.dims), "m", "loop position of the largest tension"),
+        "steady_tension": (steady, "N", f"tight-side tension, mean of the last {window:g} s"),
+        "time_to_99pct_speed": (reached, "s", "time the mean belt speed first reaches 99 % of design"),
+        "min_tension": (T.min(("time", "element")), "N", "lowest tension anywhere during the run"),
     }
+    out["overshoot"] = (out["peak_tension"][0] / steady, "1", "peak tension / steady tension")
     if "breaking_strength" in ds.attrs:
-        out["safety_factor_dynamic"] = ds.attrs["breaking_strength"] / peak
-        out["safety_factor_static"] = ds.attrs["breaking_strength"] / steady
-    return out
+        bs = ds.attrs["breaking_strength"]
+        out["safety_factor_dynamic"] = (bs / out["peak_tension"][0], "1", "breaking strength / peak")
+        out["safety_factor_static"] = (bs / steady, "1", "breaking strength / steady tension")
+    return xr.Dataset({k: xr.DataArray(v).reset_coords(drop=True).assign_attrs(units=u, long_name=n)
+                       for k, (v, u, n) in out.items()})
+
+
+def summarize(ds: xr.Dataset) -> dict[str, float]:
+    """The design numbers of a single run, as floats."""
+    return {k: float(v) for k, v in summary_dataset(ds).data_vars.items()}
 
 
 def format_summary(ds: xr.Dataset, s: dict[str, float] | None = None) -> str:
@@ -36,7 +57,8 @@ def format_summary(ds: xr.Dataset, s: dict[str, float] | None = None) -> str:
     lines = [
         f"{ds.attrs['conveyor']}: law {ds.attrs['law']}, integrator {ds.attrs['integrator']}, "
         f"dt {ds.attrs['dt']:g} s, {ds.attrs['elements']} elements",
-        f"  peak tight-side tension   {s['peak_tension'] / 1e3:9.2f} kN at t = {s['peak_time']:.1f} s",
+        f"  peak tension              {s['peak_tension'] / 1e3:9.2f} kN at t = {s['peak_tension_time']:.1f} s, "
+        f"s = {s['peak_tension_s']:.0f} m",
         f"  steady tight-side tension {s['steady_tension'] / 1e3:9.2f} kN (mean of the last "
         f"{min(STEADY_WINDOW, float(ds.time[-1]) / 2):g} s)",
         f"  peak / steady             {s['overshoot']:9.3f}",

@@ -19,7 +19,7 @@ def integrate(stepper: Integrator, state: State, n_steps: int, every: int,
     from tqdm import tqdm
 
     if hasattr(stepper, "solve"):  # adaptive: it visits the output times itself
-        times = state.t + stepper.dt * every * np.arange(n_steps // every + 1)  # as the fixed steps
+        times = state.t + stepper.dt * (every * np.arange(n_steps // every + 1))  # = fixed-step times
         return stepper.solve(state, times, observe)
     observe(0, state)
     with tqdm(total=n_steps, disable=None if progress is None else not progress, unit="step",

@@ -49,19 +49,25 @@ class ScipyIVP(Integrator):
         return x, v, a
 
     def _rates(self, t, x, v):
-        """Massless rates from F_q(x, v) = 0 (Newton on the damping block)."""
+        """Massless rates from F_q(x, v) = 0: Newton on the damping block, whose
+        factorisation is kept while corrections shrink fast (it is constant for
+        a dissipation quadratic in the rates)."""
         q = self.q
+        if len(q) == 0:
+            return
+        last = np.inf
         for _ in range(int(self.opts["newton_max_iter"])):
-            if len(q) == 0:
-                return
             Fq = self.system.force(t, x, v)[q]
-            if self._rates_lu is None or not self.system.linear:
+            size = np.max(np.abs(Fq))
+            if self._rates_lu is None or size > 0.1 * last:
                 C = sps.csr_matrix(self.system.tangents(t, x, v)[1])[q][:, q].tocsc()
                 self._rates_lu = spla.splu(C)
             dv = self._rates_lu.solve(Fq)
             v[q] += dv
             if np.max(np.abs(dv)) <= self.opts["newton_rtol"] * np.max(np.abs(v[q])) + 1e-300:
                 return
+            last = size
+        raise IntegratorError(f"{self.name}: internal rates did not converge at t = {t:.6g} s")
 
     def full_state(self, t, y):
         x, v, a = self._unpack(t, y)

@@ -1,0 +1,75 @@
+"""`beltlab compare`: dims, units, the summary recomputed from the stored histories, figures."""
+
+import numpy as np
+import pytest
+import xarray as xr
+from PIL import Image
+
+from experiments.cli import main
+
+
+@pytest.fixture(scope="module")
+def compared(tmp_path_factory):
+    from tests.conftest import small_config
+    out = tmp_path_factory.mktemp("compare")
+    cfg = out / "small.toml"
+    cfg.write_text(small_config(t_end=8.0))
+    assert main(["compare", str(cfg), "--laws", "voigt,maxwell,nordell4", "--integrators",
+                 "wilson,newmark,bdf", "--out", str(out)]) == 0
+    return out
+
+
+def test_dataset_dims_units_and_summary(compared):
+    ds = xr.open_dataset(compared / "compare.nc")
+    assert ds.tension.dims == ("law", "integrator", "time", "element")
+    assert list(ds.law.values) == ["voigt", "maxwell", "nordell4"]
+    for name in [*ds.data_vars, *ds.coords]:
+        assert ds[name].attrs.get("units") and ds[name].attrs.get("long_name"), name
+    # summary against a recomputation from the stored histories
+    for law in ds.law.values:
+        for integ in ds.integrator.values:
+            T = ds.tension.sel(law=law, integrator=integ).values
+            t, e = np.unravel_index(np.argmax(T), T.shape)
+            d = ds.sel(law=law, integrator=integ)
+            assert float(d.peak_tension) == T.max()
+            assert float(d.peak_tension_time) == float(ds.time[t])
+            assert float(d.peak_tension_s) == float(ds.s_element[e])
+            steady = T[ds.time.values >= ds.time.values[-1] - 4.0, -1].mean()
+            assert float(d.steady_tension) == pytest.approx(steady, rel=1e-12)
+            assert float(d.overshoot) == pytest.approx(T.max() / steady)
+    assert "law_parameters_maxwell" in ds.attrs and "versions" in ds.attrs and "config" in ds.attrs
+
+
+def test_integrator_spread_per_law_is_small(compared):
+    ds = xr.open_dataset(compared / "compare.nc")
+    p = ds.peak_tension
+    spread = (p.max("integrator") - p.min("integrator")) / p.mean("integrator")
+    assert (spread < 0.005).all(), spread.values
+
+
+def test_tables_and_figures(compared):
+    csv = (compared / "summary.csv").read_text().splitlines()
+    assert len(csv) == 1 + 9 and csv[0].startswith("law,integrator")
+    assert "spread across integrators" in (compared / "summary.md").read_text()
+    pngs = sorted(compared.glob("*.png"))
+    assert len(pngs) >= 6
+    for png in pngs:
+        with Image.open(png) as im:
+            assert im.size[0] >= 900 and im.size[1] >= 500, png
+            assert len(set(im.convert("L").getdata())) > 10, png  # not blank
+        assert png.with_suffix(".pdf").stat().st_size > 0
+
+
+def test_unknown_law_lists_the_known(capsys, tmp_path):
+    assert main(["compare", "--laws", "voigt,hooke", "--out", str(tmp_path)]) == 2
+    err = capsys.readouterr().err
+    assert "--laws" in err and "maxwell" in err and not list(tmp_path.iterdir())
+
+
+def test_figures_command_on_a_run(tmp_path, write_config):
+    path = write_config(t_end=2.0)
+    nc = tmp_path / "run.nc"
+    assert main(["run", str(path), "--out", str(nc)]) == 0
+    assert main(["figures", str(nc), "--out", str(tmp_path / "fig")]) == 0
+    assert (tmp_path / "fig" / "space_time_tension.pdf").exists()
+    assert main(["figures", str(tmp_path / "missing.nc")]) == 2
