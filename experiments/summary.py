@@ -23,17 +23,18 @@ def summary_dataset(ds: xr.Dataset) -> xr.Dataset:
     steady = tight.where(ds.time >= t[-1] - window).mean("time")
     speed = ds.velocity.mean("node") >= 0.99 * ds.attrs["design_speed"]
     reached = ds.time.where(speed).min("time")
-    def peak_coords(da):
-        return {k: v for k, v in da.coords.items() if k in da.dims}
+    def like_peak(values):
+        return xr.DataArray(values, coords={k: v for k, v in peak.coords.items() if k in peak.dims},
+                            dims=peak.dims)
 
     peak = peak.drop_vars([c for c in peak.coords if c not in peak.dims and c not in ("time", "element")])
     out = {
         "peak_tension": (peak.drop_vars(["point", "time", "element"], errors="ignore"), "N",
                          "largest tension anywhere during the run"),
-        "peak_tension_time": (xr.DataArray(peak["time"].values, coords=peak_coords(peak), dims=peak.dims), "s",
+        "peak_tension_time": (like_peak(peak["time"].values), "s",
                               "time of the largest tension"),
-        "peak_tension_s": (xr.DataArray(ds.s_element.values[peak["element"].values], coords=peak_coords(peak),
-                                        dims=peak.dims), "m", "loop position of the largest tension"),
+        "peak_tension_s": (like_peak(ds.s_element.values[peak["element"].values]), "m",
+                           "loop position of the largest tension"),
         "steady_tension": (steady, "N", f"tight-side tension, mean of the last {window:g} s"),
         "time_to_99pct_speed": (reached, "s", "time the mean belt speed first reaches 99 % of design"),
         "min_tension": (T.min(("time", "element")), "N", "lowest tension anywhere during the run"),
@@ -57,8 +58,8 @@ def format_summary(ds: xr.Dataset, s: dict[str, float] | None = None) -> str:
     lines = [
         f"{ds.attrs['conveyor']}: law {ds.attrs['law']}, integrator {ds.attrs['integrator']}, "
         f"dt {ds.attrs['dt']:g} s, {ds.attrs['elements']} elements",
-        f"  peak tension              {s['peak_tension'] / 1e3:9.2f} kN at t = {s['peak_tension_time']:.1f} s, "
-        f"s = {s['peak_tension_s']:.0f} m",
+        f"  peak tension              {s['peak_tension'] / 1e3:9.2f} kN at t = "
+        f"{s['peak_tension_time']:.1f} s, s = {s['peak_tension_s']:.0f} m",
         f"  steady tight-side tension {s['steady_tension'] / 1e3:9.2f} kN (mean of the last "
         f"{min(STEADY_WINDOW, float(ds.time[-1]) / 2):g} s)",
         f"  peak / steady             {s['overshoot']:9.3f}",
