@@ -105,3 +105,33 @@ def test_cli_process_exit_code(tmp_path):
     assert p.returncode == 2
     assert p.stderr.strip().count("\n") == 0 and "belt.mass = -40.0" in p.stderr
     assert "Traceback" not in p.stderr
+
+
+MORE_BAD = [
+    ("elements not whole", ("elements = 20", "elements = 20.5"), "conveyor.elements"),
+    ("negative friction", ("friction = 0.025", "friction = -0.1"), "carry.friction"),
+    ("negative idlers", ("idlers = 20.0", "idlers = -2.0"), "carry.idlers"),
+    ("negative inertia", ("inertia = 2000.0", "inertia = -1.0"), "drive.inertia"),
+    ("output interval above t_end", ("output_interval = 0.1", "output_interval = 50.0"),
+     "simulation.output_interval"),
+    ("unknown takeup kind", ('kind = "gravity"', 'kind = "screw"'), "takeup.kind"),
+    ("gravity takeup without mass", ("mass = 8000.0\n", ""), "takeup.mass"),
+    ("negative v_eps", ("dt = 0.01", "dt = 0.01\nv_eps = -1.0"), "simulation.v_eps"),
+    ("boolean for a number", ("speed = 4.0", "speed = true"), "drive.speed"),
+    ("unknown drive mode", ("speed = 4.0", 'speed = 4.0\nmode = "torque"'), "drive.mode"),
+]
+
+
+@pytest.mark.parametrize("name,change,key", MORE_BAD, ids=[b[0] for b in MORE_BAD])
+def test_more_bad_configs(tmp_path, capsys, name, change, key):
+    test_bad_config(tmp_path, capsys, name, change, key)
+
+
+def test_table_has_at_least_30_distinct_cases():
+    messages = set()
+    for _, (old, new), _ in BAD + MORE_BAD:
+        assert old in BASE, old
+        with pytest.raises(ConfigError) as e:
+            config.loads(BASE.replace(old, new, 1))
+        messages.add(str(e.value))
+    assert len(BAD + MORE_BAD) >= 30 and len(messages) == len(BAD + MORE_BAD)

@@ -1,0 +1,99 @@
+"""Reproducible outputs, atomic writes under a kill, and a fuzzed config loader."""
+
+import os
+import signal
+import subprocess
+import sys
+import time
+
+import numpy as np
+import pytest
+import xarray as xr
+from hypothesis import HealthCheck, given, settings
+from hypothesis import strategies as st
+
+from experiments import config
+from experiments.cli import main
+from experiments.errors import ConfigError
+from experiments.output import CREATED
+from tests.conftest import small_config
+
+BASE = small_config()
+
+
+def test_same_config_gives_bit_identical_data(tmp_path, write_config):
+    path = write_config(t_end=3.0)
+    a, b = tmp_path / "a.nc", tmp_path / "b.nc"
+    assert main(["run", str(path), "--out", str(a)]) == 0
+    assert main(["run", str(path), "--out", str(b)]) == 0
+    da, db = xr.open_dataset(a), xr.open_dataset(b)
+    for name in da.data_vars:
+        assert np.array_equal(da[name].values, db[name].values), name
+    differing = {k for k in da.attrs if da.attrs[k] != db.attrs.get(k)}
+    assert differing <= {CREATED}
+
+
+WRITER = """
+import sys, numpy as np, xarray as xr
+from experiments.output import write_netcdf
+ds = xr.Dataset({"x": (("a", "b"), np.random.default_rng(0).normal(size=(3000, 3000)))})
+print("ready", flush=True)
+write_netcdf(ds, sys.argv[1])
+"""
+
+
+@pytest.mark.parametrize("sig", [signal.SIGKILL, signal.SIGTERM])
+def test_kill_during_write_leaves_old_file_untouched(tmp_path, sig):
+    target = tmp_path / "out.nc"
+    target.write_bytes(b"older")
+    p = subprocess.Popen([sys.executable, "-c", WRITER, str(target)], stdout=subprocess.PIPE, text=True)
+    assert p.stdout.readline().strip() == "ready"
+    time.sleep(0.3)  # inside the write: 72 MB of compressed doubles
+    p.send_signal(sig)
+    p.wait(timeout=30)
+    assert target.read_bytes() == b"older" or xr.open_dataset(target).x.shape == (3000, 3000)
+    leftovers = [f for f in os.listdir(tmp_path) if f != "out.nc"]
+    # a SIGKILL can leave the temporary file, never a half-written target
+    assert all(f.startswith(".out.nc.") for f in leftovers)
+
+
+VALUES = st.one_of(st.integers(-10**6, 10**6), st.floats(allow_nan=True, allow_infinity=True),
+                   st.booleans(), st.text(max_size=8), st.lists(st.integers(-5, 5), max_size=3),
+                   st.lists(st.lists(st.floats(-10, 100), min_size=2, max_size=2), max_size=4))
+KEYS = ["length", "elements", "law", "mass", "EA", "eta", "idlers", "load", "friction", "resistance",
+        "speed", "start_time", "profile", "points", "inertia", "kind", "position", "tension", "dt",
+        "t_end", "output_interval", "theta", "integrator", "lenght", "v_eps", "name", "mode"]
+SECTIONS = ["conveyor", "belt", "belt.parameters", "carry", "return", "drive", "takeup", "simulation",
+            "nonsense"]
+
+
+def toml_value(v):
+    if isinstance(v, bool):
+        return "true" if v else "false"
+    if isinstance(v, float):
+        return {float("inf"): "inf", float("-inf"): "-inf"}.get(v, "nan" if v != v else repr(v))
+    if isinstance(v, str):
+        return '"' + v.replace("\\\\", "").replace('"', "").replace("\\n", "") + '"'
+    if isinstance(v, list):
+        return "[" + ", ".join(toml_value(x) for x in v) + "]"
+    return str(v)
+
+
+@settings(max_examples=1000, deadline=None, derandomize=True,
+          suppress_health_check=[HealthCheck.too_slow])
+@given(st.lists(st.tuples(st.sampled_from(SECTIONS), st.sampled_from(KEYS), VALUES), max_size=4))
+def test_fuzzed_configs_raise_only_config_errors(mutations):
+    text = BASE
+    for section, key, value in mutations:
+        text += f"\n[{section}]\n{key} = {toml_value(value)}\n" if section == "nonsense" else ""
+        line = f"\n{key} = {toml_value(value)}"
+        header = f"[{section}]"
+        if section != "nonsense" and header in text:
+            lines = text.split("\n")
+            lines = [ln for ln in lines if not ln.startswith(f"{key} =")]
+            text = "\n".join(lines).replace(header + "\n", header + line + "\n", 1)
+    try:
+        cfg = config.loads(text)
+    except ConfigError:
+        return
+    assert cfg.conveyor["elements"] % 2 == 0 and cfg.simulation["dt"] > 0
