@@ -150,12 +150,13 @@ def peak_bars(ds: xr.Dataset):
         p = sub.peak_tension / 1e3
         spread = (p.max("integrator") - p.min("integrator")) / p.mean("integrator")
         for i, law in enumerate(laws):
-            ax.text(i, float(p.sel(law=law).max()) * 1.003, f"±{float(spread.sel(law=law)) / 2:.2%}",
-                    ha="center", va="bottom", fontsize=6)
+            v = float(spread.sel(law=law))
+            ax.text(i, float(p.sel(law=law).max()) * 1.003, f"spread {v:.1e}" if v < 1e-4 else
+                    f"spread {v:.2%}", ha="center", va="bottom", fontsize=6)
         lo = float(p.min()) * 0.97
         ax.set_ylim(lo, float(p.max()) * 1.02)
         ax.set_xticks(x, laws)
-        ax.set_ylabel("Peak tension (kN)")
+        ax.set_ylabel(f"Peak tension (kN), axis from {lo:.0f}")
         ax.legend(frameon=False, fontsize=6, ncol=len(ints), loc="upper left")
     return fig
 
