@@ -127,6 +127,16 @@ def cmd_figures(args) -> int:
     return 0
 
 
+def cmd_fit(args) -> int:
+    from experiments import figures, fit
+
+    r = fit.fit(args.law, args.data)
+    print(fit.report(r))
+    out = figures.save(fit.figure(r), Path(args.out) / f"fit_{args.law}.png")
+    print(f"wrote {out}")
+    return 0
+
+
 def cmd_derive(args) -> int:
     from derive import build
 
@@ -197,6 +207,12 @@ def parser() -> argparse.ArgumentParser:
     f.add_argument("file", metavar="FILE.nc")
     f.add_argument("--out", default=str(DEFAULT_OUT / "figures"), help="output folder")
     f.set_defaults(func=cmd_figures)
+
+    ft = sub.add_parser("fit", help="fit a law to a relaxation curve or dynamic-mechanical data")
+    ft.add_argument("law", metavar="LAW")
+    ft.add_argument("data", metavar="DATA.csv", help="header 't,G' or 'f,E1,E2'")
+    ft.add_argument("--out", default=str(DEFAULT_OUT / "fit"), help="output folder for the figure")
+    ft.set_defaults(func=cmd_fit)
 
     d = sub.add_parser("derive", help="regenerate derive/generated/ and docs/equations.md")
     d.add_argument("--check", action="store_true", help="exit 1 if generated code is stale")

@@ -1,0 +1,132 @@
+"""`beltlab fit LAW DATA.csv`: a law's parameters from measured material data.
+
+DATA.csv has a header naming its kind:
+  ``t,G``           a relaxation curve: time (s) and tension per unit strain T/ε (N);
+  ``f,E1,E2``       dynamic-mechanical data: frequency (Hz), storage and loss modulus (N).
+Least squares (scipy) on log-parameters, so every parameter stays positive;
+uncertainties are one standard deviation from the Jacobian at the optimum.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+import scipy.optimize as so
+import sympy as sp
+
+from derive.material import material_functions, s_, t_
+from experiments.errors import ConfigError
+from rheology import LAWS
+
+
+@dataclass
+class Fit:
+    law: str
+    kind: str
+    names: list[str]
+    values: np.ndarray
+    sigma: np.ndarray
+    residual: float  # RMS of the relative residuals
+    x: np.ndarray
+    data: np.ndarray
+    model: np.ndarray
+
+
+def read(path: str | Path) -> tuple[str, np.ndarray, np.ndarray]:
+    path = Path(path)
+    try:
+        lines = path.read_text().strip().splitlines()
+        header = [h.strip() for h in lines[0].split(",")]
+        rows = np.array([[float(v) for v in ln.split(",")] for ln in lines[1:] if ln.strip()])
+    except (OSError, ValueError, IndexError) as e:
+        raise ConfigError(str(path), "data", "", f"must be a readable CSV of numbers with a header ({e})") \
+            from None
+    kinds = {("t", "G"): "relaxation", ("f", "E1", "E2"): "dynamic"}
+    if tuple(header) not in kinds or rows.ndim != 2 or len(rows) < 3:
+        raise ConfigError(str(path), "header", ",".join(header),
+                          "must be 't,G' (relaxation) or 'f,E1,E2' (dynamic) with at least 3 rows")
+    if not np.isfinite(rows).all() or (rows[:, 0] < 0).any():
+        raise ConfigError(str(path), "data", "", "must be finite, with times or frequencies >= 0")
+    return kinds[tuple(header)], rows[:, 0], rows[:, 1:]
+
+
+def fit(law_name: str, path: str | Path) -> Fit:
+    if law_name not in LAWS:
+        raise ConfigError("command line", "LAW", law_name, "must be one of " + ", ".join(LAWS))
+    law = LAWS[law_name]
+    kind, x, y = read(path)
+    m = material_functions(law, creep=False)
+    names = [p.name for p in law.parameters]
+    syms = [getattr(law.symbols(), n) for n in names]
+    if kind == "relaxation":
+        f = sp.lambdify([t_, *syms], m.relaxation, "numpy")
+        data = y[:, 0]
+
+        def model(p):
+            return np.broadcast_to(f(x, *p), x.shape)
+    else:
+        E = sp.lambdify([s_, *syms], m.modulus, "numpy")
+        data = np.concatenate([y[:, 0], y[:, 1]])
+
+        def model(p):
+            z = np.broadcast_to(E(2j * np.pi * x, *p), x.shape)
+            return np.concatenate([z.real, z.imag])
+    scale = np.abs(data).max()
+
+    def residual(logp):
+        return (model(np.exp(logp)) - data) / scale
+
+    guess = np.log(np.full(len(names), scale))
+    if kind == "relaxation":  # time constants near the data's time span
+        guess = np.array([np.log(scale * (x.max() if n.startswith("eta") else 1)) for n in names])
+    else:
+        guess = np.array([np.log(scale / (2 * np.pi * np.median(x[x > 0])) if n.startswith("eta")
+                                 else scale) for n in names])
+    best = None
+    for shift in (0.0, -2.0, 2.0):  # a few starts: exponentials have local minima
+        r = so.least_squares(residual, guess + shift * np.array([n.startswith("eta") for n in names]),
+                             method="trf", x_scale="jac")
+        if best is None or r.cost < best.cost:
+            best = r
+    J = best.jac
+    dof = max(1, len(best.fun) - len(names))
+    s2 = 2 * best.cost / dof
+    try:
+        cov = np.linalg.inv(J.T @ J) * s2
+        sigma_log = np.sqrt(np.clip(np.diag(cov), 0, None))
+    except np.linalg.LinAlgError:
+        sigma_log = np.full(len(names), np.inf)
+    values = np.exp(best.x)
+    return Fit(law_name, kind, names, values, values * sigma_log, float(np.sqrt(np.mean(best.fun**2))),
+               x, data, model(values))
+
+
+def report(r: Fit) -> str:
+    lines = [f"fit of {r.law} to {r.kind} data: RMS relative residual {r.residual:.3e}"]
+    unit = {p.name: p.unit for p in LAWS[r.law].parameters}
+    lines += [f"  {n:8s} = {v:.6g} ± {s:.2g} {unit[n]}" for n, v, s in
+              zip(r.names, r.values, r.sigma, strict=True)]
+    return "\n".join(lines)
+
+
+def figure(r: Fit):
+    from experiments.figures import COLUMN, STYLE, plt
+
+    with plt.rc_context(STYLE):
+        fig, ax = plt.subplots(figsize=COLUMN, layout="constrained")
+        if r.kind == "relaxation":
+            ax.plot(r.x, r.data / 1e6, "o", ms=2.5, color="0.5", mfc="none", label="data")
+            ax.plot(r.x, r.model / 1e6, "-", color="0", label=f"{r.law} fit")
+            ax.set_xlabel("Time (s)")
+            ax.set_ylabel("Relaxation modulus G (MN)")
+        else:
+            n = len(r.x)
+            for part, (lo, hi), mk in (("E′", (0, n), "o"), ("E″", (n, 2 * n), "s")):
+                ax.loglog(r.x, r.data[lo:hi], mk, ms=2.5, color="0.5", mfc="none", label=f"{part} data")
+                ax.loglog(r.x, r.model[lo:hi], "-" if mk == "o" else "--", color="0", label=f"{part} fit")
+            ax.set_xlabel("Frequency (Hz)")
+            ax.set_ylabel("Modulus (N)")
+        ax.legend(frameon=False)
+    return fig
