@@ -58,6 +58,7 @@ def simulate(cfg: Config, progress: bool | None = None) -> xr.Dataset:
     conv = build(cfg)
     sim = cfg.simulation
     stepper = integrators.create(sim["integrator"], conv.ring, sim["dt"], **cfg.integrator_options)
+    check_step(conv, stepper)
     n_steps = max(1, round(sim["t_end"] / sim["dt"]))
     stride = sample_stride(sim["dt"], sim["output_interval"])
     rec = Recorder(conv, n_steps // stride + 1)
@@ -67,7 +68,35 @@ def simulate(cfg: Config, progress: bool | None = None) -> xr.Dataset:
         integrators.integrate(stepper, state, n_steps, stride, rec, progress)
     except integrators.IntegratorError as e:
         raise BeltlabError(f"run failed: {e}") from None
-    return to_dataset(conv, rec)
+    ds = to_dataset(conv, rec)
+    report_slack(ds)
+    return ds
+
+
+def check_step(conv: Conveyor, stepper: integrators.Integrator) -> None:
+    """Warn when Δt exceeds a tenth of the shortest wave transit time of an element
+    and the method is only conditionally stable."""
+    if stepper.unconditionally_stable:
+        return
+    ring = conv.ring
+    K = ring.tangents(0.0, np.zeros(ring.n_dof), np.zeros(ring.n_dof))[0].diagonal()[: ring.n]
+    transit = float(np.min(np.sqrt(ring.node_mass / np.maximum(K / 2, 1e-300))))
+    if stepper.dt > transit / 10:
+        warnings.warn(f"{stepper.name} is only conditionally stable and dt = {stepper.dt:g} s exceeds a "
+                      f"tenth of the shortest element wave transit time ({transit:.3g} s)", stacklevel=3)
+
+
+def report_slack(ds: xr.Dataset) -> None:
+    """Negative total tension is slack belt: flag it in the dataset and warn, never hide it."""
+    slack = ds.tension < 0
+    ds["slack"] = slack.any("element").astype(np.int8).assign_attrs(
+        units="1", long_name="1 where some element has negative total tension (slack belt)")
+    if bool(slack.any()):
+        k = int(np.argmax(slack.any("element").values))
+        e = int(np.argmax(slack.isel(time=k).values))
+        warnings.warn(f"slack belt: negative tension first at t = {float(ds.time[k]):.3g} s, "
+                      f"s = {float(ds.s_element[e]):.0f} m; the model does not represent slack "
+                      "belt, so the results after that are not physical", stacklevel=3)
 
 
 def _var(dims, data, units, long_name, **attrs):

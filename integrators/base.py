@@ -80,6 +80,10 @@ class Integrator:
         "newton_rtol": 1e-10, "newton_atol": 1e-12, "newton_max_iter": 30,
     }
 
+    @property
+    def unconditionally_stable(self) -> bool:
+        return True
+
     def __init__(self, system: System, dt: float, **options):
         if not (isinstance(dt, (int, float)) and math.isfinite(dt) and dt > 0):
             raise OptionError("dt", dt, "must be a finite number > 0")

@@ -58,6 +58,10 @@ class Newmark(GeneralizedAlphaFamily):
     def coefficients(self):
         return 0.0, 0.0, self.opts["beta"], self.opts["gamma"]
 
+    @property
+    def unconditionally_stable(self) -> bool:
+        return 2 * self.opts["beta"] >= self.opts["gamma"] >= 0.5
+
 
 @register
 class NewmarkLinear(Newmark):

@@ -21,6 +21,10 @@ class Wilson(Integrator):
             raise OptionError("theta", opts["theta"],
                               f"must be >= 1 (>= {STABLE_THETA} for unconditional stability)")
 
+    @property
+    def unconditionally_stable(self) -> bool:
+        return self.opts["theta"] >= STABLE_THETA
+
     def __init__(self, system, dt, **options):
         super().__init__(system, dt, **options)
         if self.opts["theta"] < STABLE_THETA:

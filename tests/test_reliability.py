@@ -97,3 +97,21 @@ def test_fuzzed_configs_raise_only_config_errors(mutations):
     except ConfigError:
         return
     assert cfg.conveyor["elements"] % 2 == 0 and cfg.simulation["dt"] > 0
+
+
+def test_conditionally_stable_method_with_a_large_step_warns(write_config):
+    cfg = config.loads(small_config(t_end=0.5, dt=0.05), overrides={"integrator": "newmark-linear"})
+    from experiments import run
+    with pytest.warns(UserWarning, match="conditionally stable"):
+        try:
+            run.simulate(cfg, progress=False)
+        except Exception:  # it may also blow up: the warning came first
+            pass
+
+
+def test_slack_belt_is_flagged_not_hidden():
+    from experiments import run
+    text = small_config(t_end=4.0, start_time=1.0, takeup='kind = "fixed"\ntension = 2.0e3')
+    with pytest.warns(UserWarning, match="slack belt"):
+        ds = run.simulate(config.loads(text), progress=False)
+    assert ds.slack.max() == 1 and ds.slack.attrs["units"] == "1"
