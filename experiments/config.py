@@ -36,12 +36,12 @@ def number(lo: float | None = None, strict: bool = True, hi: float | None = None
 
 def choice(*options):
     def check(v):
-        return None if v in options else "must be one of " + ", ".join(map(repr, options))
+        return None if isinstance(v, str) and v in options else "must be one of " + ", ".join(map(repr, options))
     return check
 
 
 def known_law(v):
-    return None if v in LAWS else "must be one of " + ", ".join(map(repr, LAWS))
+    return None if isinstance(v, str) and v in LAWS else "must be one of " + ", ".join(map(repr, LAWS))
 
 
 def even_elements(v):

@@ -107,3 +107,21 @@ def test_out_of_range_options(name, option, value):
 def test_nonpositive_dt(name):
     with pytest.raises(OptionError, match="dt"):
         create(name, Oscillator(), 0.0)
+
+
+@pytest.mark.parametrize("law", ["voigt", "maxwell", "nordell4", "zener", "burgers", "prony"])
+@pytest.mark.parametrize("name", FIXED + ADAPTIVE)
+def test_every_integrator_runs_the_default_for_every_law(name, law):
+    """The embedded DT1307, coarsened and short, so that the whole matrix stays fast."""
+    import warnings
+
+    from experiments import config, run
+    cfg = config.load(None, {"law": law, "integrator": name, "elements": 100, "t_end": 1.0})
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")  # Maxwell and Burgers warn that they creep
+        ds = run.simulate(cfg, progress=False)
+    assert ds.attrs["law"] == law and ds.attrs["integrator"] == name
+    assert np.isfinite(ds.tension).all() and np.isfinite(ds.drive_force).all()
+    from experiments import profiles
+    v_drive = profiles.make(cfg.drive)(ds.time.values)[1]
+    np.testing.assert_allclose(ds.velocity.isel(node=0), v_drive, rtol=1e-12, atol=1e-12)

@@ -9,7 +9,7 @@ import time
 import numpy as np
 import pytest
 import xarray as xr
-from hypothesis import HealthCheck, given, settings
+from hypothesis import HealthCheck, example, given, settings
 from hypothesis import strategies as st
 
 from experiments import config
@@ -82,6 +82,7 @@ def toml_value(v):
 @settings(max_examples=1000, deadline=None, derandomize=True,
           suppress_health_check=[HealthCheck.too_slow])
 @given(st.lists(st.tuples(st.sampled_from(SECTIONS), st.sampled_from(KEYS), VALUES), max_size=4))
+@example([("belt", "law", [])])  # once crashed: a list where a name was expected
 def test_fuzzed_configs_raise_only_config_errors(mutations):
     text = BASE
     for section, key, value in mutations:
