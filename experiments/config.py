@@ -36,7 +36,8 @@ def number(lo: float | None = None, strict: bool = True, hi: float | None = None
 
 def choice(*options):
     def check(v):
-        return None if isinstance(v, str) and v in options else "must be one of " + ", ".join(map(repr, options))
+        ok = isinstance(v, str) and v in options
+        return None if ok else "must be one of " + ", ".join(map(repr, options))
     return check
 
 
