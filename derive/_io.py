@@ -31,6 +31,7 @@ def atomic_path(target: str | os.PathLike):
             os.unlink(tmp)
 
 
-def write_text(target: str | os.PathLike, text: str) -> None:
+def write_text(target: str | os.PathLike, text: str) -> Path:
     with atomic_path(target) as tmp:
         tmp.write_text(text, encoding="utf-8")
+    return Path(target)

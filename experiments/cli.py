@@ -69,6 +69,17 @@ def cmd_reproduce(args) -> int:
     files = [output.write_netcdf(ds, outdir / "dt1307.nc"), *figures.paper_figures(ds, outdir)]
     print(summary.format_summary(ds))
     print("  paper (Gao 2014): peak 467.85 kN, steady 378.61 kN")
+    if not args.no_compare:
+        from experiments import compare
+
+        laws, ints = ("voigt", "maxwell", "nordell4"), ("wilson", "newmark", "bdf")
+        print(f"comparing laws {', '.join(laws)} x integrators {', '.join(ints)} ...", flush=True)
+        cmp = compare.compare(None, laws, ints)
+        sub = outdir / "compare"
+        files += [output.write_netcdf(cmp, sub / "compare.nc"),
+                  output.write_text(sub / "summary.md", compare.markdown(cmp)),
+                  *figures.comparison_figures(cmp, sub)]
+        print(compare.markdown(cmp))
     for f in files:
         print(f"wrote {f}")
     print(f"done in {time.perf_counter() - start:.1f} s")
@@ -100,8 +111,8 @@ def cmd_compare(args) -> int:
     outdir = Path(args.out)
     ds = compare.compare(args.config, laws, ints, profiles, overrides)
     files = [output.write_netcdf(ds, outdir / "compare.nc"),
-             output.write_text(outdir / "summary.csv", compare.csv(ds)) or outdir / "summary.csv",
-             output.write_text(outdir / "summary.md", compare.markdown(ds)) or outdir / "summary.md"]
+             output.write_text(outdir / "summary.csv", compare.csv(ds)),
+             output.write_text(outdir / "summary.md", compare.markdown(ds))]
     files += figures.comparison_figures(ds, outdir)
     print(compare.markdown(ds))
     print("\n".join(f"wrote {f}" for f in files))
@@ -183,6 +194,8 @@ def parser() -> argparse.ArgumentParser:
 
     rp = sub.add_parser("reproduce", help="run the DT1307 default and write the paper's Figs. 4-7")
     rp.add_argument("--out", default=str(DEFAULT_OUT), help="output folder (default ./beltlab-out)")
+    rp.add_argument("--no-compare", action="store_true",
+                    help="skip the default law x integrator comparison (about a minute)")
     rp.set_defaults(func=cmd_reproduce)
 
     c = sub.add_parser("crosscheck", help="every integrator on one problem: orders, agreement, energy")

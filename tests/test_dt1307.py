@@ -16,7 +16,7 @@ FILES = ["dt1307.nc", "fig4_tension.png", "fig5_speed.png", "fig6_acceleration.p
 @pytest.fixture(scope="module")
 def reproduced(tmp_path_factory):
     out = tmp_path_factory.mktemp("reproduce")
-    assert main(["reproduce", "--out", str(out)]) == 0
+    assert main(["reproduce", "--no-compare", "--out", str(out)]) == 0  # compare: test_compare.py
     return out
 
 
