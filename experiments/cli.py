@@ -138,6 +138,20 @@ def cmd_figures(args) -> int:
     return 0
 
 
+def cmd_sweep(args) -> int:
+    from experiments import output, sweep
+
+    spec = sweep.load(args.sweep)
+    outdir = Path(args.out)
+    ds = sweep.execute(spec, outdir, args.scheduler, args.workers)
+    target = output.write_netcdf(ds, outdir / "sweep.nc")
+    print(f"{len(spec['points'])} runs combined")
+    for name, value in sweep.sensitivity(ds, spec["names"]).items():
+        print(f"  d ln(peak) / d ln({name}) = {value:+.4f}")
+    print(f"wrote {target}")
+    return 0
+
+
 def cmd_fit(args) -> int:
     from experiments import figures, fit
 
@@ -220,6 +234,13 @@ def parser() -> argparse.ArgumentParser:
     f.add_argument("file", metavar="FILE.nc")
     f.add_argument("--out", default=str(DEFAULT_OUT / "figures"), help="output folder")
     f.set_defaults(func=cmd_figures)
+
+    sw = sub.add_parser("sweep", help="many runs on a Dask cluster (resumable), combined")
+    sw.add_argument("sweep", metavar="SWEEP.toml")
+    sw.add_argument("--scheduler", help="address of a running Dask scheduler (default: a LocalCluster)")
+    sw.add_argument("--workers", type=_positive(int), default=2, help="LocalCluster workers (default 2)")
+    sw.add_argument("--out", default=str(DEFAULT_OUT / "sweep"), help="output folder")
+    sw.set_defaults(func=cmd_sweep)
 
     ft = sub.add_parser("fit", help="fit a law to a relaxation curve or dynamic-mechanical data")
     ft.add_argument("law", metavar="LAW")

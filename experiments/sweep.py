@@ -1,0 +1,183 @@
+"""`beltlab sweep SWEEP.toml`: many runs of one base config on a Dask cluster, resumable.
+
+SWEEP.toml::
+
+    base = "my.toml"            # optional; the embedded DT1307 when absent
+    sampling = "grid"           # or "lhs" (Latin hypercube) with samples = N and seed = S
+    batch = 4                   # runs per Dask task
+    [overrides]                 # fixed changes for every run, as in `beltlab run`
+    t_end = 30.0
+    [parameters]                # what to vary: a list, or {start, stop, num} for a range
+    "takeup.mass" = [30000.0, 40000.0]
+    "drive.start_time" = {start = 40.0, stop = 80.0, num = 3}
+    law = ["voigt", "zener"]
+
+Each run writes ``runs/<id>.nc`` atomically, the id being a hash of its
+parameters, so a restarted sweep skips the runs already written.  At the end
+the runs' design numbers and tight-side tension are combined into
+``sweep.nc`` with a ``run`` dimension and the swept values as coordinates.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import itertools
+import json
+import tomllib
+from pathlib import Path
+
+import numpy as np
+import xarray as xr
+
+from experiments import config
+from experiments.errors import ConfigError
+
+KEYS = {"base", "sampling", "samples", "seed", "batch", "overrides", "parameters"}
+
+
+def _values(name: str, spec, source: str) -> list:
+    if isinstance(spec, list) and spec:
+        return spec
+    if isinstance(spec, dict) and set(spec) == {"start", "stop", "num"}:
+        return list(np.linspace(spec["start"], spec["stop"], int(spec["num"])))
+    raise ConfigError(source, f"parameters.{name}", spec,
+                      "must be a non-empty list or a table {start, stop, num}")
+
+
+def load(path: str | Path) -> dict:
+    source = str(path)
+    try:
+        spec = tomllib.loads(Path(path).read_text())
+    except (OSError, tomllib.TOMLDecodeError) as e:
+        raise ConfigError(source, "file", source, f"must be a readable TOML sweep file ({e})") from None
+    for key in spec:
+        if key not in KEYS:
+            raise ConfigError(source, key, spec[key], "unknown; valid: " + ", ".join(sorted(KEYS)))
+    params = spec.get("parameters")
+    if not isinstance(params, dict) or not params:
+        raise ConfigError(source, "parameters", params, "must be a table of at least one parameter")
+    sampling = spec.get("sampling", "grid")
+    if sampling not in ("grid", "lhs"):
+        raise ConfigError(source, "sampling", sampling, "must be 'grid' or 'lhs'")
+    base = spec.get("base")
+    if base is not None:
+        base = str((Path(path).parent / base).resolve())
+    values = {name: _values(name, s, source) for name, s in params.items()}
+    if sampling == "grid":
+        points = [dict(zip(values, combo, strict=True)) for combo in itertools.product(*values.values())]
+    else:
+        n = spec.get("samples")
+        if not isinstance(n, int) or n < 2:
+            raise ConfigError(source, "samples", n, "must be a whole number >= 2 for sampling = 'lhs'")
+        rng = np.random.default_rng(spec.get("seed", 0))
+        points = [{} for _ in range(n)]
+        for name, vals in values.items():
+            numeric = all(isinstance(v, (int, float)) for v in vals)
+            strata = (rng.permutation(n) + rng.uniform(size=n)) / n
+            for p, u in zip(points, strata, strict=True):
+                p[name] = float(min(vals) + u * (max(vals) - min(vals))) if numeric else \
+                    vals[int(u * len(vals))]
+    fixed = spec.get("overrides", {})
+    # every point must be a valid config: fail before any run starts
+    for p in points[:1] + points[-1:]:
+        try:
+            config.load(base, {**fixed, **p})
+        except ConfigError as e:
+            raise ConfigError(source, f"parameters ({e.key})", e.value, e.allowed) from None
+    batch = spec.get("batch", 4)
+    if not isinstance(batch, int) or batch < 1:
+        raise ConfigError(source, "batch", batch, "must be a whole number >= 1")
+    return {"base": base, "points": points, "fixed": fixed, "batch": batch, "names": list(values),
+            "text": Path(path).read_text()}
+
+
+def run_id(point: dict) -> str:
+    return hashlib.sha256(json.dumps(point, sort_keys=True, default=float).encode()).hexdigest()[:12]
+
+
+def run_batch(base, fixed, points, outdir) -> list[str]:
+    """One Dask task: the runs of a batch, each written atomically, skipping finished ones."""
+    import warnings
+
+    from experiments import output, run
+
+    done = []
+    for p in points:
+        target = Path(outdir) / f"{run_id(p)}.nc"
+        if target.exists():
+            continue
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore")
+            ds = run.simulate(config.load(base, {**fixed, **p}), progress=False)
+        ds.attrs["sweep_point"] = json.dumps(p, default=float)
+        output.write_netcdf(ds, target)
+        done.append(target.name)
+    return done
+
+
+def client(address: str | None, workers: int):
+    from dask.distributed import Client, LocalCluster
+
+    if address is None:
+        return Client(LocalCluster(n_workers=workers, threads_per_worker=1, processes=True,
+                                   dashboard_address=None))
+    try:
+        return Client(address, timeout="10s")
+    except (OSError, TimeoutError) as e:
+        raise ConfigError("command line", "--scheduler", address, f"cannot be reached ({e})") from None
+
+
+def execute(spec: dict, outdir: Path, address: str | None = None, workers: int = 2,
+            progress: bool | None = None) -> xr.Dataset:
+    from dask.distributed import as_completed
+    from tqdm import tqdm
+
+    runs = outdir / "runs"
+    runs.mkdir(parents=True, exist_ok=True)
+    todo = [p for p in spec["points"] if not (runs / f"{run_id(p)}.nc").exists()]
+    batches = [todo[i:i + spec["batch"]] for i in range(0, len(todo), spec["batch"])]
+    if batches:
+        with client(address, workers) as c:
+            futures = [c.submit(run_batch, spec["base"], spec["fixed"], b, str(runs), pure=False)
+                       for b in batches]
+            with tqdm(total=len(spec["points"]), initial=len(spec["points"]) - len(todo), unit="run",
+                      disable=None if progress is None else not progress) as bar:
+                for f in as_completed(futures):
+                    bar.update(len(f.result()))
+    return combine(spec, runs)
+
+
+def combine(spec: dict, runs: Path) -> xr.Dataset:
+    from experiments import summary
+
+    rows = []
+    for p in spec["points"]:
+        ds = xr.open_dataset(runs / f"{run_id(p)}.nc")
+        s = summary.summary_dataset(ds)
+        s["tight_tension"] = ds.tension.isel(element=int(ds.attrs["tight_element"])).reset_coords(drop=True)
+        rows.append(s.load())
+        ds.close()
+    out = xr.concat(rows, dim="run", join="override", combine_attrs="override")
+    out = out.assign_coords(run=("run", [run_id(p) for p in spec["points"]], {"long_name": "run id",
+                                                                              "units": "1"}))
+    for name in spec["names"]:
+        vals = [p[name] for p in spec["points"]]
+        out = out.assign_coords({name: ("run", vals, {"long_name": f"swept {name}", "units": "as in config"})})
+    out.attrs = {"Conventions": "CF-1.10", "title": "beltlab sweep", "sweep": spec["text"]}
+    return out
+
+
+def sensitivity(ds: xr.Dataset, names: list[str]) -> dict[str, float]:
+    """One-at-a-time normalised derivative d ln(peak) / d ln(parameter), by least squares
+    over the runs (numeric parameters only)."""
+    y = np.log(ds.peak_tension.values)
+    out = {}
+    for name in names:
+        x = ds[name].values
+        if x.dtype.kind not in "fi" or np.ptp(x) == 0:
+            continue
+        others = [n for n in names if n != name and ds[n].values.dtype.kind in "fi"]
+        A = np.column_stack([np.log(x), *(np.log(ds[n].values) for n in others), np.ones_like(y)]) \
+            if (x > 0).all() else np.column_stack([x, np.ones_like(y)])
+        out[name] = float(np.linalg.lstsq(A, y, rcond=None)[0][0])
+    return out

@@ -1,0 +1,80 @@
+"""`beltlab sweep` on a LocalCluster: 12 runs, killed part-way and resumed, none lost or repeated."""
+
+import os
+import signal
+import subprocess
+import sys
+import time
+
+import numpy as np
+import pytest
+import xarray as xr
+
+from experiments.cli import main
+
+SWEEP = """
+sampling = "grid"
+batch = 1
+[overrides]
+t_end = {t_end}
+elements = 80
+"simulation.output_interval" = 0.5
+[parameters]
+"takeup.mass" = [30000.0, 40000.0]
+"drive.start_time" = {{start = 20.0, stop = 60.0, num = 3}}
+law = ["voigt", "zener"]
+"""
+
+
+def test_killed_sweep_resumes_without_losing_or_repeating(tmp_path):
+    spec = tmp_path / "sweep.toml"
+    spec.write_text(SWEEP.format(t_end=20.0))
+    out = tmp_path / "out"
+    runs = out / "runs"
+    cmd = [sys.executable, "-m", "experiments.cli", "sweep", str(spec), "--out", str(out)]
+    p = subprocess.Popen(cmd, start_new_session=True, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+    deadline = time.time() + 120
+    while time.time() < deadline and len(list(runs.glob("*.nc"))) < 3 and p.poll() is None:
+        time.sleep(0.05)
+    os.killpg(p.pid, signal.SIGKILL)
+    p.wait()
+    first = {f.name: f.stat().st_mtime_ns for f in runs.glob("*.nc")}
+    assert 3 <= len(first) < 12 or p.returncode == 0
+    assert main(["sweep", str(spec), "--out", str(out)]) == 0
+    final = {f.name: f.stat().st_mtime_ns for f in runs.glob("*.nc")}
+    assert len(final) == 12
+    assert all(final[name] == mtime for name, mtime in first.items())  # not run again
+    ds = xr.open_dataset(out / "sweep.nc")
+    assert ds.sizes["run"] == 12 and len(set(ds.run.values)) == 12
+    assert set(ds.law.values) == {"voigt", "zener"} and set(ds["takeup.mass"].values) == {3e4, 4e4}
+    assert ds.peak_tension.attrs["units"] == "N" and np.isfinite(ds.peak_tension).all()
+    # a heavier take-up raises the pretension, so every peak rises with it
+    heavy = ds.where(ds["takeup.mass"] == 4e4, drop=True).peak_tension.values
+    light = ds.where(ds["takeup.mass"] == 3e4, drop=True).peak_tension.values
+    assert (heavy > light).all()
+
+
+def test_sweep_over_an_unknown_key_names_it(tmp_path, capsys):
+    spec = tmp_path / "s.toml"
+    spec.write_text('[parameters]\n"drive.sped" = [1.0, 2.0]\n')
+    assert main(["sweep", str(spec), "--out", str(tmp_path / "o")]) == 2
+    assert "drive.sped" in capsys.readouterr().err
+
+
+def test_unreachable_scheduler_is_an_error_not_a_hang(tmp_path, capsys):
+    spec = tmp_path / "s.toml"
+    spec.write_text(SWEEP.format(t_end=1.0))
+    start = time.time()
+    assert main(["sweep", str(spec), "--scheduler", "tcp://127.0.0.1:9", "--out", str(tmp_path / "o")]) == 2
+    assert time.time() - start < 60
+    assert "--scheduler" in capsys.readouterr().err
+
+
+@pytest.mark.parametrize("text,key", [('[parameters]\nlaw = []\n', "parameters.law"),
+                                      ('sampling = "sobol"\n[parameters]\nlaw = ["voigt"]\n', "sampling"),
+                                      ('bogus = 1\n[parameters]\nlaw = ["voigt"]\n', "bogus")])
+def test_bad_sweep_files(tmp_path, capsys, text, key):
+    spec = tmp_path / "s.toml"
+    spec.write_text(text)
+    assert main(["sweep", str(spec), "--out", str(tmp_path / "o")]) == 2
+    assert key in capsys.readouterr().err
