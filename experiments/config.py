@@ -75,6 +75,15 @@ def points(v):
     return None
 
 
+UNITS = {  # SI units of the numeric keys, for outputs that carry config values
+    "conveyor.length": "m", "conveyor.gravity": "m s-2", "belt.mass": "kg m-1",
+    "belt.breaking_strength": "N", "carry.idlers": "kg m-1", "carry.load": "kg m-1",
+    "carry.resistance": "N", "return.idlers": "kg m-1", "return.resistance": "N",
+    "drive.speed": "m s-1", "drive.start_time": "s", "drive.inertia": "kg", "takeup.mass": "kg",
+    "takeup.position": "m", "takeup.tension": "N", "simulation.dt": "s", "simulation.t_end": "s",
+    "simulation.output_interval": "s", "simulation.v_eps": "m s-1", "dt": "s", "t_end": "s",
+}
+
 OPTIONAL = None  # default of an optional key
 SCHEMA: dict[str, dict[str, tuple[Any, Any]]] = {  # section -> key -> (check, default)
     "conveyor": {"length": (number(0), MISSING), "elements": (even_elements, MISSING),

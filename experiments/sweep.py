@@ -162,7 +162,8 @@ def combine(spec: dict, runs: Path) -> xr.Dataset:
                                                                               "units": "1"}))
     for name in spec["names"]:
         vals = [p[name] for p in spec["points"]]
-        out = out.assign_coords({name: ("run", vals, {"long_name": f"swept {name}", "units": "as in config"})})
+        attrs = {"long_name": f"swept {name}", "units": config.UNITS.get(name, "1")}
+        out = out.assign_coords({name: ("run", vals, attrs)})
     out.attrs = {"Conventions": "CF-1.10", "title": "beltlab sweep", "sweep": spec["text"]}
     return out
 
