@@ -52,9 +52,17 @@ def cmd_run(args) -> int:
                  "t_end": args.t_end, "elements": args.elements, "set": _settings(args.set)}
     cfg = config.load(args.config, overrides)
     out = _out_file(args.out, args.force, DEFAULT_OUT / f"{cfg.conveyor['name'].lower()}.nc")
-    ds = run.simulate(cfg, progress=None)
+    ckpt = out.with_name(out.name + ".ckpt") if args.checkpoint_every or args.resume else None
+    if args.resume and not ckpt.exists():
+        raise ConfigError("command line", "--resume", str(ckpt), "no checkpoint there to resume from")
+    if args.resume and out.exists():
+        raise ConfigError("command line", "--out", str(out), "exists: the run it would resume has finished")
+    ds = run.simulate(cfg, progress=None, checkpoint=ckpt, checkpoint_every=args.checkpoint_every,
+                      resume=args.resume, keep_partial=args.keep_partial)
     output.write_netcdf(ds, out)
-    print(summary.format_summary(ds))
+    if ckpt is not None and ckpt.exists():
+        ckpt.unlink()
+    print(summary.format_summary(ds) if not ds.attrs.get("partial") else "partial run kept")
     print(f"wrote {out}")
     return 0
 
@@ -204,6 +212,11 @@ def parser() -> argparse.ArgumentParser:
                    help="an integrator option, e.g. --set beta=0.3 (repeatable)")
     r.add_argument("--out", help="output file (.nc); default beltlab-out/<conveyor>.nc")
     r.add_argument("--force", action="store_true", help="overwrite an existing output file")
+    r.add_argument("--checkpoint-every", type=_positive(float), metavar="S",
+                   help="write OUT.ckpt every S seconds of simulated time (fixed-step integrators)")
+    r.add_argument("--resume", action="store_true", help="continue from OUT.ckpt")
+    r.add_argument("--keep-partial", action="store_true",
+                   help="on a failed run, keep the samples before the failure (marked partial)")
     r.set_defaults(func=cmd_run)
 
     rp = sub.add_parser("reproduce", help="run the DT1307 default and write the paper's Figs. 4-7")

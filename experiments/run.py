@@ -2,8 +2,11 @@
 
 from __future__ import annotations
 
+import dataclasses
+import hashlib
 import math
 import warnings
+from pathlib import Path
 
 import numpy as np
 import xarray as xr
@@ -13,6 +16,7 @@ from experiments import __version__
 from experiments.config import Config
 from experiments.conveyor import Conveyor, build
 from experiments.errors import BeltlabError
+from experiments.output import atomic_path
 
 CONVENTIONS = "CF-1.10"
 
@@ -38,6 +42,23 @@ class Recorder:
         self.energy = np.zeros((n_samples, 3))
         self.iterations = np.zeros(n_samples, dtype=np.int32)
         self._max_iter = 0
+        self.count = 0  # samples filled
+
+    def arrays(self) -> dict[str, np.ndarray]:
+        return {"time": self.time, "tension": self.tension, "drive_force": self.drive_force,
+                "takeup": self.takeup, "energy": self.energy, "iterations": self.iterations,
+                **{f"nodes_{k}": v for k, v in self.nodes.items()}}
+
+    def restore(self, saved: dict, count: int) -> None:
+        for key, arr in self.arrays().items():
+            arr[:count] = saved[key][:count]
+        self.count = count
+
+    def truncated(self) -> Recorder:
+        """The samples filled so far (a partial run)."""
+        out = Recorder(self.conv, self.count)
+        out.restore(self.arrays(), self.count)
+        return out
 
     def __call__(self, i: int, s: integrators.State) -> None:
         ring, n = self.conv.ring, self.conv.n
@@ -52,9 +73,15 @@ class Recorder:
             self.takeup[i] = s.x[n], s.v[n]
         self.energy[i] = ring.energies(s.x, s.v)
         self.iterations[i], self._max_iter = self._max_iter, 0
+        self.count = i + 1
 
 
-def simulate(cfg: Config, progress: bool | None = None) -> xr.Dataset:
+def simulate(cfg: Config, progress: bool | None = None, checkpoint: str | Path | None = None,
+             checkpoint_every: float | None = None, resume: bool = False,
+             keep_partial: bool = False) -> xr.Dataset:
+    """Run a config.  With ``checkpoint`` a restart file is written every
+    ``checkpoint_every`` s of simulated time; ``resume`` continues from it.
+    ``keep_partial`` returns the samples before a failure, marked partial."""
     conv = build(cfg)
     sim = cfg.simulation
     stepper = integrators.create(sim["integrator"], conv.ring, sim["dt"], **cfg.integrator_options)
@@ -64,13 +91,45 @@ def simulate(cfg: Config, progress: bool | None = None) -> xr.Dataset:
     rec = Recorder(conv, n_steps // stride + 1)
     zeros = np.zeros(conv.ring.n_dof)
     state = stepper.init(0.0, zeros, zeros)
+    save, every = None, 0
+    if checkpoint is not None:
+        if hasattr(stepper, "solve"):
+            raise BeltlabError(f"checkpoints are for the fixed-step integrators, not {stepper.name}")
+        every = stride * max(1, round(checkpoint_every / (stride * sim["dt"]))) if checkpoint_every else 0
+        fingerprint = hashlib.sha256((cfg.text + repr(cfg.overrides)).encode()).hexdigest()
+
+        def save(s):
+            with atomic_path(checkpoint) as tmp, open(tmp, "wb") as f:
+                np.savez(f, x=s.x, v=s.v, a=s.a, k=s.k, t=s.t, count=rec.count,
+                         fingerprint=fingerprint, **rec.arrays(), **stepper.solver_state())
+        if resume:
+            state = restore(checkpoint, fingerprint, state, rec)
+            stepper.restore_solver_state(np.load(checkpoint))
     try:
-        integrators.integrate(stepper, state, n_steps, stride, rec, progress)
+        integrators.integrate(stepper, state, n_steps, stride, rec, progress, save, every)
     except integrators.IntegratorError as e:
-        raise BeltlabError(f"run failed: {e}") from None
+        if keep_partial and rec.count:
+            ds = to_dataset(conv, rec.truncated())
+            ds.attrs.update(partial=1, failure=str(e))
+            warnings.warn(f"run failed, partial result kept: {e}", stacklevel=2)
+            return ds
+        raise BeltlabError(f"run failed: {e} (pass --keep-partial to keep the samples before it)") \
+            from None
     ds = to_dataset(conv, rec)
     report_slack(ds)
     return ds
+
+
+def restore(path, fingerprint: str, state: integrators.State, rec: Recorder) -> integrators.State:
+    try:
+        saved = np.load(path)
+    except OSError as e:
+        raise BeltlabError(f"--resume: no checkpoint at {path} ({e.strerror or e})") from None
+    if str(saved["fingerprint"]) != fingerprint:
+        raise BeltlabError(f"--resume: {path} was written by a different config; refusing to mix runs")
+    rec.restore(saved, int(saved["count"]))
+    return dataclasses.replace(state, t=float(saved["t"]), x=saved["x"], v=saved["v"], a=saved["a"],
+                               k=int(saved["k"]))
 
 
 def check_step(conv: Conveyor, stepper: integrators.Integrator) -> None:

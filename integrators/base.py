@@ -201,8 +201,22 @@ class Integrator:
     def _factorise(self, t, x, v, cv, ca):
         K, C = self.system.tangents(t, x, v)
         J = sps.csr_matrix(K + cv * C + ca * self.M)[self.free][:, self.free].tocsc()
-        self._lu = spla.splu(J)
+        self._lu, self._J = spla.splu(J), J
         self._fresh = True
+
+    def solver_state(self) -> dict[str, np.ndarray]:
+        """The matrix behind the kept factorisation, so a resumed run repeats the same arithmetic."""
+        if self._lu is None:
+            return {}
+        J = self._J
+        return {"J_data": J.data, "J_indices": J.indices, "J_indptr": J.indptr,
+                "J_shape": np.array(J.shape), "J_fresh": np.array(self._fresh)}
+
+    def restore_solver_state(self, saved) -> None:
+        if "J_data" in saved:
+            J = sps.csc_matrix((saved["J_data"], saved["J_indices"], saved["J_indptr"]),
+                               shape=tuple(saved["J_shape"]))
+            self._lu, self._J, self._fresh = spla.splu(J), J, bool(saved["J_fresh"])
 
     def next_time(self, s: State) -> float:
         return self.t0 + (s.k + 1) * self.dt

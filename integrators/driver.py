@@ -10,9 +10,12 @@ from integrators.base import Integrator, IntegratorError, State, describe
 
 
 def integrate(stepper: Integrator, state: State, n_steps: int, every: int,
-              observe: Callable[[int, State], None], progress: bool | None = None) -> State:
-    """Take ``n_steps`` steps; call ``observe(k, state)`` for k = 0, every, 2·every, ...
+              observe: Callable[[int, State], None], progress: bool | None = None,
+              checkpoint: Callable[[State], None] | None = None, checkpoint_every: int = 0) -> State:
+    """Step until step ``n_steps``; call ``observe(i, state)`` at steps i·every (sample i).
 
+    A ``state`` with ``k > 0`` (from a checkpoint) continues where it stopped.
+    ``checkpoint(state)`` is called every ``checkpoint_every`` steps.
     ``progress=None`` shows a bar only on a terminal.  A non-finite state stops
     the run with an error naming the step, the time and the DOF.
     """
@@ -21,11 +24,12 @@ def integrate(stepper: Integrator, state: State, n_steps: int, every: int,
     if hasattr(stepper, "solve"):  # adaptive: it visits the output times itself
         times = state.t + stepper.dt * (every * np.arange(n_steps // every + 1))  # = fixed-step times
         return stepper.solve(state, times, observe)
-    observe(0, state)
-    with tqdm(total=n_steps, disable=None if progress is None else not progress, unit="step",
-              mininterval=0.5, leave=False) as bar:
+    if state.k == 0:
+        observe(0, state)
+    with tqdm(total=n_steps, initial=state.k, disable=None if progress is None else not progress,
+              unit="step", mininterval=0.5, leave=False) as bar:
         chunk = max(1, n_steps // 200)
-        for k in range(1, n_steps + 1):
+        for k in range(state.k + 1, n_steps + 1):
             state = stepper.step(state)
             bad = ~(np.isfinite(state.x) & np.isfinite(state.v) & np.isfinite(state.a))
             if bad.any():
@@ -34,6 +38,8 @@ def integrate(stepper: Integrator, state: State, n_steps: int, every: int,
                                       f"{describe(stepper.system, i)}")
             if k % every == 0:
                 observe(k // every, state)
+            if checkpoint is not None and checkpoint_every and k % checkpoint_every == 0 and k < n_steps:
+                checkpoint(state)
             if k % chunk == 0:
                 bar.update(chunk)
     return state

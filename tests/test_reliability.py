@@ -116,3 +116,42 @@ def test_slack_belt_is_flagged_not_hidden():
     with pytest.warns(UserWarning, match="slack belt"):
         ds = run.simulate(config.loads(text), progress=False)
     assert ds.slack.max() == 1 and ds.slack.attrs["units"] == "1"
+
+
+@pytest.mark.parametrize("integrator", ["wilson", "newmark"])
+def test_checkpoint_resume_equals_an_uninterrupted_run(tmp_path, write_config, integrator):
+    path = write_config(t_end=12.0, dt=0.002, output_interval=0.1)
+    whole, cut = tmp_path / "whole.nc", tmp_path / "cut.nc"
+    assert main(["run", str(path), "--integrator", integrator, "--out", str(whole)]) == 0
+    cmd = [sys.executable, "-m", "experiments.cli", "run", str(path), "--integrator", integrator,
+           "--out", str(cut), "--checkpoint-every", "1"]
+    p = subprocess.Popen(cmd, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+    ckpt = tmp_path / "cut.nc.ckpt"
+    deadline = time.time() + 60
+    while not ckpt.exists() and time.time() < deadline and p.poll() is None:
+        time.sleep(0.01)
+    time.sleep(0.2)
+    p.kill()
+    p.wait()
+    if cut.exists():  # it finished before the kill: nothing to resume, still a valid check
+        cut.unlink()
+        pytest.skip("the run finished before it could be killed")
+    assert ckpt.exists()
+    assert main(["run", str(path), "--integrator", integrator, "--out", str(cut), "--resume"]) == 0
+    a, b = xr.open_dataset(whole), xr.open_dataset(cut)
+    for name in ("tension", "velocity", "displacement", "drive_force"):
+        np.testing.assert_allclose(b[name], a[name], rtol=1e-12, atol=1e-12 * float(np.abs(a[name]).max()))
+    assert not ckpt.exists()
+
+
+def test_keep_partial_marks_the_result(tmp_path, write_config, capsys):
+    path = write_config(t_end=4.0)
+    out = tmp_path / "p.nc"
+    # a Newton that may not iterate enough fails at the first hard step
+    assert main(["run", str(path), "--out", str(out), "--dt", "0.1", "--set", "newton_max_iter=1",
+                 "--set", "newton_rtol=1e-15", "--set", "newton_atol=0"]) == 2
+    assert "--keep-partial" in capsys.readouterr().err and not out.exists()
+    assert main(["run", str(path), "--out", str(out), "--dt", "0.1", "--set", "newton_max_iter=1",
+                 "--set", "newton_rtol=1e-15", "--set", "newton_atol=0", "--keep-partial"]) == 0
+    ds = xr.open_dataset(out)
+    assert ds.attrs["partial"] == 1 and "Newton" in ds.attrs["failure"] and ds.sizes["time"] >= 1
