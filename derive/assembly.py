@@ -42,7 +42,8 @@ def strain_operator(n: int, takeup: int | None, m: int) -> sps.csr_matrix:
                           shape=(n * size, first_q + n * m))
 
 
-def prestrain(kernels: Kernels, l: float, params: tuple, tension: float) -> tuple[np.ndarray, bool]:
+def prestrain(kernels: Kernels, l: float, params: tuple, tension: float,
+              guess=None) -> tuple[np.ndarray, bool]:
     """Element coordinates at rest under ``tension``: f(ε0, 0) = (tension, 0, ..., 0).
 
     Returns (ε0, True) for a law with a static equilibrium.  A law without one
@@ -58,7 +59,7 @@ def prestrain(kernels: Kernels, l: float, params: tuple, tension: float) -> tupl
         return np.array(kernel(eps[0], 0.0, *eps[1:], *zero[1:], l, *params), dtype=float)
 
     for free in (slice(None), slice(0, 1)):  # full equilibrium, else the elongation alone
-        eps = np.zeros(size)
+        eps = np.zeros(size) if guess is None else np.array(guess, dtype=float)
         for _ in range(50):
             K = call(kernels.stiffness, eps).reshape(size, size)[free, free]
             if abs(np.linalg.det(K)) <= 1e-12 * np.abs(K).max() ** K.shape[0]:
@@ -110,7 +111,9 @@ class Ring:
         if self.takeup_node is not None:
             self._external[n] = self.takeup_mass * self.gravity
         self.prescribed = np.asarray(self.prescribed, dtype=int)
-        eps0, self.holds_pretension = prestrain(k, self.element_length, self._params, self.pretension)
+        guess = self.law.rest_guess(self.law.values, self.element_length, self.pretension) \
+            if self.pretension > 0 else None
+        eps0, self.holds_pretension = prestrain(k, self.element_length, self._params, self.pretension, guess)
         self._eps0 = np.tile(eps0, n)
         self._U0 = self._sum(self._call(k.potential, np.zeros(self.n_dof), np.zeros(self.n_dof)))
         block = np.arange(n * size).reshape(n, size)

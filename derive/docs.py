@@ -84,14 +84,13 @@ def describe(law: type[Law], latex: bool = False) -> str:
     rows += [(f"node equation, {k} (= 0)", v) for k, v in node_equations(law).items()]
     m = material_functions(law)
     rows += [("modulus E(s) per unit strain (Laplace)", m.modulus),
-             ("complex modulus E*(omega)", m.complex_modulus),
-             ("relaxation function G(t), t > 0", m.relaxation)]
-    if m.creep is not None:
-        rows.append(("creep function J(t)", m.creep))
+             ("complex modulus E*(omega)", m.complex_modulus)]
+    rows += [(name, f) for name, f in (("relaxation function G(t), t > 0", m.relaxation),
+                                       ("creep function J(t)", m.creep)) if f is not None]
     head = f"{law.title} ({law.name}); parameters: " + ", ".join(
         f"{p.name} [{p.unit}] {p.long_name}" for p in law.parameters)
     body = [f"{name}:\n    {show(expr)}" for name, expr in rows]
-    body.insert(len(rows) - 3 - (m.creep is not None),
+    body.insert(len(rows) - 2 - (m.relaxation is not None) - (m.creep is not None),
                 f"tension-strain ODE, D = d/dt:\n    {operator_text(law, latex=latex)}")
     return "\n".join([head, *body]) + "\n"
 
@@ -137,7 +136,8 @@ def equations_markdown() -> str:
         m = material_functions(law)
         parts.append(f"\nTension–strain law: $${operator_text(law, latex=True)}$$\n")
         parts.append(f"\nComplex modulus: $$E^*(\\omega) = {to_latex(m.complex_modulus)}$$\n")
-        parts.append(f"\nRelaxation function (t > 0): $$G(t) = {to_latex(m.relaxation)}$$\n")
+        if m.relaxation is not None:
+            parts.append(f"\nRelaxation function (t > 0): $$G(t) = {to_latex(m.relaxation)}$$\n")
         if m.creep is not None:
             parts.append(f"\nCreep function: $$J(t) = {to_latex(m.creep)}$$\n")
     parts.append(WILSON)

@@ -2,7 +2,8 @@
 
 With the internal equations condensed out, the law's tension per unit strain
 in the Laplace domain is E(s)·ε(s), E(s) = l·[K + sC]_ΔΔ - coupling·[K + sC]_qq⁻¹·coupling.
-For a nonlinear law the tangents at rest (Δ = 0) are used.
+For a nonlinear law the tangents at rest (Δ = 0) are used, about the internal
+coordinates' rest values where those are not zero (voigt-sag: the sag q).
 """
 
 from __future__ import annotations
@@ -23,7 +24,7 @@ class MaterialFunctions:
     modulus: sp.Expr  # E(s), N per unit strain
     complex_modulus: sp.Expr  # E*(ω) = E(iω)
     operator: tuple[sp.Poly, sp.Poly]  # (P, Q): P(d/dt) T = Q(d/dt) ε
-    relaxation: sp.Expr  # G(t), t > 0: tension for a unit strain step (an η·δ(t) term is left out)
+    relaxation: sp.Expr | None  # G(t), t > 0: tension for a unit strain step (η·δ(t) left out)
     creep: sp.Expr | None  # J(t): strain for a unit tension step, when closed form
 
 
@@ -31,7 +32,10 @@ class MaterialFunctions:
 def modulus(law: type[Law]) -> sp.Expr:
     eq = element_equations(law)
     s = eq.symbols
-    rest = {c: 0 for c in (*eq.coords, *eq.rates)}
+    # Tangents at rest; a law whose rest state is not zero (rest_guess) keeps its internal
+    # coordinates as symbols, so its moduli are those of the linearisation about them.
+    keep = set(eq.coords[1:]) if law.rest_guess.__func__ is not Law.rest_guess.__func__ else set()
+    rest = {c: 0 for c in (*eq.coords, *eq.rates) if c not in keep}
     A = (eq.stiffness + s_ * eq.damping).subs(rest)
     E = A[0, 0]
     if A.shape[0] > 1:
@@ -39,8 +43,13 @@ def modulus(law: type[Law]) -> sp.Expr:
     return sp.factor(sp.simplify(E * s.l))
 
 
-def _inverse_laplace(F: sp.Expr) -> sp.Expr:
-    return sp.simplify(sp.inverse_laplace_transform(sp.apart(sp.together(F), s_), s_, t_))
+def _inverse_laplace(F: sp.Expr) -> sp.Expr | None:
+    """The inverse Laplace transform, or None where sympy finds no closed form."""
+    try:
+        f = sp.inverse_laplace_transform(sp.apart(sp.together(F), s_), s_, t_)
+    except (TypeError, ValueError, NotImplementedError):
+        return None
+    return None if f.has(sp.InverseLaplaceTransform) else sp.simplify(f)
 
 
 @functools.cache

@@ -7,7 +7,9 @@ The rule, so that law comparisons are fair and reproducible:
 2. Where a law has a long-term (static) stiffness, it equals the Voigt EA.
 3. The law's loss modulus at ω1 equals the Voigt one, ω1·η.  Laws without a
    static stiffness (Maxwell, Burgers) also match the storage modulus EA at ω1.
-4. The rest is fixed by placing relaxation times at ω1: a single Maxwell arm
+4. ``voigt-sag`` keeps EA and η and takes the carry strand's line load, with
+   idlers 1.2 m apart and a sag dashpot η/10 (assumed).
+5. The rest is fixed by placing relaxation times at ω1: a single Maxwell arm
    has its loss peak at ω1 (τ = 1/ω1); Nordell's loss is split equally
    between η1 and the arm; the two Prony arms sit at τ = 1/(3ω1) and 3/ω1 with
    equal stiffness; Burgers' Kelvin unit has τ2 = 1/ω1 and EA2 = EA1.
@@ -45,11 +47,20 @@ def complex_modulus(law, values: dict, omega: float) -> complex:
     return complex(E.subs({syms[k]: v for k, v in values.items() if k in syms}).subs(s_, sp.I * omega))
 
 
-def parameters(name: str, EA: float, eta: float, omega: float) -> dict:
-    """Parameters of law ``name`` equivalent to Voigt (EA, eta) under the rule above."""
+IDLER_SPACING = 1.2  # m, carry idlers (assumed; voigt-sag)
+
+
+def parameters(name: str, EA: float, eta: float, omega: float, line_load: float = 0.0) -> dict:
+    """Parameters of law ``name`` equivalent to Voigt (EA, eta) under the rule above.
+
+    ``voigt-sag`` keeps EA and eta and adds the carry strand's ``line_load``
+    (N/m), idlers IDLER_SPACING apart, and a sag dashpot eta_s = eta/10.
+    """
     w, loss = omega, omega * eta
     if name == "voigt":
         return {"EA": EA, "eta": eta}
+    if name == "voigt-sag":
+        return {"EA": EA, "eta": eta, "w": line_load, "a": IDLER_SPACING, "eta_s": eta / 10}
     if name == "maxwell":
         tau = EA / (w * loss)
         k = EA * (1 + (w * tau) ** 2) / (w * tau) ** 2
@@ -84,7 +95,8 @@ def convert(cfg, law: str):
                           f"needs its own [belt.parameters]: equivalent parameters are derived from a "
                           f"voigt belt, and this config's belt is {file_law.name!r}")
     omega = first_frequency(cfg)
-    values = parameters(law, file_law.values["EA"], file_law.values["eta"], omega)
+    line_load = (cfg.belt["mass"] + cfg.carry.load) * cfg.conveyor["gravity"]
+    values = parameters(law, file_law.values["EA"], file_law.values["eta"], omega, line_load)
     belt = {**cfg.belt, "law": law, "parameters": values, "law_object": make_law(law, values),
             "equivalent_to": f"voigt EA={file_law.values['EA']:g} N, eta={file_law.values['eta']:g} N s "
                              f"at omega1 = {omega:.6g} rad/s (experiments/equivalent.py)"}

@@ -142,7 +142,7 @@ class Integrator:
             C = sps.csr_matrix(self.system.tangents(t0, x, v)[1])[q][:, q].tocsc()
             dv = spla.spsolve(C, Fq) if len(q) > 1 else Fq / C.toarray().ravel()
             v[q] += dv
-            if np.max(np.abs(dv)) <= self.opts["newton_rtol"] * np.max(np.abs(v[q])) + 1e-300:
+            if np.max(np.abs(dv)) <= self.opts["newton_rtol"] * np.max(np.abs(v)) + self.opts["newton_atol"]:
                 break
         m = self.massive
         rhs = self.system.force(t0, x, v)[m] - (self.M @ a)[m]
@@ -189,7 +189,8 @@ class Integrator:
             if not np.isfinite(size):
                 break
             last = size
-        worst = f[int(np.nanargmax(np.abs(dx)))]
+        bad = np.abs(dx)
+        worst = f[int(np.argmax(np.where(np.isfinite(bad), bad, np.inf)))]
         raise IntegratorError(
             f"{self.name}: Newton did not converge at t = {t:.6g} s after {it} iterations "
             f"(last correction {size:.3g} at {describe(sysm, worst)}); try a smaller dt or a "

@@ -64,7 +64,7 @@ class ScipyIVP(Integrator):
                 self._rates_lu = spla.splu(C)
             dv = self._rates_lu.solve(Fq)
             v[q] += dv
-            if np.max(np.abs(dv)) <= self.opts["newton_rtol"] * np.max(np.abs(v[q])) + 1e-300:
+            if np.max(np.abs(dv)) <= self.opts["newton_rtol"] * np.max(np.abs(v)) + self.opts["newton_atol"]:
                 return
             last = size
         raise IntegratorError(f"{self.name}: internal rates did not converge at t = {t:.6g} s")

@@ -75,6 +75,11 @@ class Law:
         args = ", ".join(f"{k}={v!r}" for k, v in self.values.items())
         return f"{type(self).__name__}({args})"
 
+    @classmethod
+    def rest_guess(cls, values: dict, l: float, tension: float) -> list[float] | None:
+        """A start for the rest-state solve when zero elongations will not do."""
+        return None
+
     @staticmethod
     def energies(s: LawSymbols) -> tuple[sp.Expr, sp.Expr]:
         """Return (U, D) of one element in the symbols ``s``."""

@@ -124,6 +124,47 @@ class Burgers(Law):
         return U, D
 
 
+class VoigtSag(Law):
+    """Kelvin–Voigt belt that sags between idlers: Ernst's equivalent modulus.
+
+    Between idlers a spacing ``a`` apart, a belt under tension T and line load
+    ``w`` sags, so its chord is shorter than the belt by (w·a)²/(24·T²) per
+    unit length (the parabolic cable; Ernst 1965, "Der E-Modul von Seilen unter
+    Berücksichtigung des Durchhanges", Der Bauingenieur 40(2)).  The internal
+    coordinate q is that sag shortening of the element.  With
+    U = ½ (EA/l)(Δ + q)² - 2·w·a·√(l·q/24), equilibrium in q gives exactly
+    Δ/l = T/EA - (w·a)²/(24·T²): the chord modulus is Ernst's
+    EA / (1 + EA·(w·a)²/(12·T³)), positive at every tension, falling at low
+    tension.  The sag settles through a small dashpot eta_s (transverse belt
+    damping); eta acts on the belt's own stretch, as in `voigt`.  One line load
+    and spacing serve the whole loop: give the carry strand's to study the
+    loaded side.
+    """
+
+    name = "voigt-sag"
+    title = "Kelvin–Voigt with sag (Ernst)"
+    reference = "Ernst (1965); as used for belt conveyors by e.g. Harrison (1983)"
+    parameters = (_stiffness("EA"), _dashpot("eta"),
+                  Parameter("w", "N m-1", "line load of belt and bulk between idlers"),
+                  Parameter("a", "m", "idler spacing"),
+                  Parameter("eta_s", "N s", "sag-settling viscous coefficient per unit strain"))
+    internal = ("q",)
+
+    @staticmethod
+    def energies(s):
+        import sympy as sp
+
+        (q,), (qd,) = s.q, s.q_dot
+        U = s.EA / s.l * (s.delta + q) ** 2 / 2 - 2 * s.w * s.a * sp.sqrt(s.l * q / 24)
+        D = s.eta / s.l * (s.delta_dot + qd) ** 2 / 2 + s.eta_s / s.l * qd**2 / 2
+        return U, D
+
+    @classmethod
+    def rest_guess(cls, values: dict, l: float, tension: float) -> list[float]:
+        q = (values["w"] * values["a"]) ** 2 * l / (24 * tension**2)
+        return [tension * l / values["EA"] - q, q]
+
+
 def prony(arms: int) -> type[Law]:
     """Generalised Maxwell: an equilibrium spring EA_inf and ``arms`` Maxwell arms EA_k–eta_k."""
     if not (isinstance(arms, int) and arms >= 1):
@@ -155,7 +196,8 @@ def prony(arms: int) -> type[Law]:
 
 Prony = prony(2)
 
-LAWS: dict[str, type[Law]] = {law.name: law for law in (Voigt, Maxwell, Nordell4, Zener, Burgers, Prony)}
+LAWS: dict[str, type[Law]] = {law.name: law for law in (Voigt, Maxwell, Nordell4, Zener, Burgers, Prony,
+                                                         VoigtSag)}
 
 
 def register_law(law: type[Law]) -> type[Law]:

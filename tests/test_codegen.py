@@ -16,7 +16,8 @@ def test_generated_matches_lambdify(name):
     rng = np.random.default_rng(1)
     n = 50
     args = [rng.normal(size=n), rng.normal(size=n) * 0.1,
-            *(rng.normal(size=n) for _ in law.internal), *(rng.normal(size=n) for _ in law.internal),
+            *(rng.uniform(0.01, 1, size=n) for _ in law.internal),  # > 0: the sag law's q is a length
+            *(rng.normal(size=n) for _ in law.internal),
             rng.uniform(1, 50, size=n), *(rng.uniform(1e5, 1e9, size=n) for _ in law.parameters)]
     def values(result):
         parts = result if isinstance(result, tuple) else (result,)

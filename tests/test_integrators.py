@@ -109,16 +109,22 @@ def test_nonpositive_dt(name):
         create(name, Oscillator(), 0.0)
 
 
-@pytest.mark.parametrize("law", ["voigt", "maxwell", "nordell4", "zener", "burgers", "prony"])
+@pytest.mark.parametrize("law", ["voigt", "maxwell", "nordell4", "zener", "burgers", "prony", "voigt-sag"])
 @pytest.mark.parametrize("name", FIXED + ADAPTIVE)
 def test_every_integrator_runs_the_default_for_every_law(name, law):
     """The embedded DT1307, coarsened and short, so that the whole matrix stays fast."""
     import warnings
 
     from experiments import config, run
+    from experiments.errors import BeltlabError
     cfg = config.load(None, {"law": law, "integrator": name, "elements": 100, "t_end": 1.0})
     with warnings.catch_warnings():
         warnings.simplefilter("ignore")  # Maxwell and Burgers warn that they creep
+        if name == "newmark-linear" and law == "voigt-sag":
+            # conditionally stable, and the sag coordinate is stiff: it must fail loudly, not quietly
+            with pytest.raises(BeltlabError, match="run failed"):
+                run.simulate(cfg, progress=False)
+            return
         ds = run.simulate(cfg, progress=False)
     assert ds.attrs["law"] == law and ds.attrs["integrator"] == name
     assert np.isfinite(ds.tension).all() and np.isfinite(ds.drive_force).all()

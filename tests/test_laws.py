@@ -39,7 +39,7 @@ def test_zener_has_finite_equilibrium_modulus():
     assert sp.limit(material_functions(Maxwell).modulus, s_, 0) == 0  # Maxwell: none
 
 
-@pytest.mark.parametrize("name", sorted(LAWS))
+@pytest.mark.parametrize("name", sorted(set(LAWS) - {"voigt-sag"}))  # sag: see test_ernst_modulus
 def test_relaxation_is_inverse_laplace_of_modulus(name):
     """G(t) back through a numerical Laplace transform equals E(s)/s (an independent path)."""
     law = LAWS[name]
@@ -85,7 +85,7 @@ def test_maxwell_belt_creeps_and_the_takeup_keeps_travelling(write_config):
     assert ds.attrs["law_holds_pretension"] == 0
 
 
-@pytest.mark.parametrize("name", sorted(set(LAWS) - {"voigt"}))
+@pytest.mark.parametrize("name", sorted(set(LAWS) - {"voigt", "voigt-sag"}))
 def test_equivalence_rule(name):
     """The rule's parameters, checked with the derived complex modulus."""
     EA, eta, w = 2e8, 2e8, 0.4
@@ -160,3 +160,20 @@ def test_user_law_example_in_docs_runs():
         assert np.isfinite(ds.tension).all() and ds.newton_iterations.max() > 1
     finally:
         LAWS.pop("hardening-voigt", None)
+
+
+@pytest.mark.parametrize("T", [3e3, 2e4, 1e5, 4e5])
+def test_voigt_sag_static_modulus_is_ernst(T):
+    """At rest under tension T the condensed element stiffness equals Ernst's modulus / l."""
+    from derive.assembly import prestrain
+    from derive.kernels import load
+    law = make_law("voigt-sag", {"EA": 2e8, "eta": 1e6, "w": 1800.0, "a": 1.2, "eta_s": 1e5})
+    k, l = load(type(law)), 25.0
+    p = tuple(law.values.values())
+    eps, holds = prestrain(k, l, p, T, law.rest_guess(law.values, l, T))
+    assert holds and eps[1] > 0
+    assert float(k.forces(eps[0], 0, eps[1], 0, l, *p)[0]) == pytest.approx(T, rel=1e-12)
+    K = np.array(k.stiffness(eps[0], 0, eps[1], 0, l, *p), dtype=float).reshape(2, 2)
+    assert np.linalg.eigvalsh(K).min() > 0  # the tangent stays positive
+    ernst = 2e8 / (1 + 2e8 * (1800.0 * 1.2) ** 2 / (12 * T**3))
+    assert (K[0, 0] - K[0, 1] * K[1, 0] / K[1, 1]) * l == pytest.approx(ernst, rel=1e-10)
