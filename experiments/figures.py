@@ -195,6 +195,20 @@ def profile_comparison(ds: xr.Dataset):
     return fig
 
 
+def takeup_by_law(ds: xr.Dataset):
+    """Carriage travel per law: a law without static stiffness (Maxwell) keeps creeping."""
+    sub = _first(ds, keep=("law",))
+    with plt.rc_context(STYLE):
+        fig, ax = plt.subplots(figsize=COLUMN, layout="constrained")
+        for k, law in enumerate(sub.law.values):
+            ax.plot(sub.time, sub.takeup_displacement.sel(law=law), ls=DASHES[k],
+                    color=GREYS[k % len(GREYS)], label=str(law))
+        ax.set_xlabel("Time (s)")
+        ax.set_ylabel("Take-up carriage travel (m)")
+        ax.legend(frameon=False)
+    return fig
+
+
 def save_both(fig, stem: Path) -> list[Path]:
     """PNG for screens, PDF (vector) for the journal."""
     return [save(fig, stem.with_suffix(".png"), close=False), save(fig, stem.with_suffix(".pdf"))]
@@ -207,6 +221,8 @@ def comparison_figures(ds: xr.Dataset, outdir: str | Path) -> list[Path]:
         files += save_both(law_panels(ds, *spec), outdir / f"compare_{stem}")
     files += save_both(peak_bars(ds), outdir / "compare_peak_tension")
     files += save_both(space_time(ds), outdir / "space_time_tension")
+    if "takeup_displacement" in ds:
+        files += save_both(takeup_by_law(ds), outdir / "compare_takeup")
     if "profile" in ds.dims:
         files += save_both(profile_comparison(ds), outdir / "compare_profiles")
     return files
