@@ -38,6 +38,9 @@ class State:
     k: int = 0  # steps since init: t = t0 + k·dt exactly, with no accumulated rounding
 
 
+TINY, INF = float(np.nextafter(0.0, 1.0)), float("inf")
+
+
 class IntegratorError(RuntimeError):
     """A step failed: no convergence, or a non-finite state."""
 
@@ -79,6 +82,11 @@ class Integrator:
     options: ClassVar[dict[str, float]] = {
         "newton_rtol": 1e-10, "newton_atol": 1e-12, "newton_max_iter": 30,
     }
+    # allowed closed interval of each option, and how to say it
+    ranges: ClassVar[dict[str, tuple[float, float, str]]] = {
+        "newton_rtol": (TINY, INF, "must be > 0"), "newton_atol": (0, INF, "must be >= 0"),
+        "newton_max_iter": (1, INF, "must be >= 1"),
+    }
 
     @property
     def unconditionally_stable(self) -> bool:
@@ -113,9 +121,9 @@ class Integrator:
 
     @classmethod
     def check_options(cls, opts: dict) -> None:
-        for key, lo in (("newton_rtol", 0), ("newton_atol", -1e-300), ("newton_max_iter", 0.5)):
-            if opts[key] <= lo:
-                raise OptionError(key, opts[key], "must be > 0" if lo >= 0 else "must be >= 0")
+        for key, (lo, hi, allowed) in cls.ranges.items():
+            if not lo <= opts[key] <= hi:
+                raise OptionError(key, opts[key], allowed)
 
     def _motion(self, t: float):
         if len(self.fixed) == 0:

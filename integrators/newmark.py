@@ -10,7 +10,7 @@ trapezoidal rule on their first-order equations).
 
 from __future__ import annotations
 
-from integrators.base import Integrator, OptionError, State, register
+from integrators.base import TINY, Integrator, State, register
 
 
 class GeneralizedAlphaFamily(Integrator):
@@ -46,14 +46,8 @@ class Newmark(GeneralizedAlphaFamily):
 
     name = "newmark"
     options = {**Integrator.options, "beta": 0.25, "gamma": 0.5}
-
-    @classmethod
-    def check_options(cls, opts):
-        super().check_options(opts)
-        if not 0 < opts["beta"] <= 0.5:
-            raise OptionError("beta", opts["beta"], "must be in (0, 0.5]")
-        if not 0.5 <= opts["gamma"] <= 1:
-            raise OptionError("gamma", opts["gamma"], "must be in [0.5, 1] (below 0.5 it is unstable)")
+    ranges = {**Integrator.ranges, "beta": (TINY, 0.5, "must be in (0, 0.5]"),
+              "gamma": (0.5, 1, "must be in [0.5, 1] (below 0.5 it is unstable)")}
 
     def coefficients(self):
         return 0.0, 0.0, self.opts["beta"], self.opts["gamma"]
@@ -77,12 +71,7 @@ class HHT(GeneralizedAlphaFamily):
 
     name = "hht"
     options = {**Integrator.options, "alpha": -0.05}
-
-    @classmethod
-    def check_options(cls, opts):
-        super().check_options(opts)
-        if not -1 / 3 <= opts["alpha"] <= 0:
-            raise OptionError("alpha", opts["alpha"], "must be in [-1/3, 0]")
+    ranges = {**Integrator.ranges, "alpha": (-1 / 3, 0, "must be in [-1/3, 0]")}
 
     def coefficients(self):
         a = self.opts["alpha"]
@@ -95,12 +84,7 @@ class GeneralizedAlpha(GeneralizedAlphaFamily):
 
     name = "generalized-alpha"
     options = {**Integrator.options, "rho_inf": 0.8}
-
-    @classmethod
-    def check_options(cls, opts):
-        super().check_options(opts)
-        if not 0 <= opts["rho_inf"] <= 1:
-            raise OptionError("rho_inf", opts["rho_inf"], "must be in [0, 1]")
+    ranges = {**Integrator.ranges, "rho_inf": (0, 1, "must be in [0, 1]")}
 
     def coefficients(self):
         r = self.opts["rho_inf"]

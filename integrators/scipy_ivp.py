@@ -13,7 +13,7 @@ import scipy.sparse as sps
 import scipy.sparse.linalg as spla
 from scipy.integrate import solve_ivp
 
-from integrators.base import Integrator, IntegratorError, OptionError, State, register
+from integrators.base import INF, TINY, Integrator, IntegratorError, State, register
 
 
 class ScipyIVP(Integrator):
@@ -22,13 +22,7 @@ class ScipyIVP(Integrator):
     method: str
     options = {"rtol": 1e-8, "atol": 1e-10, "newton_rtol": 1e-12, "newton_atol": 1e-14,
                "newton_max_iter": 30}
-
-    @classmethod
-    def check_options(cls, opts):
-        super().check_options(opts)
-        for key in ("rtol", "atol"):
-            if opts[key] <= 0:
-                raise OptionError(key, opts[key], "must be > 0")
+    ranges = {**Integrator.ranges, "rtol": (TINY, INF, "must be > 0"), "atol": (TINY, INF, "must be > 0")}
 
     def __init__(self, system, dt, **options):
         super().__init__(system, dt, **options)

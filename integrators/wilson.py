@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import warnings
 
-from integrators.base import Integrator, OptionError, State, register
+from integrators.base import INF, Integrator, State, register
 
 STABLE_THETA = 1.37
 
@@ -13,13 +13,8 @@ STABLE_THETA = 1.37
 class Wilson(Integrator):
     name = "wilson"
     options = {**Integrator.options, "theta": 1.4}
-
-    @classmethod
-    def check_options(cls, opts):
-        super().check_options(opts)
-        if opts["theta"] < 1:
-            raise OptionError("theta", opts["theta"],
-                              f"must be >= 1 (>= {STABLE_THETA} for unconditional stability)")
+    ranges = {**Integrator.ranges,
+              "theta": (1, INF, f"must be >= 1 (>= {STABLE_THETA} for unconditional stability)")}
 
     @property
     def unconditionally_stable(self) -> bool:
