@@ -156,6 +156,8 @@ def cmd_sweep(args) -> int:
     print(f"{len(spec['points'])} runs combined")
     for name, value in sweep.sensitivity(ds, spec["names"]).items():
         print(f"  d ln(peak) / d ln({name}) = {value:+.4f}")
+    for name, value in sweep.sobol_first_order(ds, spec["names"]).items():
+        print(f"  first-order Sobol index of {name}: {value:.3f}")
     print(f"wrote {target}")
     return 0
 

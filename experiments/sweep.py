@@ -182,3 +182,26 @@ def sensitivity(ds: xr.Dataset, names: list[str]) -> dict[str, float]:
             if (x > 0).all() else np.column_stack([x, np.ones_like(y)])
         out[name] = float(np.linalg.lstsq(A, y, rcond=None)[0][0])
     return out
+
+
+def sobol_first_order(ds: xr.Dataset, names: list[str], bins: int = 4) -> dict[str, float]:
+    """First-order Sobol indices Var(E[peak | X_i]) / Var(peak), by binning each numeric
+    parameter into ``bins`` equal-count bins.  Only where the sample allows: at least
+    4 runs per bin (a Latin hypercube, or a grid with that many runs per level)."""
+    y = ds.peak_tension.values
+    out = {}
+    if len(y) < 4 * bins or np.var(y) == 0:
+        return out
+    for name in names:
+        x = ds[name].values
+        if x.dtype.kind not in "fi":
+            continue
+        levels = np.unique(x)
+        groups = [y[x == v] for v in levels] if len(levels) <= bins else \
+            np.array_split(y[np.argsort(x, kind="stable")], bins)
+        if min(len(g) for g in groups) < 4:
+            continue
+        means = np.array([g.mean() for g in groups])
+        weights = np.array([len(g) for g in groups]) / len(y)
+        out[name] = float(np.sum(weights * (means - y.mean()) ** 2) / np.var(y))
+    return out

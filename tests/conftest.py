@@ -2,7 +2,15 @@
 
 from __future__ import annotations
 
+import os
+
 import pytest
+from hypothesis import settings
+
+# Property tests: a fixed, derandomised profile in CI; HYPOTHESIS_PROFILE=long for a longer search.
+settings.register_profile("ci", max_examples=25, derandomize=True, deadline=None)
+settings.register_profile("long", max_examples=500, deadline=None)
+settings.load_profile(os.environ.get("HYPOTHESIS_PROFILE", "ci"))
 
 SMALL = """
 [conveyor]

@@ -2,7 +2,7 @@
 
 import numpy as np
 import sympy as sp
-from hypothesis import given, settings
+from hypothesis import given
 from hypothesis import strategies as st
 
 from derive.assembly import Ring
@@ -37,7 +37,6 @@ def test_assembled_force_equals_symbolic_lagrange():
     np.testing.assert_allclose(ring.force(0.0, x, v), -symbolic, rtol=1e-10, atol=1e-6)
 
 
-@settings(max_examples=25, deadline=None, derandomize=True)
 @given(n=st.sampled_from([4, 6, 10, 16]), seed=st.integers(0, 2**16),
        EA=st.floats(1e6, 1e9), eta=st.floats(0, 1e8))
 def test_matrices_symmetric_psd_with_rigid_body_null_space(n, seed, EA, eta):
@@ -70,3 +69,33 @@ def test_tangents_match_finite_differences():
         dFdv = (ring.force(0, x, v + e) - ring.force(0, x, v - e)) / (2 * h)
         np.testing.assert_allclose(-dFdx, K[:, [j]].toarray().ravel(), rtol=1e-5, atol=1e-3)
         np.testing.assert_allclose(-dFdv, C[:, [j]].toarray().ravel(), rtol=1e-5, atol=1e-3)
+
+
+@given(n=st.sampled_from([6, 8, 12]), seed=st.integers(0, 2**16), EA=st.floats(1e7, 1e9),
+       eta=st.floats(0, 1e7), law=st.sampled_from(["voigt", "zener", "maxwell"]))
+def test_reversing_the_drive_mirrors_the_response(n, seed, EA, eta, law):
+    """The equations are odd in (x, v) when resistance is odd and nothing else acts:
+    driving the belt backwards gives exactly the negated motion and tension change."""
+    import integrators
+    from rheology import make_law
+    rng = np.random.default_rng(seed)
+    R = rng.uniform(10, 100, n)
+    params = {"voigt": {"EA": EA, "eta": eta}, "zener": {"EA": EA, "EA1": EA / 2, "eta1": eta + 1e5},
+              "maxwell": {"EA": EA, "eta": eta + 1e5}}[law]
+    runs = []
+    for sign in (1.0, -1.0):
+        ring = Ring(law=make_law(law, params), element_length=10.0, node_mass=rng.uniform(100, 500, n),
+                    node_force=lambda t, v: (-R * np.tanh(v / 0.05), -R / 0.05 / np.cosh(v / 0.05) ** 2),
+                    prescribed=np.array([0]),
+                    motion=lambda t, s=sign: (s * np.atleast_1d(t - np.sin(t)), s * np.atleast_1d(1 - np.cos(t)),
+                                              s * np.atleast_1d(np.sin(t))))
+        rng = np.random.default_rng(seed)  # the same masses for both directions
+        R = rng.uniform(10, 100, n)
+        st_ = integrators.create("newmark", ring, 0.01)
+        out = []
+        integrators.integrate(st_, st_.init(0.0, np.zeros(ring.n_dof), np.zeros(ring.n_dof)), 100, 10,
+                              lambda i, s: out.append((s.x.copy(), ring.tension(s.x, s.v))), False)
+        runs.append(out)
+    for (x1, T1), (x2, T2) in zip(*runs, strict=True):
+        np.testing.assert_allclose(x2, -x1, rtol=1e-9, atol=1e-12)
+        np.testing.assert_allclose(T2, -T1, rtol=1e-9, atol=1e-6)

@@ -177,3 +177,12 @@ def test_voigt_sag_static_modulus_is_ernst(T):
     assert np.linalg.eigvalsh(K).min() > 0  # the tangent stays positive
     ernst = 2e8 / (1 + 2e8 * (1800.0 * 1.2) ** 2 / (12 * T**3))
     assert (K[0, 0] - K[0, 1] * K[1, 0] / K[1, 1]) * l == pytest.approx(ernst, rel=1e-10)
+
+
+@pytest.mark.parametrize("name", sorted(LAWS))
+def test_equations_command_for_every_law(name, capsys):
+    assert main(["equations", name]) == 0
+    out = capsys.readouterr().out
+    assert "complex modulus" in out and "node equation, drive node 0" in out
+    assert main(["equations", name, "--latex"]) == 0
+    assert r"\frac" in capsys.readouterr().out

@@ -78,3 +78,15 @@ def test_bad_sweep_files(tmp_path, capsys, text, key):
     spec.write_text(text)
     assert main(["sweep", str(spec), "--out", str(tmp_path / "o")]) == 2
     assert key in capsys.readouterr().err
+
+
+def test_sensitivities_on_a_known_function():
+    """Normalised derivatives and Sobol indices of peak = c·a²·b⁰·⁵ on a Latin-hypercube-like sample."""
+    from experiments.sweep import sensitivity, sobol_first_order
+    rng = np.random.default_rng(0)
+    a, b = rng.uniform(1, 2, 400), rng.uniform(1, 2, 400)
+    ds = xr.Dataset({"peak_tension": ("run", 3 * a**2 * b**0.5)}, coords={"a": ("run", a), "b": ("run", b)})
+    s = sensitivity(ds, ["a", "b"])
+    assert s["a"] == pytest.approx(2.0, rel=1e-9) and s["b"] == pytest.approx(0.5, rel=1e-9)
+    S = sobol_first_order(ds, ["a", "b"], bins=10)
+    assert S["a"] > 0.8 and S["b"] < 0.15 and S["a"] + S["b"] <= 1.05
