@@ -71,31 +71,32 @@ def test_tangents_match_finite_differences():
         np.testing.assert_allclose(-dFdv, C[:, [j]].toarray().ravel(), rtol=1e-5, atol=1e-3)
 
 
+def driven(sign, n, seed, law, params):
+    """A ring with odd (tanh) resistance whose drive follows sign·(t - sin t)."""
+    import integrators
+    from rheology import make_law
+    rng = np.random.default_rng(seed)
+    R = rng.uniform(10, 100, n)
+    ring = Ring(law=make_law(law, params), element_length=10.0, node_mass=rng.uniform(100, 500, n),
+                node_force=lambda t, v: (-R * np.tanh(v / 0.05), -R / 0.05 / np.cosh(v / 0.05) ** 2),
+                prescribed=np.array([0]),
+                motion=lambda t: tuple(sign * np.atleast_1d(f) for f in (t - np.sin(t), 1 - np.cos(t),
+                                                                          np.sin(t))))
+    stepper = integrators.create("newmark", ring, 0.01)
+    out = []
+    integrators.integrate(stepper, stepper.init(0.0, np.zeros(ring.n_dof), np.zeros(ring.n_dof)), 100, 10,
+                          lambda i, s: out.append((s.x.copy(), ring.tension(s.x, s.v))), False)
+    return out
+
+
 @given(n=st.sampled_from([6, 8, 12]), seed=st.integers(0, 2**16), EA=st.floats(1e7, 1e9),
        eta=st.floats(0, 1e7), law=st.sampled_from(["voigt", "zener", "maxwell"]))
 def test_reversing_the_drive_mirrors_the_response(n, seed, EA, eta, law):
     """The equations are odd in (x, v) when resistance is odd and nothing else acts:
     driving the belt backwards gives exactly the negated motion and tension change."""
-    import integrators
-    from rheology import make_law
-    rng = np.random.default_rng(seed)
-    R = rng.uniform(10, 100, n)
     params = {"voigt": {"EA": EA, "eta": eta}, "zener": {"EA": EA, "EA1": EA / 2, "eta1": eta + 1e5},
               "maxwell": {"EA": EA, "eta": eta + 1e5}}[law]
-    runs = []
-    for sign in (1.0, -1.0):
-        ring = Ring(law=make_law(law, params), element_length=10.0, node_mass=rng.uniform(100, 500, n),
-                    node_force=lambda t, v: (-R * np.tanh(v / 0.05), -R / 0.05 / np.cosh(v / 0.05) ** 2),
-                    prescribed=np.array([0]),
-                    motion=lambda t, s=sign: (s * np.atleast_1d(t - np.sin(t)), s * np.atleast_1d(1 - np.cos(t)),
-                                              s * np.atleast_1d(np.sin(t))))
-        rng = np.random.default_rng(seed)  # the same masses for both directions
-        R = rng.uniform(10, 100, n)
-        st_ = integrators.create("newmark", ring, 0.01)
-        out = []
-        integrators.integrate(st_, st_.init(0.0, np.zeros(ring.n_dof), np.zeros(ring.n_dof)), 100, 10,
-                              lambda i, s: out.append((s.x.copy(), ring.tension(s.x, s.v))), False)
-        runs.append(out)
-    for (x1, T1), (x2, T2) in zip(*runs, strict=True):
+    forward, backward = driven(1.0, n, seed, law, params), driven(-1.0, n, seed, law, params)
+    for (x1, T1), (x2, T2) in zip(forward, backward, strict=True):
         np.testing.assert_allclose(x2, -x1, rtol=1e-9, atol=1e-12)
         np.testing.assert_allclose(T2, -T1, rtol=1e-9, atol=1e-6)
