@@ -126,7 +126,7 @@ def law_panels(ds: xr.Dataset, variable: str, ylabel: str, scale: float, unit: s
                 idx = units(ds.sizes["node"])[name][dim == "element"]
                 ax.plot(d.time, d[variable].isel({dim: idx}) * scale, ls=ls, color=grey, label=f"{name}")
             ax.set_ylabel(f"{ylabel} ({unit})")
-            ax.text(0.99, 0.95, law, transform=ax.transAxes, ha="right", va="top", fontsize=7)
+            ax.text(0.01, 0.97, law, transform=ax.transAxes, ha="left", va="top", fontsize=7)
         axes[0, 0].legend(frameon=False, ncol=3, loc="lower right", fontsize=6)
         axes[-1, 0].set_xlabel("Time (s)")
         integ = str(ds.integrator.values[0]) if "integrator" in ds.dims else ds.attrs.get("integrator", "")
