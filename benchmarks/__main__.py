@@ -89,10 +89,34 @@ def scipy_fd(n, t_end=0.1):
     return n * (t_end / 1e-3) / (time.perf_counter() - t0)
 
 
+def scaling_plot(rows, path):
+    """Time per step against n, log-log, with an O(n) guide."""
+    from pathlib import Path
+
+    from experiments.figures import COLUMN, STYLE, plt, save
+
+    n = np.array([r["n"] for r in rows], dtype=float)
+    with plt.rc_context(STYLE):
+        fig, ax = plt.subplots(figsize=COLUMN, layout="constrained")
+        for key, ls, label in (("toolkit_linear", "-", "toolkit, linear"),
+                               ("toolkit_nonlinear", "--", "toolkit, tanh resistance"),
+                               ("table1_dense", ":", "dense Table-1 program")):
+            rate = np.array([r[key] for r in rows])
+            ok = np.isfinite(rate)
+            ax.loglog(n[ok], n[ok] / rate[ok], ls=ls, marker="o", ms=3, color="0.2", label=label)
+        per = n[0] / rows[0]["toolkit_linear"]
+        ax.loglog(n, per * n / n[0], color="0.8", lw=2, zorder=0, label="O(n)")
+        ax.set_xlabel("Elements n")
+        ax.set_ylabel("Time per step (s)")
+        ax.legend(frameon=False, fontsize=6)
+    save(fig, Path(path))
+
+
 def main(argv=None):
     p = argparse.ArgumentParser(prog="python -m benchmarks")
     p.add_argument("--quick", action="store_true", help="smaller sizes and fewer steps")
     p.add_argument("--json", help="write the results here")
+    p.add_argument("--plot", help="write a log-log plot of time per step against n here (PNG)")
     args = p.parse_args(argv)
     sizes = (100, 1000) if args.quick else (100, 1000, 10000)
     rows = []
@@ -107,6 +131,8 @@ def main(argv=None):
         rows.append({"n": n, "toolkit_linear": lin, "toolkit_nonlinear": non, "table1_dense": dense,
                      "bdf_fd": fd, "ratio_dense": lin / dense, "ratio_bdf_fd": non / fd})
         print(f"{n:7d} {lin:15.3g} {non:13.3g} {dense:14.3g} {fd:11.3g}  {lin / dense:9.1f} {non / fd:9.1f}")
+    if args.plot:
+        scaling_plot(rows, args.plot)
     if args.json:
         with open(args.json, "w") as f:
             json.dump({"machine": platform.platform(), "rows": rows}, f, indent=1)
