@@ -130,7 +130,8 @@ def law_panels(ds: xr.Dataset, variable: str, ylabel: str, scale: float, unit: s
         axes[0, 0].legend(frameon=False, ncol=3, loc="lower right", fontsize=6)
         axes[-1, 0].set_xlabel("Time (s)")
         integ = str(ds.integrator.values[0]) if "integrator" in ds.dims else ds.attrs.get("integrator", "")
-        fig.suptitle(f"{ds.attrs['conveyor']}: units by law ({integ})", fontsize=7)
+        prof = f", {ds.profile.values[0]} start" if "profile" in ds.dims else ""
+        fig.suptitle(f"{ds.attrs['conveyor']}: units by law ({integ}{prof})", fontsize=7)
     return fig
 
 
@@ -192,6 +193,8 @@ def profile_comparison(ds: xr.Dataset):
         ax.set_xlabel("Time (s)")
         ax.set_ylabel("Tight-side tension (kN)")
         ax.legend(frameon=False)
+        ax.set_title(f"{ds.attrs['conveyor']}: start profiles ({sub.law.item()}, {sub.integrator.item()})",
+                     fontsize=7)
     return fig
 
 
