@@ -162,6 +162,16 @@ def cmd_sweep(args) -> int:
     return 0
 
 
+def cmd_optimize_start(args) -> int:
+    from experiments import optimize, output
+
+    overrides = {"dt": args.dt, "t_end": args.t_end, "elements": args.elements}
+    r = optimize.optimize(args.config, args.start_time, overrides, args.points)
+    print(optimize.report(r))
+    print(f"wrote {output.write_text(Path(args.out) / 'optimize.csv', optimize.csv(r))}")
+    return 0
+
+
 def cmd_fit(args) -> int:
     from experiments import figures, fit
 
@@ -256,6 +266,16 @@ def parser() -> argparse.ArgumentParser:
     sw.add_argument("--workers", type=_positive(int), default=2, help="LocalCluster workers (default 2)")
     sw.add_argument("--out", default=str(DEFAULT_OUT / "sweep"), help="output folder")
     sw.set_defaults(func=cmd_sweep)
+
+    op = sub.add_parser("optimize-start", help="the start profile with the lowest peak tension")
+    op.add_argument("config", nargs="?", help="TOML config (default: the embedded DT1307)")
+    op.add_argument("--start-time", type=_positive(float), required=True, help="longest start allowed, s")
+    op.add_argument("--points", type=_positive(int), default=4, help="start times tried per profile")
+    op.add_argument("--dt", type=_positive(float), help="time step, s")
+    op.add_argument("--t-end", type=_positive(float), help="end time, s")
+    op.add_argument("--elements", type=_positive(int), help="number of loop elements (even)")
+    op.add_argument("--out", default=str(DEFAULT_OUT / "optimize"), help="output folder")
+    op.set_defaults(func=cmd_optimize_start)
 
     ft = sub.add_parser("fit", help="fit a law to a relaxation curve or dynamic-mechanical data")
     ft.add_argument("law", metavar="LAW")

@@ -17,7 +17,7 @@ import integrators
 from experiments.errors import MISSING, ConfigError
 from rheology import LAWS, ParameterError, make_law
 
-PROFILES = ("linear", "harrison", "nordell", "parabolic", "piecewise")
+PROFILES = ("linear", "harrison", "nordell", "parabolic", "s-curve", "piecewise")
 DEFAULT_NAME = "dt1307"
 
 
@@ -98,7 +98,8 @@ SCHEMA: dict[str, dict[str, tuple[Any, Any]]] = {  # section -> key -> (check, d
                "friction": (number(0, strict=False), OPTIONAL)},
     "drive": {"mode": (choice("velocity"), "velocity"), "speed": (number(0), MISSING),
               "start_time": (number(0), MISSING), "profile": (choice(*PROFILES), "linear"),
-              "points": (points, OPTIONAL), "inertia": (number(0, strict=False), 0.0)},
+              "points": (points, OPTIONAL), "jerk": (number(0), OPTIONAL),
+              "inertia": (number(0, strict=False), 0.0)},
     "takeup": {"kind": (choice("gravity", "fixed"), MISSING), "mass": (number(0), OPTIONAL),
                "position": (number(0), OPTIONAL), "tension": (number(0), OPTIONAL)},
     "simulation": {"integrator": (choice(*integrators.REGISTRY), "wilson"), "dt": (number(0), MISSING),
@@ -202,6 +203,15 @@ def validate(raw: dict, source: str, text: str = "", overrides: dict | None = No
                               f"[<= {drive['start_time']:g}, {drive['speed']:g}]")
     else:
         _forbid(source, "drive", drive, ["points"], "only for profile = 'piecewise'")
+    if drive["profile"] == "s-curve":
+        _require(source, "drive", drive, ["jerk"], "required for profile = 's-curve' (m/s3)")
+        least = 4 * drive["speed"] / drive["start_time"] ** 2
+        if drive["jerk"] < least:
+            raise ConfigError(source, "drive.jerk", drive["jerk"],
+                              f"must be >= 4·speed/start_time² = {least:.4g} m/s3 to reach the speed "
+                              "within start_time")
+    else:
+        _forbid(source, "drive", drive, ["jerk"], "only for profile = 's-curve'")
     takeup = _section(raw, "takeup", source)
     if takeup["kind"] == "gravity":
         _require(source, "takeup", takeup, ["mass", "position"], "required for kind = 'gravity'")

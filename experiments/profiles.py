@@ -50,6 +50,31 @@ def parabolic(V, t_a):
         4 * am * (s / t_a) * (1 - s / t_a)))
 
 
+def s_curve_acceleration(V, t_a, jerk):
+    """The plateau acceleration of a jerk-limited start reaching V at t_a: V = a·(t_a - a/j)."""
+    return (jerk * t_a - np.sqrt(max(jerk**2 * t_a**2 - 4 * V * jerk, 0.0))) / 2
+
+
+def s_curve(V, t_a, jerk):
+    """Jerk-limited start: jerk j up to acceleration a, hold, jerk -j down to zero at t_a."""
+    a = s_curve_acceleration(V, t_a, jerk)
+    T1 = a / jerk
+    T2 = t_a - 2 * T1
+    v1, x1 = jerk * T1**2 / 2, jerk * T1**3 / 6
+    v2, x2 = v1 + a * T2, x1 + v1 * T2 + a * T2**2 / 2
+
+    def shape(s):
+        p1, p3 = s < T1, s >= T1 + T2
+        u = s - T1  # time into the plateau
+        w = s - T1 - T2  # time into the jerk-down
+        x = np.where(p1, jerk * s**3 / 6, np.where(p3, x2 + v2 * w + a * w**2 / 2 - jerk * w**3 / 6,
+                                                    x1 + v1 * u + a * u**2 / 2))
+        v = np.where(p1, jerk * s**2 / 2, np.where(p3, v2 + a * w - jerk * w**2 / 2, v1 + a * u))
+        acc = np.where(p1, jerk * s, np.where(p3, a - jerk * w, a))
+        return x, v, acc
+    return lambda t: _hold(t, t_a, V, V * t_a / 2, shape)
+
+
 def piecewise(points):
     """Speeds interpolated linearly between [t, v] points; constant after the last."""
     tp, vp = np.array(points, dtype=float).T
@@ -70,5 +95,7 @@ def make(drive: dict):
     """The profile a ``[drive]`` table asks for, as a function t -> (x, v, a)."""
     if drive["profile"] == "piecewise":
         return piecewise(drive["points"])
+    if drive["profile"] == "s-curve":
+        return s_curve(drive["speed"], drive["start_time"], drive["jerk"])
     return {"linear": linear, "harrison": harrison, "nordell": nordell,
             "parabolic": parabolic}[drive["profile"]](drive["speed"], drive["start_time"])

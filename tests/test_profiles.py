@@ -12,9 +12,10 @@ MAKERS = {
     "nordell": profiles.nordell(V, TA),
     "parabolic": profiles.parabolic(V, TA),
     "piecewise": profiles.piecewise([[0, 0], [5, 1], [12, 4], [TA, V]]),
+    "s-curve": profiles.s_curve(V, TA, 0.1),
 }
 PEAK_ACCEL = {"linear": V / TA, "harrison": np.pi * V / (2 * TA), "nordell": 2 * V / TA,
-              "parabolic": 1.5 * V / TA}
+              "parabolic": 1.5 * V / TA, "s-curve": profiles.s_curve_acceleration(V, TA, 0.1)}
 
 
 @pytest.mark.parametrize("name", MAKERS)
@@ -34,3 +35,12 @@ def test_profile_is_consistent(name):
     assert smooth.mean() > 0.999
     if name in PEAK_ACCEL:
         assert a.max() == pytest.approx(PEAK_ACCEL[name], rel=1e-3)
+
+
+def test_s_curve_is_jerk_limited():
+    f = profiles.s_curve(V, TA, 0.1)
+    t = np.linspace(0, TA, 20001)
+    jerk = np.diff(f(t)[2]) / np.diff(t)
+    assert np.abs(jerk).max() <= 0.1 * (1 + 1e-9)
+    # V·t_a/2 = x(t_a): the s-curve is symmetric, like the other profiles
+    assert f(np.array([TA]))[0][0] == pytest.approx(V * TA / 2)

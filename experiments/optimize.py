@@ -1,0 +1,77 @@
+"""`beltlab optimize-start`: the start profile that minimises the peak tension within a start time.
+
+A plain search, so that what it tries can be read off its table: each profile
+at a grid of start times up to the limit, and the s-curve also over jerks from
+the least that reaches the speed in time to four times that.
+"""
+
+from __future__ import annotations
+
+import warnings
+
+import numpy as np
+
+from experiments import config, run, summary
+from experiments.errors import ConfigError
+
+CANDIDATES = ("linear", "harrison", "nordell", "parabolic", "s-curve")
+JERK_FACTORS = (1.25, 2.0, 4.0)
+
+
+def candidates(V: float, max_start: float, points: int):
+    for t_a in np.linspace(max_start * 0.6, max_start, points):
+        for profile in CANDIDATES:
+            if profile == "s-curve":
+                for f in JERK_FACTORS:
+                    yield {"drive.profile": profile, "drive.start_time": float(t_a),
+                           "drive.jerk": float(f * 4 * V / t_a**2)}
+            else:
+                yield {"drive.profile": profile, "drive.start_time": float(t_a)}
+
+
+def peak(path, overrides: dict) -> float:
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        ds = run.simulate(config.load(path, overrides), progress=False)
+    return summary.summarize(ds)["peak_tension"]
+
+
+def optimize(path, max_start: float, overrides: dict | None = None, points: int = 4) -> dict:
+    overrides = {k: v for k, v in (overrides or {}).items() if v is not None}
+    base = config.load(path, overrides)
+    if not (max_start > 0 and np.isfinite(max_start)):
+        raise ConfigError("command line", "--start-time", max_start, "must be a finite number > 0")
+    if not (isinstance(points, int) and points >= 1):
+        raise ConfigError("command line", "--points", points, "must be a whole number >= 1")
+    default = {"drive.profile": base.drive["profile"], "drive.start_time": base.drive["start_time"],
+               "peak_tension": peak(path, overrides)}
+    rows = []
+    for c in candidates(base.drive["speed"], max_start, points):
+        rows.append({**c, "peak_tension": peak(path, {**overrides, **c})})
+    rows.sort(key=lambda r: r["peak_tension"])
+    return {"default": default, "rows": rows, "best": rows[0], "max_start": max_start,
+            "reduction": 1 - rows[0]["peak_tension"] / default["peak_tension"]}
+
+
+def describe(c: dict) -> str:
+    jerk = f", jerk {c['drive.jerk']:.4g} m/s3" if "drive.jerk" in c else ""
+    return f"{c['drive.profile']}, t_a = {c['drive.start_time']:.1f} s{jerk}"
+
+
+def report(r: dict) -> str:
+    lines = [f"start profiles within {r['max_start']:g} s (best first):"]
+    lines += [f"  {x['peak_tension'] / 1e3:9.2f} kN  {describe(x)}" for x in r["rows"][:10]]
+    if len(r["rows"]) > 10:
+        lines.append(f"  ... {len(r['rows']) - 10} more in optimize.csv")
+    d, b = r["default"], r["best"]
+    lines += ["", f"default: {describe(d)}: peak {d['peak_tension'] / 1e3:.2f} kN",
+              f"best:    {describe(b)}: peak {b['peak_tension'] / 1e3:.2f} kN",
+              f"reduction of the peak: {r['reduction']:.1%} (the paper reports about 12 % from its "
+              "optimised start)"]
+    return "\n".join(lines)
+
+
+def csv(r: dict) -> str:
+    rows = [f"{x['drive.profile']},{x['drive.start_time']:.6g},{x.get('drive.jerk', '')},"
+            f"{x['peak_tension']:.6f}" for x in r["rows"]]
+    return "\n".join(["profile,start_time_s,jerk_m_s3,peak_tension_N", *rows]) + "\n"
