@@ -87,10 +87,12 @@ UNITS = {  # SI units of the numeric keys, for outputs that carry config values
 OPTIONAL = None  # default of an optional key
 SCHEMA: dict[str, dict[str, tuple[Any, Any]]] = {  # section -> key -> (check, default)
     "conveyor": {"length": (number(0), MISSING), "elements": (even_elements, MISSING),
-                 "name": (text, "conveyor"), "gravity": (number(0), 9.81)},
+                 "name": (text, "conveyor"), "gravity": (number(0), 9.81),
+                 "C": (number(1, strict=False), 1.0)},
     "belt": {"law": (known_law, MISSING), "mass": (number(0), MISSING),
              "breaking_strength": (number(0), OPTIONAL), "parameters": (table, MISSING)},
     "carry": {"idlers": (number(0, strict=False), 0.0), "load": (number(0, strict=False), 0.0),
+              "lift": (number(), 0.0),
               "resistance": (number(0, strict=False), OPTIONAL),
               "friction": (number(0, strict=False), OPTIONAL)},
     "return": {"idlers": (number(0, strict=False), 0.0),
@@ -114,6 +116,7 @@ class Strand:
     load: float
     resistance: float | None
     friction: float | None
+    lift: float = 0.0  # m the strand rises from its start to its end (carry: tail to head)
 
 
 @dataclass(frozen=True)
@@ -166,7 +169,7 @@ def _strand(raw: dict, name: str, source: str) -> Strand:
         raise ConfigError(source, f"{name}.resistance/friction", given or MISSING,
                           "give exactly one: resistance (strand total, N) or friction "
                           "(DIN 22101 coefficient f)")
-    return Strand(d["idlers"], d.get("load", 0.0), d["resistance"], d["friction"])
+    return Strand(d["idlers"], d.get("load", 0.0), d["resistance"], d["friction"], d.get("lift", 0.0))
 
 
 def _forbid(source, section, d, keys, why):
@@ -194,6 +197,9 @@ def validate(raw: dict, source: str, text: str = "", overrides: dict | None = No
     except ParameterError as e:
         raise ConfigError(source, f"belt.parameters.{e.key}", MISSING if e.value is None else e.value,
                           e.allowed) from None
+    carry = _strand(raw, "carry", source)
+    if abs(carry.lift) >= L:
+        raise ConfigError(source, "carry.lift", carry.lift, f"must be smaller in size than length = {L:g} m")
     drive = _section(raw, "drive", source)
     if drive["profile"] == "piecewise":
         _require(source, "drive", drive, ["points"], "required for profile = 'piecewise'")
@@ -253,7 +259,7 @@ def validate(raw: dict, source: str, text: str = "", overrides: dict | None = No
     if sim["output_interval"] > sim["t_end"]:
         raise ConfigError(source, "simulation.output_interval", sim["output_interval"],
                           f"must be <= t_end = {sim['t_end']:g} s")
-    return Config(source, text, dict(overrides or {}), conveyor, belt, _strand(raw, "carry", source),
+    return Config(source, text, dict(overrides or {}), conveyor, belt, carry,
                   _strand(raw, "return", source), drive, takeup, sim, opts)
 
 

@@ -35,6 +35,7 @@ class Conveyor:
     strand: np.ndarray  # per element: "return" / "carry"
     node_resistance: np.ndarray  # R_i, N
     pretension: float  # N
+    slope: np.ndarray  # gravity along the belt per node, N
     takeup_node: int | None
 
     @property
@@ -57,10 +58,26 @@ def strand_mass(cfg: Config, strand: Strand) -> float:
 
 
 def strand_resistance(cfg: Config, strand: Strand) -> float:
-    """Running resistance of a whole strand, N (DIN 22101 main resistance f·g·m'·L)."""
+    """Running resistance of a whole strand, N: as given, or DIN 22101's main resistance
+    f·g·m'·L times the secondary-resistance coefficient C."""
     if strand.resistance is not None:
         return strand.resistance
-    return strand.friction * cfg.conveyor["gravity"] * strand_mass(cfg, strand) * cfg.conveyor["length"]
+    c = cfg.conveyor
+    return c["C"] * strand.friction * c["gravity"] * strand_mass(cfg, strand) * c["length"]
+
+
+def slope_force(cfg: Config) -> np.ndarray:
+    """Gravity along the belt per element, N, positive in the direction of travel.
+
+    The carry strand rises by ``carry.lift`` from tail to head; the return
+    strand falls by as much.  Belt and load feel the slope; the idlers turn in place.
+    """
+    L, n, g = cfg.conveyor["length"], cfg.conveyor["elements"], cfg.conveyor["gravity"]
+    sin = cfg.carry.lift / L
+    l = 2 * L / n
+    carry = -(cfg.belt["mass"] + cfg.carry.load) * g * sin * l
+    ret = cfg.belt["mass"] * g * sin * l
+    return np.where(np.arange(n) >= n // 2, carry, ret)
 
 
 def lumped(per_element: np.ndarray) -> np.ndarray:
@@ -81,11 +98,12 @@ def build(cfg: Config) -> Conveyor:
     node_mass = lumped(mass_e)
     node_mass[0] += cfg.drive["inertia"]
     R = lumped(res_e)
+    G = lumped(slope_force(cfg))
     v_eps = cfg.simulation["v_eps"]
 
     def resistance(t, v):
         th = np.tanh(v / v_eps)
-        return -R * th, -R / v_eps * (1 - th**2)
+        return G - R * th, -R / v_eps * (1 - th**2)
 
     tk = cfg.takeup
     if tk["kind"] == "gravity":
@@ -101,9 +119,9 @@ def build(cfg: Config) -> Conveyor:
 
     ring = Ring(law=cfg.belt["law_object"], element_length=l, node_mass=node_mass,
                 pretension=T0, takeup_node=node, takeup_mass=mass_t, gravity=g,
-                node_force=resistance if R.any() else None, prescribed=np.array([0]),
+                node_force=resistance if R.any() or G.any() else None, prescribed=np.array([0]),
                 motion=motion)
     if not ring.holds_pretension:
         warnings.warn(f"law {ring.law.name!r} cannot hold a static pretension: the belt creeps from "
                       "t = 0 (and a gravity take-up keeps travelling)", stacklevel=2)
-    return Conveyor(cfg, ring, np.arange(n) * l, (np.arange(n) + 0.5) * l, strand, R, T0, node)
+    return Conveyor(cfg, ring, np.arange(n) * l, (np.arange(n) + 0.5) * l, strand, R, T0, G, node)

@@ -1,4 +1,4 @@
-"""The energy budget of a run: drive work = ΔE + belt dissipation + resistance work.
+"""The energy budget of a run: drive work = ΔE + belt dissipation + resistance + lifting work.
 
 All integrals are trapezoidal over the saved samples, so a budget is only as
 good as the output interval is fine; save every step for a tight check.
@@ -15,6 +15,8 @@ def budget(ds: xr.Dataset) -> xr.Dataset:
     t = ds.time.values
     v = ds.velocity.values
     resistance_power = (ds.node_resistance.values * np.tanh(v / ds.attrs["v_eps"]) * v).sum(axis=1)
+    slope = ds.node_slope_force.values if "node_slope_force" in ds else np.zeros(v.shape[1])
+    lifting_power = -(slope * v).sum(axis=1)
 
     def cum(p):
         return cumulative_trapezoid(p, t, initial=0.0)
@@ -26,8 +28,10 @@ def budget(ds: xr.Dataset) -> xr.Dataset:
         "stored_change": stored - stored[0],
         "dissipated": cum(ds.dissipation_power.values),
         "resistance_work": cum(resistance_power),
+        "lifting_work": cum(lifting_power),
     }
-    out["residual"] = out["drive_work"] - out["stored_change"] - out["dissipated"] - out["resistance_work"]
+    out["residual"] = (out["drive_work"] - out["stored_change"] - out["dissipated"] - out["resistance_work"]
+                       - out["lifting_work"])
     return xr.Dataset({k: ("time", val, {"units": "J", "long_name": k.replace("_", " ")})
                        for k, val in out.items()}, coords={"time": ds.time})
 

@@ -90,7 +90,14 @@ def simulate(cfg: Config, progress: bool | None = None, checkpoint: str | Path |
     stride = sample_stride(sim["dt"], sim["output_interval"])
     rec = Recorder(conv, n_steps // stride + 1)
     zeros = np.zeros(conv.ring.n_dof)
-    state = stepper.init(0.0, zeros, zeros)
+    x0 = zeros
+    if conv.slope.any():  # on an incline the rest state is not the unstrained one
+        try:
+            x0 = integrators.equilibrium(conv.ring, 0.0, zeros)
+        except integrators.IntegratorError as e:
+            raise BeltlabError(f"{cfg.source}: law {cfg.belt['law']!r} on carry.lift = "
+                               f"{cfg.carry.lift:g} m: {e}") from None
+    state = stepper.init(0.0, x0, zeros)
     save, every = None, 0
     if checkpoint is not None:
         if hasattr(stepper, "solve"):
@@ -195,6 +202,8 @@ def to_dataset(conv: Conveyor, rec: Recorder) -> xr.Dataset:
                               {"long_name": "strand of the element (return or carry)", "units": "1"}),
         "node_resistance": _var(("node",), conv.node_resistance, "N",
                                 "running resistance share of the node at full slip"),
+        "node_slope_force": _var(("node",), conv.slope, "N",
+                                 "gravity along the belt on the node, positive in the direction of travel"),
     }
     attrs = {
         "Conventions": CONVENTIONS,
@@ -211,6 +220,8 @@ def to_dataset(conv: Conveyor, rec: Recorder) -> xr.Dataset:
         "element_length": conv.element_length,
         "length": cfg.conveyor["length"],
         "pretension": conv.pretension,
+        "lift": cfg.carry.lift,
+        "secondary_resistance_C": cfg.conveyor["C"],
         "design_speed": cfg.drive["speed"],
         "start_time": cfg.drive["start_time"],
         "start_profile": cfg.drive["profile"],

@@ -12,6 +12,7 @@ from integrators.base import (
     State,
     System,
     create,
+    equilibrium,
     register,
 )
 from integrators.driver import integrate
@@ -24,6 +25,7 @@ __all__ = [
     "State",
     "System",
     "create",
+    "equilibrium",
     "integrate",
     "register",
 ]

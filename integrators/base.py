@@ -235,3 +235,21 @@ class Integrator:
         t = self.next_time(s)
         x[self.fixed], v[self.fixed], a[self.fixed] = self._motion(t)
         return replace(s, t=t, x=x, v=v, a=a, iterations=iterations, k=s.k + 1)
+
+
+def equilibrium(system: System, t: float, x: np.ndarray, rtol: float = 1e-12, max_iter: int = 50):
+    """The rest state: F(t, x, 0) = 0 on the free DOFs (prescribed ones held), by Newton on K."""
+    x = np.array(x, dtype=float)
+    free = np.setdiff1d(np.arange(system.n_dof), np.asarray(system.prescribed, dtype=int))
+    v = np.zeros_like(x)
+    for _ in range(max_iter):
+        F = system.force(t, x, v)[free]
+        K = sps.csr_matrix(system.tangents(t, x, v)[0])[free][:, free].tocsc()
+        try:
+            dx = spla.splu(K).solve(F)
+        except RuntimeError:  # singular: nothing holds the belt still (a creeping law)
+            raise IntegratorError("no static equilibrium: the stiffness at rest is singular") from None
+        x[free] += dx
+        if np.max(np.abs(dx)) <= rtol * max(1.0, np.max(np.abs(x))):
+            return x
+    raise IntegratorError(f"no static equilibrium after {max_iter} Newton iterations")

@@ -1,0 +1,36 @@
+"""Steady running tension on an inclined, loaded conveyor against the static DIN 22101 calculation."""
+
+import pytest
+
+from experiments import config, energy, run, summary
+from tests.conftest import small_config
+
+
+def test_inclined_steady_tension_matches_din_22101(write_config):
+    H, C, f, g, L = 20.0, 1.2, 0.025, 9.81, 500.0
+    text = small_config(elements=100, t_end=50.0, eta=2.0e7).replace(
+        "load = 60.0", f"load = 60.0\nlift = {H}").replace('name = "small"', f'name = "small"\nC = {C}')
+    ds = run.simulate(config.loads(text), progress=False)
+    steady = summary.summarize(ds)["steady_tension"]
+    # DIN 22101 by hand: main resistance times C, plus the lift of the load (the belt's own
+    # weight goes up the carry strand and down the return strand, and cancels).
+    belt, idl_c, idl_r, load, Mt, s_t = 40.0, 20.0, 10.0, 60.0, 8000.0, 50.0
+    FH = f * g * L * ((belt + idl_c + load) + (belt + idl_r))
+    FU = C * FH + load * g * H
+    per_m_return = C * f * g * (belt + idl_r) - belt * g * H / L  # resistance minus downhill aid
+    T2 = Mt * g / 2 - per_m_return * s_t  # slack side at the drive, from the take-up
+    assert steady == pytest.approx(T2 + FU, rel=0.01)
+    assert float(ds.drive_force[-10:].mean()) == pytest.approx(FU, rel=0.01)
+
+
+def test_energy_balance_with_lift(write_config):
+    text = small_config(dt=0.002, output_interval=0.002, t_end=10.0).replace(
+        "load = 60.0", "load = 60.0\nlift = 15.0")
+    ds = run.simulate(config.loads(text), progress=False)
+    assert float(energy.budget(ds).lifting_work[-1]) > 0
+    assert energy.relative_residual(ds) < 1e-3
+
+
+def test_lift_must_be_shorter_than_the_conveyor():
+    with pytest.raises(config.ConfigError, match="carry.lift"):
+        config.loads(small_config().replace("load = 60.0", "load = 60.0\nlift = 900.0"))
