@@ -13,7 +13,8 @@ from experiments.errors import BeltlabError, ConfigError
 DEFAULT_OUT = Path("beltlab-out")
 
 
-def _positive(kind):
+def _number(kind):
+    """Parse a number of ``kind``; its range is for the config validation to judge."""
     def parse(text):
         try:
             value = kind(text)
@@ -48,8 +49,8 @@ def _out_file(path: str | None, force: bool, default: Path) -> Path:
 def cmd_run(args) -> int:
     from experiments import config, output, run, summary
 
-    overrides = {"law": args.law, "integrator": args.integrator, "dt": args.dt,
-                 "t_end": args.t_end, "elements": args.elements, "set": _settings(args.set)}
+    overrides = {**_overrides(args), "law": args.law, "integrator": args.integrator,
+                 "set": _settings(args.set)}
     cfg = config.load(args.config, overrides)
     out = _out_file(args.out, args.force, DEFAULT_OUT / f"{cfg.conveyor['name'].lower()}.nc")
     ckpt = out.with_name(out.name + ".ckpt") if args.checkpoint_every or args.resume else None
@@ -115,7 +116,7 @@ def cmd_compare(args) -> int:
                               ("wilson", "newmark", "bdf"))
     from experiments.config import PROFILES
     profiles = compare.parse_list("--profiles", args.profiles, PROFILES, ()) or None
-    overrides = {"dt": args.dt, "t_end": args.t_end, "elements": args.elements}
+    overrides = _overrides(args)
     outdir = Path(args.out)
     ds = compare.compare(args.config, laws, ints, profiles, overrides)
     files = [output.write_netcdf(ds, outdir / "compare.nc"),
@@ -165,8 +166,7 @@ def cmd_sweep(args) -> int:
 def cmd_optimize_start(args) -> int:
     from experiments import optimize, output
 
-    overrides = {"dt": args.dt, "t_end": args.t_end, "elements": args.elements}
-    r = optimize.optimize(args.config, args.start_time, overrides, args.points)
+    r = optimize.optimize(args.config, args.start_time, _overrides(args), args.points)
     print(optimize.report(r))
     print(f"wrote {output.write_text(Path(args.out) / 'optimize.csv', optimize.csv(r))}")
     return 0
@@ -209,22 +209,31 @@ def cmd_equations(args) -> int:
     return 0
 
 
+def _conveyor_args(p: argparse.ArgumentParser) -> None:
+    """CONFIG and the overrides every conveyor command takes."""
+    p.add_argument("config", nargs="?", help="TOML config (default: the embedded DT1307)")
+    p.add_argument("--dt", type=_number(float), help="time step, s")
+    p.add_argument("--t-end", type=_number(float), help="end time, s")
+    p.add_argument("--elements", type=_number(int), help="number of loop elements (even)")
+
+
+def _overrides(args) -> dict:
+    return {"dt": args.dt, "t_end": args.t_end, "elements": args.elements}
+
+
 def parser() -> argparse.ArgumentParser:
     p = argparse.ArgumentParser(prog="beltlab", description=__doc__.splitlines()[0])
     sub = p.add_subparsers(dest="command", required=True, metavar="COMMAND")
 
     r = sub.add_parser("run", help="run one config and write a netCDF dataset")
-    r.add_argument("config", nargs="?", help="TOML config (default: the embedded DT1307)")
+    _conveyor_args(r)
     r.add_argument("--law", help="belt law, overrides [belt] law")
     r.add_argument("--integrator", help="overrides [simulation] integrator")
-    r.add_argument("--dt", type=_positive(float), help="time step, s")
-    r.add_argument("--t-end", type=_positive(float), help="end time, s")
-    r.add_argument("--elements", type=_positive(int), help="number of loop elements (even)")
     r.add_argument("--set", action="append", metavar="KEY=VALUE",
                    help="an integrator option, e.g. --set beta=0.3 (repeatable)")
     r.add_argument("--out", help="output file (.nc); default beltlab-out/<conveyor>.nc")
     r.add_argument("--force", action="store_true", help="overwrite an existing output file")
-    r.add_argument("--checkpoint-every", type=_positive(float), metavar="S",
+    r.add_argument("--checkpoint-every", type=_number(float), metavar="S",
                    help="write OUT.ckpt every S seconds of simulated time (fixed-step integrators)")
     r.add_argument("--resume", action="store_true", help="continue from OUT.ckpt")
     r.add_argument("--keep-partial", action="store_true",
@@ -239,19 +248,16 @@ def parser() -> argparse.ArgumentParser:
 
     c = sub.add_parser("crosscheck", help="every integrator on one problem: orders, agreement, energy")
     c.add_argument("config", nargs="?", help="TOML config (default: the embedded DT1307, coarsened)")
-    c.add_argument("--elements", type=_positive(int), default=80, help="loop elements (default 80)")
-    c.add_argument("--t-end", type=_positive(float), default=20.0, help="end time, s (default 20)")
+    c.add_argument("--elements", type=_number(int), default=80, help="loop elements (default 80)")
+    c.add_argument("--t-end", type=_number(float), default=20.0, help="end time, s (default 20)")
     c.add_argument("--out", default=str(DEFAULT_OUT / "crosscheck"), help="output folder")
     c.set_defaults(func=cmd_crosscheck)
 
     m = sub.add_parser("compare", help="law x integrator (x profile) matrix on one conveyor")
-    m.add_argument("config", nargs="?", help="TOML config (default: the embedded DT1307)")
+    _conveyor_args(m)
     m.add_argument("--laws", help="comma-separated laws (default voigt,maxwell,nordell4)")
     m.add_argument("--integrators", help="comma-separated integrators (default wilson,newmark,bdf)")
     m.add_argument("--profiles", help="comma-separated start profiles to sweep (default: the config's)")
-    m.add_argument("--dt", type=_positive(float), help="time step, s")
-    m.add_argument("--t-end", type=_positive(float), help="end time, s")
-    m.add_argument("--elements", type=_positive(int), help="number of loop elements (even)")
     m.add_argument("--out", default=str(DEFAULT_OUT / "compare"), help="output folder")
     m.set_defaults(func=cmd_compare)
 
@@ -263,17 +269,14 @@ def parser() -> argparse.ArgumentParser:
     sw = sub.add_parser("sweep", help="many runs on a Dask cluster (resumable), combined")
     sw.add_argument("sweep", metavar="SWEEP.toml")
     sw.add_argument("--scheduler", help="address of a running Dask scheduler (default: a LocalCluster)")
-    sw.add_argument("--workers", type=_positive(int), default=2, help="LocalCluster workers (default 2)")
+    sw.add_argument("--workers", type=_number(int), default=2, help="LocalCluster workers (default 2)")
     sw.add_argument("--out", default=str(DEFAULT_OUT / "sweep"), help="output folder")
     sw.set_defaults(func=cmd_sweep)
 
     op = sub.add_parser("optimize-start", help="the start profile with the lowest peak tension")
-    op.add_argument("config", nargs="?", help="TOML config (default: the embedded DT1307)")
-    op.add_argument("--start-time", type=_positive(float), required=True, help="longest start allowed, s")
-    op.add_argument("--points", type=_positive(int), default=4, help="start times tried per profile")
-    op.add_argument("--dt", type=_positive(float), help="time step, s")
-    op.add_argument("--t-end", type=_positive(float), help="end time, s")
-    op.add_argument("--elements", type=_positive(int), help="number of loop elements (even)")
+    _conveyor_args(op)
+    op.add_argument("--start-time", type=_number(float), required=True, help="longest start allowed, s")
+    op.add_argument("--points", type=_number(int), default=4, help="start times tried per profile")
     op.add_argument("--out", default=str(DEFAULT_OUT / "optimize"), help="output folder")
     op.set_defaults(func=cmd_optimize_start)
 
