@@ -88,20 +88,21 @@ OPTIONAL = None  # default of an optional key
 SCHEMA: dict[str, dict[str, tuple[Any, Any]]] = {  # section -> key -> (check, default)
     "conveyor": {"length": (number(0), MISSING), "elements": (even_elements, MISSING),
                  "name": (text, "conveyor"), "gravity": (number(0), 9.81),
-                 "C": (number(1, strict=False), 1.0)},
+                 "C": (number(1, strict=False), 1.0), "max_sag": (number(0, hi=0.1), 0.01)},
     "belt": {"law": (known_law, MISSING), "mass": (number(0), MISSING),
              "breaking_strength": (number(0), OPTIONAL), "parameters": (table, MISSING)},
     "carry": {"idlers": (number(0, strict=False), 0.0), "load": (number(0, strict=False), 0.0),
-              "lift": (number(), 0.0),
+              "lift": (number(), 0.0), "idler_spacing": (number(0), OPTIONAL),
               "resistance": (number(0, strict=False), OPTIONAL),
               "friction": (number(0, strict=False), OPTIONAL)},
-    "return": {"idlers": (number(0, strict=False), 0.0),
+    "return": {"idlers": (number(0, strict=False), 0.0), "idler_spacing": (number(0), OPTIONAL),
                "resistance": (number(0, strict=False), OPTIONAL),
                "friction": (number(0, strict=False), OPTIONAL)},
     "drive": {"mode": (choice("velocity"), "velocity"), "speed": (number(0), MISSING),
               "start_time": (number(0), MISSING), "profile": (choice(*PROFILES), "linear"),
               "points": (points, OPTIONAL), "jerk": (number(0), OPTIONAL),
-              "inertia": (number(0, strict=False), 0.0)},
+              "inertia": (number(0, strict=False), 0.0),
+              "wrap_angle": (number(0, hi=720.0001), OPTIONAL), "friction": (number(0), OPTIONAL)},
     "takeup": {"kind": (choice("gravity", "fixed"), MISSING), "mass": (number(0), OPTIONAL),
                "position": (number(0), OPTIONAL), "tension": (number(0), OPTIONAL)},
     "simulation": {"integrator": (choice(*integrators.REGISTRY), "wilson"), "dt": (number(0), MISSING),
@@ -117,6 +118,7 @@ class Strand:
     resistance: float | None
     friction: float | None
     lift: float = 0.0  # m the strand rises from its start to its end (carry: tail to head)
+    idler_spacing: float | None = None  # m, for the sag check
 
 
 @dataclass(frozen=True)
@@ -169,7 +171,8 @@ def _strand(raw: dict, name: str, source: str) -> Strand:
         raise ConfigError(source, f"{name}.resistance/friction", given or MISSING,
                           "give exactly one: resistance (strand total, N) or friction "
                           "(DIN 22101 coefficient f)")
-    return Strand(d["idlers"], d.get("load", 0.0), d["resistance"], d["friction"], d.get("lift", 0.0))
+    return Strand(d["idlers"], d.get("load", 0.0), d["resistance"], d["friction"], d.get("lift", 0.0),
+                  d["idler_spacing"])
 
 
 def _forbid(source, section, d, keys, why):
@@ -209,6 +212,11 @@ def validate(raw: dict, source: str, text: str = "", overrides: dict | None = No
                               f"[<= {drive['start_time']:g}, {drive['speed']:g}]")
     else:
         _forbid(source, "drive", drive, ["points"], "only for profile = 'piecewise'")
+    if (drive["wrap_angle"] is None) != (drive["friction"] is None):
+        given = "wrap_angle" if drive["friction"] is None else "friction"
+        missing = "friction" if given == "wrap_angle" else "wrap_angle"
+        raise ConfigError(source, f"drive.{missing}", MISSING,
+                          f"required with drive.{given}: the slip check needs both (degrees, mu)")
     if drive["profile"] == "s-curve":
         _require(source, "drive", drive, ["jerk"], "required for profile = 's-curve' (m/s3)")
         least = 4 * drive["speed"] / drive["start_time"] ** 2

@@ -12,7 +12,7 @@ import numpy as np
 import xarray as xr
 
 import integrators
-from experiments import __version__
+from experiments import __version__, checks
 from experiments.config import Config
 from experiments.conveyor import Conveyor, build
 from experiments.errors import BeltlabError
@@ -122,9 +122,7 @@ def simulate(cfg: Config, progress: bool | None = None, checkpoint: str | Path |
             return ds
         raise BeltlabError(f"run failed: {e} (pass --keep-partial to keep the samples before it)") \
             from None
-    ds = to_dataset(conv, rec)
-    report_slack(ds)
-    return ds
+    return checks.apply(to_dataset(conv, rec), cfg)
 
 
 def restore(path, fingerprint: str, state: integrators.State, rec: Recorder) -> integrators.State:
@@ -150,19 +148,6 @@ def check_step(conv: Conveyor, stepper: integrators.Integrator) -> None:
     if stepper.dt > transit / 10:
         warnings.warn(f"{stepper.name} is only conditionally stable and dt = {stepper.dt:g} s exceeds a "
                       f"tenth of the shortest element wave transit time ({transit:.3g} s)", stacklevel=3)
-
-
-def report_slack(ds: xr.Dataset) -> None:
-    """Negative total tension is slack belt: flag it in the dataset and warn, never hide it."""
-    slack = ds.tension < 0
-    ds["slack"] = slack.any("element").astype(np.int8).assign_attrs(
-        units="1", long_name="1 where some element has negative total tension (slack belt)")
-    if bool(slack.any()):
-        k = int(np.argmax(slack.any("element").values))
-        e = int(np.argmax(slack.isel(time=k).values))
-        warnings.warn(f"slack belt: negative tension first at t = {float(ds.time[k]):.3g} s, "
-                      f"s = {float(ds.s_element[e]):.0f} m; the model does not represent slack "
-                      "belt, so the results after that are not physical", stacklevel=3)
 
 
 def _var(dims, data, units, long_name, **attrs):

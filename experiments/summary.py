@@ -66,6 +66,15 @@ def format_summary(ds: xr.Dataset, s: dict[str, float] | None = None) -> str:
         f"  99 % of design speed at   {s['time_to_99pct_speed']:9.1f} s (mean belt speed)",
         f"  lowest tension anywhere   {s['min_tension'] / 1e3:9.2f} kN",
     ]
+    for name, what in (("slip_margin", "drive slip margin"), ("sag_margin", "sag margin")):
+        if name in ds:
+            k = int(ds[name].argmin("time"))
+            lines.append(f"  {what:25s} {float(ds[name][k]):9.3f} at t = {float(ds.time[k]):.1f} s "
+                         "(below 1 fails)")
+    if "takeup_force" in ds:
+        force = ds.takeup_force / 1e3
+        lines.append(f"  take-up travel            {float(ds.takeup_displacement.max()):9.3f} m max; force "
+                     f"{float(force.min()):.1f} to {float(force.max()):.1f} kN")
     if "safety_factor_dynamic" in s:
         lines.append(f"  safety factor             {s['safety_factor_dynamic']:9.2f} dynamic (breaking/"
                      f"peak) vs {s['safety_factor_static']:.2f} static (breaking/steady)")

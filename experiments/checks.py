@@ -1,0 +1,83 @@
+"""Design checks on a finished run, as dataset variables and warnings: never hidden.
+
+- slack: negative total tension anywhere;
+- slip: at the drive, T1/T2 against the Euler–Eytelwein limit e^(μφ);
+- sag: the tension against the least that keeps sag between idlers below
+  ``max_sag`` (DIN 22101: T_min = m'·g·a / (8·h), m' the belt and load per metre);
+- take-up: the force on the carriage, T_{t-1} + T_t.
+"""
+
+from __future__ import annotations
+
+import warnings
+
+import numpy as np
+import xarray as xr
+
+from experiments.config import Config
+
+
+def _first(flag: xr.DataArray) -> int:
+    return int(np.argmax(flag.values))
+
+
+def slack(ds: xr.Dataset) -> None:
+    s = ds.tension < 0
+    ds["slack"] = s.any("element").astype(np.int8).assign_attrs(
+        units="1", long_name="1 where some element has negative total tension (slack belt)")
+    if bool(s.any()):
+        k = _first(s.any("element"))
+        e = _first(s.isel(time=k))
+        warnings.warn(f"slack belt: negative tension first at t = {float(ds.time[k]):.3g} s, "
+                      f"s = {float(ds.s_element[e]):.0f} m; the model does not represent slack "
+                      "belt, so the results after that are not physical", stacklevel=4)
+
+
+def slip(ds: xr.Dataset, cfg: Config) -> None:
+    d = cfg.drive
+    if d["wrap_angle"] is None:
+        return
+    T1 = ds.tension.isel(element=int(ds.attrs["tight_element"]))
+    T2 = ds.tension.isel(element=0)
+    limit = float(np.exp(d["friction"] * np.radians(d["wrap_angle"])))
+    ratio = xr.where(T2 > 0, T1 / T2.where(T2 > 0), np.inf)
+    ds["slip_margin"] = (limit / ratio).reset_coords(drop=True).assign_attrs(
+        units="1", long_name="Euler-Eytelwein limit e^(mu phi) / (T1/T2) at the drive; below 1 it slips")
+    ds.attrs["slip_limit"] = limit
+    worst = int(ds.slip_margin.argmin("time"))
+    if float(ds.slip_margin[worst]) < 1:
+        warnings.warn(f"drive slip: T1/T2 = {float(ratio[worst]):.3g} exceeds e^(mu phi) = {limit:.3g} "
+                      f"at t = {float(ds.time[worst]):.3g} s", stacklevel=4)
+
+
+def sag(ds: xr.Dataset, cfg: Config) -> None:
+    a_c, a_r = cfg.carry.idler_spacing, cfg.return_.idler_spacing
+    if a_c is None and a_r is None:
+        return
+    g, h = cfg.conveyor["gravity"], cfg.conveyor["max_sag"]
+    carry = ds.strand == "carry"
+    need = xr.where(carry, (cfg.belt["mass"] + cfg.carry.load) * g * (a_c or 0) / (8 * h),
+                    cfg.belt["mass"] * g * (a_r or 0) / (8 * h))
+    margin = (ds.tension / need.where(need > 0)).min("element")
+    ds["sag_margin"] = margin.reset_coords(drop=True).assign_attrs(
+        units="1", long_name=f"least tension / tension for sag ratio {h:g} between idlers; below 1 sags more")
+    worst = int(margin.argmin("time"))
+    if float(margin[worst]) < 1:
+        warnings.warn(f"sag: tension below the DIN 22101 minimum for sag ratio {h:g} (margin "
+                      f"{float(margin[worst]):.3g}) at t = {float(ds.time[worst]):.3g} s", stacklevel=4)
+
+
+def takeup(ds: xr.Dataset) -> None:
+    if "takeup_node" not in ds.attrs:
+        return
+    t = int(ds.attrs["takeup_node"])
+    ds["takeup_force"] = (ds.tension.isel(element=t - 1) + ds.tension.isel(element=t)).reset_coords(
+        drop=True).assign_attrs(units="N", long_name="force of the belt on the take-up carriage")
+
+
+def apply(ds: xr.Dataset, cfg: Config) -> xr.Dataset:
+    slack(ds)
+    slip(ds, cfg)
+    sag(ds, cfg)
+    takeup(ds)
+    return ds
