@@ -4,7 +4,9 @@
 - slip: at the drive, T1/T2 against the Euler–Eytelwein limit e^(μφ);
 - sag: the tension against the least that keeps sag between idlers below
   ``max_sag`` (DIN 22101: T_min = m'·g·a / (8·h), m' the belt and load per metre);
-- take-up: the force on the carriage, T_{t-1} + T_t.
+- take-up: the force on the carriage, T_{t-1} + T_t, and travel beyond ``takeup.travel``;
+- before a run, a quasi-static estimate of whether the take-up is too light to keep
+  the slack side taut while the belt between drive and take-up is accelerated.
 """
 
 from __future__ import annotations
@@ -67,17 +69,41 @@ def sag(ds: xr.Dataset, cfg: Config) -> None:
                       f"{float(margin[worst]):.3g}) at t = {float(ds.time[worst]):.3g} s", stacklevel=4)
 
 
-def takeup(ds: xr.Dataset) -> None:
+def takeup(ds: xr.Dataset, cfg: Config) -> None:
     if "takeup_node" not in ds.attrs:
         return
     t = int(ds.attrs["takeup_node"])
     ds["takeup_force"] = (ds.tension.isel(element=t - 1) + ds.tension.isel(element=t)).reset_coords(
         drop=True).assign_attrs(units="N", long_name="force of the belt on the take-up carriage")
+    limit = cfg.takeup.get("travel")
+    if limit is None:
+        return
+    over = np.abs(ds.takeup_displacement) > limit
+    ds["takeup_overtravel"] = over.astype(np.int8).assign_attrs(
+        units="1", long_name=f"1 where the carriage travel exceeds takeup.travel = {limit:g} m")
+    if bool(over.any()):
+        k = _first(over)
+        warnings.warn(f"take-up overtravel: |y| = {float(abs(ds.takeup_displacement[k])):.3g} m > "
+                      f"{limit:g} m at t = {float(ds.time[k]):.3g} s", stacklevel=4)
+
+
+def light_takeup(conv, profile_peak_acceleration: float) -> None:
+    """Warn when T0 cannot pay for the resistance and the acceleration of the return belt
+    between the drive exit and the take-up (quasi-static; the run itself reports slack)."""
+    if conv.takeup_node is None:
+        return
+    t = conv.takeup_node
+    m = conv.ring.node_mass[1:t + 1].sum()
+    drop = conv.node_resistance[1:t + 1].sum() - conv.slope[1:t + 1].sum() + m * profile_peak_acceleration
+    if drop >= conv.pretension:
+        warnings.warn(f"take-up may be too light: the slack side needs about {drop / 1e3:.3g} kN at "
+                      f"start but the pretension is {conv.pretension / 1e3:.3g} kN; expect slack belt",
+                      stacklevel=4)
 
 
 def apply(ds: xr.Dataset, cfg: Config) -> xr.Dataset:
     slack(ds)
     slip(ds, cfg)
     sag(ds, cfg)
-    takeup(ds)
+    takeup(ds, cfg)
     return ds

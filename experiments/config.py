@@ -104,7 +104,8 @@ SCHEMA: dict[str, dict[str, tuple[Any, Any]]] = {  # section -> key -> (check, d
               "inertia": (number(0, strict=False), 0.0),
               "wrap_angle": (number(0, hi=720.0001), OPTIONAL), "friction": (number(0), OPTIONAL)},
     "takeup": {"kind": (choice("gravity", "fixed"), MISSING), "mass": (number(0), OPTIONAL),
-               "position": (number(0), OPTIONAL), "tension": (number(0), OPTIONAL)},
+               "position": (number(0), OPTIONAL), "tension": (number(0), OPTIONAL),
+               "travel": (number(0), OPTIONAL)},
     "simulation": {"integrator": (choice(*integrators.REGISTRY), "wilson"), "dt": (number(0), MISSING),
                    "t_end": (number(0), MISSING), "output_interval": (number(0), MISSING),
                    "v_eps": (number(0), 0.01)},
@@ -238,7 +239,7 @@ def validate(raw: dict, source: str, text: str = "", overrides: dict | None = No
                               f"from s = 0 and s = L)")
     else:
         _require(source, "takeup", takeup, ["tension"], "required for kind = 'fixed'")
-        _forbid(source, "takeup", takeup, ["mass", "position"], "only for kind = 'gravity'")
+        _forbid(source, "takeup", takeup, ["mass", "position", "travel"], "only for kind = 'gravity'")
     sim_raw = raw.get("simulation", {})
     name = sim_raw.get("integrator", SCHEMA["simulation"]["integrator"][1])
     if (why := SCHEMA["simulation"]["integrator"][0](name)) is not None:

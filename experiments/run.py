@@ -12,7 +12,7 @@ import numpy as np
 import xarray as xr
 
 import integrators
-from experiments import __version__, checks
+from experiments import __version__, checks, profiles
 from experiments.config import Config
 from experiments.conveyor import Conveyor, build
 from experiments.errors import BeltlabError
@@ -86,6 +86,8 @@ def simulate(cfg: Config, progress: bool | None = None, checkpoint: str | Path |
     sim = cfg.simulation
     stepper = integrators.create(sim["integrator"], conv.ring, sim["dt"], **cfg.integrator_options)
     check_step(conv, stepper)
+    times = np.linspace(0.0, cfg.drive["start_time"], 2001)
+    checks.light_takeup(conv, float(np.max(profiles.make(cfg.drive)(times)[2])))
     n_steps = max(1, round(sim["t_end"] / sim["dt"]))
     stride = sample_stride(sim["dt"], sim["output_interval"])
     rec = Recorder(conv, n_steps // stride + 1)

@@ -40,3 +40,16 @@ def test_sag_margin_and_takeup_force():
 def test_slip_check_needs_both_keys():
     with pytest.raises(config.ConfigError, match="drive.friction"):
         config.loads(small_config().replace("inertia = 2000.0", "inertia = 2000.0\nwrap_angle = 200.0"))
+
+
+def test_takeup_overtravel_is_flagged():
+    text = small_config(t_end=6.0).replace("position = 50.0", "position = 50.0\ntravel = 0.01")
+    with pytest.warns(UserWarning, match="take-up overtravel"):
+        ds = run.simulate(config.loads(text), progress=False)
+    assert ds.takeup_overtravel.max() == 1
+
+
+def test_light_takeup_warns_before_the_run():
+    text = small_config(t_end=2.0, start_time=1.0).replace("mass = 8000.0", "mass = 300.0")
+    with pytest.warns(UserWarning, match="take-up may be too light"):
+        run.simulate(config.loads(text), progress=False)
