@@ -37,12 +37,18 @@ def _settings(items: list[str] | None) -> dict:
     return out
 
 
+def _fresh(paths, force: bool) -> None:
+    """Never overwrite silently: an existing output needs --force."""
+    for p in paths:
+        if Path(p).exists() and not force:
+            raise ConfigError("command line", "--out", str(p), "exists; pass --force to overwrite")
+
+
 def _out_file(path: str | None, force: bool, default: Path) -> Path:
     out = Path(path) if path else default
     if out.suffix != ".nc":
         raise ConfigError("command line", "--out", str(out), "must be a file name ending in .nc")
-    if out.exists() and not force:
-        raise ConfigError("command line", "--out", str(out), "exists; pass --force to overwrite")
+    _fresh([out], force)
     return out
 
 
@@ -72,9 +78,10 @@ def cmd_reproduce(args) -> int:
     from experiments import config, figures, output, run, summary
 
     start = time.perf_counter()
+    outdir = Path(args.out)
+    _fresh([outdir / "dt1307.nc", outdir / "compare" / "compare.nc"], args.force)
     cfg = config.load(None)
     ds = run.simulate(cfg, progress=None)
-    outdir = Path(args.out)
     files = [output.write_netcdf(ds, outdir / "dt1307.nc"), *figures.paper_figures(ds, outdir)]
     print(summary.format_summary(ds))
     print("  paper (Gao 2014): peak 467.85 kN, steady 378.61 kN")
@@ -101,6 +108,7 @@ def cmd_crosscheck(args) -> int:
     overrides = {"elements": args.elements, "t_end": args.t_end}
     cfg = config.load(args.config, overrides)
     outdir = Path(args.out)
+    _fresh([outdir / "crosscheck.nc"], args.force)
     cc = crosscheck.crosscheck(cfg)
     print(crosscheck.report(cc))
     for f in [output.write_netcdf(cc, outdir / "crosscheck.nc"), *figures.crosscheck_figures(cc, outdir)]:
@@ -118,6 +126,7 @@ def cmd_compare(args) -> int:
     profiles = compare.parse_list("--profiles", args.profiles, PROFILES, ()) or None
     overrides = _overrides(args)
     outdir = Path(args.out)
+    _fresh([outdir / "compare.nc"], args.force)
     ds = compare.compare(args.config, laws, ints, profiles, overrides)
     files = [output.write_netcdf(ds, outdir / "compare.nc"),
              output.write_text(outdir / "summary.csv", compare.csv(ds)),
@@ -138,6 +147,7 @@ def cmd_figures(args) -> int:
     except (OSError, ValueError) as e:
         raise ConfigError("command line", "FILE", args.file, f"is not a readable netCDF file ({e})") from None
     outdir = Path(args.out)
+    _fresh([outdir / "space_time_tension.png"], args.force)
     if "law" in ds.dims:
         files = figures.comparison_figures(ds, outdir)
     else:
@@ -166,6 +176,7 @@ def cmd_sweep(args) -> int:
 def cmd_optimize_start(args) -> int:
     from experiments import optimize, output
 
+    _fresh([Path(args.out) / "optimize.csv"], args.force)
     r = optimize.optimize(args.config, args.start_time, _overrides(args), args.points)
     print(optimize.report(r))
     print(f"wrote {output.write_text(Path(args.out) / 'optimize.csv', optimize.csv(r))}")
@@ -175,6 +186,7 @@ def cmd_optimize_start(args) -> int:
 def cmd_fit(args) -> int:
     from experiments import figures, fit
 
+    _fresh([Path(args.out) / f"fit_{args.law}.png"], args.force)
     r = fit.fit(args.law, args.data)
     print(fit.report(r))
     out = figures.save(fit.figure(r), Path(args.out) / f"fit_{args.law}.png")
@@ -244,6 +256,7 @@ def parser() -> argparse.ArgumentParser:
     rp.add_argument("--out", default=str(DEFAULT_OUT), help="output folder (default ./beltlab-out)")
     rp.add_argument("--no-compare", action="store_true",
                     help="skip the default law x integrator comparison (about a minute)")
+    rp.add_argument("--force", action="store_true", help="overwrite earlier outputs")
     rp.set_defaults(func=cmd_reproduce)
 
     c = sub.add_parser("crosscheck", help="every integrator on one problem: orders, agreement, energy")
@@ -251,6 +264,7 @@ def parser() -> argparse.ArgumentParser:
     c.add_argument("--elements", type=_number(int), default=80, help="loop elements (default 80)")
     c.add_argument("--t-end", type=_number(float), default=20.0, help="end time, s (default 20)")
     c.add_argument("--out", default=str(DEFAULT_OUT / "crosscheck"), help="output folder")
+    c.add_argument("--force", action="store_true", help="overwrite earlier outputs")
     c.set_defaults(func=cmd_crosscheck)
 
     m = sub.add_parser("compare", help="law x integrator (x profile) matrix on one conveyor")
@@ -259,11 +273,13 @@ def parser() -> argparse.ArgumentParser:
     m.add_argument("--integrators", help="comma-separated integrators (default wilson,newmark,bdf)")
     m.add_argument("--profiles", help="comma-separated start profiles to sweep (default: the config's)")
     m.add_argument("--out", default=str(DEFAULT_OUT / "compare"), help="output folder")
+    m.add_argument("--force", action="store_true", help="overwrite earlier outputs")
     m.set_defaults(func=cmd_compare)
 
     f = sub.add_parser("figures", help="journal figures from a run or compare netCDF file")
     f.add_argument("file", metavar="FILE.nc")
     f.add_argument("--out", default=str(DEFAULT_OUT / "figures"), help="output folder")
+    f.add_argument("--force", action="store_true", help="overwrite earlier figures")
     f.set_defaults(func=cmd_figures)
 
     sw = sub.add_parser("sweep", help="many runs on a Dask cluster (resumable), combined")
@@ -278,12 +294,14 @@ def parser() -> argparse.ArgumentParser:
     op.add_argument("--start-time", type=_number(float), required=True, help="longest start allowed, s")
     op.add_argument("--points", type=_number(int), default=4, help="start times tried per profile")
     op.add_argument("--out", default=str(DEFAULT_OUT / "optimize"), help="output folder")
+    op.add_argument("--force", action="store_true", help="overwrite an earlier optimize.csv")
     op.set_defaults(func=cmd_optimize_start)
 
     ft = sub.add_parser("fit", help="fit a law to a relaxation curve or dynamic-mechanical data")
     ft.add_argument("law", metavar="LAW")
     ft.add_argument("data", metavar="DATA.csv", help="header 't,G' or 'f,E1,E2'")
     ft.add_argument("--out", default=str(DEFAULT_OUT / "fit"), help="output folder for the figure")
+    ft.add_argument("--force", action="store_true", help="overwrite an earlier figure")
     ft.set_defaults(func=cmd_fit)
 
     d = sub.add_parser("derive", help="regenerate derive/generated/ and docs/equations.md")

@@ -31,11 +31,12 @@ def integrate(stepper: Integrator, state: State, n_steps: int, every: int,
         chunk = max(1, n_steps // 200)
         for k in range(state.k + 1, n_steps + 1):
             state = stepper.step(state)
-            bad = ~(np.isfinite(state.x) & np.isfinite(state.v) & np.isfinite(state.a))
-            if bad.any():
-                i = int(np.argmax(bad))
-                raise IntegratorError(f"non-finite state at step {k} (t = {state.t:.6g} s), "
-                                      f"{describe(stepper.system, i)}")
+            for name, values in (("displacement", state.x), ("velocity", state.v),
+                                 ("acceleration", state.a)):
+                if not np.isfinite(values).all():
+                    i = int(np.argmax(~np.isfinite(values)))
+                    raise IntegratorError(f"non-finite {name} at step {k} (t = {state.t:.6g} s), "
+                                          f"{describe(stepper.system, i)}")
             if k % every == 0:
                 observe(k // every, state)
             if checkpoint is not None and checkpoint_every and k % checkpoint_every == 0 and k < n_steps:

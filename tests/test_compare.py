@@ -72,4 +72,6 @@ def test_figures_command_on_a_run(tmp_path, write_config):
     assert main(["run", str(path), "--out", str(nc)]) == 0
     assert main(["figures", str(nc), "--out", str(tmp_path / "fig")]) == 0
     assert (tmp_path / "fig" / "space_time_tension.pdf").exists()
+    assert main(["figures", str(nc), "--out", str(tmp_path / "fig")]) == 2  # never silently
+    assert main(["figures", str(nc), "--out", str(tmp_path / "fig"), "--force"]) == 0
     assert main(["figures", str(tmp_path / "missing.nc")]) == 2
