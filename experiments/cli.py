@@ -213,7 +213,7 @@ def cmd_derive(args) -> int:
 
 def cmd_equations(args) -> int:
     from derive.docs import describe
-    from rheology import LAWS
+    from derive.laws import LAWS
 
     if args.law not in LAWS:
         raise ConfigError("command line", "LAW", args.law, "must be one of " + ", ".join(LAWS))

@@ -15,9 +15,9 @@ import numpy as np
 import xarray as xr
 
 import integrators
+from derive.laws import LAWS
 from experiments import config, run, summary
 from experiments.errors import ConfigError
-from rheology import LAWS
 
 RUN_VARS = ("displacement", "velocity", "acceleration", "tension", "drive_force", "takeup_displacement")
 

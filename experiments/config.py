@@ -14,8 +14,8 @@ from pathlib import Path
 from typing import Any
 
 import integrators
+from derive.laws import LAWS, ParameterError, make_law
 from experiments.errors import MISSING, ConfigError
-from rheology import LAWS, ParameterError, make_law
 
 PROFILES = ("linear", "harrison", "nordell", "parabolic", "s-curve", "piecewise")
 DEFAULT_NAME = "dt1307"

@@ -24,9 +24,9 @@ import scipy.linalg as sla
 import scipy.optimize as so
 import sympy as sp
 
+from derive.laws import LAWS, Voigt, make_law
 from derive.material import modulus, s_
 from experiments.errors import ConfigError
-from rheology import LAWS, Voigt, make_law
 
 
 def first_frequency(cfg) -> float:

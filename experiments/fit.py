@@ -16,9 +16,9 @@ import numpy as np
 import scipy.optimize as so
 import sympy as sp
 
+from derive.laws import LAWS
 from derive.material import material_functions, s_, t_
 from experiments.errors import ConfigError
-from rheology import LAWS
 
 
 @dataclass
