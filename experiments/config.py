@@ -98,8 +98,8 @@ SCHEMA: dict[str, dict[str, tuple[Any, Any]]] = {  # section -> key -> (check, d
     "return": {"idlers": (number(0, strict=False), 0.0), "idler_spacing": (number(0), OPTIONAL),
                "resistance": (number(0, strict=False), OPTIONAL),
                "friction": (number(0, strict=False), OPTIONAL)},
-    "drive": {"mode": (choice("velocity"), "velocity"), "speed": (number(0), MISSING),
-              "start_time": (number(0), MISSING), "profile": (choice(*PROFILES), "linear"),
+    "drive": {"mode": (choice("velocity", "coast"), "velocity"), "speed": (number(0), MISSING),
+              "start_time": (number(0), OPTIONAL), "profile": (choice(*PROFILES), "linear"),
               "points": (points, OPTIONAL), "jerk": (number(0), OPTIONAL),
               "inertia": (number(0, strict=False), 0.0),
               "wrap_angle": (number(0, hi=720.0001), OPTIONAL), "friction": (number(0), OPTIONAL)},
@@ -205,6 +205,12 @@ def validate(raw: dict, source: str, text: str = "", overrides: dict | None = No
     if abs(carry.lift) >= L:
         raise ConfigError(source, "carry.lift", carry.lift, f"must be smaller in size than length = {L:g} m")
     drive = _section(raw, "drive", source)
+    if drive["mode"] == "coast":  # a stop from steady running: the start keys do not apply
+        _forbid(source, "drive", drive, ["start_time", "points", "jerk"], "not for mode = 'coast'")
+        drive["start_time"] = 0.0
+        drive["profile"] = "coast"
+    else:
+        _require(source, "drive", drive, ["start_time"], "required for mode = 'velocity'")
     if drive["profile"] == "piecewise":
         _require(source, "drive", drive, ["points"], "required for profile = 'piecewise'")
         if drive["points"][-1][0] > drive["start_time"] or drive["points"][-1][1] != drive["speed"]:
@@ -218,14 +224,14 @@ def validate(raw: dict, source: str, text: str = "", overrides: dict | None = No
         missing = "friction" if given == "wrap_angle" else "wrap_angle"
         raise ConfigError(source, f"drive.{missing}", MISSING,
                           f"required with drive.{given}: the slip check needs both (degrees, mu)")
-    if drive["profile"] == "s-curve":
+    if drive["profile"] == "s-curve" and drive["mode"] != "coast":
         _require(source, "drive", drive, ["jerk"], "required for profile = 's-curve' (m/s3)")
         least = 4 * drive["speed"] / drive["start_time"] ** 2
         if drive["jerk"] < least:
             raise ConfigError(source, "drive.jerk", drive["jerk"],
                               f"must be >= 4·speed/start_time² = {least:.4g} m/s3 to reach the speed "
                               "within start_time")
-    else:
+    elif drive["profile"] != "s-curve":
         _forbid(source, "drive", drive, ["jerk"], "only for profile = 's-curve'")
     takeup = _section(raw, "takeup", source)
     if takeup["kind"] == "gravity":

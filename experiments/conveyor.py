@@ -111,7 +111,8 @@ def build(cfg: Config) -> Conveyor:
         T0, mass_t = tk["mass"] * g / 2, tk["mass"]
     else:
         node, T0, mass_t = None, tk["tension"], 0.0
-    profile = profiles.make(cfg.drive)
+    coast = cfg.drive["mode"] == "coast"
+    profile = None if coast else profiles.make(cfg.drive)
 
     def motion(t):
         x, v, a = profile(t)
@@ -119,8 +120,8 @@ def build(cfg: Config) -> Conveyor:
 
     ring = Ring(law=cfg.belt["law_object"], element_length=l, node_mass=node_mass,
                 pretension=T0, takeup_node=node, takeup_mass=mass_t, gravity=g,
-                node_force=resistance if R.any() or G.any() else None, prescribed=np.array([0]),
-                motion=motion)
+                node_force=resistance if R.any() or G.any() else None,
+                prescribed=np.zeros(0, dtype=int) if coast else np.array([0]), motion=motion)
     if not ring.holds_pretension:
         warnings.warn(f"law {ring.law.name!r} cannot hold a static pretension: the belt creeps from "
                       "t = 0 (and a gravity take-up keeps travelling)", stacklevel=2)

@@ -67,8 +67,9 @@ class Recorder:
         for key, arr in zip(self.nodes, (s.x, s.v, s.a), strict=True):
             self.nodes[key][i] = arr[:n]
         self.tension[i] = ring.tension(s.x, s.v)
-        # Drive force: the reaction that makes the drive node follow its motion.
-        self.drive_force[i] = (ring.mass @ s.a)[0] - ring.force(s.t, s.x, s.v)[0]
+        # Drive force: the reaction that makes the drive node follow its motion (none when coasting).
+        if len(ring.prescribed):
+            self.drive_force[i] = (ring.mass @ s.a)[0] - ring.force(s.t, s.x, s.v)[0]
         if ring.takeup_node is not None:
             self.takeup[i] = s.x[n], s.v[n]
         self.energy[i] = ring.energies(s.x, s.v)
@@ -86,20 +87,23 @@ def simulate(cfg: Config, progress: bool | None = None, checkpoint: str | Path |
     sim = cfg.simulation
     stepper = integrators.create(sim["integrator"], conv.ring, sim["dt"], **cfg.integrator_options)
     check_step(conv, stepper)
-    times = np.linspace(0.0, cfg.drive["start_time"], 2001)
-    checks.light_takeup(conv, float(np.max(profiles.make(cfg.drive)(times)[2])))
+    if cfg.drive["mode"] == "velocity":
+        times = np.linspace(0.0, cfg.drive["start_time"], 2001)
+        checks.light_takeup(conv, float(np.max(profiles.make(cfg.drive)(times)[2])))
     n_steps = max(1, round(sim["t_end"] / sim["dt"]))
     stride = sample_stride(sim["dt"], sim["output_interval"])
     rec = Recorder(conv, n_steps // stride + 1)
     zeros = np.zeros(conv.ring.n_dof)
-    x0 = zeros
-    if conv.slope.any():  # on an incline the rest state is not the unstrained one
+    x0, v0 = zeros, zeros
+    if cfg.drive["mode"] == "coast":
+        x0, v0 = steady_running(conv)
+    elif conv.slope.any():  # on an incline the rest state is not the unstrained one
         try:
             x0 = integrators.equilibrium(conv.ring, 0.0, zeros)
         except integrators.IntegratorError as e:
             raise BeltlabError(f"{cfg.source}: law {cfg.belt['law']!r} on carry.lift = "
                                f"{cfg.carry.lift:g} m: {e}") from None
-    state = stepper.init(0.0, x0, zeros)
+    state = stepper.init(0.0, x0, v0)
     save, every = None, 0
     if checkpoint is not None:
         if hasattr(stepper, "solve"):
@@ -137,6 +141,21 @@ def restore(path, fingerprint: str, state: integrators.State, rec: Recorder) -> 
     rec.restore(saved, int(saved["count"]))
     return dataclasses.replace(state, t=float(saved["t"]), x=saved["x"], v=saved["v"], a=saved["a"],
                                k=int(saved["k"]))
+
+
+def steady_running(conv: Conveyor) -> tuple[np.ndarray, np.ndarray]:
+    """The state a stop starts from: every node at the design speed and the belt strained so
+    that each node is in balance with the drive holding it (a direct static solve; the
+    carriage and internal coordinates at rest)."""
+    ring = conv.ring
+    v = np.zeros(ring.n_dof)
+    v[: ring.n] = conv.config.drive["speed"]
+    held = dataclasses.replace(ring, prescribed=np.array([0]), motion=lambda t: (np.zeros(1),) * 3,
+                               kernels=ring.kernels)
+    try:
+        return integrators.equilibrium(held, 0.0, np.zeros(ring.n_dof), v), v
+    except integrators.IntegratorError as e:
+        raise BeltlabError(f"no steady running state to stop from: {e}") from None
 
 
 def check_step(conv: Conveyor, stepper: integrators.Integrator) -> None:

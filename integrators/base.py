@@ -237,11 +237,13 @@ class Integrator:
         return replace(s, t=t, x=x, v=v, a=a, iterations=iterations, k=s.k + 1)
 
 
-def equilibrium(system: System, t: float, x: np.ndarray, rtol: float = 1e-12, max_iter: int = 50):
-    """The rest state: F(t, x, 0) = 0 on the free DOFs (prescribed ones held), by Newton on K."""
+def equilibrium(system: System, t: float, x: np.ndarray, v: np.ndarray | None = None,
+                rtol: float = 1e-12, max_iter: int = 50):
+    """A steady state F(t, x, v) = 0 on the free DOFs at given velocities (rest by default),
+    the prescribed DOFs held, by Newton on K."""
     x = np.array(x, dtype=float)
     free = np.setdiff1d(np.arange(system.n_dof), np.asarray(system.prescribed, dtype=int))
-    v = np.zeros_like(x)
+    v = np.zeros_like(x) if v is None else np.asarray(v, dtype=float)
     for _ in range(max_iter):
         F = system.force(t, x, v)[free]
         K = sps.csr_matrix(system.tangents(t, x, v)[0])[free][:, free].tocsc()

@@ -34,3 +34,27 @@ def test_energy_balance_with_lift(write_config):
 def test_lift_must_be_shorter_than_the_conveyor():
     with pytest.raises(config.ConfigError, match="carry.lift"):
         config.loads(small_config().replace("load = 60.0", "load = 60.0\nlift = 900.0"))
+
+
+def test_coasting_stop_distance_matches_the_energy_estimate():
+    """From steady running with the drive off, the belt stops in about KE / total resistance."""
+    import numpy as np
+
+    from experiments.conveyor import build
+    text = small_config(t_end=40.0).replace("start_time = 10.0\n", "").replace(
+        'profile = "harrison"', 'mode = "coast"')
+    cfg = config.loads(text)
+    ds = run.simulate(cfg, progress=False)
+    assert float(ds.velocity.isel(time=0).min()) == cfg.drive["speed"]  # starts at steady speed
+    assert float(np.abs(ds.drive_force).max()) == 0.0
+    stopped = int(np.argmax(ds.velocity.mean("node").values <= 0.01 * cfg.drive["speed"]))
+    distance = float(ds.displacement.isel(node=0, time=stopped))
+    conv = build(cfg)
+    estimate = 0.5 * conv.ring.node_mass.sum() * cfg.drive["speed"] ** 2 / conv.node_resistance.sum()
+    assert distance == pytest.approx(estimate, rel=0.05)
+
+
+def test_coast_refuses_start_keys():
+    text = small_config().replace('profile = "harrison"', 'mode = "coast"')
+    with pytest.raises(config.ConfigError, match="drive.start_time"):
+        config.loads(text)
