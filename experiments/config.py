@@ -84,6 +84,18 @@ UNITS = {  # SI units of the numeric keys, for outputs that carry config values
     "simulation.output_interval": "s", "simulation.v_eps": "m s-1", "dt": "s", "t_end": "s",
 }
 
+def force_points(v):
+    ok = isinstance(v, list) and len(v) >= 2 and all(
+        isinstance(p, list) and len(p) == 2 and number()(p[0]) is None and number()(p[1]) is None
+        for p in v)
+    if not ok:
+        return "must be a list of at least two [t, F] pairs of finite numbers (s, N)"
+    t = [p[0] for p in v]
+    if t[0] != 0 or any(b <= a for a, b in zip(t, t[1:], strict=False)):
+        return "times must start at 0 and increase strictly"
+    return None
+
+
 OPTIONAL = None  # default of an optional key
 SCHEMA: dict[str, dict[str, tuple[Any, Any]]] = {  # section -> key -> (check, default)
     "conveyor": {"length": (number(0), MISSING), "elements": (even_elements, MISSING),
@@ -98,7 +110,9 @@ SCHEMA: dict[str, dict[str, tuple[Any, Any]]] = {  # section -> key -> (check, d
     "return": {"idlers": (number(0, strict=False), 0.0), "idler_spacing": (number(0), OPTIONAL),
                "resistance": (number(0, strict=False), OPTIONAL),
                "friction": (number(0, strict=False), OPTIONAL)},
-    "drive": {"mode": (choice("velocity", "coast"), "velocity"), "speed": (number(0), MISSING),
+    "drive": {"mode": (choice("velocity", "coast", "torque"), "velocity"), "speed": (number(0), MISSING),
+              "force": (force_points, OPTIONAL), "brake_force": (number(0), OPTIONAL),
+              "brake_delay": (number(0, strict=False), 0.0),
               "start_time": (number(0), OPTIONAL), "profile": (choice(*PROFILES), "linear"),
               "points": (points, OPTIONAL), "jerk": (number(0), OPTIONAL),
               "inertia": (number(0, strict=False), 0.0),
@@ -205,12 +219,18 @@ def validate(raw: dict, source: str, text: str = "", overrides: dict | None = No
     if abs(carry.lift) >= L:
         raise ConfigError(source, "carry.lift", carry.lift, f"must be smaller in size than length = {L:g} m")
     drive = _section(raw, "drive", source)
-    if drive["mode"] == "coast":  # a stop from steady running: the start keys do not apply
-        _forbid(source, "drive", drive, ["start_time", "points", "jerk"], "not for mode = 'coast'")
+    if drive["mode"] != "velocity":  # the drive pulley is free: the start-profile keys do not apply
+        _forbid(source, "drive", drive, ["start_time", "points", "jerk"], f"not for mode = {drive['mode']!r}")
         drive["start_time"] = 0.0
-        drive["profile"] = "coast"
+        drive["profile"] = drive["mode"]
     else:
         _require(source, "drive", drive, ["start_time"], "required for mode = 'velocity'")
+    if drive["mode"] == "torque":
+        _require(source, "drive", drive, ["force"], "required for mode = 'torque': [[t, F], ...] in s, N")
+    else:
+        _forbid(source, "drive", drive, ["force"], "only for mode = 'torque'")
+    if drive["mode"] != "coast":
+        _forbid(source, "drive", drive, ["brake_force"], "only for mode = 'coast' (a braked stop)")
     if drive["profile"] == "piecewise":
         _require(source, "drive", drive, ["points"], "required for profile = 'piecewise'")
         if drive["points"][-1][0] > drive["start_time"] or drive["points"][-1][1] != drive["speed"]:

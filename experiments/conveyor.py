@@ -85,6 +85,22 @@ def lumped(per_element: np.ndarray) -> np.ndarray:
     return 0.5 * (per_element + np.roll(per_element, 1))
 
 
+def pulley_force(drive: dict, v_eps: float):
+    """(force, d force/dv) of a free drive pulley on the belt at time t and belt speed v:
+    the torque mode's force profile, or a coasting stop's brake after its delay."""
+    if drive["mode"] == "torque":
+        ft, fF = np.array(drive["force"], dtype=float).T
+        return lambda t, v: (float(np.interp(t, ft, fF)), 0.0)
+    B, delay = drive["brake_force"] or 0.0, drive["brake_delay"]
+
+    def brake(t, v):
+        if B == 0 or t < delay:
+            return 0.0, 0.0
+        th = np.tanh(v / v_eps)
+        return -B * th, -B / v_eps * (1 - th**2)
+    return brake
+
+
 def build(cfg: Config) -> Conveyor:
     L, n = cfg.conveyor["length"], cfg.conveyor["elements"]
     g = cfg.conveyor["gravity"]
@@ -101,9 +117,15 @@ def build(cfg: Config) -> Conveyor:
     G = lumped(slope_force(cfg))
     v_eps = cfg.simulation["v_eps"]
 
+    applied = pulley_force(cfg.drive, v_eps)
+
     def resistance(t, v):
         th = np.tanh(v / v_eps)
-        return G - R * th, -R / v_eps * (1 - th**2)
+        f, dfdv = G - R * th, -R / v_eps * (1 - th**2)
+        f0, df0 = applied(t, v[0])
+        f[0] += f0
+        dfdv[0] += df0
+        return f, dfdv
 
     tk = cfg.takeup
     if tk["kind"] == "gravity":
@@ -111,7 +133,7 @@ def build(cfg: Config) -> Conveyor:
         T0, mass_t = tk["mass"] * g / 2, tk["mass"]
     else:
         node, T0, mass_t = None, tk["tension"], 0.0
-    coast = cfg.drive["mode"] == "coast"
+    coast = cfg.drive["mode"] != "velocity"  # the drive pulley is a free DOF
     profile = None if coast else profiles.make(cfg.drive)
 
     def motion(t):
@@ -120,7 +142,7 @@ def build(cfg: Config) -> Conveyor:
 
     ring = Ring(law=cfg.belt["law_object"], element_length=l, node_mass=node_mass,
                 pretension=T0, takeup_node=node, takeup_mass=mass_t, gravity=g,
-                node_force=resistance if R.any() or G.any() else None,
+                node_force=resistance if R.any() or G.any() or coast else None,
                 prescribed=np.zeros(0, dtype=int) if coast else np.array([0]), motion=motion)
     if not ring.holds_pretension:
         warnings.warn(f"law {ring.law.name!r} cannot hold a static pretension: the belt creeps from "

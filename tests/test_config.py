@@ -118,7 +118,7 @@ MORE_BAD = [
     ("gravity takeup without mass", ("mass = 8000.0\n", ""), "takeup.mass"),
     ("negative v_eps", ("dt = 0.01", "dt = 0.01\nv_eps = -1.0"), "simulation.v_eps"),
     ("boolean for a number", ("speed = 4.0", "speed = true"), "drive.speed"),
-    ("unknown drive mode", ("speed = 4.0", 'speed = 4.0\nmode = "torque"'), "drive.mode"),
+    ("unknown drive mode", ("speed = 4.0", 'speed = 4.0\nmode = "magnetic"'), "drive.mode"),
 ]
 
 

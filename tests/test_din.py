@@ -58,3 +58,38 @@ def test_coast_refuses_start_keys():
     text = small_config().replace('profile = "harrison"', 'mode = "coast"')
     with pytest.raises(config.ConfigError, match="drive.start_time"):
         config.loads(text)
+
+
+def test_braked_stop_is_shorter_by_the_brake_work():
+    import numpy as np
+
+    from experiments.conveyor import build
+    B = 3000.0
+    text = small_config(t_end=30.0).replace("start_time = 10.0\n", "").replace(
+        'profile = "harrison"', f'mode = "coast"\nbrake_force = {B}')
+    cfg = config.loads(text)
+    ds = run.simulate(cfg, progress=False)
+    stopped = int(np.argmax(ds.velocity.mean("node").values <= 0.01 * cfg.drive["speed"]))
+    conv = build(cfg)
+    estimate = 0.5 * conv.ring.node_mass.sum() * cfg.drive["speed"] ** 2 / (conv.node_resistance.sum() + B)
+    assert float(ds.displacement.isel(node=0, time=stopped)) == pytest.approx(estimate, rel=0.05)
+    assert float(ds.drive_force.isel(time=1)) == pytest.approx(-B, rel=1e-3)  # the brake, recorded
+
+
+def test_torque_drive_accelerates_the_loop_by_newtons_law():
+    """A constant drive force F on the free pulley: the whole loop accelerates at (F - ΣR)/M."""
+    import numpy as np
+
+    from experiments.conveyor import build
+    F = 40000.0  # about twice the running resistance
+    text = small_config(t_end=12.0).replace("start_time = 10.0\n", "").replace(
+        'profile = "harrison"', f'mode = "torque"\nforce = [[0.0, {F}], [100.0, {F}]]')
+    cfg = config.loads(text)
+    ds = run.simulate(cfg, progress=False)
+    conv = build(cfg)
+    expected = (F - conv.node_resistance.sum()) / conv.ring.node_mass.sum()
+    late = ds.sel(time=slice(6.0, 12.0))
+    mean_v = late.velocity.mean("node")  # the carriage moves little once the belt is running
+    slope = np.polyfit(late.time, mean_v, 1)[0]
+    assert slope == pytest.approx(expected, rel=0.03)
+    assert float(ds.drive_force.isel(time=3)) == F
