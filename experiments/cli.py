@@ -11,6 +11,8 @@ from pathlib import Path
 from experiments.errors import BeltlabError, ConfigError
 
 DEFAULT_OUT = Path("beltlab-out")
+DESCRIPTION = ("Longitudinal dynamics of belt conveyors: viscoelastic belt laws from energies, "
+               "pluggable integrators, xarray outputs.")
 
 
 def _number(kind):
@@ -234,7 +236,7 @@ def _overrides(args) -> dict:
 
 
 def parser() -> argparse.ArgumentParser:
-    p = argparse.ArgumentParser(prog="beltlab", description=__doc__.splitlines()[0])
+    p = argparse.ArgumentParser(prog="beltlab", description=DESCRIPTION)
     sub = p.add_subparsers(dest="command", required=True, metavar="COMMAND")
 
     r = sub.add_parser("run", help="run one config and write a netCDF dataset")
