@@ -59,20 +59,23 @@ def table(v):
     return None if isinstance(v, dict) else "must be a table"
 
 
-def points(v):
-    ok = isinstance(v, list) and len(v) >= 2 and all(
-        isinstance(p, list) and len(p) == 2 and number()(p[0]) is None and number()(p[1]) is None
-        for p in v)
-    if not ok:
-        return "must be a list of at least two [t, v] pairs of finite numbers"
-    t = [p[0] for p in v]
-    if t[0] != 0 or v[0][1] != 0:
-        return "must start at [0, 0]: the belt starts from rest"
-    if any(b <= a for a, b in zip(t, t[1:], strict=False)):
-        return "times must increase strictly"
-    if any(p[1] < 0 for p in v):
-        return "speeds must be >= 0"
-    return None
+def time_series(value: str, from_rest: bool):
+    """A list of [t, value] pairs with times from 0, increasing; ``from_rest``: speeds from 0, >= 0."""
+    def check(v):
+        ok = isinstance(v, list) and len(v) >= 2 and all(
+            isinstance(p, list) and len(p) == 2 and number()(p[0]) is None and number()(p[1]) is None
+            for p in v)
+        if not ok:
+            return f"must be a list of at least two [t, {value}] pairs of finite numbers"
+        t = [p[0] for p in v]
+        if from_rest and (t[0] != 0 or v[0][1] != 0):
+            return "must start at [0, 0]: the belt starts from rest"
+        if t[0] != 0 or any(b <= a for a, b in zip(t, t[1:], strict=False)):
+            return "times must start at 0 and increase strictly"
+        if from_rest and any(p[1] < 0 for p in v):
+            return "speeds must be >= 0"
+        return None
+    return check
 
 
 UNITS = {  # SI units of the numeric keys, for outputs that carry config values
@@ -83,18 +86,6 @@ UNITS = {  # SI units of the numeric keys, for outputs that carry config values
     "takeup.position": "m", "takeup.tension": "N", "simulation.dt": "s", "simulation.t_end": "s",
     "simulation.output_interval": "s", "simulation.v_eps": "m s-1", "dt": "s", "t_end": "s",
 }
-
-def force_points(v):
-    ok = isinstance(v, list) and len(v) >= 2 and all(
-        isinstance(p, list) and len(p) == 2 and number()(p[0]) is None and number()(p[1]) is None
-        for p in v)
-    if not ok:
-        return "must be a list of at least two [t, F] pairs of finite numbers (s, N)"
-    t = [p[0] for p in v]
-    if t[0] != 0 or any(b <= a for a, b in zip(t, t[1:], strict=False)):
-        return "times must start at 0 and increase strictly"
-    return None
-
 
 OPTIONAL = None  # default of an optional key
 SCHEMA: dict[str, dict[str, tuple[Any, Any]]] = {  # section -> key -> (check, default)
@@ -111,10 +102,10 @@ SCHEMA: dict[str, dict[str, tuple[Any, Any]]] = {  # section -> key -> (check, d
                "resistance": (number(0, strict=False), OPTIONAL),
                "friction": (number(0, strict=False), OPTIONAL)},
     "drive": {"mode": (choice("velocity", "coast", "torque"), "velocity"), "speed": (number(0), MISSING),
-              "force": (force_points, OPTIONAL), "brake_force": (number(0), OPTIONAL),
+              "force": (time_series("F", from_rest=False), OPTIONAL), "brake_force": (number(0), OPTIONAL),
               "brake_delay": (number(0, strict=False), 0.0),
               "start_time": (number(0), OPTIONAL), "profile": (choice(*PROFILES), "linear"),
-              "points": (points, OPTIONAL), "jerk": (number(0), OPTIONAL),
+              "points": (time_series("v", from_rest=True), OPTIONAL), "jerk": (number(0), OPTIONAL),
               "inertia": (number(0, strict=False), 0.0),
               "wrap_angle": (number(0, hi=720.0001), OPTIONAL), "friction": (number(0), OPTIONAL)},
     "takeup": {"kind": (choice("gravity", "fixed"), MISSING), "mass": (number(0), OPTIONAL),
