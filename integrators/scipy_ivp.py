@@ -27,8 +27,10 @@ class ScipyIVP(Integrator):
     def __init__(self, system, dt, **options):
         super().__init__(system, dt, **options)
         self.m, self.q = self.massive, self.massless
-        self.M_mm = self.M[self.m][:, self.m].tocsc()
-        self._Minv = spla.splu(self.M_mm)
+        M_mm = self.M[self.m][:, self.m].tocsc()
+        if (M_mm - sps.diags(M_mm.diagonal())).nnz:
+            raise IntegratorError(f"{self.name}: needs a lumped (diagonal) mass matrix")
+        self._inv_mass = 1 / M_mm.diagonal()
         self.evaluations = 0
         self._rates_lu = None
 
@@ -67,7 +69,7 @@ class ScipyIVP(Integrator):
         x, v, a = self._unpack(t, y)
         self._rates(t, x, v)
         F = self.system.force(t, x, v)
-        a[self.m] = self._Minv.solve(F[self.m] - (self.M @ a)[self.m])
+        a[self.m] = self._inv_mass * (F[self.m] - (self.M @ a)[self.m])
         return x, v, a
 
     def rhs(self, t, y):
@@ -90,7 +92,7 @@ class ScipyIVP(Integrator):
             dF_dvm = -Cm[m] - Cmq @ dvq_dvm
         else:
             dF_dx, dF_dvm = -Kx[m], -Cm[m]
-        Minv = sps.diags(1 / self.M_mm.diagonal())  # lumped: M_mm is diagonal
+        Minv = sps.diags(self._inv_mass)
         n_m, n_q = len(m), len(q)
         # columns in state order (x_m, v_m, x_q)
         dx_dot = sps.hstack([sps.csr_matrix((n_m, n_m)), sps.identity(n_m), sps.csr_matrix((n_m, n_q))])
@@ -105,8 +107,6 @@ class ScipyIVP(Integrator):
         return np.concatenate([s.x[self.m], s.v[self.m], s.x[self.q]])
 
     def solve(self, s: State, times: np.ndarray, observe) -> State:
-        if (self.M_mm - sps.diags(self.M_mm.diagonal())).nnz:
-            raise IntegratorError(f"{self.name}: needs a lumped (diagonal) mass matrix")
         res = solve_ivp(self.rhs, (s.t, times[-1]), self.pack(s), method=self.method, t_eval=times,
                         jac=self.jacobian, rtol=self.opts["rtol"], atol=self.opts["atol"])
         if not res.success:

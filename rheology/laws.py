@@ -18,6 +18,11 @@ def _dashpot(name, what="viscous coefficient per unit strain"):
     return Parameter(name, "N s", what, positive=False)
 
 
+def _half_square(coefficient, x, l):
+    """The energy (or dissipation) ½ (c/l)·x² of a spring (dashpot) per unit strain c."""
+    return coefficient / l * x**2 / 2
+
+
 class Voigt(Law):
     """Kelvin–Voigt: a spring EA and a dashpot eta in parallel.
 
@@ -31,7 +36,7 @@ class Voigt(Law):
 
     @staticmethod
     def energies(s):
-        return s.EA / s.l * s.delta**2 / 2, s.eta / s.l * s.delta_dot**2 / 2
+        return _half_square(s.EA, s.delta, s.l), _half_square(s.eta, s.delta_dot, s.l)
 
 
 class Maxwell(Law):
@@ -50,7 +55,7 @@ class Maxwell(Law):
     @staticmethod
     def energies(s):
         (q,), (qd,) = s.q, s.q_dot
-        return s.EA / s.l * (s.delta - q) ** 2 / 2, s.eta / s.l * qd**2 / 2
+        return _half_square(s.EA, s.delta - q, s.l), _half_square(s.eta, qd, s.l)
 
 
 class Nordell4(Law):
@@ -76,9 +81,8 @@ class Nordell4(Law):
     @staticmethod
     def energies(s):
         (q,), (qd,) = s.q, s.q_dot
-        U = s.K1 / s.l * s.delta**2 / 2 + s.K2 / s.l * (s.delta - q) ** 2 / 2
-        D = s.eta1 / s.l * s.delta_dot**2 / 2 + s.eta2 / s.l * qd**2 / 2
-        return U, D
+        U = _half_square(s.K1, s.delta, s.l) + _half_square(s.K2, s.delta - q, s.l)
+        return U, _half_square(s.eta1, s.delta_dot, s.l) + _half_square(s.eta2, qd, s.l)
 
 
 class Zener(Law):
@@ -98,8 +102,8 @@ class Zener(Law):
     @staticmethod
     def energies(s):
         (q,), (qd,) = s.q, s.q_dot
-        U = s.EA / s.l * s.delta**2 / 2 + s.EA1 / s.l * (s.delta - q) ** 2 / 2
-        return U, s.eta1 / s.l * qd**2 / 2
+        U = _half_square(s.EA, s.delta, s.l) + _half_square(s.EA1, s.delta - q, s.l)
+        return U, _half_square(s.eta1, qd, s.l)
 
 
 class Burgers(Law):
@@ -119,9 +123,8 @@ class Burgers(Law):
     @staticmethod
     def energies(s):
         (q1, q2), (q1d, q2d) = s.q, s.q_dot
-        U = s.EA1 / s.l * (s.delta - q1 - q2) ** 2 / 2 + s.EA2 / s.l * q2**2 / 2
-        D = s.eta1 / s.l * q1d**2 / 2 + s.eta2 / s.l * q2d**2 / 2
-        return U, D
+        U = _half_square(s.EA1, s.delta - q1 - q2, s.l) + _half_square(s.EA2, q2, s.l)
+        return U, _half_square(s.eta1, q1d, s.l) + _half_square(s.eta2, q2d, s.l)
 
 
 class VoigtSag(Law):
@@ -155,8 +158,8 @@ class VoigtSag(Law):
         import sympy as sp
 
         (q,), (qd,) = s.q, s.q_dot
-        U = s.EA / s.l * (s.delta + q) ** 2 / 2 - 2 * s.w * s.a * sp.sqrt(s.l * q / 24)
-        D = s.eta / s.l * (s.delta_dot + qd) ** 2 / 2 + s.eta_s / s.l * qd**2 / 2
+        U = _half_square(s.EA, s.delta + q, s.l) - 2 * s.w * s.a * sp.sqrt(s.l * q / 24)
+        D = _half_square(s.eta, s.delta_dot + qd, s.l) + _half_square(s.eta_s, qd, s.l)
         return U, D
 
     @classmethod
@@ -171,12 +174,12 @@ def prony(arms: int) -> type[Law]:
         raise ValueError(f"prony: the number of Maxwell arms must be >= 1, got {arms!r}")
 
     def energies(s):
-        U = s.EA_inf / s.l * s.delta**2 / 2
+        U = _half_square(s.EA_inf, s.delta, s.l)
         D = 0
         for k in range(1, arms + 1):
             q, qd = s.q[k - 1], s.q_dot[k - 1]
-            U += getattr(s, f"EA_{k}") / s.l * (s.delta - q) ** 2 / 2
-            D += getattr(s, f"eta_{k}") / s.l * qd**2 / 2
+            U += _half_square(getattr(s, f"EA_{k}"), s.delta - q, s.l)
+            D += _half_square(getattr(s, f"eta_{k}"), qd, s.l)
         return U, D
 
     params = [_stiffness("EA_inf", "equilibrium stiffness per unit strain")]
