@@ -25,6 +25,35 @@ NodeForce = Callable[[float, np.ndarray], tuple[np.ndarray, np.ndarray]]
 Motion = Callable[[float], tuple[np.ndarray, np.ndarray, np.ndarray]]
 
 
+@dataclass(frozen=True)
+class NodalFriction:
+    """Node forces f = g(t) - r(t)·tanh(v/v_eps): loads and smoothed Coulomb resistance.
+
+    g and r are constant vectors, plus ``varying(t) -> (dg, dr)`` on the few
+    ``varying_nodes`` (driven or braked pulleys).  One explicit form, so that the
+    compiled loops can evaluate it without calling back into Python.
+    """
+
+    load: np.ndarray
+    resistance: np.ndarray
+    v_eps: float
+    varying_nodes: np.ndarray = field(default_factory=lambda: np.zeros(0, dtype=int))
+    varying: Callable[[float], tuple[np.ndarray, np.ndarray]] | None = None
+
+    def at(self, t: float) -> tuple[np.ndarray, np.ndarray]:
+        g, r = self.load.astype(float), self.resistance.astype(float)
+        if self.varying is not None:
+            dg, dr = self.varying(t)
+            g[self.varying_nodes] += dg
+            r[self.varying_nodes] += dr
+        return g, r
+
+    def __call__(self, t: float, v: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        g, r = self.at(t)
+        th = np.tanh(v / self.v_eps)
+        return g - r * th, -r / self.v_eps * (1 - th**2)
+
+
 def strain_operator(n: int, takeup: int | None, m: int) -> sps.csr_matrix:
     """E: rows e·(m+1) + j give element e's coordinate j (0 = elongation)."""
     size, first_q = m + 1, n + (takeup is not None)

@@ -13,7 +13,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from derive.assembly import Ring
+from derive.assembly import NodalFriction, Ring
 from experiments import profiles
 from experiments.config import Config, Strand
 
@@ -85,20 +85,14 @@ def lumped(per_element: np.ndarray) -> np.ndarray:
     return 0.5 * (per_element + np.roll(per_element, 1))
 
 
-def pulley_force(drive: dict, v_eps: float):
-    """(force, d force/dv) of a free drive pulley on the belt at time t and belt speed v:
-    the torque mode's force profile, or a coasting stop's brake after its delay."""
+def pulley_force(drive: dict):
+    """(load, resistance) a free drive pulley adds at time t, N: the torque mode's force
+    profile, or a coasting stop's brake after its delay (a resistance, so it holds at rest)."""
     if drive["mode"] == "torque":
         ft, fF = np.array(drive["force"], dtype=float).T
-        return lambda t, v: (float(np.interp(t, ft, fF)), 0.0)
+        return lambda t: (np.array([np.interp(t, ft, fF)]), np.zeros(1))
     B, delay = drive["brake_force"] or 0.0, drive["brake_delay"]
-
-    def brake(t, v):
-        if B == 0 or t < delay:
-            return 0.0, 0.0
-        th = np.tanh(v / v_eps)
-        return -B * th, -B / v_eps * (1 - th**2)
-    return brake
+    return lambda t: (np.zeros(1), np.array([B if B and t >= delay else 0.0]))
 
 
 def build(cfg: Config) -> Conveyor:
@@ -115,17 +109,9 @@ def build(cfg: Config) -> Conveyor:
     node_mass[0] += cfg.drive["inertia"]
     R = lumped(res_e)
     G = lumped(slope_force(cfg))
-    v_eps = cfg.simulation["v_eps"]
-
-    applied = pulley_force(cfg.drive, v_eps)
-
-    def resistance(t, v):
-        th = np.tanh(v / v_eps)
-        f, dfdv = G - R * th, -R / v_eps * (1 - th**2)
-        f0, df0 = applied(t, v[0])
-        f[0] += f0
-        dfdv[0] += df0
-        return f, dfdv
+    coast = cfg.drive["mode"] != "velocity"  # the drive pulley is a free DOF
+    forces = NodalFriction(G, R, cfg.simulation["v_eps"], np.array([0]) if coast else np.zeros(0, int),
+                           pulley_force(cfg.drive) if coast else None)
 
     tk = cfg.takeup
     if tk["kind"] == "gravity":
@@ -133,7 +119,6 @@ def build(cfg: Config) -> Conveyor:
         T0, mass_t = tk["mass"] * g / 2, tk["mass"]
     else:
         node, T0, mass_t = None, tk["tension"], 0.0
-    coast = cfg.drive["mode"] != "velocity"  # the drive pulley is a free DOF
     profile = None if coast else profiles.make(cfg.drive)
 
     def motion(t):
@@ -142,7 +127,7 @@ def build(cfg: Config) -> Conveyor:
 
     ring = Ring(law=cfg.belt["law_object"], element_length=l, node_mass=node_mass,
                 pretension=T0, takeup_node=node, takeup_mass=mass_t, gravity=g,
-                node_force=resistance if R.any() or G.any() or coast else None,
+                node_force=forces if R.any() or G.any() or coast else None,
                 prescribed=np.zeros(0, dtype=int) if coast else np.array([0]), motion=motion)
     if not ring.holds_pretension:
         warnings.warn(f"law {ring.law.name!r} cannot hold a static pretension: the belt creeps from "

@@ -14,7 +14,7 @@ import xarray as xr
 import integrators
 from experiments import __version__, checks, profiles
 from experiments.config import Config
-from experiments.conveyor import Conveyor, build, pulley_force
+from experiments.conveyor import Conveyor, build
 from experiments.errors import BeltlabError
 from experiments.output import atomic_path
 
@@ -43,7 +43,6 @@ class Recorder:
         self.iterations = np.zeros(n_samples, dtype=np.int32)
         self._max_iter = 0
         self.count = 0  # samples filled
-        self.pulley = pulley_force(conv.config.drive, conv.config.simulation["v_eps"])
 
     def arrays(self) -> dict[str, np.ndarray]:
         return {"time": self.time, "tension": self.tension, "drive_force": self.drive_force,
@@ -72,7 +71,8 @@ class Recorder:
         if len(ring.prescribed):
             self.drive_force[i] = (ring.mass @ s.a)[0] - ring.force(s.t, s.x, s.v)[0]
         else:
-            self.drive_force[i] = self.pulley(s.t, s.v[0])[0]
+            dg, dr = ring.node_force.varying(s.t)  # the pulley's own load and brake
+            self.drive_force[i] = dg[0] - dr[0] * np.tanh(s.v[0] / ring.node_force.v_eps)
         if ring.takeup_node is not None:
             self.takeup[i] = s.x[n], s.v[n]
         self.energy[i] = ring.energies(s.x, s.v)
