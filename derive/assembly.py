@@ -171,6 +171,27 @@ class Ring:
             C = C - sps.diags(dfdv)
         return K, C
 
+    def linear_form(self):
+        """The fields of the integrators' ``LinearForm`` (M·a = g - K·x - C·v - f0 - r·tanh(v/v_eps)),
+        for the compiled loops; None for a nonlinear law or node forces other than ``NodalFriction``."""
+        nf = self.node_force
+        if not self.kernels.linear or not (nf is None or isinstance(nf, NodalFriction)):
+            return None
+        zero = np.zeros(self.n_dof)
+        saved, self.node_force = self.node_force, None
+        try:
+            K, C = (A.tocsr() for A in self.tangents(0.0, zero, zero))
+            f0 = -self.force(0.0, zero, zero)
+        finally:
+            self.node_force = saved
+        load, friction = np.zeros(self.n_dof), np.zeros(self.n_dof)
+        varying, vary = np.zeros(0, dtype=np.int64), None
+        if nf is not None:
+            load[: self.n], friction[: self.n] = nf.load, nf.resistance
+            varying, vary = np.asarray(nf.varying_nodes, dtype=np.int64), nf.varying
+        return {"mass": self.mass.diagonal(), "K": K, "C": C, "f0": f0, "load": load, "friction": friction,
+                "v_eps": float(nf.v_eps) if nf else 1.0, "varying_dofs": varying, "varying": vary}
+
     def describe_dof(self, i: int) -> str:
         if i < self.n:
             return f"node {i}"

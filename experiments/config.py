@@ -51,6 +51,10 @@ def even_elements(v):
     return None if v >= 4 and v % 2 == 0 else "must be an even whole number >= 4"
 
 
+def boolean(v):
+    return None if isinstance(v, bool) else "must be true or false"
+
+
 def text(v):
     return None if isinstance(v, str) and v else "must be a non-empty string"
 
@@ -113,7 +117,7 @@ SCHEMA: dict[str, dict[str, tuple[Any, Any]]] = {  # section -> key -> (check, d
                "travel": (number(0), OPTIONAL)},
     "simulation": {"integrator": (choice(*integrators.REGISTRY), "wilson"), "dt": (number(0), MISSING),
                    "t_end": (number(0), MISSING), "output_interval": (number(0), MISSING),
-                   "v_eps": (number(0), 0.01)},
+                   "v_eps": (number(0), 0.01), "compiled": (boolean, True)},
 }
 
 

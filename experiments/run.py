@@ -122,7 +122,7 @@ def simulate(cfg: Config, progress: bool | None = None, checkpoint: str | Path |
             state = restore(checkpoint, fingerprint, state, rec)
             stepper.restore_solver_state(np.load(checkpoint))
     try:
-        integrators.integrate(stepper, state, n_steps, stride, rec, progress, save, every)
+        integrators.integrate(stepper, state, n_steps, stride, rec, progress, save, every, sim["compiled"])
     except integrators.IntegratorError as e:
         if keep_partial and rec.count:
             ds = to_dataset(conv, rec.truncated())
@@ -131,7 +131,9 @@ def simulate(cfg: Config, progress: bool | None = None, checkpoint: str | Path |
             return ds
         raise BeltlabError(f"run failed: {e} (pass --keep-partial to keep the samples before it)") \
             from None
-    return checks.apply(to_dataset(conv, rec), cfg)
+    ds = to_dataset(conv, rec)
+    ds.attrs["time_stepping"] = stepper.path
+    return checks.apply(ds, cfg)
 
 
 def restore(path, fingerprint: str, state: integrators.State, rec: Recorder) -> integrators.State:

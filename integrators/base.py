@@ -88,6 +88,8 @@ class Integrator:
         "newton_max_iter": (1, INF, "must be >= 1"),
     }
 
+    path: str = "python"  # the step code that ran: "python" (the reference) or "compiled"
+
     @property
     def unconditionally_stable(self) -> bool:
         return True

@@ -9,15 +9,30 @@ import numpy as np
 from integrators.base import Integrator, IntegratorError, State, describe
 
 
+def compiled_loop(stepper: Integrator):
+    """The compiled runner of ``stepper`` on its system, or None when either lacks the form
+    it needs: a method without a coefficient ``table``, or a system whose ``linear_form()``
+    (the fields of ``LinearForm``) is missing or None."""
+    form = getattr(stepper.system, "linear_form", lambda: None)()
+    if form is None or not hasattr(stepper, "table"):
+        return None
+    from integrators.compiled import Compiled, LinearForm
+
+    return Compiled(stepper, LinearForm(**form))
+
+
 def integrate(stepper: Integrator, state: State, n_steps: int, every: int,
               observe: Callable[[int, State], None], progress: bool | None = None,
-              checkpoint: Callable[[State], None] | None = None, checkpoint_every: int = 0) -> State:
+              checkpoint: Callable[[State], None] | None = None, checkpoint_every: int = 0,
+              compiled: bool = True) -> State:
     """Step until step ``n_steps``; call ``observe(i, state)`` at steps i·every (sample i).
 
     A ``state`` with ``k > 0`` (from a checkpoint) continues where it stopped.
     ``checkpoint(state)`` is called every ``checkpoint_every`` steps.
     ``progress=None`` shows a bar only on a terminal.  A non-finite state stops
-    the run with an error naming the step, the time and the DOF.
+    the run with an error naming the step, the time and the DOF.  With
+    ``compiled`` the steps between samples run in the compiled loop when the
+    method and the system allow it; the Python step is the reference.
     """
     from tqdm import tqdm
 
@@ -26,6 +41,10 @@ def integrate(stepper: Integrator, state: State, n_steps: int, every: int,
         return stepper.solve(state, times, observe)
     if state.k == 0:
         observe(0, state)
+    loop = compiled_loop(stepper) if compiled else None
+    if loop is not None:
+        stepper.path = "compiled"
+        return _chunks(loop, state, n_steps, every, observe, progress, checkpoint, checkpoint_every)
     with tqdm(total=n_steps, initial=state.k, disable=None if progress is None else not progress,
               unit="step", mininterval=0.5, leave=False) as bar:
         chunk = max(1, n_steps // 200)
@@ -43,4 +62,25 @@ def integrate(stepper: Integrator, state: State, n_steps: int, every: int,
                 checkpoint(state)
             if k % chunk == 0:
                 bar.update(chunk)
+    return state
+
+
+def _chunks(loop, state, n_steps, every, observe, progress, checkpoint, checkpoint_every):
+    """The compiled loop between the samples and checkpoints."""
+    from tqdm import tqdm
+
+    with tqdm(total=n_steps, initial=state.k, disable=None if progress is None else not progress,
+              unit="step", mininterval=0.5, leave=False) as bar:
+        while state.k < n_steps:
+            stop = min(n_steps, (state.k // every + 1) * every)
+            if checkpoint_every:
+                stop = min(stop, (state.k // checkpoint_every + 1) * checkpoint_every)
+            k0 = state.k
+            state = loop.advance(state, stop - k0)
+            if stop % every == 0:
+                observe(stop // every, state)
+            if checkpoint is not None and checkpoint_every and stop % checkpoint_every == 0 \
+                    and stop < n_steps:
+                checkpoint(state)
+            bar.update(stop - k0)
     return state

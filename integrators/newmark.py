@@ -19,6 +19,20 @@ class GeneralizedAlphaFamily(Integrator):
     def coefficients(self) -> tuple[float, float, float, float]:
         raise NotImplementedError
 
+    def table(self):
+        """The step below as coefficients (for the compiled loop)."""
+        from integrators.compiled import Table
+
+        am, af, beta, gamma = self.coefficients()
+        dt = self.dt
+        # a1_0 = A_v·v + A_a·a and v1_0 = v + Δt((1-γ)a + γ·a1_0), the maps at x* = x_n
+        A_v, A_a = -1 / (beta * dt), -(0.5 - beta) / beta
+        v1_v, v1_a = 1 + dt * gamma * A_v, dt * ((1 - gamma) + gamma * A_a)
+        return Table(c=1 - af, cv=gamma / (beta * dt), ca=(1 - am) / (beta * dt**2 * (1 - af)),
+                     nu_v=(1 - af) * v1_v + af, nu_a=(1 - af) * v1_a, al_v=(1 - am) * A_v,
+                     al_a=(1 - am) * A_a + am, p_v=(1 - af) * dt, p_a=0, q_x=1 - af, q_v=0, q_a=0, q_ap=0,
+                     A_d=1 / ((1 - af) * beta * dt**2), A_v=A_v, A_a=A_a, beta=beta, gamma=gamma)
+
     def step(self, s: State) -> State:
         am, af, beta, gamma = self.coefficients()
         dt = self.dt

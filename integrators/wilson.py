@@ -26,6 +26,17 @@ class Wilson(Integrator):
             warnings.warn(f"wilson: theta = {self.opts['theta']} < {STABLE_THETA}: the method is "
                           "then not unconditionally stable", stacklevel=2)
 
+    def table(self):
+        """The step below as coefficients (for the compiled loop)."""
+        from integrators.compiled import Table
+
+        th, dt = self.opts["theta"], self.dt
+        tau = th * dt
+        a0, a1 = 6 / tau**2, 3 / tau
+        return Table(c=th, cv=a1, ca=a0, nu_v=-2, nu_a=-tau / 2, al_v=-2 * a1, al_a=-2, p_v=tau,
+                     p_a=tau**2 / 2, q_x=0, q_v=2 * a1 / a0, q_a=(3 - th) / a0, q_ap=th / a0,
+                     A_d=a0 / th, A_v=-2 * a1 / th, A_a=1 - 3 / th, beta=1 / 6, gamma=0.5)
+
     def step(self, s: State) -> State:
         th, dt = self.opts["theta"], self.dt
         tau = th * dt

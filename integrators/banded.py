@@ -1,0 +1,103 @@
+"""Banded LU without pivoting, compiled, for the effective matrices of the fixed-step methods.
+
+The free DOFs are put in reverse Cuthill–McKee order first.  That turns an
+endless ring (cyclic: a corner entry in the natural order) into a band of
+half-width 2, and keeps a take-up or per-element internal coordinates inside
+a narrow band too, so one banded factorisation serves every system and no
+Sherman–Morrison correction is needed.  No pivoting: the effective matrices
+K + c_v·C + c_a·M of these methods are symmetric positive definite.
+
+Storage: row-major, ``ab[i, lo + j - i] = A[i, j]`` for -lo <= j - i <= hi.
+"""
+
+from __future__ import annotations
+
+import numba
+import numpy as np
+import scipy.sparse as sps
+from scipy.sparse.csgraph import reverse_cuthill_mckee
+
+
+def ordering(pattern: sps.spmatrix) -> tuple[np.ndarray, int, int]:
+    """(order, lo, hi): the RCM permutation of a square pattern and its band half-widths."""
+    P = sps.csr_matrix(pattern, dtype=float)
+    P = (abs(P) + abs(P.T)).tocsr()
+    order = reverse_cuthill_mckee(P, symmetric_mode=True).astype(np.int64)
+    Q = sps.csr_matrix(pattern)[order][:, order].tocoo()
+    off = Q.col - Q.row
+    return order, int(max(0, -off.min(initial=0))), int(max(0, off.max(initial=0)))
+
+
+def to_band(A: sps.spmatrix, order: np.ndarray, lo: int, hi: int) -> np.ndarray:
+    """The permuted matrix A[order][:, order] in band storage."""
+    Q = sps.csr_matrix(A)[order][:, order].tocoo()
+    ab = np.zeros((len(order), lo + hi + 1))
+    np.add.at(ab, (Q.row, lo + Q.col - Q.row), Q.data)
+    return ab
+
+
+@numba.njit(cache=True)
+def factorise(ab, lo, hi):
+    """LU in place: the unit lower factor below the diagonal, the upper above it, and the
+    inverse pivots on it (a multiply is cheaper than a divide in the sweeps).
+    Returns -1, or the row of a zero pivot."""
+    n = ab.shape[0]
+    for k in range(n):
+        piv = ab[k, lo]
+        if piv == 0.0:
+            return k
+        inv = 1.0 / piv
+        ab[k, lo] = inv
+        for i in range(k + 1, min(n, k + lo + 1)):
+            f = ab[i, lo + k - i] * inv
+            ab[i, lo + k - i] = f
+            if f != 0.0:
+                for j in range(k + 1, min(n, k + hi + 1)):
+                    ab[i, lo + j - i] -= f * ab[k, lo + j - k]
+    return -1
+
+
+@numba.njit(inline="always")
+def forward_row(ab, lo, b, i):
+    """Row i of the forward sweep (rows before i done), so that callers can fuse it."""
+    s = b[i]
+    for j in range(max(0, i - lo), i):
+        s -= ab[i, lo + j - i] * b[j]
+    b[i] = s
+
+
+@numba.njit(inline="always")
+def back_row(ab, lo, hi, b, i):
+    """Row i of the back substitution (rows after i done)."""
+    s = b[i]
+    for j in range(i + 1, min(ab.shape[0], i + hi + 1)):
+        s -= ab[i, lo + j - i] * b[j]
+    b[i] = s * ab[i, lo]
+
+
+# The tridiagonal rows without inner loops, the common case: forward for i >= 1, back for i <= n-2.
+@numba.njit(inline="always")
+def forward_row3(ab, b, i):
+    b[i] -= ab[i, 0] * b[i - 1]
+
+
+@numba.njit(inline="always")
+def back_row3(ab, b, i):
+    b[i] = (b[i] - ab[i, 2] * b[i + 1]) * ab[i, 1]
+
+
+@numba.njit(cache=True)
+def solve(ab, lo, hi, b):
+    """Solve in place with the factors from ``factorise``."""
+    n = ab.shape[0]
+    if lo == 1 and hi == 1:
+        for i in range(1, n):
+            forward_row3(ab, b, i)
+        b[n - 1] *= ab[n - 1, 1]
+        for i in range(n - 2, -1, -1):
+            back_row3(ab, b, i)
+        return
+    for i in range(n):
+        forward_row(ab, lo, b, i)
+    for i in range(n - 1, -1, -1):
+        back_row(ab, lo, hi, b, i)

@@ -1,0 +1,275 @@
+"""The fixed-step methods compiled: whole steps run in numba, without returning to Python.
+
+For systems that can be written in the explicit form of ``LinearForm``
+(constant M, C, K plus smoothed Coulomb friction on some DOFs), every
+one-step method of the registry reduces to a table of scalar coefficients
+(``Table``), and one compiled loop runs them all.  The Python step of each
+method stays the reference; the tests hold the two to 1e-10.
+
+Solve: the effective matrix is factorised once (banded, see ``banded``) when
+there is no friction; with friction its diagonal changes with the velocity,
+and it is refactorised at every Newton iteration (full Newton: a banded
+factorisation costs about as much as a residual).
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+from dataclasses import dataclass, field
+from typing import NamedTuple
+
+import numba
+import numpy as np
+import scipy.sparse as sps
+
+from integrators import banded
+from integrators.base import Integrator, IntegratorError, State, describe
+
+
+@dataclass(frozen=True)
+class LinearForm:
+    """M·a = g(t) - K·x - C·v - f0 - r(t)·tanh(v/v_eps), M diagonal.
+
+    ``load`` (g) and ``friction`` (r) are constant vectors plus
+    ``varying(t) -> (dg, dr)`` on the DOFs ``varying_dofs``.
+    """
+
+    mass: np.ndarray
+    K: sps.csr_matrix
+    C: sps.csr_matrix
+    f0: np.ndarray
+    load: np.ndarray
+    friction: np.ndarray
+    v_eps: float = 1.0
+    varying_dofs: np.ndarray = field(default_factory=lambda: np.zeros(0, dtype=np.int64))
+    varying: Callable[[float], tuple[np.ndarray, np.ndarray]] | None = None
+
+
+class Table(NamedTuple):
+    """One step of a method, as coefficients; d = x* - x is the stage displacement increment.
+
+    Stage at t + c·Δt: v* = cv·d + nu_v·v + nu_a·a,  a* = ca·d + al_v·v + al_a·a.
+    Predictor: d = p_v·v + p_a·a; prescribed DOFs:
+    d = q_x·(x_p - x) + q_v·v + q_a·a + q_ap·a_p, from the motion (x_p, a_p) at t + Δt.
+    Update: a' = A_d·d + A_v·v + A_a·a,  v' = v + Δt·((1-γ)·a + γ·a'),
+    x' = x + Δt·v + Δt²·((½-β)·a + β·a').
+    """
+
+    c: float
+    cv: float
+    ca: float
+    nu_v: float
+    nu_a: float
+    al_v: float
+    al_a: float
+    p_v: float
+    p_a: float
+    q_x: float
+    q_v: float
+    q_a: float
+    q_ap: float
+    A_d: float
+    A_v: float
+    A_a: float
+    beta: float
+    gamma: float
+
+
+class Compiled:
+    """Runs ``stepper``'s method on ``form`` in compiled chunks; states are the reference's.
+
+    The loop works in a permuted DOF order: the free DOFs in band (RCM) order,
+    then the prescribed ones, so that residual rows and band rows coincide.
+    """
+
+    def __init__(self, stepper: Integrator, form: LinearForm):
+        self.stepper, self.form = stepper, form
+        tab = stepper.table()
+        self.table = np.array(tab, dtype=float)
+        free, f = stepper.free, form
+        J = (f.K + tab.cv * f.C + tab.ca * sps.diags(f.mass)).tocsr()
+        order, self.lo, self.hi = banded.ordering(J[free][:, free] + sps.identity(len(free)))
+        self.perm = np.concatenate([free[order], stepper.fixed]).astype(np.int64)
+        self.nb = len(free)
+        self.base = banded.to_band(J[self.perm][:, self.perm], np.arange(self.nb), self.lo, self.hi)
+        self.lu = self.base.copy()
+        if banded.factorise(self.lu, self.lo, self.hi) >= 0:
+            raise IntegratorError(f"{stepper.name}: singular effective matrix")
+        # K and C on one pattern, so the residual walks the indices once
+        P = (abs(f.K) + abs(f.C)).tocsr()[self.perm][:, self.perm].tocsr()
+        P.sort_indices()
+        rows = np.repeat(np.arange(P.shape[0]), np.diff(P.indptr))
+        Kp, Cp = (A.tocsr()[self.perm][:, self.perm] for A in (f.K, f.C))
+        self.pattern = (P.indptr.astype(np.int64), P.indices.astype(np.int64))
+        self.k_data = np.asarray(Kp[rows, P.indices]).ravel()
+        self.c_data = np.asarray(Cp[rows, P.indices]).ravel()
+        p = self.perm
+        self.mass, self.f0, self.load, self.friction = (np.ascontiguousarray(a[p], dtype=float)
+                                                        for a in (f.mass, f.f0, f.load, f.friction))
+        where = np.empty_like(p)
+        where[p] = np.arange(len(p))
+        self.varying = where[np.asarray(f.varying_dofs, dtype=np.int64)]
+        self.smooth = f.friction.any() or f.varying is not None
+
+    def advance(self, s: State, steps: int) -> State:
+        """``steps`` steps on from ``s``."""
+        st, f, p = self.stepper, self.form, self.perm
+        nv, nf = len(self.varying), len(st.fixed)
+        times = st.t0 + (s.k + 1 + np.arange(steps)) * st.dt
+        vg, vr = np.zeros((steps, nv)), np.zeros((steps, nv))
+        if f.varying is not None:
+            for i, t in enumerate(times - st.dt + self.table[0] * st.dt):  # at the stage times
+                vg[i], vr[i] = f.varying(t)
+        xp, vp, ap = (np.zeros((steps, nf)) for _ in range(3))
+        if nf:
+            for i, t in enumerate(times):
+                xp[i], vp[i], ap[i] = st.system.motion(t)
+        x, v, a = s.x[p], s.v[p], s.a[p]
+        o = st.opts
+        status, where, iters = _advance(
+            steps, x, v, a, self.table, st.dt, self.mass, *self.pattern, self.k_data, self.c_data,
+            self.f0, self.load, self.friction, f.v_eps, self.varying, vg, vr, self.nb, xp, vp, ap,
+            self.base, self.lu, self.lo, self.hi, self.smooth,
+            o["newton_rtol"], o["newton_atol"], int(o["newton_max_iter"]))
+        out = [np.empty_like(y) for y in (x, v, a)]
+        for o_, y in zip(out, (x, v, a), strict=True):
+            o_[p] = y
+        if status:
+            k = s.k + 1 + where
+            what = {1: "Newton did not converge", 2: "non-finite state", 3: "singular effective matrix"}
+            bad = p[int(np.argmax(~np.isfinite(a)))] if status == 2 else p[0]
+            raise IntegratorError(f"{st.name} (compiled): {what[status]} at step {k} "
+                                  f"(t = {st.t0 + k * st.dt:.6g} s), {describe(st.system, int(bad))}")
+        return State(float(times[-1]), *out, iterations=int(iters), k=s.k + steps)
+
+
+SATURATED = 20.0  # |v/v_eps| beyond which tanh is ±1 to double precision and its slope 0
+
+
+@numba.njit(inline="always")
+def _linear_residual(i, mass, ip, jj, kd, cd, f0, g, y, vs, ad):
+    """Row i of M·a* + K·x* + C·v* + f0 - g, with ad = a* at i."""
+    G = mass[i] * ad + f0[i] - g[i]
+    for q in range(ip[i], ip[i + 1]):
+        G += kd[q] * y[jj[q]] + cd[q] * vs[jj[q]]
+    return G
+
+
+@numba.njit(inline="always")
+def _update(i, d, x, v, a, dt, A_d, A_v, A_a, beta, gamma):
+    a1 = A_d * d + A_v * v[i] + A_a * a[i]
+    x[i] += dt * v[i] + dt * dt * ((0.5 - beta) * a[i] + beta * a1)
+    v[i] += dt * ((1 - gamma) * a[i] + gamma * a1)
+    a[i] = a1
+
+
+@numba.njit(cache=True)
+def _advance(steps, x, v, a, tab, dt, mass, ip, jj, kd, cd, f0, load, fric, v_eps, vdofs, vg, vr,
+             nb, xp, vp, ap, base, lu0, lo, hi, smooth, rtol, atol, max_iter):
+    """Advance (x, v, a), in the permuted order, in place.  Free DOFs are the first ``nb``.
+    Returns (status, step, largest iteration count): status 0 ok, 1 no Newton
+    convergence, 2 non-finite, 3 singular matrix.
+
+    Without friction one solve from d = 0 is exact, and it is fused with the
+    residual (forward sweep) and the update (back sweep): one pass each way.
+    """
+    _, cv, ca, nu_v, nu_a, al_v, al_a, p_v, p_a = tab[0], tab[1], tab[2], tab[3], tab[4], tab[5], \
+        tab[6], tab[7], tab[8]
+    q_x, q_v, q_a, q_ap, A_d, A_v, A_a, beta, gamma = tab[9], tab[10], tab[11], tab[12], tab[13], \
+        tab[14], tab[15], tab[16], tab[17]
+    n = x.shape[0]
+    tri = lo == 1 and hi == 1
+    d = np.zeros(n)
+    y = np.empty(n)
+    vs = np.empty(n)
+    slope = np.zeros(nb)
+    g = load.copy()
+    r = fric.copy()
+    b = np.empty(nb)
+    lu = lu0.copy()
+    worst = 0
+    for k in range(steps):
+        for j in range(vdofs.shape[0]):
+            g[vdofs[j]] = load[vdofs[j]] + vg[k, j]
+            r[vdofs[j]] = fric[vdofs[j]] + vr[k, j]
+        for j in range(n - nb):
+            i = nb + j
+            d[i] = q_x * (xp[k, j] - x[i]) + q_v * v[i] + q_a * a[i] + q_ap * ap[k, j]
+        if not smooth:
+            for i in range(n):
+                di = d[i] if i >= nb else 0.0
+                y[i] = x[i] + di
+                vs[i] = cv * di + nu_v * v[i] + nu_a * a[i]
+            for i in range(nb):
+                b[i] = -_linear_residual(i, mass, ip, jj, kd, cd, f0, g, y, vs, al_v * v[i] + al_a * a[i])
+                if not tri:
+                    banded.forward_row(lu0, lo, b, i)
+                elif i > 0:
+                    banded.forward_row3(lu0, b, i)
+            total = 0.0
+            for i in range(nb - 1, -1, -1):
+                if not tri:
+                    banded.back_row(lu0, lo, hi, b, i)
+                elif i < nb - 1:
+                    banded.back_row3(lu0, b, i)
+                else:
+                    b[i] *= lu0[i, 1]
+                _update(i, b[i], x, v, a, dt, A_d, A_v, A_a, beta, gamma)
+                total += a[i]
+            worst = 1
+        else:
+            for i in range(nb):
+                d[i] = p_v * v[i] + p_a * a[i]
+            converged = False
+            for it in range(1, max_iter + 1):
+                for i in range(n):
+                    y[i] = x[i] + d[i]
+                    vs[i] = cv * d[i] + nu_v * v[i] + nu_a * a[i]
+                curved = False
+                for i in range(nb):
+                    G = _linear_residual(i, mass, ip, jj, kd, cd, f0, g, y, vs,
+                                         ca * d[i] + al_v * v[i] + al_a * a[i])
+                    slope[i] = 0.0
+                    if r[i] != 0.0:
+                        u = vs[i] / v_eps
+                        th = 1.0 if u > 0 else -1.0
+                        if abs(u) < SATURATED:
+                            th = np.tanh(u)
+                            slope[i] = cv * r[i] / v_eps * (1.0 - th * th)
+                            curved = True
+                        G += r[i] * th
+                    b[i] = -G
+                if curved:  # the tangent differs from the constant one: refactorise
+                    for i in range(nb):
+                        for j in range(lu.shape[1]):
+                            lu[i, j] = base[i, j]
+                        lu[i, lo] += slope[i]
+                    if banded.factorise(lu, lo, hi) >= 0:
+                        return 3, k, worst
+                    banded.solve(lu, lo, hi, b)
+                else:
+                    banded.solve(lu0, lo, hi, b)
+                size = 0.0
+                scale = 0.0
+                for i in range(nb):
+                    d[i] += b[i]
+                    size = max(size, abs(b[i]))
+                    scale = max(scale, abs(d[i]))
+                if not np.isfinite(size):
+                    return 2, k, worst
+                if size <= rtol * scale + atol:
+                    converged = True
+                    worst = max(worst, it)
+                    break
+            if not converged:
+                return 1, k, worst
+            total = 0.0
+            for i in range(nb):
+                _update(i, d[i], x, v, a, dt, A_d, A_v, A_a, beta, gamma)
+                total += a[i]
+        for j in range(n - nb):
+            i = nb + j
+            x[i], v[i], a[i] = xp[k, j], vp[k, j], ap[k, j]
+        if not np.isfinite(total):
+            return 2, k, worst
+    return 0, steps, worst

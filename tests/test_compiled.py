@@ -1,0 +1,99 @@
+"""The compiled fixed-step loops against the Python reference steps, and the banded solver."""
+
+import numpy as np
+import pytest
+import scipy.sparse as sps
+
+import integrators
+from derive.assembly import NodalFriction, Ring
+from experiments import config, run
+from integrators import banded
+from integrators.compiled import Compiled, LinearForm
+from rheology import Maxwell, Nordell4, Voigt
+
+FIXED_STEP = ("wilson", "newmark", "newmark-linear", "hht", "generalized-alpha")
+
+
+def ring(law, n=40, friction=True, driven=True, takeup=5):
+    """A ring with resistance, a take-up, and either a prescribed drive or a free one under a
+    time-varying pulley force and brake (the varying terms)."""
+    nf = None
+    if friction:
+        varying = (lambda t: (np.array([3e3 * min(t, 0.1) * 10]), np.array([50.0 * (t > 0.1)]))) \
+            if not driven else None
+        nf = NodalFriction(np.full(n, 5.0), np.full(n, 200.0), 0.01,
+                           np.array([0]) if not driven else np.zeros(0, int), varying)
+    return Ring(law=law, element_length=10.0, node_mass=np.full(n, 2000.0), pretension=1e5,
+                takeup_node=takeup, takeup_mass=2e4 if takeup else 0.0, node_force=nf,
+                prescribed=np.array([0]) if driven else np.zeros(0, int),
+                motion=lambda t: (np.atleast_1d(t**2 / 20), np.atleast_1d(t / 10), np.atleast_1d(0.1)))
+
+
+def both(name, r, steps=150, dt=1e-3):
+    st = integrators.create(name, r, dt, newton_rtol=1e-13, newton_atol=0)
+    s0 = st.init(0.0, np.zeros(r.n_dof), np.zeros(r.n_dof))
+    ref = s0
+    for _ in range(steps):
+        ref = st.step(ref)
+    return ref, Compiled(st, LinearForm(**r.linear_form())).advance(s0, steps)
+
+
+@pytest.mark.parametrize("name", FIXED_STEP)
+@pytest.mark.parametrize("law", [Voigt(EA=2e8, eta=2e6), Maxwell(EA=2e8, eta=2e8),
+                                 Nordell4(K1=2e8, eta1=2e6, K2=1e8, eta2=5e7)],
+                         ids=lambda law: law.name)
+@pytest.mark.parametrize("case", ["linear", "friction", "free-drive"])
+def test_compiled_matches_reference(name, law, case):
+    r = ring(law, friction=case != "linear", driven=case != "free-drive")
+    ref, fast = both(name, r)
+    assert fast.k == ref.k and fast.t == pytest.approx(ref.t, rel=1e-15)
+    for a, b in ((fast.x, ref.x), (fast.v, ref.v), (fast.a, ref.a)):
+        assert np.max(np.abs(a - b)) <= 1e-10 * np.max(np.abs(b))
+
+
+def test_no_linear_form_for_a_nonlinear_law():
+    from rheology import VoigtSag
+
+    r = Ring(law=VoigtSag(EA=2e8, eta=2e6, w=500.0, a=1.2, eta_s=1e6), element_length=10.0,
+             node_mass=np.full(8, 2000.0), pretension=1e5)
+    assert r.linear_form() is None
+    st = integrators.create("wilson", r, 1e-3)
+    assert integrators.driver.compiled_loop(st) is None
+
+
+@pytest.mark.parametrize("lo", [1, 2, 3])
+def test_banded_solve_against_dense(lo):
+    rng = np.random.default_rng(lo)
+    n = 60
+    A = sps.diags([rng.uniform(-1, 1, n - abs(k)) for k in range(-lo, lo + 1)], range(-lo, lo + 1)).toarray()
+    A += np.diag(np.abs(A).sum(1) + 1)  # diagonally dominant: no pivoting needed
+    order, lo_, hi_ = banded.ordering(sps.csr_matrix(A))
+    ab = banded.to_band(sps.csr_matrix(A), order, lo_, hi_)
+    assert banded.factorise(ab, lo_, hi_) == -1
+    b = rng.normal(size=n)
+    y = b[order].copy()
+    banded.solve(ab, lo_, hi_, y)
+    x = np.empty(n)
+    x[order] = y
+    assert np.allclose(x, np.linalg.solve(A, b), rtol=1e-12, atol=1e-12)
+
+
+def test_reverse_cuthill_mckee_bands_a_cyclic_ring():
+    """An endless ring has a corner entry in the natural order; RCM makes it a band of half-width 2."""
+    n = 50
+    A = sps.diags([-np.ones(n - 1), 4 * np.ones(n), -np.ones(n - 1)], [-1, 0, 1]).tolil()
+    A[0, n - 1] = A[n - 1, 0] = -1
+    _, lo, hi = banded.ordering(A.tocsr())
+    assert (lo, hi) == (2, 2)
+
+
+def test_run_compiled_equals_python():
+    """The default conveyor, coarse: the dataset of the compiled run equals the reference run's."""
+    over = {"conveyor.elements": 100, "simulation.t_end": 3.0, "simulation.dt": 0.01}
+    ds = {}
+    for flag in (True, False):
+        cfg = config.load(None, {**over, "simulation.compiled": flag})
+        ds[flag] = run.simulate(cfg, progress=False)
+    assert ds[True].attrs["time_stepping"] == "compiled" and ds[False].attrs["time_stepping"] == "python"
+    T1, T0 = ds[True]["tension"].values, ds[False]["tension"].values
+    assert np.max(np.abs(T1 - T0)) <= 1e-8 * np.max(np.abs(T0))
