@@ -257,7 +257,16 @@ def _advance(steps, x, v, a, tab, dt, mass, ip, jj, kd, cd, f0, load, fric, v_ep
                     scale = max(scale, abs(d[i]))
                 if not np.isfinite(size):
                     return 2, k, worst
-                if size <= rtol * scale + atol:
+                if not curved:  # all friction saturated: exact if it still is at the new velocities
+                    converged = True
+                    for i in range(nb):
+                        if r[i] != 0.0:
+                            u0 = vs[i] / v_eps
+                            u = (vs[i] + cv * b[i]) / v_eps
+                            if abs(u) < SATURATED or (u > 0) != (u0 > 0):
+                                converged = False
+                                break
+                if converged or size <= rtol * scale + atol:
                     converged = True
                     worst = max(worst, it)
                     break

@@ -11,7 +11,6 @@ from __future__ import annotations
 import numpy as np
 import scipy.sparse as sps
 import scipy.sparse.linalg as spla
-from scipy.integrate import solve_ivp
 
 from integrators.base import INF, TINY, Integrator, IntegratorError, State, register
 
@@ -107,6 +106,8 @@ class ScipyIVP(Integrator):
         return np.concatenate([s.x[self.m], s.v[self.m], s.x[self.q]])
 
     def solve(self, s: State, times: np.ndarray, observe) -> State:
+        from scipy.integrate import solve_ivp  # here: its import costs a run that does not use it
+
         res = solve_ivp(self.rhs, (s.t, times[-1]), self.pack(s), method=self.method, t_eval=times,
                         jac=self.jacobian, rtol=self.opts["rtol"], atol=self.opts["atol"])
         if not res.success:

@@ -29,9 +29,9 @@ def ring(law, n=40, friction=True, driven=True, takeup=5):
                 motion=lambda t: (np.atleast_1d(t**2 / 20), np.atleast_1d(t / 10), np.atleast_1d(0.1)))
 
 
-def both(name, r, steps=150, dt=1e-3):
+def both(name, r, steps=150, dt=1e-3, speed=0.0):
     st = integrators.create(name, r, dt, newton_rtol=1e-13, newton_atol=0)
-    s0 = st.init(0.0, np.zeros(r.n_dof), np.zeros(r.n_dof))
+    s0 = st.init(0.0, np.zeros(r.n_dof), np.r_[np.full(r.n, speed), np.zeros(r.n_dof - r.n)])
     ref = s0
     for _ in range(steps):
         ref = st.step(ref)
@@ -42,13 +42,15 @@ def both(name, r, steps=150, dt=1e-3):
 @pytest.mark.parametrize("law", [Voigt(EA=2e8, eta=2e6), Maxwell(EA=2e8, eta=2e8),
                                  Nordell4(K1=2e8, eta1=2e6, K2=1e8, eta2=5e7)],
                          ids=lambda law: law.name)
-@pytest.mark.parametrize("case", ["linear", "friction", "free-drive"])
+@pytest.mark.parametrize("case", ["linear", "friction", "free-drive", "running"])
 def test_compiled_matches_reference(name, law, case):
-    r = ring(law, friction=case != "linear", driven=case != "free-drive")
-    ref, fast = both(name, r)
+    """"running": every node well above v_eps, the friction saturated (the loop's shortcut)."""
+    r = ring(law, friction=case != "linear", driven=case not in ("free-drive", "running"))
+    ref, fast = both(name, r, speed=2.0 if case == "running" else 0.0)
     assert fast.k == ref.k and fast.t == pytest.approx(ref.t, rel=1e-15)
-    for a, b in ((fast.x, ref.x), (fast.v, ref.v), (fast.a, ref.a)):
-        assert np.max(np.abs(a - b)) <= 1e-10 * np.max(np.abs(b))
+    for a, b, tol in ((fast.x, ref.x, 1e-10), (fast.v, ref.v, 1e-10), (fast.a, ref.a, 1e-8)):
+        # a = A_d·d + ...: the rounding of d (1e-16 relative) comes back times A_d ~ 1/Δt²
+        assert np.max(np.abs(a - b)) <= tol * np.max(np.abs(b))
 
 
 def test_no_linear_form_for_a_nonlinear_law():
