@@ -143,6 +143,7 @@ class Compiled:
         return State(float(times[-1]), *out, iterations=int(iters), k=s.k + steps)
 
 
+REFRESH = Integrator.REFRESH
 SATURATED = 20.0  # |v/v_eps| beyond which tanh is ±1 to double precision and its slope 0
 
 
@@ -161,6 +162,16 @@ def _update(i, d, x, v, a, dt, A_d, A_v, A_a, beta, gamma):
     x[i] += dt * v[i] + dt * dt * ((0.5 - beta) * a[i] + beta * a1)
     v[i] += dt * ((1 - gamma) * a[i] + gamma * a1)
     a[i] = a1
+
+
+@numba.njit(inline="always")
+def _refresh(lu, base, slope, lo, hi):
+    """Factorise base + diag(slope) into lu."""
+    for i in range(lu.shape[0]):
+        for j in range(lu.shape[1]):
+            lu[i, j] = base[i, j]
+        lu[i, lo] += slope[i]
+    return banded.factorise(lu, lo, hi)
 
 
 @numba.njit(cache=True)
@@ -187,6 +198,8 @@ def _advance(steps, x, v, a, tab, dt, mass, ip, jj, kd, cd, f0, load, fric, v_ep
     r = fric.copy()
     b = np.empty(nb)
     lu = lu0.copy()
+    rhs = np.empty(nb)
+    kept, fresh = False, False  # lu holds factors of some earlier tangent; factorised just now
     worst = 0
     for k in range(steps):
         for j in range(vdofs.shape[0]):
@@ -221,6 +234,7 @@ def _advance(steps, x, v, a, tab, dt, mass, ip, jj, kd, cd, f0, load, fric, v_ep
             for i in range(nb):
                 d[i] = p_v * v[i] + p_a * a[i]
             converged = False
+            last = np.inf
             for it in range(1, max_iter + 1):
                 for i in range(n):
                     y[i] = x[i] + d[i]
@@ -239,14 +253,26 @@ def _advance(steps, x, v, a, tab, dt, mass, ip, jj, kd, cd, f0, load, fric, v_ep
                             curved = True
                         G += r[i] * th
                     b[i] = -G
-                if curved:  # the tangent differs from the constant one: refactorise
+                if curved:
+                    # Modified Newton, as the reference: the factors are kept across iterations
+                    # and steps, and refreshed from the current tangent when contraction is slow.
                     for i in range(nb):
-                        for j in range(lu.shape[1]):
-                            lu[i, j] = base[i, j]
-                        lu[i, lo] += slope[i]
-                    if banded.factorise(lu, lo, hi) >= 0:
-                        return 3, k, worst
+                        rhs[i] = b[i]
+                    if not kept:
+                        if _refresh(lu, base, slope, lo, hi) >= 0:
+                            return 3, k, worst
+                        kept, fresh = True, True
                     banded.solve(lu, lo, hi, b)
+                    size = 0.0
+                    for i in range(nb):
+                        size = max(size, abs(b[i]))
+                    if size > REFRESH * last and not fresh:
+                        if _refresh(lu, base, slope, lo, hi) >= 0:
+                            return 3, k, worst
+                        for i in range(nb):
+                            b[i] = rhs[i]
+                        banded.solve(lu, lo, hi, b)
+                    fresh = False
                 else:
                     banded.solve(lu0, lo, hi, b)
                 size = 0.0
@@ -270,6 +296,7 @@ def _advance(steps, x, v, a, tab, dt, mass, ip, jj, kd, cd, f0, load, fric, v_ep
                     converged = True
                     worst = max(worst, it)
                     break
+                last = size
             if not converged:
                 return 1, k, worst
             total = 0.0
