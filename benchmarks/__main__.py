@@ -1,14 +1,20 @@
-"""`python -m benchmarks [--quick] [--json benchmarks/results.json]`
+"""`python -m benchmarks [--quick] [--json benchmarks/results.json] [--plot F] [--overland T]`
 
-DOF-steps per second of the toolkit's Wilson-θ path on a Voigt ring with
-running resistance, for several ring sizes, with ratios measured in the same
-run against:
-  1. a literal dense implementation of the paper's Table 1 (dense M, C, K and
-     a dense LDLᵀ factorisation, as a Matlab program would do; linear, so the
-     tanh resistance is left out of both for this pair);
-  2. scipy solve_ivp BDF with a finite-difference Jacobian (what a user would
-     write without this toolkit), on the same first-order system.
-Quote the ratios: absolute times vary between machines.
+DOF-steps per second of the fixed-step methods on a ring (n elements, drive prescribed), for
+n ∈ {100, 1 000, 10 000, 30 000}, each method, and three cases: ``linear`` (Kelvin–Voigt, no
+resistance), ``tanh`` (plus smoothed Coulomb running resistance: Newton) and ``sag`` (the
+nonlinear Voigt-sag law: Newton, no compiled form, so the Python reference path).  A step is
+counted whole: right-hand side, solve, update and output sampling every 100 steps.
+
+Ratios are measured in the same run against
+  1. a literal dense implementation of the paper's Table 1 (dense M, C, K and a dense LDLᵀ
+     factorisation per step, as a Matlab program would do; linear, so no resistance);
+  2. scipy solve_ivp BDF with a finite-difference Jacobian (what a user would write without
+     this toolkit), on the same ring with resistance;
+  3. the toolkit's own Python reference steps.
+Then: BDF with the analytic sparse Jacobian against Wilson-θ at equal accuracy (0.1 % on the
+tight-side peak), the long overland case (wall time and peak memory of `beltlab run`), and a
+profile of what dominates a compiled step.  Quote the ratios: absolute times vary.
 """
 
 from __future__ import annotations
@@ -16,38 +22,49 @@ from __future__ import annotations
 import argparse
 import json
 import platform
+import subprocess
+import sys
+import tempfile
 import time
+from importlib import resources
+from pathlib import Path
 
 import numpy as np
 import scipy.linalg as sla
 from scipy.integrate import solve_ivp
 
 import integrators
-from derive.assembly import Ring
-from rheology import Voigt
+from derive.assembly import NodalFriction, Ring
+from rheology import Voigt, VoigtSag
+
+METHODS = ("wilson", "newmark", "hht", "generalized-alpha")
+SIZES = (100, 1000, 10000, 30000)
 
 
-def ring(n: int, resistance: bool) -> Ring:
-    R = np.full(n, 200.0)
-    node_force = (lambda t, v: (-R * np.tanh(v / 0.01), -R / 0.01 / np.cosh(v / 0.01) ** 2)) \
-        if resistance else None
-    return Ring(law=Voigt(EA=2e8, eta=2e6), element_length=10.0, node_mass=np.full(n, 2000.0),
-                pretension=1e5, node_force=node_force, prescribed=np.array([0]),
+def ring(n: int, case: str) -> Ring:
+    law = VoigtSag(EA=2e8, eta=2e6, w=2000.0, a=1.2, eta_s=1e6) if case == "sag" else Voigt(EA=2e8, eta=2e6)
+    friction = NodalFriction(np.zeros(n), np.full(n, 200.0), 0.01) if case != "linear" else None
+    return Ring(law=law, element_length=10.0, node_mass=np.full(n, 2000.0), pretension=1e5,
+                node_force=friction, prescribed=np.array([0]),
                 motion=lambda t: (np.atleast_1d(t**2 / 20), np.atleast_1d(t / 10), np.atleast_1d(0.1)))
 
 
-def toolkit(n, steps, resistance=True, dt=1e-3):
-    r = ring(n, resistance)
-    st = integrators.create("wilson", r, dt)
+def rate(n: int, case: str, method: str, compiled: bool, steps: int, dt: float = 1e-3) -> float:
+    """DOF-steps/s of ``steps`` steps from rest, sampling the nodes every 100 steps (0.1 s)."""
+    r = ring(n, case)
+    st = integrators.create(method, r, dt)
     s = st.init(0.0, np.zeros(r.n_dof), np.zeros(r.n_dof))
+    samples = []
+    integrators.integrate(st, s, 2, 1, lambda k, s: None, False, compiled=compiled)  # JIT, cache load
     t0 = time.perf_counter()
-    integrators.integrate(st, s, steps, 10, lambda k, s: None, False)
+    integrators.integrate(st, s, steps, 100, lambda k, s: samples.append(s.x[: r.n].copy()), False,
+                          compiled=compiled)
     return n * steps / (time.perf_counter() - t0)
 
 
 def table1_dense(n, steps, dt=1e-3, theta=1.4):
     """The paper's Table 1 as printed (typos corrected), dense, load at t + θΔt."""
-    r = ring(n, resistance=False)
+    r = ring(n, "linear")
     K, C = (A.toarray() for A in r.tangents(0, np.zeros(n), np.zeros(n)))
     M = r.mass.toarray()
     a0, a1 = 6 / (theta * dt) ** 2, 3 / (theta * dt)
@@ -55,13 +72,10 @@ def table1_dense(n, steps, dt=1e-3, theta=1.4):
         dt / 2, dt**2 / 6
     f = np.arange(1, n)  # drive node 0 prescribed
     Kh = (K + a1 * C + a0 * M)[np.ix_(f, f)]
-    x = np.zeros(n)
-    v = np.zeros(n)
-    a = np.zeros(n)
+    x, v, a = np.zeros(n), np.zeros(n), np.zeros(n)
     t0 = time.perf_counter()
     for k in range(steps):
-        t = k * dt
-        tt = t + theta * dt
+        tt = k * dt + theta * dt
         xp = np.array([tt**2 / 20])
         rhs = M @ (a0 * x + a2 * v + 2 * a) + C @ (a1 * x + 2 * v + a3 * a)
         rhs = rhs[f] - (K + a1 * C + a0 * M)[np.ix_(f, [0])] @ xp
@@ -75,8 +89,8 @@ def table1_dense(n, steps, dt=1e-3, theta=1.4):
 
 
 def scipy_fd(n, t_end=0.1):
-    """BDF with a finite-difference Jacobian on the same ring; DOF-steps counted per output step."""
-    r = ring(n, resistance=True)
+    """BDF with a finite-difference Jacobian on the same ring; DOF-steps counted per 1 ms step."""
+    r = ring(n, "tanh")
     m = r.node_mass[1:]
 
     def rhs(t, y):
@@ -89,22 +103,86 @@ def scipy_fd(n, t_end=0.1):
     return n * (t_end / 1e-3) / (time.perf_counter() - t0)
 
 
+def bdf_vs_fixed(t_end=25.0, elements=200):
+    """Wall time of bdf and wilson on the DT1307 default, each at the coarsest setting whose
+    tight-side peak is within 0.1 % of a fine Wilson-θ reference (dt = 1 ms)."""
+    from experiments import config, run
+
+    def peak(over):
+        cfg = config.load(None, {"elements": elements, "t_end": t_end, **over})
+        t0 = time.perf_counter()
+        ds = run.simulate(cfg, progress=False)
+        wall = time.perf_counter() - t0
+        return float(ds.tension.isel(element=int(ds.attrs["tight_element"])).max()), wall
+
+    ref, _ = peak({"dt": 0.001})
+    found = {}
+    for name, settings in (("wilson", [{"dt": d} for d in (0.05, 0.02, 0.01, 0.005)]),
+                           ("bdf", [{"integrator": "bdf", "dt": 0.01, "set": {"rtol": r, "atol": r * 1e-3}}
+                                    for r in (1e-3, 1e-4, 1e-5, 1e-6)])):
+        for over in settings:
+            p, wall = peak(over)
+            if abs(p - ref) <= 1e-3 * ref:
+                found[name] = {"setting": over.get("set", over),
+                               "wall_s": wall, "peak_error": abs(p - ref) / ref}
+                break
+    return found
+
+
+def overland(t_end: float) -> dict:
+    """`beltlab run` on the overland config: wall time and peak resident memory."""
+    cfg = resources.files("experiments.configs").joinpath("overland.toml")
+    with tempfile.TemporaryDirectory() as tmp:
+        out = Path(tmp) / "o.nc"
+        cmd = ["/usr/bin/time", "-v", sys.executable, "-m", "experiments.cli", "run", str(cfg),
+               "--t-end", str(t_end), "--out", str(out)]
+        t0 = time.perf_counter()
+        p = subprocess.run(cmd, capture_output=True, text=True)
+        wall = time.perf_counter() - t0
+    rss = [line for line in p.stderr.splitlines() if "Maximum resident" in line]
+    return {"t_end": t_end, "wall_s": wall, "ok": p.returncode == 0,
+            "peak_rss_MB": int(rss[0].split()[-1]) / 1024 if rss else float("nan"),
+            "dof_steps_per_s": 30000 * t_end / 1e-3 / wall}
+
+
+def profile(n=30000, steps=300) -> dict:
+    """ns per DOF of the parts of a compiled step (numba code is opaque to py-spy, so the parts
+    are timed alone): the whole linear and tanh steps, the banded solve, a banded
+    factorisation and a tanh per DOF."""
+    from integrators import banded
+
+    out = {case: 1e9 / rate(n, case, "wilson", True, steps) for case in ("linear", "tanh")}
+    ab = np.zeros((n, 3))
+    ab[:, 1], ab[:, 0], ab[:, 2] = 4.0, -1.0, -1.0
+    lu = ab.copy()
+    banded.factorise(lu, 1, 1)
+    b = np.ones(n)
+    banded.solve(lu, 1, 1, b)
+    for name, f in (("banded solve", lambda: banded.solve(lu, 1, 1, b)),
+                    ("banded factorisation", lambda: banded.factorise(ab.copy(), 1, 1)),
+                    ("tanh (numpy)", lambda: np.tanh(b))):
+        t0 = time.perf_counter()
+        for _ in range(50):
+            f()
+        out[name] = (time.perf_counter() - t0) / 50 / n * 1e9
+    return out
+
+
 def scaling_plot(rows, path):
     """Time per step against n, log-log, with an O(n) guide."""
-    from pathlib import Path
-
     from experiments.figures import COLUMN, STYLE, plt, save
 
     n = np.array([r["n"] for r in rows], dtype=float)
     with plt.rc_context(STYLE):
         fig, ax = plt.subplots(figsize=COLUMN, layout="constrained")
-        for key, ls, label in (("toolkit_linear", "-", "toolkit, linear"),
-                               ("toolkit_nonlinear", "--", "toolkit, tanh resistance"),
+        for key, ls, label in (("wilson_linear", "-", "compiled, linear"),
+                               ("wilson_tanh", "--", "compiled, tanh resistance"),
+                               ("reference_linear", "-.", "Python reference, linear"),
                                ("table1_dense", ":", "dense Table-1 program")):
-            rate = np.array([r[key] for r in rows])
-            ok = np.isfinite(rate)
-            ax.loglog(n[ok], n[ok] / rate[ok], ls=ls, marker="o", ms=3, color="0.2", label=label)
-        per = n[0] / rows[0]["toolkit_linear"]
+            rate_ = np.array([r.get(key, np.nan) for r in rows], dtype=float)
+            ok = np.isfinite(rate_)
+            ax.loglog(n[ok], n[ok] / rate_[ok], ls=ls, marker="o", ms=3, color="0.2", label=label)
+        per = n[0] / rows[0]["wilson_linear"]
         ax.loglog(n, per * n / n[0], color="0.8", lw=2, zorder=0, label="O(n)")
         ax.set_xlabel("Elements n")
         ax.set_ylabel("Time per step (s)")
@@ -114,28 +192,65 @@ def scaling_plot(rows, path):
 
 def main(argv=None):
     p = argparse.ArgumentParser(prog="python -m benchmarks")
-    p.add_argument("--quick", action="store_true", help="smaller sizes and fewer steps")
-    p.add_argument("--json", help="write the results here")
+    p.add_argument("--quick", action="store_true", help="n ≤ 1000, fewer steps, no overland run")
+    p.add_argument("--json", help="write the results here (e.g. benchmarks/results.json)")
     p.add_argument("--plot", help="write a log-log plot of time per step against n here (PNG)")
+    p.add_argument("--overland", type=float, default=120.0, metavar="T",
+                   help="simulated seconds of the overland case (default 120; 0 skips it)")
     args = p.parse_args(argv)
-    sizes = (100, 1000) if args.quick else (100, 1000, 10000)
+    sizes = SIZES[:2] if args.quick else SIZES
+    budget = 1e6 if args.quick else 1e7  # DOF-steps per measurement
+    print(f"machine: {platform.machine()} {platform.processor()}, python {platform.python_version()}, "
+          "one core")
     rows = []
-    print(f"machine: {platform.processor() or platform.machine()}, python {platform.python_version()}")
-    print(f"{'n':>7} {'toolkit linear':>15} {'toolkit tanh':>13} {'Table-1 dense':>14} {'BDF+FD Jac':>11}"
-          f"  {'vs dense':>9} {'vs BDF-FD':>9}   (DOF-steps/s)")
+    head = " ".join(f"{m + ' ' + c:>18}" for m in METHODS for c in ("lin", "tanh"))
+    print(f"{'n':>6} {head} {'sag (ref)':>10} {'ref lin':>9} {'dense T1':>9} {'BDF-FD':>8}"
+          f" {'×dense':>7} {'×BDF-FD':>7} {'×ref':>6}   (DOF-steps/s)")
     for n in sizes:
-        steps = max(20, 200000 // n)
-        lin, non = toolkit(n, steps, resistance=False), toolkit(n, steps)
-        dense = table1_dense(n, max(5, min(steps, 2000000 // n**2))) if n <= 2000 else float("nan")
-        fd = scipy_fd(n, 0.05 if n <= 1000 else 0.01) if n <= 1000 else float("nan")
-        rows.append({"n": n, "toolkit_linear": lin, "toolkit_nonlinear": non, "table1_dense": dense,
-                     "bdf_fd": fd, "ratio_dense": lin / dense, "ratio_bdf_fd": non / fd})
-        print(f"{n:7d} {lin:15.3g} {non:13.3g} {dense:14.3g} {fd:11.3g}  {lin / dense:9.1f} {non / fd:9.1f}")
+        steps = int(max(50, budget // n))
+        row = {"n": n}
+        for m in METHODS:
+            for case in ("linear", "tanh"):
+                row[f"{m}_{case}"] = rate(n, case, m, True, steps)
+        small = max(20, steps // 20)  # the Python paths are slow: fewer steps
+        row["sag_reference"] = rate(n, "sag", "wilson", True, small)  # no compiled form: reference
+        row["reference_linear"] = rate(n, "linear", "wilson", False, small)
+        row["reference_tanh"] = rate(n, "tanh", "wilson", False, small)
+        row["table1_dense"] = table1_dense(n, max(5, min(steps, 2000000 // n**2))) if n <= 2000 else np.nan
+        row["bdf_fd"] = scipy_fd(n, 0.05 if n <= 100 else 0.01) if n <= 1000 else np.nan
+        row["ratio_dense"] = row["wilson_linear"] / row["table1_dense"]
+        row["ratio_bdf_fd"] = row["wilson_tanh"] / row["bdf_fd"]
+        row["ratio_reference"] = row["wilson_linear"] / row["reference_linear"]
+        rows.append(row)
+        cells = " ".join(f"{row[f'{m}_{c}']:18.3g}" for m in METHODS for c in ("linear", "tanh"))
+        print(f"{n:6d} {cells} {row['sag_reference']:10.3g} {row['reference_linear']:9.3g} "
+              f"{row['table1_dense']:9.3g} {row['bdf_fd']:8.3g} {row['ratio_dense']:7.0f} "
+              f"{row['ratio_bdf_fd']:7.0f} {row['ratio_reference']:6.0f}")
+    lin = min(r[f"{m}_linear"] for r in rows if r["n"] >= 1000 for m in METHODS)
+    non = min(r[f"{m}_tanh"] for r in rows if r["n"] >= 1000 for m in METHODS)
+    print(f"targets (n >= 1000, slowest method): linear {lin:.3g} of 1e8 ({lin / 1e8:.2f}), "
+          f"tanh {non:.3g} of 2e7 ({non / 2e7:.2f})")
+    results = {"machine": platform.platform(), "rows": rows}
+    if not args.quick:
+        results["bdf_vs_fixed"] = cmp = bdf_vs_fixed()
+        if {"wilson", "bdf"} <= cmp.keys():
+            print(f"bdf (analytic Jacobian) vs wilson at 0.1 % on the peak: {cmp['bdf']['wall_s']:.2f} s vs "
+                  f"{cmp['wilson']['wall_s']:.2f} s = {cmp['bdf']['wall_s'] / cmp['wilson']['wall_s']:.1f}× "
+                  f"(target <= 20×); settings {cmp['bdf']['setting']} and {cmp['wilson']['setting']}")
+        results["profile"] = prof = profile()
+        print("profile of a compiled step, n = 30000 (ns per DOF): "
+              + ", ".join(f"{k} {v:.1f}" for k, v in prof.items()))
+    if args.overland > 0 and not args.quick:
+        results["overland"] = o = overland(args.overland)
+        print(f"overland, 30000 elements, {o['t_end']:g} s at dt = 1 ms: {o['wall_s']:.0f} s wall "
+              f"(target 60 s), peak memory {o['peak_rss_MB']:.0f} MB (target 2048), "
+              f"{o['dof_steps_per_s']:.3g} DOF-steps/s"
+              + ("" if o["ok"] else "  [the run FAILED]"))
     if args.plot:
         scaling_plot(rows, args.plot)
     if args.json:
         with open(args.json, "w") as f:
-            json.dump({"machine": platform.platform(), "rows": rows}, f, indent=1)
+            json.dump(results, f, indent=1, default=float)
 
 
 if __name__ == "__main__":

@@ -66,9 +66,17 @@ def cmd_run(args) -> int:
         raise ConfigError("command line", "--resume", str(ckpt), "no checkpoint there to resume from")
     if args.resume and out.exists():
         raise ConfigError("command line", "--out", str(out), "exists: the run it would resume has finished")
-    ds = run.simulate(cfg, progress=None, checkpoint=ckpt, checkpoint_every=args.checkpoint_every,
-                      resume=args.resume, keep_partial=args.keep_partial)
-    output.write_netcdf(ds, out)
+    if args.stream and (ckpt is not None or args.keep_partial):
+        raise ConfigError("command line", "--stream", "", "not with --checkpoint-every, --resume or "
+                          "--keep-partial: a streamed run keeps nothing but the finished file")
+    big = run.field_bytes(cfg) > run.STREAM_ABOVE and ckpt is None and not args.keep_partial
+    if args.stream or big:
+        print(f"streaming to {out} ({run.field_bytes(cfg) / 2**30:.1f} GiB of node and element fields)")
+        ds = run.simulate(cfg, progress=None, stream_to=out)
+    else:
+        ds = run.simulate(cfg, progress=None, checkpoint=ckpt, checkpoint_every=args.checkpoint_every,
+                          resume=args.resume, keep_partial=args.keep_partial)
+        output.write_netcdf(ds, out)
     if ckpt is not None and ckpt.exists():
         ckpt.unlink()
     print(summary.format_summary(ds) if not ds.attrs.get("partial") else "partial run kept")
@@ -252,6 +260,9 @@ def parser() -> argparse.ArgumentParser:
     r.add_argument("--resume", action="store_true", help="continue from OUT.ckpt")
     r.add_argument("--keep-partial", action="store_true",
                    help="on a failed run, keep the samples before the failure (marked partial)")
+    r.add_argument("--stream", action="store_true",
+                   help="write the node and element fields to OUT while running, so that memory holds "
+                        "one sample of them (automatic above 1 GiB of them)")
     r.set_defaults(func=cmd_run)
 
     rp = sub.add_parser("reproduce", help="run the DT1307 default and write the paper's Figs. 4-7")

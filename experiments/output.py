@@ -9,16 +9,25 @@ import xarray as xr
 
 from derive._io import atomic_path, write_text
 
-__all__ = ["atomic_path", "write_netcdf", "write_text", "CREATED"]
+__all__ = ["atomic_path", "write_netcdf", "write_text", "CREATED", "COMPRESSION"]
 
 CREATED = "date_created"  # the one attribute that differs between identical runs
+COMPRESSION = {"zlib": True, "complevel": 4}  # of every float variable
+
+
+def stamp(ds: xr.Dataset) -> None:
+    ds.attrs[CREATED] = _dt.datetime.now(_dt.UTC).isoformat(timespec="seconds")
+
+
+def to_file(ds: xr.Dataset, path: str | Path, mode: str = "w") -> None:
+    """Write (or with mode "a", add) variables, floats compressed."""
+    encoding = {name: COMPRESSION for name in ds.data_vars if ds[name].dtype.kind == "f"}
+    ds.to_netcdf(path, mode=mode, engine="netcdf4", format="NETCDF4", encoding=encoding)
 
 
 def write_netcdf(ds: xr.Dataset, path: str | Path) -> Path:
     ds = ds.copy()
-    ds.attrs[CREATED] = _dt.datetime.now(_dt.UTC).isoformat(timespec="seconds")
-    encoding = {name: {"zlib": True, "complevel": 4} for name in ds.data_vars
-                if ds[name].dtype.kind == "f"}
+    stamp(ds)
     with atomic_path(path) as tmp:
-        ds.to_netcdf(tmp, engine="netcdf4", format="NETCDF4", encoding=encoding)
+        to_file(ds, tmp)
     return Path(path)

@@ -16,7 +16,7 @@ from experiments import __version__, checks, profiles
 from experiments.config import Config
 from experiments.conveyor import Conveyor, build
 from experiments.errors import BeltlabError
-from experiments.output import atomic_path
+from experiments.output import COMPRESSION, atomic_path, stamp, to_file
 
 CONVENTIONS = "CF-1.10"
 
@@ -29,14 +29,56 @@ def sample_stride(dt: float, output_interval: float) -> int:
     return stride
 
 
+# The (time, node | element) variables: the bulk of a run's output.  (dim, units, long_name)
+FIELDS = {
+    "displacement": ("node", "m", "belt displacement"),
+    "velocity": ("node", "m s-1", "belt velocity"),
+    "acceleration": ("node", "m s-2", "belt acceleration"),
+    "tension": ("element", "N", "belt tension (total, pretension included)"),
+}
+STREAM_ABOVE = 2**30  # bytes of FIELDS above which `beltlab run` streams them to the file
+
+
+def field_bytes(cfg: Config) -> int:
+    sim = cfg.simulation
+    n_samples = round(sim["t_end"] / sim["output_interval"]) + 1
+    return 8 * len(FIELDS) * n_samples * cfg.conveyor["elements"]
+
+
+class Stream:
+    """The FIELDS written to a netCDF file sample by sample while the run goes, so that memory
+    holds one sample of them, not the run; the rest of the dataset is added at the end."""
+
+    def __init__(self, path, n_samples: int, n: int):
+        import netCDF4
+
+        self.nc = netCDF4.Dataset(path, "w", format="NETCDF4")
+        self.nc.createDimension("time", n_samples)
+        self.nc.createDimension("node", n)
+        self.nc.createDimension("element", n)
+        self.vars = {}
+        for name, (dim, units, long_name) in FIELDS.items():
+            var = self.nc.createVariable(name, "f8", ("time", dim), chunksizes=(1, n), **COMPRESSION)
+            var.units, var.long_name = units, long_name
+            self.vars[name] = var
+
+    def close(self) -> None:
+        self.nc.close()
+
+
 class Recorder:
     """Keeps the outputs at the sampled steps only, so memory follows the samples."""
 
-    def __init__(self, conv: Conveyor, n_samples: int):
+    def __init__(self, conv: Conveyor, n_samples: int, stream: Stream | None = None):
         self.conv, n = conv, conv.n
         self.time = np.zeros(n_samples)
-        self.nodes = {k: np.zeros((n_samples, n)) for k in ("displacement", "velocity", "acceleration")}
-        self.tension = np.zeros((n_samples, n))
+        if stream is None:
+            self.nodes = {k: np.zeros((n_samples, n)) for k in ("displacement", "velocity", "acceleration")}
+            self.tension = np.zeros((n_samples, n))
+        else:  # rows go to the file as they come
+            self.nodes = {k: stream.vars[k] for k in ("displacement", "velocity", "acceleration")}
+            self.tension = stream.vars["tension"]
+        self.streamed = stream is not None
         self.drive_force = np.zeros(n_samples)
         self.takeup = np.zeros((n_samples, 2))
         self.energy = np.zeros((n_samples, 3))
@@ -82,10 +124,44 @@ class Recorder:
 
 def simulate(cfg: Config, progress: bool | None = None, checkpoint: str | Path | None = None,
              checkpoint_every: float | None = None, resume: bool = False,
-             keep_partial: bool = False) -> xr.Dataset:
+             keep_partial: bool = False, stream_to: str | Path | None = None) -> xr.Dataset:
     """Run a config.  With ``checkpoint`` a restart file is written every
     ``checkpoint_every`` s of simulated time; ``resume`` continues from it.
-    ``keep_partial`` returns the samples before a failure, marked partial."""
+    ``keep_partial`` returns the samples before a failure, marked partial.
+    ``stream_to`` writes the run to that netCDF file while it goes (atomically: the
+    file appears when the run is done) and returns the dataset opened from it."""
+    if stream_to is not None:
+        if checkpoint is not None or keep_partial:
+            raise BeltlabError("a streamed run takes no checkpoint and keeps no partial result")
+        with atomic_path(stream_to) as tmp:
+            _streamed(cfg, progress, tmp)
+        return xr.open_dataset(stream_to)
+    return _simulate(cfg, progress, checkpoint, checkpoint_every, resume, keep_partial)
+
+
+def _streamed(cfg: Config, progress, path) -> None:
+    """The FIELDS stream to ``path`` during the run; the small variables, the attributes and
+    the checks (computed from the file, one variable at a time) are added after it."""
+    sink = {}
+
+    def make(n_samples, n):
+        sink["stream"] = Stream(path, n_samples, n)
+        return sink["stream"]
+    try:
+        ds = _simulate(cfg, progress, None, None, False, False, make_stream=make)
+    finally:
+        if "stream" in sink:
+            sink["stream"].close()
+    stamp(ds)
+    to_file(ds, path, mode="a")
+    with xr.open_dataset(path) as full:
+        before = set(full.data_vars)
+        checks.apply(full, cfg)
+        added = full[[v for v in full.data_vars if v not in before]].load()
+    to_file(added, path, mode="a")
+
+
+def _simulate(cfg, progress, checkpoint, checkpoint_every, resume, keep_partial, make_stream=None):
     conv = build(cfg)
     sim = cfg.simulation
     stepper = integrators.create(sim["integrator"], conv.ring, sim["dt"], **cfg.integrator_options)
@@ -95,7 +171,8 @@ def simulate(cfg: Config, progress: bool | None = None, checkpoint: str | Path |
         checks.light_takeup(conv, float(np.max(profiles.make(cfg.drive)(times)[2])))
     n_steps = max(1, round(sim["t_end"] / sim["dt"]))
     stride = sample_stride(sim["dt"], sim["output_interval"])
-    rec = Recorder(conv, n_steps // stride + 1)
+    n_samples = n_steps // stride + 1
+    rec = Recorder(conv, n_samples, make_stream(n_samples, conv.n) if make_stream else None)
     zeros = np.zeros(conv.ring.n_dof)
     x0, v0 = zeros, zeros
     if cfg.drive["mode"] == "coast":
@@ -133,7 +210,7 @@ def simulate(cfg: Config, progress: bool | None = None, checkpoint: str | Path |
             from None
     ds = to_dataset(conv, rec)
     ds.attrs["time_stepping"] = stepper.path
-    return checks.apply(ds, cfg)
+    return ds if rec.streamed else checks.apply(ds, cfg)
 
 
 def restore(path, fingerprint: str, state: integrators.State, rec: Recorder) -> integrators.State:
@@ -183,13 +260,11 @@ def _var(dims, data, units, long_name, **attrs):
 def to_dataset(conv: Conveyor, rec: Recorder) -> xr.Dataset:
     cfg = conv.config
     law = cfg.belt["law_object"]
-    T, N = ("time",), ("time", "node")
-    data = {
-        "displacement": _var(N, rec.nodes["displacement"], "m", "belt displacement"),
-        "velocity": _var(N, rec.nodes["velocity"], "m s-1", "belt velocity"),
-        "acceleration": _var(N, rec.nodes["acceleration"], "m s-2", "belt acceleration"),
-        "tension": _var(("time", "element"), rec.tension, "N",
-                        "belt tension (total, pretension included)"),
+    T = ("time",)
+    fields = {**rec.nodes, "tension": rec.tension}
+    data = {} if rec.streamed else {name: _var(("time", dim), fields[name], units, long_name)
+                                    for name, (dim, units, long_name) in FIELDS.items()}
+    data |= {
         "drive_force": _var(T, rec.drive_force, "N", "drive force on the belt at the drive pulley"),
         "kinetic_energy": _var(T, rec.energy[:, 0], "J", "kinetic energy of belt, pulleys and carriage"),
         "potential_energy": _var(T, rec.energy[:, 1], "J",

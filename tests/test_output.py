@@ -21,3 +21,30 @@ def test_write_replaces_and_keeps_normal_permissions(tmp_path):
     write_text(target, "new")
     assert target.read_text() == "new"
     assert target.stat().st_mode & 0o044  # readable by others, unlike mkstemp's 0600
+
+
+def test_streamed_run_equals_in_memory_and_holds_less(tmp_path):
+    """A streamed run writes the same dataset at well under half the traced peak memory: the
+    in-memory run holds the four (time, node) fields, and more while checking and writing;
+    the streamed one a sample of them while running, then the tension field for the checks."""
+    import tracemalloc
+
+    import xarray as xr
+
+    from experiments import config, run
+
+    cfg = config.load(None, {"t_end": 10.0, "simulation.output_interval": 0.01})
+    peaks, out = {}, {}
+    for how in ("memory", "stream"):
+        tracemalloc.start()
+        out[how] = run.simulate(cfg, progress=False, stream_to=tmp_path / "s.nc" if how == "stream" else None)
+        peaks[how] = tracemalloc.get_traced_memory()[1]
+        tracemalloc.stop()
+    a, b = out["memory"], out["stream"].load()
+    assert set(a.data_vars) == set(b.data_vars) and set(b.attrs) - set(a.attrs) == {"date_created"}
+    for name in a.data_vars:
+        assert a[name].attrs == b[name].attrs
+        xr.testing.assert_equal(a[name].reset_coords(drop=True), b[name].reset_coords(drop=True))
+    assert peaks["memory"] > run.field_bytes(cfg)
+    assert peaks["stream"] < 0.5 * peaks["memory"]
+    assert [p.name for p in tmp_path.iterdir()] == ["s.nc"]  # no temporary left
