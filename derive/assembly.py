@@ -23,6 +23,9 @@ from rheology import Law
 
 NodeForce = Callable[[float, np.ndarray], tuple[np.ndarray, np.ndarray]]
 Motion = Callable[[float], tuple[np.ndarray, np.ndarray, np.ndarray]]
+# (t, x_nodes, v_nodes) -> (f, Kc, Cc): node forces that depend on the state, such as a speed
+# controller's, with Kc = -df/dx and Cc = -df/dv as sparse n×n matrices.
+Controller = Callable[[float, np.ndarray, np.ndarray], tuple[np.ndarray, sps.spmatrix, sps.spmatrix]]
 
 
 @dataclass(frozen=True)
@@ -106,7 +109,9 @@ class Ring:
 
     ``pretension`` is the uniform tension of the rest state.  ``node_force(t, v)``
     returns external node forces and their derivative with respect to the node
-    velocity (a diagonal tangent).  The prescribed DOFs follow ``motion(t)``.
+    velocity (a diagonal tangent).  ``controller(t, x, v)`` adds node forces that depend on
+    node displacements and velocities, with their full tangents (see ``Controller``).
+    The prescribed DOFs follow ``motion(t)``.
     """
 
     law: Law
@@ -120,6 +125,7 @@ class Ring:
     prescribed: np.ndarray = field(default_factory=lambda: np.zeros(0, dtype=int))
     motion: Motion | None = None
     kernels: Kernels | None = None
+    controller: Controller | None = None
 
     def __post_init__(self):
         self.n = n = len(self.node_mass)
@@ -134,7 +140,7 @@ class Ring:
         if self.takeup_node is not None:
             masses[n] = self.takeup_mass
         self.mass = sps.diags(masses).tocsr()
-        self.linear = k.linear and self.node_force is None
+        self.linear = k.linear and self.node_force is None and self.controller is None
         self._params = tuple(self.law.values.values())
         self._external = np.zeros(self.n_dof)
         if self.takeup_node is not None:
@@ -156,6 +162,8 @@ class Ring:
         f = self._external - self.ET @ self.element_forces(x, v).ravel()
         if self.node_force is not None:
             f[: self.n] += self.node_force(t, v[: self.n])[0]
+        if self.controller is not None:
+            f[: self.n] += self.controller(t, x[: self.n], v[: self.n])[0]
         return f
 
     def tangents(self, t: float, x: np.ndarray, v: np.ndarray):
@@ -169,7 +177,15 @@ class Ring:
             dfdv = np.zeros(self.n_dof)
             dfdv[: self.n] = self.node_force(t, v[: self.n])[1]
             C = C - sps.diags(dfdv)
+        if self.controller is not None:
+            _, Kc, Cc = self.controller(t, x[: self.n], v[: self.n])
+            K, C = K + self._node_block(Kc), C + self._node_block(Cc)
         return K, C
+
+    def _node_block(self, A) -> sps.csr_matrix:
+        """An n×n node matrix placed in the node rows and columns of the DOF matrix."""
+        A = sps.coo_matrix(A)
+        return sps.csr_matrix((A.data, (A.row, A.col)), shape=(self.n_dof, self.n_dof))
 
     def describe_dof(self, i: int) -> str:
         if i < self.n:

@@ -71,6 +71,38 @@ def test_tangents_match_finite_differences():
         np.testing.assert_allclose(-dFdv, C[:, [j]].toarray().ravel(), rtol=1e-5, atol=1e-3)
 
 
+
+def test_controller_forces_and_tangents_enter_the_node_block():
+    """A controller force on node 2 from node 0's state: F = tanh(x0 - 2·v0); its tangents
+    land in the node rows and columns and agree with finite differences."""
+    import dataclasses
+
+    import scipy.sparse as sps
+    rng = np.random.default_rng(7)
+    plain = make_ring(6, 3, rng)
+    n = plain.n
+
+    def control(t, x, v):
+        u = 1e4 * np.tanh(x[0] - 2 * v[0])
+        du = 1e4 * (1 - np.tanh(x[0] - 2 * v[0]) ** 2)
+        f = np.zeros(n)
+        f[2] = u
+        return f, sps.csr_matrix(([-du], ([2], [0])), (n, n)), sps.csr_matrix(([2 * du], ([2], [0])), (n, n))
+    ring = dataclasses.replace(plain, controller=control)
+    assert plain.linear and not ring.linear
+    x, v = rng.normal(size=ring.n_dof) * 1e-2, rng.normal(size=ring.n_dof) * 1e-2
+    extra = ring.force(0.0, x, v) - plain.force(0.0, x, v)
+    np.testing.assert_allclose(extra, np.eye(ring.n_dof)[2] * 1e4 * np.tanh(x[0] - 2 * v[0]), atol=1e-9)
+    K, C = ring.tangents(0.0, x, v)
+    h = 1e-7
+    for j in range(ring.n_dof):
+        e = np.zeros(ring.n_dof)
+        e[j] = h
+        dFdx = (ring.force(0, x + e, v) - ring.force(0, x - e, v)) / (2 * h)
+        dFdv = (ring.force(0, x, v + e) - ring.force(0, x, v - e)) / (2 * h)
+        np.testing.assert_allclose(-dFdx, K[:, [j]].toarray().ravel(), rtol=1e-5, atol=1e-3)
+        np.testing.assert_allclose(-dFdv, C[:, [j]].toarray().ravel(), rtol=1e-5, atol=1e-3)
+
 def driven(sign, n, seed, law, params):
     """A ring with odd (tanh) resistance whose drive follows sign·(t - sin t)."""
     import integrators
