@@ -58,7 +58,7 @@ def sag(ds: xr.Dataset, cfg: Config) -> None:
         return
     g, h = cfg.conveyor["gravity"], cfg.conveyor["max_sag"]
     carry = ds.strand == "carry"
-    need = xr.where(carry, (cfg.belt["mass"] + cfg.carry.load) * g * (a_c or 0) / (8 * h),
+    need = xr.where(carry, (cfg.belt["mass"] + ds.element_load) * g * (a_c or 0) / (8 * h),
                     cfg.belt["mass"] * g * (a_r or 0) / (8 * h))
     margin = (ds.tension / need.where(need > 0)).min("element")
     ds["sag_margin"] = margin.reset_coords(drop=True).assign_attrs(

@@ -8,7 +8,7 @@ from __future__ import annotations
 import difflib
 import math
 import tomllib
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from importlib import resources
 from pathlib import Path
 from typing import Any
@@ -59,24 +59,47 @@ def table(v):
     return None if isinstance(v, dict) else "must be a table"
 
 
+def _not_pairs(v, first: str, second: str) -> str | None:
+    """Why ``v`` is not a list of at least two [first, second] pairs of finite numbers, or None."""
+    ok = isinstance(v, list) and len(v) >= 2 and all(
+        isinstance(p, list) and len(p) == 2 and number()(p[0]) is None and number()(p[1]) is None
+        for p in v)
+    return None if ok else f"must be a list of at least two [{first}, {second}] pairs of finite numbers"
+
+
+def _increasing(xs) -> bool:
+    return all(b > a for a, b in zip(xs, xs[1:], strict=False))
+
+
 def time_series(value: str, from_rest: bool):
     """A list of [t, value] pairs with times from 0, increasing; ``from_rest``: speeds from 0, >= 0."""
     def check(v):
-        ok = isinstance(v, list) and len(v) >= 2 and all(
-            isinstance(p, list) and len(p) == 2 and number()(p[0]) is None and number()(p[1]) is None
-            for p in v)
-        if not ok:
-            return f"must be a list of at least two [t, {value}] pairs of finite numbers"
+        if (why := _not_pairs(v, "t", value)) is not None:
+            return why
         t = [p[0] for p in v]
         if from_rest and (t[0] != 0 or v[0][1] != 0):
             return "must start at [0, 0]: the belt starts from rest"
-        if t[0] != 0 or any(b <= a for a, b in zip(t, t[1:], strict=False)):
+        if t[0] != 0 or not _increasing(t):
             return "times must start at 0 and increase strictly"
         if from_rest and any(p[1] < 0 for p in v):
             return "speeds must be >= 0"
         return None
     return check
 
+
+def elevation_points(v):
+    if (why := _not_pairs(v, "x", "z")) is not None:
+        return why
+    return None if _increasing([p[0] for p in v]) else "x must increase strictly"
+
+
+def tables(v):
+    ok = isinstance(v, list) and len(v) > 0 and all(isinstance(d, dict) for d in v)
+    return None if ok else "must be an array of tables ([[...]] entries)"
+
+
+LOAD_SECTION = {"start": (number(0, strict=False), MISSING), "end": (number(0), MISSING),
+                "load": (number(0, strict=False), MISSING)}
 
 UNITS = {  # SI units of the numeric keys, for outputs that carry config values
     "conveyor.length": "m", "conveyor.gravity": "m s-2", "belt.mass": "kg m-1",
@@ -95,7 +118,8 @@ SCHEMA: dict[str, dict[str, tuple[Any, Any]]] = {  # section -> key -> (check, d
     "belt": {"law": (known_law, MISSING), "mass": (number(0), MISSING),
              "breaking_strength": (number(0), OPTIONAL), "parameters": (table, MISSING)},
     "carry": {"idlers": (number(0, strict=False), 0.0), "load": (number(0, strict=False), 0.0),
-              "lift": (number(), 0.0), "idler_spacing": (number(0), OPTIONAL),
+              "lift": (number(), OPTIONAL), "elevation": (elevation_points, OPTIONAL),
+              "load_section": (tables, OPTIONAL), "idler_spacing": (number(0), OPTIONAL),
               "resistance": (number(0, strict=False), OPTIONAL),
               "friction": (number(0, strict=False), OPTIONAL)},
     "return": {"idlers": (number(0, strict=False), 0.0), "idler_spacing": (number(0), OPTIONAL),
@@ -125,6 +149,8 @@ class Strand:
     friction: float | None
     lift: float = 0.0  # m the strand rises from its start to its end (carry: tail to head)
     idler_spacing: float | None = None  # m, for the sag check
+    elevation: tuple | None = None  # ((x, z), ...) m along the carry strand from the tail
+    load_sections: tuple = ()  # ((start, end, load), ...) m from the tail, kg/m
 
 
 @dataclass(frozen=True)
@@ -151,20 +177,24 @@ def _section(raw: dict, name: str, source: str, extra_ok=()) -> dict:
     data = raw.get(name, {})
     if not isinstance(data, dict):
         raise ConfigError(source, f"[{name}]", data, "must be a table")
-    schema = SCHEMA[name]
+    return _table(data, SCHEMA[name], name, source, extra_ok)
+
+
+def _table(data: dict, schema: dict, prefix: str, source: str, extra_ok=()) -> dict:
+    """Check one table against its schema; errors name ``prefix.key``."""
     out = {}
     for key, value in data.items():
         if key not in schema:
             if key in extra_ok:
                 out[key] = value
                 continue
-            raise ConfigError(source, f"{name}.{key}", value, _suggest(key, [*schema, *extra_ok]))
+            raise ConfigError(source, f"{prefix}.{key}", value, _suggest(key, [*schema, *extra_ok]))
     for key, (check, default) in schema.items():
         value = data.get(key, default)
         if value is MISSING:
-            raise ConfigError(source, f"{name}.{key}", MISSING, "required")
+            raise ConfigError(source, f"{prefix}.{key}", MISSING, "required")
         if value is not None and (why := check(value)) is not None:
-            raise ConfigError(source, f"{name}.{key}", value, why)
+            raise ConfigError(source, f"{prefix}.{key}", value, why)
         out[key] = float(value) if isinstance(value, int) and check is not even_elements and \
             not isinstance(value, bool) else value
     return out
@@ -177,8 +207,44 @@ def _strand(raw: dict, name: str, source: str) -> Strand:
         raise ConfigError(source, f"{name}.resistance/friction", given or MISSING,
                           "give exactly one: resistance (strand total, N) or friction "
                           "(DIN 22101 coefficient f)")
-    return Strand(d["idlers"], d.get("load", 0.0), d["resistance"], d["friction"], d.get("lift", 0.0),
+    return Strand(d["idlers"], d.get("load", 0.0), d["resistance"], d["friction"], d.get("lift") or 0.0,
                   d["idler_spacing"])
+
+
+def _carry(raw: dict, source: str, L: float) -> Strand:
+    """The carry strand, with its elevation profile and load sections checked against L."""
+    strand = _strand(raw, "carry", source)
+    d = raw.get("carry", {})
+    if abs(strand.lift) >= L:
+        raise ConfigError(source, "carry.lift", strand.lift, f"must be smaller in size than length = {L:g} m")
+    points = d.get("elevation")
+    if points is not None:
+        if d.get("lift") is not None:
+            raise ConfigError(source, "carry.lift", d["lift"],
+                              "give lift or elevation, not both (lift is the two-point profile)")
+        outside = [p for p in points if not 0 <= p[0] <= L]
+        if outside or points[0][0] != 0 or points[-1][0] != L:
+            raise ConfigError(source, "carry.elevation", outside[0] if outside else points,
+                              f"x must run from 0 (tail) to length = {L:g} m (head), within [0, {L:g}]")
+        steep = [q for p, q in zip(points, points[1:], strict=False) if abs(q[1] - p[1]) >= q[0] - p[0]]
+        if steep:
+            raise ConfigError(source, "carry.elevation", steep[0],
+                              "a rise must be smaller than its distance along the belt (|dz| < dx)")
+        elevation = tuple((float(x), float(z)) for x, z in points)
+        strand = replace(strand, elevation=elevation, lift=elevation[-1][1] - elevation[0][1])
+    sections = []
+    for k, table_ in enumerate(d.get("load_section") or []):
+        key = f"carry.load_section[{k}]"
+        sec = _table(table_, LOAD_SECTION, key, source)
+        if not sec["start"] < sec["end"] <= L:
+            raise ConfigError(source, f"{key}.end", sec["end"],
+                              f"must be > start = {sec['start']:g} m and <= length = {L:g} m "
+                              "(m along the carry strand from the tail)")
+        sections.append((sec["start"], sec["end"], sec["load"]))
+    if sections and strand.friction is None:
+        raise ConfigError(source, "carry.resistance", strand.resistance,
+                          "load_section needs carry.friction (DIN 22101), not a strand total")
+    return replace(strand, load_sections=tuple(sections))
 
 
 def _forbid(source, section, d, keys, why):
@@ -206,9 +272,7 @@ def validate(raw: dict, source: str, text: str = "", overrides: dict | None = No
     except ParameterError as e:
         raise ConfigError(source, f"belt.parameters.{e.key}", MISSING if e.value is None else e.value,
                           e.allowed) from None
-    carry = _strand(raw, "carry", source)
-    if abs(carry.lift) >= L:
-        raise ConfigError(source, "carry.lift", carry.lift, f"must be smaller in size than length = {L:g} m")
+    carry = _carry(raw, source, L)
     drive = _section(raw, "drive", source)
     if drive["mode"] != "velocity":  # the drive pulley is free: the start-profile keys do not apply
         _forbid(source, "drive", drive, ["start_time", "points", "jerk"], f"not for mode = {drive['mode']!r}")

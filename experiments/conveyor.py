@@ -37,6 +37,7 @@ class Conveyor:
     pretension: float  # N
     slope: np.ndarray  # gravity along the belt per node, N
     takeup_node: int | None
+    load: np.ndarray | None = None  # bulk load per element, kg/m
 
     @property
     def n(self) -> int:
@@ -52,32 +53,58 @@ class Conveyor:
         return units(self.n)["drive"][1]
 
 
-def strand_mass(cfg: Config, strand: Strand) -> float:
-    """Moving mass per metre of a strand: belt, reduced idler mass and load, kg/m."""
-    return cfg.belt["mass"] + strand.idlers + strand.load
+def elevation(cfg: Config) -> tuple[np.ndarray, np.ndarray]:
+    """The carry strand's profile (x, z), x along the belt from the tail: ``carry.elevation``,
+    or the two-point profile of ``carry.lift``."""
+    if cfg.carry.elevation is not None:
+        return tuple(np.array(cfg.carry.elevation, dtype=float).T)
+    L = cfg.conveyor["length"]
+    return np.array([0.0, L]), np.array([0.0, cfg.carry.lift])
 
 
-def strand_resistance(cfg: Config, strand: Strand) -> float:
-    """Running resistance of a whole strand, N: as given, or DIN 22101's main resistance
-    f·g·m'·L times the secondary-resistance coefficient C."""
+def carry_ends(cfg: Config) -> tuple[np.ndarray, np.ndarray]:
+    """Per element, the carry-strand coordinate x (from the tail) at its start and end in the
+    direction of travel: the carry strand runs tail to head, the return strand head to tail."""
+    L, n = cfg.conveyor["length"], cfg.conveyor["elements"]
+    l = 2 * L / n
+    s = np.arange(n) * l
+    carry = s >= L - l / 2
+    xa = np.where(carry, s - L, L - s)
+    return xa, np.where(carry, xa + l, xa - l)
+
+
+def element_load(cfg: Config) -> tuple[np.ndarray, np.ndarray]:
+    """Per element, the bulk load (kg) and ∫ load dz (kg·m) over it: ``carry.load`` plus the
+    ``load_section`` entries (sections add up where they overlap), nothing on the return."""
+    xa, xb = carry_ends(cfg)
+    on_carry = np.arange(len(xa)) >= len(xa) // 2
+    xp, zp = elevation(cfg)
+    mass, lift = np.zeros(len(xa)), np.zeros(len(xa))
+    for start, end, q in ((0.0, cfg.conveyor["length"], cfg.carry.load), *cfg.carry.load_sections):
+        lo, hi = np.clip(xa, start, end), np.clip(xb, start, end)
+        mass += q * (hi - lo)
+        lift += q * (np.interp(hi, xp, zp) - np.interp(lo, xp, zp))
+    return np.where(on_carry, mass, 0.0), np.where(on_carry, lift, 0.0)
+
+
+def element_resistance(cfg: Config, strand: Strand, mass: np.ndarray) -> np.ndarray:
+    """Running resistance per element of a strand, N: the strand total shared equally, or DIN
+    22101's C·f·g·m per element of moving mass m (so a load section adds its own)."""
     if strand.resistance is not None:
-        return strand.resistance
-    c = cfg.conveyor
-    return c["C"] * strand.friction * c["gravity"] * strand_mass(cfg, strand) * c["length"]
+        return np.full(len(mass), strand.resistance / len(mass))
+    return cfg.conveyor["C"] * strand.friction * cfg.conveyor["gravity"] * mass
 
 
 def slope_force(cfg: Config) -> np.ndarray:
     """Gravity along the belt per element, N, positive in the direction of travel.
 
-    The carry strand rises by ``carry.lift`` from tail to head; the return
-    strand falls by as much.  Belt and load feel the slope; the idlers turn in place.
+    Belt and load feel the rise of the profile over each element (the return strand
+    follows the carry strand's profile in reverse); the idlers turn in place.
     """
-    L, n, g = cfg.conveyor["length"], cfg.conveyor["elements"], cfg.conveyor["gravity"]
-    sin = cfg.carry.lift / L
-    l = 2 * L / n
-    carry = -(cfg.belt["mass"] + cfg.carry.load) * g * sin * l
-    ret = cfg.belt["mass"] * g * sin * l
-    return np.where(np.arange(n) >= n // 2, carry, ret)
+    xa, xb = carry_ends(cfg)
+    xp, zp = elevation(cfg)
+    rise = np.interp(xb, xp, zp) - np.interp(xa, xp, zp)
+    return -cfg.conveyor["gravity"] * (cfg.belt["mass"] * rise + element_load(cfg)[1])
 
 
 def lumped(per_element: np.ndarray) -> np.ndarray:
@@ -102,9 +129,10 @@ def build(cfg: Config) -> Conveyor:
     half = n // 2
     strand = np.array(["return"] * half + ["carry"] * half)
     on_carry = strand == "carry"
-    mass_e = np.where(on_carry, strand_mass(cfg, cfg.carry), strand_mass(cfg, cfg.return_)) * l
-    res_e = np.where(on_carry, strand_resistance(cfg, cfg.carry),
-                     strand_resistance(cfg, cfg.return_)) / half
+    load_e = element_load(cfg)[0]
+    mass_e = (cfg.belt["mass"] + np.where(on_carry, cfg.carry.idlers, cfg.return_.idlers)) * l + load_e
+    res_e = np.concatenate([element_resistance(cfg, cfg.return_, mass_e[:half]),
+                            element_resistance(cfg, cfg.carry, mass_e[half:])])
     node_mass = lumped(mass_e)
     node_mass[0] += cfg.drive["inertia"]
     R = lumped(res_e)
@@ -132,4 +160,4 @@ def build(cfg: Config) -> Conveyor:
     if not ring.holds_pretension:
         warnings.warn(f"law {ring.law.name!r} cannot hold a static pretension: the belt creeps from "
                       "t = 0 (and a gravity take-up keeps travelling)", stacklevel=2)
-    return Conveyor(cfg, ring, np.arange(n) * l, (np.arange(n) + 0.5) * l, strand, R, T0, G, node)
+    return Conveyor(cfg, ring, np.arange(n) * l, (np.arange(n) + 0.5) * l, strand, R, T0, G, node, load_e / l)

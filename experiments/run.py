@@ -211,6 +211,7 @@ def to_dataset(conv: Conveyor, rec: Recorder) -> xr.Dataset:
                               {"long_name": "strand of the element (return or carry)", "units": "1"}),
         "node_resistance": _var(("node",), conv.node_resistance, "N",
                                 "running resistance share of the node at full slip"),
+        "element_load": _var(("element",), conv.load, "kg m-1", "bulk load on the element per metre"),
         "node_slope_force": _var(("node",), conv.slope, "N",
                                  "gravity along the belt on the node, positive in the direction of travel"),
     }
