@@ -1,7 +1,7 @@
 """Design checks on a finished run, as dataset variables and warnings: never hidden.
 
 - slack: negative total tension anywhere;
-- slip: at the drive, T1/T2 against the Euler–Eytelwein limit e^(μφ);
+- slip: at each drive, T1/T2 against the Euler–Eytelwein limit e^(μφ);
 - sag: the tension against the least that keeps sag between idlers below
   ``max_sag`` (DIN 22101: T_min = m'·g·a / (8·h), m' the belt and load per metre);
 - take-up: the force on the carriage, T_{t-1} + T_t, and travel beyond ``takeup.travel``;
@@ -36,20 +36,28 @@ def slack(ds: xr.Dataset) -> None:
 
 
 def slip(ds: xr.Dataset, cfg: Config) -> None:
-    d = cfg.drive
-    if d["wrap_angle"] is None:
+    """Per drive with wrap_angle and friction: T1 the element entering its pulley, T2 leaving it."""
+    if all(u["wrap_angle"] is None for u in cfg.drives):
         return
-    T1 = ds.tension.isel(element=int(ds.attrs["tight_element"]))
-    T2 = ds.tension.isel(element=0)
-    limit = float(np.exp(d["friction"] * np.radians(d["wrap_angle"])))
-    ratio = xr.where(T2 > 0, T1 / T2.where(T2 > 0), np.inf)
-    ds["slip_margin"] = (limit / ratio).reset_coords(drop=True).assign_attrs(
-        units="1", long_name="Euler-Eytelwein limit e^(mu phi) / (T1/T2) at the drive; below 1 it slips")
-    ds.attrs["slip_limit"] = limit
-    worst = int(ds.slip_margin.argmin("time"))
-    if float(ds.slip_margin[worst]) < 1:
-        warnings.warn(f"drive slip: T1/T2 = {float(ratio[worst]):.3g} exceeds e^(mu phi) = {limit:.3g} "
-                      f"at t = {float(ds.time[worst]):.3g} s", stacklevel=4)
+    n = ds.sizes["element"]
+    margins, limits = [], []
+    for u in cfg.drives:
+        T1, T2 = ds.tension.isel(element=(u["node"] - 1) % n), ds.tension.isel(element=u["node"])
+        limit = np.nan if u["wrap_angle"] is None else \
+            float(np.exp(u["friction"] * np.radians(u["wrap_angle"])))
+        ratio = xr.where(T2 > 0, T1 / T2.where(T2 > 0), np.inf)
+        margins.append((limit / ratio).reset_coords(drop=True))
+        limits.append(limit)
+    ds["slip_margin"] = xr.concat(margins, "drive").transpose("time", "drive").assign_attrs(
+        units="1", long_name="Euler-Eytelwein limit e^(mu phi) / (T1/T2) at each drive; below 1 it slips")
+    ds["slip_limit"] = xr.Variable(("drive",), np.array(limits), {
+        "units": "1", "long_name": "Euler-Eytelwein limit e^(mu phi) of each drive pulley"})
+    for k, margin in enumerate(margins):
+        worst = int(margin.fillna(np.inf).argmin("time"))
+        if float(margin[worst]) < 1:
+            warnings.warn(f"drive slip at drive {k} (s = {float(ds.drive_s[k]):.0f} m): T1/T2 exceeds "
+                          f"e^(mu phi) = {limits[k]:.3g} (margin {float(margin[worst]):.3g}) at "
+                          f"t = {float(ds.time[worst]):.3g} s", stacklevel=4)
 
 
 def sag(ds: xr.Dataset, cfg: Config) -> None:

@@ -98,6 +98,29 @@ def tables(v):
     return None if ok else "must be an array of tables ([[...]] entries)"
 
 
+def torque_curve(v):
+    """[[rpm, N·m], ...] from standstill, speeds increasing, the torque not rising past its maximum."""
+    if (why := _not_pairs(v, "rpm", "N m")) is not None:
+        return why
+    rpm, T = [p[0] for p in v], [p[1] for p in v]
+    if rpm[0] != 0 or not _increasing(rpm):
+        return "motor speeds (rpm) must start at 0 and increase strictly"
+    top = T.index(max(T))
+    rising = [v[k + 1] for k in range(top, len(T) - 1) if T[k + 1] > T[k]]
+    if rising:
+        return (f"torque must not rise beyond the breakdown torque {T[top]:g} N m at {rpm[top]:g} rpm "
+                f"(the operating branch falls with speed); rises again at {rising[0]}")
+    return None
+
+
+OPTIONAL = None  # default of an optional key
+
+# Keys of one drive unit; in a [[drive]] array the first table also holds the drive's mode keys.
+DRIVE_UNIT = {"position": (number(0, strict=False), OPTIONAL), "inertia": (number(0, strict=False), 0.0),
+              "share": (number(0), OPTIONAL), "max_force": (number(0), OPTIONAL),
+              "delay": (number(0, strict=False), 0.0),
+              "wrap_angle": (number(0, hi=720.0001), OPTIONAL), "friction": (number(0), OPTIONAL)}
+
 LOAD_SECTION = {"start": (number(0, strict=False), MISSING), "end": (number(0), MISSING),
                 "load": (number(0, strict=False), MISSING)}
 
@@ -106,11 +129,12 @@ UNITS = {  # SI units of the numeric keys, for outputs that carry config values
     "belt.breaking_strength": "N", "carry.idlers": "kg m-1", "carry.load": "kg m-1",
     "carry.resistance": "N", "return.idlers": "kg m-1", "return.resistance": "N",
     "drive.speed": "m s-1", "drive.start_time": "s", "drive.inertia": "kg", "takeup.mass": "kg",
+    "drive.stop_time": "s", "drive.kp": "N s m-1", "drive.ki": "N m-1", "drive.max_force": "N",
+    "drive.brake_force": "N", "drive.pulley_radius": "m", "drive.gear_ratio": "1",
     "takeup.position": "m", "takeup.tension": "N", "simulation.dt": "s", "simulation.t_end": "s",
     "simulation.output_interval": "s", "simulation.v_eps": "m s-1", "dt": "s", "t_end": "s",
 }
 
-OPTIONAL = None  # default of an optional key
 SCHEMA: dict[str, dict[str, tuple[Any, Any]]] = {  # section -> key -> (check, default)
     "conveyor": {"length": (number(0), MISSING), "elements": (even_elements, MISSING),
                  "name": (text, "conveyor"), "gravity": (number(0), 9.81),
@@ -125,13 +149,17 @@ SCHEMA: dict[str, dict[str, tuple[Any, Any]]] = {  # section -> key -> (check, d
     "return": {"idlers": (number(0, strict=False), 0.0), "idler_spacing": (number(0), OPTIONAL),
                "resistance": (number(0, strict=False), OPTIONAL),
                "friction": (number(0, strict=False), OPTIONAL)},
-    "drive": {"mode": (choice("velocity", "coast", "torque"), "velocity"), "speed": (number(0), MISSING),
+    "drive": {"mode": (choice("velocity", "coast", "torque", "controlled"), "velocity"),
+              "action": (choice("start", "stop"), "start"), "speed": (number(0), MISSING),
               "force": (time_series("F", from_rest=False), OPTIONAL), "brake_force": (number(0), OPTIONAL),
               "brake_delay": (number(0, strict=False), 0.0),
-              "start_time": (number(0), OPTIONAL), "profile": (choice(*PROFILES), "linear"),
+              "start_time": (number(0), OPTIONAL), "stop_time": (number(0), OPTIONAL),
+              "profile": (choice(*PROFILES), "linear"),
               "points": (time_series("v", from_rest=True), OPTIONAL), "jerk": (number(0), OPTIONAL),
-              "inertia": (number(0, strict=False), 0.0),
-              "wrap_angle": (number(0, hi=720.0001), OPTIONAL), "friction": (number(0), OPTIONAL)},
+              "kp": (number(0), OPTIONAL), "ki": (number(0), OPTIONAL),
+              "torque_curve": (torque_curve, OPTIONAL), "gear_ratio": (number(0), OPTIONAL),
+              "pulley_radius": (number(0), OPTIONAL), "efficiency": (number(0, hi=1.0000001), OPTIONAL),
+              **DRIVE_UNIT},
     "takeup": {"kind": (choice("gravity", "fixed"), MISSING), "mass": (number(0), OPTIONAL),
                "position": (number(0), OPTIONAL), "tension": (number(0), OPTIONAL),
                "travel": (number(0), OPTIONAL)},
@@ -166,6 +194,7 @@ class Config:
     takeup: dict
     simulation: dict
     integrator_options: dict
+    drives: tuple = ()  # per drive: position, node, inertia, share, max_force, delay, wrap_angle, friction
 
 
 def _suggest(key: str, valid) -> str:
@@ -259,6 +288,126 @@ def _require(source, section, d, keys, why):
             raise ConfigError(source, f"{section}.{k}", MISSING, why)
 
 
+def _drives(raw: dict, source: str, L: float, n: int) -> tuple[dict, tuple]:
+    """The drive's mode keys (the single [drive] table or the first [[drive]]) and every drive unit."""
+    tables_ = raw.get("drive", {})
+    if isinstance(tables_, list):
+        if (why := tables(tables_)) is not None:
+            raise ConfigError(source, "[[drive]]", tables_, why)
+    else:
+        tables_ = [tables_]
+    drive = _section({"drive": tables_[0]}, "drive", source)
+    names = ["drive"] + [f"drive[{i}]" for i in range(1, len(tables_))]
+    units_ = [drive] + [_table(t, {**DRIVE_UNIT, "position": (DRIVE_UNIT["position"][0], MISSING)}, name,
+                               source) for t, name in zip(tables_[1:], names[1:], strict=True)]
+    mode, action = drive["mode"], drive["action"]
+    if len(units_) > 1 and mode not in ("controlled", "coast"):
+        raise ConfigError(source, "[[drive]]", f"{len(units_)} drives", f"several drives need mode = "
+                          f"'controlled' (one speed controller shares its demand) or 'coast', not {mode!r}")
+    tracked = mode in ("velocity", "controlled")  # the drive follows a speed profile
+    if not tracked:  # the drive pulley is free: the profile keys do not apply
+        _forbid(source, "drive", drive, ["start_time", "points", "jerk"], f"not for mode = {mode!r}")
+        drive["start_time"] = 0.0
+        drive["profile"] = mode
+    if action == "stop":
+        if mode != "controlled":
+            raise ConfigError(source, "drive.action", action, "'stop' is for mode = 'controlled' "
+                              "(mode = 'coast' is the uncontrolled stop)")
+        _forbid(source, "drive", drive, ["start_time"], "not for action = 'stop': give stop_time")
+        _require(source, "drive", drive, ["stop_time"], "required for action = 'stop' (s, speed to 0)")
+        ramp = "stop_time"
+    else:
+        _forbid(source, "drive", drive, ["stop_time"], "only for action = 'stop'")
+        if tracked:
+            _require(source, "drive", drive, ["start_time"], f"required for mode = {mode!r}")
+        ramp = "start_time"
+    if mode == "torque":
+        if (drive["force"] is None) == (drive["torque_curve"] is None):
+            raise ConfigError(source, "drive.force/torque_curve", MISSING if drive["force"] is None else
+                              "both", "give exactly one for mode = 'torque': force = [[t, F], ...] (s, N) "
+                              "or torque_curve = [[rpm, T], ...] (motor speed, N m)")
+    else:
+        _forbid(source, "drive", drive, ["force", "torque_curve"], "only for mode = 'torque'")
+    if drive["torque_curve"] is not None:
+        _require(source, "drive", drive, ["gear_ratio", "pulley_radius"], "required with torque_curve")
+    else:
+        _forbid(source, "drive", drive, ["gear_ratio", "pulley_radius", "efficiency"],
+                "only with torque_curve")
+    drive["efficiency"] = drive["efficiency"] or 1.0
+    if mode == "controlled":
+        _require(source, "drive", drive, ["kp", "ki"], "required for mode = 'controlled' (N s/m, N/m)")
+    else:
+        _forbid(source, "drive", drive, ["kp", "ki"], "only for mode = 'controlled'")
+    if mode != "coast":
+        _forbid(source, "drive", drive, ["brake_force"], "only for mode = 'coast' (a braked stop)")
+    if drive["profile"] == "piecewise":
+        _require(source, "drive", drive, ["points"], "required for profile = 'piecewise'")
+        if drive["points"][-1][0] > drive[ramp] or drive["points"][-1][1] != drive["speed"]:
+            raise ConfigError(source, "drive.points", drive["points"][-1],
+                              f"the last point must be [t <= {ramp}, speed] = "
+                              f"[<= {drive[ramp]:g}, {drive['speed']:g}]")
+    else:
+        _forbid(source, "drive", drive, ["points"], "only for profile = 'piecewise'")
+    if drive["profile"] == "s-curve":
+        _require(source, "drive", drive, ["jerk"], "required for profile = 's-curve' (m/s3)")
+        least = 4 * drive["speed"] / drive[ramp] ** 2
+        if drive["jerk"] < least:
+            raise ConfigError(source, "drive.jerk", drive["jerk"],
+                              f"must be >= 4·speed/{ramp}² = {least:.4g} m/s3 to reach the speed "
+                              f"within {ramp}")
+    else:
+        _forbid(source, "drive", drive, ["jerk"], "only for profile = 's-curve'")
+    return drive, _units(source, units_, names, drive, L, n)
+
+
+def _units(source, units_, names, drive, L, n) -> tuple:
+    """Drive units: positions snapped to distinct nodes, shares summing to 1, checks paired."""
+    l, mode = 2 * L / n, drive["mode"]
+    if drive["position"] not in (None, 0.0):
+        raise ConfigError(source, "drive.position", drive["position"], "the first drive is the head drive "
+                          "at s = 0 (the loop coordinate starts at its exit)")
+    if drive["delay"]:
+        raise ConfigError(source, "drive.delay", drive["delay"],
+                          "the first drive starts the reference at t = 0; delay the others")
+    taken, out = {}, []
+    for u, name in zip(units_, names, strict=True):
+        pos = u["position"] or 0.0
+        if pos >= 2 * L:
+            raise ConfigError(source, f"{name}.position", pos,
+                              f"must be a loop coordinate in [0, {2 * L:g}) m")
+        node = round(pos / l) % n
+        if node in taken:
+            raise ConfigError(source, f"{name}.position", pos, f"snaps to node {node} (s = {node * l:g} m), "
+                              f"the node of {taken[node]}; drives need distinct nodes (l = {l:g} m)")
+        taken[node] = name if name != "drive" else "the head drive"
+        if (u["wrap_angle"] is None) != (u["friction"] is None):
+            given = "wrap_angle" if u["friction"] is None else "friction"
+            missing = "friction" if given == "wrap_angle" else "wrap_angle"
+            raise ConfigError(source, f"{name}.{missing}", MISSING,
+                              f"required with {name}.{given}: the slip check needs both (degrees, mu)")
+        if mode != "controlled":
+            _forbid(source, name, u, ["share", "max_force"], "only for mode = 'controlled'")
+            if u["delay"]:
+                raise ConfigError(source, f"{name}.delay", u["delay"], "only for mode = 'controlled'")
+        elif drive["action"] == "stop" and u["delay"]:
+            raise ConfigError(source, f"{name}.delay", u["delay"],
+                              "a start delay: every drive runs when a stop begins")
+        out.append({"position": pos, "node": node, **{k: u[k] for k in DRIVE_UNIT if k != "position"}})
+    shares = [u["share"] for u in out]
+    if any(s is not None for s in shares):
+        for u, name in zip(out, names, strict=True):
+            if u["share"] is None:
+                raise ConfigError(source, f"{name}.share", MISSING, "give share on every drive or on none "
+                                  "(none: equal shares)")
+        if abs(sum(shares) - 1) > 1e-6:
+            raise ConfigError(source, f"{names[-1]}.share", shares[-1],
+                              f"the shares must sum to 1 (they sum to {sum(shares):.6g})")
+    else:
+        for u in out:
+            u["share"] = 1.0 / len(out)
+    return tuple(out)
+
+
 def validate(raw: dict, source: str, text: str = "", overrides: dict | None = None,
              file_integrator: str | None = None) -> Config:
     for name in raw:
@@ -273,41 +422,7 @@ def validate(raw: dict, source: str, text: str = "", overrides: dict | None = No
         raise ConfigError(source, f"belt.parameters.{e.key}", MISSING if e.value is None else e.value,
                           e.allowed) from None
     carry = _carry(raw, source, L)
-    drive = _section(raw, "drive", source)
-    if drive["mode"] != "velocity":  # the drive pulley is free: the start-profile keys do not apply
-        _forbid(source, "drive", drive, ["start_time", "points", "jerk"], f"not for mode = {drive['mode']!r}")
-        drive["start_time"] = 0.0
-        drive["profile"] = drive["mode"]
-    else:
-        _require(source, "drive", drive, ["start_time"], "required for mode = 'velocity'")
-    if drive["mode"] == "torque":
-        _require(source, "drive", drive, ["force"], "required for mode = 'torque': [[t, F], ...] in s, N")
-    else:
-        _forbid(source, "drive", drive, ["force"], "only for mode = 'torque'")
-    if drive["mode"] != "coast":
-        _forbid(source, "drive", drive, ["brake_force"], "only for mode = 'coast' (a braked stop)")
-    if drive["profile"] == "piecewise":
-        _require(source, "drive", drive, ["points"], "required for profile = 'piecewise'")
-        if drive["points"][-1][0] > drive["start_time"] or drive["points"][-1][1] != drive["speed"]:
-            raise ConfigError(source, "drive.points", drive["points"][-1],
-                              f"the last point must be [t <= start_time, speed] = "
-                              f"[<= {drive['start_time']:g}, {drive['speed']:g}]")
-    else:
-        _forbid(source, "drive", drive, ["points"], "only for profile = 'piecewise'")
-    if (drive["wrap_angle"] is None) != (drive["friction"] is None):
-        given = "wrap_angle" if drive["friction"] is None else "friction"
-        missing = "friction" if given == "wrap_angle" else "wrap_angle"
-        raise ConfigError(source, f"drive.{missing}", MISSING,
-                          f"required with drive.{given}: the slip check needs both (degrees, mu)")
-    if drive["profile"] == "s-curve" and drive["mode"] != "coast":
-        _require(source, "drive", drive, ["jerk"], "required for profile = 's-curve' (m/s3)")
-        least = 4 * drive["speed"] / drive["start_time"] ** 2
-        if drive["jerk"] < least:
-            raise ConfigError(source, "drive.jerk", drive["jerk"],
-                              f"must be >= 4·speed/start_time² = {least:.4g} m/s3 to reach the speed "
-                              "within start_time")
-    elif drive["profile"] != "s-curve":
-        _forbid(source, "drive", drive, ["jerk"], "only for profile = 's-curve'")
+    drive, drives = _drives(raw, source, L, n)
     takeup = _section(raw, "takeup", source)
     if takeup["kind"] == "gravity":
         _require(source, "takeup", takeup, ["mass", "position"], "required for kind = 'gravity'")
@@ -350,7 +465,7 @@ def validate(raw: dict, source: str, text: str = "", overrides: dict | None = No
         raise ConfigError(source, "simulation.output_interval", sim["output_interval"],
                           f"must be <= t_end = {sim['t_end']:g} s")
     return Config(source, text, dict(overrides or {}), conveyor, belt, carry,
-                  _strand(raw, "return", source), drive, takeup, sim, opts)
+                  _strand(raw, "return", source), drive, takeup, sim, opts, drives)
 
 
 FLAGS = {"law": ("belt", "law"), "integrator": ("simulation", "integrator"),
@@ -374,6 +489,8 @@ def loads(text_: str, source: str = "<string>", overrides: dict | None = None) -
     for flag, value in overrides.items():
         section, key = FLAGS.get(flag) or flag.split(".", 1)
         sec = raw.setdefault(section, {})
+        if isinstance(sec, list) and sec and isinstance(sec[0], dict):  # [[drive]]: the first one
+            sec = sec[0]
         if not isinstance(sec, dict):
             raise ConfigError(source, f"[{section}]", sec, "must be a table")
         sec[key] = value

@@ -2,19 +2,20 @@
 
 Loop coordinate s ∈ [0, 2L) from the drive pulley exit in the direction of
 travel: the return strand is [0, L), the carry strand [L, 2L).  Node i sits at
-s = i·l; node 0 is the drive.  The drive is velocity controlled: node 0 is a
-prescribed DOF and the drive force is its reaction.
+s = i·l; node 0 is the (first) drive.  A velocity-driven node 0 is a prescribed
+DOF and the drive force is its reaction; in the other modes the drive nodes are
+free and their forces are applied (see ``experiments.drives``).
 """
 
 from __future__ import annotations
 
 import warnings
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
 import numpy as np
 
 from derive.assembly import NodalFriction, Ring
-from experiments import profiles
+from experiments import drives, profiles
 from experiments.config import Config, Strand
 
 
@@ -38,6 +39,7 @@ class Conveyor:
     slope: np.ndarray  # gravity along the belt per node, N
     takeup_node: int | None
     load: np.ndarray | None = None  # bulk load per element, kg/m
+    drive_nodes: np.ndarray = field(default_factory=lambda: np.zeros(1, dtype=int))
 
     @property
     def n(self) -> int:
@@ -115,7 +117,7 @@ def lumped(per_element: np.ndarray) -> np.ndarray:
 def pulley_force(drive: dict):
     """(load, resistance) a free drive pulley adds at time t, N: the torque mode's force
     profile, or a coasting stop's brake after its delay (a resistance, so it holds at rest)."""
-    if drive["mode"] == "torque":
+    if drive["mode"] == "torque" and drive["force"] is not None:
         ft, fF = np.array(drive["force"], dtype=float).T
         return lambda t: (np.array([np.interp(t, ft, fF)]), np.zeros(1))
     B, delay = drive["brake_force"] or 0.0, drive["brake_delay"]
@@ -134,9 +136,11 @@ def build(cfg: Config) -> Conveyor:
     res_e = np.concatenate([element_resistance(cfg, cfg.return_, mass_e[:half]),
                             element_resistance(cfg, cfg.carry, mass_e[half:])])
     node_mass = lumped(mass_e)
-    node_mass[0] += cfg.drive["inertia"]
+    drive_nodes = np.array([u["node"] for u in cfg.drives], dtype=int)
+    node_mass[drive_nodes] += [u["inertia"] for u in cfg.drives]
     R = lumped(res_e)
     G = lumped(slope_force(cfg))
+    running = float(np.sum(R * np.tanh(cfg.drive["speed"] / cfg.simulation["v_eps"])) - G.sum())
     coast = cfg.drive["mode"] != "velocity"  # the drive pulley is a free DOF
     forces = NodalFriction(G, R, cfg.simulation["v_eps"], np.array([0]) if coast else np.zeros(0, int),
                            pulley_force(cfg.drive) if coast else None)
@@ -156,8 +160,10 @@ def build(cfg: Config) -> Conveyor:
     ring = Ring(law=cfg.belt["law_object"], element_length=l, node_mass=node_mass,
                 pretension=T0, takeup_node=node, takeup_mass=mass_t, gravity=g,
                 node_force=forces if R.any() or G.any() or coast else None,
-                prescribed=np.zeros(0, dtype=int) if coast else np.array([0]), motion=motion)
+                prescribed=np.zeros(0, dtype=int) if coast else np.array([0]), motion=motion,
+                controller=drives.make(cfg, drive_nodes, n, running))
     if not ring.holds_pretension:
         warnings.warn(f"law {ring.law.name!r} cannot hold a static pretension: the belt creeps from "
                       "t = 0 (and a gravity take-up keeps travelling)", stacklevel=2)
-    return Conveyor(cfg, ring, np.arange(n) * l, (np.arange(n) + 0.5) * l, strand, R, T0, G, node, load_e / l)
+    return Conveyor(cfg, ring, np.arange(n) * l, (np.arange(n) + 0.5) * l, strand, R, T0, G, node, load_e / l,
+                    drive_nodes)

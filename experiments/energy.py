@@ -21,7 +21,8 @@ def budget(ds: xr.Dataset) -> xr.Dataset:
     def cum(p):
         return cumulative_trapezoid(p, t, initial=0.0)
 
-    drive = cum(ds.drive_force.values * v[:, 0])
+    nodes = ds.drive_node.values if "drive_node" in ds.coords else np.zeros(1, dtype=int)
+    drive = cum((ds.drive_force.values.reshape(len(t), -1) * v[:, nodes]).sum(axis=1))
     stored = (ds.kinetic_energy + ds.potential_energy).values
     out = {
         "drive_work": drive,

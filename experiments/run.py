@@ -37,7 +37,7 @@ class Recorder:
         self.time = np.zeros(n_samples)
         self.nodes = {k: np.zeros((n_samples, n)) for k in ("displacement", "velocity", "acceleration")}
         self.tension = np.zeros((n_samples, n))
-        self.drive_force = np.zeros(n_samples)
+        self.drive_force = np.zeros((n_samples, len(conv.drive_nodes)))
         self.takeup = np.zeros((n_samples, 2))
         self.energy = np.zeros((n_samples, 3))
         self.iterations = np.zeros(n_samples, dtype=np.int32)
@@ -67,12 +67,15 @@ class Recorder:
         for key, arr in zip(self.nodes, (s.x, s.v, s.a), strict=True):
             self.nodes[key][i] = arr[:n]
         self.tension[i] = ring.tension(s.x, s.v)
-        # Drive force: the reaction that makes the drive node follow its motion, or the applied one.
+        # Drive force: the reaction that makes the drive node follow its motion, or the applied ones.
         if len(ring.prescribed):
             self.drive_force[i] = (ring.mass @ s.a)[0] - ring.force(s.t, s.x, s.v)[0]
         else:
             dg, dr = ring.node_force.varying(s.t)  # the pulley's own load and brake
-            self.drive_force[i] = dg[0] - dr[0] * np.tanh(s.v[0] / ring.node_force.v_eps)
+            self.drive_force[i] = 0.0
+            self.drive_force[i, 0] = dg[0] - dr[0] * np.tanh(s.v[0] / ring.node_force.v_eps)
+            if ring.controller is not None:
+                self.drive_force[i] += ring.controller(s.t, s.x[:n], s.v[:n])[0][self.conv.drive_nodes]
         if ring.takeup_node is not None:
             self.takeup[i] = s.x[n], s.v[n]
         self.energy[i] = ring.energies(s.x, s.v)
@@ -90,7 +93,7 @@ def simulate(cfg: Config, progress: bool | None = None, checkpoint: str | Path |
     sim = cfg.simulation
     stepper = integrators.create(sim["integrator"], conv.ring, sim["dt"], **cfg.integrator_options)
     check_step(conv, stepper)
-    if cfg.drive["mode"] == "velocity":
+    if cfg.drive["mode"] in ("velocity", "controlled") and cfg.drive["action"] == "start":
         times = np.linspace(0.0, cfg.drive["start_time"], 2001)
         checks.light_takeup(conv, float(np.max(profiles.make(cfg.drive)(times)[2])))
     n_steps = max(1, round(sim["t_end"] / sim["dt"]))
@@ -98,7 +101,7 @@ def simulate(cfg: Config, progress: bool | None = None, checkpoint: str | Path |
     rec = Recorder(conv, n_steps // stride + 1)
     zeros = np.zeros(conv.ring.n_dof)
     x0, v0 = zeros, zeros
-    if cfg.drive["mode"] == "coast":
+    if cfg.drive["mode"] == "coast" or cfg.drive["action"] == "stop":
         x0, v0 = steady_running(conv)
     elif conv.slope.any():  # on an incline the rest state is not the unstrained one
         try:
@@ -149,7 +152,8 @@ def restore(path, fingerprint: str, state: integrators.State, rec: Recorder) -> 
 def steady_running(conv: Conveyor) -> tuple[np.ndarray, np.ndarray]:
     """The state a stop starts from: every node at the design speed and the belt strained so
     that each node is in balance with the drive holding it (a direct static solve; the
-    carriage and internal coordinates at rest)."""
+    carriage and internal coordinates at rest).  A speed controller holds its running demand
+    there, so the first drive's reaction is zero."""
     ring = conv.ring
     v = np.zeros(ring.n_dof)
     v[: ring.n] = conv.config.drive["speed"]
@@ -188,7 +192,8 @@ def to_dataset(conv: Conveyor, rec: Recorder) -> xr.Dataset:
         "acceleration": _var(N, rec.nodes["acceleration"], "m s-2", "belt acceleration"),
         "tension": _var(("time", "element"), rec.tension, "N",
                         "belt tension (total, pretension included)"),
-        "drive_force": _var(T, rec.drive_force, "N", "drive force on the belt at the drive pulley"),
+        "drive_force": _var(("time", "drive"), rec.drive_force, "N",
+                            "drive force on the belt at each drive pulley"),
         "kinetic_energy": _var(T, rec.energy[:, 0], "J", "kinetic energy of belt, pulleys and carriage"),
         "potential_energy": _var(T, rec.energy[:, 1], "J",
                                  "stored energy: strain, pretension work and carriage gravity"),
@@ -209,6 +214,13 @@ def to_dataset(conv: Conveyor, rec: Recorder) -> xr.Dataset:
         "s_element": _var(("element",), conv.s_element, "m", "loop coordinate of the element centre"),
         "strand": xr.Variable(("element",), conv.strand.astype(object),
                               {"long_name": "strand of the element (return or carry)", "units": "1"}),
+        "drive": _var(("drive",), np.arange(len(conv.drive_nodes), dtype=np.int32), "1",
+                      "drive index (0 = the head drive at s = 0)"),
+        "drive_node": _var(("drive",), conv.drive_nodes.astype(np.int32), "1", "node of the drive pulley"),
+        "drive_s": _var(("drive",), conv.s_node[conv.drive_nodes], "m",
+                        "loop coordinate of the drive pulley"),
+        "drive_share": _var(("drive",), np.array([u["share"] for u in cfg.drives]), "1",
+                            "share of the controller's demand (mode = 'controlled')"),
         "node_resistance": _var(("node",), conv.node_resistance, "N",
                                 "running resistance share of the node at full slip"),
         "element_load": _var(("element",), conv.load, "kg m-1", "bulk load on the element per metre"),
@@ -235,6 +247,9 @@ def to_dataset(conv: Conveyor, rec: Recorder) -> xr.Dataset:
         "design_speed": cfg.drive["speed"],
         "start_time": cfg.drive["start_time"],
         "start_profile": cfg.drive["profile"],
+        "drive_mode": cfg.drive["mode"],
+        "drive_action": cfg.drive["action"],
+        "drives": len(conv.drive_nodes),
         "tight_element": conv.tight_element,
         "v_eps": cfg.simulation["v_eps"],
         "kernels": conv.ring.kernels.source,
@@ -245,6 +260,9 @@ def to_dataset(conv: Conveyor, rec: Recorder) -> xr.Dataset:
         "law_holds_pretension": int(conv.ring.holds_pretension),
         **{f"integrator_{k}": v for k, v in cfg.integrator_options.items()},
     }
+    for key in ("stop_time", "kp", "ki", "gear_ratio", "pulley_radius"):
+        if cfg.drive[key] is not None:
+            attrs[f"drive_{key}"] = cfg.drive[key]
     if "equivalent_to" in cfg.belt:
         attrs["law_parameters_rule"] = cfg.belt["equivalent_to"]
     if cfg.belt["breaking_strength"] is not None:

@@ -66,10 +66,22 @@ def format_summary(ds: xr.Dataset, s: dict[str, float] | None = None) -> str:
         f"  99 % of design speed at   {s['time_to_99pct_speed']:9.1f} s (mean belt speed)",
         f"  lowest tension anywhere   {s['min_tension'] / 1e3:9.2f} kN",
     ]
+    if ds.sizes.get("drive", 1) > 1:
+        window = min(STEADY_WINDOW, float(ds.time[-1]) / 2)
+        steady = ds.drive_force.where(ds.time >= float(ds.time[-1]) - window).mean("time") / 1e3
+        lines.append(f"  steady drive forces       {', '.join(f'{float(F):.2f}' for F in steady)} kN "
+                     f"(drives at s = {', '.join(f'{float(x):.0f}' for x in ds.drive_s)} m)")
     for name, what in (("slip_margin", "drive slip margin"), ("sag_margin", "sag margin")):
-        if name in ds:
-            k = int(ds[name].argmin("time"))
-            lines.append(f"  {what:25s} {float(ds[name][k]):9.3f} at t = {float(ds.time[k]):.1f} s "
+        if name not in ds:
+            continue
+        per_drive = "drive" in ds[name].dims
+        for d, margin in enumerate([ds[name].isel(drive=d) for d in range(ds.sizes["drive"])]
+                                   if per_drive else [ds[name]]):
+            if bool(margin.isnull().all()):
+                continue
+            k = int(margin.fillna(float("inf")).argmin("time"))
+            label = f"{what} {d}" if per_drive and ds.sizes["drive"] > 1 else what
+            lines.append(f"  {label:25s} {float(margin[k]):9.3f} at t = {float(ds.time[k]):.1f} s "
                          "(below 1 fails)")
     if "takeup_force" in ds:
         force = ds.takeup_force / 1e3

@@ -14,7 +14,7 @@ def test_slip_is_flagged_on_a_case_built_to_slip():
     with pytest.warns(UserWarning, match="drive slip"):
         ds = run.simulate(config.loads(text), progress=False)
     T1, T2 = ds.tension.isel(element=-1), ds.tension.isel(element=0)
-    np.testing.assert_allclose(ds.slip_margin, np.exp(0.2 * np.pi / 3) / (T1 / T2), rtol=1e-12)
+    np.testing.assert_allclose(ds.slip_margin.isel(drive=0), np.exp(0.2 * np.pi / 3) / (T1 / T2), rtol=1e-12)
     assert float(ds.slip_margin.min()) < 1
 
 

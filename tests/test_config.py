@@ -46,12 +46,19 @@ BAD = [
 ]
 
 
+def changed(change) -> str:
+    """BASE with one (old, new) change, or with each of a tuple of them."""
+    text = BASE
+    for old, new in (change if isinstance(change[0], tuple) else (change,)):
+        assert old in text, old
+        text = text.replace(old, new, 1)
+    return text
+
+
 @pytest.mark.parametrize("name,change,key", BAD, ids=[b[0] for b in BAD])
 def test_bad_config(tmp_path, capsys, name, change, key):
-    old, new = change
-    assert old in BASE, old
     path = tmp_path / "bad.toml"
-    path.write_text(BASE.replace(old, new, 1))
+    path.write_text(changed(change))
     out = tmp_path / "out.nc"
     assert main(["run", str(path), "--out", str(out)]) == 2
     err = capsys.readouterr().err.strip()
@@ -62,9 +69,9 @@ def test_bad_config(tmp_path, capsys, name, change, key):
 
 def test_messages_are_distinct():
     messages = set()
-    for _, (old, new), _ in BAD:
+    for _, change, _ in BAD:
         with pytest.raises(ConfigError) as e:
-            config.loads(BASE.replace(old, new, 1))
+            config.loads(changed(change))
         messages.add(str(e.value))
     assert len(messages) == len(BAD)
 
@@ -107,6 +114,13 @@ def test_cli_process_exit_code(tmp_path):
     assert "Traceback" not in p.stderr
 
 
+START = 'start_time = 10.0\nprofile = "harrison"'
+TWO_DRIVES = (("[drive]", "[[drive]]"),
+              (START, START + '\nmode = "controlled"\nkp = 1e5\nki = 1e4\nshare = 0.5'),
+              ("[takeup]", "[[drive]]\nposition = 950.0\nshare = 0.5\n\n[takeup]"))
+TORQUE = ('mode = "torque"\ntorque_curve = [[0, 300], [1000, 330], [1400, 300], {}[1500, 0]]\n'
+          'gear_ratio = 20.0\npulley_radius = 0.5')
+
 MORE_BAD = [
     ("elements not whole", ("elements = 20", "elements = 20.5"), "conveyor.elements"),
     ("negative friction", ("friction = 0.025", "friction = -0.1"), "carry.friction"),
@@ -136,6 +150,33 @@ MORE_BAD = [
     ("negative section load",
      ("[return]", "[[carry.load_section]]\nstart = 100.0\nend = 200.0\nload = -5.0\n[return]"),
      "carry.load_section[0].load"),
+    ("drives at the same node", TWO_DRIVES + (("position = 950.0", "position = 10.0"),),
+     "drive[1].position = 10"),
+    ("second drive beyond the loop", TWO_DRIVES + (("position = 950.0", "position = 1000.0"),),
+     "drive[1].position = 1000"),
+    ("unknown key of a second drive", TWO_DRIVES + (("position = 950.0", "position = 950.0\npositon = 1.0"),),
+     "drive[1].positon"),
+    ("shares not summing to 1", TWO_DRIVES + (("share = 0.5\n", "share = 0.7\n"),), "drive[1].share = 0.5"),
+    ("share on one drive only", TWO_DRIVES + (("share = 0.5\n", ""),), "drive.share = (missing)"),
+    ("non-positive share", TWO_DRIVES + (("share = 0.5\n", "share = 0.0\n"),), "drive.share = 0"),
+    ("several velocity drives", TWO_DRIVES + (('mode = "controlled"', 'mode = "velocity"'),), "[[drive]]"),
+    ("delay on the first drive", TWO_DRIVES + (("share = 0.5\n", "share = 0.5\ndelay = 2.0\n"),),
+     "drive.delay"),
+    ("controlled without gains", (START, 'start_time = 10.0\nmode = "controlled"'), "drive.kp"),
+    ("negative ki", (START, 'start_time = 10.0\nmode = "controlled"\nkp = 1e5\nki = -1.0'), "drive.ki"),
+    ("zero max_force", (START, 'start_time = 10.0\nmode = "controlled"\nkp = 1e5\nki = 1e4\nmax_force = 0.0'),
+     "drive.max_force"),
+    ("max_force on a velocity drive", (START, START + "\nmax_force = 5e4"), "drive.max_force"),
+    ("stop outside controlled", (START, START + '\naction = "stop"'), "drive.action"),
+    ("stop without stop_time", (START, 'mode = "controlled"\nkp = 1e5\nki = 1e4\naction = "stop"'),
+     "drive.stop_time"),
+    ("torque curve rising past breakdown", (START, TORQUE.format("[1450, 310], ")), "drive.torque_curve"),
+    ("torque curve speeds not increasing", (START, TORQUE.format("[900, 310], ")), "drive.torque_curve"),
+    ("torque curve without gear ratio", (START, TORQUE.format("").replace("gear_ratio = 20.0\n", "")),
+     "drive.gear_ratio"),
+    ("force and torque curve", (START, TORQUE.format("") + "\nforce = [[0, 1e4], [10, 1e4]]"),
+     "drive.force/torque_curve"),
+    ("brake force not positive", (START, 'mode = "coast"\nbrake_force = -100.0'), "drive.brake_force"),
     ("load section not a table array", ("load = 60.0", "load = 60.0\nload_section = 3.0"),
      "carry.load_section"),
 ]
@@ -148,9 +189,8 @@ def test_more_bad_configs(tmp_path, capsys, name, change, key):
 
 def test_table_has_at_least_30_distinct_cases():
     messages = set()
-    for _, (old, new), _ in BAD + MORE_BAD:
-        assert old in BASE, old
+    for _, change, _ in BAD + MORE_BAD:
         with pytest.raises(ConfigError) as e:
-            config.loads(BASE.replace(old, new, 1))
+            config.loads(changed(change))
         messages.add(str(e.value))
     assert len(BAD + MORE_BAD) >= 30 and len(messages) == len(BAD + MORE_BAD)

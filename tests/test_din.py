@@ -73,7 +73,7 @@ def test_braked_stop_is_shorter_by_the_brake_work():
     conv = build(cfg)
     estimate = 0.5 * conv.ring.node_mass.sum() * cfg.drive["speed"] ** 2 / (conv.node_resistance.sum() + B)
     assert float(ds.displacement.isel(node=0, time=stopped)) == pytest.approx(estimate, rel=0.05)
-    assert float(ds.drive_force.isel(time=1)) == pytest.approx(-B, rel=1e-3)  # the brake, recorded
+    assert float(ds.drive_force.isel(time=1).sum("drive")) == pytest.approx(-B, rel=1e-3)  # the brake
 
 
 def test_torque_drive_accelerates_the_loop_by_newtons_law():
@@ -92,4 +92,4 @@ def test_torque_drive_accelerates_the_loop_by_newtons_law():
     mean_v = late.velocity.mean("node")  # the carriage moves little once the belt is running
     slope = np.polyfit(late.time, mean_v, 1)[0]
     assert slope == pytest.approx(expected, rel=0.03)
-    assert float(ds.drive_force.isel(time=3)) == F
+    assert float(ds.drive_force.isel(time=3).sum("drive")) == F

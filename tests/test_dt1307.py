@@ -62,7 +62,7 @@ def test_drive_force_equals_tension_jump_at_steady_state(reproduced):
     ds = xr.open_dataset(reproduced / "dt1307.nc").isel(time=-1)
     jump = float(ds.tension.isel(element=-1) - ds.tension.isel(element=0))
     expected = jump + float(ds.node_resistance.isel(node=0))
-    assert float(ds.drive_force) == pytest.approx(expected, rel=2e-3)
+    assert float(ds.drive_force.sum("drive")) == pytest.approx(expected, rel=2e-3)
 
 
 def test_wave_speed(write_config):

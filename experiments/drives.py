@@ -1,0 +1,128 @@
+"""Drive forces that depend on the belt state, as a ``Ring.controller``.
+
+- a motor on its torque–speed curve (mode = "torque" with ``torque_curve``):
+  F(v) = η·T(ω_m)·i/R at the pulley, ω_m = v·i/R, T linear between the points;
+- a VFD speed controller (mode = "controlled"): one PI loop on the first drive's
+  pulley, u = kp·(v_ref - v_0) + ki·(x_ref - x_0), so its integral state is the
+  position error and needs no extra DOF.  Drive i applies share_i·u from its
+  ``delay`` on, smoothly saturated as max_force_i·tanh(share_i·u/max_force_i).
+  Anti-windup is not modelled: while a drive saturates the position error keeps
+  growing, and the belt overshoots the reference speed afterwards to make it up.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import scipy.sparse as sps
+from scipy.optimize import brentq
+
+from experiments import profiles
+from experiments.config import Config
+from experiments.errors import BeltlabError
+
+
+def belt_force_curve(drive: dict):
+    """v -> (F, dF/dv) of a motor on its torque–speed curve, seen as a belt force at the pulley.
+
+    Between the points T(ω) is linear; below standstill it holds the locked-rotor torque,
+    beyond the last point it continues along the last segment.
+    """
+    rpm, T = np.array(drive["torque_curve"], dtype=float).T
+    w = rpm * 2 * np.pi / 60
+    ratio = drive["gear_ratio"] / drive["pulley_radius"]  # ω_m per belt speed, 1/m
+    eta = drive["efficiency"]
+    slopes = np.diff(T) / np.diff(w)
+
+    def force(v: float) -> tuple[float, float]:
+        wm = v * ratio
+        if wm <= 0:
+            return eta * T[0] * ratio, 0.0
+        k = min(int(np.searchsorted(w, wm, side="right")) - 1, len(slopes) - 1)
+        return eta * (T[k] + slopes[k] * (wm - w[k])) * ratio, eta * slopes[k] * ratio**2
+    return force
+
+
+def motor(drive: dict, n: int):
+    """The torque-curve motor on node 0 as a controller: a velocity tangent only."""
+    force = belt_force_curve(drive)
+    zero = sps.csr_matrix((n, n))
+
+    def control(t, x, v):
+        F, dF = force(float(v[0]))
+        f = np.zeros(n)
+        f[0] = F
+        return f, zero, sps.csr_matrix(([-dF], ([0], [0])), shape=(n, n))
+    return control
+
+
+def _saturate(a: np.ndarray, limit: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """(F, dF/da): a itself where there is no limit, else limit·tanh(a/limit)."""
+    free = np.isinf(limit)
+    scale = np.where(free, 1.0, limit)
+    th = np.tanh(np.where(free, 0.0, a / scale))
+    return np.where(free, a, scale * th), np.where(free, 1.0, 1 - th**2)
+
+
+def shared(u: float, shares: np.ndarray, limits: np.ndarray) -> np.ndarray:
+    """Each drive's force for a total demand u (all drives running)."""
+    return _saturate(shares * u, limits)[0]
+
+
+def reference(cfg: Config, demand: float = 0.0):
+    """t -> (x_ref, v_ref) of the controller.  A start follows the start profile; a stop
+    ramps from the design speed to 0 over stop_time by the same profile's shape, with the
+    position offset demand/ki that holds the running demand at t = 0."""
+    d = cfg.drive
+    if d["action"] == "start":
+        shape = profiles.make(d)
+        return lambda t: shape(t)[:2]
+    V, offset = d["speed"], demand / d["ki"]
+    shape = profiles.make({**d, "start_time": d["stop_time"]})
+
+    def ramp(t):
+        x, v, _ = shape(t)
+        return offset + V * t - x, V - v
+    return ramp
+
+
+def running_demand(cfg: Config, resistance: float) -> float:
+    """The total demand u that makes the drives deliver ``resistance`` together."""
+    shares = np.array([u["share"] for u in cfg.drives])
+    limits = np.array([u["max_force"] or np.inf for u in cfg.drives])
+    if resistance >= limits.sum():
+        raise BeltlabError(f"the drives' max_force (together {limits.sum():g} N) cannot hold the steady "
+                           f"running resistance {resistance:g} N")
+    return brentq(lambda u: shared(u, shares, limits).sum() - resistance, 0.0, 2 * resistance / shares.min())
+
+
+def speed_controller(cfg: Config, nodes: np.ndarray, n: int, resistance: float):
+    """The PI controller of mode = 'controlled' on the drive nodes; ``resistance`` is the steady
+    running resistance, needed to start a stop from running."""
+    d = cfg.drive
+    kp, ki = d["kp"], d["ki"]
+    shares = np.array([u["share"] for u in cfg.drives])
+    limits = np.array([u["max_force"] or np.inf for u in cfg.drives])
+    delays = np.array([u["delay"] for u in cfg.drives])
+    ref = reference(cfg, running_demand(cfg, resistance) if d["action"] == "stop" else 0.0)
+    columns = np.zeros(len(nodes), dtype=int)  # every force depends on the first drive's state
+
+    def control(t, x, v):
+        x_ref, v_ref = ref(t)
+        u = kp * (float(v_ref) - v[0]) + ki * (float(x_ref) - x[0])
+        on = (t >= delays).astype(float)
+        F, dF = _saturate(shares * u, limits)
+        f = np.zeros(n)
+        f[nodes] = on * F
+        slope = on * dF * shares  # dF_i/du
+        return (f, sps.csr_matrix((slope * ki, (nodes, columns)), shape=(n, n)),
+                sps.csr_matrix((slope * kp, (nodes, columns)), shape=(n, n)))
+    return control
+
+
+def make(cfg: Config, nodes: np.ndarray, n: int, resistance: float):
+    """The controller a config's drive needs, or None (velocity, coast, force–time torque)."""
+    if cfg.drive["mode"] == "controlled":
+        return speed_controller(cfg, nodes, n, resistance)
+    if cfg.drive["mode"] == "torque" and cfg.drive["torque_curve"] is not None:
+        return motor(cfg.drive, n)
+    return None

@@ -1,0 +1,117 @@
+"""Drives: a PI speed controller (against the rigid-body response of the loop), several drives
+sharing the demand (against the DIN sum), a motor torque–speed curve (steady speed by brentq)
+and a controlled ramp-down stop."""
+
+import numpy as np
+import pytest
+from scipy.integrate import solve_ivp
+from scipy.optimize import brentq
+
+from experiments import config, profiles, run
+from experiments.conveyor import build
+from tests.conftest import small_config
+
+V = 4.0
+
+
+def controlled(extra="", more_drives="", **changes):
+    """The small conveyor, its drive speed-controlled; ``more_drives`` are [[drive]] tables."""
+    text = small_config(**changes).replace('profile = "harrison"',
+                                           'profile = "harrison"\nmode = "controlled"\n' + extra)
+    if more_drives:
+        text = text.replace("[drive]\n", "[[drive]]\n", 1) + more_drives
+    return config.loads(text)
+
+
+SHORT = dict(length=100.0, elements=10, takeup='kind = "fixed"\ntension = 20000.0', eta=1.0e6)
+
+
+def rigid_response(cfg, t, max_force=np.inf):
+    """The loop as one rigid mass under the same PI law: M v' = F(u) - ΣR tanh(v/v_eps)."""
+    conv = build(cfg)
+    M, R, eps = conv.ring.node_mass.sum(), conv.node_resistance.sum(), cfg.simulation["v_eps"]
+    kp, ki = cfg.drive["kp"], cfg.drive["ki"]
+    ref = profiles.make(cfg.drive)
+
+    def rhs(time, y):
+        xr, vr, _ = ref(time)
+        u = kp * (vr - y[1]) + ki * (xr - y[0])
+        F = u if np.isinf(max_force) else max_force * np.tanh(u / max_force)
+        return [y[1], (F - R * np.tanh(y[1] / eps)) / M]
+    return solve_ivp(rhs, (0, t[-1]), [0.0, 0.0], t_eval=t, rtol=1e-9, atol=1e-12, method="LSODA").y[1]
+
+
+@pytest.mark.parametrize("max_force", [np.inf, 9000.0])
+def test_controlled_start_follows_the_rigid_pi_response(max_force):
+    limit = "" if np.isinf(max_force) else f"max_force = {max_force}"
+    cfg = controlled(f"kp = 5.0e4\nki = 2.0e4\n{limit}", t_end=60.0, **SHORT)
+    ds = run.simulate(cfg, progress=False)
+    mean_v = ds.velocity.mean("node").values
+    expected = rigid_response(cfg, ds.time.values, max_force)
+    assert np.max(np.abs(mean_v - expected)) < 0.02 * V
+    assert mean_v[-1] == pytest.approx(V, rel=1e-3)  # the integral removes the steady error
+    reached = float(ds.time[np.argmax(mean_v >= 0.99 * V)])
+    if np.isinf(max_force):
+        assert reached < cfg.drive["start_time"] + 1.5
+    else:
+        assert float(ds.drive_force.max()) <= max_force
+        assert reached > cfg.drive["start_time"] + 3  # force-limited: a longer start
+        assert mean_v.max() > 1.05 * V  # no anti-windup: it makes up the position error after
+
+
+def test_two_drives_split_the_effective_tension_by_share():
+    L, n = 500.0, 20
+    l = 2 * L / n
+    slip = "wrap_angle = 200.0\nfriction = 0.35"
+    cfg = controlled(f"kp = 2.0e5\nki = 5.0e4\nshare = 0.6666666666666666\n{slip}",
+                     f"\n[[drive]]\nposition = {2 * L - l}\ninertia = 1000.0\nshare = 0.3333333333333333\n"
+                     f"{slip}\n", t_end=40.0, eta=2.0e7)
+    ds = run.simulate(cfg, progress=False)
+    assert list(ds.drive_node.values) == [0, n - 1]
+    F = ds.drive_force.isel(time=slice(-20, None)).mean("time").values
+    FU = 0.025 * 9.81 * L * ((40 + 20 + 60) + (40 + 10))  # DIN 22101 with C = 1, level
+    assert F[0] / F.sum() == pytest.approx(2 / 3, rel=0.01)
+    assert F.sum() == pytest.approx(FU, rel=0.01)
+    # per-drive slip: each pulley's own tensions, the second drive's T2 is the first one's T1
+    T = ds.tension.isel(time=-1)
+    limit = np.exp(0.35 * np.radians(200.0))
+    np.testing.assert_allclose(ds.slip_margin.isel(time=-1),
+                               [limit / (T[n - 1] / T[0]), limit / (T[n - 2] / T[n - 1])], rtol=1e-12)
+
+
+def test_torque_curve_steady_speed_is_where_the_belt_force_meets_the_resistance():
+    curve = [[0, 300.0], [1000, 330.0], [1400, 300.0], [1500, 0.0]]
+    i, R, eta = 20.0, 0.5, 0.95
+    text = small_config(t_end=25.0, **SHORT).replace("start_time = 10.0\n", "").replace(
+        'profile = "harrison"', f'mode = "torque"\ntorque_curve = {curve}\ngear_ratio = {i}\n'
+        f'pulley_radius = {R}\nefficiency = {eta}')
+    cfg = config.loads(text)
+    ds = run.simulate(cfg, progress=False)
+    conv = build(cfg)
+    rpm, T = np.array(curve).T
+
+    def force(v):  # the motor's torque at ω_m = v·i/R, through the gearbox to the belt
+        return eta * np.interp(v * i / R * 60 / (2 * np.pi), rpm, T) * i / R
+    resistance = conv.node_resistance.sum()
+    v_steady = brentq(lambda v: force(v) - resistance * np.tanh(v / 0.01), 1.0, 4.5)
+    assert float(ds.velocity.isel(time=-1).mean()) == pytest.approx(v_steady, rel=2e-3)
+    assert float(ds.drive_force.isel(time=0, drive=0)) == pytest.approx(eta * 300.0 * i / R)
+
+
+def test_controlled_stop_ramps_down_in_the_stop_time_and_holds():
+    text = small_config(t_end=25.0, eta=2.0e7).replace("start_time = 10.0\n", "").replace(
+        'profile = "harrison"', 'profile = "linear"\nmode = "controlled"\naction = "stop"\nstop_time = 12.0\n'
+        "kp = 2.0e5\nki = 5.0e4")
+    cfg = config.loads(text)
+    ds = run.simulate(cfg, progress=False)
+    conv = build(cfg)
+    v = ds.velocity.mean("node")
+    assert float(ds.velocity.isel(time=0).min()) == V  # from steady running
+    assert float(ds.drive_force.isel(time=0, drive=0)) == pytest.approx(conv.node_resistance.sum(), rel=1e-6)
+    assert float(v.sel(time=6.0)) == pytest.approx(V / 2, abs=0.03 * V)  # on the linear ramp
+    stopped = float(ds.time[np.argmax(v.values <= 0.01 * V)])
+    assert stopped == pytest.approx(12.0, abs=1.0)
+    after = ds.sel(time=slice(15.0, None))
+    assert float(np.abs(after.velocity).max()) < 0.01 * V  # at rest, held by the controller
+    assert "sag_margin" not in ds or float(ds.sag_margin.min()) > 0
+    assert float(ds.takeup_force.min()) > 0 and int(ds.slack.max()) == 0
