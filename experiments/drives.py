@@ -12,6 +12,8 @@
 
 from __future__ import annotations
 
+import warnings
+
 import numpy as np
 import scipy.sparse as sps
 from scipy.optimize import brentq
@@ -103,6 +105,9 @@ def speed_controller(cfg: Config, nodes: np.ndarray, n: int, resistance: float):
     shares = np.array([u["share"] for u in cfg.drives])
     limits = np.array([u["max_force"] or np.inf for u in cfg.drives])
     delays = np.array([u["delay"] for u in cfg.drives])
+    if d["action"] == "start" and resistance >= limits.sum():
+        warnings.warn(f"the drives' max_force (together {limits.sum():g} N) is below the running "
+                      f"resistance {resistance:g} N: the belt cannot reach the design speed", stacklevel=3)
     ref = reference(cfg, running_demand(cfg, resistance) if d["action"] == "stop" else 0.0)
     columns = np.zeros(len(nodes), dtype=int)  # every force depends on the first drive's state
 

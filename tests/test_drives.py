@@ -7,7 +7,7 @@ import pytest
 from scipy.integrate import solve_ivp
 from scipy.optimize import brentq
 
-from experiments import config, profiles, run
+from experiments import config, energy, profiles, run
 from experiments.conveyor import build
 from tests.conftest import small_config
 
@@ -98,11 +98,15 @@ def test_torque_curve_steady_speed_is_where_the_belt_force_meets_the_resistance(
     assert float(ds.drive_force.isel(time=0, drive=0)) == pytest.approx(eta * 300.0 * i / R)
 
 
+def controlled_stop(stop_time: float, t_end: float) -> config.Config:
+    return config.loads(small_config(t_end=t_end, eta=2.0e7).replace("start_time = 10.0\n", "").replace(
+        'profile = "harrison"', f'profile = "linear"\nmode = "controlled"\naction = "stop"\n'
+        f"stop_time = {stop_time}\nkp = 2.0e5\nki = 5.0e4").replace("position = 50.0",
+                                                                    "position = 50.0\ntravel = 0.05"))
+
+
 def test_controlled_stop_ramps_down_in_the_stop_time_and_holds():
-    text = small_config(t_end=25.0, eta=2.0e7).replace("start_time = 10.0\n", "").replace(
-        'profile = "harrison"', 'profile = "linear"\nmode = "controlled"\naction = "stop"\nstop_time = 12.0\n'
-        "kp = 2.0e5\nki = 5.0e4")
-    cfg = config.loads(text)
+    cfg = controlled_stop(12.0, 25.0)
     ds = run.simulate(cfg, progress=False)
     conv = build(cfg)
     v = ds.velocity.mean("node")
@@ -115,3 +119,25 @@ def test_controlled_stop_ramps_down_in_the_stop_time_and_holds():
     assert float(np.abs(after.velocity).max()) < 0.01 * V  # at rest, held by the controller
     assert "sag_margin" not in ds or float(ds.sag_margin.min()) > 0
     assert float(ds.takeup_force.min()) > 0 and int(ds.slack.max()) == 0
+    assert int(ds.takeup_overtravel.max()) == 0
+
+
+def test_too_fast_controlled_stop_is_flagged_by_the_checks():
+    with pytest.warns(UserWarning, match="slack belt"), pytest.warns(UserWarning, match="take-up overtravel"):
+        ds = run.simulate(controlled_stop(1.0, 4.0), progress=False)
+    assert int(ds.slack.max()) == 1 and int(ds.takeup_overtravel.max()) == 1
+
+
+def test_drive_work_of_two_drives_closes_the_energy_budget():
+    """Each drive's recorded force times its own pulley speed: the budget closes only if both are right."""
+    cfg = controlled("kp = 2.0e5\nki = 5.0e4\nshare = 0.5", "\n[[drive]]\nposition = 950.0\nshare = 0.5\n"
+                     "delay = 1.0\n", t_end=6.0, dt=0.002, output_interval=0.002, start_time=4.0)
+    ds = run.simulate(cfg, progress=False)
+    assert float(ds.drive_force.isel(drive=1).sel(time=0.5)) == 0.0  # before its delay
+    assert float(ds.drive_force.isel(drive=1).max()) > 0
+    assert energy.relative_residual(ds) < 1e-3
+
+
+def test_too_weak_drives_are_warned_about():
+    with pytest.warns(UserWarning, match="cannot reach the design speed"):
+        build(controlled("kp = 2.0e5\nki = 5.0e4\nmax_force = 1000.0"))
