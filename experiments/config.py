@@ -98,6 +98,12 @@ def tables(v):
     return None if ok else "must be an array of tables ([[...]] entries)"
 
 
+def fraction(v):
+    if (why := number(0)(v)) is not None:
+        return why
+    return None if v <= 1 else "must be in (0, 1]"
+
+
 def torque_curve(v):
     """[[rpm, N·m], ...] from standstill, speeds increasing, the torque not rising past its maximum."""
     if (why := _not_pairs(v, "rpm", "N m")) is not None:
@@ -158,7 +164,7 @@ SCHEMA: dict[str, dict[str, tuple[Any, Any]]] = {  # section -> key -> (check, d
               "points": (time_series("v", from_rest=True), OPTIONAL), "jerk": (number(0), OPTIONAL),
               "kp": (number(0), OPTIONAL), "ki": (number(0), OPTIONAL),
               "torque_curve": (torque_curve, OPTIONAL), "gear_ratio": (number(0), OPTIONAL),
-              "pulley_radius": (number(0), OPTIONAL), "efficiency": (number(0, hi=1.0000001), OPTIONAL),
+              "pulley_radius": (number(0), OPTIONAL), "efficiency": (fraction, OPTIONAL),
               **DRIVE_UNIT},
     "takeup": {"kind": (choice("gravity", "fixed"), MISSING), "mass": (number(0), OPTIONAL),
                "position": (number(0), OPTIONAL), "tension": (number(0), OPTIONAL),

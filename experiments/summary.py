@@ -55,6 +55,7 @@ def summarize(ds: xr.Dataset) -> dict[str, float]:
 
 def format_summary(ds: xr.Dataset, s: dict[str, float] | None = None) -> str:
     s = s or summarize(ds)
+    rest = abs(ds.velocity.mean("node")) <= 0.01 * ds.attrs["design_speed"]
     lines = [
         f"{ds.attrs['conveyor']}: law {ds.attrs['law']}, integrator {ds.attrs['integrator']}, "
         f"dt {ds.attrs['dt']:g} s, {ds.attrs['elements']} elements",
@@ -63,7 +64,9 @@ def format_summary(ds: xr.Dataset, s: dict[str, float] | None = None) -> str:
         f"  steady tight-side tension {s['steady_tension'] / 1e3:9.2f} kN (mean of the last "
         f"{min(STEADY_WINDOW, float(ds.time[-1]) / 2):g} s)",
         f"  peak / steady             {s['overshoot']:9.3f}",
-        f"  99 % of design speed at   {s['time_to_99pct_speed']:9.1f} s (mean belt speed)",
+        f"  99 % of design speed at   {s['time_to_99pct_speed']:9.1f} s (mean belt speed)"
+        if ds.attrs.get("drive_action") != "stop" else
+        f"  at rest (1 % of speed) at {float(ds.time.where(rest).min()):9.1f} s (mean belt speed)",
         f"  lowest tension anywhere   {s['min_tension'] / 1e3:9.2f} kN",
     ]
     if ds.sizes.get("drive", 1) > 1:

@@ -176,6 +176,7 @@ MORE_BAD = [
      "drive.gear_ratio"),
     ("force and torque curve", (START, TORQUE.format("") + "\nforce = [[0, 1e4], [10, 1e4]]"),
      "drive.force/torque_curve"),
+    ("efficiency above 1", (START, TORQUE.format("") + "\nefficiency = 1.2"), "drive.efficiency"),
     ("brake force not positive", (START, 'mode = "coast"\nbrake_force = -100.0'), "drive.brake_force"),
     ("load section not a table array", ("load = 60.0", "load = 60.0\nload_section = 3.0"),
      "carry.load_section"),

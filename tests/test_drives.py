@@ -141,3 +141,15 @@ def test_drive_work_of_two_drives_closes_the_energy_budget():
 def test_too_weak_drives_are_warned_about():
     with pytest.warns(UserWarning, match="cannot reach the design speed"):
         build(controlled("kp = 2.0e5\nki = 5.0e4\nmax_force = 1000.0"))
+
+
+def test_two_drive_example_runs():
+    from pathlib import Path
+
+    from experiments import summary
+    path = Path(__file__).parents[1] / "experiments" / "configs" / "two-drive.toml"
+    cfg = config.load(path, {"t_end": 3.0, "elements": 100})
+    assert [u["node"] for u in cfg.drives] == [0, 50] and cfg.drive["mode"] == "controlled"
+    ds = run.simulate(cfg, progress=False)
+    assert ds.drive_force.dims == ("time", "drive") and ds.slip_margin.sizes["drive"] == 2
+    assert "steady drive forces" in summary.format_summary(ds)
