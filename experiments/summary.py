@@ -55,6 +55,7 @@ def summarize(ds: xr.Dataset) -> dict[str, float]:
 
 def format_summary(ds: xr.Dataset, s: dict[str, float] | None = None) -> str:
     s = s or summarize(ds)
+    rest = abs(ds.velocity.mean("node")) <= 0.01 * ds.attrs["design_speed"]
     lines = [
         f"{ds.attrs['conveyor']}: law {ds.attrs['law']}, integrator {ds.attrs['integrator']}, "
         f"dt {ds.attrs['dt']:g} s, {ds.attrs['elements']} elements",
@@ -63,13 +64,27 @@ def format_summary(ds: xr.Dataset, s: dict[str, float] | None = None) -> str:
         f"  steady tight-side tension {s['steady_tension'] / 1e3:9.2f} kN (mean of the last "
         f"{min(STEADY_WINDOW, float(ds.time[-1]) / 2):g} s)",
         f"  peak / steady             {s['overshoot']:9.3f}",
-        f"  99 % of design speed at   {s['time_to_99pct_speed']:9.1f} s (mean belt speed)",
+        f"  99 % of design speed at   {s['time_to_99pct_speed']:9.1f} s (mean belt speed)"
+        if ds.attrs.get("drive_action") != "stop" else
+        f"  at rest (1 % of speed) at {float(ds.time.where(rest).min()):9.1f} s (mean belt speed)",
         f"  lowest tension anywhere   {s['min_tension'] / 1e3:9.2f} kN",
     ]
+    if ds.sizes.get("drive", 1) > 1:
+        window = min(STEADY_WINDOW, float(ds.time[-1]) / 2)
+        steady = ds.drive_force.where(ds.time >= float(ds.time[-1]) - window).mean("time") / 1e3
+        lines.append(f"  steady drive forces       {', '.join(f'{float(F):.2f}' for F in steady)} kN "
+                     f"(drives at s = {', '.join(f'{float(x):.0f}' for x in ds.drive_s)} m)")
     for name, what in (("slip_margin", "drive slip margin"), ("sag_margin", "sag margin")):
-        if name in ds:
-            k = int(ds[name].argmin("time"))
-            lines.append(f"  {what:25s} {float(ds[name][k]):9.3f} at t = {float(ds.time[k]):.1f} s "
+        if name not in ds:
+            continue
+        per_drive = "drive" in ds[name].dims
+        for d, margin in enumerate([ds[name].isel(drive=d) for d in range(ds.sizes["drive"])]
+                                   if per_drive else [ds[name]]):
+            if bool(margin.isnull().all()):
+                continue
+            k = int(margin.fillna(float("inf")).argmin("time"))
+            label = f"{what} {d}" if per_drive and ds.sizes["drive"] > 1 else what
+            lines.append(f"  {label:25s} {float(margin[k]):9.3f} at t = {float(ds.time[k]):.1f} s "
                          "(below 1 fails)")
     if "takeup_force" in ds:
         force = ds.takeup_force / 1e3
