@@ -42,6 +42,18 @@ def factorise(ab, lo, hi):
     inverse pivots on it (a multiply is cheaper than a divide in the sweeps).
     Returns -1, or the row of a zero pivot."""
     n = ab.shape[0]
+    if lo == 1 and hi == 1:  # tridiagonal: the previous row's factors carried in registers
+        inv, upper = 0.0, 0.0
+        for k in range(n):
+            f = ab[k, 0] * inv  # ab[0, 0] is outside the matrix: 0
+            ab[k, 0] = f
+            piv = ab[k, 1] - f * upper
+            if piv == 0.0:
+                return k
+            inv = 1.0 / piv
+            ab[k, 1] = inv
+            upper = ab[k, 2]
+        return -1
     for k in range(n):
         piv = ab[k, lo]
         if piv == 0.0:
@@ -75,27 +87,19 @@ def back_row(ab, lo, hi, b, i):
     b[i] = s * ab[i, lo]
 
 
-# The tridiagonal rows without inner loops, the common case: forward for i >= 1, back for i <= n-2.
-@numba.njit(inline="always")
-def forward_row3(ab, b, i):
-    b[i] -= ab[i, 0] * b[i - 1]
-
-
-@numba.njit(inline="always")
-def back_row3(ab, b, i):
-    b[i] = (b[i] - ab[i, 2] * b[i + 1]) * ab[i, 1]
-
-
 @numba.njit(cache=True)
 def solve(ab, lo, hi, b):
     """Solve in place with the factors from ``factorise``."""
     n = ab.shape[0]
-    if lo == 1 and hi == 1:
-        for i in range(1, n):
-            forward_row3(ab, b, i)
-        b[n - 1] *= ab[n - 1, 1]
-        for i in range(n - 2, -1, -1):
-            back_row3(ab, b, i)
+    if lo == 1 and hi == 1:  # tridiagonal: the neighbour carried in a register, not through memory
+        carry = 0.0
+        for i in range(n):
+            carry = b[i] - ab[i, 0] * carry  # ab[0, 0] and ab[n-1, 2] are outside the matrix: 0
+            b[i] = carry
+        carry = 0.0
+        for i in range(n - 1, -1, -1):
+            carry = (b[i] - ab[i, 2] * carry) * ab[i, 1]
+            b[i] = carry
         return
     for i in range(n):
         forward_row(ab, lo, b, i)

@@ -14,6 +14,7 @@ factorisation costs about as much as a residual).
 
 from __future__ import annotations
 
+import math
 from collections.abc import Callable
 from dataclasses import dataclass, field
 from typing import NamedTuple
@@ -88,21 +89,20 @@ class Compiled:
         self.table = np.array(tab, dtype=float)
         free, f = stepper.free, form
         J = (f.K + tab.cv * f.C + tab.ca * sps.diags(f.mass)).tocsr()
-        order, self.lo, self.hi = banded.ordering(J[free][:, free] + sps.identity(len(free)))
+        pattern = (abs(f.K) + abs(f.C)).tocsr()[free][:, free] + sps.identity(len(free))
+        order, self.lo, self.hi = banded.ordering(pattern)
         self.perm = np.concatenate([free[order], stepper.fixed]).astype(np.int64)
         self.nb = len(free)
         self.base = banded.to_band(J[self.perm][:, self.perm], np.arange(self.nb), self.lo, self.hi)
         self.lu = self.base.copy()
         if banded.factorise(self.lu, self.lo, self.hi) >= 0:
             raise IntegratorError(f"{stepper.name}: singular effective matrix")
-        # K and C on one pattern, so the residual walks the indices once
-        P = (abs(f.K) + abs(f.C)).tocsr()[self.perm][:, self.perm].tocsr()
-        P.sort_indices()
-        rows = np.repeat(np.arange(P.shape[0]), np.diff(P.indptr))
+        # K and C as bands over the free DOFs, and the few columns of the prescribed ones apart
         Kp, Cp = (A.tocsr()[self.perm][:, self.perm] for A in (f.K, f.C))
-        self.pattern = (P.indptr.astype(np.int64), P.indices.astype(np.int64))
-        self.k_data = np.asarray(Kp[rows, P.indices]).ravel()
-        self.c_data = np.asarray(Cp[rows, P.indices]).ravel()
+        nb = self.nb
+        self.bands = tuple(banded.to_band(A[:nb, :nb], np.arange(nb), self.lo, self.hi) for A in (Kp, Cp))
+        self.border = tuple(np.asarray(arr, dtype=dt) for A in (Kp, Cp) for B in [A[:nb, nb:].tocsc()]
+                            for arr, dt in ((B.indptr, np.int64), (B.indices, np.int64), (B.data, float)))
         p = self.perm
         self.mass, self.f0, self.load, self.friction = (np.ascontiguousarray(a[p], dtype=float)
                                                         for a in (f.mass, f.f0, f.load, f.friction))
@@ -127,8 +127,8 @@ class Compiled:
         x, v, a = s.x[p], s.v[p], s.a[p]
         o = st.opts
         status, where, iters = _advance(
-            steps, x, v, a, self.table, st.dt, self.mass, *self.pattern, self.k_data, self.c_data,
-            self.f0, self.load, self.friction, f.v_eps, self.varying, vg, vr, self.nb, xp, vp, ap,
+            steps, x, v, a, self.table, st.dt, self.mass, *self.bands, *self.border, self.f0, self.load,
+            self.friction, f.v_eps, self.varying, vg, vr, self.nb, xp, vp, ap,
             self.base, self.lu, self.lo, self.hi, self.smooth,
             o["newton_rtol"], o["newton_atol"], int(o["newton_max_iter"]))
         out = [np.empty_like(y) for y in (x, v, a)]
@@ -148,11 +148,21 @@ SATURATED = 20.0  # |v/v_eps| beyond which tanh is ±1 to double precision and i
 
 
 @numba.njit(inline="always")
-def _linear_residual(i, mass, ip, jj, kd, cd, f0, g, y, vs, ad):
-    """Row i of M·a* + K·x* + C·v* + f0 - g, with ad = a* at i."""
-    G = mass[i] * ad + f0[i] - g[i]
-    for q in range(ip[i], ip[i + 1]):
-        G += kd[q] * y[jj[q]] + cd[q] * vs[jj[q]]
+def _tanh(u):
+    """tanh to within 4e-16 relative, from expm1: about half the cost of the libm tanh numba calls."""
+    e = math.expm1(-2.0 * abs(u))
+    t = -e / (2.0 + e)
+    return t if u >= 0 else -t
+
+
+@numba.njit(inline="always")
+def _residual(i, mass, Kb, Cb, f0, g, bor, yp, wp, ad):
+    """Row i of M·a* + K·x* + C·v* + f0 - g, with ad = a* at i.  yp and wp hold x* and v* of
+    the free DOFs padded by lo zeros in front, so that the band needs no bounds; ``bor`` holds
+    the terms of the prescribed DOFs."""
+    G = mass[i] * ad + f0[i] - g[i] + bor[i]
+    for j in range(Kb.shape[1]):
+        G += Kb[i, j] * yp[i + j] + Cb[i, j] * wp[i + j]
     return G
 
 
@@ -175,8 +185,8 @@ def _refresh(lu, base, slope, lo, hi):
 
 
 @numba.njit(cache=True)
-def _advance(steps, x, v, a, tab, dt, mass, ip, jj, kd, cd, f0, load, fric, v_eps, vdofs, vg, vr,
-             nb, xp, vp, ap, base, lu0, lo, hi, smooth, rtol, atol, max_iter):
+def _advance(steps, x, v, a, tab, dt, mass, Kb, Cb, kp, ki, kx, cp, ci, cx, f0, load, fric, v_eps,
+             vdofs, vg, vr, nb, xp, vp, ap, base, lu0, lo, hi, smooth, rtol, atol, max_iter):
     """Advance (x, v, a), in the permuted order, in place.  Free DOFs are the first ``nb``.
     Returns (status, step, largest iteration count): status 0 ok, 1 no Newton
     convergence, 2 non-finite, 3 singular matrix.
@@ -191,8 +201,9 @@ def _advance(steps, x, v, a, tab, dt, mass, ip, jj, kd, cd, f0, load, fric, v_ep
     n = x.shape[0]
     tri = lo == 1 and hi == 1
     d = np.zeros(n)
-    y = np.empty(n)
-    vs = np.empty(n)
+    yp = np.zeros(nb + lo + hi)
+    wp = np.zeros(nb + lo + hi)
+    bor = np.zeros(nb)
     slope = np.zeros(nb)
     g = load.copy()
     r = fric.copy()
@@ -208,25 +219,32 @@ def _advance(steps, x, v, a, tab, dt, mass, ip, jj, kd, cd, f0, load, fric, v_ep
         for j in range(n - nb):
             i = nb + j
             d[i] = q_x * (xp[k, j] - x[i]) + q_v * v[i] + q_a * a[i] + q_ap * ap[k, j]
+            for q in range(kp[j], kp[j + 1]):
+                bor[ki[q]] += kx[q] * (x[i] + d[i])
+            for q in range(cp[j], cp[j + 1]):
+                bor[ci[q]] += cx[q] * (cv * d[i] + nu_v * v[i] + nu_a * a[i])
         if not smooth:
-            for i in range(n):
-                di = d[i] if i >= nb else 0.0
-                y[i] = x[i] + di
-                vs[i] = cv * di + nu_v * v[i] + nu_a * a[i]
             for i in range(nb):
-                b[i] = -_linear_residual(i, mass, ip, jj, kd, cd, f0, g, y, vs, al_v * v[i] + al_a * a[i])
-                if not tri:
-                    banded.forward_row(lu0, lo, b, i)
-                elif i > 0:
-                    banded.forward_row3(lu0, b, i)
-            total = 0.0
-            for i in range(nb - 1, -1, -1):
-                if not tri:
-                    banded.back_row(lu0, lo, hi, b, i)
-                elif i < nb - 1:
-                    banded.back_row3(lu0, b, i)
+                yp[lo + i] = x[i]
+                wp[lo + i] = nu_v * v[i] + nu_a * a[i]
+            # Tridiagonal sweeps carry the neighbour in a register, not through memory: the chain
+            # is then one multiply-add per row.  (Band entries outside the matrix are 0.)
+            carry = 0.0
+            for i in range(nb):
+                b[i] = -_residual(i, mass, Kb, Cb, f0, g, bor, yp, wp, al_v * v[i] + al_a * a[i])
+                if tri:
+                    carry = b[i] - lu0[i, 0] * carry
+                    b[i] = carry
                 else:
-                    b[i] *= lu0[i, 1]
+                    banded.forward_row(lu0, lo, b, i)
+            total = 0.0
+            carry = 0.0
+            for i in range(nb - 1, -1, -1):
+                if tri:
+                    carry = (b[i] - lu0[i, 2] * carry) * lu0[i, 1]
+                    b[i] = carry
+                else:
+                    banded.back_row(lu0, lo, hi, b, i)
                 _update(i, b[i], x, v, a, dt, A_d, A_v, A_a, beta, gamma)
                 total += a[i]
             worst = 1
@@ -236,19 +254,18 @@ def _advance(steps, x, v, a, tab, dt, mass, ip, jj, kd, cd, f0, load, fric, v_ep
             converged = False
             last = np.inf
             for it in range(1, max_iter + 1):
-                for i in range(n):
-                    y[i] = x[i] + d[i]
-                    vs[i] = cv * d[i] + nu_v * v[i] + nu_a * a[i]
+                for i in range(nb):
+                    yp[lo + i] = x[i] + d[i]
+                    wp[lo + i] = cv * d[i] + nu_v * v[i] + nu_a * a[i]
                 curved = False
                 for i in range(nb):
-                    G = _linear_residual(i, mass, ip, jj, kd, cd, f0, g, y, vs,
-                                         ca * d[i] + al_v * v[i] + al_a * a[i])
+                    G = _residual(i, mass, Kb, Cb, f0, g, bor, yp, wp, ca * d[i] + al_v * v[i] + al_a * a[i])
                     slope[i] = 0.0
                     if r[i] != 0.0:
-                        u = vs[i] / v_eps
+                        u = wp[lo + i] / v_eps
                         th = 1.0 if u > 0 else -1.0
                         if abs(u) < SATURATED:
-                            th = np.tanh(u)
+                            th = _tanh(u)
                             slope[i] = cv * r[i] / v_eps * (1.0 - th * th)
                             curved = True
                         G += r[i] * th
@@ -287,8 +304,8 @@ def _advance(steps, x, v, a, tab, dt, mass, ip, jj, kd, cd, f0, load, fric, v_ep
                     converged = True
                     for i in range(nb):
                         if r[i] != 0.0:
-                            u0 = vs[i] / v_eps
-                            u = (vs[i] + cv * b[i]) / v_eps
+                            u0 = wp[lo + i] / v_eps
+                            u = (wp[lo + i] + cv * b[i]) / v_eps
                             if abs(u) < SATURATED or (u > 0) != (u0 > 0):
                                 converged = False
                                 break
@@ -306,6 +323,10 @@ def _advance(steps, x, v, a, tab, dt, mass, ip, jj, kd, cd, f0, load, fric, v_ep
         for j in range(n - nb):
             i = nb + j
             x[i], v[i], a[i] = xp[k, j], vp[k, j], ap[k, j]
+            for q in range(kp[j], kp[j + 1]):
+                bor[ki[q]] = 0.0
+            for q in range(cp[j], cp[j + 1]):
+                bor[ci[q]] = 0.0
         if not np.isfinite(total):
             return 2, k, worst
     return 0, steps, worst
