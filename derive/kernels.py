@@ -7,11 +7,22 @@ import warnings
 from collections.abc import Callable
 from dataclasses import dataclass
 
-import sympy as sp
+from rheology import Law, energy_hash, source_hash
 
-from derive.codegen import KERNELS, SCALAR, arguments, kernel_expressions, module_name
-from derive.symbolic import element_equations
-from rheology import Law, energy_hash
+KERNELS = (
+    ("forces", "f = dU/d(delta, q) + dD/d(delta_dot, q_dot): (tension N, internal residuals...)."),
+    ("stiffness", "df/d(delta, q), row-major."),
+    ("damping", "df/d(delta_dot, q_dot), row-major."),
+    ("potential", "Stored energy of the element, J."),
+    ("power", "Power dissipated in the element, W."),
+)
+
+
+SCALAR = ("potential", "power")  # kernels returning one value; the rest return tuples
+
+
+def module_name(law: type[Law]) -> str:
+    return law.name.replace("-", "_")
 
 
 @dataclass(frozen=True)
@@ -33,6 +44,11 @@ class Kernels:
 
 def lambdified(law: type[Law]) -> Kernels:
     """Kernels straight from sympy: the reference the generated code is checked against."""
+    import sympy as sp
+
+    from derive.codegen import arguments, kernel_expressions
+    from derive.symbolic import element_equations
+
     eq = element_equations(law)
     args = arguments(law, eq)
     exprs = kernel_expressions(eq)
@@ -50,7 +66,9 @@ def load(law: type[Law]) -> Kernels:
         mod = importlib.import_module(f"derive.generated.{module_name(law)}")
     except ImportError:
         mod = None
-    if mod is not None and mod.ENERGY_HASH == energy_hash(law):
+    # The source digest answers without sympy; after an edit the energies decide.
+    if mod is not None and (getattr(mod, "SOURCE_HASH", None) == source_hash(law)
+                            or mod.ENERGY_HASH == energy_hash(law)):
         return Kernels(law, "generated", mod.LINEAR, *(getattr(mod, n) for n, _ in KERNELS))
     if mod is not None:
         warnings.warn(f"derive/generated/{module_name(law)}.py is stale; using lambdify "

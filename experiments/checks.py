@@ -45,18 +45,22 @@ def slip(ds: xr.Dataset, cfg: Config) -> None:
         T1, T2 = ds.tension.isel(element=(u["node"] - 1) % n), ds.tension.isel(element=u["node"])
         limit = np.nan if u["wrap_angle"] is None else \
             float(np.exp(u["friction"] * np.radians(u["wrap_angle"])))
-        ratio = xr.where(T2 > 0, T1 / T2.where(T2 > 0), np.inf)
+        # Either side may be the tight one: a braking drive has T2 > T1.  A side at or below zero
+        # tension holds nothing: margin 0.
+        low, high = np.minimum(T1, T2), np.maximum(T1, T2)
+        ratio = xr.where(low > 0, high / low.where(low > 0), np.inf)
         margins.append((limit / ratio).reset_coords(drop=True))
         limits.append(limit)
     ds["slip_margin"] = xr.concat(margins, "drive").transpose("time", "drive").assign_attrs(
-        units="1", long_name="Euler-Eytelwein limit e^(mu phi) / (T1/T2) at each drive; below 1 it slips")
+        units="1", long_name="Euler-Eytelwein limit e^(mu phi) / (T_tight/T_slack) at each drive; "
+                             "below 1 it slips")
     ds["slip_limit"] = xr.Variable(("drive",), np.array(limits), {
         "units": "1", "long_name": "Euler-Eytelwein limit e^(mu phi) of each drive pulley"})
     for k, margin in enumerate(margins):
         worst = int(margin.fillna(np.inf).argmin("time"))
         if float(margin[worst]) < 1:
-            warnings.warn(f"drive slip at drive {k} (s = {float(ds.drive_s[k]):.0f} m): T1/T2 exceeds "
-                          f"e^(mu phi) = {limits[k]:.3g} (margin {float(margin[worst]):.3g}) at "
+            warnings.warn(f"drive slip at drive {k} (s = {float(ds.drive_s[k]):.0f} m): T_tight/T_slack "
+                          f"exceeds e^(mu phi) = {limits[k]:.3g} (margin {float(margin[worst]):.3g}) at "
                           f"t = {float(ds.time[worst]):.3g} s", stacklevel=4)
 
 

@@ -16,7 +16,6 @@ import warnings
 
 import numpy as np
 import scipy.sparse as sps
-from scipy.optimize import brentq
 
 from experiments import profiles
 from experiments.config import Config
@@ -87,14 +86,27 @@ def reference(cfg: Config, demand: float = 0.0):
     return ramp
 
 
+def shares_and_limits(cfg: Config) -> tuple[np.ndarray, np.ndarray]:
+    return (np.array([u["share"] for u in cfg.drives]),
+            np.array([u["max_force"] or np.inf for u in cfg.drives]))
+
+
 def running_demand(cfg: Config, resistance: float) -> float:
-    """The total demand u that makes the drives deliver ``resistance`` together."""
-    shares = np.array([u["share"] for u in cfg.drives])
-    limits = np.array([u["max_force"] or np.inf for u in cfg.drives])
-    if resistance >= limits.sum():
+    """The total demand u that makes the drives deliver ``resistance`` together (negative on a
+    decline that drives the belt)."""
+    shares, limits = shares_and_limits(cfg)
+    if abs(resistance) >= limits.sum():
         raise BeltlabError(f"the drives' max_force (together {limits.sum():g} N) cannot hold the steady "
                            f"running resistance {resistance:g} N")
-    return brentq(lambda u: shared(u, shares, limits).sum() - resistance, 0.0, 2 * resistance / shares.min())
+    from scipy.optimize import brentq  # here: its import costs every run ~0.15 s
+
+    def gap(u):
+        return shared(u, shares, limits).sum() - resistance
+    # Saturation makes the sum approach its limit slowly: widen the bracket until it holds the root.
+    edge = np.sign(resistance) * 2 * abs(resistance) / shares.min()
+    while np.sign(gap(edge)) == np.sign(gap(0.0)) and gap(0.0) != 0:
+        edge *= 2
+    return brentq(gap, *sorted((0.0, edge)))
 
 
 def speed_controller(cfg: Config, nodes: np.ndarray, n: int, resistance: float):
@@ -102,8 +114,7 @@ def speed_controller(cfg: Config, nodes: np.ndarray, n: int, resistance: float):
     running resistance, needed to start a stop from running."""
     d = cfg.drive
     kp, ki = d["kp"], d["ki"]
-    shares = np.array([u["share"] for u in cfg.drives])
-    limits = np.array([u["max_force"] or np.inf for u in cfg.drives])
+    shares, limits = shares_and_limits(cfg)
     delays = np.array([u["delay"] for u in cfg.drives])
     if d["action"] == "start" and resistance >= limits.sum():
         warnings.warn(f"the drives' max_force (together {limits.sum():g} N) is below the running "

@@ -322,7 +322,6 @@ def to_dataset(conv: Conveyor, rec: Recorder) -> xr.Dataset:
         "lift": cfg.carry.lift,
         "secondary_resistance_C": cfg.conveyor["C"],
         "design_speed": cfg.drive["speed"],
-        "start_time": cfg.drive["start_time"],
         "start_profile": cfg.drive["profile"],
         "drive_mode": cfg.drive["mode"],
         "drive_action": cfg.drive["action"],
@@ -337,6 +336,8 @@ def to_dataset(conv: Conveyor, rec: Recorder) -> xr.Dataset:
         "law_holds_pretension": int(conv.ring.holds_pretension),
         **{f"integrator_{k}": v for k, v in cfg.integrator_options.items()},
     }
+    if cfg.drive["start_time"] is not None:  # none for a stop
+        attrs["start_time"] = cfg.drive["start_time"]
     for key in ("stop_time", "kp", "ki", "gear_ratio", "pulley_radius"):
         if cfg.drive[key] is not None:
             attrs[f"drive_{key}"] = cfg.drive[key]

@@ -65,7 +65,7 @@ def format_summary(ds: xr.Dataset, s: dict[str, float] | None = None) -> str:
         f"{min(STEADY_WINDOW, float(ds.time[-1]) / 2):g} s)",
         f"  peak / steady             {s['overshoot']:9.3f}",
         f"  99 % of design speed at   {s['time_to_99pct_speed']:9.1f} s (mean belt speed)"
-        if ds.attrs.get("drive_action") != "stop" else
+        if ds.attrs.get("drive_action") != "stop" and ds.attrs.get("drive_mode") != "coast" else
         f"  at rest (1 % of speed) at {float(ds.time.where(rest).min()):9.1f} s (mean belt speed)",
         f"  lowest tension anywhere   {s['min_tension'] / 1e3:9.2f} kN",
     ]

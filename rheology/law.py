@@ -8,12 +8,15 @@ A law is written per element of length ``l`` in terms of its elongation
 from __future__ import annotations
 
 import hashlib
+import inspect
 import math
 from dataclasses import dataclass
+from pathlib import Path
 from types import SimpleNamespace
-from typing import ClassVar
+from typing import TYPE_CHECKING, ClassVar
 
-import sympy as sp
+if TYPE_CHECKING:  # sympy is imported where energies are built: a run need not pay for it
+    import sympy as sp
 
 
 class ParameterError(ValueError):
@@ -87,6 +90,8 @@ class Law:
 
     @classmethod
     def symbols(cls) -> LawSymbols:
+        import sympy as sp
+
         s = LawSymbols(
             delta=sp.Symbol("delta", real=True),
             delta_dot=sp.Symbol("delta_dot", real=True),
@@ -101,6 +106,8 @@ class Law:
 
     @classmethod
     def symbolic_energies(cls) -> tuple[LawSymbols, sp.Expr, sp.Expr]:
+        import sympy as sp
+
         s = cls.symbols()
         U, D = cls.energies(s)
         return s, sp.sympify(U), sp.sympify(D)
@@ -108,9 +115,18 @@ class Law:
 
 def energy_hash(law: type[Law]) -> str:
     """A stable digest of what defines a law: names and energy expressions."""
+    import sympy as sp
+
     s, U, D = law.symbolic_energies()
     text = "|".join(
         [law.name, ",".join(p.name for p in law.parameters), ",".join(law.internal),
          sp.srepr(U), sp.srepr(D)]
     )
     return hashlib.sha256(text.encode()).hexdigest()[:16]
+
+
+def source_hash(law: type[Law]) -> str:
+    """A digest of the source files a law is written in (its module and this one), without
+    sympy: while it is unchanged, so are the energies and their ``energy_hash``."""
+    files = sorted({Path(inspect.getsourcefile(law)), Path(__file__)})
+    return hashlib.sha256(b"".join(f.read_bytes() for f in files)).hexdigest()[:16]

@@ -13,8 +13,10 @@ def test_slip_is_flagged_on_a_case_built_to_slip():
                                            "inertia = 2000.0\nwrap_angle = 60.0\nfriction = 0.2")
     with pytest.warns(UserWarning, match="drive slip"):
         ds = run.simulate(config.loads(text), progress=False)
-    T1, T2 = ds.tension.isel(element=-1), ds.tension.isel(element=0)
-    np.testing.assert_allclose(ds.slip_margin.isel(drive=0), np.exp(0.2 * np.pi / 3) / (T1 / T2), rtol=1e-12)
+    T1, T2 = ds.tension.isel(element=-1).values, ds.tension.isel(element=0).values
+    tight_over_slack = np.maximum(T1, T2) / np.minimum(T1, T2)  # either side may be the tight one
+    np.testing.assert_allclose(ds.slip_margin.isel(drive=0), np.exp(0.2 * np.pi / 3) / tight_over_slack,
+                               rtol=1e-12)
     assert float(ds.slip_margin.min()) < 1
 
 

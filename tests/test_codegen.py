@@ -31,8 +31,24 @@ def test_check_fails_after_an_edit(tmp_path, monkeypatch, capsys):
 
 
 def test_stale_module_falls_back_to_lambdify(monkeypatch):
+    """An edited law source (new source digest) with new energies: the generated module is stale."""
     law = LAWS["voigt"]
+    monkeypatch.setattr(kernels, "source_hash", lambda law: "edited")
     monkeypatch.setattr(kernels, "energy_hash", lambda law: "not-the-hash")
     with pytest.warns(UserWarning, match="stale"):
         k = kernels.load(law)
     assert k.source == "lambdify"
+
+
+def test_edited_source_with_the_same_energies_is_current(monkeypatch):
+    monkeypatch.setattr(kernels, "source_hash", lambda law: "edited")
+    assert kernels.load(LAWS["voigt"]).source == "generated"
+
+
+def test_current_generated_kernels_load_without_sympy():
+    import subprocess
+    import sys
+
+    code = ("import sys; from derive.kernels import load; from rheology import Voigt; "
+            "assert load(Voigt).source == 'generated'; assert 'sympy' not in sys.modules")
+    subprocess.run([sys.executable, "-c", code], check=True)

@@ -60,23 +60,29 @@ def test_controlled_start_follows_the_rigid_pi_response(max_force):
 
 
 def test_two_drives_split_the_effective_tension_by_share():
+    """A head drive and a tail drive (s = L), shares 2:1.  Each pulley's force is read off the
+    tension field, from its node's balance F_k = T_in - T_out + R_k, and must be its share of
+    the DIN 22101 effective tension."""
     L, n = 500.0, 20
-    l = 2 * L / n
     slip = "wrap_angle = 200.0\nfriction = 0.35"
     cfg = controlled(f"kp = 2.0e5\nki = 5.0e4\nshare = 0.6666666666666666\n{slip}",
-                     f"\n[[drive]]\nposition = {2 * L - l}\ninertia = 1000.0\nshare = 0.3333333333333333\n"
+                     f"\n[[drive]]\nposition = {L}\ninertia = 1000.0\nshare = 0.3333333333333333\n"
                      f"{slip}\n", t_end=40.0, eta=2.0e7)
     ds = run.simulate(cfg, progress=False)
-    assert list(ds.drive_node.values) == [0, n - 1]
-    F = ds.drive_force.isel(time=slice(-20, None)).mean("time").values
+    head, tail = list(ds.drive_node.values)
+    assert (head, tail) == (0, n // 2)
+    T = ds.tension.isel(time=slice(-20, None)).mean("time").values
+    R = ds.node_resistance.values
     FU = 0.025 * 9.81 * L * ((40 + 20 + 60) + (40 + 10))  # DIN 22101 with C = 1, level
-    assert F[0] / F.sum() == pytest.approx(2 / 3, rel=0.01)
+    for node, share in ((head, 2 / 3), (tail, 1 / 3)):
+        assert T[node - 1] - T[node] + R[node] == pytest.approx(share * FU, rel=0.01)
+    F = ds.drive_force.isel(time=slice(-20, None)).mean("time").values
     assert F.sum() == pytest.approx(FU, rel=0.01)
-    # per-drive slip: each pulley's own tensions, the second drive's T2 is the first one's T1
+    # per-drive slip: each pulley's own tensions, the tight side entering it
     T = ds.tension.isel(time=-1)
     limit = np.exp(0.35 * np.radians(200.0))
     np.testing.assert_allclose(ds.slip_margin.isel(time=-1),
-                               [limit / (T[n - 1] / T[0]), limit / (T[n - 2] / T[n - 1])], rtol=1e-12)
+                               [limit / (T[n - 1] / T[0]), limit / (T[tail - 1] / T[tail])], rtol=1e-12)
 
 
 def test_torque_curve_steady_speed_is_where_the_belt_force_meets_the_resistance():
@@ -120,6 +126,15 @@ def test_controlled_stop_ramps_down_in_the_stop_time_and_holds():
     assert "sag_margin" not in ds or float(ds.sag_margin.min()) > 0
     assert float(ds.takeup_force.min()) > 0 and int(ds.slack.max()) == 0
     assert int(ds.takeup_overtravel.max()) == 0
+
+
+def test_a_controlled_stop_is_written_by_the_cli(tmp_path, capsys):
+    from experiments.cli import main
+
+    path = tmp_path / "stop.toml"
+    path.write_text(controlled_stop(12.0, 14.0).text)
+    assert main(["run", str(path), "--out", str(tmp_path / "stop.nc")]) == 0
+    assert "at rest (1 % of speed) at" in capsys.readouterr().out
 
 
 def test_too_fast_controlled_stop_is_flagged_by_the_checks():
