@@ -275,6 +275,9 @@ def _carry(raw: dict, source: str, L: float) -> Strand:
     for k, table_ in enumerate(d.get("load_section") or []):
         key = f"carry.load_section[{k}]"
         sec = _table(table_, LOAD_SECTION, key, source)
+        if sec["start"] >= L:
+            raise ConfigError(source, f"{key}.start", sec["start"],
+                              f"must be < length = {L:g} m (m along the carry strand from the tail)")
         if not sec["start"] < sec["end"] <= L:
             raise ConfigError(source, f"{key}.end", sec["end"],
                               f"must be > start = {sec['start']:g} m and <= length = {L:g} m "

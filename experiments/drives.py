@@ -140,5 +140,9 @@ def make(cfg: Config, nodes: np.ndarray, n: int, resistance: float):
     if cfg.drive["mode"] == "controlled":
         return speed_controller(cfg, nodes, n, resistance)
     if cfg.drive["mode"] == "torque" and cfg.drive["torque_curve"] is not None:
+        standstill = belt_force_curve(cfg.drive)(0.0)[0]
+        if standstill <= resistance:
+            warnings.warn(f"the motor's belt force at standstill ({standstill:g} N) does not exceed the "
+                          f"running resistance {resistance:g} N: the belt may not start", stacklevel=3)
         return motor(cfg.drive, n)
     return None

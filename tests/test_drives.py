@@ -168,3 +168,11 @@ def test_two_drive_example_runs():
     ds = run.simulate(cfg, progress=False)
     assert ds.drive_force.dims == ("time", "drive") and ds.slip_margin.sizes["drive"] == 2
     assert "steady drive forces" in summary.format_summary(ds)
+
+
+def test_a_motor_too_weak_to_start_is_warned_about():
+    text = small_config(**SHORT).replace("start_time = 10.0\n", "").replace(
+        'profile = "harrison"', 'mode = "torque"\ntorque_curve = [[0, 1.0], [1500, 0.0]]\ngear_ratio = 20.0\n'
+        'pulley_radius = 0.5')
+    with pytest.warns(UserWarning, match="may not start"):
+        build(config.loads(text))
