@@ -59,6 +59,7 @@ class Stream:
         self.vars = {}
         for name, (dim, units, long_name) in FIELDS.items():
             var = self.nc.createVariable(name, "f8", ("time", dim), chunksizes=(1, n), **COMPRESSION)
+            var.set_var_chunk_cache(size=2 * 8 * n)  # a sample fills a chunk once: no need to cache more
             var.units, var.long_name = units, long_name
             self.vars[name] = var
 

@@ -14,22 +14,22 @@ def summary_dataset(ds: xr.Dataset) -> xr.Dataset:
     place; steady_tension is the tight side's mean over the last STEADY_WINDOW s.
     """
     T = ds.tension
-    stacked = T.stack(point=("time", "element"))
-    at = stacked.argmax("point")
-    peak = stacked.isel(point=at)
+    at = T.argmax(dim=("time", "element"))  # per leading index; no stacked copy of the field
+    peak = T.isel(at)
     t = ds.time.values
     window = min(STEADY_WINDOW, (t[-1] - t[0]) / 2)
     tight = T.isel(element=int(ds.attrs["tight_element"]))
     steady = tight.where(ds.time >= t[-1] - window).mean("time")
     speed = ds.velocity.mean("node") >= 0.99 * ds.attrs["design_speed"]
     reached = ds.time.where(speed).min("time")
+
     def like_peak(values):
         return xr.DataArray(values, coords={k: v for k, v in peak.coords.items() if k in peak.dims},
                             dims=peak.dims)
 
     peak = peak.drop_vars([c for c in peak.coords if c not in peak.dims and c not in ("time", "element")])
     out = {
-        "peak_tension": (peak.drop_vars(["point", "time", "element"], errors="ignore"), "N",
+        "peak_tension": (peak.drop_vars(["time", "element"], errors="ignore"), "N",
                          "largest tension anywhere during the run"),
         "peak_tension_time": (like_peak(peak["time"].values), "s",
                               "time of the largest tension"),

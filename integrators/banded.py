@@ -41,31 +41,41 @@ def factorise(ab, lo, hi):
     """LU in place: the unit lower factor below the diagonal, the upper above it, and the
     inverse pivots on it (a multiply is cheaper than a divide in the sweeps).
     Returns -1, or the row of a zero pivot."""
+    return factorise_shifted(ab, ab, np.zeros(ab.shape[0]), lo, hi)
+
+
+@numba.njit(cache=True)
+def factorise_shifted(lu, ab, shift, lo, hi):
+    """``factorise`` of ab + diag(shift), into lu (which may be ab itself)."""
     n = ab.shape[0]
-    if lo == 1 and hi == 1:  # tridiagonal: the previous row's factors carried in registers
+    if lo == 1 and hi == 1:  # tridiagonal in one pass, the previous row's factors in registers
         inv, upper = 0.0, 0.0
         for k in range(n):
             f = ab[k, 0] * inv  # ab[0, 0] is outside the matrix: 0
-            ab[k, 0] = f
-            piv = ab[k, 1] - f * upper
+            piv = ab[k, 1] + shift[k] - f * upper
+            upper = ab[k, 2]
+            lu[k, 0], lu[k, 2] = f, upper
             if piv == 0.0:
                 return k
             inv = 1.0 / piv
-            ab[k, 1] = inv
-            upper = ab[k, 2]
+            lu[k, 1] = inv
         return -1
+    for i in range(n):
+        for j in range(ab.shape[1]):
+            lu[i, j] = ab[i, j]
+        lu[i, lo] += shift[i]
     for k in range(n):
-        piv = ab[k, lo]
+        piv = lu[k, lo]
         if piv == 0.0:
             return k
         inv = 1.0 / piv
-        ab[k, lo] = inv
+        lu[k, lo] = inv
         for i in range(k + 1, min(n, k + lo + 1)):
-            f = ab[i, lo + k - i] * inv
-            ab[i, lo + k - i] = f
+            f = lu[i, lo + k - i] * inv
+            lu[i, lo + k - i] = f
             if f != 0.0:
                 for j in range(k + 1, min(n, k + hi + 1)):
-                    ab[i, lo + j - i] -= f * ab[k, lo + j - k]
+                    lu[i, lo + j - i] -= f * lu[k, lo + j - k]
     return -1
 
 

@@ -174,16 +174,6 @@ def _update(i, d, x, v, a, dt, A_d, A_v, A_a, beta, gamma):
     a[i] = a1
 
 
-@numba.njit(inline="always")
-def _refresh(lu, base, slope, lo, hi):
-    """Factorise base + diag(slope) into lu."""
-    for i in range(lu.shape[0]):
-        for j in range(lu.shape[1]):
-            lu[i, j] = base[i, j]
-        lu[i, lo] += slope[i]
-    return banded.factorise(lu, lo, hi)
-
-
 @numba.njit(cache=True)
 def _advance(steps, x, v, a, tab, dt, mass, Kb, Cb, kp, ki, kx, cp, ci, cx, f0, load, fric, v_eps,
              vdofs, vg, vr, nb, xp, vp, ap, base, lu0, lo, hi, smooth, rtol, atol, max_iter):
@@ -211,6 +201,8 @@ def _advance(steps, x, v, a, tab, dt, mass, Kb, Cb, kp, ki, kx, cp, ci, cx, f0, 
     lu = lu0.copy()
     rhs = np.empty(nb)
     kept, fresh = False, False  # lu holds factors of some earlier tangent; factorised just now
+    sgn = np.zeros(nb)  # tanh(v*/v_eps) of the friction DOFs, when all are saturated
+    saturated = False  # the last step's friction was all saturated
     worst = 0
     for k in range(steps):
         for j in range(vdofs.shape[0]):
@@ -223,15 +215,20 @@ def _advance(steps, x, v, a, tab, dt, mass, Kb, Cb, kp, ki, kx, cp, ci, cx, f0, 
                 bor[ki[q]] += kx[q] * (x[i] + d[i])
             for q in range(cp[j], cp[j + 1]):
                 bor[ci[q]] += cx[q] * (cv * d[i] + nu_v * v[i] + nu_a * a[i])
-        if not smooth:
+        direct = not smooth or saturated
+        if direct:
+            # One solve from d = 0 is exact without friction, and with friction that stays
+            # saturated (a constant ±r): the residual is fused with the forward sweep, the back
+            # sweep with the update (or, with friction, with the check that it stayed saturated).
+            # Tridiagonal sweeps carry the neighbour in a register, not through memory: the chain
+            # is then one multiply-add per row.  (Band entries outside the matrix are 0.)
             for i in range(nb):
                 yp[lo + i] = x[i]
                 wp[lo + i] = nu_v * v[i] + nu_a * a[i]
-            # Tridiagonal sweeps carry the neighbour in a register, not through memory: the chain
-            # is then one multiply-add per row.  (Band entries outside the matrix are 0.)
             carry = 0.0
             for i in range(nb):
-                b[i] = -_residual(i, mass, Kb, Cb, f0, g, bor, yp, wp, al_v * v[i] + al_a * a[i])
+                b[i] = -_residual(i, mass, Kb, Cb, f0, g, bor, yp, wp, al_v * v[i] + al_a * a[i]) \
+                    - r[i] * sgn[i]
                 if tri:
                     carry = b[i] - lu0[i, 0] * carry
                     b[i] = carry
@@ -245,10 +242,18 @@ def _advance(steps, x, v, a, tab, dt, mass, Kb, Cb, kp, ki, kx, cp, ci, cx, f0, 
                     b[i] = carry
                 else:
                     banded.back_row(lu0, lo, hi, b, i)
-                _update(i, b[i], x, v, a, dt, A_d, A_v, A_a, beta, gamma)
-                total += a[i]
-            worst = 1
-        else:
+                if not smooth:
+                    _update(i, b[i], x, v, a, dt, A_d, A_v, A_a, beta, gamma)
+                    total += a[i]
+                elif r[i] != 0.0 and saturated:
+                    u = (cv * b[i] + wp[lo + i]) / v_eps
+                    saturated = abs(u) >= SATURATED and (u > 0) == (sgn[i] > 0)
+            if smooth and saturated:
+                for i in range(nb):
+                    _update(i, b[i], x, v, a, dt, A_d, A_v, A_a, beta, gamma)
+                    total += a[i]
+            worst = max(worst, 1)
+        if smooth and not saturated:  # Newton
             for i in range(nb):
                 d[i] = p_v * v[i] + p_a * a[i]
             converged = False
@@ -273,18 +278,20 @@ def _advance(steps, x, v, a, tab, dt, mass, Kb, Cb, kp, ki, kx, cp, ci, cx, f0, 
                 if curved:
                     # Modified Newton, as the reference: the factors are kept across iterations
                     # and steps, and refreshed from the current tangent when contraction is slow.
-                    for i in range(nb):
-                        rhs[i] = b[i]
                     if not kept:
-                        if _refresh(lu, base, slope, lo, hi) >= 0:
+                        if banded.factorise_shifted(lu, base, slope, lo, hi) >= 0:
                             return 3, k, worst
                         kept, fresh = True, True
+                    if not fresh:  # kept for a re-solve with refreshed factors
+                        for i in range(nb):
+                            rhs[i] = b[i]
                     banded.solve(lu, lo, hi, b)
                     size = 0.0
-                    for i in range(nb):
-                        size = max(size, abs(b[i]))
+                    if not fresh:
+                        for i in range(nb):
+                            size = max(size, abs(b[i]))
                     if size > REFRESH * last and not fresh:
-                        if _refresh(lu, base, slope, lo, hi) >= 0:
+                        if banded.factorise_shifted(lu, base, slope, lo, hi) >= 0:
                             return 3, k, worst
                         for i in range(nb):
                             b[i] = rhs[i]
@@ -316,8 +323,11 @@ def _advance(steps, x, v, a, tab, dt, mass, Kb, Cb, kp, ki, kx, cp, ci, cx, f0, 
                 last = size
             if not converged:
                 return 1, k, worst
+            saturated = not curved  # then try the direct solve next step, with these signs
             total = 0.0
             for i in range(nb):
+                if saturated and r[i] != 0.0:
+                    sgn[i] = 1.0 if cv * b[i] + wp[lo + i] > 0 else -1.0
                 _update(i, d[i], x, v, a, dt, A_d, A_v, A_a, beta, gamma)
                 total += a[i]
         for j in range(n - nb):
