@@ -117,7 +117,10 @@ def test_controlled_stop_ramps_down_in_the_stop_time_and_holds():
     conv = build(cfg)
     v = ds.velocity.mean("node")
     assert float(ds.velocity.isel(time=0).min()) == V  # from steady running
-    assert float(ds.drive_force.isel(time=0, drive=0)) == pytest.approx(conv.node_resistance.sum(), rel=1e-6)
+    # steady running at t = 0: the drive node's tension jump pays the whole running resistance
+    T0, R = ds.tension.isel(time=0).values, conv.node_resistance
+    assert T0[-1] - T0[0] + R[0] == pytest.approx(R.sum(), rel=1e-6)
+    assert float(np.abs(ds.acceleration.isel(time=0)).max()) < 1e-6
     assert float(v.sel(time=6.0)) == pytest.approx(V / 2, abs=0.03 * V)  # on the linear ramp
     stopped = float(ds.time[np.argmax(v.values <= 0.01 * V)])
     assert stopped == pytest.approx(12.0, abs=1.0)
