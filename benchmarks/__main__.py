@@ -182,8 +182,8 @@ def scaling_plot(rows, path):
             rate_ = np.array([r.get(key, np.nan) for r in rows], dtype=float)
             ok = np.isfinite(rate_)
             ax.loglog(n[ok], n[ok] / rate_[ok], ls=ls, marker="o", ms=3, color="0.2", label=label)
-        per = n[0] / rows[0]["wilson_linear"]
-        ax.loglog(n, per * n / n[0], color="0.8", lw=2, zorder=0, label="O(n)")
+        per = n[-1] / rows[-1]["wilson_linear"]  # anchored at the largest n, where overheads are spent
+        ax.loglog(n, per * n / n[-1], color="0.8", lw=2, zorder=0, label="O(n)")
         ax.set_xlabel("Elements n")
         ax.set_ylabel("Time per step (s)")
         ax.legend(frameon=False, fontsize=6)
