@@ -12,9 +12,10 @@ Ratios are measured in the same run against
   2. scipy solve_ivp BDF with a finite-difference Jacobian (what a user would write without
      this toolkit), on the same ring with resistance;
   3. the toolkit's own Python reference steps.
-Then: BDF with the analytic sparse Jacobian against Wilson-θ at equal accuracy (0.1 % on the
-tight-side peak), the long overland case (wall time and peak memory of `beltlab run`), and a
-profile of what dominates a compiled step.  Quote the ratios: absolute times vary.
+Then: the start-up time of `beltlab run` (numba's cache warm), BDF with the analytic sparse
+Jacobian against Wilson-θ at equal accuracy (0.1 % on the tight-side peak), the long overland
+case (wall time and peak memory of `beltlab run`), and a profile of what dominates a compiled
+step.  Quote the ratios: absolute times vary.
 """
 
 from __future__ import annotations
@@ -145,6 +146,22 @@ def overland(t_end: float) -> dict:
             "dof_steps_per_s": 30000 * t_end / 1e-3 / wall}
 
 
+def startup(repeat: int = 3) -> float:
+    """Wall time of a whole `beltlab run` of the default for one output interval (imports, config,
+    compiled code loaded from numba's cache, the run, the netCDF file): the best of ``repeat``,
+    after one run that fills the cache."""
+    with tempfile.TemporaryDirectory() as tmp:
+        cmd = [sys.executable, "-m", "experiments.cli", "run", "--t-end", "0.1", "--force",
+               "--out", str(Path(tmp) / "s.nc")]
+        subprocess.run(cmd, capture_output=True, check=True)
+        walls = []
+        for _ in range(repeat):
+            t0 = time.perf_counter()
+            subprocess.run(cmd, capture_output=True, check=True)
+            walls.append(time.perf_counter() - t0)
+    return min(walls)
+
+
 def profile(n=30000, steps=300) -> dict:
     """ns per DOF of the parts of a compiled step (numba code is opaque to py-spy, so the parts
     are timed alone): the whole linear and tanh steps, the banded solve, a banded
@@ -231,6 +248,8 @@ def main(argv=None):
     print(f"targets (n >= 1000, slowest method): linear {lin:.3g} of 1e8 ({lin / 1e8:.2f}), "
           f"tanh {non:.3g} of 2e7 ({non / 2e7:.2f})")
     results = {"machine": platform.platform(), "rows": rows}
+    results["startup_s"] = start = startup()
+    print(f"start-up of `beltlab run` with numba's cache warm: {start:.2f} s (target < 2 s)")
     if not args.quick:
         results["bdf_vs_fixed"] = cmp = bdf_vs_fixed()
         if {"wilson", "bdf"} <= cmp.keys():
