@@ -20,9 +20,19 @@ def stamp(ds: xr.Dataset) -> None:
 
 
 def to_file(ds: xr.Dataset, path: str | Path, mode: str = "w") -> None:
-    """Write (or with mode "a", add) variables, floats compressed."""
+    """Write (or with mode "a", add) variables, floats compressed.
+
+    Through the netCDF4 store with a plain lock: ``to_netcdf`` would ask dask for its scheduler
+    to choose a lock, and importing dask.distributed costs every run a quarter of a second.
+    """
+    import threading
+
     encoding = {name: COMPRESSION for name in ds.data_vars if ds[name].dtype.kind == "f"}
-    ds.to_netcdf(path, mode=mode, engine="netcdf4", format="NETCDF4", encoding=encoding)
+    store = xr.backends.NetCDF4DataStore.open(str(path), mode=mode, format="NETCDF4", lock=threading.Lock())
+    try:
+        ds.dump_to_store(store, encoding=encoding)
+    finally:
+        store.close()
 
 
 def write_netcdf(ds: xr.Dataset, path: str | Path) -> Path:
