@@ -8,6 +8,7 @@ from __future__ import annotations
 import difflib
 import math
 import tomllib
+import warnings
 from dataclasses import dataclass, replace
 from importlib import resources
 from pathlib import Path
@@ -389,6 +390,9 @@ def _units(source, units_, names, drive, L, n) -> tuple:
             raise ConfigError(source, f"{name}.position", pos,
                               f"must be a loop coordinate in [0, {2 * L:g}) m")
         node = round(pos / l) % n
+        if abs(pos - round(pos / l) * l) > l / 4:
+            warnings.warn(f"{source}: {name}.position = {pos:g} m is placed on node {node} at "
+                          f"s = {node * l:g} m (elements of {l:g} m)", stacklevel=4)
         if node in taken:
             raise ConfigError(source, f"{name}.position", pos, f"snaps to node {node} (s = {node * l:g} m), "
                               f"the node of {taken[node]}; drives need distinct nodes (l = {l:g} m)")

@@ -179,3 +179,9 @@ def test_a_motor_too_weak_to_start_is_warned_about():
         'pulley_radius = 0.5')
     with pytest.warns(UserWarning, match="may not start"):
         build(config.loads(text))
+
+
+def test_a_drive_off_the_nodes_is_placed_with_a_warning():
+    with pytest.warns(UserWarning, match=r"drive\[1\].position = 965 m is placed on node 19"):
+        cfg = controlled("kp = 2.0e5\nki = 5.0e4", "\n[[drive]]\nposition = 965.0\n")
+    assert cfg.drives[1]["node"] == 19
