@@ -30,12 +30,14 @@ import time
 from importlib import resources
 from pathlib import Path
 
+import numba
 import numpy as np
 import scipy.linalg as sla
 from scipy.integrate import solve_ivp
 
 import integrators
 from derive.assembly import NodalFriction, Ring
+from integrators.compiled import _tanh
 from rheology import Voigt, VoigtSag
 
 METHODS = ("wilson", "newmark", "hht", "generalized-alpha")
@@ -80,13 +82,30 @@ def table1_dense(n, steps, dt=1e-3, theta=1.4):
         xp = np.array([tt**2 / 20])
         rhs = M @ (a0 * x + a2 * v + 2 * a) + C @ (a1 * x + 2 * v + a3 * a)
         rhs = rhs[f] - (K + a1 * C + a0 * M)[np.ix_(f, [0])] @ xp
-        sla.ldl(Kh)  # Table 1 step 1.5, redone every step as a naive dense program does
+        # Table 1: LDLᵀ of the effective matrix (redone every step, as a naive dense program
+        # does), then the two triangular solves with its factors
+        lu, d, perm = sla.ldl(Kh)
+        L = lu[perm]
+        y = sla.solve_triangular(L, rhs[perm], lower=True, unit_diagonal=True)
+        w = sla.solve_triangular(L.T, y / np.diag(d), lower=False, unit_diagonal=True)
         xt = np.empty(n)
         xt[0] = xp[0]
-        xt[f] = sla.solve(Kh, rhs, assume_a="sym")
+        xt[f[perm]] = w
         an = a4 * (xt - x) + a5 * v + a6 * a
         x, v, a = x + dt * v + a8 * (an + 2 * a), v + a7 * (an + a), an
-    return n * steps / (time.perf_counter() - t0)
+    return n * steps / (time.perf_counter() - t0), x
+
+
+def table1_agrees(n=60, steps=40, dt=1e-3) -> bool:
+    """The dense program computes what the toolkit's Wilson-θ does (same ring, same steps), up to
+    how the prescribed drive enters the stage (Table 1: its displacement at t + θΔt; the toolkit:
+    its acceleration extrapolated, as Wilson-θ treats loads), a 1e-4 difference here."""
+    r = ring(n, "linear")
+    st = integrators.create("wilson", r, dt)
+    s = st.init(0.0, np.zeros(n), np.zeros(n))
+    s = integrators.integrate(st, s, steps, steps, lambda k, s: None, False)
+    x = table1_dense(n, steps, dt)[1]
+    return bool(np.max(np.abs(x - s.x)) <= 1e-3 * np.max(np.abs(s.x)))
 
 
 def scipy_fd(n, t_end=0.1):
@@ -104,7 +123,7 @@ def scipy_fd(n, t_end=0.1):
     return n * (t_end / 1e-3) / (time.perf_counter() - t0)
 
 
-def bdf_vs_fixed(t_end=25.0, elements=200):
+def bdf_vs_fixed(t_end=25.0, elements=1000):
     """Wall time of bdf and wilson on the DT1307 default, each at the coarsest setting whose
     tight-side peak is within 0.1 % of a fine Wilson-θ reference (dt = 1 ms)."""
     from experiments import config, run
@@ -146,7 +165,7 @@ def overland(t_end: float) -> dict:
             "dof_steps_per_s": 30000 * t_end / 1e-3 / wall}
 
 
-def startup(repeat: int = 3) -> float:
+def startup(repeat: int = 5) -> float:
     """Wall time of a whole `beltlab run` of the default for one output interval (imports, config,
     compiled code loaded from numba's cache, the run, the netCDF file): the best of ``repeat``,
     after one run that fills the cache."""
@@ -162,6 +181,12 @@ def startup(repeat: int = 3) -> float:
     return min(walls)
 
 
+@numba.njit(cache=True)
+def tanh_all(u, out):
+    for i in range(u.shape[0]):
+        out[i] = _tanh(u[i])
+
+
 def profile(n=30000, steps=300) -> dict:
     """ns per DOF of the parts of a compiled step (numba code is opaque to py-spy, so the parts
     are timed alone): the whole linear and tanh steps, the banded solve, a banded
@@ -175,9 +200,11 @@ def profile(n=30000, steps=300) -> dict:
     banded.factorise(lu, 1, 1)
     b = np.ones(n)
     banded.solve(lu, 1, 1, b)
+    u = np.linspace(-20, 20, n)
+    tanh_all(u, b)
     for name, f in (("banded solve", lambda: banded.solve(lu, 1, 1, b)),
                     ("banded factorisation", lambda: banded.factorise(ab.copy(), 1, 1)),
-                    ("tanh (numpy)", lambda: np.tanh(b))):
+                    ("tanh (the loop's, from expm1)", lambda: tanh_all(u, b))):
         t0 = time.perf_counter()
         for _ in range(50):
             f()
@@ -219,6 +246,8 @@ def main(argv=None):
     budget = 1e6 if args.quick else 1e7  # DOF-steps per measurement
     print(f"machine: {platform.machine()} {platform.processor()}, python {platform.python_version()}, "
           "one core")
+    if not table1_agrees():
+        raise SystemExit("the dense Table-1 program does not reproduce the toolkit's Wilson-θ steps")
     rows = []
     head = " ".join(f"{m + ' ' + c:>18}" for m in METHODS for c in ("lin", "tanh"))
     print(f"{'n':>6} {head} {'sag (ref)':>10} {'ref lin':>9} {'dense T1':>9} {'BDF-FD':>8}"
@@ -233,7 +262,7 @@ def main(argv=None):
         row["sag_reference"] = rate(n, "sag", "wilson", True, small)  # no compiled form: reference
         row["reference_linear"] = rate(n, "linear", "wilson", False, small)
         row["reference_tanh"] = rate(n, "tanh", "wilson", False, small)
-        row["table1_dense"] = table1_dense(n, max(5, min(steps, 2000000 // n**2))) if n <= 2000 else np.nan
+        row["table1_dense"] = table1_dense(n, max(5, min(steps, 2000000 // n**2)))[0] if n <= 2000 else np.nan
         row["bdf_fd"] = scipy_fd(n, 0.05 if n <= 100 else 0.01) if n <= 1000 else np.nan
         row["ratio_dense"] = row["wilson_linear"] / row["table1_dense"]
         row["ratio_bdf_fd"] = row["wilson_tanh"] / row["bdf_fd"]

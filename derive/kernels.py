@@ -2,12 +2,16 @@
 
 from __future__ import annotations
 
+import hashlib
 import importlib
+import inspect
 import warnings
 from collections.abc import Callable
 from dataclasses import dataclass
+from pathlib import Path
 
-from rheology import Law, energy_hash, source_hash
+from rheology import Law, energy_hash
+from rheology import law as _law_module
 
 KERNELS = (
     ("forces", "f = dU/d(delta, q) + dD/d(delta_dot, q_dot): (tension N, internal residuals...)."),
@@ -23,6 +27,19 @@ SCALAR = ("potential", "power")  # kernels returning one value; the rest return 
 
 def module_name(law: type[Law]) -> str:
     return law.name.replace("-", "_")
+
+
+def source_hash(law: type[Law]) -> str | None:
+    """A digest, without sympy, of the sources a generated module follows from: the law's
+    module, the law base, the derivation and the printer.  While it matches the module's, the
+    module is current.  None when a source cannot be read (then the energies decide)."""
+    here = Path(__file__).resolve().parent
+    try:
+        files = sorted({Path(inspect.getsourcefile(law)).resolve(), Path(_law_module.__file__).resolve(),
+                        here / "symbolic.py", here / "codegen.py"})
+        return hashlib.sha256(b"".join(f.read_bytes() for f in files)).hexdigest()[:16]
+    except (TypeError, OSError):
+        return None
 
 
 @dataclass(frozen=True)
@@ -67,8 +84,8 @@ def load(law: type[Law]) -> Kernels:
     except ImportError:
         mod = None
     # The source digest answers without sympy; after an edit the energies decide.
-    if mod is not None and (getattr(mod, "SOURCE_HASH", None) == source_hash(law)
-                            or mod.ENERGY_HASH == energy_hash(law)):
+    if mod is not None and ((digest := source_hash(law)) is not None and getattr(mod, "SOURCE_HASH", None)
+                            == digest or mod.ENERGY_HASH == energy_hash(law)):
         return Kernels(law, "generated", mod.LINEAR, *(getattr(mod, n) for n, _ in KERNELS))
     if mod is not None:
         warnings.warn(f"derive/generated/{module_name(law)}.py is stale; using lambdify "

@@ -69,7 +69,11 @@ def cmd_run(args) -> int:
     if args.stream and (ckpt is not None or args.keep_partial):
         raise ConfigError("command line", "--stream", "", "not with --checkpoint-every, --resume or "
                           "--keep-partial: a streamed run keeps nothing but the finished file")
-    big = run.field_bytes(cfg) > run.STREAM_ABOVE and ckpt is None and not args.keep_partial
+    big = run.field_bytes(cfg) > run.STREAM_ABOVE
+    if big and (ckpt is not None or args.keep_partial):
+        warnings.warn(f"{run.field_bytes(cfg) / 2**30:.1f} GiB of node and element fields are held in "
+                      "memory: a checkpointed or --keep-partial run does not stream", stacklevel=2)
+        big = False
     if args.stream or big:
         print(f"streaming to {out} ({run.field_bytes(cfg) / 2**30:.1f} GiB of node and element fields)")
         ds = run.simulate(cfg, progress=None, stream_to=out)
@@ -80,6 +84,7 @@ def cmd_run(args) -> int:
     if ckpt is not None and ckpt.exists():
         ckpt.unlink()
     print(summary.format_summary(ds) if not ds.attrs.get("partial") else "partial run kept")
+    ds.close()  # a streamed run's dataset is open on the file
     print(f"wrote {out}")
     return 0
 

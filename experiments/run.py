@@ -21,12 +21,16 @@ from experiments.output import COMPRESSION, atomic_path, stamp, to_file
 CONVENTIONS = "CF-1.10"
 
 
-def sample_stride(dt: float, output_interval: float) -> int:
-    stride = max(1, round(output_interval / dt))
-    if not math.isclose(stride * dt, output_interval, rel_tol=1e-9):
-        warnings.warn(f"output_interval = {output_interval:g} s is not a multiple of dt = {dt:g} s; "
-                      f"saving every {stride} steps ({stride * dt:g} s)", stacklevel=2)
-    return stride
+def sampling(sim: dict, warn: bool = False) -> tuple[int, int, int]:
+    """(steps, steps per sample, samples) of a run; ``warn`` when the output interval is not a
+    multiple of the step."""
+    n_steps = max(1, round(sim["t_end"] / sim["dt"]))
+    stride = max(1, round(sim["output_interval"] / sim["dt"]))
+    if warn and not math.isclose(stride * sim["dt"], sim["output_interval"], rel_tol=1e-9):
+        warnings.warn(f"output_interval = {sim['output_interval']:g} s is not a multiple of dt = "
+                      f"{sim['dt']:g} s; saving every {stride} steps ({stride * sim['dt']:g} s)",
+                      stacklevel=3)
+    return n_steps, stride, n_steps // stride + 1
 
 
 # The (time, node | element) variables: the bulk of a run's output.  (dim, units, long_name)
@@ -40,9 +44,7 @@ STREAM_ABOVE = 2**30  # bytes of FIELDS above which `beltlab run` streams them t
 
 
 def field_bytes(cfg: Config) -> int:
-    sim = cfg.simulation
-    n_samples = round(sim["t_end"] / sim["output_interval"]) + 1
-    return 8 * len(FIELDS) * n_samples * cfg.conveyor["elements"]
+    return 8 * len(FIELDS) * sampling(cfg.simulation)[2] * cfg.conveyor["elements"]
 
 
 class Stream:
@@ -133,7 +135,8 @@ def simulate(cfg: Config, progress: bool | None = None, checkpoint: str | Path |
     ``checkpoint_every`` s of simulated time; ``resume`` continues from it.
     ``keep_partial`` returns the samples before a failure, marked partial.
     ``stream_to`` writes the run to that netCDF file while it goes (atomically: the
-    file appears when the run is done) and returns the dataset opened from it."""
+    file appears when the run is done) and returns the dataset opened lazily from it:
+    close it when done."""
     if stream_to is not None:
         if checkpoint is not None or keep_partial:
             raise BeltlabError("a streamed run takes no checkpoint and keeps no partial result")
@@ -173,9 +176,7 @@ def _simulate(cfg, progress, checkpoint, checkpoint_every, resume, keep_partial,
     if cfg.drive["mode"] in ("velocity", "controlled") and cfg.drive["action"] == "start":
         times = np.linspace(0.0, cfg.drive["start_time"], 2001)
         checks.light_takeup(conv, float(np.max(profiles.make(cfg.drive)(times)[2])))
-    n_steps = max(1, round(sim["t_end"] / sim["dt"]))
-    stride = sample_stride(sim["dt"], sim["output_interval"])
-    n_samples = n_steps // stride + 1
+    n_steps, stride, n_samples = sampling(sim, warn=True)
     rec = Recorder(conv, n_samples, make_stream(n_samples, conv.n) if make_stream else None)
     zeros = np.zeros(conv.ring.n_dof)
     x0, v0 = zeros, zeros

@@ -215,15 +215,21 @@ class Integrator:
         self._lu, self._J = spla.splu(J), J
         self._fresh = True
 
+    loop = None  # the compiled loop running this method, if any (integrators.driver)
+    restored: dict | None = None  # solver state from a checkpoint, for a loop made later
+
     def solver_state(self) -> dict[str, np.ndarray]:
-        """The matrix behind the kept factorisation, so a resumed run repeats the same arithmetic."""
+        """The matrix behind the kept factorisation (and the compiled loop's kept state), so a
+        resumed run repeats the same arithmetic."""
+        out = {} if self.loop is None else self.loop.solver_state()
         if self._lu is None:
-            return {}
+            return out
         J = self._J
-        return {"J_data": J.data, "J_indices": J.indices, "J_indptr": J.indptr,
+        return {**out, "J_data": J.data, "J_indices": J.indices, "J_indptr": J.indptr,
                 "J_shape": np.array(J.shape), "J_fresh": np.array(self._fresh)}
 
     def restore_solver_state(self, saved) -> None:
+        self.restored = saved
         if "J_data" in saved:
             J = sps.csc_matrix((saved["J_data"], saved["J_indices"], saved["J_indptr"]),
                                shape=tuple(saved["J_shape"]))

@@ -6,10 +6,13 @@ one-step method of the registry reduces to a table of scalar coefficients
 (``Table``), and one compiled loop runs them all.  The Python step of each
 method stays the reference; the tests hold the two to 1e-10.
 
-Solve: the effective matrix is factorised once (banded, see ``banded``) when
-there is no friction; with friction its diagonal changes with the velocity,
-and it is refactorised at every Newton iteration (full Newton: a banded
-factorisation costs about as much as a residual).
+Solve: the effective matrix is factorised once (banded, see ``banded``).  With
+friction its diagonal changes with the velocity: modified Newton keeps the
+factors of an earlier tangent, across iterations and steps, and refreshes them
+when a correction shrinks by less than ``REFRESH``, the reference's rule.  The
+kept factors and the friction state live on the ``Compiled`` object, so that
+the chunks between samples do not change the arithmetic, and go into
+checkpoints.
 """
 
 from __future__ import annotations
@@ -110,6 +113,15 @@ class Compiled:
         where[p] = np.arange(len(p))
         self.varying = where[np.asarray(f.varying_dofs, dtype=np.int64)]
         self.smooth = f.friction.any() or f.varying is not None
+        # carried from chunk to chunk: the kept factors, [kept, saturated], the friction signs
+        self.kept, self.flags, self.sgn = self.lu.copy(), np.zeros(2, dtype=np.int64), np.zeros(nb)
+
+    def solver_state(self) -> dict[str, np.ndarray]:
+        return {"compiled_kept": self.kept, "compiled_flags": self.flags, "compiled_sgn": self.sgn}
+
+    def restore_solver_state(self, saved) -> None:
+        if "compiled_kept" in saved and saved["compiled_kept"].shape == self.kept.shape:
+            self.kept[:], self.flags[:], self.sgn[:] = (saved[k] for k in self.solver_state())
 
     def advance(self, s: State, steps: int) -> State:
         """``steps`` steps on from ``s``."""
@@ -126,10 +138,10 @@ class Compiled:
                 xp[i], vp[i], ap[i] = st.system.motion(t)
         x, v, a = s.x[p], s.v[p], s.a[p]
         o = st.opts
-        status, where, iters = _advance(
+        status, where, iters, dof = _advance(
             steps, x, v, a, self.table, st.dt, self.mass, *self.bands, *self.border, self.f0, self.load,
             self.friction, f.v_eps, self.varying, vg, vr, self.nb, xp, vp, ap,
-            self.base, self.lu, self.lo, self.hi, self.smooth,
+            self.base, self.lu, self.lo, self.hi, self.smooth, self.kept, self.flags, self.sgn,
             o["newton_rtol"], o["newton_atol"], int(o["newton_max_iter"]))
         out = [np.empty_like(y) for y in (x, v, a)]
         for o_, y in zip(out, (x, v, a), strict=True):
@@ -137,9 +149,8 @@ class Compiled:
         if status:
             k = s.k + 1 + where
             what = {1: "Newton did not converge", 2: "non-finite state", 3: "singular effective matrix"}
-            bad = p[int(np.argmax(~np.isfinite(a)))] if status == 2 else p[0]
             raise IntegratorError(f"{st.name} (compiled): {what[status]} at step {k} "
-                                  f"(t = {st.t0 + k * st.dt:.6g} s), {describe(st.system, int(bad))}")
+                                  f"(t = {st.t0 + k * st.dt:.6g} s), {describe(st.system, int(p[dof]))}")
         return State(float(times[-1]), *out, iterations=int(iters), k=s.k + steps)
 
 
@@ -153,6 +164,21 @@ def _tanh(u):
     e = math.expm1(-2.0 * abs(u))
     t = -e / (2.0 + e)
     return t if u >= 0 else -t
+
+
+@numba.njit(inline="always")
+def _first_bad(y):
+    for i in range(y.shape[0]):
+        if not np.isfinite(y[i]):
+            return i
+    return 0
+
+
+@numba.njit(inline="always")
+def _stays_saturated(u, sign):
+    """Friction at v*/v_eps = u is the constant r·sign: saturated, on the side of ``sign``
+    (a sign of 0, never set, never passes)."""
+    return abs(u) >= SATURATED and u * sign > 0
 
 
 @numba.njit(inline="always")
@@ -176,10 +202,11 @@ def _update(i, d, x, v, a, dt, A_d, A_v, A_a, beta, gamma):
 
 @numba.njit(cache=True)
 def _advance(steps, x, v, a, tab, dt, mass, Kb, Cb, kp, ki, kx, cp, ci, cx, f0, load, fric, v_eps,
-             vdofs, vg, vr, nb, xp, vp, ap, base, lu0, lo, hi, smooth, rtol, atol, max_iter):
+             vdofs, vg, vr, nb, xp, vp, ap, base, lu0, lo, hi, smooth, lu, flags, sgn, rtol, atol, max_iter):
     """Advance (x, v, a), in the permuted order, in place.  Free DOFs are the first ``nb``.
-    Returns (status, step, largest iteration count): status 0 ok, 1 no Newton
-    convergence, 2 non-finite, 3 singular matrix.
+    ``lu`` (kept factors), ``flags`` ([kept, saturated]) and ``sgn`` (friction signs) carry
+    from call to call.  Returns (status, step, largest iteration count, DOF): status 0 ok,
+    1 no Newton convergence, 2 non-finite, 3 singular matrix.
 
     Without friction one solve from d = 0 is exact, and it is fused with the
     residual (forward sweep) and the update (back sweep): one pass each way.
@@ -198,11 +225,9 @@ def _advance(steps, x, v, a, tab, dt, mass, Kb, Cb, kp, ki, kx, cp, ci, cx, f0, 
     g = load.copy()
     r = fric.copy()
     b = np.empty(nb)
-    lu = lu0.copy()
-    rhs = np.empty(nb)
-    kept, fresh = False, False  # lu holds factors of some earlier tangent; factorised just now
-    sgn = np.zeros(nb)  # tanh(v*/v_eps) of the friction DOFs, when all are saturated
-    saturated = False  # the last step's friction was all saturated
+    saved = np.empty(nb)  # the residual, for a re-solve with refreshed factors
+    kept, fresh = flags[0] != 0, False  # lu holds factors of an earlier tangent; factorised just now
+    saturated = flags[1] != 0  # the last step's friction was all saturated (signs in sgn)
     worst = 0
     for k in range(steps):
         for j in range(vdofs.shape[0]):
@@ -246,8 +271,7 @@ def _advance(steps, x, v, a, tab, dt, mass, Kb, Cb, kp, ki, kx, cp, ci, cx, f0, 
                     _update(i, b[i], x, v, a, dt, A_d, A_v, A_a, beta, gamma)
                     total += a[i]
                 elif r[i] != 0.0 and saturated:
-                    u = (cv * b[i] + wp[lo + i]) / v_eps
-                    saturated = abs(u) >= SATURATED and (u > 0) == (sgn[i] > 0)
+                    saturated = _stays_saturated((cv * b[i] + wp[lo + i]) / v_eps, sgn[i])
             if smooth and saturated:
                 for i in range(nb):
                     _update(i, b[i], x, v, a, dt, A_d, A_v, A_a, beta, gamma)
@@ -280,11 +304,11 @@ def _advance(steps, x, v, a, tab, dt, mass, Kb, Cb, kp, ki, kx, cp, ci, cx, f0, 
                     # and steps, and refreshed from the current tangent when contraction is slow.
                     if not kept:
                         if banded.factorise_shifted(lu, base, slope, lo, hi) >= 0:
-                            return 3, k, worst
+                            return 3, k, worst, 0
                         kept, fresh = True, True
-                    if not fresh:  # kept for a re-solve with refreshed factors
+                    if not fresh:
                         for i in range(nb):
-                            rhs[i] = b[i]
+                            saved[i] = b[i]
                     banded.solve(lu, lo, hi, b)
                     size = 0.0
                     if not fresh:
@@ -292,9 +316,9 @@ def _advance(steps, x, v, a, tab, dt, mass, Kb, Cb, kp, ki, kx, cp, ci, cx, f0, 
                             size = max(size, abs(b[i]))
                     if size > REFRESH * last and not fresh:
                         if banded.factorise_shifted(lu, base, slope, lo, hi) >= 0:
-                            return 3, k, worst
+                            return 3, k, worst, 0
                         for i in range(nb):
-                            b[i] = rhs[i]
+                            b[i] = saved[i]
                         banded.solve(lu, lo, hi, b)
                     fresh = False
                 else:
@@ -306,23 +330,21 @@ def _advance(steps, x, v, a, tab, dt, mass, Kb, Cb, kp, ki, kx, cp, ci, cx, f0, 
                     size = max(size, abs(b[i]))
                     scale = max(scale, abs(d[i]))
                 if not np.isfinite(size):
-                    return 2, k, worst
+                    return 2, k, worst, _first_bad(b)
                 if not curved:  # all friction saturated: exact if it still is at the new velocities
                     converged = True
                     for i in range(nb):
-                        if r[i] != 0.0:
-                            u0 = wp[lo + i] / v_eps
-                            u = (wp[lo + i] + cv * b[i]) / v_eps
-                            if abs(u) < SATURATED or (u > 0) != (u0 > 0):
-                                converged = False
-                                break
+                        if r[i] != 0.0 and not _stays_saturated((wp[lo + i] + cv * b[i]) / v_eps,
+                                                                1.0 if wp[lo + i] > 0 else -1.0):
+                            converged = False
+                            break
                 if converged or size <= rtol * scale + atol:
                     converged = True
                     worst = max(worst, it)
                     break
                 last = size
             if not converged:
-                return 1, k, worst
+                return 1, k, worst, 0
             saturated = not curved  # then try the direct solve next step, with these signs
             total = 0.0
             for i in range(nb):
@@ -338,5 +360,6 @@ def _advance(steps, x, v, a, tab, dt, mass, Kb, Cb, kp, ki, kx, cp, ci, cx, f0, 
             for q in range(cp[j], cp[j + 1]):
                 bor[ci[q]] = 0.0
         if not np.isfinite(total):
-            return 2, k, worst
-    return 0, steps, worst
+            return 2, k, worst, _first_bad(a)
+    flags[0], flags[1] = kept, saturated
+    return 0, steps, worst, 0

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 from collections.abc import Callable
+from dataclasses import replace
 
 import numpy as np
 
@@ -18,7 +19,10 @@ def compiled_loop(stepper: Integrator):
         return None
     from integrators.compiled import Compiled, LinearForm
 
-    return Compiled(stepper, LinearForm(**form))
+    loop = Compiled(stepper, LinearForm(**form))
+    if stepper.restored is not None:
+        loop.restore_solver_state(stepper.restored)
+    return loop
 
 
 def integrate(stepper: Integrator, state: State, n_steps: int, every: int,
@@ -43,13 +47,15 @@ def integrate(stepper: Integrator, state: State, n_steps: int, every: int,
         observe(0, state)
     loop = compiled_loop(stepper) if compiled else None
     if loop is not None:
-        stepper.path = "compiled"
+        stepper.path, stepper.loop = "compiled", loop
         return _chunks(loop, state, n_steps, every, observe, progress, checkpoint, checkpoint_every)
     with tqdm(total=n_steps, initial=state.k, disable=None if progress is None else not progress,
               unit="step", mininterval=0.5, leave=False) as bar:
         chunk = max(1, n_steps // 200)
+        worst = 0  # Newton iterations: the most of a step since the last sample, on both paths
         for k in range(state.k + 1, n_steps + 1):
             state = stepper.step(state)
+            worst = max(worst, state.iterations)
             for name, values in (("displacement", state.x), ("velocity", state.v),
                                  ("acceleration", state.a)):
                 if not np.isfinite(values).all():
@@ -57,7 +63,8 @@ def integrate(stepper: Integrator, state: State, n_steps: int, every: int,
                     raise IntegratorError(f"non-finite {name} at step {k} (t = {state.t:.6g} s), "
                                           f"{describe(stepper.system, i)}")
             if k % every == 0:
-                observe(k // every, state)
+                observe(k // every, replace(state, iterations=worst))
+                worst = 0
             if checkpoint is not None and checkpoint_every and k % checkpoint_every == 0 and k < n_steps:
                 checkpoint(state)
             if k % chunk == 0:
@@ -71,14 +78,17 @@ def _chunks(loop, state, n_steps, every, observe, progress, checkpoint, checkpoi
 
     with tqdm(total=n_steps, initial=state.k, disable=None if progress is None else not progress,
               unit="step", mininterval=0.5, leave=False) as bar:
+        worst = 0
         while state.k < n_steps:
             stop = min(n_steps, (state.k // every + 1) * every)
             if checkpoint_every:
                 stop = min(stop, (state.k // checkpoint_every + 1) * checkpoint_every)
             k0 = state.k
             state = loop.advance(state, stop - k0)
+            worst = max(worst, state.iterations)
             if stop % every == 0:
-                observe(stop // every, state)
+                observe(stop // every, replace(state, iterations=worst))
+                worst = 0
             if checkpoint is not None and checkpoint_every and stop % checkpoint_every == 0 \
                     and stop < n_steps:
                 checkpoint(state)

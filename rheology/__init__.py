@@ -4,7 +4,7 @@ Nothing here knows about conveyors or time stepping.
 """
 
 from rheology.belts import SteelCordBelt
-from rheology.law import Law, LawSymbols, Parameter, ParameterError, energy_hash, source_hash
+from rheology.law import Law, LawSymbols, Parameter, ParameterError, energy_hash
 from rheology.laws import (
     LAWS,
     Burgers,
@@ -38,6 +38,5 @@ __all__ = [
     "prony",
     "register_law",
     "energy_hash",
-    "source_hash",
     "get_law",
 ]

@@ -8,10 +8,8 @@ A law is written per element of length ``l`` in terms of its elongation
 from __future__ import annotations
 
 import hashlib
-import inspect
 import math
 from dataclasses import dataclass
-from pathlib import Path
 from types import SimpleNamespace
 from typing import TYPE_CHECKING, ClassVar
 
@@ -124,9 +122,3 @@ def energy_hash(law: type[Law]) -> str:
     )
     return hashlib.sha256(text.encode()).hexdigest()[:16]
 
-
-def source_hash(law: type[Law]) -> str:
-    """A digest of the source files a law is written in (its module and this one), without
-    sympy: while it is unchanged, so are the energies and their ``energy_hash``."""
-    files = sorted({Path(inspect.getsourcefile(law)), Path(__file__)})
-    return hashlib.sha256(b"".join(f.read_bytes() for f in files)).hexdigest()[:16]

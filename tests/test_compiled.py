@@ -99,3 +99,33 @@ def test_run_compiled_equals_python():
     assert ds[True].attrs["time_stepping"] == "compiled" and ds[False].attrs["time_stepping"] == "python"
     T1, T0 = ds[True]["tension"].values, ds[False]["tension"].values
     assert np.max(np.abs(T1 - T0)) <= 1e-8 * np.max(np.abs(T0))
+
+
+@pytest.mark.parametrize("name", ["wilson", "newmark"])
+def test_a_brake_switching_on_under_a_reversing_belt(name):
+    """Friction that appears mid-run (a brake) on a belt running backwards, saturated: the
+    direct solve must not carry a sign that was never set."""
+    n = 20
+    brake = NodalFriction(np.zeros(n), np.zeros(n), 0.01, np.array([0]),
+                          lambda t: (np.zeros(1), np.array([5e4 * (t > 0.15)])))
+    r = Ring(law=Voigt(EA=2e8, eta=2e6), element_length=10.0, node_mass=np.full(n, 2000.0),
+             pretension=1e5, node_force=brake)
+    ref, fast = both(name, r, steps=300, speed=-2.0)
+    for a, b in ((fast.x, ref.x), (fast.v, ref.v)):
+        assert np.max(np.abs(a - b)) <= 1e-10 * np.max(np.abs(b))
+
+
+@pytest.mark.parametrize("name", ["wilson", "generalized-alpha"])
+def test_chunks_do_not_change_the_arithmetic(name):
+    """The kept factors and friction state carry between samples: one chunk or thirty give the
+    same bits, and at the default Newton tolerance both stay with the reference."""
+    from rheology import Zener
+
+    def run(every, compiled):
+        r = ring(Zener(EA=2e8, EA1=1e8, eta1=5e7))
+        st = integrators.create(name, r, 1e-3)
+        s = st.init(0.0, np.zeros(r.n_dof), np.zeros(r.n_dof))
+        return integrators.integrate(st, s, 300, every, lambda k, s: None, False, compiled=compiled)
+    one, many, ref = run(300, True), run(10, True), run(300, False)
+    np.testing.assert_array_equal(one.x, many.x)
+    assert np.max(np.abs(many.x - ref.x)) <= 1e-8 * np.max(np.abs(ref.x))

@@ -12,7 +12,7 @@ import xarray as xr
 from hypothesis import HealthCheck, example, given, settings
 from hypothesis import strategies as st
 
-from experiments import config
+from experiments import config, run
 from experiments.cli import main
 from experiments.errors import ConfigError
 from experiments.output import CREATED
@@ -155,3 +155,10 @@ def test_keep_partial_marks_the_result(tmp_path, write_config, capsys):
                  "--set", "newton_rtol=1e-15", "--set", "newton_atol=0", "--keep-partial"]) == 0
     ds = xr.open_dataset(out)
     assert ds.attrs["partial"] == 1 and "Newton" in ds.attrs["failure"] and ds.sizes["time"] >= 1
+
+
+def test_an_output_interval_off_the_step_is_warned_about_and_rounded():
+    cfg = config.loads(small_config(t_end=1.0, dt=0.03, output_interval=0.1))
+    with pytest.warns(UserWarning, match=r"saving every 3 steps \(0.09 s\)"):
+        ds = run.simulate(cfg, progress=False)
+    assert float(ds.time[1] - ds.time[0]) == pytest.approx(0.09)
