@@ -28,10 +28,12 @@ def ordering(pattern: sps.spmatrix) -> tuple[np.ndarray, int, int]:
     return order, int(max(0, -off.min(initial=0))), int(max(0, off.max(initial=0)))
 
 
-def to_band(A: sps.spmatrix, order: np.ndarray, lo: int, hi: int) -> np.ndarray:
-    """The permuted matrix A[order][:, order] in band storage."""
-    Q = sps.csr_matrix(A)[order][:, order].tocoo()
-    ab = np.zeros((len(order), lo + hi + 1))
+def to_band(A: sps.spmatrix, lo: int, hi: int) -> np.ndarray:
+    """A (already in band order) in band storage; entries outside the matrix stay 0."""
+    Q = sps.coo_matrix(A)
+    if Q.nnz and (np.max(Q.row - Q.col) > lo or np.max(Q.col - Q.row) > hi):
+        raise ValueError(f"matrix wider than the band ({lo}, {hi})")
+    ab = np.zeros((A.shape[0], lo + hi + 1))
     np.add.at(ab, (Q.row, lo + Q.col - Q.row), Q.data)
     return ab
 

@@ -96,14 +96,14 @@ class Compiled:
         order, self.lo, self.hi = banded.ordering(pattern)
         self.perm = np.concatenate([free[order], stepper.fixed]).astype(np.int64)
         self.nb = len(free)
-        self.base = banded.to_band(J[self.perm][:, self.perm], np.arange(self.nb), self.lo, self.hi)
+        self.base = banded.to_band(J[self.perm][:, self.perm][: self.nb, : self.nb], self.lo, self.hi)
         self.lu = self.base.copy()
         if banded.factorise(self.lu, self.lo, self.hi) >= 0:
             raise IntegratorError(f"{stepper.name}: singular effective matrix")
         # K and C as bands over the free DOFs, and the few columns of the prescribed ones apart
         Kp, Cp = (A.tocsr()[self.perm][:, self.perm] for A in (f.K, f.C))
         nb = self.nb
-        self.bands = tuple(banded.to_band(A[:nb, :nb], np.arange(nb), self.lo, self.hi) for A in (Kp, Cp))
+        self.bands = tuple(banded.to_band(A[:nb, :nb], self.lo, self.hi) for A in (Kp, Cp))
         self.border = tuple(np.asarray(arr, dtype=dt) for A in (Kp, Cp) for B in [A[:nb, nb:].tocsc()]
                             for arr, dt in ((B.indptr, np.int64), (B.indices, np.int64), (B.data, float)))
         p = self.perm

@@ -70,7 +70,7 @@ def test_banded_solve_against_dense(lo):
     A = sps.diags([rng.uniform(-1, 1, n - abs(k)) for k in range(-lo, lo + 1)], range(-lo, lo + 1)).toarray()
     A += np.diag(np.abs(A).sum(1) + 1)  # diagonally dominant: no pivoting needed
     order, lo_, hi_ = banded.ordering(sps.csr_matrix(A))
-    ab = banded.to_band(sps.csr_matrix(A), order, lo_, hi_)
+    ab = banded.to_band(sps.csr_matrix(A)[order][:, order], lo_, hi_)
     assert banded.factorise(ab, lo_, hi_) == -1
     b = rng.normal(size=n)
     y = b[order].copy()
