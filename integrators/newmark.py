@@ -28,10 +28,10 @@ class GeneralizedAlphaFamily(Integrator):
         # a1_0 = A_v·v + A_a·a and v1_0 = v + Δt((1-γ)a + γ·a1_0), the maps at x* = x_n
         A_v, A_a = -1 / (beta * dt), -(0.5 - beta) / beta
         v1_v, v1_a = 1 + dt * gamma * A_v, dt * ((1 - gamma) + gamma * A_a)
-        h = (1 - af) * dt  # the stage's distance in time
         return Table(c=1 - af, cv=gamma / (beta * dt), ca=(1 - am) / (beta * dt**2 * (1 - af)),
                      nu_v=(1 - af) * v1_v + af, nu_a=(1 - af) * v1_a, al_v=(1 - am) * A_v,
-                     al_a=(1 - am) * A_a + am, p_v=h, p_a=h**2 / 2, q_x=1 - af, q_v=0, q_a=0, q_ap=0,
+                     al_a=(1 - am) * A_a + am, p_v=(1 - af) * dt, p_a=(1 - af) * dt**2 / 2,
+                     q_x=1 - af, q_v=0, q_a=0, q_ap=0,
                      A_d=1 / ((1 - af) * beta * dt**2), A_v=A_v, A_a=A_a, beta=beta, gamma=gamma)
 
     def step(self, s: State) -> State:
@@ -45,8 +45,8 @@ class GeneralizedAlphaFamily(Integrator):
         alpha = (1 - am) * a1_0 + am * s.a
         cv = gamma / (beta * dt)
         ca = (1 - am) / (beta * dt**2 * (1 - af))
-        h = (1 - af) * dt
-        xs = s.x + h * s.v + h**2 / 2 * s.a  # predictor: constant acceleration to the stage
+        # predictor: x_{n+1} at constant acceleration, interpolated to the stage as the scheme does
+        xs = s.x + (1 - af) * (dt * s.v + dt**2 / 2 * s.a)
         if len(self.fixed):
             xs[self.fixed] = (1 - af) * self._motion(t1)[0] + af * s.x[self.fixed]
         xs, _, _, it = self.solve_stage(s.t + (1 - af) * dt, s.x, xs, nu, alpha, cv, ca)
