@@ -51,6 +51,11 @@ class NodalFriction:
             r[self.varying_nodes] += dr
         return g, r
 
+    def varying_force(self, t: float, v: np.ndarray) -> np.ndarray:
+        """The force of the varying terms alone, at ``varying_nodes`` (what a pulley applies)."""
+        dg, dr = self.varying(t)
+        return dg - dr * np.tanh(v[self.varying_nodes] / self.v_eps)
+
     def __call__(self, t: float, v: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         g, r = self.at(t)
         th = np.tanh(v / self.v_eps)

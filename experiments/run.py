@@ -116,9 +116,8 @@ class Recorder:
         if len(ring.prescribed):
             self.drive_force[i] = (ring.mass @ s.a)[0] - ring.force(s.t, s.x, s.v)[0]
         else:
-            dg, dr = ring.node_force.varying(s.t)  # the pulley's own load and brake
             self.drive_force[i] = 0.0
-            self.drive_force[i, 0] = dg[0] - dr[0] * np.tanh(s.v[0] / ring.node_force.v_eps)
+            self.drive_force[i, 0] = ring.node_force.varying_force(s.t, s.v[:n])[0]  # its load and brake
             if ring.controller is not None:
                 self.drive_force[i] += ring.controller(s.t, s.x[:n], s.v[:n])[0][self.conv.drive_nodes]
         if ring.takeup_node is not None:
@@ -149,16 +148,11 @@ def simulate(cfg: Config, progress: bool | None = None, checkpoint: str | Path |
 def _streamed(cfg: Config, progress, path) -> None:
     """The FIELDS stream to ``path`` during the run; the small variables, the attributes and
     the checks (computed from the file, one variable at a time) are added after it."""
-    sink = {}
-
-    def make(n_samples, n):
-        sink["stream"] = Stream(path, n_samples, n)
-        return sink["stream"]
+    stream = Stream(path, sampling(cfg.simulation)[2], cfg.conveyor["elements"])
     try:
-        ds = _simulate(cfg, progress, None, None, False, False, make_stream=make)
+        ds = _simulate(cfg, progress, None, None, False, False, stream)
     finally:
-        if "stream" in sink:
-            sink["stream"].close()
+        stream.close()
     stamp(ds)
     to_file(ds, path, mode="a")
     with xr.open_dataset(path) as full:
@@ -168,7 +162,7 @@ def _streamed(cfg: Config, progress, path) -> None:
     to_file(added, path, mode="a")
 
 
-def _simulate(cfg, progress, checkpoint, checkpoint_every, resume, keep_partial, make_stream=None):
+def _simulate(cfg, progress, checkpoint, checkpoint_every, resume, keep_partial, stream=None):
     conv = build(cfg)
     sim = cfg.simulation
     stepper = integrators.create(sim["integrator"], conv.ring, sim["dt"], **cfg.integrator_options)
@@ -177,7 +171,7 @@ def _simulate(cfg, progress, checkpoint, checkpoint_every, resume, keep_partial,
         times = np.linspace(0.0, cfg.drive["start_time"], 2001)
         checks.light_takeup(conv, float(np.max(profiles.make(cfg.drive)(times)[2])))
     n_steps, stride, n_samples = sampling(sim, warn=True)
-    rec = Recorder(conv, n_samples, make_stream(n_samples, conv.n) if make_stream else None)
+    rec = Recorder(conv, n_samples, stream)
     zeros = np.zeros(conv.ring.n_dof)
     x0, v0 = zeros, zeros
     if cfg.drive["mode"] == "coast" or cfg.drive["action"] == "stop":
