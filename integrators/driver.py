@@ -48,38 +48,12 @@ def integrate(stepper: Integrator, state: State, n_steps: int, every: int,
     loop = compiled_loop(stepper) if compiled else None
     if loop is not None:
         stepper.path, stepper.loop = "compiled", loop
-        return _chunks(loop, state, n_steps, every, observe, progress, checkpoint, checkpoint_every)
+    else:
+        loop = PythonLoop(stepper)
     with tqdm(total=n_steps, initial=state.k, disable=None if progress is None else not progress,
               unit="step", mininterval=0.5, leave=False) as bar:
-        chunk = max(1, n_steps // 200)
-        worst = 0  # Newton iterations: the most of a step since the last sample, on both paths
-        for k in range(state.k + 1, n_steps + 1):
-            state = stepper.step(state)
-            worst = max(worst, state.iterations)
-            for name, values in (("displacement", state.x), ("velocity", state.v),
-                                 ("acceleration", state.a)):
-                if not np.isfinite(values).all():
-                    i = int(np.argmax(~np.isfinite(values)))
-                    raise IntegratorError(f"non-finite {name} at step {k} (t = {state.t:.6g} s), "
-                                          f"{describe(stepper.system, i)}")
-            if k % every == 0:
-                observe(k // every, replace(state, iterations=worst))
-                worst = 0
-            if checkpoint is not None and checkpoint_every and k % checkpoint_every == 0 and k < n_steps:
-                checkpoint(state)
-            if k % chunk == 0:
-                bar.update(chunk)
-    return state
-
-
-def _chunks(loop, state, n_steps, every, observe, progress, checkpoint, checkpoint_every):
-    """The compiled loop between the samples and checkpoints."""
-    from tqdm import tqdm
-
-    with tqdm(total=n_steps, initial=state.k, disable=None if progress is None else not progress,
-              unit="step", mininterval=0.5, leave=False) as bar:
-        worst = 0
-        while state.k < n_steps:
+        worst = 0  # Newton iterations: the most of a step since the last sample
+        while state.k < n_steps:  # chunks between the samples and checkpoints
             stop = min(n_steps, (state.k // every + 1) * every)
             if checkpoint_every:
                 stop = min(stop, (state.k // checkpoint_every + 1) * checkpoint_every)
@@ -94,3 +68,24 @@ def _chunks(loop, state, n_steps, every, observe, progress, checkpoint, checkpoi
                 checkpoint(state)
             bar.update(stop - k0)
     return state
+
+
+class PythonLoop:
+    """The reference steps, with the same ``advance`` as the compiled loop."""
+
+    def __init__(self, stepper: Integrator):
+        self.stepper = stepper
+
+    def advance(self, state: State, steps: int) -> State:
+        """``steps`` steps on; the state carries the most Newton iterations of a step among them."""
+        worst = 0
+        for _ in range(steps):
+            state = self.stepper.step(state)
+            worst = max(worst, state.iterations)
+            for name, values in (("displacement", state.x), ("velocity", state.v),
+                                 ("acceleration", state.a)):
+                if not np.isfinite(values).all():
+                    i = int(np.argmax(~np.isfinite(values)))
+                    raise IntegratorError(f"non-finite {name} at step {state.k} (t = {state.t:.6g} s), "
+                                          f"{describe(self.stepper.system, i)}")
+        return replace(state, iterations=worst)
