@@ -30,11 +30,14 @@ Controller = Callable[[float, np.ndarray, np.ndarray], tuple[np.ndarray, sps.spm
 
 @dataclass(frozen=True)
 class NodalFriction:
-    """Node forces f = g(t) - r(t)·tanh(v/v_eps): loads and smoothed Coulomb resistance.
+    """Node forces f = g(t) - (r(t) + c(|v|))·tanh(v/v_eps): loads and smoothed resistance.
 
     g and r are constant vectors, plus ``varying(t) -> (dg, dr)`` on the few
-    ``varying_nodes`` (driven or braked pulleys).  One explicit form, so that the
-    compiled loops can evaluate it without calling back into Python.
+    ``varying_nodes`` (driven or braked pulleys).  ``curves`` (n × K, N) adds a resistance
+    that depends on the speed, linear in |v| between the ``speeds`` (K, from 0) and held
+    beyond the last; a curve that starts from 0 makes the breakaway smooth whatever v_eps.
+    One explicit form, so that the compiled loops can evaluate the constant part without
+    calling back into Python.
     """
 
     load: np.ndarray
@@ -42,6 +45,8 @@ class NodalFriction:
     v_eps: float
     varying_nodes: np.ndarray = field(default_factory=lambda: np.zeros(0, dtype=int))
     varying: Callable[[float], tuple[np.ndarray, np.ndarray]] | None = None
+    speeds: np.ndarray | None = None
+    curves: np.ndarray | None = None
 
     def at(self, t: float) -> tuple[np.ndarray, np.ndarray]:
         g, r = self.load.astype(float), self.resistance.astype(float)
@@ -56,21 +61,41 @@ class NodalFriction:
         dg, dr = self.varying(t)
         return dg - dr * np.tanh(v[self.varying_nodes] / self.v_eps)
 
+    def curve(self, v: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """(c(|v|), dc/d|v|) of the speed-dependent resistance; v is (..., n)."""
+        if self.curves is None:
+            return np.zeros_like(v), np.zeros_like(v)
+        u = np.abs(v)
+        k = np.clip(np.searchsorted(self.speeds, u, side="right") - 1, 0, len(self.speeds) - 2)
+        node = np.broadcast_to(np.arange(v.shape[-1]), v.shape)
+        lo, hi = self.curves[node, k], self.curves[node, k + 1]
+        slope = (hi - lo) / (self.speeds[k + 1] - self.speeds[k])
+        beyond = u >= self.speeds[-1]
+        return np.where(beyond, hi, lo + slope * (u - self.speeds[k])), np.where(beyond, 0.0, slope)
+
+    def resistance_force(self, t: float, v: np.ndarray) -> np.ndarray:
+        """The resistance alone, (r + c(|v|))·tanh(v/v_eps): what the belt's motion pays."""
+        return (self.at(t)[1] + self.curve(v)[0]) * np.tanh(v / self.v_eps)
+
     def __call__(self, t: float, v: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         g, r = self.at(t)
+        c, dc = self.curve(v)
         th = np.tanh(v / self.v_eps)
-        return g - r * th, -r / self.v_eps * (1 - th**2)
+        return g - (r + c) * th, -(r + c) / self.v_eps * (1 - th**2) - dc * np.abs(th)
 
 
-def strain_operator(n: int, takeup: int | None, m: int) -> sps.csr_matrix:
-    """E: rows e·(m+1) + j give element e's coordinate j (0 = elongation)."""
+def strain_operator(n: int, takeup: int | None, m: int, reeving: float = 2.0) -> sps.csr_matrix:
+    """E: rows e·(m+1) + j give element e's coordinate j (0 = elongation).
+
+    A carriage on ``reeving`` strands takes up reeving·y of belt, half in each element beside it.
+    """
     size, first_q = m + 1, n + (takeup is not None)
     e = np.arange(n)
     rows, cols, vals = [e * size, e * size], [(e + 1) % n, e], [np.ones(n), -np.ones(n)]
     if takeup is not None:
         rows.append(np.array([takeup - 1, takeup]) * size)
         cols.append(np.array([n, n]))
-        vals.append(np.ones(2))
+        vals.append(np.full(2, reeving / 2))
     for j in range(1, size):
         rows.append(e * size + j)
         cols.append(first_q + e * m + j - 1)
@@ -112,7 +137,9 @@ def prestrain(kernels: Kernels, l: float, params: tuple, tension: float,
 class Ring:
     """An endless belt of n equal elements with lumped node masses.
 
-    ``pretension`` is the uniform tension of the rest state.  ``node_force(t, v)``
+    ``pretension`` is the uniform tension of the rest state.  A gravity carriage hangs on
+    ``reeving`` belt strands: it weighs ``takeup_weight`` (N, default M_t·g) and accelerates
+    ``takeup_mass`` (which may include mass that does not weigh on it, such as a pulley's).  ``node_force(t, v)``
     returns external node forces and their derivative with respect to the node
     velocity (a diagonal tangent).  ``controller(t, x, v)`` adds node forces that depend on
     node displacements and velocities, with their full tangents (see ``Controller``).
@@ -126,6 +153,8 @@ class Ring:
     takeup_node: int | None = None
     takeup_mass: float = 0.0
     gravity: float = 9.81
+    reeving: float = 2.0
+    takeup_weight: float | None = None
     node_force: NodeForce | None = None
     prescribed: np.ndarray = field(default_factory=lambda: np.zeros(0, dtype=int))
     motion: Motion | None = None
@@ -136,7 +165,7 @@ class Ring:
         self.n = n = len(self.node_mass)
         self.kernels = k = self.kernels or load(type(self.law))
         self.size = size = k.size
-        self.E = strain_operator(n, self.takeup_node, size - 1)
+        self.E = strain_operator(n, self.takeup_node, size - 1, self.reeving)
         self.ET = self.E.T.tocsr()
         self.n_dof = self.E.shape[1]
         self.internal = np.arange(n + (self.takeup_node is not None), self.n_dof)
@@ -149,7 +178,8 @@ class Ring:
         self._params = tuple(self.law.values.values())
         self._external = np.zeros(self.n_dof)
         if self.takeup_node is not None:
-            self._external[n] = self.takeup_mass * self.gravity
+            self._external[n] = self.takeup_mass * self.gravity if self.takeup_weight is None \
+                else self.takeup_weight
         self.prescribed = np.asarray(self.prescribed, dtype=int)
         guess = self.law.rest_guess(self.law.values, self.element_length, self.pretension) \
             if self.pretension > 0 else None
@@ -190,10 +220,10 @@ class Ring:
     def linear_form(self):
         """The fields of the integrators' ``LinearForm`` (M·a = g - K·x - C·v - f0 - r·tanh(v/v_eps)),
         for the compiled loops; None for a nonlinear law, a controller, or node forces other than
-        ``NodalFriction``."""
+        ``NodalFriction`` without speed curves."""
         nf = self.node_force
         if not self.kernels.linear or self.controller is not None \
-                or not (nf is None or isinstance(nf, NodalFriction)):
+                or not (nf is None or isinstance(nf, NodalFriction) and nf.curves is None):
             return None
         zero = np.zeros(self.n_dof)
         saved, self.node_force = self.node_force, None

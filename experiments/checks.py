@@ -85,7 +85,8 @@ def takeup(ds: xr.Dataset, cfg: Config) -> None:
     if "takeup_node" not in ds.attrs:
         return
     t = int(ds.attrs["takeup_node"])
-    ds["takeup_force"] = (ds.tension.isel(element=t - 1) + ds.tension.isel(element=t)).reset_coords(
+    half = cfg.takeup.get("reeving", 2) / 2  # each element beside the carriage stands for half its strands
+    ds["takeup_force"] = (half * (ds.tension.isel(element=t - 1) + ds.tension.isel(element=t))).reset_coords(
         drop=True).assign_attrs(units="N", long_name="force of the belt on the take-up carriage")
     limit = cfg.takeup.get("travel")
     if limit is None:
@@ -106,7 +107,7 @@ def light_takeup(conv, profile_peak_acceleration: float) -> None:
         return
     t = conv.takeup_node
     m = conv.ring.node_mass[1:t + 1].sum()
-    drop = conv.node_resistance[1:t + 1].sum() - conv.slope[1:t + 1].sum() + m * profile_peak_acceleration
+    drop = conv.resistance_at(conv.config.drive["speed"])[1:t + 1].sum() - conv.slope[1:t + 1].sum() + m * profile_peak_acceleration
     if drop >= conv.pretension:
         warnings.warn(f"take-up may be too light: the slack side needs about {drop / 1e3:.3g} kN at "
                       f"start but the pretension is {conv.pretension / 1e3:.3g} kN; expect slack belt",

@@ -52,6 +52,11 @@ def even_elements(v):
     return None if v >= 4 and v % 2 == 0 else "must be an even whole number >= 4"
 
 
+def strands(v):
+    ok = isinstance(v, int) and not isinstance(v, bool) and v >= 2 and v % 2 == 0
+    return None if ok else "must be an even whole number >= 2 (belt strands the carriage hangs on)"
+
+
 def boolean(v):
     return None if isinstance(v, bool) else "must be true or false"
 
@@ -90,6 +95,15 @@ def time_series(value: str, from_rest: bool):
             return "speeds must be >= 0"
         return None
     return check
+
+
+def speed_curve(v):
+    """[[v, R], ...]: speeds from 0, increasing strictly; resistances >= 0."""
+    if (why := _not_pairs(v, "v", "R")) is not None:
+        return why
+    if v[0][0] != 0 or not _increasing([p[0] for p in v]):
+        return "speeds (m/s) must start at 0 and increase strictly"
+    return None if all(p[1] >= 0 for p in v) else "resistances (N) must be >= 0"
 
 
 def elevation_points(v):
@@ -142,24 +156,31 @@ UNITS = {  # SI units of the numeric keys, for outputs that carry config values
     "drive.speed": "m s-1", "drive.start_time": "s", "drive.inertia": "kg", "takeup.mass": "kg",
     "drive.stop_time": "s", "drive.kp": "N s m-1", "drive.ki": "N m-1", "drive.max_force": "N",
     "drive.brake_force": "N", "drive.pulley_radius": "m", "drive.gear_ratio": "1",
-    "takeup.position": "m", "takeup.tension": "N", "simulation.dt": "s", "simulation.t_end": "s",
+    "takeup.position": "m", "takeup.tension": "N", "takeup.inertia": "kg", "takeup.reeving": "1", "simulation.dt": "s", "simulation.t_end": "s",
     "simulation.output_interval": "s", "simulation.v_eps": "m s-1", "dt": "s", "t_end": "s",
 }
+
+# The speed-dependent running resistance of a strand (besides resistance and friction).
+RUNNING = {"resistance_curve": (speed_curve, OPTIONAL), "resistance_model": (choice("indentation"), OPTIONAL),
+           "idler_diameter": (number(0), OPTIONAL), "idler_drag": (number(0, strict=False), OPTIONAL),
+           "flexure": (number(0, strict=False), OPTIONAL), "breakaway_speed": (number(0), OPTIONAL)}
+RESISTANCE_KEYS = ("resistance", "friction", "resistance_curve", "resistance_model")
 
 SCHEMA: dict[str, dict[str, tuple[Any, Any]]] = {  # section -> key -> (check, default)
     "conveyor": {"length": (number(0), MISSING), "elements": (even_elements, MISSING),
                  "name": (text, "conveyor"), "gravity": (number(0), 9.81),
                  "C": (number(1, strict=False), 1.0), "max_sag": (number(0, hi=0.1), 0.01)},
     "belt": {"law": (known_law, MISSING), "mass": (number(0), MISSING),
-             "breaking_strength": (number(0), OPTIONAL), "parameters": (table, MISSING)},
+             "breaking_strength": (number(0), OPTIONAL), "parameters": (table, MISSING),
+             "width": (number(0), OPTIONAL), "cover": (table, OPTIONAL)},
     "carry": {"idlers": (number(0, strict=False), 0.0), "load": (number(0, strict=False), 0.0),
               "lift": (number(), OPTIONAL), "elevation": (elevation_points, OPTIONAL),
               "load_section": (tables, OPTIONAL), "idler_spacing": (number(0), OPTIONAL),
               "resistance": (number(0, strict=False), OPTIONAL),
-              "friction": (number(0, strict=False), OPTIONAL)},
+              "friction": (number(0, strict=False), OPTIONAL), **RUNNING},
     "return": {"idlers": (number(0, strict=False), 0.0), "idler_spacing": (number(0), OPTIONAL),
                "resistance": (number(0, strict=False), OPTIONAL),
-               "friction": (number(0, strict=False), OPTIONAL)},
+               "friction": (number(0, strict=False), OPTIONAL), **RUNNING},
     "drive": {"mode": (choice("velocity", "coast", "torque", "controlled"), "velocity"),
               "action": (choice("start", "stop"), "start"), "speed": (number(0), MISSING),
               "force": (time_series("F", from_rest=False), OPTIONAL), "brake_force": (number(0), OPTIONAL),
@@ -173,7 +194,8 @@ SCHEMA: dict[str, dict[str, tuple[Any, Any]]] = {  # section -> key -> (check, d
               **DRIVE_UNIT},
     "takeup": {"kind": (choice("gravity", "fixed"), MISSING), "mass": (number(0), OPTIONAL),
                "position": (number(0), OPTIONAL), "tension": (number(0), OPTIONAL),
-               "travel": (number(0), OPTIONAL)},
+               "travel": (number(0), OPTIONAL), "reeving": (strands, OPTIONAL),
+               "inertia": (number(0, strict=False), OPTIONAL)},
     "simulation": {"integrator": (choice(*integrators.REGISTRY), "wilson"), "dt": (number(0), MISSING),
                    "t_end": (number(0), MISSING), "output_interval": (number(0), MISSING),
                    "v_eps": (number(0), 0.01), "compiled": (boolean, True)},
@@ -190,6 +212,12 @@ class Strand:
     idler_spacing: float | None = None  # m, for the sag check
     elevation: tuple | None = None  # ((x, z), ...) m along the carry strand from the tail
     load_sections: tuple = ()  # ((start, end, load), ...) m from the tail, kg/m
+    curve: tuple | None = None  # ((v, R), ...) m/s, N: the strand total against speed
+    model: str | None = None  # "indentation": from the cover rubber's law
+    idler_diameter: float | None = None  # m
+    idler_drag: float = 0.0  # N per idler set, bearing and seal drag
+    flexure: float = 0.0  # belt and bulk flexure, N per N of weight on the idlers
+    breakaway_speed: float | None = None  # m/s, over which the parts that do not depend on speed rise
 
 
 @dataclass(frozen=True)
@@ -242,13 +270,27 @@ def _table(data: dict, schema: dict, prefix: str, source: str, extra_ok=()) -> d
 
 def _strand(raw: dict, name: str, source: str) -> Strand:
     d = _section(raw, name, source)
-    if (d["resistance"] is None) == (d["friction"] is None):
-        given = {k: d[k] for k in ("resistance", "friction") if d[k] is not None}
-        raise ConfigError(source, f"{name}.resistance/friction", given or MISSING,
-                          "give exactly one: resistance (strand total, N) or friction "
-                          "(DIN 22101 coefficient f)")
+    given = {k: d[k] for k in RESISTANCE_KEYS if d[k] is not None}
+    if len(given) != 1:
+        raise ConfigError(source, f"{name}.{'/'.join(given or RESISTANCE_KEYS[:2])}", given or MISSING,
+                          "give exactly one: resistance (strand total, N), friction (DIN 22101 "
+                          "coefficient f), resistance_curve ([[v, R], ...]) or resistance_model")
+    model = d["resistance_model"]
+    parts = ("idler_diameter", "idler_drag", "flexure", "breakaway_speed")
+    if model is None:
+        _forbid(source, name, d, parts, "only with resistance_model = 'indentation'")
+    else:
+        _require(source, name, d, ["idler_diameter", "idler_spacing"],
+                 "required with resistance_model = 'indentation' (m)")
+        if (d["idler_drag"] or d["flexure"]) and d["breakaway_speed"] is None:
+            raise ConfigError(source, f"{name}.breakaway_speed", MISSING,
+                              "required with idler_drag or flexure: the speed (m/s) over which the "
+                              "parts that do not depend on speed rise from 0")
+    curve = None if d["resistance_curve"] is None else tuple(tuple(map(float, p)) for p in d["resistance_curve"])
     return Strand(d["idlers"], d.get("load", 0.0), d["resistance"], d["friction"], d.get("lift") or 0.0,
-                  d["idler_spacing"])
+                  d["idler_spacing"], curve=curve, model=model, idler_diameter=d["idler_diameter"],
+                  idler_drag=d["idler_drag"] or 0.0, flexure=d["flexure"] or 0.0,
+                  breakaway_speed=d["breakaway_speed"])
 
 
 def _carry(raw: dict, source: str, L: float) -> Strand:
@@ -284,9 +326,11 @@ def _carry(raw: dict, source: str, L: float) -> Strand:
                               f"must be > start = {sec['start']:g} m and <= length = {L:g} m "
                               "(m along the carry strand from the tail)")
         sections.append((sec["start"], sec["end"], sec["load"]))
-    if sections and strand.friction is None:
-        raise ConfigError(source, "carry.resistance", strand.resistance,
-                          "load_section needs carry.friction (DIN 22101), not a strand total")
+    if sections and strand.friction is None and strand.model is None:
+        key = "resistance" if strand.resistance is not None else "resistance_curve"
+        raise ConfigError(source, f"carry.{key}", getattr(strand, key if key == "resistance" else "curve"),
+                          "load_section needs a resistance that follows the load: carry.friction "
+                          "(DIN 22101) or resistance_model, not a strand total")
     return replace(strand, load_sections=tuple(sections))
 
 
@@ -425,6 +469,21 @@ def _units(source, units_, names, drive, L, n) -> tuple:
     return tuple(out)
 
 
+def _cover(belt: dict, strands, source: str) -> None:
+    """The bottom cover's law, for strands whose resistance comes from it (``belt.cover``)."""
+    wanted = [s_ for s_ in strands if s_.model == "indentation"]
+    if belt["cover"] is not None:
+        from experiments.cover import parse_cover
+
+        belt["cover_object"] = parse_cover(belt["cover"], source)
+    elif wanted:
+        raise ConfigError(source, "belt.cover", MISSING, "required with resistance_model = 'indentation': "
+                          "the bottom cover's law, parameters (Pa, Pa s) and thickness (m)")
+    if wanted and belt["width"] is None:
+        raise ConfigError(source, "belt.width", MISSING,
+                          "required with resistance_model = 'indentation' (m, the contact width)")
+
+
 def validate(raw: dict, source: str, text: str = "", overrides: dict | None = None,
              file_integrator: str | None = None) -> Config:
     for name in raw:
@@ -439,11 +498,15 @@ def validate(raw: dict, source: str, text: str = "", overrides: dict | None = No
         raise ConfigError(source, f"belt.parameters.{e.key}", MISSING if e.value is None else e.value,
                           e.allowed) from None
     carry = _carry(raw, source, L)
+    return_ = _strand(raw, "return", source)
+    _cover(belt, (carry, return_), source)
     drive, drives = _drives(raw, source, L, n)
     takeup = _section(raw, "takeup", source)
     if takeup["kind"] == "gravity":
         _require(source, "takeup", takeup, ["mass", "position"], "required for kind = 'gravity'")
         _forbid(source, "takeup", takeup, ["tension"], "only for kind = 'fixed'")
+        takeup["reeving"] = takeup["reeving"] or 2
+        takeup["inertia"] = takeup["inertia"] or 0.0
         pos, l = takeup["position"], 2 * L / n
         if not (l / 2 <= pos < L - l / 2):
             raise ConfigError(source, "takeup.position", pos,
@@ -452,7 +515,8 @@ def validate(raw: dict, source: str, text: str = "", overrides: dict | None = No
                               f"from s = 0 and s = L)")
     else:
         _require(source, "takeup", takeup, ["tension"], "required for kind = 'fixed'")
-        _forbid(source, "takeup", takeup, ["mass", "position", "travel"], "only for kind = 'gravity'")
+        _forbid(source, "takeup", takeup, ["mass", "position", "travel", "reeving", "inertia"],
+                "only for kind = 'gravity'")
     sim_raw = raw.get("simulation", {})
     name = sim_raw.get("integrator", SCHEMA["simulation"]["integrator"][1])
     if (why := SCHEMA["simulation"]["integrator"][0](name)) is not None:
@@ -482,7 +546,7 @@ def validate(raw: dict, source: str, text: str = "", overrides: dict | None = No
         raise ConfigError(source, "simulation.output_interval", sim["output_interval"],
                           f"must be <= t_end = {sim['t_end']:g} s")
     return Config(source, text, dict(overrides or {}), conveyor, belt, carry,
-                  _strand(raw, "return", source), drive, takeup, sim, opts, drives)
+                  return_, drive, takeup, sim, opts, drives)
 
 
 FLAGS = {"law": ("belt", "law"), "integrator": ("simulation", "integrator"),

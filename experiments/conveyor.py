@@ -15,7 +15,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from derive.assembly import NodalFriction, Ring
-from experiments import drives, profiles
+from experiments import drives, profiles, running
 from experiments.config import Config, Strand
 
 
@@ -48,6 +48,12 @@ class Conveyor:
     @property
     def element_length(self) -> float:
         return self.ring.element_length
+
+    def resistance_at(self, speed: float) -> np.ndarray:
+        """Each node's running resistance at ``speed`` in full slip, N."""
+        nf = self.ring.node_force
+        extra = nf.curve(np.full(self.n, speed))[0] if isinstance(nf, NodalFriction) else 0.0
+        return self.node_resistance + extra
 
     @property
     def tight_element(self) -> int:
@@ -94,6 +100,8 @@ def element_resistance(cfg: Config, strand: Strand, mass: np.ndarray) -> np.ndar
     22101's C·f·g·m per element of moving mass m (so a load section adds its own)."""
     if strand.resistance is not None:
         return np.full(len(mass), strand.resistance / len(mass))
+    if strand.friction is None:  # it depends on the speed: experiments.running
+        return np.zeros(len(mass))
     return cfg.conveyor["C"] * strand.friction * cfg.conveyor["gravity"] * mass
 
 
@@ -111,7 +119,7 @@ def slope_force(cfg: Config) -> np.ndarray:
 
 def lumped(per_element: np.ndarray) -> np.ndarray:
     """Node values from element values: half from each neighbouring element."""
-    return 0.5 * (per_element + np.roll(per_element, 1))
+    return 0.5 * (per_element + np.roll(per_element, 1, axis=0))
 
 
 def pulley_force(drive: dict):
@@ -122,6 +130,19 @@ def pulley_force(drive: dict):
         return lambda t: (np.array([np.interp(t, ft, fF)]), np.zeros(1))
     B, delay = drive["brake_force"] or 0.0, drive["brake_delay"]
     return lambda t: (np.zeros(1), np.array([B if B and t >= delay else 0.0]))
+
+
+def speed_tables(cfg: Config, load_per_m: np.ndarray) -> tuple[np.ndarray | None, np.ndarray | None]:
+    """(speeds, node tables) of the resistance that depends on the speed; (None, None) if none does."""
+    half = len(load_per_m) // 2
+    weight = cfg.conveyor["gravity"] * (cfg.belt["mass"] + load_per_m)
+    speeds = running.speed_grid(cfg)
+    tables = [running.element_table(cfg, strand, name, w, speeds) for strand, name, w in
+              ((cfg.return_, "return", weight[:half]), (cfg.carry, "carry", weight[half:]))]
+    if all(t is None for t in tables):
+        return None, None
+    per_element = np.concatenate([np.zeros((half, len(speeds))) if t is None else t for t in tables])
+    return speeds, lumped(per_element)
 
 
 def build(cfg: Config) -> Conveyor:
@@ -140,17 +161,19 @@ def build(cfg: Config) -> Conveyor:
     node_mass[drive_nodes] += [u["inertia"] for u in cfg.drives]
     R = lumped(res_e)
     G = lumped(slope_force(cfg))
-    running = float(np.sum(R * np.tanh(cfg.drive["speed"] / cfg.simulation["v_eps"])) - G.sum())
+    speeds, curves = speed_tables(cfg, load_e / l)
     coast = cfg.drive["mode"] != "velocity"  # the drive pulley is a free DOF
     forces = NodalFriction(G, R, cfg.simulation["v_eps"], np.array([0]) if coast else np.zeros(0, int),
-                           pulley_force(cfg.drive) if coast else None)
+                           pulley_force(cfg.drive) if coast else None, speeds, curves)
+    V = np.full(n, cfg.drive["speed"])
+    running = float(np.sum((R + forces.curve(V)[0]) * np.tanh(V / cfg.simulation["v_eps"])) - G.sum())
 
     tk = cfg.takeup
     if tk["kind"] == "gravity":
         node = int(round(tk["position"] / l))
-        T0, mass_t = tk["mass"] * g / 2, tk["mass"]
+        T0, mass_t, reeving = tk["mass"] * g / tk["reeving"], tk["mass"] + tk["inertia"], tk["reeving"]
     else:
-        node, T0, mass_t = None, tk["tension"], 0.0
+        node, T0, mass_t, reeving = None, tk["tension"], 0.0, 2
     profile = None if coast else profiles.make(cfg.drive)
 
     def motion(t):
@@ -158,8 +181,9 @@ def build(cfg: Config) -> Conveyor:
         return np.atleast_1d(x), np.atleast_1d(v), np.atleast_1d(a)
 
     ring = Ring(law=cfg.belt["law_object"], element_length=l, node_mass=node_mass,
-                pretension=T0, takeup_node=node, takeup_mass=mass_t, gravity=g,
-                node_force=forces if R.any() or G.any() or coast else None,
+                pretension=T0, takeup_node=node, takeup_mass=mass_t, gravity=g, reeving=reeving,
+                takeup_weight=tk["mass"] * g if node is not None else None,
+                node_force=forces if R.any() or G.any() or coast or curves is not None else None,
                 prescribed=np.zeros(0, dtype=int) if coast else np.array([0]), motion=motion,
                 controller=drives.make(cfg, drive_nodes, n, running))
     if not ring.holds_pretension:

@@ -10,11 +10,17 @@ import numpy as np
 import xarray as xr
 from scipy.integrate import cumulative_trapezoid
 
+from derive.assembly import NodalFriction
+
 
 def budget(ds: xr.Dataset) -> xr.Dataset:
     t = ds.time.values
     v = ds.velocity.values
-    resistance_power = (ds.node_resistance.values * np.tanh(v / ds.attrs["v_eps"]) * v).sum(axis=1)
+    curves = ds.get("node_resistance_curve")
+    friction = NodalFriction(np.zeros(v.shape[1]), ds.node_resistance.values, ds.attrs["v_eps"],
+                             speeds=None if curves is None else ds.resistance_speed.values,
+                             curves=None if curves is None else curves.values)
+    resistance_power = (friction.resistance_force(0.0, v) * v).sum(axis=1)
     slope = ds.node_slope_force.values if "node_slope_force" in ds else np.zeros(v.shape[1])
     lifting_power = -(slope * v).sum(axis=1)
 

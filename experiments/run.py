@@ -224,6 +224,17 @@ def restore(path, fingerprint: str, state: integrators.State, rec: Recorder) -> 
                                k=int(saved["k"]))
 
 
+def resistance_curves(conv: Conveyor) -> dict:
+    """The speed-dependent part of the node resistance, for the energy budget and the figures."""
+    nf = conv.ring.node_force
+    if getattr(nf, "curves", None) is None:
+        return {}
+    return {"resistance_speed": _var(("resistance_speed",), nf.speeds, "m s-1", "belt speed of the "
+                                     "resistance tables"),
+            "node_resistance_curve": _var(("node", "resistance_speed"), nf.curves, "N",
+                                          "speed-dependent running resistance of the node")}
+
+
 def steady_running(conv: Conveyor) -> tuple[np.ndarray, np.ndarray]:
     """The state a stop starts from: every node at the design speed and the belt strained so
     that each node is in balance with the drive holding it (a direct static solve; the
@@ -296,6 +307,7 @@ def to_dataset(conv: Conveyor, rec: Recorder) -> xr.Dataset:
                             "share of the controller's demand (mode = 'controlled')"),
         "node_resistance": _var(("node",), conv.node_resistance, "N",
                                 "running resistance share of the node at full slip"),
+        **resistance_curves(conv),
         "element_load": _var(("element",), conv.load, "kg m-1", "bulk load on the element per metre"),
         "node_slope_force": _var(("node",), conv.slope, "N",
                                  "gravity along the belt on the node, positive in the direction of travel"),
