@@ -46,7 +46,16 @@ def _fresh(paths, force: bool) -> None:
             raise ConfigError("command line", "--out", str(p), "exists; pass --force to overwrite")
 
 
+def _out_dir(path: str) -> Path:
+    """An --out folder: never empty (an empty --out would silently mean the current folder)."""
+    if not str(path).strip():
+        raise ConfigError("command line", "--out", path, "must be a folder name, not empty")
+    return Path(path)
+
+
 def _out_file(path: str | None, force: bool, default: Path) -> Path:
+    if path is not None and not path.strip():
+        raise ConfigError("command line", "--out", path, "must be a file name ending in .nc, not empty")
     out = Path(path) if path else default
     if out.suffix != ".nc":
         raise ConfigError("command line", "--out", str(out), "must be a file name ending in .nc")
@@ -57,9 +66,9 @@ def _out_file(path: str | None, force: bool, default: Path) -> Path:
 def cmd_run(args) -> int:
     from experiments import config, output, run, summary
 
-    overrides = {**_overrides(args), "law": args.law, "integrator": args.integrator,
-                 "set": _settings(args.set)}
-    cfg = config.load(args.config, overrides)
+    settings = _settings(args.set)
+    overrides = {**_overrides(args), "law": args.law, "integrator": args.integrator, "set": settings}
+    cfg = _load(args.config, overrides, settings)
     out = _out_file(args.out, args.force, DEFAULT_OUT / f"{cfg.conveyor['name'].lower()}.nc")
     ckpt = out.with_name(out.name + ".ckpt") if args.checkpoint_every or args.resume else None
     if args.resume and not ckpt.exists():
@@ -70,6 +79,11 @@ def cmd_run(args) -> int:
         raise ConfigError("command line", "--stream", "", "not with --checkpoint-every, --resume or "
                           "--keep-partial: a streamed run keeps nothing but the finished file")
     big = run.field_bytes(cfg) > run.STREAM_ABOVE
+    est = run.check_resources(cfg, streamed=big and ckpt is None and not args.keep_partial)
+    if est["seconds"] > 60:
+        print(f"estimate: about {est['seconds']:.3g} s of compute ({est['steps']:.3g} steps of "
+              f"{cfg.conveyor['elements']} elements at {run.DOF_STEPS_PER_S:.0e} DOF-steps/s; the Python "
+              f"steps are about 10x slower), {est['memory'] / 2**30:.3g} GiB of memory", flush=True)
     if big and (ckpt is not None or args.keep_partial):
         warnings.warn(f"{run.field_bytes(cfg) / 2**30:.1f} GiB of node and element fields are held in "
                       "memory: a checkpointed or --keep-partial run does not stream", stacklevel=2)
@@ -89,15 +103,35 @@ def cmd_run(args) -> int:
     return 0
 
 
+def _load(path, overrides: dict, settings: dict | None = None):
+    """config.load, with a bad --set or --output-interval blamed on the command line."""
+    from experiments import config
+
+    try:
+        return config.load(path, overrides)
+    except ConfigError as e:
+        parts = e.key.split(".")
+        if settings and len(parts) == 3 and parts[0] == "simulation" and parts[2] in settings:
+            raise ConfigError("command line", "--set", f"{parts[2]}={settings[parts[2]]:g}",
+                              f"{e.allowed} (integrator {parts[1]})") from None
+        if e.key in ("simulation.output_interval", "--simulation.output-interval") \
+                and overrides.get("simulation.output_interval") is not None:
+            raise ConfigError("command line", "--output-interval", e.value, e.allowed) from None
+        raise
+
+
 def cmd_reproduce(args) -> int:
     from experiments import config, figures, output, run, summary
 
     start = time.perf_counter()
-    outdir = Path(args.out)
-    _fresh([outdir / "dt1307.nc", outdir / "compare" / "compare.nc"], args.force)
+    outdir = _out_dir(args.out)
+    _fresh([outdir / "dt1307.nc", outdir / "summary.csv"]
+           + ([] if args.no_compare else [outdir / "compare" / "compare.nc"]), args.force)
     cfg = config.load(None)
     ds = run.simulate(cfg, progress=None)
-    files = [output.write_netcdf(ds, outdir / "dt1307.nc"), *figures.paper_figures(ds, outdir)]
+    files = [output.write_netcdf(ds, outdir / "dt1307.nc"),
+             output.write_text(outdir / "summary.csv", summary.csv(ds)),
+             *figures.paper_figures(ds, outdir)]
     print(summary.format_summary(ds))
     print("  paper (Gao 2014): peak 467.85 kN, steady 378.61 kN")
     if not args.no_compare:
@@ -108,6 +142,7 @@ def cmd_reproduce(args) -> int:
         cmp = compare.compare(None, laws, ints)
         sub = outdir / "compare"
         files += [output.write_netcdf(cmp, sub / "compare.nc"),
+                  output.write_text(sub / "summary.csv", compare.csv(cmp)),
                   output.write_text(sub / "summary.md", compare.markdown(cmp)),
                   *figures.comparison_figures(cmp, sub)]
         print(compare.markdown(cmp))
@@ -122,7 +157,7 @@ def cmd_crosscheck(args) -> int:
 
     overrides = {"elements": args.elements, "t_end": args.t_end}
     cfg = config.load(args.config, overrides)
-    outdir = Path(args.out)
+    outdir = _out_dir(args.out)
     _fresh([outdir / "crosscheck.nc"], args.force)
     cc = crosscheck.crosscheck(cfg)
     print(crosscheck.report(cc))
@@ -140,8 +175,9 @@ def cmd_compare(args) -> int:
     from experiments.config import PROFILES
     profiles = compare.parse_list("--profiles", args.profiles, PROFILES, ()) or None
     overrides = _overrides(args)
-    outdir = Path(args.out)
+    outdir = _out_dir(args.out)
     _fresh([outdir / "compare.nc"], args.force)
+    _load(args.config, overrides)  # a bad flag is an error before the first run
     ds = compare.compare(args.config, laws, ints, profiles, overrides)
     files = [output.write_netcdf(ds, outdir / "compare.nc"),
              output.write_text(outdir / "summary.csv", compare.csv(ds)),
@@ -157,11 +193,17 @@ def cmd_figures(args) -> int:
 
     from experiments import figures
 
+    if not Path(args.file).is_file():
+        raise ConfigError("command line", "FILE", args.file, "no such file")
     try:
         ds = xr.open_dataset(args.file)
-    except (OSError, ValueError) as e:
-        raise ConfigError("command line", "FILE", args.file, f"is not a readable netCDF file ({e})") from None
-    outdir = Path(args.out)
+    except (OSError, ValueError):
+        raise ConfigError("command line", "FILE", args.file, "is not a netCDF file written by beltlab "
+                          "(a run or compare .nc)") from None
+    if "tension" not in ds:
+        raise ConfigError("command line", "FILE", args.file, "has no tension variable: not a beltlab run "
+                          "or compare file")
+    outdir = _out_dir(args.out)
     _fresh([outdir / "space_time_tension.png"], args.force)
     if "law" in ds.dims:
         files = figures.comparison_figures(ds, outdir)
@@ -176,7 +218,7 @@ def cmd_sweep(args) -> int:
     from experiments import output, sweep
 
     spec = sweep.load(args.sweep)
-    outdir = Path(args.out)
+    outdir = _out_dir(args.out)
     ds = sweep.execute(spec, outdir, args.scheduler, args.workers)
     target = output.write_netcdf(ds, outdir / "sweep.nc")
     print(f"{len(spec['points'])} runs combined")
@@ -191,7 +233,7 @@ def cmd_sweep(args) -> int:
 def cmd_optimize_start(args) -> int:
     from experiments import optimize, output
 
-    _fresh([Path(args.out) / "optimize.csv"], args.force)
+    _fresh([_out_dir(args.out) / "optimize.csv"], args.force)
     r = optimize.optimize(args.config, args.start_time, _overrides(args), args.points)
     print(optimize.report(r))
     print(f"wrote {output.write_text(Path(args.out) / 'optimize.csv', optimize.csv(r))}")
@@ -242,14 +284,32 @@ def _conveyor_args(p: argparse.ArgumentParser) -> None:
     p.add_argument("--dt", type=_number(float), help="time step, s")
     p.add_argument("--t-end", type=_number(float), help="end time, s")
     p.add_argument("--elements", type=_number(int), help="number of loop elements (even)")
+    p.add_argument("--output-interval", type=_number(float), metavar="S",
+                   help="time between saved samples, s (overrides [simulation] output_interval)")
 
 
 def _overrides(args) -> dict:
-    return {"dt": args.dt, "t_end": args.t_end, "elements": args.elements}
+    return {"dt": args.dt, "t_end": args.t_end, "elements": args.elements,
+            "simulation.output_interval": args.output_interval}
+
+
+class _Help(argparse.HelpFormatter):
+    """Every option's default in its help, unless it has none or says it already."""
+
+    def _get_help_string(self, action):
+        text = action.help or ""
+        if action.default not in (None, False, argparse.SUPPRESS) and "default" not in text \
+                and (action.option_strings or action.nargs in ("?", "*")):
+            text += " (default: %(default)s)"
+        return text
 
 
 def parser() -> argparse.ArgumentParser:
-    p = argparse.ArgumentParser(prog="beltlab", description=DESCRIPTION)
+    from derive.laws import LAWS
+    from experiments import __version__
+
+    p = argparse.ArgumentParser(prog="beltlab", description=DESCRIPTION, formatter_class=_Help)
+    p.add_argument("--version", action="version", version=f"beltlab {__version__}")
     sub = p.add_subparsers(dest="command", required=True, metavar="COMMAND")
 
     r = sub.add_parser("run", help="run one config and write a netCDF dataset")
@@ -271,7 +331,7 @@ def parser() -> argparse.ArgumentParser:
     r.set_defaults(func=cmd_run)
 
     rp = sub.add_parser("reproduce", help="run the DT1307 default and write the paper's Figs. 4-7")
-    rp.add_argument("--out", default=str(DEFAULT_OUT), help="output folder (default ./beltlab-out)")
+    rp.add_argument("--out", default=str(DEFAULT_OUT / "reproduce"), help="output folder")
     rp.add_argument("--no-compare", action="store_true",
                     help="skip the default law x integrator comparison (about a minute)")
     rp.add_argument("--force", action="store_true", help="overwrite earlier outputs")
@@ -279,8 +339,8 @@ def parser() -> argparse.ArgumentParser:
 
     c = sub.add_parser("crosscheck", help="every integrator on one problem: orders, agreement, energy")
     c.add_argument("config", nargs="?", help="TOML config (default: the embedded DT1307, coarsened)")
-    c.add_argument("--elements", type=_number(int), default=80, help="loop elements (default 80)")
-    c.add_argument("--t-end", type=_number(float), default=20.0, help="end time, s (default 20)")
+    c.add_argument("--elements", type=_number(int), default=80, help="loop elements")
+    c.add_argument("--t-end", type=_number(float), default=20.0, help="end time, s")
     c.add_argument("--out", default=str(DEFAULT_OUT / "crosscheck"), help="output folder")
     c.add_argument("--force", action="store_true", help="overwrite earlier outputs")
     c.set_defaults(func=cmd_crosscheck)
@@ -303,7 +363,7 @@ def parser() -> argparse.ArgumentParser:
     sw = sub.add_parser("sweep", help="many runs on a Dask cluster (resumable), combined")
     sw.add_argument("sweep", metavar="SWEEP.toml")
     sw.add_argument("--scheduler", help="address of a running Dask scheduler (default: a LocalCluster)")
-    sw.add_argument("--workers", type=_number(int), default=2, help="LocalCluster workers (default 2)")
+    sw.add_argument("--workers", type=_number(int), default=2, help="LocalCluster workers")
     sw.add_argument("--out", default=str(DEFAULT_OUT / "sweep"), help="output folder")
     sw.set_defaults(func=cmd_sweep)
 
@@ -316,10 +376,15 @@ def parser() -> argparse.ArgumentParser:
     op.set_defaults(func=cmd_optimize_start)
 
     ft = sub.add_parser("fit", help="fit a law to a relaxation curve or dynamic-mechanical data")
-    ft.add_argument("law", metavar="LAW")
-    ft.add_argument("data", metavar="DATA.csv", help="header 't,G' or 'f,E1,E2'")
-    ft.add_argument("--out", default=str(DEFAULT_OUT / "fit"), help="output folder for the figure")
-    ft.add_argument("--force", action="store_true", help="overwrite an earlier figure")
+    ft.add_argument("law", metavar="LAW", help="one of: " + ", ".join(LAWS))
+    ft.add_argument("data", metavar="DATA.csv",
+                    help="comma-separated with a header: 't,G' a relaxation curve, t in s and G the "
+                         "tension per unit strain T/eps in N; or 'f,E1,E2' dynamic-mechanical data, f in "
+                         "Hz and the storage and loss moduli E1, E2 per unit strain in N")
+    ft.add_argument("--out", default=str(DEFAULT_OUT / "fit"),
+                    help="output folder for fit_LAW.nc (parameters, 1-sigma, covariance, data) and the "
+                         "figure")
+    ft.add_argument("--force", action="store_true", help="overwrite earlier outputs")
     ft.set_defaults(func=cmd_fit)
 
     d = sub.add_parser("derive", help="regenerate derive/generated/ and docs/equations.md")
@@ -327,19 +392,44 @@ def parser() -> argparse.ArgumentParser:
     d.set_defaults(func=cmd_derive)
 
     e = sub.add_parser("equations", help="print a law's derived element equations")
-    e.add_argument("law", metavar="LAW")
+    e.add_argument("law", metavar="LAW", help="one of: " + ", ".join(LAWS))
     e.add_argument("--latex", action="store_true", help="print LaTeX")
     e.set_defaults(func=cmd_equations)
+    for command in sub.choices.values():  # the defaults in every command's --help
+        command.formatter_class = _Help
     return p
 
 
+_warned: set[str] = set()
+
+
 def _warn(message, category, filename, lineno, file=None, line=None):
-    print(f"beltlab: warning: {message}", file=sys.stderr)
+    """Each cause once per command, however many runs raise it."""
+    text = str(message)
+    if text not in _warned:
+        _warned.add(text)
+        print(f"beltlab: warning: {text}", file=sys.stderr)
+
+
+def _terminated(signum, frame):
+    """SIGTERM unwinds like an interrupt, so that temporary files are removed."""
+    raise KeyboardInterrupt
 
 
 def main(argv: list[str] | None = None) -> int:
+    import signal
+
+    from experiments import output
+
+    argv = sys.argv[1:] if argv is None else list(argv)
     args = parser().parse_args(argv)
+    output.set_command_line(argv)
     warnings.showwarning = _warn
+    _warned.clear()
+    try:
+        previous = signal.signal(signal.SIGTERM, _terminated)
+    except ValueError:  # not the main thread
+        previous = None
     try:
         return args.func(args)
     except BeltlabError as e:
@@ -348,6 +438,9 @@ def main(argv: list[str] | None = None) -> int:
     except KeyboardInterrupt:
         print("beltlab: interrupted", file=sys.stderr)
         return 130
+    finally:
+        if previous is not None:
+            signal.signal(signal.SIGTERM, previous)
 
 
 if __name__ == "__main__":

@@ -7,10 +7,6 @@ over those dims, and every input in the attributes.
 
 from __future__ import annotations
 
-import importlib.metadata as md
-import subprocess
-from pathlib import Path
-
 import numpy as np
 import xarray as xr
 
@@ -33,48 +29,80 @@ def parse_list(flag: str, text: str | None, known, default: tuple[str, ...]) -> 
     return names
 
 
-def git_commit() -> str:
-    try:
-        out = subprocess.run(["git", "rev-parse", "HEAD"], capture_output=True, text=True, timeout=5,
-                             cwd=Path(__file__).parent)
-        return out.stdout.strip() if out.returncode == 0 else "none"
-    except (OSError, subprocess.TimeoutExpired):
-        return "none"
+SKIP = {"date_created", "title", "law", "integrator", "start_profile"}
+PER_RUN_LONG_NAMES = {"time_stepping": "how the steps ran (compiled or python)",
+                      "config_overrides": "the overrides of this run's config"}
 
 
-def versions() -> str:
-    names = ("beltlab", "numpy", "scipy", "sympy", "xarray", "netCDF4", "matplotlib")
-    found = []
-    for n in names:
-        try:
-            found.append(f"{n} {md.version(n)}")
-        except md.PackageNotFoundError:
-            found.append(f"{n} (not installed)")
-    return ", ".join(found)
+def _unit(key: str) -> str:
+    params = {p.name: p.unit for law in LAWS.values() for p in law.parameters}
+    if key.startswith("law_") and key[4:] in params:
+        return params[key[4:]]
+    return {"dt": "s", "t_end": "s", "output_interval": "s", "start_time": "s"}.get(key, "1")
+
+
+def split_attrs(attrs: list[dict], dims: list[str], shape: tuple[int, ...]):
+    """The runs' attributes: those every run shares stay attributes; those that differ become
+    variables on the comparison dims, reduced to the dims they vary along (a law parameter
+    on ``law``), numbers as numbers (NaN where a run lacks it), text as text."""
+    keys = sorted({k for a in attrs for k in a} - SKIP)
+    shared, per_run = {}, {}
+    for key in keys:
+        values = [a.get(key) for a in attrs]
+        first = values[0]
+        if all(key in a for a in attrs) and all(np.array_equal(v, first) if not isinstance(v, str)
+                                                 else v == first for v in values):
+            shared[key] = first
+            continue
+        numeric = all(v is None or isinstance(v, (int, float, np.integer, np.floating)) for v in values)
+        whole = numeric and all(isinstance(v, (int, np.integer)) for v in values)
+        arr = np.array(values, dtype=np.int64) if whole else \
+            np.array([np.nan if v is None else float(v) for v in values]) if numeric else \
+            np.array(["" if v is None else str(v) for v in values], dtype=object)
+        arr = arr.reshape(shape)
+        keep = list(dims)
+        for axis in reversed(range(len(dims))):
+            first_slice = np.take(arr, [0], axis=axis)
+            same = (arr == first_slice) | (numeric and not whole and np.isnan(arr) & np.isnan(first_slice))
+            if np.all(same):
+                arr = np.take(arr, 0, axis=axis)
+                keep.pop(axis)
+        long_name = PER_RUN_LONG_NAMES.get(key, f"run attribute {key}, per run")
+        per_run[key] = xr.Variable(keep, arr, {"long_name": long_name, "units": _unit(key)})
+    return shared, per_run
 
 
 def compare(path, laws, integrators_, profiles=None, overrides=None, progress=None) -> xr.Dataset:
     """Run every combination; return one Dataset with dims (profile,) law, integrator."""
     overrides = dict(overrides or {})
-    grid, params = [], {}
-    for profile in profiles or [None]:
-        row = []
-        for law in laws:
-            cells = []
-            for name in integrators_:
-                o = {**overrides, "law": law, "integrator": name}
-                if profile is not None:
-                    o["drive.profile"] = profile
-                cfg = config.load(path, o)
-                params[law] = cfg.belt["law_object"].values
-                ds = run.simulate(cfg, progress=progress)
-                base = ds  # the attributes every run shares
-                cells.append(ds[[v for v in RUN_VARS if v in ds]])
-            row.append(cells)
-        grid.append(row)
+    grid, attrs = [], []
     dims = ["law", "integrator"] if profiles is None else ["profile", "law", "integrator"]
+    shape = (len(laws), len(integrators_)) if profiles is None else \
+        (len(profiles), len(laws), len(integrators_))
+    total = int(np.prod(shape))
+    from tqdm import tqdm
+
+    with tqdm(total=total, unit="run", desc="compare", leave=False,
+              disable=None if progress is None else not progress) as bar:
+        for profile in profiles or [None]:
+            row = []
+            for law in laws:
+                cells = []
+                for name in integrators_:
+                    o = {**overrides, "law": law, "integrator": name}
+                    if profile is not None:
+                        o["drive.profile"] = profile
+                    cfg = config.load(path, o)
+                    bar.set_postfix_str(f"{law}, {name}" + (f", {profile}" if profile else ""))
+                    ds = run.simulate(cfg, progress=False)
+                    base = ds
+                    attrs.append(ds.attrs)
+                    cells.append(ds[[v for v in RUN_VARS if v in ds]])
+                    bar.update()
+                row.append(cells)
+            grid.append(row)
     nested = grid[0] if profiles is None else grid
-    out = xr.combine_nested(nested, concat_dim=dims, combine_attrs="drop_conflicts").transpose(*dims, ...)
+    out = xr.combine_nested(nested, concat_dim=dims, combine_attrs="drop").transpose(*dims, ...)
     out = out.assign_coords(law=("law", list(laws), {"long_name": "belt law", "units": "1"}),
                             integrator=("integrator", list(integrators_),
                                         {"long_name": "integrator", "units": "1"}))
@@ -84,15 +112,15 @@ def compare(path, laws, integrators_, profiles=None, overrides=None, progress=No
     for name in RUN_VARS:
         if name in out:
             out[name].attrs = base[name].attrs
-    out.attrs = {k: v for k, v in base.attrs.items() if k not in ("law", "integrator", "start_profile")
-                 and not k.startswith(("law_", "integrator_"))}
+    shared, per_run = split_attrs(attrs, dims, shape)
+    out.attrs = shared
     out.attrs.update({
         "title": f"beltlab compare: {base.attrs['conveyor']}",
         "laws": ",".join(laws), "integrators": ",".join(integrators_),
         "profiles": ",".join(profiles) if profiles else base.attrs["start_profile"],
-        "versions": versions(), "git_commit": git_commit(),
-        **{f"law_parameters_{k}": repr(v) for k, v in params.items()},
+        "compare_overrides": repr(overrides),
     })
+    out = out.assign(per_run)
     return out.merge(summary.summary_dataset(out))
 
 
@@ -105,25 +133,46 @@ def spreads(ds: xr.Dataset) -> tuple[xr.DataArray, xr.DataArray]:
     return spread("integrator"), spread("law")
 
 
+COLUMNS = {  # summary variable: (column, scale); the tables' units are in the column names
+    "peak_tension": ("peak_tension_kN", 1e-3), "peak_tension_time": ("peak_time_s", 1.0),
+    "peak_tension_position": ("peak_position_m", 1.0), "settled": ("settled", 1),
+    "steady_tension": ("steady_tension_kN", 1e-3), "overshoot": ("peak_over_steady", 1.0),
+    "time_to_99pct_speed": ("time_to_99pct_speed_s", 1.0),
+    "safety_factor_dynamic": ("safety_factor_dynamic", 1.0),
+    "safety_factor_static": ("safety_factor_static", 1.0),
+}
+
+
+def frame(ds: xr.Dataset):
+    """The summary as a pandas DataFrame, one row per run; NaN where a value does not exist
+    (steady values of a run that has not settled, a speed not reached)."""
+    names = [v for v in COLUMNS if v in ds]
+    df = ds[names].reset_coords(drop=True).to_dataframe().reset_index()
+    for v in names:
+        df[v] = df[v] * COLUMNS[v][1]
+    df["settled"] = df["settled"].astype(int)
+    return df.rename(columns={v: COLUMNS[v][0] for v in names})
+
+
 def table(ds: xr.Dataset) -> list[dict]:
-    s = ds[["peak_tension", "peak_tension_time", "peak_tension_s", "steady_tension", "overshoot"]
-           + [v for v in ("safety_factor_dynamic", "safety_factor_static") if v in ds]]
-    rows = []
-    frame = s.to_dataframe().reset_index()
-    for rec in frame.to_dict("records"):
-        rows.append({k: (float(v) if isinstance(v, (float, np.floating)) else v) for k, v in rec.items()})
-    return rows
+    return frame(ds).to_dict("records")
+
+
+def _cell(column: str, value, settled: bool) -> str:
+    if isinstance(value, str):
+        return value
+    if column == "settled":
+        return "yes" if value else "no"
+    if value != value:  # NaN
+        return "not reached" if column.startswith("time_to") else "not settled" if not settled else "–"
+    return f"{value:.4g}"
 
 
 def markdown(ds: xr.Dataset) -> str:
-    rows = table(ds)
-    keys = [k for k in rows[0] if k not in ("conveyor",)]
-    fmt = {"peak_tension": 1e-3, "steady_tension": 1e-3}
-    head = [k + (" (kN)" if k in fmt else "") for k in keys]
-    lines = ["| " + " | ".join(head) + " |", "|" + " --- |" * len(keys)]
-    for r in rows:
-        cells = [f"{r[k] * fmt.get(k, 1):.4g}" if isinstance(r[k], float) else str(r[k]) for k in keys]
-        lines.append("| " + " | ".join(cells) + " |")
+    df = frame(ds)
+    lines = ["| " + " | ".join(df.columns) + " |", "|" + " --- |" * len(df.columns)]
+    for rec in df.to_dict("records"):
+        lines.append("| " + " | ".join(_cell(c, rec[c], bool(rec["settled"])) for c in df.columns) + " |")
     by_int, by_law = spreads(ds)
     lines.append("")
     lines += [f"- spread across integrators, law {law}: {float(v):.3%}" for law, v in
@@ -133,13 +182,14 @@ def markdown(ds: xr.Dataset) -> str:
               zip(ds.integrator.values,
                   by_law.transpose("integrator", ...).values.reshape(len(ds.integrator), -1).max(1),
                   strict=True)]
+    lines.append(f"- settled: {summary.CRITERION}; steady values, their ratio and the static safety "
+                 "factor exist only for a settled run")
     return "\n".join(lines) + "\n"
 
 
 def csv(ds: xr.Dataset) -> str:
-    rows = table(ds)
-    keys = list(rows[0])
-    return "\n".join([",".join(keys)] + [",".join(f"{r[k]!s}" for k in keys) for r in rows]) + "\n"
+    """One row per run; an empty cell where a value does not exist (see the settled column)."""
+    return frame(ds).to_csv(index=False, na_rep="", float_format="%.10g")
 
 
 KNOWN_LAWS, KNOWN_INTEGRATORS = LAWS, integrators.REGISTRY

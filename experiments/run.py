@@ -12,10 +12,10 @@ import numpy as np
 import xarray as xr
 
 import integrators
-from experiments import __version__, checks, profiles
+from experiments import __version__, checks, profiles, summary
 from experiments.config import Config
 from experiments.conveyor import Conveyor, build
-from experiments.errors import BeltlabError
+from experiments.errors import BeltlabError, ConfigError
 from experiments.output import COMPRESSION, atomic_path, stamp, to_file
 
 CONVENTIONS = "CF-1.10"
@@ -45,6 +45,62 @@ STREAM_ABOVE = 2**30  # bytes of FIELDS above which `beltlab run` streams them t
 
 def field_bytes(cfg: Config) -> int:
     return 8 * len(FIELDS) * sampling(cfg.simulation)[2] * cfg.conveyor["elements"]
+
+
+BUILD_BYTES_PER_ELEMENT = 1000  # conveyor, ring, stepper and factors (measured: 240-440 B at 2e4-2e5)
+SAMPLE_BYTES = 64  # the small per-sample records: time, energies, take-up, iterations (+ 8 per drive)
+DOF_STEPS_PER_S = 2e7  # the compiled steps with friction (README, Performance); Python ~10x slower
+
+
+def available_memory() -> int:
+    try:
+        with open("/proc/meminfo") as f:
+            for line in f:
+                if line.startswith("MemAvailable:"):
+                    return int(line.split()[1]) * 1024
+    except OSError:
+        pass
+    try:
+        import os
+
+        return os.sysconf("SC_AVPHYS_PAGES") * os.sysconf("SC_PAGE_SIZE")
+    except (ValueError, OSError, AttributeError):
+        return 2**62
+
+
+def estimate(cfg: Config, streamed: bool = False) -> dict[str, float]:
+    """Memory (bytes), file size (bytes, uncompressed) and compute time (s) of a run, from its
+    config alone, before anything is built."""
+    n = cfg.conveyor["elements"]
+    n_steps, _, n_samples = sampling(cfg.simulation)
+    small = n_samples * (SAMPLE_BYTES + 8 * len(cfg.drives))
+    fields = field_bytes(cfg)
+    return {"memory": n * BUILD_BYTES_PER_ELEMENT + small + (0 if streamed else fields),
+            "file": fields + small, "seconds": n_steps * (n + 2) / DOF_STEPS_PER_S,
+            "samples": n_samples, "steps": n_steps}
+
+
+def _blame(cfg: Config, key: str, flag: str):
+    section, name = key.split(".")
+    value = cfg.conveyor[name] if section == "conveyor" else cfg.simulation[name]
+    return ("command line", flag, value) if name in cfg.overrides else (cfg.source, key, value)
+
+
+def check_resources(cfg: Config, streamed: bool = False) -> dict[str, float]:
+    """Refuse, before it starts, a run whose memory cannot fit: one line naming the key."""
+    est = estimate(cfg, streamed)
+    free = available_memory()
+    if est["memory"] > free:
+        per_sample = est["samples"] * (SAMPLE_BYTES + 8 * len(cfg.drives)) + (0 if streamed else field_bytes(cfg))
+        key, flag = (("simulation.t_end", "--t-end") if per_sample > est["memory"] / 2
+                     else ("conveyor.elements", "--elements"))
+        source, shown, value = _blame(cfg, key, flag)
+        raise ConfigError(source, shown, value,
+                          f"the run would need about {est['memory'] / 2**30:.3g} GiB of memory "
+                          f"({cfg.conveyor['elements']} elements, {est['samples']:.3g} samples), more than "
+                          f"the {free / 2**30:.3g} GiB available; use fewer elements, a shorter t_end or a "
+                          "longer output_interval")
+    return est
 
 
 class Stream:
@@ -136,6 +192,7 @@ def simulate(cfg: Config, progress: bool | None = None, checkpoint: str | Path |
     ``stream_to`` writes the run to that netCDF file while it goes (atomically: the
     file appears when the run is done) and returns the dataset opened lazily from it:
     close it when done."""
+    check_resources(cfg, streamed=stream_to is not None)
     if stream_to is not None:
         if checkpoint is not None or keep_partial:
             raise BeltlabError("a streamed run takes no checkpoint and keeps no partial result")
@@ -158,6 +215,7 @@ def _streamed(cfg: Config, progress, path) -> None:
     with xr.open_dataset(path) as full:
         before = set(full.data_vars)
         checks.apply(full, cfg)
+        full = full.merge(summary.summary_dataset(full))
         added = full[[v for v in full.data_vars if v not in before]].load()
     to_file(added, path, mode="a")
 
@@ -203,13 +261,15 @@ def _simulate(cfg, progress, checkpoint, checkpoint_every, resume, keep_partial,
         if keep_partial and rec.count:
             ds = to_dataset(conv, rec.truncated())
             ds.attrs.update(partial=1, failure=str(e))
+            if rec.count > 1:
+                ds = summary.with_summary(ds)
             warnings.warn(f"run failed, partial result kept: {e}", stacklevel=2)
             return ds
         raise BeltlabError(f"run failed: {e} (pass --keep-partial to keep the samples before it)") \
             from None
     ds = to_dataset(conv, rec)
     ds.attrs["time_stepping"] = stepper.path
-    return ds if rec.streamed else checks.apply(ds, cfg)
+    return ds if rec.streamed else summary.with_summary(checks.apply(ds, cfg))
 
 
 def restore(path, fingerprint: str, state: integrators.State, rec: Recorder) -> integrators.State:
@@ -290,7 +350,8 @@ def to_dataset(conv: Conveyor, rec: Recorder) -> xr.Dataset:
                                            "take-up carriage travel (positive lengthens the loop)")
         data["takeup_velocity"] = _var(T, rec.takeup[:, 1], "m s-1", "take-up carriage velocity")
     coords = {
-        "time": _var(("time",), rec.time, "s", "time since start", axis="T", standard_name="time"),
+        "time": _var(("time",), rec.time, "s", "time since the start of the run", axis="T",
+                     standard_name="time"),
         "node": _var(("node",), np.arange(conv.n, dtype=np.int32), "1", "node index (0 = drive)"),
         "element": _var(("element",), np.arange(conv.n, dtype=np.int32), "1",
                         "element index (element e joins node e to node e+1)"),

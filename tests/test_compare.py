@@ -33,11 +33,28 @@ def test_dataset_dims_units_and_summary(compared):
             d = ds.sel(law=law, integrator=integ)
             assert float(d.peak_tension) == T.max()
             assert float(d.peak_tension_time) == float(ds.time[t])
-            assert float(d.peak_tension_s) == float(ds.s_element[e])
-            steady = T[ds.time.values >= ds.time.values[-1] - 4.0, -1].mean()
-            assert float(d.steady_tension) == pytest.approx(steady, rel=1e-12)
-            assert float(d.overshoot) == pytest.approx(T.max() / steady)
-    assert "law_parameters_maxwell" in ds.attrs and "versions" in ds.attrs and "config" in ds.attrs
+            assert float(d.peak_tension_position) == float(ds.s_element[e])
+            # an 8 s run of a 10 s start has not reached design speed: it has not settled, so it
+            # has no steady tension, no peak/steady ratio and no static safety factor
+            speed = ds.velocity.sel(law=law, integrator=integ).mean("node")
+            assert float(speed[-1]) < 0.99 * ds.attrs["design_speed"]
+            assert int(d.settled) == 0
+            assert np.isnan(d.steady_tension) and np.isnan(d.overshoot) and np.isnan(d.safety_factor_static)
+            assert np.isnan(d.time_to_99pct_speed)
+    # per-run facts are variables on the dims they vary along, with their types
+    assert ds.time_stepping.dims == ("integrator",)
+    assert ds.law_EA.dims == ("law",) and ds.law_EA.dtype.kind == "f"
+    assert ds.law_holds_pretension.dtype.kind == "i"
+    assert list(ds.law_holds_pretension.values) == [1, 0, 1]
+    assert ds.config_overrides.dims == ("law", "integrator")
+    for key in ("time_stepping", "config_overrides", "law", "integrator"):
+        assert key not in ds.attrs, key
+    assert "config" in ds.attrs and isinstance(ds.attrs["dt"], float) and isinstance(ds.attrs["elements"],
+                                                                                       (int, np.integer))
+    for key in ("beltlab_version", "git_commit", "package_versions", "command_line"):
+        assert key in ds.attrs, key
+    assert ds.attrs["command_line"].startswith("beltlab compare")
+    assert "numba" in ds.attrs["package_versions"] and "netCDF4" in ds.attrs["package_versions"]
 
 
 def test_integrator_spread_per_law_is_small(compared):
@@ -50,13 +67,17 @@ def test_integrator_spread_per_law_is_small(compared):
 def test_tables_and_figures(compared):
     csv = (compared / "summary.csv").read_text().splitlines()
     assert len(csv) == 1 + 9 and csv[0].startswith("law,integrator")
-    assert "spread across integrators" in (compared / "summary.md").read_text()
+    md = (compared / "summary.md").read_text()
+    assert "spread across integrators" in md
+    # values that do not exist are said so, never printed as nan
+    assert "nan" not in md.lower() and "not settled" in md and "not reached" in md
+    assert "nan" not in (compared / "summary.csv").read_text().lower()
     pngs = sorted(compared.glob("*.png"))
     assert len(pngs) >= 6
     for png in pngs:
         with Image.open(png) as im:
             assert im.size[0] >= 900 and im.size[1] >= 500, png
-            assert len(set(im.convert("L").getdata())) > 10, png  # not blank
+            assert len(np.unique(np.asarray(im.convert("L")))) > 10, png  # not blank
         assert png.with_suffix(".pdf").stat().st_size > 0
 
 
