@@ -243,11 +243,16 @@ def cmd_optimize_start(args) -> int:
 def cmd_fit(args) -> int:
     from experiments import figures, fit
 
-    _fresh([Path(args.out) / f"fit_{args.law}.png"], args.force)
+    from experiments import output
+
+    outdir = _out_dir(args.out)
+    _fresh([outdir / f"fit_{args.law}.nc", outdir / f"fit_{args.law}.png"], args.force)
     r = fit.fit(args.law, args.data)
     print(fit.report(r))
-    out = figures.save(fit.figure(r), Path(args.out) / f"fit_{args.law}.png")
-    print(f"wrote {out}")
+    print("for a config:\n" + fit.toml(r), end="")
+    files = [output.write_netcdf(fit.dataset(r), outdir / f"fit_{args.law}.nc"),
+             *figures.save_both(fit.figure(r), outdir / f"fit_{args.law}")]
+    print("\n".join(f"wrote {f}" for f in files))
     return 0
 
 

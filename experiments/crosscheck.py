@@ -13,6 +13,7 @@
 from __future__ import annotations
 
 import dataclasses
+import warnings
 
 import numpy as np
 import scipy.sparse as sps
@@ -80,7 +81,10 @@ def _run(cfg, integrator, dt, every_step=True, **settings):
     if every_step:
         overrides["simulation.output_interval"] = dt
     c = config.loads(cfg.text, cfg.source, {**cfg.overrides, **overrides})
-    return run.simulate(c, progress=False)
+    with warnings.catch_warnings():
+        # the Δt sweep runs the conditionally stable methods beyond their limit on purpose
+        warnings.filterwarnings("ignore", message=".*only conditionally stable.*")
+        return run.simulate(c, progress=False)
 
 
 def tight(ds: xr.Dataset) -> xr.DataArray:

@@ -4,11 +4,14 @@ DATA.csv has a header naming its kind:
   ``t,G``           a relaxation curve: time (s) and tension per unit strain T/ε (N);
   ``f,E1,E2``       dynamic-mechanical data: frequency (Hz), storage and loss modulus (N).
 Least squares (scipy) on log-parameters, so every parameter stays positive;
-uncertainties are one standard deviation from the Jacobian at the optimum.
+uncertainties are one standard deviation from the Jacobian at the optimum, and the covariance
+is carried to the parameters to first order (C_ij = p_i·p_j·C_log,ij).  A parameter whose
+1σ exceeds its value (``UNIDENTIFIED``) is not identified by the data: a warning says so.
 """
 
 from __future__ import annotations
 
+import warnings
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -32,6 +35,18 @@ class Fit:
     x: np.ndarray
     data: np.ndarray
     model: np.ndarray
+    covariance: np.ndarray | None = None  # of the parameters, to first order
+    source: str = ""
+
+    @property
+    def relative_sigma(self) -> np.ndarray:
+        return self.sigma / self.values
+
+    def unidentified(self) -> list[str]:
+        return [n for n, r in zip(self.names, self.relative_sigma, strict=True) if not r <= UNIDENTIFIED]
+
+
+UNIDENTIFIED = 1.0  # relative 1σ above which a parameter is not identified by the data
 
 
 def read(path: str | Path) -> tuple[str, np.ndarray, np.ndarray]:
@@ -93,22 +108,76 @@ def fit(law_name: str, path: str | Path) -> Fit:
     J = best.jac
     dof = max(1, len(best.fun) - len(names))
     s2 = 2 * best.cost / dof
+    values = np.exp(best.x)
     try:
         cov = np.linalg.inv(J.T @ J) * s2
         sigma_log = np.sqrt(np.clip(np.diag(cov), 0, None))
     except np.linalg.LinAlgError:
+        cov = np.full((len(names), len(names)), np.inf)
         sigma_log = np.full(len(names), np.inf)
-    values = np.exp(best.x)
-    return Fit(law_name, kind, names, values, values * sigma_log, float(np.sqrt(np.mean(best.fun**2))),
-               x, data, model(values))
+    r = Fit(law_name, kind, names, values, values * sigma_log, float(np.sqrt(np.mean(best.fun**2))),
+            x, data, model(values), cov * np.outer(values, values), str(path))
+    for name in r.unidentified():
+        k = names.index(name)
+        warnings.warn(f"fit of {law_name}: {name} is not identified by the data: 1 sigma = "
+                      f"{r.sigma[k]:.3g} is {r.relative_sigma[k]:.0%} of its value {values[k]:.6g}",
+                      stacklevel=2)
+    return r
 
 
 def report(r: Fit) -> str:
     lines = [f"fit of {r.law} to {r.kind} data: RMS relative residual {r.residual:.3e}"]
     unit = {p.name: p.unit for p in LAWS[r.law].parameters}
-    lines += [f"  {n:8s} = {v:.6g} ± {s:.2g} {unit[n]}" for n, v, s in
-              zip(r.names, r.values, r.sigma, strict=True)]
+    lines += [f"  {n:8s} = {v:.6g} ± {s:.2g} {unit[n]} (1 sigma, {s / v:.1%})"
+              + ("  NOT IDENTIFIED by the data" if n in r.unidentified() else "")
+              for n, v, s in zip(r.names, r.values, r.sigma, strict=True)]
     return "\n".join(lines)
+
+
+def toml(r: Fit) -> str:
+    """The fitted parameters as a config snippet."""
+    lines = ["[belt]", f'law = "{r.law}"', "", "[belt.parameters]"]
+    lines += [f"{n} = {v:.6g}" for n, v in zip(r.names, r.values, strict=True)]
+    return "\n".join(lines) + "\n"
+
+
+def dataset(r: Fit):
+    """The result as a Dataset: parameters, 1σ, covariance, the data and the fitted model."""
+    import xarray as xr
+
+    unit = {p.name: p.unit for p in LAWS[r.law].parameters}
+    units = [unit[n] for n in r.names]
+    n = len(r.x)
+    if r.kind == "relaxation":
+        data = {"G": ("sample", r.data, "N", "measured relaxation modulus per unit strain T/eps"),
+                "G_model": ("sample", r.model, "N", "fitted relaxation modulus")}
+        x = ("t", "s", "time")
+    else:
+        data = {"E1": ("sample", r.data[:n], "N", "measured storage modulus per unit strain"),
+                "E2": ("sample", r.data[n:], "N", "measured loss modulus per unit strain"),
+                "E1_model": ("sample", r.model[:n], "N", "fitted storage modulus"),
+                "E2_model": ("sample", r.model[n:], "N", "fitted loss modulus")}
+        x = ("f", "Hz", "frequency")
+    ds = xr.Dataset(
+        {"value": ("parameter", r.values, {"units": "see parameter_units", "long_name": "fitted value"}),
+         "sigma": ("parameter", r.sigma, {"units": "see parameter_units",
+                                          "long_name": "one standard deviation"}),
+         "relative_sigma": ("parameter", r.relative_sigma, {"units": "1", "long_name": "sigma / value"}),
+         "identified": ("parameter", (r.relative_sigma <= UNIDENTIFIED).astype(np.int8),
+                        {"units": "1", "long_name": f"1 when sigma / value <= {UNIDENTIFIED:g}"}),
+         "covariance": (("parameter", "parameter_j"), r.covariance,
+                        {"units": "parameter_units[i] times parameter_units[j]",
+                         "long_name": "covariance of the parameters (first order)"}),
+         **{k: (d, v, {"units": u, "long_name": ln}) for k, (d, v, u, ln) in data.items()}},
+        coords={"parameter": ("parameter", r.names, {"long_name": "law parameter", "units": "1"}),
+                "parameter_j": ("parameter_j", r.names, {"long_name": "law parameter", "units": "1"}),
+                "parameter_units": ("parameter", units, {"long_name": "unit of the parameter",
+                                                         "units": "1"}),
+                x[0]: ("sample", r.x, {"units": x[1], "long_name": x[2]})},
+        attrs={"Conventions": "CF-1.10", "title": f"beltlab fit: {r.law} to {r.kind} data",
+               "law": r.law, "data_kind": r.kind, "data_file": r.source,
+               "rms_relative_residual": r.residual, "config": toml(r)})
+    return ds
 
 
 def figure(r: Fit):

@@ -15,7 +15,10 @@ SWEEP.toml::
 Each run writes ``runs/<id>.nc`` atomically, the id being a hash of its
 parameters, so a restarted sweep skips the runs already written.  At the end
 the runs' design numbers and tight-side tension are combined into
-``sweep.nc`` with a ``run`` dimension and the swept values as coordinates.
+``sweep.nc`` with a ``run`` dimension and the swept values as coordinates, named so that they
+work as attributes (``takeup.mass`` becomes ``takeup_mass``, its dotted key in the coordinate's
+``config_key`` attribute); ``sweep.nc`` also carries the sweep file and the base config's text.
+Warnings of a run are recorded in its file (attribute ``warnings``).
 """
 
 from __future__ import annotations
@@ -23,6 +26,7 @@ from __future__ import annotations
 import hashlib
 import itertools
 import json
+import re
 import tomllib
 from pathlib import Path
 
@@ -91,6 +95,12 @@ def load(path: str | Path) -> dict:
             "text": Path(path).read_text()}
 
 
+def coord_name(key: str) -> str:
+    """A swept key as a name usable as a Python attribute: takeup.mass -> takeup_mass."""
+    name = re.sub(r"\W", "_", key)
+    return f"p_{name}" if name[:1].isdigit() else name
+
+
 def run_id(point: dict) -> str:
     return hashlib.sha256(json.dumps(point, sort_keys=True, default=float).encode()).hexdigest()[:12]
 
@@ -106,9 +116,11 @@ def run_batch(base, fixed, points, outdir) -> list[str]:
         target = Path(outdir) / f"{run_id(p)}.nc"
         if target.exists():
             continue
-        with warnings.catch_warnings():
-            warnings.simplefilter("ignore")
+        with warnings.catch_warnings(record=True) as caught:
+            warnings.simplefilter("always")
             ds = run.simulate(config.load(base, {**fixed, **p}), progress=False)
+        messages = list(dict.fromkeys(str(w.message) for w in caught))
+        ds.attrs["warnings"] = "\n".join(messages) if messages else "none"
         ds.attrs["sweep_point"] = json.dumps(p, default=float)
         output.write_netcdf(ds, target)
         done.append(target.name)
@@ -162,9 +174,12 @@ def combine(spec: dict, runs: Path) -> xr.Dataset:
                                                                               "units": "1"}))
     for name in spec["names"]:
         vals = [p[name] for p in spec["points"]]
-        attrs = {"long_name": f"swept {name}", "units": config.UNITS.get(name, "1")}
-        out = out.assign_coords({name: ("run", vals, attrs)})
-    out.attrs = {"Conventions": "CF-1.10", "title": "beltlab sweep", "sweep": spec["text"]}
+        attrs = {"long_name": f"swept {name}", "units": config.UNITS.get(name, "1"), "config_key": name}
+        out = out.assign_coords({coord_name(name): ("run", vals, attrs)})
+    base = config.load(spec["base"], spec["fixed"])
+    out.attrs = {"Conventions": "CF-1.10", "title": "beltlab sweep", "sweep": spec["text"],
+                 "base_config_source": base.source, "base_config": base.text,
+                 "overrides": json.dumps(spec["fixed"], default=float)}
     return out
 
 
@@ -173,14 +188,15 @@ def sensitivity(ds: xr.Dataset, names: list[str]) -> dict[str, float]:
     over the runs (numeric parameters only)."""
     y = np.log(ds.peak_tension.values)
     out = {}
-    for name in names:
+    coords = {n: n if n in ds else coord_name(n) for n in names}  # the swept key: its coordinate
+    for key, name in coords.items():
         x = ds[name].values
         if x.dtype.kind not in "fi" or np.ptp(x) == 0:
             continue
-        others = [n for n in names if n != name and ds[n].values.dtype.kind in "fi"]
+        others = [n for n in coords.values() if n != name and ds[n].values.dtype.kind in "fi"]
         A = np.column_stack([np.log(x), *(np.log(ds[n].values) for n in others), np.ones_like(y)]) \
             if (x > 0).all() else np.column_stack([x, np.ones_like(y)])
-        out[name] = float(np.linalg.lstsq(A, y, rcond=None)[0][0])
+        out[key] = float(np.linalg.lstsq(A, y, rcond=None)[0][0])
     return out
 
 
@@ -192,8 +208,8 @@ def sobol_first_order(ds: xr.Dataset, names: list[str], bins: int = 4) -> dict[s
     out = {}
     if len(y) < 4 * bins or np.var(y) == 0:
         return out
-    for name in names:
-        x = ds[name].values
+    for key in names:
+        x = ds[key if key in ds else coord_name(key)].values
         if x.dtype.kind not in "fi":
             continue
         levels = np.unique(x)
@@ -203,5 +219,5 @@ def sobol_first_order(ds: xr.Dataset, names: list[str], bins: int = 4) -> dict[s
             continue
         means = np.array([g.mean() for g in groups])
         weights = np.array([len(g) for g in groups]) / len(y)
-        out[name] = float(np.sum(weights * (means - y.mean()) ** 2) / np.var(y))
+        out[key] = float(np.sum(weights * (means - y.mean()) ** 2) / np.var(y))
     return out

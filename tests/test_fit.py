@@ -50,3 +50,56 @@ def test_cli_fit_and_bad_data(tmp_path, capsys):
     assert "header" in capsys.readouterr().err
     with pytest.raises(Exception, match="LAW"):
         fit.fit("hooke", path)
+
+
+def zener_dma(tmp_path):
+    EA, EA1, eta1 = 2e8, 1e8, 5e7
+    rng = np.random.default_rng(5)
+    f = np.logspace(-2, 1, 30)
+    s = 2j * np.pi * f
+    E = EA + EA1 * eta1 * s / (EA1 + eta1 * s)
+    noise = 1 + 0.01 * rng.normal(size=(2, f.size))
+    columns = [f, E.real * noise[0], E.imag * noise[1]]
+    return write(tmp_path / "dma.csv", "f,E1,E2", columns), columns
+
+
+def test_a_parameter_the_data_cannot_identify_is_warned_about(tmp_path):
+    """Voigt on Zener data: its loss modulus 2πfη cannot follow a relaxation peak, so η is left
+    with a 1σ larger than itself."""
+    path, _ = zener_dma(tmp_path)
+    with pytest.warns(UserWarning, match="eta is not identified"):
+        r = fit.fit("voigt", path)
+    k = r.names.index("eta")
+    assert r.sigma[k] > r.values[k] and r.unidentified() == ["eta"]
+    assert "NOT IDENTIFIED" in fit.report(r)
+
+
+def test_cli_fit_writes_parameters_sigma_covariance_and_data(tmp_path, capsys):
+    import xarray as xr
+
+    path, (f, E1, E2) = zener_dma(tmp_path)
+    assert main(["fit", "zener", str(path), "--out", str(tmp_path / "o")]) == 0
+    out = capsys.readouterr().out
+    # the TOML snippet is a valid config section with the printed values
+    import tomllib
+    snippet = tomllib.loads(out[out.index("[belt]"):out.index("wrote")])
+    assert snippet["belt"]["law"] == "zener" and set(snippet["belt"]["parameters"]) == {"EA", "EA1", "eta1"}
+    with xr.open_dataset(tmp_path / "o" / "fit_zener.nc") as ds:
+        assert list(ds.parameter.values) == ["EA", "EA1", "eta1"]
+        assert snippet["belt"]["parameters"]["EA"] == pytest.approx(float(ds.value.sel(parameter="EA")),
+                                                                    rel=1e-5)
+        C = ds.covariance.values
+        assert np.allclose(C, C.T) and np.allclose(np.sqrt(np.diag(C)), ds.sigma.values, rtol=1e-9)
+        assert np.all(np.linalg.eigvalsh(C) > 0)
+        np.testing.assert_allclose(ds.f.values, f, rtol=1e-11)  # the data as read from the CSV
+        np.testing.assert_allclose(ds.E1.values, E1, rtol=1e-11)
+        np.testing.assert_allclose(ds.E2.values, E2, rtol=1e-11)
+        assert ds.identified.values.all() and "beltlab_version" in ds.attrs
+    assert (tmp_path / "o" / "fit_zener.pdf").stat().st_size > 0
+
+
+def test_fit_help_names_the_laws_and_the_csv_units(capsys):
+    with pytest.raises(SystemExit):
+        main(["fit", "--help"])
+    text = " ".join(capsys.readouterr().out.split())
+    assert "zener" in text and "burgers" in text and "f in Hz" in text and "t in s" in text

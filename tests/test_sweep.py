@@ -46,11 +46,18 @@ def test_killed_sweep_resumes_without_losing_or_repeating(tmp_path):
     assert all(final[name] == mtime for name, mtime in first.items())  # not run again
     ds = xr.open_dataset(out / "sweep.nc")
     assert ds.sizes["run"] == 12 and len(set(ds.run.values)) == 12
-    assert set(ds.law.values) == {"voigt", "zener"} and set(ds["takeup.mass"].values) == {3e4, 4e4}
+    # swept keys as attribute-safe coordinate names, the dotted key kept; the base config and the
+    # provenance in the file; each run's warnings recorded in its own file
+    assert set(ds.law.values) == {"voigt", "zener"} and set(ds.takeup_mass.values) == {3e4, 4e4}
+    assert ds.takeup_mass.attrs["config_key"] == "takeup.mass" and "drive_start_time" in ds.coords
+    assert "[belt.parameters]" in ds.attrs["base_config"] and "beltlab_version" in ds.attrs
+    assert "git_commit" in ds.attrs and "package_versions" in ds.attrs and "command_line" in ds.attrs
+    with xr.open_dataset(next(runs.glob("*.nc"))) as one:
+        assert "warnings" in one.attrs and "settled" in one and "peak_tension_position" in one
     assert ds.peak_tension.attrs["units"] == "N" and np.isfinite(ds.peak_tension).all()
     # a heavier take-up raises the pretension, so every peak rises with it
-    heavy = ds.where(ds["takeup.mass"] == 4e4, drop=True).peak_tension.values
-    light = ds.where(ds["takeup.mass"] == 3e4, drop=True).peak_tension.values
+    heavy = ds.where(ds.takeup_mass == 4e4, drop=True).peak_tension.values
+    light = ds.where(ds.takeup_mass == 3e4, drop=True).peak_tension.values
     assert (heavy > light).all()
 
 
