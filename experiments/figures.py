@@ -1,7 +1,10 @@
-"""Journal-ready figures: one column wide, greyscale-safe line styles, PNG at 300 dpi.
+"""Journal-ready figures: one column wide, greyscale-safe line styles, PNG at 300 dpi and PDF.
 
 The counterparts of the paper's Figs. 4-7 show the drive unit, a carry-strand
-unit and a return-strand unit.
+unit and a return-strand unit, each labelled by the loop position s of its node (the
+tension of a unit is that of its element: the one leaving the node, and at the drive the
+tight side, the element entering the pulley).  Legends sit outside the plotting area,
+so they never hide data.
 """
 
 from __future__ import annotations
@@ -42,28 +45,59 @@ def save(fig, path: Path, close: bool = True) -> Path:
     return path
 
 
-def unit_histories(ds: xr.Dataset, variable: str, ylabel: str, scale: float, unit: str):
+def legend_below(fig, ax=None, ncol: int = 3, **kw):
+    """The legend outside the plotting area, below the axes: it can never hide data."""
+    handles, labels = (ax or fig.axes[0]).get_legend_handles_labels()
+    return fig.legend(handles, labels, loc="outside lower center", ncol=min(ncol, len(labels)),
+                      frameon=False, **kw)
+
+
+def unit_label(ds: xr.Dataset, name: str) -> str:
+    """A unit by its node's loop position, the same in every figure."""
+    node = units(ds.sizes["node"])[name][0]
+    return f"{name} unit (s = {float(ds.s_node[node]):.0f} m)"
+
+
+def unit_series(ds: xr.Dataset, variable: str, name: str) -> xr.DataArray:
     dim = "element" if variable == "tension" else "node"
-    s_name = "s_element" if dim == "element" else "s_node"
+    return ds[variable].isel({dim: units(ds.sizes["node"])[name][dim == "element"]})
+
+
+def unit_histories(ds: xr.Dataset, variable: str, ylabel: str, scale: float, unit: str):
+    relative = variable == "displacement"  # the units move together: show their differences too
     with plt.rc_context(STYLE):
-        fig, ax = plt.subplots(figsize=COLUMN, layout="constrained")
+        if relative:
+            fig, (ax, ax2) = plt.subplots(2, 1, figsize=(COLUMN[0], COLUMN[1] * 1.6), sharex=True,
+                                          layout="constrained")
+        else:
+            fig, ax = plt.subplots(figsize=COLUMN, layout="constrained")
         for name, ls, grey in UNITS:
-            idx = units(ds.sizes["node"])[name][dim == "element"]
-            s = float(ds[s_name][idx])
-            ax.plot(ds.time, ds[variable].isel({dim: idx}) * scale, ls=ls, color=grey,
-                    label=f"{name} unit (s = {s:.0f} m)")
-        ax.set_xlabel("Time (s)")
+            ax.plot(ds.time, unit_series(ds, variable, name) * scale, ls=ls, color=grey,
+                    label=unit_label(ds, name))
         ax.set_ylabel(f"{ylabel} ({unit})")
         ax.set_xlim(float(ds.time[0]), float(ds.time[-1]))
-        ax.legend(frameon=False, loc="best")
-        ax.set_title(f"{ds.attrs['conveyor']}, {ds.attrs['law']}, {ds.attrs['integrator']}",
-                     fontsize=7)
+        if relative:
+            drive = unit_series(ds, variable, "drive")
+            for name, ls, grey in UNITS[1:]:
+                ax2.plot(ds.time, (unit_series(ds, variable, name) - drive) * scale, ls=ls, color=grey)
+            ax2.axhline(0.0, color=UNITS[0][2], ls=UNITS[0][1], lw=0.6)
+            ax2.set_ylabel(f"Relative to drive ({unit})")
+            ax2.set_xlabel("Time (s)")
+        else:
+            ax.set_xlabel("Time (s)")
+        if variable == "tension":
+            ax.set_title("drive unit: the tight side, the element entering the pulley", fontsize=6)
+        legend_below(fig, ax, ncol=2)
+        fig.suptitle(f"{ds.attrs['conveyor']}, {ds.attrs['law']}, {ds.attrs['integrator']}", fontsize=7)
     return fig
 
 
 def paper_figures(ds: xr.Dataset, outdir: str | Path) -> list[Path]:
     outdir = Path(outdir)
-    return [save(unit_histories(ds, *spec), outdir / f"{stem}.png") for stem, spec in PAPER.items()]
+    files = []
+    for stem, spec in PAPER.items():
+        files += save_both(unit_histories(ds, *spec), outdir / stem)
+    return files
 
 
 GREYS = ("0.0", "0.25", "0.45", "0.6", "0.75")
@@ -84,7 +118,7 @@ def convergence(cc: xr.Dataset):
         ax.set_xticks(dt, [f"{d:g}" for d in dt])
         ax.set_xlabel("Time step Δt (s)")
         ax.set_ylabel("Relative error of tight-side tension")
-        ax.legend(frameon=False, fontsize=6)
+        legend_below(fig, ax, ncol=3, fontsize=6)
     return fig
 
 
@@ -97,14 +131,13 @@ def overlay(cc: xr.Dataset):
                     color=GREYS[k % len(GREYS)], lw=0.8, label=name)
         ax.set_xlabel("Time (s)")
         ax.set_ylabel("Tight-side tension (kN)")
-        ax.legend(frameon=False, fontsize=6, ncol=2)
+        legend_below(fig, ax, ncol=3, fontsize=6)
     return fig
 
 
 def crosscheck_figures(cc: xr.Dataset, outdir: str | Path) -> list[Path]:
     outdir = Path(outdir)
-    return [save(convergence(cc), outdir / "convergence.png"),
-            save(overlay(cc), outdir / "tension_overlay.png")]
+    return save_both(convergence(cc), outdir / "convergence") + save_both(overlay(cc), outdir / "tension_overlay")
 
 
 def _first(ds: xr.Dataset, keep: tuple[str, ...] = ()) -> xr.Dataset:
@@ -116,18 +149,17 @@ def law_panels(ds: xr.Dataset, variable: str, ylabel: str, scale: float, unit: s
     """One panel per law: drive, carry and return units (first integrator and profile)."""
     sub = _first(ds, keep=("law",))
     laws = list(sub.law.values)
-    dim = "element" if variable == "tension" else "node"
     with plt.rc_context(STYLE):
-        fig, axes = plt.subplots(len(laws), 1, figsize=(COLUMN[0], 1.3 * len(laws) + 0.6), sharex=True,
-                                 layout="constrained", squeeze=False)
+        fig, axes = plt.subplots(len(laws), 1, figsize=(COLUMN[0], 1.3 * len(laws) + 0.8), sharex=True,
+                                 sharey=True, layout="constrained", squeeze=False)  # one y-range
         for ax, law in zip(axes[:, 0], laws, strict=True):
             d = sub.sel(law=law)
             for name, ls, grey in UNITS:
-                idx = units(ds.sizes["node"])[name][dim == "element"]
-                ax.plot(d.time, d[variable].isel({dim: idx}) * scale, ls=ls, color=grey, label=f"{name}")
+                ax.plot(d.time, unit_series(d, variable, name) * scale, ls=ls, color=grey,
+                        label=unit_label(ds, name))
             ax.set_ylabel(f"{ylabel} ({unit})")
-            ax.text(0.01, 0.97, law, transform=ax.transAxes, ha="left", va="top", fontsize=7)
-        axes[0, 0].legend(frameon=False, ncol=3, loc="lower right", fontsize=6)
+            ax.set_title(law, fontsize=7, loc="left")
+        legend_below(fig, axes[0, 0], ncol=2, fontsize=6)
         axes[-1, 0].set_xlabel("Time (s)")
         integ = str(ds.integrator.values[0]) if "integrator" in ds.dims else ds.attrs.get("integrator", "")
         prof = f", {ds.profile.values[0]} start" if "profile" in ds.dims else ""
@@ -135,30 +167,53 @@ def law_panels(ds: xr.Dataset, variable: str, ylabel: str, scale: float, unit: s
     return fig
 
 
-def peak_bars(ds: xr.Dataset):
-    """Grouped bars of the peak tension, law × integrator; the spread per law is written above."""
+def peak_dots(ds: xr.Dataset):
+    """The peak tension of each law as dots, one marker per integrator (the integrator spread is
+    the scatter of a law's dots), and each law's peak relative to the first law in %.  Dots encode
+    a value by position, not by a bar's length, so neither axis needs to start at zero."""
     sub = _first(ds, keep=("law", "integrator"))
     laws, ints = list(sub.law.values), list(sub.integrator.values)
-    hatches = ("", "///", "...", "xxx", "\\\\\\", "ooo", "---", "+++")
-    width = 0.8 / len(ints)
+    p = sub.peak_tension / 1e3
+    rel = 100 * (p / p.isel(law=0) - 1)
+    offsets = (np.arange(len(ints)) - (len(ints) - 1) / 2) * 0.12
     with plt.rc_context(STYLE):
-        fig, ax = plt.subplots(figsize=COLUMN, layout="constrained")
+        fig, (ax, ax2) = plt.subplots(1, 2, figsize=(COLUMN[0], COLUMN[1] * 1.1), layout="constrained")
         x = np.arange(len(laws))
         for k, name in enumerate(ints):
-            ax.bar(x + (k - (len(ints) - 1) / 2) * width, sub.peak_tension.sel(integrator=name) / 1e3,
-                   width, color=GREYS[k % len(GREYS)], edgecolor="black", lw=0.4,
-                   hatch=hatches[k % len(hatches)], label=name)
-        p = sub.peak_tension / 1e3
+            style = dict(marker=MARKERS[k % len(MARKERS)], ls="none", ms=4, mfc="none",
+                         color=GREYS[k % len(GREYS)], label=name)
+            ax.plot(x + offsets[k], p.sel(integrator=name), **style)
+            ax2.plot(x + offsets[k], rel.sel(integrator=name), **style)
+        ax2.axhline(0.0, color="0.7", lw=0.6, zorder=0)
         spread = (p.max("integrator") - p.min("integrator")) / p.mean("integrator")
-        for i, law in enumerate(laws):
-            v = float(spread.sel(law=law))
-            ax.text(i, float(p.sel(law=law).max()) * 1.003, f"spread {v:.1e}" if v < 1e-4 else
-                    f"spread {v:.2%}", ha="center", va="bottom", fontsize=6)
-        lo = float(p.min()) * 0.97
-        ax.set_ylim(lo, float(p.max()) * 1.02)
-        ax.set_xticks(x, laws)
-        ax.set_ylabel(f"Peak tension (kN), axis from {lo:.0f}")
-        ax.legend(frameon=False, fontsize=6, ncol=len(ints), loc="upper left")
+        for a in (ax, ax2):
+            a.set_xticks(x, laws)
+            a.set_xlim(-0.5, len(laws) - 0.5)
+            a.margins(y=0.15)
+        ax.set_ylabel("Peak tension (kN)")
+        ax2.set_ylabel(f"Peak relative to {laws[0]} (%)")
+        worst = float(spread.max())
+        ax.set_title(f"integrator spread ≤ {worst:.1e}" if worst < 1e-4 else
+                     f"integrator spread ≤ {worst:.2%}", fontsize=6)
+        legend_below(fig, ax, ncol=len(ints), fontsize=6)
+    return fig
+
+
+def tight_by_law(ds: xr.Dataset):
+    """The laws' tight-side tension histories on one axes (first integrator and profile)."""
+    sub = _first(ds, keep=("law",))
+    tight = int(ds.attrs["tight_element"])
+    with plt.rc_context(STYLE):
+        fig, ax = plt.subplots(figsize=COLUMN, layout="constrained")
+        for k, law in enumerate(sub.law.values):
+            ax.plot(sub.time, sub.tension.sel(law=law).isel(element=tight) / 1e3, ls=DASHES[k % len(DASHES)],
+                    color=GREYS[k % len(GREYS)], label=str(law))
+        ax.set_xlabel("Time (s)")
+        ax.set_ylabel("Tight-side tension (kN)")
+        ax.set_xlim(float(sub.time[0]), float(sub.time[-1]))
+        legend_below(fig, ax, ncol=4)
+        integ = str(sub.integrator.values) if "integrator" in sub.coords else ""
+        fig.suptitle(f"{ds.attrs['conveyor']}: tight side by law ({integ})", fontsize=7)
     return fig
 
 
@@ -192,8 +247,8 @@ def profile_comparison(ds: xr.Dataset):
                     color=GREYS[k % len(GREYS)], label=str(prof))
         ax.set_xlabel("Time (s)")
         ax.set_ylabel("Tight-side tension (kN)")
-        ax.legend(frameon=False)
-        ax.set_title(f"{ds.attrs['conveyor']}: start profiles ({sub.law.item()}, {sub.integrator.item()})",
+        legend_below(fig, ax, ncol=3)
+        fig.suptitle(f"{ds.attrs['conveyor']}: start profiles ({sub.law.item()}, {sub.integrator.item()})",
                      fontsize=7)
     return fig
 
@@ -208,7 +263,7 @@ def takeup_by_law(ds: xr.Dataset):
                     color=GREYS[k % len(GREYS)], label=str(law))
         ax.set_xlabel("Time (s)")
         ax.set_ylabel("Take-up carriage travel (m)")
-        ax.legend(frameon=False)
+        legend_below(fig, ax, ncol=4)
     return fig
 
 
@@ -222,7 +277,8 @@ def comparison_figures(ds: xr.Dataset, outdir: str | Path) -> list[Path]:
     files = []
     for stem, spec in PAPER.items():
         files += save_both(law_panels(ds, *spec), outdir / f"compare_{stem}")
-    files += save_both(peak_bars(ds), outdir / "compare_peak_tension")
+    files += save_both(peak_dots(ds), outdir / "compare_peak_tension")
+    files += save_both(tight_by_law(ds), outdir / "compare_tight_tension")
     files += save_both(space_time(ds), outdir / "space_time_tension")
     if "takeup_displacement" in ds:
         files += save_both(takeup_by_law(ds), outdir / "compare_takeup")

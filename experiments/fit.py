@@ -181,7 +181,7 @@ def dataset(r: Fit):
 
 
 def figure(r: Fit):
-    from experiments.figures import COLUMN, STYLE, plt
+    from experiments.figures import COLUMN, STYLE, legend_below, plt
 
     with plt.rc_context(STYLE):
         fig, ax = plt.subplots(figsize=COLUMN, layout="constrained")
@@ -197,5 +197,5 @@ def figure(r: Fit):
                 ax.loglog(r.x, r.model[lo:hi], "-" if mk == "o" else "--", color="0", label=f"{part} fit")
             ax.set_xlabel("Frequency (Hz)")
             ax.set_ylabel("Modulus (N)")
-        ax.legend(frameon=False)
+        legend_below(fig, ax, ncol=2)
     return fig
