@@ -166,6 +166,51 @@ def cmd_crosscheck(args) -> int:
     return 0
 
 
+def _choices(items: list[str] | None) -> dict:
+    """--choice KEY=VALUE (VALUE in TOML: 1e8, "nordell", [[0, 0], [5, 3e4]])."""
+    import tomllib
+
+    out = {}
+    for item in items or []:
+        key, sep, value = item.partition("=")
+        try:
+            if not sep or not key.strip():
+                raise ValueError
+            out[key.strip()] = tomllib.loads(f"v = {value}")["v"]
+        except (ValueError, tomllib.TOMLDecodeError):
+            raise ConfigError("command line", "--choice", item,
+                              "must be KEY=VALUE with a TOML value, e.g. belt.parameters.eta=1e5") from None
+    return out
+
+
+def cmd_validate(args) -> int:
+    from experiments import output, validate, validate_figures
+
+    outdir = _out_dir(args.out)
+    choices = _choices(args.choice)
+    if args.candidates:
+        _fresh([outdir / "candidates.md"], args.force)
+        df = validate.candidates(validate.CANDIDATES, progress=lambda label: print(f"done: {label}",
+                                                                                   flush=True))
+        text = validate.candidates_markdown(df)
+        print(text)
+        for f in (output.write_text(outdir / "candidates.md", text),
+                  output.write_text(outdir / "candidates.csv", df.to_csv(index=False, float_format="%.6g"))):
+            print(f"wrote {f}")
+        return 0
+    _fresh([outdir / "validation.md", outdir / "validation.nc"], args.force)
+    df, runs = validate.validate(choices, quick=args.quick)
+    text = validate.markdown(df)
+    print(text)
+    EA = validate.case("lodewijks1996", choices).belt["law_object"].values.get("EA", 4.2137e6)
+    files = [output.write_text(outdir / "validation.md", text),
+             output.write_text(outdir / "validation.csv", df.to_csv(index=False, float_format="%.6g")),
+             output.write_netcdf(validate.to_dataset(df, choices), outdir / "validation.nc"),
+             *validate_figures.write(df, runs, outdir, EA)]
+    print("\n".join(f"wrote {f}" for f in files))
+    return 0
+
+
 def cmd_compare(args) -> int:
     from experiments import compare, figures, output
 
@@ -349,6 +394,16 @@ def parser() -> argparse.ArgumentParser:
     c.add_argument("--out", default=str(DEFAULT_OUT / "crosscheck"), help="output folder")
     c.add_argument("--force", action="store_true", help="overwrite earlier outputs")
     c.set_defaults(func=cmd_crosscheck)
+
+    v = sub.add_parser("validate", help="published cases (Lodewijks 1996, Harrison 1985) against beltlab")
+    v.add_argument("--out", default=str(DEFAULT_OUT / "validation"), help="output folder (default: %(default)s)")
+    v.add_argument("--quick", action="store_true", help="the Lodewijks reference start only")
+    v.add_argument("--candidates", action="store_true",
+                   help="tabulate what each candidate modelling choice does to the Lodewijks deviations")
+    v.add_argument("--choice", action="append", metavar="KEY=VALUE",
+                   help="a modelling choice applied to every case, e.g. takeup.inertia=1606 (repeatable)")
+    v.add_argument("--force", action="store_true", help="overwrite earlier outputs")
+    v.set_defaults(func=cmd_validate)
 
     m = sub.add_parser("compare", help="law x integrator (x profile) matrix on one conveyor")
     _conveyor_args(m)

@@ -5,11 +5,13 @@ Every error names the source, the key, the value and what is allowed.
 
 from __future__ import annotations
 
+import copy
 import difflib
 import math
 import tomllib
 import warnings
-from dataclasses import dataclass, replace
+import dataclasses
+from dataclasses import dataclass
 from importlib import resources
 from pathlib import Path
 from typing import Any
@@ -234,6 +236,7 @@ class Config:
     simulation: dict
     integrator_options: dict
     drives: tuple = ()  # per drive: position, node, inertia, share, max_force, delay, wrap_angle, friction
+    raw: dict | None = None  # the validated tables as given, for :func:`replace`
 
 
 def _suggest(key: str, valid) -> str:
@@ -313,7 +316,7 @@ def _carry(raw: dict, source: str, L: float) -> Strand:
             raise ConfigError(source, "carry.elevation", steep[0],
                               "a rise must be smaller than its distance along the belt (|dz| < dx)")
         elevation = tuple((float(x), float(z)) for x, z in points)
-        strand = replace(strand, elevation=elevation, lift=elevation[-1][1] - elevation[0][1])
+        strand = dataclasses.replace(strand, elevation=elevation, lift=elevation[-1][1] - elevation[0][1])
     sections = []
     for k, table_ in enumerate(d.get("load_section") or []):
         key = f"carry.load_section[{k}]"
@@ -331,7 +334,7 @@ def _carry(raw: dict, source: str, L: float) -> Strand:
         raise ConfigError(source, f"carry.{key}", getattr(strand, key if key == "resistance" else "curve"),
                           "load_section needs a resistance that follows the load: carry.friction "
                           "(DIN 22101) or resistance_model, not a strand total")
-    return replace(strand, load_sections=tuple(sections))
+    return dataclasses.replace(strand, load_sections=tuple(sections))
 
 
 def _forbid(source, section, d, keys, why):
@@ -546,7 +549,29 @@ def validate(raw: dict, source: str, text: str = "", overrides: dict | None = No
         raise ConfigError(source, "simulation.output_interval", sim["output_interval"],
                           f"must be <= t_end = {sim['t_end']:g} s")
     return Config(source, text, dict(overrides or {}), conveyor, belt, carry,
-                  return_, drive, takeup, sim, opts, drives)
+                  return_, drive, takeup, sim, opts, drives, copy.deepcopy(raw))
+
+
+def replace(cfg: Config, changes: dict[str, Any], source: str | None = None) -> Config:
+    """A new config with ``changes`` applied and validated again: dotted keys such as
+    ``"belt.parameters.eta"`` or ``"drive.profile"`` (the first ``[[drive]]`` table), a value of
+    None removes the key.  Errors name ``source`` (default: the config's own)."""
+    raw = copy.deepcopy(cfg.raw)
+    for key, value in changes.items():
+        *path, last = key.split(".")
+        table_ = raw
+        for part in path:
+            table_ = table_.setdefault(part, {})
+            if isinstance(table_, list) and table_ and isinstance(table_[0], dict):
+                table_ = table_[0]
+            if not isinstance(table_, dict):
+                raise ConfigError(source or cfg.source, key, value, f"{part} is not a table")
+        if value is None:
+            table_.pop(last, None)
+        else:
+            table_[last] = value
+    return validate(raw, source or cfg.source, cfg.text, {**cfg.overrides, **changes},
+                    raw.get("simulation", {}).get("integrator", "wilson"))
 
 
 FLAGS = {"law": ("belt", "law"), "integrator": ("simulation", "integrator"),

@@ -1,0 +1,227 @@
+"""`beltlab validate`: published conveyor cases rebuilt from their inputs, against their results.
+
+Each case is a config in ``experiments/cases/`` whose comments give the provenance of every
+input; the published results and their bands are here, with their sources.  A band is a
+relative tolerance (±); a row without one is shown and not judged (a value read from a figure,
+or one the source gives only roughly).  One set of modelling choices serves every profile:
+``choices`` (dotted config keys) are applied to every run of a case alike.
+"""
+
+from __future__ import annotations
+
+import warnings
+from dataclasses import dataclass
+from importlib import resources
+
+import numpy as np
+import pandas as pd
+import xarray as xr
+
+from experiments import config, measures, run
+
+LODEWIJKS_SOURCE = "Lodewijks (1996), Table 8.7"
+FIGURE_SOURCE = "Lodewijks (1996), Figs. 8.41-8.42 (read from a figure)"
+HARRISON_SOURCE = "Harrison (1983, 1985), measured"
+
+
+@dataclass(frozen=True)
+class Published:
+    quantity: str
+    units: str
+    value: float
+    band: float | None  # relative (0.1 = ±10 %); None: shown, not judged
+    source: str
+
+
+def _profiles(V: float) -> dict[str, dict]:
+    """The five starts of Lodewijks' Table 8.7, as changes to the [drive] of the reference run."""
+    return {"linear with offset": {},
+            "linear": {"drive.profile": "linear", "drive.points": None},
+            "linear with a rest": {"drive.points": [[0.0, 0.0], [5.0, V / 6], [10.0, V / 6], [35.0, V]],
+                                   "drive.start_time": 35.0},
+            "Harrison": {"drive.profile": "harrison", "drive.points": None},
+            "Nordell": {"drive.profile": "nordell", "drive.points": None}}
+
+
+TABLE_8_7 = {  # profile: (y_max m, strain at the drive entry)
+    "linear with offset": (6.101, 0.0238), "linear": (6.292, 0.0246), "linear with a rest": (5.148, 0.0236),
+    "Harrison": (9.345, 0.0303), "Nordell": (10.748, 0.0382)}
+POST_START_PERIOD = 18.3  # s, Fig. 8.41-8.42 (read from a figure)
+
+HARRISON = (Published("stress-wave period", "s", 7.3, 0.10, HARRISON_SOURCE + " (7.3 ± 0.4 s)"),
+            Published("take-up period", "s", 25.0, 0.10, HARRISON_SOURCE + " (23.0-26.7 s)"),
+            Published("carriage travel", "m", 2.0, None, HARRISON_SOURCE + " (about 2 m)"))
+
+
+_V, _RC, _RR, _EA = 5.11, 31320.0, 4230.0, 4.2137e6  # the case's speed, strand resistances, EA
+
+
+def _onset(v_b: float | None) -> dict:
+    """Both strands' resistance rising linearly to its published value at v_b (None: at V, so
+    the whole resistance is proportional to speed)."""
+    pts = (lambda R: [[0.0, 0.0], [_V, R]]) if v_b is None else (lambda R: [[0.0, 0.0], [v_b, R], [_V, R]])
+    return {"carry.resistance": None, "carry.resistance_curve": pts(_RC),
+            "return.resistance": None, "return.resistance_curve": pts(_RR)}
+
+
+CANDIDATES = {  # what each candidate modelling choice does to the Lodewijks deviations
+    "standard ring (published inputs)": {},
+    "resistance onset: linear to full at 0.1 m/s": _onset(0.1),
+    "resistance onset: linear to full at 1 m/s": _onset(1.0),
+    "resistance proportional to speed": _onset(None),
+    "take-up pulley 1606 kg apart from the counterweight": {"takeup.inertia": 1606.0},
+    "belt damping eta/EA = 0.1 s": {"belt.parameters.eta": 0.1 * _EA},
+    "belt damping eta/EA = 0.5 s": {"belt.parameters.eta": 0.5 * _EA},
+    "take-up at 20 m": {"takeup.position": 20.0},
+    "take-up at 50 m": {"takeup.position": 50.0},
+    "diagnostic: take-up locked (fixed, T = 21.33 kN)": {
+        "takeup.kind": "fixed", "takeup.tension": 21330.0, "takeup.mass": None, "takeup.position": None},
+}
+
+
+def case(name: str, changes: dict | None = None) -> config.Config:
+    """A published case's config (``experiments/cases/<name>.toml``), with ``changes``."""
+    text = resources.files("experiments.cases").joinpath(f"{name}.toml").read_text()
+    cfg = config.loads(text, f"<case {name}>")
+    return config.replace(cfg, changes) if changes else cfg
+
+
+def _row(case_, variant, pub: Published, model: float) -> dict:
+    dev = model / pub.value - 1
+    judged = pub.band is not None
+    return {"case": case_, "variant": variant, "quantity": pub.quantity, "units": pub.units,
+            "published": pub.value, "beltlab": model, "deviation": dev,
+            "band": pub.band if judged else np.nan,
+            "result": ("pass" if abs(dev) <= pub.band else "FAIL") if judged else "shown", "source": pub.source}
+
+
+def _run(cfg):
+    with warnings.catch_warnings():  # a validation reports its deviations, not the design checks
+        warnings.simplefilter("ignore")
+        return run.simulate(cfg, progress=False)
+
+
+def lodewijks(choices: dict | None = None, profiles: tuple[str, ...] | None = None):
+    """Rows for the Lodewijks case and its runs by profile."""
+    base = case("lodewijks1996", choices)
+    V, EA = base.drive["speed"], base.belt["law_object"].values.get("EA")
+    rows, runs = [], {}
+    for name, changes in _profiles(V).items():
+        if profiles is not None and name not in profiles:
+            continue
+        cfg = config.replace(base, changes)
+        ds = runs[name] = _run(cfg)
+        strain = measures.drive_entry_strain(ds, EA or _static_stiffness(cfg))
+        y_pub, eps_pub = TABLE_8_7[name]
+        rows.append(_row("Lodewijks 1996", name, Published("peak drive-entry strain", "1", eps_pub, 0.10,
+                                                           LODEWIJKS_SOURCE), float(strain.max())))
+        rows.append(_row("Lodewijks 1996", name, Published("peak take-up travel", "m", y_pub, 0.10,
+                                                           LODEWIJKS_SOURCE), float(ds.takeup_displacement.max())))
+        after = cfg.drive["start_time"] + 2.0
+        P = measures.dominant_period(strain.values, ds.time.values, after, 5.0, 60.0)
+        reference = name == "linear with offset"
+        rows.append(_row("Lodewijks 1996", name, Published("post-start period", "s", POST_START_PERIOD,
+                                                           0.10 if reference else None, FIGURE_SOURCE), P))
+        if reference:
+            rows.append(_row("Lodewijks 1996", name, Published("time of the peak strain", "s", 14.1, None,
+                                                               FIGURE_SOURCE), float(strain.idxmax("time"))))
+            rows.append(_row("Lodewijks 1996", name, Published(
+                "time of the largest take-up travel", "s", 14.7, None, FIGURE_SOURCE),
+                float(ds.takeup_displacement.idxmax("time"))))
+    return rows, runs
+
+
+def _static_stiffness(cfg) -> float:
+    """EA of a law without one named so: its static (relaxed) stiffness from E(s → 0)."""
+    from derive.material import modulus, s_
+
+    law = cfg.belt["law_object"]
+    return float(modulus(type(law)).subs(s_, 1e-9).subs(
+        {sym: law.values[str(sym)] for sym in modulus(type(law)).free_symbols if str(sym) in law.values}))
+
+
+def harrison(choices: dict | None = None):
+    """Rows for Harrison's measured start and its run."""
+    cfg = case("harrison1985", choices)
+    ds = _run(cfg)
+    t = ds.time.values
+    tension = ds.tension.isel(element=ds.sizes["element"] - 1).values
+    wave = measures.dominant_period(tension, t, 0.0, 4.0, 12.0)
+    slow = measures.dominant_period(ds.takeup_displacement.values, t, 0.0, 12.0, 60.0)
+    travel = float(ds.takeup_displacement.max() - ds.takeup_displacement.min())
+    rows = [_row("Harrison 1985", "measured start", pub, value) for pub, value in zip(HARRISON, (wave, slow, travel),
+                                                                                      strict=True)]
+    return rows, {"measured start": ds}
+
+
+def validate(choices: dict | None = None, quick: bool = False) -> tuple[pd.DataFrame, dict]:
+    """Every case: (table of rows, {(case, variant): run dataset}).  ``quick`` runs the
+    Lodewijks reference profile alone."""
+    rows, runs = lodewijks(choices, ("linear with offset",) if quick else None)
+    out = {("Lodewijks 1996", k): v for k, v in runs.items()}
+    if not quick:
+        more, hr = harrison()
+        rows += more
+        out.update({("Harrison 1985", k): v for k, v in hr.items()})
+    return pd.DataFrame(rows), out
+
+
+def markdown(df: pd.DataFrame) -> str:
+    lines = ["| case | variant | quantity | published | beltlab | deviation | band | result |",
+             "| --- | --- | --- | --- | --- | --- | --- | --- |"]
+    for r in df.to_dict("records"):
+        band = "–" if r["band"] != r["band"] else f"±{r['band']:.0%}"
+        unit = "" if r["units"] == "1" else f" {r['units']}"
+        lines.append(f"| {r['case']} | {r['variant']} | {r['quantity']} | {r['published']:.4g}{unit} | "
+                     f"{r['beltlab']:.4g}{unit} | {r['deviation']:+.1%} | {band} | {r['result']} |")
+    judged = df[df.result != "shown"]
+    lines += ["", f"{(judged.result == 'pass').sum()} of {len(judged)} judged rows within their band. "
+              "Sources: " + "; ".join(sorted(set(df.source))) + "."]
+    return "\n".join(lines) + "\n"
+
+
+def to_dataset(df: pd.DataFrame, choices: dict | None = None) -> xr.Dataset:
+    ds = xr.Dataset(
+        {"published": ("row", df.published.to_numpy(float), {"long_name": "published value", "units": "1"}),
+         "beltlab": ("row", df.beltlab.to_numpy(float), {"long_name": "beltlab's value", "units": "1"}),
+         "deviation": ("row", df.deviation.to_numpy(float), {"long_name": "beltlab / published - 1",
+                                                             "units": "1"}),
+         "band": ("row", df.band.to_numpy(float), {"long_name": "relative band (NaN: not judged)",
+                                                   "units": "1"}),
+         "passed": ("row", (df.result == "pass").to_numpy(np.int8),
+                    {"long_name": "1 where the deviation is within the band", "units": "1"})},
+        coords={"row": ("row", np.arange(len(df), dtype=np.int32), {"long_name": "row", "units": "1"}),
+                **{c: ("row", df[c].to_numpy(str).astype(object), {"long_name": c, "units": "1"})
+                   for c in ("case", "variant", "quantity", "units", "source")}})
+    ds.attrs.update(title="beltlab validation against published cases", modelling_choices=repr(choices or {}),
+                    comment="published and beltlab values are in the units of the row's `units` coordinate")
+    return ds
+
+
+def candidates(options: dict[str, dict], progress=None) -> pd.DataFrame:
+    """For each candidate modelling choice (a dict of config changes), the Lodewijks deviations
+    on every profile: one row per candidate and quantity, one column per profile."""
+    out = []
+    for label, changes in options.items():
+        rows, _ = lodewijks(changes)
+        for r in rows:
+            if r["quantity"] in ("peak drive-entry strain", "peak take-up travel", "post-start period"):
+                out.append({"candidate": label, "quantity": r["quantity"], "variant": r["variant"],
+                            "value": r["deviation"] if r["quantity"] != "post-start period" else r["beltlab"]})
+        if progress is not None:
+            progress(label)
+    df = pd.DataFrame(out).pivot_table(index=["candidate", "quantity"], columns="variant", values="value",
+                                       sort=False)
+    return df[list(TABLE_8_7)].reset_index()
+
+
+def candidates_markdown(df: pd.DataFrame) -> str:
+    cols = list(TABLE_8_7)
+    lines = ["| candidate | quantity | " + " | ".join(cols) + " |", "| --- | --- |" + " --- |" * len(cols)]
+    for r in df.to_dict("records"):
+        period = r["quantity"] == "post-start period"
+        cells = [f"{r[c]:.1f} s" if period else f"{r[c]:+.1%}" for c in cols]
+        lines.append(f"| {r['candidate']} | {r['quantity']} | " + " | ".join(cells) + " |")
+    lines += ["", "Strain and travel: deviation from Table 8.7; period: the measured period "
+              f"(published {POST_START_PERIOD} s, read from a figure)."]
+    return "\n".join(lines) + "\n"

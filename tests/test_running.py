@@ -1,0 +1,116 @@
+"""Running resistance that depends on speed, and the take-up's reeving and inertia."""
+
+import numpy as np
+import pytest
+
+from derive.assembly import NodalFriction
+from experiments import config, energy, run
+from tests.conftest import small_config
+from tests.test_config import test_bad_config
+
+CURVE = "resistance_curve = [[0, 0], [1, 800.0], [4, 1500.0], [6, 1600.0]]"
+RETURN_CURVE = "resistance_curve = [[0, 200.0], [4, 300.0]]"  # starts above 0: a Coulomb step
+
+
+def curve_friction():
+    speeds = np.array([0.0, 0.5, 1.0, 3.0])
+    curves = np.array([[0.0, 10.0, 15.0, 18.0], [0.0, 4.0, 4.0, 9.0]])
+    return NodalFriction(np.zeros(2), np.array([3.0, 0.0]), 0.01, speeds=speeds, curves=curves)
+
+
+def test_curve_tangent_matches_finite_differences():
+    nf = curve_friction()
+    for v in (np.array([0.2, -0.7]), np.array([-2.0, 2.5]), np.array([4.0, -0.004])):
+        f, dfdv = nf(0.0, v)
+        h = 1e-7
+        numeric = (nf(0.0, v + h)[0] - nf(0.0, v - h)[0]) / (2 * h)
+        assert np.allclose(dfdv, numeric, rtol=1e-6, atol=1e-6)
+
+
+def test_curve_is_odd_and_held_beyond_the_table():
+    nf = curve_friction()
+    v = np.array([0.75, 0.25])
+    assert np.allclose(nf(0.0, v)[0], -nf(0.0, -v)[0])
+    # 12.5 N by hand at 0.75 m/s (between 10 and 15), plus the constant 3 N; 2 N at 0.25 m/s
+    assert np.allclose(nf.resistance_force(0.0, v), [3.0 + 12.5, 2.0], rtol=1e-12)
+    assert np.allclose(nf.resistance_force(0.0, np.array([9.0, 9.0])), [21.0, 9.0])
+
+
+def test_a_curve_from_zero_breaks_away_without_a_step():
+    nf = NodalFriction(np.zeros(1), np.zeros(1), 0.01, speeds=np.array([0.0, 1.0]), curves=np.array([[0, 100.0]]))
+    for v in (1e-4, 1e-3, 1e-2):  # never above the curve, 100·v: no step at v_eps = 1 cm/s
+        assert 0 < -float(nf(0.0, np.array([v]))[0][0]) <= 100.0 * v
+
+
+def running_config(**changes):
+    text = small_config(eta=2.0e7, t_end=40.0, carry_res=CURVE, return_res=RETURN_CURVE, **changes)
+    return config.loads(text)
+
+
+def test_steady_drive_force_is_the_curve_at_design_speed():
+    ds = run.simulate(running_config(), progress=False)
+    # the strand totals read off the tables at 4 m/s, by hand: 1500 N + 300 N
+    steady = float(ds.drive_force.sum("drive").sel(time=slice(30, None)).mean())
+    assert steady == pytest.approx(1800.0, rel=2e-3)
+    assert ds.attrs["time_stepping"] == "python"  # the compiled form has no speed tables yet
+    assert energy.relative_residual(ds) < 2e-3
+
+
+def test_constant_configs_are_unchanged_by_the_new_models():
+    """A curve that is flat at the strand totals from rest equals `resistance` (same tanh step)."""
+    flat = small_config(carry_res="resistance_curve = [[0, 900.0], [8, 900.0]]",
+                        return_res="resistance_curve = [[0, 300.0], [8, 300.0]]")
+    const = small_config(carry_res="resistance = 900.0", return_res="resistance = 300.0")
+    a, b = (run.simulate(config.loads(t), progress=False) for t in (flat, const))
+    assert np.allclose(a.tension, b.tension, rtol=1e-8, atol=1e-3)
+
+
+def takeup_run(mass, reeving, inertia=0.0):
+    tk = f'kind = "gravity"\nmass = {mass}\nposition = 50.0\nreeving = {reeving}\ninertia = {inertia}'
+    return run.simulate(config.loads(small_config(eta=2.0e7, t_end=60.0, takeup=tk)), progress=False)
+
+
+def test_reeving_four_with_twice_the_mass_keeps_the_tensions_and_halves_the_travel():
+    two, four = takeup_run(8000.0, 2), takeup_run(16000.0, 4)
+    late = dict(time=slice(45, None))
+    assert np.allclose(two.tension.sel(**late).mean("time"), four.tension.sel(**late).mean("time"), rtol=2e-3)
+    y2, y4 = (float(d.takeup_displacement.sel(**late).mean()) for d in (two, four))
+    assert y4 == pytest.approx(y2 / 2, rel=5e-3)
+    # the belt's force on the carriage balances its weight: (reeving/2)(T_a + T_b) = M g
+    assert float(four.takeup_force.sel(**late).mean()) == pytest.approx(16000.0 * 9.81, rel=2e-3)
+
+
+def test_takeup_inertia_adds_mass_not_weight():
+    ds = takeup_run(8000.0, 2, inertia=3000.0)
+    assert float(ds.tension.isel(time=0).mean()) == pytest.approx(8000.0 * 9.81 / 2, rel=1e-9)
+    slow = run.build(config.loads(small_config(
+        takeup='kind = "gravity"\nmass = 8000.0\nposition = 50.0\ninertia = 3000.0'))).ring
+    assert slow.mass.diagonal()[slow.n] == 11000.0
+
+
+START = '[carry]\nidlers = 20.0\nload = 60.0\nfriction = 0.025'
+INDENT = ('[carry]\nidlers = 20.0\nload = 60.0\nresistance_model = "indentation"\n'
+          'idler_diameter = 0.133\nidler_spacing = 1.2')
+
+BAD_RUNNING = [
+    ("curve not increasing", (START, START.replace("friction = 0.025", "resistance_curve = [[0, 0], [2, 5], [1, 6]]")),
+     "carry.resistance_curve"),
+    ("curve not from rest", (START, START.replace("friction = 0.025", "resistance_curve = [[1, 0], [2, 5]]")),
+     "carry.resistance_curve"),
+    ("curve negative", (START, START.replace("friction = 0.025", "resistance_curve = [[0, 0], [2, -5]]")),
+     "carry.resistance_curve"),
+    ("two resistance models", (START, START + '\nresistance_model = "indentation"'), "carry.friction/resistance_model"),
+    ("unknown resistance model", (START, START.replace("friction = 0.025", 'resistance_model = "magic"')),
+     "carry.resistance_model"),
+    ("indentation without a cover", (START, INDENT), "belt.cover"),
+    ("roll diameter not positive", (START, INDENT.replace("0.133", "0.0")), "carry.idler_diameter"),
+    ("idler drag without breakaway", (START, INDENT + "\nidler_drag = 2.0"), "carry.breakaway_speed"),
+    ("roll diameter without the model", (START, START + "\nidler_diameter = 0.133"), "carry.idler_diameter"),
+    ("reeving odd", ("position = 50.0", "position = 50.0\nreeving = 3"), "takeup.reeving"),
+    ("negative takeup inertia", ("position = 50.0", "position = 50.0\ninertia = -1.0"), "takeup.inertia"),
+]
+
+
+@pytest.mark.parametrize("name,change,key", BAD_RUNNING, ids=[b[0] for b in BAD_RUNNING])
+def test_bad_running_configs(tmp_path, capsys, name, change, key):
+    test_bad_config(tmp_path, capsys, name, change, key)
