@@ -301,11 +301,26 @@ def cmd_fit(args) -> int:
     return 0
 
 
-def cmd_derive(args) -> int:
+def _derived(progress: bool | None = None) -> dict:
+    """build.outputs(), law by law with a progress bar (a terminal only)."""
+    from tqdm import tqdm
+
     from derive import build
 
+    files = {}
+    for law in tqdm(list(build.LAWS.values()), unit="law", desc="derive", leave=False, disable=progress):
+        files[build.GENERATED / f"{build.module_name(law)}.py"] = build.generate(law)
+    files[build.DOCS] = build.equations_markdown()
+    return files
+
+
+def cmd_derive(args) -> int:
+    from derive import build
+    from derive._io import write_text
+
+    files = _derived(None)
     if args.check:
-        stale = build.stale()
+        stale = build.stale(files)
         for path in stale:
             print(f"stale: {path}", file=sys.stderr)
         if stale:
@@ -313,7 +328,12 @@ def cmd_derive(args) -> int:
             return 1
         print("generated code is up to date")
         return 0
-    changed = build.write()
+    changed = build.stale(files)  # as build.write(), from the files made above
+    for path in changed:
+        if path in files:
+            write_text(path, files[path])
+        else:
+            path.unlink()
     print("\n".join(f"wrote {p}" for p in changed) or "generated code is up to date")
     return 0
 

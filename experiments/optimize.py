@@ -36,7 +36,9 @@ def peak(path, overrides: dict) -> float:
     return summary.summarize(ds)["peak_tension"]
 
 
-def optimize(path, max_start: float, overrides: dict | None = None, points: int = 4) -> dict:
+def optimize(path, max_start: float, overrides: dict | None = None, points: int = 4,
+             progress: bool | None = None) -> dict:
+    """``progress``: a bar of the runs done (None: only on a terminal)."""
     overrides = {k: v for k, v in (overrides or {}).items() if v is not None}
     base = config.load(path, overrides)
     if not (max_start > 0 and np.isfinite(max_start)):
@@ -45,8 +47,12 @@ def optimize(path, max_start: float, overrides: dict | None = None, points: int 
         raise ConfigError("command line", "--points", points, "must be a whole number >= 1")
     default = {"drive.profile": base.drive["profile"], "drive.start_time": base.drive["start_time"],
                "peak_tension": peak(path, overrides)}
+    from tqdm import tqdm
+
     rows = []
-    for c in candidates(base.drive["speed"], max_start, points):
+    todo = list(candidates(base.drive["speed"], max_start, points))
+    for c in tqdm(todo, unit="run", desc="optimize-start", leave=False,
+                  disable=None if progress is None else not progress):
         rows.append({**c, "peak_tension": peak(path, {**overrides, **c})})
     rows.sort(key=lambda r: r["peak_tension"])
     return {"default": default, "rows": rows, "best": rows[0], "max_start": max_start,

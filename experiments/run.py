@@ -224,6 +224,8 @@ def _simulate(cfg, progress, checkpoint, checkpoint_every, resume, keep_partial,
     conv = build(cfg)
     sim = cfg.simulation
     stepper = integrators.create(sim["integrator"], conv.ring, sim["dt"], **cfg.integrator_options)
+    if hasattr(stepper, "solve"):  # adaptive: its own bar, on simulated time
+        stepper.progress = progress
     check_step(conv, stepper)
     if cfg.drive["mode"] in ("velocity", "controlled") and cfg.drive["action"] == "start":
         times = np.linspace(0.0, cfg.drive["start_time"], 2001)

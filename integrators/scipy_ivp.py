@@ -32,6 +32,8 @@ class ScipyIVP(Integrator):
         self._inv_mass = 1 / M_mm.diagonal()
         self.evaluations = 0
         self._rates_lu = None
+        self.progress = None  # None: a bar on simulated time only on a terminal; False: none
+        self._bar = None
 
     # -- the first-order form --------------------------------------------------------------
     def _unpack(self, t, y):
@@ -73,6 +75,8 @@ class ScipyIVP(Integrator):
 
     def rhs(self, t, y):
         self.evaluations += 1
+        if self._bar is not None and t > self._bar.n:  # the bar follows the furthest time tried
+            self._bar.update(t - self._bar.n)
         x, v, a = self.full_state(t, y)
         return np.concatenate([v[self.m], a[self.m], v[self.q]])
 
@@ -107,9 +111,17 @@ class ScipyIVP(Integrator):
 
     def solve(self, s: State, times: np.ndarray, observe) -> State:
         from scipy.integrate import solve_ivp  # here: its import costs a run that does not use it
+        from tqdm import tqdm
 
-        res = solve_ivp(self.rhs, (s.t, times[-1]), self.pack(s), method=self.method, t_eval=times,
-                        jac=self.jacobian, rtol=self.opts["rtol"], atol=self.opts["atol"])
+        with tqdm(total=float(times[-1]), initial=float(s.t), unit="s", unit_scale=False, leave=False,
+                  mininterval=0.5, desc=f"{self.name} (simulated time)",
+                  bar_format="{desc}: {percentage:3.0f}%|{bar}| {n:.1f}/{total:.1f} s [{elapsed}<{remaining}]",
+                  disable=None if self.progress is None else not self.progress) as self._bar:
+            try:
+                res = solve_ivp(self.rhs, (s.t, times[-1]), self.pack(s), method=self.method, t_eval=times,
+                                jac=self.jacobian, rtol=self.opts["rtol"], atol=self.opts["atol"])
+            finally:
+                self._bar = None
         if not res.success:
             reached = res.t[-1] if len(res.t) else s.t
             raise IntegratorError(f"{self.name}: {res.message} (t = {reached:.6g} s)")
