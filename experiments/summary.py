@@ -134,6 +134,15 @@ def summarize(ds: xr.Dataset) -> dict[str, float]:
     return {k: float(v.min()) for k, v in summary_dataset(ds).data_vars.items()}
 
 
+def csv(ds: xr.Dataset) -> str:
+    """The summary of one run as a one-row CSV, with the columns of compare's summary.csv (an
+    empty cell where a value does not exist: see the settled column)."""
+    from experiments.compare import frame
+
+    row = frame(summary_dataset(ds).expand_dims(law=[ds.attrs["law"]], integrator=[ds.attrs["integrator"]]))
+    return row.to_csv(index=False, na_rep="", float_format="%.10g")
+
+
 def seconds(value: float, fmt: str = "9.1f") -> str:
     """A time, or "not reached" for NaN (never "nan s")."""
     return "not reached" if not math.isfinite(value) else f"{value:{fmt}} s"
@@ -170,8 +179,8 @@ def format_summary(ds: xr.Dataset, s: dict[str, float] | None = None) -> str:
     lines.append(f"  lowest tension anywhere   {s['min_tension'] / 1e3:9.2f} kN")
     if ds.sizes.get("drive", 1) > 1:
         steady = ds.drive_force.where(ds.time >= t_end - w).mean("time") / 1e3
-        lines.append(f"  {'steady' if s['settled'] else 'end-window'} drive forces       "
-                     f"{', '.join(f'{float(F):.2f}' for F in steady)} kN "
+        label = "steady drive forces" if s["settled"] else f"drive forces, last {w:g} s"
+        lines.append(f"  {label:25s} {', '.join(f'{float(F):.2f}' for F in steady)} kN "
                      f"(drives at s = {', '.join(f'{float(x):.0f}' for x in ds.drive_s)} m)")
     for name, what in (("slip_margin", "drive slip margin"), ("sag_margin", "sag margin")):
         if name not in ds:

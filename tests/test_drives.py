@@ -170,7 +170,9 @@ def test_two_drive_example_runs():
     assert [u["node"] for u in cfg.drives] == [0, 50] and cfg.drive["mode"] == "controlled"
     ds = run.simulate(cfg, progress=False)
     assert ds.drive_force.dims == ("time", "drive") and ds.slip_margin.sizes["drive"] == 2
-    assert "steady drive forces" in summary.format_summary(ds)
+    # 3 s of a start: not settled, so the drive forces are not called steady
+    text = summary.format_summary(ds)
+    assert "drive forces, last 1.5 s" in text and "steady drive forces" not in text
 
 
 def test_a_motor_too_weak_to_start_is_warned_about():

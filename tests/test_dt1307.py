@@ -10,7 +10,8 @@ from experiments.cli import main
 
 PAPER_STEADY, PAPER_PEAK = 378.61e3, 467.85e3
 FILES = ["dt1307.nc", "fig4_tension.png", "fig5_speed.png", "fig6_acceleration.png",
-         "fig7_displacement.png"]
+         "fig7_displacement.png", "fig4_tension.pdf", "fig5_speed.pdf", "fig6_acceleration.pdf",
+         "fig7_displacement.pdf", "summary.csv"]
 
 
 @pytest.fixture(scope="module")
@@ -23,7 +24,7 @@ def reproduced(tmp_path_factory):
 def test_reproduce_writes_the_five_files(reproduced, capsys):
     for name in FILES:
         assert (reproduced / name).stat().st_size > 0, name
-    for name in FILES[1:]:
+    for name in FILES[1:5]:
         with Image.open(reproduced / name) as im:
             w, h = im.size
             assert w >= 900 and h >= 600 and im.getextrema() != ((255, 255), ) * len(im.getbands())
@@ -38,6 +39,18 @@ def test_calibration_targets(reproduced):
     # settled: the last 10 s vary by less than 1 % of the steady tension
     tight = ds.tension.isel(element=-1).sel(time=slice(80, 90))
     assert float(tight.max() - tight.min()) < 0.01 * s["steady_tension"]
+    assert s["settled"] == 1 and s["steady_tension"] == pytest.approx(float(tight.mean()), rel=1e-12)
+    # the static safety factor of the settled run is breaking strength / steady tension
+    assert s["safety_factor_static"] == pytest.approx(2.8e6 / float(tight.mean()), rel=1e-12)
+
+
+def test_reproduce_writes_a_summary_csv(reproduced):
+    import pandas as pd
+
+    row = pd.read_csv(reproduced / "summary.csv").iloc[0]
+    ds = xr.open_dataset(reproduced / "dt1307.nc")
+    assert row["peak_tension_kN"] == pytest.approx(float(ds.tension.max()) / 1e3, rel=1e-9)
+    assert row["settled"] == 1 and row["time_to_99pct_speed_s"] == pytest.approx(float(ds.time_to_99pct_speed))
 
 
 def test_dataset_is_cf_described(reproduced):

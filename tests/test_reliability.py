@@ -28,9 +28,10 @@ def test_same_config_gives_bit_identical_data(tmp_path, write_config):
     assert main(["run", str(path), "--out", str(b)]) == 0
     da, db = xr.open_dataset(a), xr.open_dataset(b)
     for name in da.data_vars:
-        assert np.array_equal(da[name].values, db[name].values), name
+        assert np.array_equal(da[name].values, db[name].values, equal_nan=da[name].dtype.kind == "f"), name
     differing = {k for k in da.attrs if da.attrs[k] != db.attrs.get(k)}
-    assert differing <= {CREATED}
+    assert differing <= {CREATED, "command_line"}  # the two commands differ in their --out
+    assert da.attrs["command_line"].endswith(str(a)) and db.attrs["command_line"].endswith(str(b))
 
 
 WRITER = """
