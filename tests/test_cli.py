@@ -1,0 +1,148 @@
+"""A CLI without surprises: flags, help, one-line errors before anything starts, warnings once,
+a terminated run leaves no temporary file, output folders that do not collide."""
+
+import os
+import signal
+import subprocess
+import sys
+import time
+import warnings
+
+import numpy as np
+import pytest
+import xarray as xr
+
+from experiments import __version__
+from experiments.cli import main, parser
+from tests.conftest import small_config
+
+
+def one_line_error(capsys, *words):
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1, err
+    for w in words:
+        assert w in err[0], (w, err[0])
+    return err[0]
+
+
+def test_version(capsys):
+    with pytest.raises(SystemExit) as e:
+        main(["--version"])
+    assert e.value.code == 0 and capsys.readouterr().out.strip() == f"beltlab {__version__}"
+
+
+def test_help_shows_defaults_and_the_laws(capsys):
+    for argv, words in ((["crosscheck", "--help"], ["(default: 80)", "(default: 20.0)"]),
+                        (["sweep", "--help"], ["(default: 2)", "(default: beltlab-out/sweep)"]),
+                        (["equations", "--help"], ["voigt", "nordell4", "burgers"]),
+                        (["run", "--help"], ["--output-interval"])):
+        with pytest.raises(SystemExit):
+            main(argv)
+        text = " ".join(capsys.readouterr().out.split())
+        for w in words:
+            assert w in text, (argv, w)
+
+
+@pytest.mark.parametrize("argv", [["run", "--out", ""], ["compare", "--out", ""], ["reproduce", "--out", ""],
+                                  ["crosscheck", "--out", " "]])
+def test_an_empty_out_is_an_error(argv, capsys, tmp_path, monkeypatch):
+    monkeypatch.chdir(tmp_path)
+    assert main(argv) == 2
+    one_line_error(capsys, "--out")
+    assert not list(tmp_path.iterdir())
+
+
+def test_figures_on_a_file_that_is_not_netcdf(tmp_path, capsys):
+    bad = tmp_path / "notes.nc"
+    bad.write_text("not a dataset\n")
+    assert main(["figures", str(bad), "--out", str(tmp_path / "f")]) == 2
+    line = one_line_error(capsys, "FILE", "notes.nc")
+    assert "http" not in line
+    assert not (tmp_path / "f").exists()
+
+
+def test_an_impossible_memory_request_is_refused_before_anything_starts(tmp_path, capsys, monkeypatch):
+    from experiments import run
+    monkeypatch.setattr(run, "available_memory", lambda: 16 * 2**30)  # whatever this machine has
+    out = tmp_path / "o.nc"
+    start = time.perf_counter()
+    assert main(["run", "--t-end", "1e9", "--out", str(out)]) == 2
+    assert time.perf_counter() - start < 10
+    one_line_error(capsys, "--t-end", "1000000000.0", "GiB of memory", "16 GiB available")
+    assert main(["run", "--elements", "100000000", "--t-end", "1", "--out", str(out)]) == 2
+    one_line_error(capsys, "--elements", "100000000")
+    assert not list(tmp_path.iterdir())
+
+
+def test_set_on_an_integrator_without_that_option_blames_the_command_line(tmp_path, capsys):
+    assert main(["run", "--set", "beta=0.3", "--t-end", "1", "--out", str(tmp_path / "o.nc")]) == 2
+    line = one_line_error(capsys, "command line", "--set", "beta=0.3", "wilson")
+    assert "embedded" not in line
+
+
+def test_output_interval_flag(tmp_path, write_config):
+    out = tmp_path / "o.nc"
+    assert main(["run", str(write_config(t_end=2.0)), "--output-interval", "0.5", "--out", str(out)]) == 0
+    with xr.open_dataset(out) as ds:
+        np.testing.assert_allclose(ds.time.values, [0, 0.5, 1.0, 1.5, 2.0])
+
+
+def test_bad_output_interval_names_the_flag(tmp_path, write_config, capsys):
+    assert main(["run", str(write_config(t_end=2.0)), "--output-interval", "5", "--out",
+                 str(tmp_path / "o.nc")]) == 2
+    one_line_error(capsys, "--output-interval")
+
+
+def test_each_warning_once(tmp_path, write_config, capsys):
+    """Maxwell under two integrators: one cause, one line."""
+    path = write_config(t_end=1.0)
+    assert main(["compare", str(path), "--laws", "maxwell", "--integrators", "wilson,newmark",
+                 "--out", str(tmp_path / "c")]) == 0
+    err = capsys.readouterr().err
+    assert err.count("cannot hold a static pretension") == 1, err
+
+
+def test_crosscheck_does_not_warn_about_its_own_unstable_runs(write_config):
+    from experiments import config, crosscheck
+    cfg = config.load(write_config(t_end=0.5))
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        crosscheck._run(cfg, "newmark-linear", 0.05)  # beyond its stability limit, on purpose
+
+
+def test_sweep_runs_record_their_warnings(tmp_path, write_config):
+    from experiments import sweep
+    base = write_config(t_end=1.0)
+    (name,) = sweep.run_batch(str(base), {}, [{"law": "maxwell"}], str(tmp_path))
+    with xr.open_dataset(tmp_path / name) as ds:
+        assert "cannot hold a static pretension" in ds.attrs["warnings"]
+
+
+def test_default_output_folders_do_not_collide():
+    p = parser()
+    defaults = {cmd: p.parse_args([cmd, *extra]).out for cmd, extra in
+                (("reproduce", []), ("compare", []), ("crosscheck", []), ("optimize-start", ["--start-time", "1"]),
+                 ("fit", ["voigt", "x.csv"]))}
+    reproduce = defaults.pop("reproduce")
+    for cmd, out in defaults.items():
+        # reproduce writes <out>/ and <out>/compare/: no other default may be either
+        assert out not in (reproduce, f"{reproduce}/compare"), cmd
+        assert not reproduce.startswith(out + "/") or out == "beltlab-out", cmd
+
+
+def test_a_terminated_run_removes_its_temporary_file(tmp_path):
+    cfg = tmp_path / "long.toml"
+    cfg.write_text(small_config(elements=20000, length=5000.0, t_end=200.0,
+                                takeup='kind = "gravity"\nmass = 8000.0\nposition = 500.0'))
+    out = tmp_path / "o.nc"
+    p = subprocess.Popen([sys.executable, "-m", "experiments.cli", "run", str(cfg), "--stream", "--out", str(out)],
+                         stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True)
+    deadline = time.time() + 60
+    while time.time() < deadline and not list(tmp_path.glob(".o.nc.*.tmp")) and p.poll() is None:
+        time.sleep(0.05)
+    assert list(tmp_path.glob(".o.nc.*.tmp")), "the streamed run never started"
+    time.sleep(0.5)
+    p.send_signal(signal.SIGTERM)
+    _, err = p.communicate(timeout=60)
+    assert p.returncode == 130, err
+    assert not list(tmp_path.glob(".*tmp")) and not out.exists()
