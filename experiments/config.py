@@ -156,7 +156,7 @@ UNITS = {  # SI units of the numeric keys, for outputs that carry config values
     "belt.breaking_strength": "N", "carry.idlers": "kg m-1", "carry.load": "kg m-1",
     "carry.resistance": "N", "return.idlers": "kg m-1", "return.resistance": "N",
     "drive.speed": "m s-1", "drive.start_time": "s", "drive.inertia": "kg", "takeup.mass": "kg",
-    "drive.stop_time": "s", "drive.kp": "N s m-1", "drive.ki": "N m-1", "drive.max_force": "N",
+    "drive.stop_time": "s", "drive.nominal_force": "N", "drive.slip": "1", "drive.start_factor": "1", "drive.kp": "N s m-1", "drive.ki": "N m-1", "drive.max_force": "N",
     "drive.brake_force": "N", "drive.pulley_radius": "m", "drive.gear_ratio": "1",
     "takeup.position": "m", "takeup.tension": "N", "takeup.inertia": "kg", "takeup.reeving": "1", "simulation.dt": "s", "simulation.t_end": "s",
     "simulation.output_interval": "s", "simulation.v_eps": "m s-1", "dt": "s", "t_end": "s",
@@ -183,7 +183,9 @@ SCHEMA: dict[str, dict[str, tuple[Any, Any]]] = {  # section -> key -> (check, d
     "return": {"idlers": (number(0, strict=False), 0.0), "idler_spacing": (number(0), OPTIONAL),
                "resistance": (number(0, strict=False), OPTIONAL),
                "friction": (number(0, strict=False), OPTIONAL), **RUNNING},
-    "drive": {"mode": (choice("velocity", "coast", "torque", "controlled"), "velocity"),
+    "drive": {"mode": (choice("velocity", "coast", "torque", "controlled", "coupling"), "velocity"),
+              "nominal_force": (number(0), OPTIONAL), "slip": (number(0, hi=1), OPTIONAL),
+              "start_factor": (number(1), OPTIONAL),
               "action": (choice("start", "stop"), "start"), "speed": (number(0), MISSING),
               "force": (time_series("F", from_rest=False), OPTIONAL), "brake_force": (number(0), OPTIONAL),
               "brake_delay": (number(0, strict=False), 0.0),
@@ -365,7 +367,7 @@ def _drives(raw: dict, source: str, L: float, n: int) -> tuple[dict, tuple]:
     if len(units_) > 1 and mode not in ("controlled", "coast"):
         raise ConfigError(source, "[[drive]]", f"{len(units_)} drives", f"several drives need mode = "
                           f"'controlled' (one speed controller shares its demand) or 'coast', not {mode!r}")
-    tracked = mode in ("velocity", "controlled")  # the drive follows a speed profile
+    tracked = mode in ("velocity", "controlled", "coupling")  # the drive (or its motor) follows a profile
     if not tracked:  # the drive pulley is free: the profile keys do not apply
         _forbid(source, "drive", drive, ["start_time", "points", "jerk"], f"not for mode = {mode!r}")
         drive["start_time"] = 0.0
@@ -395,6 +397,12 @@ def _drives(raw: dict, source: str, L: float, n: int) -> tuple[dict, tuple]:
         _forbid(source, "drive", drive, ["gear_ratio", "pulley_radius", "efficiency"],
                 "only with torque_curve")
     drive["efficiency"] = drive["efficiency"] or 1.0
+    coupling_keys = ["nominal_force", "slip", "start_factor"]
+    if mode == "coupling":
+        _require(source, "drive", drive, coupling_keys, "required for mode = 'coupling' (N, slip at the "
+                 "nominal force, stall force / nominal force)")
+    else:
+        _forbid(source, "drive", drive, coupling_keys, "only for mode = 'coupling'")
     if mode == "controlled":
         _require(source, "drive", drive, ["kp", "ki"], "required for mode = 'controlled' (N s/m, N/m)")
     else:

@@ -2,6 +2,10 @@
 
 - a motor on its torque–speed curve (mode = "torque" with ``torque_curve``):
   F(v) = η·T(ω_m)·i/R at the pulley, ω_m = v·i/R, T linear between the points;
+- a fluid coupling (mode = "coupling") between a motor whose speed follows the start profile
+  and the pulley: F = F_n·(v_m/V)²·φ(s), slip s = (v_m - v_0)/v_m, φ(s) = k·tanh(atanh(1/k)·s/s_n)
+  so that φ(s_n) = 1 and φ → k, the start factor, at stall (the hydrodynamic torque grows with
+  the square of the motor speed; near nominal slip it is linear in the slip);
 - a VFD speed controller (mode = "controlled"): one PI loop on the first drive's
   pulley, u = kp·(v_ref - v_0) + ki·(x_ref - x_0), so its integral state is the
   position error and needs no extra DOF.  Drive i applies share_i·u from its
@@ -52,6 +56,24 @@ def motor(drive: dict, n: int):
         F, dF = force(float(v[0]))
         f = np.zeros(n)
         f[0] = F
+        return f, zero, sps.csr_matrix(([-dF], ([0], [0])), shape=(n, n))
+    return control
+
+
+def coupling(drive: dict, n: int):
+    """The fluid coupling on node 0 as a controller: a velocity tangent only."""
+    shape = profiles.make(drive)
+    V, Fn, sn, k = drive["speed"], drive["nominal_force"], drive["slip"], drive["start_factor"]
+    gain = np.arctanh(1 / k) / sn
+    zero = sps.csr_matrix((n, n))
+
+    def control(t, x, v):
+        vm = max(float(shape(t)[1]), 1e-9)  # the motor at rest transmits nothing
+        th = np.tanh(gain * (vm - v[0]) / vm)
+        scale = Fn * (vm / V) ** 2
+        f = np.zeros(n)
+        f[0] = scale * k * th
+        dF = -scale * k * (1 - th**2) * gain / vm
         return f, zero, sps.csr_matrix(([-dF], ([0], [0])), shape=(n, n))
     return control
 
@@ -139,6 +161,8 @@ def make(cfg: Config, nodes: np.ndarray, n: int, resistance: float):
     """The controller a config's drive needs, or None (velocity, coast, force–time torque)."""
     if cfg.drive["mode"] == "controlled":
         return speed_controller(cfg, nodes, n, resistance)
+    if cfg.drive["mode"] == "coupling":
+        return coupling(cfg.drive, n)
     if cfg.drive["mode"] == "torque" and cfg.drive["torque_curve"] is not None:
         standstill = belt_force_curve(cfg.drive)(0.0)[0]
         if standstill <= resistance:

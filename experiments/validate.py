@@ -74,6 +74,10 @@ CANDIDATES = {  # what each candidate modelling choice does to the Lodewijks dev
     "belt damping eta/EA = 0.5 s": {"belt.parameters.eta": 0.5 * _EA},
     "take-up at 20 m": {"takeup.position": 20.0},
     "take-up at 50 m": {"takeup.position": 50.0},
+    "fluid coupling (start factor 1.2 of F_U, slip 1.73 %), drive mass 20.2 t": {
+        "drive.mode": "coupling", "drive.speed": 5.2, "drive.points": [[0.0, 0.0], [0.5, 0.468], [30.0, 5.2]],
+        "drive.nominal_force": _RC + _RR, "drive.slip": 1 - _V / 5.2, "drive.start_factor": 1.2,
+        "drive.inertia": 0.95 * (14.28 + 6.95) * 1000.0, "drive.wrap_angle": None, "drive.friction": None},
     "diagnostic: take-up locked (fixed, T = 21.33 kN)": {
         "takeup.kind": "fixed", "takeup.tension": 21330.0, "takeup.mass": None, "takeup.position": None},
 }
@@ -115,8 +119,9 @@ def lodewijks(choices: dict | None = None, profiles: tuple[str, ...] | None = No
         y_pub, eps_pub = TABLE_8_7[name]
         rows.append(_row("Lodewijks 1996", name, Published("peak drive-entry strain", "1", eps_pub, 0.10,
                                                            LODEWIJKS_SOURCE), float(strain.max())))
+        travel = ds.takeup_displacement.max() if "takeup_displacement" in ds else np.nan
         rows.append(_row("Lodewijks 1996", name, Published("peak take-up travel", "m", y_pub, 0.10,
-                                                           LODEWIJKS_SOURCE), float(ds.takeup_displacement.max())))
+                                                           LODEWIJKS_SOURCE), float(travel)))
         after = cfg.drive["start_time"] + 2.0
         P = measures.dominant_period(strain.values, ds.time.values, after, 5.0, 60.0)
         reference = name == "linear with offset"
@@ -127,7 +132,7 @@ def lodewijks(choices: dict | None = None, profiles: tuple[str, ...] | None = No
                                                                FIGURE_SOURCE), float(strain.idxmax("time"))))
             rows.append(_row("Lodewijks 1996", name, Published(
                 "time of the largest take-up travel", "s", 14.7, None, FIGURE_SOURCE),
-                float(ds.takeup_displacement.idxmax("time"))))
+                float(ds.takeup_displacement.idxmax("time")) if "takeup_displacement" in ds else np.nan))
     return rows, runs
 
 
@@ -220,7 +225,7 @@ def candidates_markdown(df: pd.DataFrame) -> str:
     lines = ["| candidate | quantity | " + " | ".join(cols) + " |", "| --- | --- |" + " --- |" * len(cols)]
     for r in df.to_dict("records"):
         period = r["quantity"] == "post-start period"
-        cells = [f"{r[c]:.1f} s" if period else f"{r[c]:+.1%}" for c in cols]
+        cells = ["–" if r[c] != r[c] else f"{r[c]:.1f} s" if period else f"{r[c]:+.1%}" for c in cols]
         lines.append(f"| {r['candidate']} | {r['quantity']} | " + " | ".join(cells) + " |")
     lines += ["", "Strain and travel: deviation from Table 8.7; period: the measured period "
               f"(published {POST_START_PERIOD} s, read from a figure)."]

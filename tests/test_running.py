@@ -114,3 +114,47 @@ BAD_RUNNING = [
 @pytest.mark.parametrize("name,change,key", BAD_RUNNING, ids=[b[0] for b in BAD_RUNNING])
 def test_bad_running_configs(tmp_path, capsys, name, change, key):
     test_bad_config(tmp_path, capsys, name, change, key)
+
+
+COUPLING = ('profile = "harrison"', 'profile = "harrison"\nmode = "coupling"\nnominal_force = {F}\n'
+            'slip = 0.02\nstart_factor = 1.5')
+
+
+def coupling_config(F, factor=1.5, **changes):
+    text = small_config(**{"eta": 2.0e7, "t_end": 60.0, "carry_res": "resistance = 900.0",
+                           "return_res": "resistance = 300.0", **changes})
+    return config.loads(text.replace(*COUPLING).replace("{F}", str(F)).replace("1.5", str(factor)))
+
+
+def test_coupling_slips_its_nominal_slip_at_its_nominal_force():
+    # a coupling whose nominal force is the running resistance (1200 N) runs at V·(1 - s_n); a
+    # large start factor lets it reach speed within the run
+    ds = run.simulate(coupling_config(1200.0, factor=20.0, t_end=150.0, output_interval=0.5), progress=False)
+    assert float(ds.velocity.isel(node=0).sel(time=slice(140, None)).mean()) == pytest.approx(4.0 * 0.98, rel=3e-4)
+
+
+def test_coupling_tangent_matches_finite_differences():
+    conv = run.build(coupling_config(1500.0))
+    x, v = np.zeros(conv.n), np.full(conv.n, 1.7)
+    f, _, Cc = conv.ring.controller(5.0, x, v)
+    h = 1e-6
+    up, down = v.copy(), v.copy()
+    up[0] += h
+    down[0] -= h
+    numeric = (conv.ring.controller(5.0, x, up)[0][0] - conv.ring.controller(5.0, x, down)[0][0]) / (2 * h)
+    assert -Cc.toarray()[0, 0] == pytest.approx(numeric, rel=1e-6)
+    # at stall (pulley at rest, motor at full speed) it gives the start factor times F_n, nearly
+    f = conv.ring.controller(20.0, x, np.zeros(conv.n))[0][0]
+    assert f == pytest.approx(1.5 * 1500.0, rel=1e-3)
+
+
+BAD_COUPLING = [
+    ("coupling without slip", (COUPLING[0], COUPLING[1].replace("slip = 0.02\n", "")), "drive.slip"),
+    ("start factor not above 1", (COUPLING[0], COUPLING[1].replace("1.5", "0.9")), "drive.start_factor"),
+    ("slip key without coupling", ('profile = "harrison"', 'profile = "harrison"\nslip = 0.02'), "drive.slip"),
+]
+
+
+@pytest.mark.parametrize("name,change,key", BAD_COUPLING, ids=[b[0] for b in BAD_COUPLING])
+def test_bad_coupling_configs(tmp_path, capsys, name, change, key):
+    test_bad_config(tmp_path, capsys, name, (change[0], change[1].replace("{F}", "1200.0")), key)
