@@ -3,10 +3,11 @@
 from __future__ import annotations
 
 import functools
+import re
 
 import sympy as sp
 
-from derive.material import material_functions, operator_text
+from derive.material import material_functions, s_
 from derive.paper import TYPOS
 from derive.symbolic import element_equations, ring_equations
 from rheology import LAWS, Law
@@ -22,8 +23,9 @@ def _rename(expr: sp.Expr, eqs, names: dict[int, str]) -> sp.Expr:
         sub[sp.Symbol(f"m_{i}", positive=True)] = sp.Symbol(f"m_{{{name}}}")
         for q in eqs.x:
             base, _, idx = q.func.__name__.rpartition("_")
-            if base and base not in ("x",) and idx == str(i):
-                sub[q] = sp.Function(f"{base}_{{{name}}}")(eqs.t)
+            if base and base not in ("x",) and idx == str(i):  # q_1 of element i: q_{1,i}
+                head, _, arm = base.partition("_")
+                sub[q] = sp.Function(f"{head}_{{{arm + ',' if arm else ''}{name}}}")(eqs.t)
         sub[sp.Symbol(f"w_{i}")] = sp.Symbol(f"w_{{{name}}}")
     return expr.subs(sub)
 
@@ -37,29 +39,71 @@ def node_equations(law: type[Law]) -> dict[str, sp.Expr]:
     rows = {
         "drive node 0": (drive, 0, {0: "0", 1: "1", 3: "n-1"}),
         "interior node i": (interior, 1, {0: "i-1", 1: "i", 2: "i+1"}),
-        "take-up node t": (tk, 2, {1: "t-1", 2: "t", 3: "t+1"}),
-        "take-up carriage y": (tk, 4, {1: "t-1", 2: "t", 3: "t+1"}),
+        "take-up node k": (tk, 2, {1: "k-1", 2: "k", 3: "k+1"}),
+        "take-up carriage y": (tk, 4, {1: "k-1", 2: "k", 3: "k+1"}),
     }
     names = {0: "i-1", 1: "i", 2: "i+1"}
     for q in law.internal:
         k = next(j for j, f in enumerate(interior.x) if f.func.__name__ == f"{q}_1")
         rows[f"internal {q} of element i"] = (interior, k, names)
-    return {k: tidy(_rename(e.equations[i], e, names), e) for k, (e, i, names) in rows.items()}
+    out = {}
+    for k, (e, i, names) in rows.items():
+        expr = _rename(e.equations[i], e, names)
+        expr = expr.subs({sym: sp.Symbol(RENAMED[sym.name]) for sym in expr.free_symbols
+                          if sym.name in RENAMED})
+        out[k] = tidy(expr, e)
+    return out
 
 
-GREEK = ("eta", "tau", "mu", "alpha", "beta", "gamma", "lambda")
+# One symbol per meaning in the docs: the carriage mass is M_c (t is time), the drive's inertia
+# I_d (J is the creep function).
+RENAMED = {"M_t": "M_c", "J": "I_d"}
+GREEK = ("eta", "tau", "mu", "alpha", "beta", "gamma", "lambda", "theta", "omega", "rho", "sigma", "phi",
+         "varepsilon")
+SUBSCRIPTS = {"inf": r"\infty"}
+DDT = sp.Symbol("DDT")  # d/dt in the tension–strain ODE: ∂_t, so that D is only the dissipation
+
+
+def latex_name(name: str) -> str:
+    """A symbol's LaTeX, one pattern for every name: base, then its subscripts joined by commas,
+    ``eta1_{i-1}`` → η_{1,i-1}, ``EA_1`` → EA_{1}, ``EA_inf`` → EA_∞, ``q_dot`` → q̇,
+    ``delta`` → Δ (the elongation)."""
+    elem = None
+    if (m := re.fullmatch(r"(.*?)_\{(.+)\}", name)) is not None:
+        name, elem = m.groups()
+    m = re.fullmatch(r"([A-Za-z]+?)(\d*)(?:_(.+))?", name)
+    if m is None:
+        return name
+    base, digits, rest = m.groups()
+    parts = [] if rest is None else rest.split("_")
+    dot = "dot" in parts
+    subs = [digits] if digits else []
+    subs += [SUBSCRIPTS.get(p, p) for p in parts if p != "dot"]
+    if elem is not None:
+        subs.append(elem)
+    text = r"\Delta" if base == "delta" else "\\" + base if base in GREEK else base
+    if dot:
+        text = rf"\dot{{{text}}}"
+    return text + (f"_{{{','.join(subs)}}}" if subs else "")
 
 
 def to_latex(expr: sp.Expr) -> str:
-    """LaTeX with Δ for the elongation and Greek parameter names as Greek letters."""
-    names = {}
-    for s in expr.free_symbols:
-        base, _, sub = s.name.partition("_")
-        if base == "delta":
-            names[s] = r"\dot{\Delta}" if sub == "dot" else r"\Delta"
-        elif base in GREEK or (base.rstrip("0123456789") in GREEK):
-            names[s] = "\\" + base + (f"_{sub}" if sub else "")
+    """LaTeX with Δ for the elongation, Greek parameter names as Greek letters, subscripts
+    alike for every symbol, and ∂_t for d/dt."""
+    names = {s: latex_name(s.name) for s in expr.free_symbols if s.name != "DDT"}
+    names[DDT] = r"\partial_t"
     return sp.latex(expr, symbol_names=names)
+
+
+def operator(law: type[Law], latex: bool = False) -> str:
+    """The tension–strain ODE P(∂_t)·T = Q(∂_t)·ε."""
+    P, Q = material_functions(law, creep=False).operator
+    T, eps = sp.symbols("T varepsilon")
+    lhs, rhs = P.as_expr().subs(s_, DDT) * T, Q.as_expr().subs(s_, DDT) * eps
+    if latex:
+        return f"{to_latex(sp.collect(sp.expand(lhs), T))} = {to_latex(sp.collect(sp.expand(rhs), eps))}"
+    text = f"{sp.sstr(sp.collect(sp.expand(lhs), T))} = {sp.sstr(sp.collect(sp.expand(rhs), eps))}"
+    return text.replace("DDT", "d_dt").replace("varepsilon", "eps")
 
 
 def tidy(expr: sp.Expr, eqs) -> sp.Expr:
@@ -91,7 +135,7 @@ def describe(law: type[Law], latex: bool = False) -> str:
         f"{p.name} [{p.unit}] {p.long_name}" for p in law.parameters)
     body = [f"{name}:\n    {show(expr)}" for name, expr in rows]
     body.insert(len(rows) - 2 - (m.relaxation is not None) - (m.creep is not None),
-                f"tension-strain ODE, D = d/dt:\n    {operator_text(law, latex=latex)}")
+                f"tension-strain ODE, {'∂_t' if latex else 'd_dt'} = d/dt:\n    {operator(law, latex=latex)}")
     return "\n".join([head, *body]) + "\n"
 
 
@@ -124,7 +168,15 @@ def equations_markdown() -> str:
         "Δ_e = x_{e+1} − x_e (plus the carriage travel y for the two elements at the take-up). "
         "The generalised force on node i is Q_i = −w_i (running resistance), plus F_d at the "
         "drive node 0. Each row below is the Lagrange equation (paper eq. 2), "
-        "d/dt(∂T/∂ẋ) − ∂T/∂x + ∂U/∂x + ∂D/∂ẋ − Q = 0.\n",
+        "d/dt(∂E_k/∂ẋ) − ∂E_k/∂x + ∂U/∂x + ∂D/∂ẋ − Q = 0.\n",
+        "\nSymbols, one meaning each: t time and ∂_t = d/dt; i a node (and the element from node i "
+        "to i+1), k the take-up node, n the number of nodes, l the element length; x_i the node "
+        "displacements, y the carriage travel, q the internal coordinates of an element (q_{1,i}: "
+        "arm 1 of element i), Δ the elongation and ε the strain; E_k the kinetic energy, U the "
+        "potential energy, D the dissipation function, T the element tension; m_i the node masses, "
+        "I_d/R² the drive's reduced inertia, M_c the carriage mass and g gravity; w_i the running "
+        "resistance; G(t) the relaxation and J(t) the creep function. A parameter's number and "
+        "the element index are subscripts, in that order: η_{1,i} is η₁ of element i.\n",
     ]
     for law in LAWS.values():
         parts.append(f"\n## {law.title} (`{law.name}`)\n")
@@ -134,7 +186,7 @@ def equations_markdown() -> str:
         for name, expr in node_equations(law).items():
             parts.append(f"\n{name}: $${to_latex(expr)} = 0$$\n")
         m = material_functions(law)
-        parts.append(f"\nTension–strain law: $${operator_text(law, latex=True)}$$\n")
+        parts.append(f"\nTension–strain law: $${operator(law, latex=True)}$$\n")
         parts.append(f"\nComplex modulus: $$E^*(\\omega) = {to_latex(m.complex_modulus)}$$\n")
         if m.relaxation is not None:
             parts.append(f"\nRelaxation function (t > 0): $$G(t) = {to_latex(m.relaxation)}$$\n")
