@@ -7,7 +7,7 @@ from pathlib import Path
 from derive._io import write_text
 from derive.codegen import generate
 from derive.docs import equations_markdown
-from derive.kernels import module_name
+from derive.kernel_spec import module_name
 from rheology import LAWS
 
 PACKAGE = Path(__file__).resolve().parent

@@ -11,7 +11,7 @@ from string import Template
 import sympy as sp
 from sympy.printing.numpy import NumPyPrinter
 
-from derive.kernels import KERNELS, SCALAR, source_hash
+from derive.kernel_spec import KERNELS, SCALAR, source_hash
 from derive.symbolic import ElementEquations, element_equations
 from rheology import Law, energy_hash
 
