@@ -348,6 +348,22 @@ def cmd_equations(args) -> int:
     return 0
 
 
+def cmd_resistance(args) -> int:
+    from experiments import output, resistance
+
+    spec = resistance.load(args.config)
+    laws = resistance.parse_laws(args.laws, spec)
+    outdir = Path(args.out)
+    _fresh([outdir / "resistance.nc", outdir / "resistance.csv"], args.force)
+    ds = resistance.compute(spec, laws)
+    files = [output.write_netcdf(ds, outdir / "resistance.nc"),
+             output.write_text(outdir / "resistance.csv", resistance.csv(ds)),
+             *resistance.figures(ds, outdir)]
+    print(resistance.report(ds))
+    print("\n".join(f"wrote {f}" for f in files))
+    return 0
+
+
 def _conveyor_args(p: argparse.ArgumentParser) -> None:
     """CONFIG and the overrides every conveyor command takes."""
     p.add_argument("config", nargs="?", help="TOML config (default: the embedded DT1307)")
@@ -475,6 +491,14 @@ def parser() -> argparse.ArgumentParser:
     e.add_argument("law", metavar="LAW", help="one of: " + ", ".join(LAWS))
     e.add_argument("--latex", action="store_true", help="print LaTeX")
     e.set_defaults(func=cmd_equations)
+
+    rs = sub.add_parser("resistance", help="indentation rolling resistance of the bottom cover per roll")
+    rs.add_argument("config", nargs="?", metavar="COVERS.toml",
+                    help="covers and conditions (default: the embedded experiments/configs/covers.toml)")
+    rs.add_argument("--laws", help="comma-separated covers of the file (default zener,prony,burgers)")
+    rs.add_argument("--out", default=str(DEFAULT_OUT / "resistance"), help="output folder")
+    rs.add_argument("--force", action="store_true", help="overwrite earlier outputs")
+    rs.set_defaults(func=cmd_resistance)
     for command in sub.choices.values():  # the defaults in every command's --help
         command.formatter_class = _Help
     return p
