@@ -146,3 +146,13 @@ def test_a_terminated_run_removes_its_temporary_file(tmp_path):
     _, err = p.communicate(timeout=60)
     assert p.returncode == 130, err
     assert not list(tmp_path.glob(".*tmp")) and not out.exists()
+
+
+def test_a_long_run_prints_its_estimate_before_starting(tmp_path, write_config, capsys, monkeypatch):
+    """The estimate is steps × DOFs / rate, from the config: 200 steps of 22 DOFs at a rate of 1
+    DOF-step/s (patched, to make a short run look long) is 4400 s."""
+    from experiments import run
+    monkeypatch.setattr(run, "DOF_STEPS_PER_S", 1.0)
+    assert main(["run", str(write_config(t_end=2.0)), "--out", str(tmp_path / "o.nc")]) == 0
+    out = capsys.readouterr().out
+    assert out.splitlines()[0].startswith("estimate: about 4.4e+03 s of compute (200 steps of 20 elements")

@@ -55,6 +55,9 @@ def test_dataset_dims_units_and_summary(compared):
         assert key in ds.attrs, key
     assert ds.attrs["command_line"].startswith("beltlab compare")
     assert "numba" in ds.attrs["package_versions"] and "netCDF4" in ds.attrs["package_versions"]
+    # one time axis (cf_xarray's ds.cf["time"] needs exactly one)
+    assert [v for v in [*ds.data_vars, *ds.coords] if ds[v].attrs.get("standard_name") == "time"
+            or ds[v].attrs.get("axis") == "T"] == ["time"]
 
 
 def test_integrator_spread_per_law_is_small(compared):
