@@ -64,11 +64,35 @@ def _onset(v_b: float | None) -> dict:
             "return.resistance": None, "return.resistance_curve": pts(_RR)}
 
 
+def _indentation(breakaway: float) -> dict:
+    """Each strand's resistance as the indentation of an assumed cover (the zener compound of
+    ``experiments/configs/covers.toml``, on 133 mm rolls, ISO 1537 for a 1.2 m belt) plus, as idler
+    drag rising over ``breakaway`` m/s, the rest of the published strand total at speed."""
+    import tomllib
+
+    from derive.indentation import resistance
+    from experiments.cover import parse_cover
+
+    table = tomllib.loads(resources.files("experiments.configs").joinpath("covers.toml").read_text())
+    cover_table = table["cover"]["zener"]
+    cover, g, D = parse_cover(cover_table, "covers.toml"), 9.81, 0.133
+    out = {"belt.cover": cover_table, "belt.width": 1.2}
+    for strand, R, a, q in (("carry", _RC, 1.5, 14.28 + 133.54), ("return", _RR, 2.5, 14.28)):
+        F = float(resistance(cover, D, q * g * a, 1.2, np.array([_V]))[0])  # per roll, at speed
+        rest = R - F / a * 1000.0
+        out.update({f"{strand}.resistance": None, f"{strand}.resistance_model": "indentation",
+                    f"{strand}.idler_diameter": D, f"{strand}.idler_drag": rest * a / 1000.0,
+                    f"{strand}.breakaway_speed": breakaway})
+    return out
+
+
 CANDIDATES = {  # what each candidate modelling choice does to the Lodewijks deviations
     "standard ring (published inputs)": {},
     "resistance onset: linear to full at 0.1 m/s": _onset(0.1),
     "resistance onset: linear to full at 1 m/s": _onset(1.0),
     "resistance proportional to speed": _onset(None),
+    "indentation (assumed cover) + rest as idler drag, breakaway 0.01 m/s": lambda: _indentation(0.01),
+    "indentation (assumed cover) + rest as idler drag, breakaway 0.5 m/s": lambda: _indentation(0.5),
     "take-up pulley 1606 kg apart from the counterweight": {"takeup.inertia": 1606.0},
     "belt damping eta/EA = 0.1 s": {"belt.parameters.eta": 0.1 * _EA},
     "belt damping eta/EA = 0.5 s": {"belt.parameters.eta": 0.5 * _EA},
@@ -128,6 +152,10 @@ def lodewijks(choices: dict | None = None, profiles: tuple[str, ...] | None = No
         rows.append(_row("Lodewijks 1996", name, Published("post-start period", "s", POST_START_PERIOD,
                                                            0.10 if reference else None, FIGURE_SOURCE), P))
         if reference:
+            entry = ds.tension.isel(element=ds.sizes["element"] - 1).sel(time=slice(after + 10.0, None))
+            rows.append(_row("Lodewijks 1996", name, Published(
+                "running tension at the drive entry (mean after the start)", "N", 56880.0, 0.02,
+                "Lodewijks (1996), ch. 8"), float(entry.mean())))
             rows.append(_row("Lodewijks 1996", name, Published("time of the peak strain", "s", 14.1, None,
                                                                FIGURE_SOURCE), float(strain.idxmax("time"))))
             rows.append(_row("Lodewijks 1996", name, Published(
@@ -208,7 +236,7 @@ def candidates(options: dict[str, dict], progress=None) -> pd.DataFrame:
     on every profile: one row per candidate and quantity, one column per profile."""
     out = []
     for label, changes in options.items():
-        rows, _ = lodewijks(changes)
+        rows, _ = lodewijks(changes() if callable(changes) else changes)
         for r in rows:
             if r["quantity"] in ("peak drive-entry strain", "peak take-up travel", "post-start period"):
                 out.append({"candidate": label, "quantity": r["quantity"], "variant": r["variant"],

@@ -1,0 +1,57 @@
+"""The validation suite: its measures against analytic signals, and a fast subset of its cases
+against published numbers."""
+
+import numpy as np
+import pytest
+
+from experiments import measures, validate
+from experiments.cli import main
+
+
+def test_period_measures_recover_a_known_period():
+    t = np.arange(0.0, 120.0, 0.05)
+    y = 3.0 + np.sin(2 * np.pi * t / 18.3 + 0.4) + 0.2 * np.sin(2 * np.pi * t / 7.1)
+    assert measures.period(y, t, 10.0) == pytest.approx(18.3, rel=0.02)
+    assert measures.dominant_period(y, t, 10.0, 5.0, 60.0) == pytest.approx(18.3, rel=0.01)
+    assert measures.dominant_period(y, t, 10.0, 4.0, 12.0) == pytest.approx(7.1, rel=0.01)
+
+
+@pytest.fixture(scope="module")
+def quick():
+    return validate.validate(quick=True)
+
+
+def test_lodewijks_running_tension_matches_the_published_value(quick):
+    df, runs = quick
+    row = df[df.quantity.str.startswith("running tension")].iloc[0]
+    assert row.beltlab == pytest.approx(56880.0, rel=0.02)  # T_t + F_U, Lodewijks (1996) ch. 8
+    assert set(df.result) <= {"pass", "FAIL", "shown"} and len(runs) == 1
+
+
+def test_report_judges_each_row_by_its_band(quick):
+    df, _ = quick
+    judged = df[df.result != "shown"]
+    assert ((judged.deviation.abs() <= judged.band) == (judged.result == "pass")).all()
+    text = validate.markdown(df)
+    assert "Table 8.7" in text and text.count("\n| Lodewijks") == len(df)
+
+
+def test_harrison_stress_wave_period_is_within_its_band():
+    df, _ = validate.harrison()
+    wave = df[0]
+    assert wave["quantity"] == "stress-wave period"
+    assert wave["beltlab"] == pytest.approx(7.3, rel=0.10)  # measured 7.3 ± 0.4 s (Harrison 1983)
+
+
+def test_cli_writes_the_report(tmp_path):
+    assert main(["validate", "--quick", "--out", str(tmp_path)]) == 0
+    for name in ("validation.md", "validation.nc", "validation.csv", "validation_against_published.pdf",
+                 "lodewijks_starts.png"):
+        assert (tmp_path / name).exists(), name
+
+
+def test_bad_choice_is_one_line(tmp_path, capsys):
+    assert main(["validate", "--quick", "--out", str(tmp_path), "--choice", "takeup.reeving=3"]) == 2
+    err = capsys.readouterr().err.strip()
+    assert len(err.splitlines()) == 1 and "takeup.reeving" in err
+    assert list(tmp_path.iterdir()) == []
