@@ -32,12 +32,19 @@ set after the roll, which this single-roll model (virgin column at entry) ignore
 WLF shift: log10 a_T = −C1 (T − T_ref)/(C2 + T − T_ref); every relaxation time and the
 viscosity scale by a_T, so F(v, T) = F(v a_T, T_ref).
 
-Sources: Jonkers (1980), "The indentation rolling resistance of belt conveyors", Fördern und
-Heben 30(4); Lodewijks (1995), "The rolling resistance of conveyor belts", Bulk Solids Handling
-15(1); Wheeler (2003), PhD thesis, University of Newcastle; Rudolphi & Reicks (2006),
-"Viscoelastic indentation and resistance to motion of conveyor belts using a generalized Maxwell
-model of the backing material", Bulk Solids Handling 26(7); Williams, Landel & Ferry (1955),
-J. Am. Chem. Soc. 77.
+Closed forms (derived in tests/test_indentation.py): elastic, W = 2 E a³ B/(3 R h); Kelvin–Voigt
+to first order in η, F = W η v/(E R); three-parameter solid E∞ ∥ (E1, τ) to first order in
+E1/E∞, F = W (a/R)(E1/E∞) g(vτ/a), g(λ) = λ[1 + (3/2) λ (1 + λ)((λ − 1)(1 − e^(−2/λ)) −
+2 e^(−2/λ))], largest (0.205) at vτ/a = 0.59. In the small-loss limit F ∝ W^(4/3) h^(1/3)
+E^(−1/3) D^(−2/3) B^(−1/3) at a fixed loss tangent.
+
+Sources: May, Morris & Atack (1959), "Rolling friction of a hard cylinder over a viscoelastic
+material", J. Appl. Phys. 30; Jonkers (1980), "The indentation rolling resistance of belt
+conveyors", Fördern und Heben 30; Lodewijks (1995), "The rolling resistance of conveyor belts",
+Bulk Solids Handling 15; Wheeler (2003), PhD thesis, University of Newcastle; Rudolphi & Reicks
+(2006), "Viscoelastic indentation and resistance to motion of conveyor belts using a generalized
+Maxwell model of the backing material", Iowa State University Aerospace Engineering
+Publications 141; Williams, Landel & Ferry (1955), J. Am. Chem. Soc. 77.
 """
 
 from __future__ import annotations

@@ -231,6 +231,7 @@ def report(ds: xr.Dataset) -> str:
 def figures(ds: xr.Dataset, outdir: str | Path) -> list[Path]:
     """f against speed (per load; per temperature) and F against load, one panel per cover."""
     import matplotlib.pyplot as plt
+    import matplotlib.ticker
 
     from experiments.figures import COLUMN, DASHES, GREYS, STYLE, save_both
 
@@ -254,6 +255,8 @@ def figures(ds: xr.Dataset, outdir: str | Path) -> list[Path]:
                 if logscale:
                     ax.set_xscale("log")
                     ax.set_yscale("log")
+                    ax.set_xticks(loads, [f"{w:g}" for w in loads], minor=False)
+                    ax.xaxis.set_minor_formatter(matplotlib.ticker.NullFormatter())
                 ax.set_ylabel(ylabel)
                 ax.set_title(f"{law} ({ds.cover_law.sel(law=law).item()})", fontsize=7, loc="left")
             axes[-1, 0].set_xlabel(xlabel)
