@@ -41,7 +41,11 @@ def test_streamed_run_equals_in_memory_and_holds_less(tmp_path):
         peaks[how] = tracemalloc.get_traced_memory()[1]
         tracemalloc.stop()
     a, b = out["memory"], out["stream"].load()
-    assert set(a.data_vars) == set(b.data_vars) and set(b.attrs) - set(a.attrs) == {"date_created"}
+    from experiments.output import provenance
+
+    # the file has the stamp write_netcdf gives an in-memory run when it writes it
+    assert set(a.data_vars) == set(b.data_vars)
+    assert set(b.attrs) - set(a.attrs) == {"date_created", *provenance()} - set(a.attrs)
     for name in a.data_vars:
         assert a[name].attrs == b[name].attrs
         xr.testing.assert_equal(a[name].reset_coords(drop=True), b[name].reset_coords(drop=True))
