@@ -24,7 +24,7 @@ from __future__ import annotations
 import difflib
 import math
 
-from derive.indentation import Cover
+from derive.indentation import Cover, spectrum
 from derive.laws import LAWS, ParameterError, make_law
 from experiments.errors import MISSING, ConfigError
 
@@ -60,9 +60,14 @@ def parse_cover(table: dict, source: str, prefix: str = "belt.cover") -> Cover:
     except ParameterError as e:
         raise ConfigError(source, f"{prefix}.parameters.{e.key}", MISSING if e.value is None else e.value,
                           e.allowed) from None
+    try:  # a nonlinear or non-passive law has no relaxation spectrum: say so here, not at build time
+        spectrum(law)
+    except ValueError as e:
+        raise ConfigError(source, f"{prefix}.law", name, f"cannot serve as a cover: {e}") from None
     thickness = table.get("thickness", MISSING)
     if thickness is MISSING or not _number(thickness) or thickness <= 0:
-        raise ConfigError(source, f"{prefix}.thickness", thickness, "required: a finite number > 0 (m)")
+        raise ConfigError(source, f"{prefix}.thickness", thickness,
+                          ("required: " if thickness is MISSING else "must be ") + "a finite number > 0 (m)")
     given = [k for k in WLF if k in table]
     if given and len(given) != len(WLF):
         missing = [k for k in WLF if k not in table]

@@ -77,10 +77,15 @@ def test_elastic_limits_give_zero_resistance():
         assert f == pytest.approx(4e6 * 1e-3 * v / (8e6 * R), rel=2e-3)
 
 
+@functools.cache
+def _kernels(cls):
+    return lambdified(cls)
+
+
 def _march(lw, contact, k=0):
     """The column through the contact with the law's lambdified kernels: load, resistance, σ(b)
     and the energy it loses (dashpot work in contact + all it stores at lift-off)."""
-    kern = lambdified(type(lw))
+    kern = _kernels(type(lw))
     nq = len(type(lw).internal)
     p = list(lw.values.values())
     a, b, v = contact.front[k], contact.rear[k], contact.speed[k]
@@ -286,6 +291,8 @@ def test_parse_cover_good():
     ({"C2": -5.0}, "belt.cover.C2"),
     ({"temperature": -90.0}, "belt.cover.temperature"),
     ({"thicknes": 0.005}, "belt.cover.thicknes"),
+    ({"law": "voigt-sag", "parameters": {"EA": 1e7, "eta": 1.0, "w": 100.0, "a": 1.0, "eta_s": 1.0}},
+     "belt.cover.law"),  # nonlinear: no relaxation spectrum
 ])
 def test_parse_cover_errors(change, key):
     table = {k: v for k, v in {**GOOD, **change}.items() if v is not None}
