@@ -137,7 +137,8 @@ def overlay(cc: xr.Dataset):
 
 def crosscheck_figures(cc: xr.Dataset, outdir: str | Path) -> list[Path]:
     outdir = Path(outdir)
-    return save_both(convergence(cc), outdir / "convergence") + save_both(overlay(cc), outdir / "tension_overlay")
+    return (save_both(convergence(cc), outdir / "convergence")
+            + save_both(overlay(cc), outdir / "tension_overlay"))
 
 
 def _first(ds: xr.Dataset, keep: tuple[str, ...] = ()) -> xr.Dataset:

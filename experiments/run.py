@@ -91,7 +91,8 @@ def check_resources(cfg: Config, streamed: bool = False) -> dict[str, float]:
     est = estimate(cfg, streamed)
     free = available_memory()
     if est["memory"] > free:
-        per_sample = est["samples"] * (SAMPLE_BYTES + 8 * len(cfg.drives)) + (0 if streamed else field_bytes(cfg))
+        per_sample = (est["samples"] * (SAMPLE_BYTES + 8 * len(cfg.drives))
+                      + (0 if streamed else field_bytes(cfg)))
         key, flag = (("simulation.t_end", "--t-end") if per_sample > est["memory"] / 2
                      else ("conveyor.elements", "--elements"))
         source, shown, value = _blame(cfg, key, flag)

@@ -115,7 +115,8 @@ class ScipyIVP(Integrator):
 
         with tqdm(total=float(times[-1]), initial=float(s.t), unit="s", unit_scale=False, leave=False,
                   mininterval=0.5, desc=f"{self.name} (simulated time)",
-                  bar_format="{desc}: {percentage:3.0f}%|{bar}| {n:.1f}/{total:.1f} s [{elapsed}<{remaining}]",
+                  bar_format="{desc}: {percentage:3.0f}%|{bar}| {n:.1f}/{total:.1f} s "
+                             "[{elapsed}<{remaining}]",
                   disable=None if self.progress is None else not self.progress) as self._bar:
             try:
                 res = solve_ivp(self.rhs, (s.t, times[-1]), self.pack(s), method=self.method, t_eval=times,

@@ -1,7 +1,6 @@
 """A CLI without surprises: flags, help, one-line errors before anything starts, warnings once,
 a terminated run leaves no temporary file, output folders that do not collide."""
 
-import os
 import signal
 import subprocess
 import sys
@@ -121,8 +120,8 @@ def test_sweep_runs_record_their_warnings(tmp_path, write_config):
 def test_default_output_folders_do_not_collide():
     p = parser()
     defaults = {cmd: p.parse_args([cmd, *extra]).out for cmd, extra in
-                (("reproduce", []), ("compare", []), ("crosscheck", []), ("optimize-start", ["--start-time", "1"]),
-                 ("fit", ["voigt", "x.csv"]))}
+                (("reproduce", []), ("compare", []), ("crosscheck", []),
+                 ("optimize-start", ["--start-time", "1"]), ("fit", ["voigt", "x.csv"]))}
     reproduce = defaults.pop("reproduce")
     for cmd, out in defaults.items():
         # reproduce writes <out>/ and <out>/compare/: no other default may be either
@@ -135,8 +134,8 @@ def test_a_terminated_run_removes_its_temporary_file(tmp_path):
     cfg.write_text(small_config(elements=20000, length=5000.0, t_end=200.0,
                                 takeup='kind = "gravity"\nmass = 8000.0\nposition = 500.0'))
     out = tmp_path / "o.nc"
-    p = subprocess.Popen([sys.executable, "-m", "experiments.cli", "run", str(cfg), "--stream", "--out", str(out)],
-                         stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True)
+    argv = [sys.executable, "-m", "experiments.cli", "run", str(cfg), "--stream", "--out", str(out)]
+    p = subprocess.Popen(argv, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True)
     deadline = time.time() + 60
     while time.time() < deadline and not list(tmp_path.glob(".o.nc.*.tmp")) and p.poll() is None:
         time.sleep(0.05)

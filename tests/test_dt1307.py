@@ -50,7 +50,8 @@ def test_reproduce_writes_a_summary_csv(reproduced):
     row = pd.read_csv(reproduced / "summary.csv").iloc[0]
     ds = xr.open_dataset(reproduced / "dt1307.nc")
     assert row["peak_tension_kN"] == pytest.approx(float(ds.tension.max()) / 1e3, rel=1e-9)
-    assert row["settled"] == 1 and row["time_to_99pct_speed_s"] == pytest.approx(float(ds.time_to_99pct_speed))
+    assert row["settled"] == 1
+    assert row["time_to_99pct_speed_s"] == pytest.approx(float(ds.time_to_99pct_speed))
 
 
 def test_dataset_is_cf_described(reproduced):

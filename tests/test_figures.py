@@ -79,8 +79,9 @@ def every_figure(one_run, compared):
     r = fit.Fit("maxwell", "relaxation", ["EA", "eta"], np.array([1e8, 1e8]), np.array([1e6, 1e6]), 0.01,
                 t, 1e8 * np.exp(-t), 1e8 * np.exp(-t))
     cc = crosscheck_like(one_run)
-    yield from ((f"paper {stem}", figures.unit_histories(one_run, *spec)) for stem, spec in figures.PAPER.items())
-    yield from ((f"compare {stem}", figures.law_panels(compared, *spec)) for stem, spec in figures.PAPER.items())
+    for stem, spec in figures.PAPER.items():
+        yield f"paper {stem}", figures.unit_histories(one_run, *spec)
+        yield f"compare {stem}", figures.law_panels(compared, *spec)
     yield "peak dots", figures.peak_dots(compared)
     yield "tight by law", figures.tight_by_law(compared)
     yield "take-up by law", figures.takeup_by_law(compared)
@@ -122,8 +123,9 @@ def test_fig7_separates_the_units(one_run):
 
 
 def test_every_figure_is_written_as_png_and_pdf(tmp_path, one_run, compared):
-    files = figures.paper_figures(one_run, tmp_path / "run") + figures.comparison_figures(compared, tmp_path / "c") \
-        + figures.crosscheck_figures(crosscheck_like(one_run), tmp_path / "cc")
+    files = (figures.paper_figures(one_run, tmp_path / "run")
+             + figures.comparison_figures(compared, tmp_path / "c")
+             + figures.crosscheck_figures(crosscheck_like(one_run), tmp_path / "cc"))
     stems = {f.with_suffix("") for f in files}
     for stem in stems:
         assert stem.with_suffix(".png").stat().st_size > 0 and stem.with_suffix(".pdf").stat().st_size > 0
