@@ -106,12 +106,16 @@ def _march(lw, contact, k=0):
 
     eps0, p0 = a * a / (2 * R * h), W / (B * a)  # sizes of strain and pressure, for atol
     atol = 1e-14 * np.array([eps0] * nq + [p0 * a, p0 * a * a, p0 * eps0])
-    sol = solve_ivp(rhs, (-a, b), np.zeros(nq + 3), method="Radau", rtol=1e-11, atol=atol)
-    assert sol.success, sol.message
-    y = sol.y[:, -1]
+    y = np.zeros(nq + 3)
+    for span in ((-a, 0.0), (0.0, b)):  # stopping at x = 0 gives the pressure under the lowest point
+        sol = solve_ivp(rhs, span, y, method="Radau", rtol=1e-11, atol=atol)
+        assert sol.success, sol.message
+        y = sol.y[:, -1]
+        if span[1] == 0.0:
+            sig_0 = state(0.0, y[:nq])[0]
     sig_b, _, stored, _ = state(b, y[:nq])
     return {"load": B * y[nq], "force": -B * y[nq + 1] / R, "energy": B * h * (y[nq + 2] + stored),
-            "sigma_b": sig_b}
+            "sigma_b": sig_b, "sigma_0": sig_0}
 
 
 @pytest.mark.parametrize("key, v", [("zener", 0.5), ("zener", 5.0), ("prony3", 5.0), ("burgers", 0.5),
@@ -123,6 +127,7 @@ def test_solver_agrees_with_a_marched_column(key, v):
     scale = W / (B * c.front[0])  # a mean contact pressure
     assert m["load"] == pytest.approx(W, rel=1e-9)
     assert abs(m["sigma_b"]) < 1e-9 * scale  # the column leaves the roll stress-free at b
+    assert c.pressure([0.0])[0] == pytest.approx(m["sigma_0"], rel=1e-9)
     assert m["force"] == pytest.approx(c.resistance[0], rel=1e-9)
     # energy balance per roll: F·1 m = what the columns passing in 1 m dissipate
     assert m["energy"] == pytest.approx(c.resistance[0], rel=1e-9)
@@ -256,9 +261,11 @@ def test_forty_speeds_well_under_a_second():
 def test_bad_geometry_is_refused():
     cover = Cover(law("zener"), H)
     for args in ((0.0, W, B, [1.0]), (D, W, -1.0, [1.0]), (D, -5.0, B, [1.0]), (D, W, B, [-1.0, 1.0]),
-                 (D, W, B, [np.nan])):
+                 (D, W, B, [np.nan]), (D, True, B, [1.0])):
         with pytest.raises(ValueError):
             resistance(cover, *args)
+    numpy_scalars = resistance(cover, np.float64(D), np.int64(1000), np.float32(0.5), 1.0)  # a 0-d array
+    assert numpy_scalars.shape == () and numpy_scalars == resistance(cover, D, 1000.0, 0.5, [1.0])[0]
     with pytest.raises(ValueError):
         Cover(law("zener"), -0.005)
     with pytest.raises(ValueError):
