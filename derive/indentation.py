@@ -267,6 +267,8 @@ class Contact:
         """σ (Pa) at positions x (m) at speed index k; 0 outside the contact."""
         x = np.asarray(x, float)
         a, v, sp = self.front[k], self.speed[k], self.cover_spectrum
+        if a == 0:  # no load
+            return np.zeros_like(x)
         eps0 = self.depth[k] / self.thickness
         xh = x / a
         if v == 0:
