@@ -218,27 +218,34 @@ class Ring:
         return K, C
 
     def linear_form(self):
-        """The fields of the integrators' ``LinearForm`` (M·a = g - K·x - C·v - f0 - r·tanh(v/v_eps)),
-        for the compiled loops; None for a nonlinear law, a controller, or node forces other than
-        ``NodalFriction`` without speed curves."""
-        nf = self.node_force
-        if not self.kernels.linear or self.controller is not None \
-                or not (nf is None or isinstance(nf, NodalFriction) and nf.curves is None):
+        """The fields of the integrators' ``LinearForm`` (M·a = g - K·x - C·v - f0
+        - (r + c(|v|))·tanh(v/v_eps) + drive forces), for the compiled loops; None for a
+        nonlinear law, a controller without an explicit form (a ``compiled_form`` attribute:
+        the ``drive`` of ``LinearForm``), or node forces other than ``NodalFriction``."""
+        nf, ctrl = self.node_force, self.controller
+        drive = None if ctrl is None else getattr(ctrl, "compiled_form", None)
+        if not self.kernels.linear or (ctrl is not None and drive is None) \
+                or not (nf is None or isinstance(nf, NodalFriction)):
             return None
         zero = np.zeros(self.n_dof)
-        saved, self.node_force = self.node_force, None
+        self.node_force = self.controller = None
         try:
             K, C = (A.tocsr() for A in self.tangents(0.0, zero, zero))
             f0 = -self.force(0.0, zero, zero)
         finally:
-            self.node_force = saved
+            self.node_force, self.controller = nf, ctrl
         load, friction = np.zeros(self.n_dof), np.zeros(self.n_dof)
-        varying, vary = np.zeros(0, dtype=np.int64), None
+        varying, vary, speeds, curves = np.zeros(0, dtype=np.int64), None, None, None
         if nf is not None:
             load[: self.n], friction[: self.n] = nf.load, nf.resistance
             varying, vary = np.asarray(nf.varying_nodes, dtype=np.int64), nf.varying
+            if nf.curves is not None:
+                speeds = np.asarray(nf.speeds, dtype=float)
+                curves = np.zeros((self.n_dof, len(speeds)))
+                curves[: self.n] = nf.curves
         return {"mass": self.mass.diagonal(), "K": K, "C": C, "f0": f0, "load": load, "friction": friction,
-                "v_eps": float(nf.v_eps) if nf else 1.0, "varying_dofs": varying, "varying": vary}
+                "v_eps": float(nf.v_eps) if nf else 1.0, "varying_dofs": varying, "varying": vary,
+                "speeds": speeds, "curves": curves, "drive": drive}
 
     def _node_block(self, A) -> sps.csr_matrix:
         """An n×n node matrix placed in the node rows and columns of the DOF matrix."""

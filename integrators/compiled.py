@@ -32,10 +32,15 @@ from integrators.base import Integrator, IntegratorError, State, describe
 
 @dataclass(frozen=True)
 class LinearForm:
-    """M·a = g(t) - K·x - C·v - f0 - r(t)·tanh(v/v_eps), M diagonal.
+    """M·a = g(t) - K·x - C·v - f0 - (r(t) + c(|v|))·tanh(v/v_eps) + F(t, x_s, v_s), M diagonal.
 
     ``load`` (g) and ``friction`` (r) are constant vectors plus
-    ``varying(t) -> (dg, dr)`` on the DOFs ``varying_dofs``.
+    ``varying(t) -> (dg, dr)`` on the DOFs ``varying_dofs``.  ``curves`` (n_dof × K, or None)
+    tabulate c_i against ``speeds`` (K, from 0): linear in |v| between them, held beyond.
+    ``drive`` (or None) is a force on a few DOFs that depends on the state of one source DOF
+    s, in one of the explicit kinds of ``source_force``: a dict with ``kind`` ("pi", "table",
+    "coupling"), ``source`` (s), ``dofs`` (where it acts), ``static`` (its constants) and
+    ``params(t)`` (its time-dependent numbers, or None).
     """
 
     mass: np.ndarray
@@ -47,6 +52,14 @@ class LinearForm:
     v_eps: float = 1.0
     varying_dofs: np.ndarray = field(default_factory=lambda: np.zeros(0, dtype=np.int64))
     varying: Callable[[float], tuple[np.ndarray, np.ndarray]] | None = None
+    speeds: np.ndarray | None = None
+    curves: np.ndarray | None = None
+    drive: dict | None = None
+
+
+# Kinds of a ``SourceForce`` (see ``source_force``): how the forces depend on the source DOF.
+PI, TABLE, COUPLING = 1, 2, 3
+KINDS = {"pi": PI, "table": TABLE, "coupling": COUPLING}
 
 
 class Table(NamedTuple):
@@ -112,26 +125,60 @@ class Compiled:
         where = np.empty_like(p)
         where[p] = np.arange(len(p))
         self.varying = where[np.asarray(f.varying_dofs, dtype=np.int64)]
-        self.smooth = f.friction.any() or f.varying is not None
-        # carried from chunk to chunk: the kept factors, [kept, saturated], the friction signs
+        self.curve = self._curve_tables(f, p)
+        self.drive = self._drive(f.drive, where)
+        self.smooth = bool(f.friction.any() or f.varying is not None or self.curve[1].any()
+                           or self.drive[0] != 0)
+        # carried from chunk to chunk: the kept factors, [kept, saturated], the friction signs and,
+        # for a drive force that couples its source into other rows, the kept rank-one correction
         self.kept, self.flags, self.sgn = self.lu.copy(), np.zeros(2, dtype=np.int64), np.zeros(nb)
+        self.z = np.zeros(nb)
+
+    def _curve_tables(self, f: LinearForm, p: np.ndarray):
+        """(speeds, has-a-curve per row, curves, held value, speed beyond which it is held)."""
+        nb = self.nb
+        if f.curves is None:
+            return np.array([0.0, 1.0]), np.zeros(nb, dtype=np.bool_), np.zeros((nb, 2)), np.zeros(nb), \
+                np.zeros(nb)
+        speeds = np.ascontiguousarray(f.speeds, dtype=float)
+        curves = np.ascontiguousarray(np.asarray(f.curves, dtype=float)[p][:nb])
+        has = np.any(curves != 0.0, axis=1)
+        return speeds, has, curves, np.where(has, curves[:, -1], 0.0), np.where(has, speeds[-1], 0.0)
+
+    def _drive(self, d: dict | None, where: np.ndarray):
+        """(kind, source row, rows, constants, whether it couples the source into other rows)."""
+        if d is None:
+            return 0, 0, np.zeros(0, dtype=np.int64), np.zeros(1), False
+        src, rows = int(where[d["source"]]), where[np.asarray(d["dofs"], dtype=np.int64)]
+        if src >= self.nb or np.any(rows >= self.nb):
+            raise ValueError("a drive force on or from a prescribed DOF has no compiled form")
+        return KINDS[d["kind"]], src, rows, np.asarray(d["static"], dtype=float), bool(np.any(rows != src))
 
     def solver_state(self) -> dict[str, np.ndarray]:
-        return {"compiled_kept": self.kept, "compiled_flags": self.flags, "compiled_sgn": self.sgn}
+        return {"compiled_kept": self.kept, "compiled_flags": self.flags, "compiled_sgn": self.sgn,
+                "compiled_z": self.z}
 
     def restore_solver_state(self, saved) -> None:
         if "compiled_kept" in saved and saved["compiled_kept"].shape == self.kept.shape:
-            self.kept[:], self.flags[:], self.sgn[:] = (saved[k] for k in self.solver_state())
+            self.kept[:], self.flags[:], self.sgn[:] = (saved[k] for k in
+                                                        ("compiled_kept", "compiled_flags", "compiled_sgn"))
+            if "compiled_z" in saved:
+                self.z[:] = saved["compiled_z"]
 
     def advance(self, s: State, steps: int) -> State:
         """``steps`` steps on from ``s``."""
         st, f, p = self.stepper, self.form, self.perm
         nv, nf = len(self.varying), len(st.fixed)
         times = st.t0 + (s.k + 1 + np.arange(steps)) * st.dt
+        stage = times - st.dt + self.table[0] * st.dt
         vg, vr = np.zeros((steps, nv)), np.zeros((steps, nv))
         if f.varying is not None:
-            for i, t in enumerate(times - st.dt + self.table[0] * st.dt):  # at the stage times
+            for i, t in enumerate(stage):
                 vg[i], vr[i] = f.varying(t)
+        params = None if f.drive is None else f.drive.get("params")
+        dpar = np.zeros((steps, 1))
+        if params is not None:
+            dpar = np.array([params(t) for t in stage], dtype=float).reshape(steps, -1)
         xp, vp, ap = (np.zeros((steps, nf)) for _ in range(3))
         if nf:
             for i, t in enumerate(times):
@@ -140,8 +187,8 @@ class Compiled:
         o = st.opts
         status, where, iters, dof = _advance(
             steps, x, v, a, self.table, st.dt, self.mass, *self.bands, *self.border, self.f0, self.load,
-            self.friction, f.v_eps, self.varying, vg, vr, self.nb, xp, vp, ap,
-            self.base, self.lu, self.lo, self.hi, self.smooth, self.kept, self.flags, self.sgn,
+            self.friction, f.v_eps, self.varying, vg, vr, *self.curve, *self.drive, dpar, self.nb, xp, vp, ap,
+            self.base, self.lu, self.lo, self.hi, self.smooth, self.kept, self.flags, self.sgn, self.z,
             o["newton_rtol"], o["newton_atol"], int(o["newton_max_iter"]))
         out = [np.empty_like(y) for y in (x, v, a)]
         for o_, y in zip(out, (x, v, a), strict=True):
@@ -182,6 +229,95 @@ def _stays_saturated(u, sign):
 
 
 @numba.njit(inline="always")
+def _constant(w, sign, v_eps, beyond):
+    """The resistance at velocity w is constant: saturated on the side of ``sign`` and, with a
+    speed curve, at or beyond its last speed ``beyond`` (where the curve is held)."""
+    return _stays_saturated(w / v_eps, sign) and abs(w) >= beyond
+
+
+@numba.njit(inline="always")
+def _curve(speeds, curves, i, u):
+    """(c_i(u), dc_i/du) at u = |v| >= 0: linear between the speeds, held beyond the last
+    (``NodalFriction.curve``)."""
+    K = speeds.shape[0]
+    if u >= speeds[K - 1]:
+        return curves[i, K - 1], 0.0
+    k = 0
+    while k < K - 2 and speeds[k + 1] <= u:
+        k += 1
+    lo, hi = curves[i, k], curves[i, k + 1]
+    slope = (hi - lo) / (speeds[k + 1] - speeds[k])
+    return lo + slope * (u - speeds[k]), slope
+
+
+@numba.njit(inline="always")
+def _source_force(kind, j, xs, vs, st, par, m):
+    """(F, dF/dx_s, dF/dv_s) of the j-th of the m DOFs a drive force acts on, at the source
+    state (xs, vs).  Kinds, with their constants ``st`` and time-dependent ``par``:
+
+    PI: st = (kp, ki, share_1..m, limit_1..m), par = (x_ref, v_ref, on_1..m);
+        u = kp·(v_ref - vs) + ki·(x_ref - xs), F_j = on_j·limit_j·tanh(share_j·u/limit_j)
+        (share_j·u for an infinite limit).
+    TABLE: st = (ratio, eta, w_1..K, T_1..K): F = eta·T(vs·ratio)·ratio, T linear between the
+        points, the first held below 0, the last segment continued beyond.
+    COUPLING: st = (gain, k), par = (v_m, scale): F = scale·k·tanh(gain·(v_m - vs)/v_m).
+    """
+    if kind == PI:
+        kp, ki, share, limit = st[0], st[1], st[2 + j], st[2 + m + j]
+        on = par[2 + j]
+        a = share * (kp * (par[1] - vs) + ki * (par[0] - xs))
+        if math.isinf(limit):
+            F, dFa = a, 1.0
+        else:
+            th = math.tanh(a / limit)
+            F, dFa = limit * th, 1.0 - th * th
+        s = on * dFa * share
+        return on * F, -ki * s, -kp * s
+    if kind == TABLE:
+        ratio, eta = st[0], st[1]
+        K = (st.shape[0] - 2) // 2
+        wm = vs * ratio
+        if wm <= 0:
+            return eta * st[2 + K] * ratio, 0.0, 0.0
+        k = -1
+        while k + 1 < K and st[2 + k + 1] <= wm:
+            k += 1
+        k = min(k, K - 2)
+        q = k if k >= 0 else K - 1  # below the first point: from the last one, as numpy's T[-1]
+        s = k if k >= 0 else K - 2
+        slope = (st[2 + K + s + 1] - st[2 + K + s]) / (st[2 + s + 1] - st[2 + s])
+        return eta * (st[2 + K + q] + slope * (wm - st[2 + q])) * ratio, 0.0, eta * slope * ratio * ratio
+    # COUPLING
+    gain, k = st[0], st[1]
+    vm, scale = par[0], par[1]
+    th = math.tanh(gain * (vm - vs) / vm)
+    return scale * k * th, 0.0, -scale * k * (1.0 - th * th) * gain / vm
+
+
+@numba.njit(inline="always")
+def _refactor(lu, base, slope, lo, hi, col, z, rank1):
+    """Factors of base + diag(slope), and for a drive coupling its source into other rows the
+    kept rank-one column z = (those factors)⁻¹·col.  False for a zero pivot."""
+    if banded.factorise_shifted(lu, base, slope, lo, hi) >= 0:
+        return False
+    if rank1:
+        for i in range(z.shape[0]):
+            z[i] = col[i]
+        banded.solve(lu, lo, hi, z)
+    return True
+
+
+@numba.njit(inline="always")
+def _solve_kept(lu, lo, hi, b, z, src, rank1):
+    """Solve with the kept tangent B + col·e_srcᵀ (Sherman–Morrison with z = B⁻¹·col)."""
+    banded.solve(lu, lo, hi, b)
+    if rank1:
+        f = b[src] / (1.0 + z[src])
+        for i in range(b.shape[0]):
+            b[i] -= f * z[i]
+
+
+@numba.njit(inline="always")
 def _residual(i, mass, Kb, Cb, f0, g, bor, yp, wp, ad):
     """Row i of M·a* + K·x* + C·v* + f0 - g, with ad = a* at i.  yp and wp hold x* and v* of
     the free DOFs padded by lo zeros in front, so that the band needs no bounds; ``bor`` holds
@@ -202,11 +338,13 @@ def _update(i, d, x, v, a, dt, A_d, A_v, A_a, beta, gamma):
 
 @numba.njit(cache=True)
 def _advance(steps, x, v, a, tab, dt, mass, Kb, Cb, kp, ki, kx, cp, ci, cx, f0, load, fric, v_eps,
-             vdofs, vg, vr, nb, xp, vp, ap, base, lu0, lo, hi, smooth, lu, flags, sgn, rtol, atol, max_iter):
+             vdofs, vg, vr, speeds, has_curve, curves, hold, beyond, dkind, dsrc, drows, dstat, rank1, dpar,
+             nb, xp, vp, ap, base, lu0, lo, hi, smooth, lu, flags, sgn, z, rtol, atol, max_iter):
     """Advance (x, v, a), in the permuted order, in place.  Free DOFs are the first ``nb``.
-    ``lu`` (kept factors), ``flags`` ([kept, saturated]) and ``sgn`` (friction signs) carry
-    from call to call.  Returns (status, step, largest iteration count, DOF): status 0 ok,
-    1 no Newton convergence, 2 non-finite, 3 singular matrix.
+    ``lu`` (kept factors), ``flags`` ([kept, saturated]), ``sgn`` (friction signs) and ``z``
+    (the kept rank-one column of a drive) carry from call to call.  Returns (status, step,
+    largest iteration count, DOF): status 0 ok, 1 no Newton convergence, 2 non-finite,
+    3 singular matrix.
 
     Without friction one solve from d = 0 is exact, and it is fused with the
     residual (forward sweep) and the update (back sweep): one pass each way.
@@ -222,6 +360,7 @@ def _advance(steps, x, v, a, tab, dt, mass, Kb, Cb, kp, ki, kx, cp, ci, cx, f0, 
     wp = np.zeros(nb + lo + hi)
     bor = np.zeros(nb)
     slope = np.zeros(nb)
+    col = np.zeros(nb)  # a drive's coupling of its source into the other rows (the tangent's column)
     g = load.copy()
     r = fric.copy()
     b = np.empty(nb)
@@ -240,7 +379,7 @@ def _advance(steps, x, v, a, tab, dt, mass, Kb, Cb, kp, ki, kx, cp, ci, cx, f0, 
                 bor[ki[q]] += kx[q] * (x[i] + d[i])
             for q in range(cp[j], cp[j + 1]):
                 bor[ci[q]] += cx[q] * (cv * d[i] + nu_v * v[i] + nu_a * a[i])
-        direct = not smooth or saturated
+        direct = not smooth or (saturated and dkind == 0)
         if direct:
             # One solve from d = 0 is exact without friction, and with friction that stays
             # saturated (a constant ±r): the residual is fused with the forward sweep, the back
@@ -253,7 +392,7 @@ def _advance(steps, x, v, a, tab, dt, mass, Kb, Cb, kp, ki, kx, cp, ci, cx, f0, 
             carry = 0.0
             for i in range(nb):
                 b[i] = -_residual(i, mass, Kb, Cb, f0, g, bor, yp, wp, al_v * v[i] + al_a * a[i]) \
-                    - r[i] * sgn[i]
+                    - (r[i] + hold[i]) * sgn[i]
                 if tri:
                     carry = b[i] - lu0[i, 0] * carry
                     b[i] = carry
@@ -270,14 +409,14 @@ def _advance(steps, x, v, a, tab, dt, mass, Kb, Cb, kp, ki, kx, cp, ci, cx, f0, 
                 if not smooth:
                     _update(i, b[i], x, v, a, dt, A_d, A_v, A_a, beta, gamma)
                     total += a[i]
-                elif r[i] != 0.0 and saturated:
-                    saturated = _stays_saturated((cv * b[i] + wp[lo + i]) / v_eps, sgn[i])
+                elif (r[i] != 0.0 or has_curve[i]) and saturated:
+                    saturated = _constant(cv * b[i] + wp[lo + i], sgn[i], v_eps, beyond[i])
             if smooth and saturated:
                 for i in range(nb):
                     _update(i, b[i], x, v, a, dt, A_d, A_v, A_a, beta, gamma)
                     total += a[i]
             worst = max(worst, 1)
-        if smooth and not saturated:  # Newton
+        if smooth and not (direct and saturated):  # Newton
             for i in range(nb):
                 d[i] = p_v * v[i] + p_a * a[i]
             converged = False
@@ -290,36 +429,55 @@ def _advance(steps, x, v, a, tab, dt, mass, Kb, Cb, kp, ki, kx, cp, ci, cx, f0, 
                 for i in range(nb):
                     G = _residual(i, mass, Kb, Cb, f0, g, bor, yp, wp, ca * d[i] + al_v * v[i] + al_a * a[i])
                     slope[i] = 0.0
-                    if r[i] != 0.0:
-                        u = wp[lo + i] / v_eps
+                    if r[i] != 0.0 or has_curve[i]:
+                        w = wp[lo + i]
+                        u = w / v_eps
+                        R, dc = r[i], 0.0
+                        if has_curve[i]:
+                            c, dc = _curve(speeds, curves, i, abs(w))
+                            R += c
+                            if abs(w) < beyond[i]:  # the curve may change: not the constant shortcut
+                                curved = True
                         th = 1.0 if u > 0 else -1.0
                         if abs(u) < SATURATED:
                             th = _tanh(u)
-                            slope[i] = cv * r[i] / v_eps * (1.0 - th * th)
+                            slope[i] = cv * R / v_eps * (1.0 - th * th)
                             curved = True
-                        G += r[i] * th
+                        slope[i] += cv * dc * abs(th)
+                        G += R * th
                     b[i] = -G
+                if dkind != 0:  # the drive's forces and their tangent (the source's column)
+                    xs, vs = yp[lo + dsrc], wp[lo + dsrc]
+                    for j in range(drows.shape[0]):
+                        F, Fx, Fv = _source_force(dkind, j, xs, vs, dstat, dpar[k], drows.shape[0])
+                        i = drows[j]
+                        b[i] += F
+                        if i == dsrc:
+                            slope[i] -= Fx + cv * Fv
+                        else:
+                            col[i] = -(Fx + cv * Fv)
+                    curved = True
                 if curved:
                     # Modified Newton, as the reference: the factors are kept across iterations
                     # and steps, and refreshed from the current tangent when contraction is slow.
                     if not kept:
-                        if banded.factorise_shifted(lu, base, slope, lo, hi) >= 0:
+                        if not _refactor(lu, base, slope, lo, hi, col, z, rank1):
                             return 3, k, worst, 0
                         kept, fresh = True, True
                     if not fresh:
                         for i in range(nb):
                             saved[i] = b[i]
-                    banded.solve(lu, lo, hi, b)
+                    _solve_kept(lu, lo, hi, b, z, dsrc, rank1)
                     size = 0.0
                     if not fresh:
                         for i in range(nb):
                             size = max(size, abs(b[i]))
                     if size > REFRESH * last and not fresh:
-                        if banded.factorise_shifted(lu, base, slope, lo, hi) >= 0:
+                        if not _refactor(lu, base, slope, lo, hi, col, z, rank1):
                             return 3, k, worst, 0
                         for i in range(nb):
                             b[i] = saved[i]
-                        banded.solve(lu, lo, hi, b)
+                        _solve_kept(lu, lo, hi, b, z, dsrc, rank1)
                     fresh = False
                 else:
                     banded.solve(lu0, lo, hi, b)
@@ -331,11 +489,11 @@ def _advance(steps, x, v, a, tab, dt, mass, Kb, Cb, kp, ki, kx, cp, ci, cx, f0, 
                     scale = max(scale, abs(d[i]))
                 if not np.isfinite(size):
                     return 2, k, worst, _first_bad(b)
-                if not curved:  # all friction saturated: exact if it still is at the new velocities
+                if not curved:  # all friction constant: exact if it still is at the new velocities
                     converged = True
                     for i in range(nb):
-                        if r[i] != 0.0 and not _stays_saturated((wp[lo + i] + cv * b[i]) / v_eps,
-                                                                1.0 if wp[lo + i] > 0 else -1.0):
+                        if (r[i] != 0.0 or has_curve[i]) and not _constant(
+                                wp[lo + i] + cv * b[i], 1.0 if wp[lo + i] > 0 else -1.0, v_eps, beyond[i]):
                             converged = False
                             break
                 if converged or size <= rtol * scale + atol:
@@ -348,7 +506,7 @@ def _advance(steps, x, v, a, tab, dt, mass, Kb, Cb, kp, ki, kx, cp, ci, cx, f0, 
             saturated = not curved  # then try the direct solve next step, with these signs
             total = 0.0
             for i in range(nb):
-                if saturated and r[i] != 0.0:
+                if saturated and (r[i] != 0.0 or has_curve[i]):
                     sgn[i] = 1.0 if cv * b[i] + wp[lo + i] > 0 else -1.0
                 _update(i, d[i], x, v, a, dt, A_d, A_v, A_a, beta, gamma)
                 total += a[i]

@@ -129,3 +129,66 @@ def test_chunks_do_not_change_the_arithmetic(name):
     one, many, ref = run(300, True), run(10, True), run(300, False)
     np.testing.assert_array_equal(one.x, many.x)
     assert np.max(np.abs(many.x - ref.x)) <= 1e-8 * np.max(np.abs(ref.x))
+
+
+SPEEDS = np.array([0.0, 0.5, 1.0, 3.0])
+
+
+def curve_ring(law, n=40, driven=True, curve_from_zero=True, flat_tail=False):
+    """``ring`` with a resistance that depends on speed on most nodes (tables of different
+    shapes, some rows without a curve), the constant part on all."""
+    r = ring(law, n=n, driven=driven)
+    nf = r.node_force
+    rng = np.random.default_rng(3)
+    curves = np.cumsum(rng.uniform(0, 150, (n, len(SPEEDS))), axis=1)
+    if curve_from_zero:
+        curves -= curves[:, :1]
+    if flat_tail:  # a flat segment inside the table
+        curves[:, 2] = curves[:, 1]
+    curves[::7] = 0.0  # rows without a curve
+    r.node_force = NodalFriction(nf.load, nf.resistance, nf.v_eps, nf.varying_nodes, nf.varying,
+                                 SPEEDS, curves)
+    return r
+
+
+@pytest.mark.parametrize("name", FIXED_STEP)
+@pytest.mark.parametrize("case", ["start", "free-drive", "running", "across-the-table"])
+def test_speed_curves_compiled_match_reference(name, case):
+    """Speed-dependent resistance: from rest through the table (prescribed start), a free
+    pulley under a force and brake, a belt running beyond the table (saturated, curve held:
+    the shortcut), and one starting at 2.9 m/s, where the curve has a slope and the tanh is
+    saturated (the shortcut must not apply)."""
+    law = Voigt(EA=2e8, eta=2e6) if name != "hht" else Nordell4(K1=2e8, eta1=2e6, K2=1e8, eta2=5e7)
+    r = curve_ring(law, driven=case == "start", flat_tail=case == "free-drive",
+                   curve_from_zero=case != "running")
+    assert r.linear_form()["curves"] is not None
+    speed = {"start": 0.0, "free-drive": 0.0, "running": 3.5, "across-the-table": 2.9}[case]
+    ref, fast = both(name, r, steps=300, speed=speed)
+    for a, b in ((fast.x, ref.x), (fast.v, ref.v)):
+        assert np.max(np.abs(a - b)) <= 1e-10 * np.max(np.abs(b))
+
+
+def whole_run(text, **over):
+    """The datasets of a run (TOML text and overrides) compiled and on the Python steps, at a
+    tight Newton tolerance."""
+    ds = {}
+    for flag in (True, False):
+        cfg = config.loads(text, overrides={**over, "simulation.compiled": flag,
+                                            "set": {"newton_rtol": 1e-12, "newton_atol": 1e-14}})
+        ds[flag] = run.simulate(cfg, progress=False)
+    assert ds[True].attrs["time_stepping"] == "compiled" and ds[False].attrs["time_stepping"] == "python"
+    return ds[True], ds[False]
+
+
+def close(a, b, tol):
+    for var in ("tension", "velocity", "displacement"):
+        x, y = a[var].values, b[var].values
+        assert np.max(np.abs(x - y)) <= tol * np.max(np.abs(y)), var
+
+
+def test_a_run_with_speed_curves_compiled_equals_python():
+    from tests.conftest import small_config
+    from tests.test_running import CURVE, RETURN_CURVE
+
+    text = small_config(eta=2.0e7, t_end=12.0, carry_res=CURVE, return_res=RETURN_CURVE)
+    close(*whole_run(text), 1e-8)

@@ -52,7 +52,7 @@ def test_steady_drive_force_is_the_curve_at_design_speed():
     # the strand totals read off the tables at 4 m/s, by hand: 1500 N + 300 N
     steady = float(ds.drive_force.sum("drive").sel(time=slice(30, None)).mean())
     assert steady == pytest.approx(1800.0, rel=2e-3)
-    assert ds.attrs["time_stepping"] == "python"  # the compiled form has no speed tables yet
+    assert ds.attrs["time_stepping"] == "compiled"  # the speed tables run in the compiled loop
     assert energy.relative_residual(ds) < 2e-3
 
 
