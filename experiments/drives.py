@@ -12,6 +12,10 @@
   ``delay`` on, smoothly saturated as max_force_i·tanh(share_i·u/max_force_i).
   Anti-windup is not modelled: while a drive saturates the position error keeps
   growing, and the belt overshoots the reference speed afterwards to make it up.
+
+Each controller also carries its explicit form as ``compiled_form`` (the ``drive`` of
+``integrators.compiled.LinearForm``: kind, source DOF, DOFs, constants, time-dependent numbers),
+so that the compiled loop evaluates the same forces and tangents without calling back here.
 """
 
 from __future__ import annotations
@@ -57,6 +61,10 @@ def motor(drive: dict, n: int):
         f = np.zeros(n)
         f[0] = F
         return f, zero, sps.csr_matrix(([-dF], ([0], [0])), shape=(n, n))
+    rpm, T = np.array(drive["torque_curve"], dtype=float).T
+    control.compiled_form = {"kind": "table", "source": 0, "dofs": np.array([0]), "params": None,
+                             "static": np.r_[drive["gear_ratio"] / drive["pulley_radius"], drive["efficiency"],
+                                             rpm * 2 * np.pi / 60, T]}
     return control
 
 
@@ -75,6 +83,12 @@ def coupling(drive: dict, n: int):
         f[0] = scale * k * th
         dF = -scale * k * (1 - th**2) * gain / vm
         return f, zero, sps.csr_matrix(([-dF], ([0], [0])), shape=(n, n))
+
+    def params(t):
+        vm = max(float(shape(t)[1]), 1e-9)
+        return np.array([vm, Fn * (vm / V) ** 2])
+    control.compiled_form = {"kind": "coupling", "source": 0, "dofs": np.array([0]), "params": params,
+                             "static": np.array([gain, k])}
     return control
 
 
@@ -154,6 +168,12 @@ def speed_controller(cfg: Config, nodes: np.ndarray, n: int, resistance: float):
         slope = on * dF * shares  # dF_i/du
         return (f, sps.csr_matrix((slope * ki, (nodes, columns)), shape=(n, n)),
                 sps.csr_matrix((slope * kp, (nodes, columns)), shape=(n, n)))
+
+    def params(t):
+        x_ref, v_ref = ref(t)
+        return np.r_[float(x_ref), float(v_ref), (t >= delays).astype(float)]
+    control.compiled_form = {"kind": "pi", "source": 0, "dofs": np.asarray(nodes), "params": params,
+                             "static": np.r_[kp, ki, shares, limits]}
     return control
 
 
