@@ -29,8 +29,8 @@ def ring(law, n=40, friction=True, driven=True, takeup=5):
                 motion=lambda t: (np.atleast_1d(t**2 / 20), np.atleast_1d(t / 10), np.atleast_1d(0.1)))
 
 
-def both(name, r, steps=150, dt=1e-3, speed=0.0):
-    st = integrators.create(name, r, dt, newton_rtol=1e-13, newton_atol=0)
+def both(name, r, steps=150, dt=1e-3, speed=0.0, atol=0.0):
+    st = integrators.create(name, r, dt, newton_rtol=1e-13, newton_atol=atol)
     s0 = st.init(0.0, np.zeros(r.n_dof), np.r_[np.full(r.n, speed), np.zeros(r.n_dof - r.n)])
     ref = s0
     for _ in range(steps):
@@ -192,3 +192,83 @@ def test_a_run_with_speed_curves_compiled_equals_python():
 
     text = small_config(eta=2.0e7, t_end=12.0, carry_res=CURVE, return_res=RETURN_CURVE)
     close(*whole_run(text), 1e-8)
+
+
+def dt1307(mode: str, hard: bool = False) -> str:
+    """The DT1307 default (coarse) with one drive kind: a PI start limited to 250 kN, a motor
+    on its torque–speed curve, a fluid coupling, or the two-drive PI example.  ``hard``: the
+    PI limits at a few kN (saturated within a few seconds), the coupling's motor at speed in 3 s."""
+    from importlib import resources
+
+    configs = resources.files("experiments.configs")
+    if mode == "two-drive":
+        text = configs.joinpath("two-drive.toml").read_text()
+        return text.replace("max_force = 2.5e5", "max_force = 1.2e4").replace(
+            "max_force = 1.25e5", "max_force = 6.0e3") if hard else text
+    text = configs.joinpath("dt1307.toml").read_text()
+    head = 'mode = "velocity"'
+    assert head in text
+    if mode == "pi":
+        return text.replace(head, 'mode = "controlled"\nkp = 1.0e6\nki = 5.0e5\nmax_force = '
+                            + ("1.2e4" if hard else "2.5e5"))
+    if mode == "coupling":
+        text = text.replace("start_time = 63.0", "start_time = 3.0") if hard else text
+        return text.replace(head, 'mode = "coupling"\nnominal_force = 2.0e5\nslip = 0.03\nstart_factor = 1.6')
+    lines = [ln for ln in text.splitlines() if not ln.startswith(("start_time", "profile"))]
+    return "\n".join(lines).replace(head, 'mode = "torque"\ntorque_curve = [[0, 9000.0], [1000, 9500.0], '
+                                          '[1480, 0.0]]\ngear_ratio = 20.0\npulley_radius = 0.6\nefficiency = 0.95')
+
+
+DRIVES = ("pi", "torque", "coupling", "two-drive")
+
+
+@pytest.mark.parametrize("name", FIXED_STEP)
+@pytest.mark.parametrize("mode", DRIVES)
+def test_drive_forces_compiled_match_reference(name, mode):
+    """The drives' explicit forms in the compiled loop against their Python callables in the
+    reference steps, from rest, 300 steps of 10 ms: the PI into its limits, the motor from
+    standstill along its curve, the coupling through its slip."""
+    cfg = config.loads(dt1307(mode, hard=True), overrides={"elements": 60})
+    r = run.build(cfg).ring
+    assert r.linear_form()["drive"] is not None
+    ref, fast = both(name, r, steps=300, dt=0.01, atol=1e-15)
+    for a, b in ((fast.x, ref.x), (fast.v, ref.v)):
+        assert np.max(np.abs(a - b)) <= 1e-10 * np.max(np.abs(b))
+
+
+@pytest.mark.parametrize("mode", DRIVES)
+def test_drive_starts_of_dt1307_run_compiled(mode):
+    fast, ref = whole_run(dt1307(mode), elements=100, t_end=20.0)
+    close(fast, ref, 1e-9)
+    assert np.max(np.abs(fast.drive_force.values - ref.drive_force.values)) \
+        <= 1e-9 * np.max(np.abs(ref.drive_force.values))
+
+
+@pytest.mark.parametrize("mode", DRIVES)
+def test_drive_explicit_forms_equal_the_callables(mode):
+    """Forces and tangents of each explicit form, evaluated as the compiled loop does, against
+    the Python controller over the whole range: standstill to overspeed, before and after the
+    tail drive's delay, into and out of the limits, every segment of the torque curve."""
+    from integrators.compiled import KINDS, _source_force
+
+    r = run.build(config.loads(dt1307(mode, hard=True), overrides={"elements": 60})).ring
+    form = r.linear_form()["drive"]
+    rows, src = np.asarray(form["dofs"]), form["source"]
+    rng = np.random.default_rng(7)
+    got, want = [], []
+    for k, (t, x0, v0) in enumerate(zip(rng.uniform(0, 70, 300), rng.uniform(-5, 200, 300),
+                                        rng.uniform(-1, 7, 300))):
+        par = np.zeros(1) if form["params"] is None else form["params"](t)
+        if form["kind"] == "pi" and k % 2:  # near the reference: inside the limits
+            x0, v0 = par[0] + rng.normal(0, 0.01), par[1] + rng.normal(0, 0.01)
+        x, v = np.zeros(r.n), np.zeros(r.n)
+        x[src], v[src] = x0, v0
+        f, Kc, Cc = r.controller(t, x, v)
+        for j, i in enumerate(rows):
+            F, Fx, Fv = _source_force(KINDS[form["kind"]], j, x0, v0, form["static"], par, len(rows))
+            got.append((F, -Fx, -Fv))
+            want.append((f[i], Kc.toarray()[i, src], Cc.toarray()[i, src]))
+    got, want = np.array(got), np.array(want)
+    # each column to 1e-12 of its largest value (1 - tanh² deep in saturation is rounding)
+    assert np.all(np.abs(got - want) <= 1e-12 * np.maximum(np.abs(want).max(axis=0), 1e-300))
+    assert np.ptp(want[:, 0]) > 0 and np.any(want[:, 2] != 0)
