@@ -220,13 +220,11 @@ class Ring:
     def linear_form(self):
         """The fields of the integrators' ``LinearForm`` (M·a = g - K·x - C·v - f0
         - (r + c(|v|))·tanh(v/v_eps) + drive forces), for the compiled loops; None for a
-        nonlinear law, a controller without an explicit form (a ``compiled_form`` attribute:
-        the ``drive`` of ``LinearForm``), or node forces other than ``NodalFriction``."""
-        nf, ctrl = self.node_force, self.controller
-        drive = None if ctrl is None else getattr(ctrl, "compiled_form", None)
-        if not self.kernels.linear or (ctrl is not None and drive is None) \
-                or not (nf is None or isinstance(nf, NodalFriction)):
+        nonlinear law, or for node forces without an explicit form (see ``_node_form``)."""
+        node = self._node_form()
+        if not self.kernels.linear or node is None:
             return None
+        nf, ctrl = self.node_force, self.controller
         zero = np.zeros(self.n_dof)
         self.node_force = self.controller = None
         try:
@@ -234,6 +232,31 @@ class Ring:
             f0 = -self.force(0.0, zero, zero)
         finally:
             self.node_force, self.controller = nf, ctrl
+        return {"mass": self.mass.diagonal(), "K": K, "C": C, "f0": f0, **node}
+
+    def element_form(self):
+        """The fields of the integrators' ``ElementForm`` (any law: its element kernels, the
+        strain operator and the pre-strain, with the node terms of ``linear_form``); None for
+        node forces without an explicit form or parameters that are not numbers."""
+        node = self._node_form()
+        params = np.array([float(p) if np.ndim(p) == 0 else np.nan for p in self._params])
+        if node is None or not np.all(np.isfinite(params)):
+            return None
+        k = self.kernels
+        return {"mass": self.mass.diagonal(), "external": self._external.copy(), "E": self.E,
+                "eps0": self._eps0, "size": self.size, "length": float(self.element_length),
+                "params": params, "kernels": (k.forces, k.stiffness, k.damping),
+                "constant_tangents": bool(k.linear), **node}
+
+    def _node_form(self):
+        """The node terms of the compiled forms: loads and resistance (``NodalFriction``, with
+        its speed curves) and a controller's ``compiled_form`` (the forms' ``drive``); None when
+        a node force, a controller or a carriage force has no explicit form."""
+        nf, ctrl = self.node_force, self.controller
+        drive = None if ctrl is None else getattr(ctrl, "compiled_form", None)
+        if (ctrl is not None and drive is None) or getattr(self, "carriage", None) is not None \
+                or not (nf is None or isinstance(nf, NodalFriction)):
+            return None
         load, friction = np.zeros(self.n_dof), np.zeros(self.n_dof)
         varying, vary, speeds, curves = np.zeros(0, dtype=np.int64), None, None, None
         if nf is not None:
@@ -243,9 +266,8 @@ class Ring:
                 speeds = np.asarray(nf.speeds, dtype=float)
                 curves = np.zeros((self.n_dof, len(speeds)))
                 curves[: self.n] = nf.curves
-        return {"mass": self.mass.diagonal(), "K": K, "C": C, "f0": f0, "load": load, "friction": friction,
-                "v_eps": float(nf.v_eps) if nf else 1.0, "varying_dofs": varying, "varying": vary,
-                "speeds": speeds, "curves": curves, "drive": drive}
+        return {"load": load, "friction": friction, "v_eps": float(nf.v_eps) if nf else 1.0,
+                "varying_dofs": varying, "varying": vary, "speeds": speeds, "curves": curves, "drive": drive}
 
     def _node_block(self, A) -> sps.csr_matrix:
         """An n×n node matrix placed in the node rows and columns of the DOF matrix."""

@@ -12,14 +12,24 @@ from integrators.base import Integrator, IntegratorError, State, describe
 
 def compiled_loop(stepper: Integrator):
     """The compiled runner of ``stepper`` on its system, or None when either lacks the form
-    it needs: a method without a coefficient ``table``, or a system whose ``linear_form()``
-    (the fields of ``LinearForm``) is missing or None."""
-    form = getattr(stepper.system, "linear_form", lambda: None)()
-    if form is None or not hasattr(stepper, "table"):
+    it needs: a method without a coefficient ``table``, or a system with neither a
+    ``linear_form()`` (the fields of ``LinearForm``: constant tangents, the fastest loop) nor an
+    ``element_form()`` (the fields of ``ElementForm``: any element law, Newton on its kernels)."""
+    if not hasattr(stepper, "table"):
         return None
-    from integrators.compiled import Compiled, LinearForm
+    system = stepper.system
+    form = getattr(system, "linear_form", lambda: None)()
+    if form is not None:
+        from integrators.compiled import Compiled, LinearForm
 
-    loop = Compiled(stepper, LinearForm(**form))
+        loop = Compiled(stepper, LinearForm(**form))
+    else:
+        form = getattr(system, "element_form", lambda: None)()
+        if form is None:
+            return None
+        from integrators.elements import CompiledElements, ElementForm
+
+        loop = CompiledElements(stepper, ElementForm(**form))
     if stepper.restored is not None:
         loop.restore_solver_state(stepper.restored)
     return loop

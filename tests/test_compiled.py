@@ -58,9 +58,9 @@ def test_no_linear_form_for_a_nonlinear_law():
 
     r = Ring(law=VoigtSag(EA=2e8, eta=2e6, w=500.0, a=1.2, eta_s=1e6), element_length=10.0,
              node_mass=np.full(8, 2000.0), pretension=1e5)
-    assert r.linear_form() is None
+    assert r.linear_form() is None and r.element_form() is not None
     st = integrators.create("wilson", r, 1e-3)
-    assert integrators.driver.compiled_loop(st) is None
+    assert type(integrators.driver.compiled_loop(st)).__name__ == "CompiledElements"
 
 
 @pytest.mark.parametrize("lo", [1, 2, 3])
@@ -228,7 +228,7 @@ def test_drive_forces_compiled_match_reference(name, mode):
     """The drives' explicit forms in the compiled loop against their Python callables in the
     reference steps, from rest, 300 steps of 10 ms: the PI into its limits, the motor from
     standstill along its curve, the coupling through its slip."""
-    cfg = config.loads(dt1307(mode, hard=True), overrides={"elements": 60})
+    cfg = config.loads(dt1307(mode, hard=True), overrides={"elements": 120})
     r = run.build(cfg).ring
     assert r.linear_form()["drive"] is not None
     ref, fast = both(name, r, steps=300, dt=0.01, atol=1e-15)
@@ -251,7 +251,7 @@ def test_drive_explicit_forms_equal_the_callables(mode):
     tail drive's delay, into and out of the limits, every segment of the torque curve."""
     from integrators.compiled import KINDS, _source_force
 
-    r = run.build(config.loads(dt1307(mode, hard=True), overrides={"elements": 60})).ring
+    r = run.build(config.loads(dt1307(mode, hard=True), overrides={"elements": 120})).ring
     form = r.linear_form()["drive"]
     rows, src = np.asarray(form["dofs"]), form["source"]
     rng = np.random.default_rng(7)

@@ -1,0 +1,339 @@
+"""The fixed-step methods compiled for any element law: its kernels assembled in the stage solve.
+
+``ElementForm`` describes a system M·a = F whose internal force is Eᵀ·f(E·x + ε0, E·v), with a
+constant strain operator E and per-element kernels f (forces), ∂f/∂ε and ∂f/∂ε̇ (tangents) that
+numba can compile (the generated ones of ``derive.generated``, or a law's lambdified ones),
+plus the node terms of ``compiled.LinearForm`` (loads, running resistance with its speed
+curves, a drive force).  The loop is the compiled loop's, with the stage solved by Newton on
+the assembled band and the same kept-factor rule as the reference: the factors are refreshed
+from the current tangents only when a correction shrinks by less than ``REFRESH``.  A law with
+constant tangents assembles them once; its factors then change only with the node terms.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+from dataclasses import dataclass, field
+
+import numba
+import numpy as np
+import scipy.sparse as sps
+
+from integrators import banded
+from integrators.base import Integrator, IntegratorError, State, describe
+from integrators.compiled import (KINDS, REFRESH, SATURATED, _curve, _first_bad, _refactor, _solve_kept,
+                                  _source_force, _tanh, _update)
+
+
+@dataclass(frozen=True)
+class ElementForm:
+    """M·a = external + g(t) - Eᵀ·f(E·x + ε0, E·v) - (r(t) + c(|v|))·tanh(v/v_eps) + drive.
+
+    ``kernels`` are (forces, stiffness, damping) with the arguments
+    (ε_0, ε̇_0, ε_1.., ε̇_1.., length, *params); forces returns ``size`` values, the tangents
+    size² (row-major).  E has ``size`` rows per element.  The node terms are those of
+    ``compiled.LinearForm``.
+    """
+
+    mass: np.ndarray
+    external: np.ndarray
+    E: sps.csr_matrix
+    eps0: np.ndarray
+    size: int
+    length: float
+    params: np.ndarray
+    kernels: tuple[Callable, Callable, Callable]
+    constant_tangents: bool
+    load: np.ndarray
+    friction: np.ndarray
+    v_eps: float = 1.0
+    varying_dofs: np.ndarray = field(default_factory=lambda: np.zeros(0, dtype=np.int64))
+    varying: Callable[[float], tuple[np.ndarray, np.ndarray]] | None = None
+    speeds: np.ndarray | None = None
+    curves: np.ndarray | None = None
+    drive: dict | None = None
+
+
+_ELEMENTS: dict = {}  # compiled element evaluators, by kernels
+
+
+def element_kernel(kernels, size: int, n_params: int):
+    """A compiled ``elem(eps, rate, l, p, fe, Ke, Ce, tangents)`` that writes an element's
+    forces (and, when asked, its tangent blocks) from the law's kernels."""
+    key = (*kernels, size, n_params)
+    if key in _ELEMENTS:
+        return _ELEMENTS[key]
+    fz, kz, cz = (numba.njit(k) for k in kernels)
+    args = ", ".join(["e[0]", "r[0]", *(f"e[{j}]" for j in range(1, size)),
+                      *(f"r[{j}]" for j in range(1, size)), "l", *(f"p[{j}]" for j in range(n_params))])
+    lines = ["def elem(e, r, l, p, fe, Ke, Ce, tangents):", f"    t = _f({args})"]
+    lines += [f"    fe[{j}] = t[{j}]" for j in range(size)]
+    lines += ["    if tangents:", f"        k = _k({args})", f"        c = _c({args})"]
+    lines += [f"        Ke[{a}, {b}] = k[{a * size + b}]\n        Ce[{a}, {b}] = c[{a * size + b}]"
+              for a in range(size) for b in range(size)]
+    namespace = {"_f": fz, "_k": kz, "_c": cz}
+    exec("\n".join(lines) + "\n", namespace)  # the arity is the law's: no generic call in numba
+    _ELEMENTS[key] = elem = numba.njit(namespace["elem"])
+    return elem
+
+
+class CompiledElements:
+    """Runs ``stepper``'s method on an ``ElementForm`` in compiled chunks (see ``Compiled``)."""
+
+    def __init__(self, stepper: Integrator, form: ElementForm):
+        self.stepper, self.form = stepper, form
+        tab = stepper.table()
+        self.table = np.array(tab, dtype=float)
+        free, f = stepper.free, form
+        E = sps.csr_matrix(f.E)
+        n_el = E.shape[0] // f.size
+        blocks = sps.kron(sps.identity(n_el), np.ones((f.size, f.size)))
+        structure = (abs(E).T @ blocks @ abs(E)).tocsr()
+        pattern = structure[free][:, free] + sps.identity(len(free))
+        order, self.lo, self.hi = banded.ordering(pattern)
+        self.perm = p = np.concatenate([free[order], stepper.fixed]).astype(np.int64)
+        self.nb = nb = len(free)
+        where = np.empty_like(p)
+        where[p] = np.arange(len(p))
+        # each element's DOFs (permuted; -1 pads) and its rows of E over them
+        Ep = E[:, p].tocsr()
+        cols = [np.unique(Ep[e * f.size:(e + 1) * f.size].indices) for e in range(n_el)]
+        width = max(len(c) for c in cols)
+        self.edofs = np.full((n_el, width), -1, dtype=np.int64)
+        self.eloc = np.zeros((n_el, f.size, width))
+        for e, c in enumerate(cols):
+            self.edofs[e, : len(c)] = c
+            self.eloc[e, :, : len(c)] = Ep[e * f.size:(e + 1) * f.size][:, c].toarray()
+        self.eps0 = np.ascontiguousarray(np.asarray(f.eps0, dtype=float).reshape(n_el, f.size))
+        self.mass, self.external, self.load, self.friction = (
+            np.ascontiguousarray(np.asarray(a, dtype=float)[p]) for a in (f.mass, f.external, f.load, f.friction))
+        self.varying = where[np.asarray(f.varying_dofs, dtype=np.int64)]
+        from integrators.compiled import Compiled
+
+        self.curve = Compiled._curve_tables(self, f, p)
+        self.drive = Compiled._drive(self, f.drive, where)
+        self.elem = element_kernel(f.kernels, f.size, len(f.params))
+        self.params = np.ascontiguousarray(f.params, dtype=float)
+        bands = self.lo + self.hi + 1
+        self.jb = np.zeros((nb, bands))  # the assembled tangent (kept for constant tangents)
+        self.kept, self.flags, self.z = np.zeros((nb, bands)), np.zeros(2, dtype=np.int64), np.zeros(nb)
+
+    def solver_state(self) -> dict[str, np.ndarray]:
+        return {"compiled_kept": self.kept, "compiled_flags": self.flags, "compiled_z": self.z,
+                "compiled_jb": self.jb}
+
+    def restore_solver_state(self, saved) -> None:
+        if "compiled_jb" in saved and saved["compiled_kept"].shape == self.kept.shape:
+            self.kept[:], self.flags[:], self.z[:], self.jb[:] = (
+                saved[k] for k in ("compiled_kept", "compiled_flags", "compiled_z", "compiled_jb"))
+
+    def advance(self, s: State, steps: int) -> State:
+        st, f, p = self.stepper, self.form, self.perm
+        nv, nf = len(self.varying), len(st.fixed)
+        times = st.t0 + (s.k + 1 + np.arange(steps)) * st.dt
+        stage = times - st.dt + self.table[0] * st.dt
+        vg, vr = np.zeros((steps, nv)), np.zeros((steps, nv))
+        if f.varying is not None:
+            for i, t in enumerate(stage):
+                vg[i], vr[i] = f.varying(t)
+        params = None if f.drive is None else f.drive.get("params")
+        dpar = np.zeros((steps, 1))
+        if params is not None:
+            dpar = np.array([params(t) for t in stage], dtype=float).reshape(steps, -1)
+        xp, vp, ap = (np.zeros((steps, nf)) for _ in range(3))
+        if nf:
+            for i, t in enumerate(times):
+                xp[i], vp[i], ap[i] = st.system.motion(t)
+        x, v, a = s.x[p], s.v[p], s.a[p]
+        o = st.opts
+        status, where, iters, dof = _advance_elements(
+            self.elem, steps, x, v, a, self.table, st.dt, self.mass, self.external, self.load, self.friction,
+            f.v_eps, self.varying, vg, vr, *self.curve, *self.drive, dpar, self.nb, xp, vp, ap,
+            self.edofs, self.eloc, self.eps0, float(f.length), self.params, bool(f.constant_tangents),
+            self.jb, self.lo, self.hi, self.kept, self.flags, self.z,
+            o["newton_rtol"], o["newton_atol"], int(o["newton_max_iter"]))
+        out = [np.empty_like(y) for y in (x, v, a)]
+        for o_, y in zip(out, (x, v, a), strict=True):
+            o_[p] = y
+        if status:
+            k = s.k + 1 + where
+            what = {1: "Newton did not converge", 2: "non-finite state", 3: "singular effective matrix"}
+            raise IntegratorError(f"{st.name} (compiled): {what[status]} at step {k} "
+                                  f"(t = {st.t0 + k * st.dt:.6g} s), {describe(st.system, int(p[dof]))}")
+        return State(float(times[-1]), *out, iterations=int(iters), k=s.k + steps)
+
+
+@numba.njit(inline="always")
+def _strains(e, edofs, eloc, eps0, y, w, eps, rate):
+    for j in range(eloc.shape[1]):
+        eps[j] = eps0[e, j]
+        rate[j] = 0.0
+        for c in range(edofs.shape[1]):
+            q = edofs[e, c]
+            if q >= 0:
+                eps[j] += eloc[e, j, c] * y[q]
+                rate[j] += eloc[e, j, c] * w[q]
+
+
+@numba.njit
+def _assemble(elem, jb, mass, ca, cv, nb, lo, edofs, eloc, eps0, y, w, l, params):
+    """The effective tangent ca·M + Eᵀ·(∂f/∂ε + cv·∂f/∂ε̇)·E over the free DOFs, in band storage."""
+    size, width = eloc.shape[1], edofs.shape[1]
+    eps, rate, fe = np.zeros(size), np.zeros(size), np.zeros(size)
+    Ke, Ce = np.zeros((size, size)), np.zeros((size, size))
+    jb[:, :] = 0.0
+    for i in range(nb):
+        jb[i, lo] = ca * mass[i]
+    for e in range(edofs.shape[0]):
+        _strains(e, edofs, eloc, eps0, y, w, eps, rate)
+        elem(eps, rate, l, params, fe, Ke, Ce, True)
+        for ci in range(width):
+            i = edofs[e, ci]
+            if i < 0 or i >= nb:
+                continue
+            for cj in range(width):
+                j = edofs[e, cj]
+                if j < 0 or j >= nb:
+                    continue
+                s = 0.0
+                for p in range(size):
+                    if eloc[e, p, ci] == 0.0:
+                        continue
+                    for q in range(size):
+                        s += eloc[e, p, ci] * (Ke[p, q] + cv * Ce[p, q]) * eloc[e, q, cj]
+                jb[i, lo + j - i] += s
+
+
+@numba.njit
+def _advance_elements(elem, steps, x, v, a, tab, dt, mass, external, load, fric, v_eps, vdofs, vg, vr,
+                      speeds, has_curve, curves, hold, beyond, dkind, dsrc, drows, dstat, rank1, dpar,
+                      nb, xp, vp, ap, edofs, eloc, eps0, l, params, constant, jb, lo, hi, lu, flags, z,
+                      rtol, atol, max_iter):
+    """Advance (x, v, a), in the permuted order, in place; returns as ``compiled._advance``.
+    ``lu`` (kept factors), ``flags`` ([kept, tangent assembled]), ``z`` and ``jb`` (the
+    assembled tangent) carry from call to call."""
+    _, cv, ca, nu_v, nu_a, al_v, al_a, p_v, p_a = tab[0], tab[1], tab[2], tab[3], tab[4], tab[5], \
+        tab[6], tab[7], tab[8]
+    q_x, q_v, q_a, q_ap, A_d, A_v, A_a, beta, gamma = tab[9], tab[10], tab[11], tab[12], tab[13], \
+        tab[14], tab[15], tab[16], tab[17]
+    n = x.shape[0]
+    size, width = eloc.shape[1], edofs.shape[1]
+    d = np.zeros(n)
+    y = np.zeros(n)
+    w = np.zeros(n)
+    slope = np.zeros(nb)
+    col = np.zeros(nb)
+    g = load.copy()
+    r = fric.copy()
+    b = np.empty(nb)
+    saved = np.empty(nb)
+    eps, rate, fe = np.zeros(size), np.zeros(size), np.zeros(size)
+    Ke, Ce = np.zeros((size, size)), np.zeros((size, size))
+    kept, fresh = flags[0] != 0, False
+    assembled = flags[1] != 0
+    worst = 0
+    for k in range(steps):
+        for j in range(vdofs.shape[0]):
+            g[vdofs[j]] = load[vdofs[j]] + vg[k, j]
+            r[vdofs[j]] = fric[vdofs[j]] + vr[k, j]
+        for j in range(n - nb):
+            i = nb + j
+            d[i] = q_x * (xp[k, j] - x[i]) + q_v * v[i] + q_a * a[i] + q_ap * ap[k, j]
+        for i in range(nb):
+            d[i] = p_v * v[i] + p_a * a[i]
+        converged = False
+        last = np.inf
+        for it in range(1, max_iter + 1):
+            for i in range(n):
+                y[i] = x[i] + d[i]
+                w[i] = cv * d[i] + nu_v * v[i] + nu_a * a[i]
+            for i in range(nb):  # -(M·a* - external - g), the element forces added below
+                b[i] = -(mass[i] * (ca * d[i] + al_v * v[i] + al_a * a[i]) - external[i] - g[i])
+            for e in range(edofs.shape[0]):
+                _strains(e, edofs, eloc, eps0, y, w, eps, rate)
+                elem(eps, rate, l, params, fe, Ke, Ce, False)
+                for c in range(width):
+                    i = edofs[e, c]
+                    if i < 0 or i >= nb:
+                        continue
+                    s = 0.0
+                    for j in range(size):
+                        s += eloc[e, j, c] * fe[j]
+                    b[i] -= s
+            for i in range(nb):  # running resistance, as in compiled._advance
+                slope[i] = 0.0
+                if r[i] != 0.0 or has_curve[i]:
+                    u = w[i] / v_eps
+                    R, dc = r[i], 0.0
+                    if has_curve[i]:
+                        c_, dc = _curve(speeds, curves, i, abs(w[i]))
+                        R += c_
+                    th = 1.0 if u > 0 else -1.0
+                    if abs(u) < SATURATED:
+                        th = _tanh(u)
+                        slope[i] = cv * R / v_eps * (1.0 - th * th)
+                    slope[i] += cv * dc * abs(th)
+                    b[i] -= R * th
+            if dkind != 0:
+                xs, vs = y[dsrc], w[dsrc]
+                for j in range(drows.shape[0]):
+                    F, Fx, Fv = _source_force(dkind, j, xs, vs, dstat, dpar[k], drows.shape[0])
+                    i = drows[j]
+                    b[i] += F
+                    if i == dsrc:
+                        slope[i] -= Fx + cv * Fv
+                    else:
+                        col[i] = -(Fx + cv * Fv)
+            if not kept:
+                if not (constant and assembled):
+                    _assemble(elem, jb, mass, ca, cv, nb, lo, edofs, eloc, eps0, y, w, l, params)
+                    assembled = True
+                if not _refactor(lu, jb, slope, lo, hi, col, z, rank1):
+                    return 3, k, worst, 0
+                kept, fresh = True, True
+            if not fresh:
+                for i in range(nb):
+                    saved[i] = b[i]
+            _solve_kept(lu, lo, hi, b, z, dsrc, rank1)
+            size_ = 0.0
+            if not fresh:
+                for i in range(nb):
+                    size_ = max(size_, abs(b[i]))
+            if size_ > REFRESH * last and not fresh:
+                if not constant:
+                    _assemble(elem, jb, mass, ca, cv, nb, lo, edofs, eloc, eps0, y, w, l, params)
+                if not _refactor(lu, jb, slope, lo, hi, col, z, rank1):
+                    return 3, k, worst, 0
+                for i in range(nb):
+                    b[i] = saved[i]
+                _solve_kept(lu, lo, hi, b, z, dsrc, rank1)
+            fresh = False
+            size_ = 0.0
+            scale = 0.0
+            for i in range(nb):
+                d[i] += b[i]
+                size_ = max(size_, abs(b[i]))
+                scale = max(scale, abs(d[i]))
+            if not np.isfinite(size_):
+                return 2, k, worst, _first_bad(b)
+            if size_ <= rtol * scale + atol:
+                converged = True
+                worst = max(worst, it)
+                break
+            last = size_
+        if not converged:
+            return 1, k, worst, 0
+        total = 0.0
+        for i in range(nb):
+            _update(i, d[i], x, v, a, dt, A_d, A_v, A_a, beta, gamma)
+            total += a[i]
+        for j in range(n - nb):
+            i = nb + j
+            x[i], v[i], a[i] = xp[k, j], vp[k, j], ap[k, j]
+        if not np.isfinite(total):
+            return 2, k, worst, _first_bad(a)
+    flags[0], flags[1] = kept, assembled
+    return 0, steps, worst, 0
+
+
+__all__ = ["KINDS", "CompiledElements", "ElementForm", "element_kernel"]

@@ -1,0 +1,137 @@
+"""Every law compiled: the element kernels assembled in the compiled stage solve
+(``integrators.elements``) against the Python reference steps, and whole runs."""
+
+import numpy as np
+import pytest
+
+import integrators
+from experiments import config, run
+from integrators.driver import compiled_loop
+from integrators.elements import CompiledElements, ElementForm
+from rheology import Law, Parameter, make_law
+from tests.test_compiled import FIXED_STEP, close, curve_ring, dt1307, ring, whole_run
+
+LAWS = {
+    "voigt": {"EA": 2e8, "eta": 2e6},
+    "maxwell": {"EA": 2e8, "eta": 2e8},
+    "nordell4": {"K1": 2e8, "eta1": 2e6, "K2": 1e8, "eta2": 5e7},
+    "zener": {"EA": 2e8, "EA1": 1e8, "eta1": 5e7},
+    "burgers": {"EA1": 2e8, "eta1": 2e9, "EA2": 1e8, "eta2": 5e7},
+    "prony": {"EA_inf": 1.5e8, "EA": [3e7, 2e7, 1e7], "eta": [3e6, 2e7, 1e8]},  # three arms: lambdify
+    "voigt-sag": {"EA": 2e8, "eta": 2e6, "w": 500.0, "a": 1.2, "eta_s": 1e6},
+}
+
+
+class HardeningVoigt(Law):
+    """The user law of docs/user-law.md (unregistered here): Kelvin–Voigt with a cubic term."""
+
+    name = "hardening-voigt-test"
+    title = "hardening Kelvin–Voigt"
+    parameters = (Parameter("EA", "N", "small-strain stiffness per unit strain"),
+                  Parameter("eps_h", "1", "strain at which the stiffness has grown by half"),
+                  Parameter("eta", "N s", "viscous coefficient per unit strain", positive=False))
+
+    @staticmethod
+    def energies(s):
+        eps = s.delta / s.l
+        return s.l * s.EA * (eps**2 / 2 + eps**3 / (3 * s.eps_h)), s.eta / s.l * s.delta_dot**2 / 2
+
+
+def law(name):
+    if name == "user":
+        return HardeningVoigt(EA=2e8, eps_h=0.002, eta=2e6)
+    return make_law(name, LAWS[name])
+
+
+def elements_and_reference(name, r, steps=150, dt=1e-3, speed=0.0, atol=1e-14):
+    st = integrators.create(name, r, dt, newton_rtol=1e-13, newton_atol=atol)
+    s0 = st.init(0.0, np.zeros(r.n_dof), np.r_[np.full(r.n, speed), np.zeros(r.n_dof - r.n)])
+    ref = s0
+    for _ in range(steps):
+        ref = st.step(ref)
+    return ref, CompiledElements(st, ElementForm(**r.element_form())).advance(s0, steps)
+
+
+def agree(fast, ref, tol=1e-10):
+    assert fast.k == ref.k
+    for a, b in ((fast.x, ref.x), (fast.v, ref.v)):
+        assert np.max(np.abs(a - b)) <= tol * np.max(np.abs(b))
+
+
+@pytest.mark.parametrize("method", FIXED_STEP)
+@pytest.mark.parametrize("name", [*LAWS, "user"])
+@pytest.mark.parametrize("case", ["friction", "free-drive"])
+def test_every_law_compiled_matches_reference(method, name, case):
+    """Law × scheme × drive kind (prescribed with resistance; a free pulley under a force and
+    brake) through the element kernels, the linear laws included (their general path)."""
+    r = ring(law(name), driven=case == "friction")
+    if name == "voigt-sag" and method == "newmark-linear":
+        # conditionally stable, and its sag coordinate's first-order equation is stiff: the
+        # reference itself leaves the domain (q < 0); the compiled steps must stop too
+        with pytest.raises(integrators.IntegratorError):
+            elements_and_reference(method, r)
+        with pytest.raises(integrators.IntegratorError):
+            st = integrators.create(method, r, 1e-3)
+            s0 = st.init(0.0, np.zeros(r.n_dof), np.zeros(r.n_dof))
+            CompiledElements(st, ElementForm(**r.element_form())).advance(s0, 150)
+        return
+    ref, fast = elements_and_reference(method, r)
+    agree(fast, ref)
+
+
+@pytest.mark.parametrize("method", ["wilson", "generalized-alpha"])
+def test_a_nonlinear_law_with_speed_curves_and_a_running_belt(method):
+    r = curve_ring(law("voigt-sag"), driven=False)
+    ref, fast = elements_and_reference(method, r, steps=300, speed=2.9)
+    agree(fast, ref)
+
+
+@pytest.mark.parametrize("method", ["wilson", "hht"])
+@pytest.mark.parametrize("mode", ["two-drive", "pi"])
+def test_a_nonlinear_law_under_a_drive_force(method, mode):
+    """voigt-sag on DT1307 under one and two PI drives in their limits (two: the rank-one column)."""
+    text = dt1307(mode, hard=True).replace('law = "voigt"', 'law = "voigt-sag"').replace(
+        "eta = 2.0e8 ", "eta = 2.0e8\nw = 1800.0\na = 1.2\neta_s = 1.0e6 ")
+    cfg = config.loads(text, overrides={"elements": 120})
+    r = run.build(cfg).ring
+    assert r.linear_form() is None and r.element_form()["drive"] is not None
+    ref, fast = elements_and_reference(method, r, steps=200, dt=0.01, atol=1e-15)
+    agree(fast, ref)
+
+
+def test_the_loop_picks_the_linear_form_first():
+    st = integrators.create("wilson", ring(law("zener")), 1e-3)
+    assert type(compiled_loop(st)).__name__ == "Compiled"
+    st = integrators.create("wilson", ring(law("voigt-sag")), 1e-3)
+    assert isinstance(compiled_loop(st), CompiledElements)
+
+
+SAG = ('law = "voigt"', 'law = "voigt-sag"')
+
+
+def test_a_voigt_sag_run_compiled_equals_python():
+    from importlib import resources
+
+    text = resources.files("experiments.configs").joinpath("dt1307.toml").read_text().replace(*SAG)
+    text = text.replace("eta = 2.0e8 ", "eta = 2.0e8\nw = 1800.0\na = 1.2\neta_s = 1.0e6 ")
+    fast, ref = whole_run(text, elements=80, t_end=15.0)
+    close(fast, ref, 1e-9)
+    assert fast.attrs["law"] == "voigt-sag"
+
+
+def test_a_user_law_run_compiled_equals_python():
+    """The law of docs/user-law.md, registered for the run: its lambdified kernels compiled."""
+    from importlib import resources
+
+    from rheology import LAWS, register_law
+
+    register_law(HardeningVoigt)
+    try:
+        text = resources.files("experiments.configs").joinpath("dt1307.toml").read_text()
+        text = text.replace('law = "voigt"', f'law = "{HardeningVoigt.name}"').replace(
+            "EA = 2.016e8", "EA = 2.016e8\neps_h = 0.05")
+        fast, ref = whole_run(text, elements=80, t_end=15.0)
+        close(fast, ref, 1e-9)
+        assert fast.attrs["kernels"] == "lambdify"
+    finally:
+        LAWS.pop(HardeningVoigt.name, None)
