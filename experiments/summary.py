@@ -50,6 +50,17 @@ def _speed_target(ds: xr.Dataset) -> float | None:
     return float(ds.attrs["design_speed"])
 
 
+def mean_speed(ds: xr.Dataset) -> xr.DataArray:
+    """The mean belt speed against time.  A field still on disk (a streamed run opened lazily)
+    is read in blocks of time, so that memory never holds the whole velocity field."""
+    v = ds.velocity
+    if v.variable._in_memory:
+        return v.mean("node")
+    step = max(1, 2**16 // v.sizes["node"])  # half a MiB at a time
+    return xr.concat([v.isel(time=slice(i, i + step)).mean("node") for i in range(0, v.sizes["time"], step)],
+                     dim="time")
+
+
 def summary_dataset(ds: xr.Dataset) -> xr.Dataset:
     """Design numbers of one run or of a comparison (any leading dims: law, integrator, ...).
 
@@ -65,7 +76,7 @@ def summary_dataset(ds: xr.Dataset) -> xr.Dataset:
     tight = T.isel(element=int(ds.attrs["tight_element"])).where(last)
     lo, hi, mean = tight.min("time"), tight.max("time"), tight.mean("time")
     swing = (hi - lo) / abs(mean)
-    speed = ds.velocity.mean("node")
+    speed = mean_speed(ds)
     design = float(ds.attrs["design_speed"])
     target = _speed_target(ds)
     end_speed = speed.where(last)
@@ -130,8 +141,11 @@ def with_summary(ds: xr.Dataset) -> xr.Dataset:
 
 
 def summarize(ds: xr.Dataset) -> dict[str, float]:
-    """The design numbers of a single run, as floats (the per-drive slip margin as its least)."""
-    return {k: float(v.min()) for k, v in summary_dataset(ds).data_vars.items()}
+    """The design numbers of a single run, as floats (the per-drive slip margin as its least);
+    read from the run's file when it stores them."""
+    stored = ds[[n for n in NAMES if n in ds]] if "settled" in ds and ds.settled.ndim == 0 else None
+    values = stored if stored is not None else summary_dataset(ds)
+    return {k: float(v.min()) for k, v in values.data_vars.items()}
 
 
 def csv(ds: xr.Dataset) -> str:
@@ -153,7 +167,8 @@ def format_summary(ds: xr.Dataset, s: dict[str, float] | None = None) -> str:
     w = window(ds)
     t_end = float(ds.time[-1])
     stopping = ds.attrs.get("drive_action") == "stop" or ds.attrs.get("drive_mode") == "coast"
-    rest = abs(ds.velocity.mean("node")) <= 0.01 * ds.attrs["design_speed"]
+    speed = mean_speed(ds)
+    rest = abs(speed) <= 0.01 * ds.attrs["design_speed"]
     lines = [
         f"{ds.attrs['conveyor']}: law {ds.attrs['law']}, integrator {ds.attrs['integrator']}, "
         f"dt {ds.attrs['dt']:g} s, {ds.attrs['elements']} elements",
@@ -165,11 +180,11 @@ def format_summary(ds: xr.Dataset, s: dict[str, float] | None = None) -> str:
                   f"{w:g} s, swing {s['tension_swing']:.2%}: settled)",
                   f"  peak / steady             {s['overshoot']:9.3f}"]
     else:
-        speed = ds.velocity.mean("node").where(ds.time >= t_end - w)
+        end = speed.where(ds.time >= t_end - w)
         lines += [f"  steady tight-side tension not settled by t = {t_end:g} s: over the last {w:g} s "
                   f"it swings {s['window_tension_min'] / 1e3:.2f} to {s['window_tension_max'] / 1e3:.2f} kN "
-                  f"({s['tension_swing']:.1%}), mean belt speed {float(speed.min()):.3g} to "
-                  f"{float(speed.max()):.3g} m/s",
+                  f"({s['tension_swing']:.1%}), mean belt speed {float(end.min()):.3g} to "
+                  f"{float(end.max()):.3g} m/s",
                   "  peak / steady             not settled"]
     if not stopping:
         lines.append(f"  99 % of design speed at   {seconds(s['time_to_99pct_speed'])} (mean belt speed)")
