@@ -84,6 +84,45 @@ class NodalFriction:
         return g - (r + c) * th, -(r + c) / self.v_eps * (1 - th**2) - dc * np.abs(th)
 
 
+@dataclass(frozen=True)
+class CarriageForce:
+    """What acts on a take-up carriage besides its constant pull, with its tangents:
+
+    F = -B·tanh(ẏ/v_eps) - c·ẏ - c_lim·(ẏ - clip(ẏ, ±v_max)) - k_end·(y - clip(y, ±y_max)),
+
+    a Coulomb force B (carriage friction, a winch's or a relief valve's band, a capstan brake),
+    viscous damping c (a cylinder), a speed limit v_max held by c_lim (a winch), and elastic end
+    stops k_end beyond ±y_max.  Dissipative but for the end stops, whose energy is stored.
+    """
+
+    friction: float = 0.0
+    damping: float = 0.0
+    v_eps: float = 0.01
+    speed_limit: float = np.inf
+    limit_damping: float = 0.0
+    travel: float = np.inf
+    end_stiffness: float = 0.0
+
+    def __call__(self, y: float, v: float) -> tuple[float, float, float]:
+        """(F, dF/dy, dF/dẏ)."""
+        th = np.tanh(v / self.v_eps)
+        over_v = v - np.clip(v, -self.speed_limit, self.speed_limit)
+        over_y = y - np.clip(y, -self.travel, self.travel)
+        F = -self.friction * th - self.damping * v - self.limit_damping * over_v - self.end_stiffness * over_y
+        dFdv = -self.friction / self.v_eps * (1 - th**2) - self.damping - self.limit_damping * (over_v != 0)
+        return float(F), -self.end_stiffness * float(over_y != 0), float(dFdv)
+
+    def power(self, v: float) -> float:
+        """Power dissipated, W."""
+        over_v = v - np.clip(v, -self.speed_limit, self.speed_limit)
+        return float(self.friction * np.tanh(v / self.v_eps) * v + self.damping * v * v
+                     + self.limit_damping * over_v * v)
+
+    def energy(self, y: float) -> float:
+        """Energy stored in the end stops, J."""
+        return 0.5 * self.end_stiffness * float(y - np.clip(y, -self.travel, self.travel)) ** 2
+
+
 def strain_operator(n: int, takeup: int | None, m: int, reeving: float = 2.0) -> sps.csr_matrix:
     """E: rows e·(m+1) + j give element e's coordinate j (0 = elongation).
 
@@ -139,7 +178,8 @@ class Ring:
 
     ``pretension`` is the uniform tension of the rest state.  A gravity carriage hangs on
     ``reeving`` belt strands: it weighs ``takeup_weight`` (N, default M_t·g) and accelerates
-    ``takeup_mass`` (which may include mass that does not weigh on it, such as a pulley's).  ``node_force(t, v)``
+    ``takeup_mass`` (which may include mass that does not weigh on it, such as a pulley's);
+    ``carriage`` adds its friction, damping and end stops.  ``node_force(t, v)``
     returns external node forces and their derivative with respect to the node
     velocity (a diagonal tangent).  ``controller(t, x, v)`` adds node forces that depend on
     node displacements and velocities, with their full tangents (see ``Controller``).
@@ -155,6 +195,7 @@ class Ring:
     gravity: float = 9.81
     reeving: float = 2.0
     takeup_weight: float | None = None
+    carriage: CarriageForce | None = None
     node_force: NodeForce | None = None
     prescribed: np.ndarray = field(default_factory=lambda: np.zeros(0, dtype=int))
     motion: Motion | None = None
@@ -174,7 +215,8 @@ class Ring:
         if self.takeup_node is not None:
             masses[n] = self.takeup_mass
         self.mass = sps.diags(masses).tocsr()
-        self.linear = k.linear and self.node_force is None and self.controller is None
+        self.linear = k.linear and self.node_force is None and self.controller is None \
+            and self.carriage is None
         self._params = tuple(self.law.values.values())
         self._external = np.zeros(self.n_dof)
         if self.takeup_node is not None:
@@ -197,6 +239,8 @@ class Ring:
         f = self._external - self.ET @ self.element_forces(x, v).ravel()
         if self.node_force is not None:
             f[: self.n] += self.node_force(t, v[: self.n])[0]
+        if self.carriage is not None:
+            f[self.n] += self.carriage(x[self.n], v[self.n])[0]
         if self.controller is not None:
             f[: self.n] += self.controller(t, x[: self.n], v[: self.n])[0]
         return f
@@ -215,6 +259,10 @@ class Ring:
         if self.controller is not None:
             _, Kc, Cc = self.controller(t, x[: self.n], v[: self.n])
             K, C = K + self._node_block(Kc), C + self._node_block(Cc)
+        if self.carriage is not None:
+            _, dfdy, dfdv = self.carriage(x[self.n], v[self.n])
+            at = sps.csr_matrix(([1.0], ([self.n], [self.n])), shape=(self.n_dof, self.n_dof))
+            K, C = K - dfdy * at, C - dfdv * at
         return K, C
 
     def linear_form(self):
@@ -313,4 +361,8 @@ class Ring:
         """
         kinetic = 0.5 * float(v @ (self.mass @ v))
         potential = self._sum(self._call(self.kernels.potential, x, v)) - self._U0 - self._external @ x
-        return kinetic, potential, self._sum(self._call(self.kernels.power, x, v))
+        power = self._sum(self._call(self.kernels.power, x, v))
+        if self.carriage is not None:  # the carriage's dissipation counts with the belt's
+            potential += self.carriage.energy(x[self.n])
+            power += self.carriage.power(v[self.n])
+        return kinetic, potential, power

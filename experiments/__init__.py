@@ -1,4 +1,9 @@
-"""Conveyor configs, scenarios, runs → xarray.Dataset → netCDF, figures, and the `beltlab` CLI."""
+"""Conveyor configs, scenarios, runs → xarray.Dataset → netCDF, figures, and the `beltlab` CLI.
+
+The Python front door (``experiments.api``)::
+
+    from experiments import load, simulate, compare, sweep, fit, optimize_start, validate
+"""
 
 from importlib.metadata import PackageNotFoundError, version
 
@@ -6,3 +11,16 @@ try:
     __version__ = version("beltlab")
 except PackageNotFoundError:  # running from a source tree that is not installed
     __version__ = "0+unknown"
+
+_API = ("load", "simulate", "optimize_start")  # TODO compare, sweep, fit, validate: renames pending
+
+
+def __getattr__(name):
+    # on first use, so that `import experiments` (and the CLI's start-up) stays light; a name that
+    # is also a submodule (compare, sweep, fit, validate) is the function here, `experiments.X` the
+    # module once imported as such
+    if name in _API:
+        from experiments import api
+
+        return getattr(api, name)
+    raise AttributeError(f"module 'experiments' has no attribute {name!r}")

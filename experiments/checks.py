@@ -16,7 +16,7 @@ import warnings
 import numpy as np
 import xarray as xr
 
-from experiments.config import Config
+from experiments.settings import Config
 
 
 def _first(flag: xr.DataArray) -> int:
@@ -107,7 +107,8 @@ def light_takeup(conv, profile_peak_acceleration: float) -> None:
         return
     t = conv.takeup_node
     m = conv.ring.node_mass[1:t + 1].sum()
-    drop = conv.resistance_at(conv.config.drive["speed"])[1:t + 1].sum() - conv.slope[1:t + 1].sum() + m * profile_peak_acceleration
+    resistance = conv.resistance_at(conv.config.drive["speed"])[1:t + 1].sum()
+    drop = resistance - conv.slope[1:t + 1].sum() + m * profile_peak_acceleration
     if drop >= conv.pretension:
         warnings.warn(f"take-up may be too light: the slack side needs about {drop / 1e3:.3g} kN at "
                       f"start but the pretension is {conv.pretension / 1e3:.3g} kN; expect slack belt",

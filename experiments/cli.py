@@ -64,7 +64,7 @@ def _out_file(path: str | None, force: bool, default: Path) -> Path:
 
 
 def cmd_run(args) -> int:
-    from experiments import config, output, run, summary
+    from experiments import output, run, summary
 
     settings = _settings(args.set)
     overrides = {**_overrides(args), "law": args.law, "integrator": args.integrator, "set": settings}
@@ -286,9 +286,7 @@ def cmd_optimize_start(args) -> int:
 
 
 def cmd_fit(args) -> int:
-    from experiments import figures, fit
-
-    from experiments import output
+    from experiments import figures, fit, output
 
     outdir = _out_dir(args.out)
     _fresh([outdir / f"fit_{args.law}.nc", outdir / f"fit_{args.law}.png"], args.force)

@@ -92,7 +92,7 @@ def compare(path, laws, integrators_, profiles=None, overrides=None, progress=No
                     o = {**overrides, "law": law, "integrator": name}
                     if profile is not None:
                         o["drive.profile"] = profile
-                    cfg = config.load(path, o)
+                    cfg = config.variant(path, o)
                     bar.set_postfix_str(f"{law}, {name}" + (f", {profile}" if profile else ""))
                     ds = run.simulate(cfg, progress=False)
                     base = ds

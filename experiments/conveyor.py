@@ -15,8 +15,8 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from derive.assembly import NodalFriction, Ring
-from experiments import drives, profiles, running
-from experiments.config import Config, Strand
+from experiments import drives, profiles, running, takeups
+from experiments.settings import Config, Strand
 
 
 def units(n: int) -> dict[str, tuple[int, int]]:
@@ -122,14 +122,28 @@ def lumped(per_element: np.ndarray) -> np.ndarray:
     return 0.5 * (per_element + np.roll(per_element, 1, axis=0))
 
 
-def pulley_force(drive: dict):
-    """(load, resistance) a free drive pulley adds at time t, N: the torque mode's force
-    profile, or a coasting stop's brake after its delay (a resistance, so it holds at rest)."""
-    if drive["mode"] == "torque" and drive["force"] is not None:
-        ft, fF = np.array(drive["force"], dtype=float).T
-        return lambda t: (np.array([np.interp(t, ft, fF)]), np.zeros(1))
-    B, delay = drive["brake_force"] or 0.0, drive["brake_delay"]
-    return lambda t: (np.zeros(1), np.array([B if B and t >= delay else 0.0]))
+def pulley_forces(cfg: Config, l: float, n: int):
+    """(nodes, t -> (load, resistance)) of the pulleys whose forces vary in time: the free head
+    drive (the torque mode's force profile) and the brakes, each from its own delay (the
+    drive's ``brake_force`` and every ``[[brake]]``; a resistance, so a brake holds at rest).
+    The head drive's node 0 comes first."""
+    drive = cfg.drive
+    brakes = [(0, drive["brake_force"], drive["brake_delay"])] if drive["brake_force"] else []
+    brakes += [(round(b["position"] / l) % n, b["force"], b["delay"]) for b in cfg.brakes]
+    nodes = np.unique([0] + [b[0] for b in brakes])
+    where = {int(k): i for i, k in enumerate(nodes)}
+    torque = drive["mode"] == "torque" and drive["force"] is not None
+    ft, fF = np.array(drive["force"], dtype=float).T if torque else (None, None)
+
+    def varying(t):
+        load, resistance = np.zeros(len(nodes)), np.zeros(len(nodes))
+        if torque:
+            load[0] = np.interp(t, ft, fF)
+        for node, force, delay in brakes:
+            if t >= delay:
+                resistance[where[node]] += force
+        return load, resistance
+    return nodes, varying
 
 
 def speed_tables(cfg: Config, load_per_m: np.ndarray) -> tuple[np.ndarray | None, np.ndarray | None]:
@@ -163,31 +177,26 @@ def build(cfg: Config) -> Conveyor:
     G = lumped(slope_force(cfg))
     speeds, curves = speed_tables(cfg, load_e / l)
     coast = cfg.drive["mode"] != "velocity"  # the drive pulley is a free DOF
-    forces = NodalFriction(G, R, cfg.simulation["v_eps"], np.array([0]) if coast else np.zeros(0, int),
-                           pulley_force(cfg.drive) if coast else None, speeds, curves)
+    varying_nodes, varying = pulley_forces(cfg, l, n) if coast else (np.zeros(0, int), None)
+    forces = NodalFriction(G, R, cfg.simulation["v_eps"], varying_nodes, varying, speeds, curves)
     V = np.full(n, cfg.drive["speed"])
     running = float(np.sum((R + forces.curve(V)[0]) * np.tanh(V / cfg.simulation["v_eps"])) - G.sum())
 
-    tk = cfg.takeup
-    if tk["kind"] == "gravity":
-        node = int(round(tk["position"] / l))
-        T0, mass_t, reeving = tk["mass"] * g / tk["reeving"], tk["mass"] + tk["inertia"], tk["reeving"]
-    else:
-        node, T0, mass_t, reeving = None, tk["tension"], 0.0, 2
+    stopping = cfg.drive["mode"] == "coast" or cfg.drive["action"] == "stop"
+    takeup = takeups.make(cfg.takeup, l, g, cfg.simulation["v_eps"], stopping)
     profile = None if coast else profiles.make(cfg.drive)
 
     def motion(t):
         x, v, a = profile(t)
         return np.atleast_1d(x), np.atleast_1d(v), np.atleast_1d(a)
 
-    ring = Ring(law=cfg.belt["law_object"], element_length=l, node_mass=node_mass,
-                pretension=T0, takeup_node=node, takeup_mass=mass_t, gravity=g, reeving=reeving,
-                takeup_weight=tk["mass"] * g if node is not None else None,
+    ring = Ring(law=cfg.belt["law_object"], element_length=l, node_mass=node_mass, gravity=g,
+                **takeup.ring_fields(),
                 node_force=forces if R.any() or G.any() or coast or curves is not None else None,
                 prescribed=np.zeros(0, dtype=int) if coast else np.array([0]), motion=motion,
                 controller=drives.make(cfg, drive_nodes, n, running))
     if not ring.holds_pretension:
         warnings.warn(f"law {ring.law.name!r} cannot hold a static pretension: the belt creeps from "
                       "t = 0 (and a gravity take-up keeps travelling)", stacklevel=2)
-    return Conveyor(cfg, ring, np.arange(n) * l, (np.arange(n) + 0.5) * l, strand, R, T0, G, node, load_e / l,
-                    drive_nodes)
+    return Conveyor(cfg, ring, np.arange(n) * l, (np.arange(n) + 0.5) * l, strand, R, takeup.pretension, G,
+                    takeup.node, load_e / l, drive_nodes)

@@ -80,7 +80,7 @@ def _run(cfg, integrator, dt, every_step=True, **settings):
     overrides = {"integrator": integrator, "dt": dt, "set": settings}
     if every_step:
         overrides["simulation.output_interval"] = dt
-    c = config.loads(cfg.text, cfg.source, {**cfg.overrides, **overrides})
+    c = config.variant(cfg, overrides)
     with warnings.catch_warnings():
         # the Δt sweep runs the conditionally stable methods beyond their limit on purpose
         warnings.filterwarnings("ignore", message=".*only conditionally stable.*")

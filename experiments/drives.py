@@ -26,8 +26,8 @@ import numpy as np
 import scipy.sparse as sps
 
 from experiments import profiles
-from experiments.config import Config
 from experiments.errors import BeltlabError
+from experiments.settings import Config
 
 
 def belt_force_curve(drive: dict):
@@ -177,7 +177,45 @@ def speed_controller(cfg: Config, nodes: np.ndarray, n: int, resistance: float):
     return control
 
 
+HOLDBACK_DAMPING = 1e9  # N s/m against reverse motion: 100 kN of rollback reverses at 0.1 mm/s
+HOLDBACK_SPEED = 1e-4  # m/s over which the clutch lets go forwards
+
+
+def holdback(nodes: np.ndarray, n: int):
+    """One-way clutches on ``nodes``: f = -c·v·(1 - tanh(v/v_h))/2, a stiff damper against
+    reverse motion (v < 0) that lets go within a few v_h forwards, with its tangent."""
+    rows = np.asarray(nodes, dtype=int)
+    zero = sps.csr_matrix((n, n))
+
+    def control(t, x, v):
+        u = v[rows]
+        th = np.tanh(u / HOLDBACK_SPEED)
+        w = (1 - th) / 2
+        f = np.zeros(n)
+        f[rows] = -HOLDBACK_DAMPING * u * w
+        dfdv = -HOLDBACK_DAMPING * (w - u * (1 - th**2) / (2 * HOLDBACK_SPEED))
+        return f, zero, sps.csr_matrix((-dfdv, (rows, rows)), shape=(n, n))
+    return control
+
+
+def _sum(a, b):
+    """Two controllers acting together."""
+    def control(t, x, v):
+        (fa, Ka, Ca), (fb, Kb, Cb) = a(t, x, v), b(t, x, v)
+        return fa + fb, Ka + Kb, Ca + Cb
+    return control
+
+
 def make(cfg: Config, nodes: np.ndarray, n: int, resistance: float):
+    """The controller a config's drives need, or None: the drive's own (below) and the holdbacks."""
+    held = [u["node"] for u in cfg.drives if u["holdback"]]
+    own = _own(cfg, nodes, n, resistance)
+    if not held or cfg.drive["mode"] == "velocity":  # a prescribed pulley needs no holdback
+        return own
+    return holdback(np.array(held), n) if own is None else _sum(own, holdback(np.array(held), n))
+
+
+def _own(cfg: Config, nodes: np.ndarray, n: int, resistance: float):
     """The controller a config's drive needs, or None (velocity, coast, force–time torque)."""
     if cfg.drive["mode"] == "controlled":
         return speed_controller(cfg, nodes, n, resistance)

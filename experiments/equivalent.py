@@ -20,24 +20,26 @@ from __future__ import annotations
 import dataclasses
 
 import numpy as np
-import scipy.linalg as sla
 import scipy.optimize as so
+import scipy.sparse.linalg as spla
 import sympy as sp
 
-from derive.laws import LAWS, Voigt, make_law
+from derive.laws import LAWS, Voigt, get_law
 from derive.material import modulus, s_
+from experiments.conveyor import build
 from experiments.errors import ConfigError
+from experiments.settings import frozen, replace
 
 
 def first_frequency(cfg) -> float:
-    """ω1 of the loop with the drive held, rad/s."""
-    from experiments.conveyor import build
-
+    """ω1 of the loop with the drive held, rad/s: the smallest eigenvalue of K·φ = ω²·M·φ by a
+    sparse shift-invert solve about 0 (O(n) memory, so a 30 000-element ring costs little)."""
     ring = build(dataclasses.replace(cfg, belt={**cfg.belt, "law_object": Voigt(
         EA=cfg.belt["law_object"].values["EA"], eta=0.0)})).ring
-    K = ring.tangents(0.0, np.zeros(ring.n_dof), np.zeros(ring.n_dof))[0].toarray()[1:, 1:]
-    M = ring.mass.toarray()[1:, 1:]
-    w2 = sla.eigh(K, M, eigvals_only=True, subset_by_index=[0, 0])[0]
+    K = ring.tangents(0.0, np.zeros(ring.n_dof), np.zeros(ring.n_dof))[0].tocsc()[1:, 1:]
+    M = ring.mass.tocsc()[1:, 1:]
+    # a fixed start vector: ARPACK's random one would make ω1 differ in its last digits per call
+    w2 = spla.eigsh(K, k=1, M=M, sigma=0.0, which="LM", v0=np.ones(K.shape[0]), return_eigenvectors=False)[0]
     return float(np.sqrt(w2))
 
 
@@ -87,17 +89,27 @@ def parameters(name: str, EA: float, eta: float, omega: float, line_load: float 
     raise KeyError(name)
 
 
+RULES = ("voigt", "voigt-sag", "maxwell", "zener", "nordell4", "prony", "burgers")
+
+
 def convert(cfg, law: str):
-    """The config with its Voigt belt replaced by the equivalent ``law`` belt."""
+    """The config with its Voigt belt replaced by the equivalent ``law`` belt (a new, validated
+    config: a later ``replace`` keeps the law)."""
     file_law = cfg.belt["law_object"]
     if file_law.name != "voigt":
         raise ConfigError("command line", "--law", law,
                           f"needs its own [belt.parameters]: equivalent parameters are derived from a "
                           f"voigt belt, and this config's belt is {file_law.name!r}")
+    target = get_law(law)  # a user law that subclasses a built-in one takes that one's rule
     omega = first_frequency(cfg)
     line_load = (cfg.belt["mass"] + cfg.carry.load) * cfg.conveyor["gravity"]
-    values = parameters(law, file_law.values["EA"], file_law.values["eta"], omega, line_load)
-    belt = {**cfg.belt, "law": law, "parameters": values, "law_object": make_law(law, values),
-            "equivalent_to": f"voigt EA={file_law.values['EA']:g} N, eta={file_law.values['eta']:g} N s "
-                             f"at omega1 = {omega:.6g} rad/s (experiments/equivalent.py)"}
-    return dataclasses.replace(cfg, belt=belt)
+    try:
+        values = parameters(target.name, file_law.values["EA"], file_law.values["eta"], omega, line_load)
+    except KeyError:
+        raise ConfigError("command line", "--law", law, f"has no equivalence rule (law {target.name!r}; "
+                          f"rules: {', '.join(RULES)}); give its [belt.parameters] in a config") from None
+    new = replace(cfg, {"belt.law": law, "belt.parameters": values})
+    EA, eta = file_law.values["EA"], file_law.values["eta"]
+    belt = {**new.belt, "equivalent_to": f"voigt EA={EA:g} N, eta={eta:g} N s at omega1 = {omega:.6g} rad/s "
+                                         "(experiments/equivalent.py)"}
+    return dataclasses.replace(new, belt=frozen(belt), overrides=frozen({**cfg.overrides, "law": law}))

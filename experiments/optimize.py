@@ -32,7 +32,7 @@ def candidates(V: float, max_start: float, points: int):
 def peak(path, overrides: dict) -> float:
     with warnings.catch_warnings():
         warnings.simplefilter("ignore")
-        ds = run.simulate(config.load(path, overrides), progress=False)
+        ds = run.simulate(config.variant(path, overrides), progress=False)
     return summary.summarize(ds)["peak_tension"]
 
 
@@ -40,7 +40,7 @@ def optimize(path, max_start: float, overrides: dict | None = None, points: int 
              progress: bool | None = None) -> dict:
     """``progress``: a bar of the runs done (None: only on a terminal)."""
     overrides = {k: v for k, v in (overrides or {}).items() if v is not None}
-    base = config.load(path, overrides)
+    base = config.variant(path, overrides)
     if not (max_start > 0 and np.isfinite(max_start)):
         raise ConfigError("command line", "--start-time", max_start, "must be a finite number > 0")
     if not (isinstance(points, int) and points >= 1):

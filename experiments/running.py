@@ -11,8 +11,8 @@ from __future__ import annotations
 
 import numpy as np
 
-from experiments.config import Config, Strand
 from experiments.errors import ConfigError
+from experiments.settings import Config, Strand
 
 GRID_POINTS = 61  # on [0, 1.5 V]; plus each curve's own points and the breakaway's
 

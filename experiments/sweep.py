@@ -83,9 +83,9 @@ def load(path: str | Path) -> dict:
                     vals[int(u * len(vals))]
     fixed = spec.get("overrides", {})
     # every point must be a valid config: fail before any run starts
-    for p in points[:1] + points[-1:]:
+    for p in points:
         try:
-            config.load(base, {**fixed, **p})
+            config.variant(base, {**fixed, **p})
         except ConfigError as e:
             raise ConfigError(source, f"parameters ({e.key})", e.value, e.allowed) from None
     batch = spec.get("batch", 4)
@@ -118,7 +118,7 @@ def run_batch(base, fixed, points, outdir) -> list[str]:
             continue
         with warnings.catch_warnings(record=True) as caught:
             warnings.simplefilter("always")
-            ds = run.simulate(config.load(base, {**fixed, **p}), progress=False)
+            ds = run.simulate(config.variant(base, {**fixed, **p}), progress=False)
         messages = list(dict.fromkeys(str(w.message) for w in caught))
         ds.attrs["warnings"] = "\n".join(messages) if messages else "none"
         ds.attrs["sweep_point"] = json.dumps(p, default=float)
@@ -176,7 +176,7 @@ def combine(spec: dict, runs: Path) -> xr.Dataset:
         vals = [p[name] for p in spec["points"]]
         attrs = {"long_name": f"swept {name}", "units": config.UNITS.get(name, "1"), "config_key": name}
         out = out.assign_coords({coord_name(name): ("run", vals, attrs)})
-    base = config.load(spec["base"], spec["fixed"])
+    base = config.variant(spec["base"], spec["fixed"])
     out.attrs = {"Conventions": "CF-1.10", "title": "beltlab sweep", "sweep": spec["text"],
                  "base_config_source": base.source, "base_config": base.text,
                  "overrides": json.dumps(spec["fixed"], default=float)}

@@ -120,7 +120,8 @@ def _row(case_, variant, pub: Published, model: float) -> dict:
     return {"case": case_, "variant": variant, "quantity": pub.quantity, "units": pub.units,
             "published": pub.value, "beltlab": model, "deviation": dev,
             "band": pub.band if judged else np.nan,
-            "result": ("pass" if abs(dev) <= pub.band else "FAIL") if judged else "shown", "source": pub.source}
+            "result": ("pass" if abs(dev) <= pub.band else "FAIL") if judged else "shown",
+            "source": pub.source}
 
 
 def _run(cfg):
@@ -182,8 +183,8 @@ def harrison(choices: dict | None = None):
     wave = measures.dominant_period(tension, t, 0.0, 4.0, 12.0)
     slow = measures.dominant_period(ds.takeup_displacement.values, t, 0.0, 12.0, 60.0)
     travel = float(ds.takeup_displacement.max() - ds.takeup_displacement.min())
-    rows = [_row("Harrison 1985", "measured start", pub, value) for pub, value in zip(HARRISON, (wave, slow, travel),
-                                                                                      strict=True)]
+    rows = [_row("Harrison 1985", "measured start", pub, value)
+            for pub, value in zip(HARRISON, (wave, slow, travel), strict=True)]
     return rows, {"measured start": ds}
 
 
@@ -238,9 +239,10 @@ def candidates(options: dict[str, dict], progress=None) -> pd.DataFrame:
     for label, changes in options.items():
         rows, _ = lodewijks(changes() if callable(changes) else changes)
         for r in rows:
-            if r["quantity"] in ("peak drive-entry strain", "peak take-up travel", "post-start period"):
-                out.append({"candidate": label, "quantity": r["quantity"], "variant": r["variant"],
-                            "value": r["deviation"] if r["quantity"] != "post-start period" else r["beltlab"]})
+            q = r["quantity"]
+            if q in ("peak drive-entry strain", "peak take-up travel", "post-start period"):
+                out.append({"candidate": label, "quantity": q, "variant": r["variant"],
+                            "value": r["beltlab"] if q == "post-start period" else r["deviation"]})
         if progress is not None:
             progress(label)
     df = pd.DataFrame(out).pivot_table(index=["candidate", "quantity"], columns="variant", values="value",

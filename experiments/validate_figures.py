@@ -21,7 +21,7 @@ def against_published(df: pd.DataFrame):
         fig, ax = plt.subplots(figsize=(3.5, 0.22 * len(df) + 0.9), layout="constrained")
         y = np.arange(len(df))[::-1]
         ratio = df.beltlab.to_numpy(float) / df.published.to_numpy(float)
-        for yi, r, band in zip(y, ratio, df.band.to_numpy(float), strict=True):
+        for yi, band in zip(y, df.band.to_numpy(float), strict=True):
             if band == band:
                 ax.plot([1 - band, 1 + band], [yi, yi], color="0.8", lw=4, solid_capstyle="butt")
         judged = df.result.to_numpy() != "shown"

@@ -13,6 +13,7 @@ from integrators.base import (
     System,
     create,
     equilibrium,
+    get,
     register,
 )
 from integrators.driver import integrate
@@ -25,6 +26,7 @@ __all__ = [
     "State",
     "System",
     "create",
+    "get",
     "equilibrium",
     "integrate",
     "register",

@@ -2,8 +2,10 @@
 
 from __future__ import annotations
 
+import importlib
 import math
 from dataclasses import dataclass, replace
+from importlib.metadata import entry_points
 from typing import ClassVar, Protocol
 
 import numpy as np
@@ -61,10 +63,28 @@ def register(cls: type[Integrator]) -> type[Integrator]:
     return cls
 
 
+def get(name: str) -> type[Integrator]:
+    """An integrator class by name: a registered one, ``module:Class``, or one another package
+    publishes under the entry-point group ``beltlab.integrators`` (registered on first use)."""
+    if name in REGISTRY:
+        return REGISTRY[name]
+    if isinstance(name, str) and ":" in name:
+        module, _, attr = name.partition(":")
+        try:
+            cls = getattr(importlib.import_module(module), attr)
+        except (ImportError, AttributeError) as e:
+            raise OptionError("integrator", name, f"cannot import {attr!r} from {module!r} ({e})") from None
+        if not (isinstance(cls, type) and issubclass(cls, Integrator)):
+            raise OptionError("integrator", name, f"{attr!r} is not a subclass of integrators.Integrator")
+        return cls
+    for ep in entry_points(group="beltlab.integrators"):
+        if ep.name == name:
+            return register(ep.load())
+    raise OptionError("integrator", name, f"unknown; known: {', '.join(sorted(REGISTRY))}, or module:Class")
+
+
 def create(name: str, system: System, dt: float, **options) -> Integrator:
-    if name not in REGISTRY:
-        raise OptionError("integrator", name, f"unknown; known: {', '.join(sorted(REGISTRY))}")
-    return REGISTRY[name](system, dt, **options)
+    return get(name)(system, dt, **options)
 
 
 def describe(system: System, i: int) -> str:

@@ -7,6 +7,9 @@ unit strain, so each spring or dashpot of the element is the parameter / l.
 
 from __future__ import annotations
 
+import importlib
+from importlib.metadata import entry_points
+
 from rheology.law import Law, Parameter, ParameterError
 
 
@@ -210,10 +213,23 @@ def register_law(law: type[Law]) -> type[Law]:
 
 
 def get_law(name: str) -> type[Law]:
-    try:
+    """A law class by name: a registered one, ``module:Class`` (an importable module's Law
+    subclass), or one another package publishes under the entry-point group ``beltlab.laws``."""
+    if name in LAWS:
         return LAWS[name]
-    except KeyError:
-        raise KeyError(f"unknown law {name!r}; known: {', '.join(sorted(LAWS))}") from None
+    if ":" in name:
+        module, _, attr = name.partition(":")
+        try:
+            cls = getattr(importlib.import_module(module), attr)
+        except (ImportError, AttributeError) as e:
+            raise KeyError(f"law {name!r}: cannot import {attr!r} from module {module!r} ({e})") from None
+        if not (isinstance(cls, type) and issubclass(cls, Law)):
+            raise KeyError(f"law {name!r}: {attr!r} is not a subclass of rheology.Law")
+        return cls
+    for ep in entry_points(group="beltlab.laws"):
+        if ep.name == name:
+            return register_law(ep.load())
+    raise KeyError(f"unknown law {name!r}; known: {', '.join(sorted(LAWS))}, or module:Class") from None
 
 
 def make_law(name: str, values: dict) -> Law:

@@ -37,7 +37,8 @@ def test_curve_is_odd_and_held_beyond_the_table():
 
 
 def test_a_curve_from_zero_breaks_away_without_a_step():
-    nf = NodalFriction(np.zeros(1), np.zeros(1), 0.01, speeds=np.array([0.0, 1.0]), curves=np.array([[0, 100.0]]))
+    nf = NodalFriction(np.zeros(1), np.zeros(1), 0.01, speeds=np.array([0.0, 1.0]),
+                       curves=np.array([[0, 100.0]]))
     for v in (1e-4, 1e-3, 1e-2):  # never above the curve, 100·v: no step at v_eps = 1 cm/s
         assert 0 < -float(nf(0.0, np.array([v]))[0][0]) <= 100.0 * v
 
@@ -93,13 +94,15 @@ INDENT = ('[carry]\nidlers = 20.0\nload = 60.0\nresistance_model = "indentation"
           'idler_diameter = 0.133\nidler_spacing = 1.2')
 
 BAD_RUNNING = [
-    ("curve not increasing", (START, START.replace("friction = 0.025", "resistance_curve = [[0, 0], [2, 5], [1, 6]]")),
+    ("curve not increasing",
+     (START, START.replace("friction = 0.025", "resistance_curve = [[0, 0], [2, 5], [1, 6]]")),
      "carry.resistance_curve"),
     ("curve not from rest", (START, START.replace("friction = 0.025", "resistance_curve = [[1, 0], [2, 5]]")),
      "carry.resistance_curve"),
     ("curve negative", (START, START.replace("friction = 0.025", "resistance_curve = [[0, 0], [2, -5]]")),
      "carry.resistance_curve"),
-    ("two resistance models", (START, START + '\nresistance_model = "indentation"'), "carry.friction/resistance_model"),
+    ("two resistance models", (START, START + '\nresistance_model = "indentation"'),
+     "carry.friction/resistance_model"),
     ("unknown resistance model", (START, START.replace("friction = 0.025", 'resistance_model = "magic"')),
      "carry.resistance_model"),
     ("indentation without a cover", (START, INDENT), "belt.cover"),
@@ -130,7 +133,8 @@ def test_coupling_slips_its_nominal_slip_at_its_nominal_force():
     # a coupling whose nominal force is the running resistance (1200 N) runs at V·(1 - s_n); a
     # large start factor lets it reach speed within the run
     ds = run.simulate(coupling_config(1200.0, factor=20.0, t_end=150.0, output_interval=0.5), progress=False)
-    assert float(ds.velocity.isel(node=0).sel(time=slice(140, None)).mean()) == pytest.approx(4.0 * 0.98, rel=3e-4)
+    late = float(ds.velocity.isel(node=0).sel(time=slice(140, None)).mean())
+    assert late == pytest.approx(4.0 * 0.98, rel=3e-4)
 
 
 def test_coupling_tangent_matches_finite_differences():
@@ -151,7 +155,8 @@ def test_coupling_tangent_matches_finite_differences():
 BAD_COUPLING = [
     ("coupling without slip", (COUPLING[0], COUPLING[1].replace("slip = 0.02\n", "")), "drive.slip"),
     ("start factor not above 1", (COUPLING[0], COUPLING[1].replace("1.5", "0.9")), "drive.start_factor"),
-    ("slip key without coupling", ('profile = "harrison"', 'profile = "harrison"\nslip = 0.02'), "drive.slip"),
+    ("slip key without coupling", ('profile = "harrison"', 'profile = "harrison"\nslip = 0.02'),
+     "drive.slip"),
 ]
 
 

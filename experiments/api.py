@@ -1,0 +1,110 @@
+"""The Python front door: objects in, ``xarray.Dataset`` out.
+
+    from experiments import load, simulate, compare, sweep, fit, optimize_start, validate
+
+Each function takes a config object (``load()`` gives the embedded DT1307; ``cfg.replace({...})``
+changes it, revalidated) and returns a Dataset; the command line calls the same functions.
+"""
+
+from __future__ import annotations
+
+import itertools
+from pathlib import Path
+
+import xarray as xr
+
+from experiments import config as _config
+from experiments.errors import BeltlabError
+from experiments.settings import Config
+
+__all__ = ["load", "simulate", "compare", "sweep", "fit", "optimize_start", "validate", "Config"]
+
+
+def load(path: str | Path | None = None, overrides: dict | None = None) -> Config:
+    """A validated config: ``path`` (TOML; None: the embedded DT1307 default) with ``overrides``
+    (dotted keys such as ``"belt.parameters.eta"``, or the flags ``law``, ``integrator``, ``dt``,
+    ``t_end``, ``elements``)."""
+    return _config.load(path, overrides)
+
+
+def simulate(cfg: Config, out: str | Path | None = None, stream: bool | None = None,
+             progress: bool | None = False) -> xr.Dataset:
+    """Run ``cfg``; always a Dataset.  With ``out`` the run is also written there (netCDF,
+    atomically); its node and element fields stream to the file while it runs when ``stream``
+    is True, or when None and they exceed ``run.STREAM_ABOVE`` (the same rule as `beltlab run`),
+    and the Dataset is then the file opened lazily (close it when done)."""
+    from experiments import output, run
+
+    big = run.field_bytes(cfg) > run.STREAM_ABOVE
+    if out is None:
+        if stream:
+            raise BeltlabError("stream=True needs out=PATH: the fields stream to that file")
+        if big:
+            raise BeltlabError(f"the node and element fields take {run.field_bytes(cfg) / 2**30:.1f} GiB: "
+                               "give out=PATH so that they stream to a file")
+        return run.simulate(cfg, progress=progress)
+    if stream or (stream is None and big):
+        return run.simulate(cfg, progress=progress, stream_to=out)
+    ds = run.simulate(cfg, progress=progress)
+    output.write_netcdf(ds, out)
+    return ds
+
+
+def compare(cfg: Config | None = None, laws=("voigt", "maxwell", "nordell4"),
+            integrators=("wilson", "newmark", "bdf"), profiles=None,
+            progress: bool | None = False) -> xr.Dataset:
+    """Every law × integrator (× start profile) on one conveyor (laws by the equivalent-law rule)."""
+    from experiments import compare as _compare
+
+    return _compare.compare(cfg if cfg is not None else load(), tuple(laws), tuple(integrators),
+                            tuple(profiles) if profiles else None, progress=progress)
+
+
+def sweep(cfg: Config | None, parameters: dict[str, list], outdir: str | Path, workers: int = 2,
+          address: str | None = None, batch: int = 4) -> xr.Dataset:
+    """A grid of runs over dotted keys (``{"belt.parameters.eta": [1e8, 2e8]}``) on Dask, written
+    to ``outdir/runs`` (resumable) and combined into ``outdir/sweep.nc``, which is returned."""
+    from experiments import output
+    from experiments import sweep as _sweep
+
+    base = cfg if cfg is not None else load()
+    points = [dict(zip(parameters, combo, strict=True)) for combo in itertools.product(*parameters.values())]
+    for p in points:  # every point is a valid config before any run starts
+        _config.variant(base, p)
+    spec = {"base": base, "points": points, "fixed": {}, "batch": batch, "names": list(parameters),
+            "text": repr(parameters)}
+    outdir = Path(outdir)
+    ds = _sweep.execute(spec, outdir, address, workers, progress=False)
+    output.write_netcdf(ds, outdir / "sweep.nc")
+    return ds
+
+
+def fit(law: str, data):
+    """A law's parameters from a relaxation curve or DMA data: a CSV path (``t,G`` or
+    ``f,E1,E2``), or a pandas DataFrame with those columns.  Returns the fit's Dataset."""
+    import tempfile
+
+    from experiments import fit as _fit
+
+    if hasattr(data, "to_csv"):
+        with tempfile.TemporaryDirectory() as tmp:
+            path = Path(tmp) / "data.csv"
+            data.to_csv(path, index=False)
+            return _fit.dataset(_fit.fit(law, path))
+    return _fit.dataset(_fit.fit(law, data))
+
+
+def optimize_start(cfg: Config | None, max_start: float, points: int = 4,
+                   progress: bool | None = False) -> dict:
+    """Start profiles and times up to ``max_start`` ranked by peak tension."""
+    from experiments import optimize
+
+    return optimize.optimize(cfg if cfg is not None else load(), max_start, points=points, progress=progress)
+
+
+def validate(choices: dict | None = None, quick: bool = False) -> xr.Dataset:
+    """The published cases against beltlab, as the table's Dataset (``beltlab validate``)."""
+    from experiments import validate as _validate
+
+    df, _ = _validate.validate(choices, quick=quick)
+    return _validate.to_dataset(df, choices)

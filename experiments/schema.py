@@ -1,0 +1,278 @@
+"""The config schema: what each key allows and its default, as one-line checks.
+
+Each check returns None when a value is allowed, else what is allowed; ``SCHEMA`` maps
+section -> key -> (check, default).  ``experiments.config`` applies it.
+"""
+
+from __future__ import annotations
+
+import difflib
+import math
+from typing import Any
+
+import integrators
+from derive.laws import LAWS, get_law
+from experiments.errors import MISSING, ConfigError
+
+PROFILES = ("linear", "harrison", "nordell", "parabolic", "s-curve", "piecewise")
+DEFAULT_NAME = "dt1307"
+
+
+# -- checks: each returns None when the value is allowed, else what is allowed ------------
+def number(lo: float | None = None, strict: bool = True, hi: float | None = None):
+    def check(v):
+        if isinstance(v, bool) or not isinstance(v, (int, float)) or not math.isfinite(v):
+            return "must be a finite number"
+        if lo is not None and (v <= lo if strict else v < lo):
+            return f"must be {'>' if strict else '>='} {lo:g}"
+        if hi is not None and v >= hi:
+            return f"must be < {hi:g}"
+        return None
+    return check
+
+
+def choice(*options):
+    def check(v):
+        ok = isinstance(v, str) and v in options
+        return None if ok else "must be one of " + ", ".join(map(repr, options))
+    return check
+
+
+def known_law(v):
+    """A registered law, ``module:Class`` or an entry point (``derive.laws.get_law``)."""
+    if not isinstance(v, str):
+        return "must be a law name"
+    try:
+        get_law(v)
+    except KeyError as e:
+        return f"must be one of {', '.join(map(repr, LAWS))}, or module:Class ({e.args[0]})"
+    return None
+
+
+def known_integrator(v):
+    if not isinstance(v, str):
+        return "must be an integrator name"
+    try:
+        integrators.get(v)
+    except integrators.OptionError as e:
+        return e.allowed
+    return None
+
+
+def even_elements(v):
+    if isinstance(v, bool) or not isinstance(v, int):
+        return "must be a whole number"
+    return None if v >= 4 and v % 2 == 0 else "must be an even whole number >= 4"
+
+
+def strands(v):
+    ok = isinstance(v, int) and not isinstance(v, bool) and v >= 2 and v % 2 == 0
+    return None if ok else "must be an even whole number >= 2 (belt strands the carriage hangs on)"
+
+
+def pair(first: str, second: str):
+    def check(v):
+        ok = isinstance(v, list) and len(v) == 2 and all(number()(x) is None for x in v)
+        return None if ok else f"must be a pair [{first}, {second}] of finite numbers"
+    return check
+
+
+def boolean(v):
+    return None if isinstance(v, bool) else "must be true or false"
+
+
+def text(v):
+    return None if isinstance(v, str) and v else "must be a non-empty string"
+
+
+def table(v):
+    return None if isinstance(v, dict) else "must be a table"
+
+
+def _not_pairs(v, first: str, second: str) -> str | None:
+    """Why ``v`` is not a list of at least two [first, second] pairs of finite numbers, or None."""
+    ok = isinstance(v, list) and len(v) >= 2 and all(
+        isinstance(p, list) and len(p) == 2 and number()(p[0]) is None and number()(p[1]) is None
+        for p in v)
+    return None if ok else f"must be a list of at least two [{first}, {second}] pairs of finite numbers"
+
+
+def _increasing(xs) -> bool:
+    return all(b > a for a, b in zip(xs, xs[1:], strict=False))
+
+
+def time_series(value: str, from_rest: bool):
+    """A list of [t, value] pairs with times from 0, increasing; ``from_rest``: speeds from 0, >= 0."""
+    def check(v):
+        if (why := _not_pairs(v, "t", value)) is not None:
+            return why
+        t = [p[0] for p in v]
+        if from_rest and (t[0] != 0 or v[0][1] != 0):
+            return "must start at [0, 0]: the belt starts from rest"
+        if t[0] != 0 or not _increasing(t):
+            return "times must start at 0 and increase strictly"
+        if from_rest and any(p[1] < 0 for p in v):
+            return "speeds must be >= 0"
+        return None
+    return check
+
+
+def speed_curve(v):
+    """[[v, R], ...]: speeds from 0, increasing strictly; resistances >= 0."""
+    if (why := _not_pairs(v, "v", "R")) is not None:
+        return why
+    if v[0][0] != 0 or not _increasing([p[0] for p in v]):
+        return "speeds (m/s) must start at 0 and increase strictly"
+    return None if all(p[1] >= 0 for p in v) else "resistances (N) must be >= 0"
+
+
+def elevation_points(v):
+    if (why := _not_pairs(v, "x", "z")) is not None:
+        return why
+    return None if _increasing([p[0] for p in v]) else "x must increase strictly"
+
+
+def tables(v):
+    ok = isinstance(v, list) and len(v) > 0 and all(isinstance(d, dict) for d in v)
+    return None if ok else "must be an array of tables ([[...]] entries)"
+
+
+def fraction(v):
+    if (why := number(0)(v)) is not None:
+        return why
+    return None if v <= 1 else "must be in (0, 1]"
+
+
+def torque_curve(v):
+    """[[rpm, N·m], ...] from standstill, speeds increasing, the torque not rising past its maximum."""
+    if (why := _not_pairs(v, "rpm", "N m")) is not None:
+        return why
+    rpm, T = [p[0] for p in v], [p[1] for p in v]
+    if rpm[0] != 0 or not _increasing(rpm):
+        return "motor speeds (rpm) must start at 0 and increase strictly"
+    top = T.index(max(T))
+    rising = [v[k + 1] for k in range(top, len(T) - 1) if T[k + 1] > T[k]]
+    if rising:
+        return (f"torque must not rise beyond the breakdown torque {T[top]:g} N m at {rpm[top]:g} rpm "
+                f"(the operating branch falls with speed); rises again at {rising[0]}")
+    return None
+
+
+OPTIONAL = None  # default of an optional key
+
+# Keys of one drive unit; in a [[drive]] array the first table also holds the drive's mode keys.
+DRIVE_UNIT = {"position": (number(0, strict=False), OPTIONAL), "inertia": (number(0, strict=False), 0.0),
+              "share": (number(0), OPTIONAL), "max_force": (number(0), OPTIONAL),
+              "delay": (number(0, strict=False), 0.0), "holdback": (boolean, False),
+              "wrap_angle": (number(0, hi=720.0001), OPTIONAL), "friction": (number(0), OPTIONAL)}
+
+BRAKE = {"position": (number(0, strict=False), 0.0), "force": (number(0), OPTIONAL),
+         "torque": (number(0), OPTIONAL), "radius": (number(0), OPTIONAL),
+         "delay": (number(0, strict=False), 0.0)}
+
+LOAD_SECTION = {"start": (number(0, strict=False), MISSING), "end": (number(0), MISSING),
+                "load": (number(0, strict=False), MISSING)}
+
+UNITS = {  # SI units of the numeric keys, for outputs that carry config values
+    "conveyor.length": "m", "conveyor.gravity": "m s-2", "belt.mass": "kg m-1",
+    "belt.breaking_strength": "N", "carry.idlers": "kg m-1", "carry.load": "kg m-1",
+    "carry.resistance": "N", "return.idlers": "kg m-1", "return.resistance": "N", "drive.speed": "m s-1",
+    "drive.start_time": "s", "drive.inertia": "kg", "takeup.mass": "kg", "drive.stop_time": "s",
+    "drive.nominal_force": "N", "drive.slip": "1", "drive.start_factor": "1", "drive.kp": "N s m-1",
+    "drive.ki": "N m-1", "drive.max_force": "N", "drive.brake_force": "N", "drive.pulley_radius": "m",
+    "drive.gear_ratio": "1", "takeup.position": "m", "takeup.tension": "N", "takeup.inertia": "kg",
+    "takeup.reeving": "1", "simulation.dt": "s", "simulation.t_end": "s", "simulation.output_interval": "s",
+    "simulation.v_eps": "m s-1", "dt": "s", "t_end": "s",
+}
+
+# The speed-dependent running resistance of a strand (besides resistance and friction).
+RUNNING = {"resistance_curve": (speed_curve, OPTIONAL), "resistance_model": (choice("indentation"), OPTIONAL),
+           "idler_diameter": (number(0), OPTIONAL), "idler_drag": (number(0, strict=False), OPTIONAL),
+           "flexure": (number(0, strict=False), OPTIONAL), "breakaway_speed": (number(0), OPTIONAL)}
+RESISTANCE_KEYS = ("resistance", "friction", "resistance_curve", "resistance_model")
+
+SCHEMA: dict[str, dict[str, tuple[Any, Any]]] = {  # section -> key -> (check, default)
+    "conveyor": {"length": (number(0), MISSING), "elements": (even_elements, MISSING),
+                 "name": (text, "conveyor"), "gravity": (number(0), 9.81),
+                 "C": (number(1, strict=False), 1.0), "max_sag": (number(0, hi=0.1), 0.01)},
+    "belt": {"law": (known_law, MISSING), "mass": (number(0), MISSING),
+             "breaking_strength": (number(0), OPTIONAL), "parameters": (table, MISSING),
+             "width": (number(0), OPTIONAL), "cover": (table, OPTIONAL)},
+    "carry": {"idlers": (number(0, strict=False), 0.0), "load": (number(0, strict=False), 0.0),
+              "lift": (number(), OPTIONAL), "elevation": (elevation_points, OPTIONAL),
+              "load_section": (tables, OPTIONAL), "idler_spacing": (number(0), OPTIONAL),
+              "resistance": (number(0, strict=False), OPTIONAL),
+              "friction": (number(0, strict=False), OPTIONAL), **RUNNING},
+    "return": {"idlers": (number(0, strict=False), 0.0), "idler_spacing": (number(0), OPTIONAL),
+               "resistance": (number(0, strict=False), OPTIONAL),
+               "friction": (number(0, strict=False), OPTIONAL), **RUNNING},
+    "drive": {"mode": (choice("velocity", "coast", "torque", "controlled", "coupling"), "velocity"),
+              "nominal_force": (number(0), OPTIONAL), "slip": (number(0, hi=1), OPTIONAL),
+              "start_factor": (number(1), OPTIONAL),
+              "action": (choice("start", "stop"), "start"), "speed": (number(0), MISSING),
+              "force": (time_series("F", from_rest=False), OPTIONAL), "brake_force": (number(0), OPTIONAL),
+              "brake_delay": (number(0, strict=False), 0.0),
+              "start_time": (number(0), OPTIONAL), "stop_time": (number(0), OPTIONAL),
+              "profile": (choice(*PROFILES), "linear"),
+              "points": (time_series("v", from_rest=True), OPTIONAL), "jerk": (number(0), OPTIONAL),
+              "kp": (number(0), OPTIONAL), "ki": (number(0), OPTIONAL),
+              "torque_curve": (torque_curve, OPTIONAL), "gear_ratio": (number(0), OPTIONAL),
+              "pulley_radius": (number(0), OPTIONAL), "efficiency": (fraction, OPTIONAL),
+              **DRIVE_UNIT},
+    "takeup": {"kind": (choice("gravity", "fixed", "winch", "hydraulic"), MISSING),
+               "mass": (number(0), OPTIONAL),
+               "position": (number(0), OPTIONAL), "tension": (number(0), OPTIONAL),
+               "travel": (number(0), OPTIONAL), "reeving": (strands, OPTIONAL),
+               "inertia": (number(0, strict=False), OPTIONAL),
+               "friction": (number(0, strict=False), OPTIONAL),
+               "band": (pair("low", "high"), OPTIONAL), "speed": (number(0), OPTIONAL),
+               "damping": (number(0, strict=False), OPTIONAL), "end_stop": (number(0), OPTIONAL),
+               "brake_force": (number(0), OPTIONAL), "locked_during_stop": (boolean, OPTIONAL)},
+    "simulation": {"integrator": (known_integrator, "wilson"), "dt": (number(0), MISSING),
+                   "t_end": (number(0), MISSING), "output_interval": (number(0), MISSING),
+                   "v_eps": (number(0), 0.01), "compiled": (boolean, True)},
+}
+
+
+def _forbid(source, section, d, keys, why):
+    for k in keys:
+        if d.get(k) is not None:
+            raise ConfigError(source, f"{section}.{k}", d[k], why)
+
+
+def _require(source, section, d, keys, why):
+    for k in keys:
+        if d.get(k) is None:
+            raise ConfigError(source, f"{section}.{k}", MISSING, why)
+
+
+def _suggest(key: str, valid) -> str:
+    close = difflib.get_close_matches(key, list(valid), n=1)
+    return f"unknown key{f'; did you mean {close[0]!r}?' if close else ''} valid: {', '.join(valid)}"
+
+
+def _section(raw: dict, name: str, source: str, extra_ok=()) -> dict:
+    data = raw.get(name, {})
+    if not isinstance(data, dict):
+        raise ConfigError(source, f"[{name}]", data, "must be a table")
+    return _table(data, SCHEMA[name], name, source, extra_ok)
+
+
+def _table(data: dict, schema: dict, prefix: str, source: str, extra_ok=()) -> dict:
+    """Check one table against its schema; errors name ``prefix.key``."""
+    out = {}
+    for key, value in data.items():
+        if key not in schema:
+            if key in extra_ok:
+                out[key] = value
+                continue
+            raise ConfigError(source, f"{prefix}.{key}", value, _suggest(key, [*schema, *extra_ok]))
+    for key, (check, default) in schema.items():
+        value = data.get(key, default)
+        if value is MISSING:
+            raise ConfigError(source, f"{prefix}.{key}", MISSING, "required")
+        if value is not None and (why := check(value)) is not None:
+            raise ConfigError(source, f"{prefix}.{key}", value, why)
+        out[key] = float(value) if isinstance(value, int) and check is not even_elements and \
+            not isinstance(value, bool) else value
+    return out
