@@ -86,9 +86,25 @@ def _blame(cfg: Config, key: str, flag: str):
     return ("command line", flag, value) if name in cfg.overrides else (cfg.source, key, value)
 
 
-def check_resources(cfg: Config, streamed: bool = False) -> dict[str, float]:
-    """Refuse, before it starts, a run whose memory cannot fit: one line naming the key."""
+def check_resources(cfg: Config, streamed: bool = False, path: str | Path | None = None) -> dict[str, float]:
+    """Refuse, before it starts, a run whose memory cannot fit, or whose streamed file (at
+    ``path``) cannot fit on its disk even at the best compression zlib gives float fields
+    (a half): one line naming the key."""
     est = estimate(cfg, streamed)
+    if streamed and path is not None:
+        import shutil
+
+        folder = Path(path).resolve().parent
+        while not folder.exists():
+            folder = folder.parent
+        disk = shutil.disk_usage(folder).free
+        if est["file"] / 2 > disk:
+            source, shown, value = _blame(cfg, "simulation.t_end", "--t-end")
+            raise ConfigError(source, shown, value,
+                              f"the streamed file would take about {est['file'] / 2**30:.3g} GiB "
+                              f"uncompressed (at least half that compressed), more than the "
+                              f"{disk / 2**30:.3g} GiB free in {folder}; use fewer elements, a shorter "
+                              "t_end or a longer output_interval")
     free = available_memory()
     if est["memory"] > free:
         per_sample = (est["samples"] * (SAMPLE_BYTES + 8 * len(cfg.drives))
@@ -193,7 +209,7 @@ def simulate(cfg: Config, progress: bool | None = None, checkpoint: str | Path |
     ``stream_to`` writes the run to that netCDF file while it goes (atomically: the
     file appears when the run is done) and returns the dataset opened lazily from it:
     close it when done."""
-    check_resources(cfg, streamed=stream_to is not None)
+    check_resources(cfg, streamed=stream_to is not None, path=stream_to)
     if stream_to is not None:
         if checkpoint is not None or keep_partial:
             raise BeltlabError("a streamed run takes no checkpoint and keeps no partial result")

@@ -155,3 +155,15 @@ def test_a_long_run_prints_its_estimate_before_starting(tmp_path, write_config, 
     assert main(["run", str(write_config(t_end=2.0)), "--out", str(tmp_path / "o.nc")]) == 0
     out = capsys.readouterr().out
     assert out.splitlines()[0].startswith("estimate: about 4.4e+03 s of compute (200 steps of 20 elements")
+
+
+def test_a_streamed_file_that_cannot_fit_on_the_disk_is_refused(tmp_path, write_config, capsys, monkeypatch):
+    import shutil
+    from collections import namedtuple
+
+    usage = namedtuple("usage", "total used free")
+    monkeypatch.setattr(shutil, "disk_usage", lambda p: usage(2**30, 2**30 - 1000, 1000))  # 1000 B free
+    out = tmp_path / "o.nc"
+    assert main(["run", str(write_config(t_end=2.0)), "--stream", "--out", str(out)]) == 2
+    one_line_error(capsys, "simulation.t_end", "GiB free")
+    assert not list(tmp_path.glob("o.nc*")) and not list(tmp_path.glob(".o.nc*"))
