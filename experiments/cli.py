@@ -69,6 +69,10 @@ def cmd_run(args) -> int:
     settings = _settings(args.set)
     overrides = {**_overrides(args), "law": args.law, "integrator": args.integrator, "set": settings}
     cfg = _load(args.config, overrides, settings)
+    if args.case is not None:
+        from experiments.settings import load_case
+
+        cfg = load_case(cfg, f"{args.case} {'stop' if cfg.drive['mode'] == 'coast' else 'start'}")
     out = _out_file(args.out, args.force, DEFAULT_OUT / f"{cfg.conveyor['name'].lower()}.nc")
     ckpt = out.with_name(out.name + ".ckpt") if args.checkpoint_every or args.resume else None
     if args.resume and not ckpt.exists():
@@ -211,9 +215,26 @@ def cmd_validate(args) -> int:
     return 0
 
 
+def cmd_cases(args) -> int:
+    from experiments import load_cases, output
+
+    outdir = _out_dir(args.out)
+    _fresh([outdir / "cases.nc"], args.force)
+    ds = load_cases.cases(_load(args.config, _overrides(args)),
+                          progress=lambda c: print(f"done: {c}", flush=True))
+    text = load_cases.markdown(ds)
+    print(text)
+    for f in (output.write_netcdf(ds, outdir / "cases.nc"), output.write_text(outdir / "cases.md", text),
+              output.write_text(outdir / "cases.csv", load_cases.frame(ds).to_csv(index=False))):
+        print(f"wrote {f}")
+    return 0
+
+
 def cmd_compare(args) -> int:
     from experiments import compare, figures, output
 
+    if args.cases:
+        return cmd_cases(args)
     laws = compare.parse_list("--laws", args.laws, compare.KNOWN_LAWS, ("voigt", "maxwell", "nordell4"))
     ints = compare.parse_list("--integrators", args.integrators, compare.KNOWN_INTEGRATORS,
                               ("wilson", "newmark", "bdf"))
@@ -269,8 +290,14 @@ def cmd_sweep(args) -> int:
     print(f"{len(spec['points'])} runs combined")
     for name, value in sweep.sensitivity(ds, spec["names"]).items():
         print(f"  d ln(peak) / d ln({name}) = {value:+.4f}")
-    for name, value in sweep.sobol_first_order(ds, spec["names"]).items():
-        print(f"  first-order Sobol index of {name}: {value:.3f}")
+    if "sobol_S1" in ds:
+        for k, name in enumerate(ds.parameter.values):
+            print(f"  Sobol indices of {name}: first order {float(ds.sobol_S1[k]):.3f} ± "
+                  f"{float(ds.sobol_S1_conf[k]):.3f}, total {float(ds.sobol_ST[k]):.3f} ± "
+                  f"{float(ds.sobol_ST_conf[k]):.3f} (95 %)")
+    else:
+        for name, value in sweep.sobol_first_order(ds, spec["names"]).items():
+            print(f"  first-order Sobol index of {name} (binned estimate): {value:.3f}")
     print(f"wrote {target}")
     return 0
 
@@ -409,6 +436,8 @@ def parser() -> argparse.ArgumentParser:
     r.add_argument("--resume", action="store_true", help="continue from OUT.ckpt")
     r.add_argument("--keep-partial", action="store_true",
                    help="on a failed run, keep the samples before the failure (marked partial)")
+    r.add_argument("--case", choices=("loaded", "empty"),
+                   help="the load case: the config's bulk load, or none on the carry strand")
     r.add_argument("--stream", action="store_true",
                    help="write the node and element fields to OUT while running, so that memory holds "
                         "one sample of them (automatic above 1 GiB of them)")
@@ -430,7 +459,8 @@ def parser() -> argparse.ArgumentParser:
     c.set_defaults(func=cmd_crosscheck)
 
     v = sub.add_parser("validate", help="published cases (Lodewijks 1996, Harrison 1985) against beltlab")
-    v.add_argument("--out", default=str(DEFAULT_OUT / "validation"), help="output folder (default: %(default)s)")
+    v.add_argument("--out", default=str(DEFAULT_OUT / "validation"),
+                   help="output folder (default: %(default)s)")
     v.add_argument("--quick", action="store_true", help="the Lodewijks reference start only")
     v.add_argument("--candidates", action="store_true",
                    help="tabulate what each candidate modelling choice does to the Lodewijks deviations")
@@ -444,6 +474,9 @@ def parser() -> argparse.ArgumentParser:
     m.add_argument("--laws", help="comma-separated laws (default voigt,maxwell,nordell4)")
     m.add_argument("--integrators", help="comma-separated integrators (default wilson,newmark,bdf)")
     m.add_argument("--profiles", help="comma-separated start profiles to sweep (default: the config's)")
+    m.add_argument("--cases", action="store_true",
+                   help="the four standard load cases instead (start and stop, loaded and empty): "
+                        "cases.nc, cases.md, cases.csv")
     m.add_argument("--out", default=str(DEFAULT_OUT / "compare"), help="output folder")
     m.add_argument("--force", action="store_true", help="overwrite earlier outputs")
     m.set_defaults(func=cmd_compare)

@@ -3,7 +3,8 @@
 SWEEP.toml::
 
     base = "my.toml"            # optional; the embedded DT1307 when absent
-    sampling = "grid"           # or "lhs" (Latin hypercube) with samples = N and seed = S
+    sampling = "grid"           # or "lhs" (Latin hypercube: samples = N, seed = S), or "sobol"
+                                # (SALib's design, N·(D + 2) runs, for first-order and total indices)
     batch = 4                   # runs per Dask task
     [overrides]                 # fixed changes for every run, as in `beltlab run`
     t_end = 30.0
@@ -61,8 +62,8 @@ def load(path: str | Path) -> dict:
     if not isinstance(params, dict) or not params:
         raise ConfigError(source, "parameters", params, "must be a table of at least one parameter")
     sampling = spec.get("sampling", "grid")
-    if sampling not in ("grid", "lhs"):
-        raise ConfigError(source, "sampling", sampling, "must be 'grid' or 'lhs'")
+    if sampling not in ("grid", "lhs", "sobol"):
+        raise ConfigError(source, "sampling", sampling, "must be 'grid', 'lhs' or 'sobol'")
     base = spec.get("base")
     if base is not None:
         base = str((Path(path).parent / base).resolve())
@@ -72,15 +73,9 @@ def load(path: str | Path) -> dict:
     else:
         n = spec.get("samples")
         if not isinstance(n, int) or n < 2:
-            raise ConfigError(source, "samples", n, "must be a whole number >= 2 for sampling = 'lhs'")
-        rng = np.random.default_rng(spec.get("seed", 0))
-        points = [{} for _ in range(n)]
-        for name, vals in values.items():
-            numeric = all(isinstance(v, (int, float)) for v in vals)
-            strata = (rng.permutation(n) + rng.uniform(size=n)) / n
-            for p, u in zip(points, strata, strict=True):
-                p[name] = float(min(vals) + u * (max(vals) - min(vals))) if numeric else \
-                    vals[int(u * len(vals))]
+            raise ConfigError(source, "samples", n,
+                              f"must be a whole number >= 2 for sampling = {sampling!r}")
+        points = design(values, sampling, n, spec.get("seed", 0), source)
     fixed = spec.get("overrides", {})
     # every point must be a valid config: fail before any run starts
     for p in points:
@@ -92,7 +87,69 @@ def load(path: str | Path) -> dict:
     if not isinstance(batch, int) or batch < 1:
         raise ConfigError(source, "batch", batch, "must be a whole number >= 1")
     return {"base": base, "points": points, "fixed": fixed, "batch": batch, "names": list(values),
-            "text": Path(path).read_text()}
+            "text": Path(path).read_text(), "sampling": sampling, "seed": spec.get("seed", 0)}
+
+
+def _numeric(vals) -> bool:
+    return all(isinstance(v, (int, float)) and not isinstance(v, bool) for v in vals)
+
+
+def design(values: dict[str, list], sampling: str, n: int, seed: int, source: str) -> list[dict]:
+    """Sample points: a Latin hypercube of ``n`` (scipy.stats.qmc; a list that is not numeric is
+    sampled by index), or SALib's Sobol design of n·(D + 2) points for first-order and total
+    indices (numeric ranges only: each parameter's min to max)."""
+    names = list(values)
+    if sampling == "lhs":
+        from scipy.stats import qmc
+
+        unit = qmc.LatinHypercube(d=len(names), seed=seed).random(n)
+    else:
+        from SALib.sample import sobol
+
+        for name in names:
+            if not _numeric(values[name]):
+                raise ConfigError(source, f"parameters.{name}", values[name],
+                                  "must be numbers for sampling = 'sobol' (a range from min to max)")
+        unit = sobol.sample(problem(values, unit_box=True), n, calc_second_order=False, seed=seed)
+    points = []
+    for row in unit:
+        p = {}
+        for name, u in zip(names, row, strict=True):
+            vals = values[name]
+            p[name] = float(min(vals) + u * (max(vals) - min(vals))) if _numeric(vals) else \
+                vals[min(int(u * len(vals)), len(vals) - 1)]
+        points.append(p)
+    return points
+
+
+def problem(values: dict[str, list], unit_box: bool = False) -> dict:
+    """SALib's problem: the parameters and their bounds (the unit box, for a design scaled later)."""
+    return {"num_vars": len(values), "names": list(values),
+            "bounds": [[0.0, 1.0] if unit_box else [float(min(v)), float(max(v))] for v in values.values()]}
+
+
+def sobol_indices(ds: xr.Dataset, spec: dict) -> dict[str, dict[str, float]]:
+    """First-order and total Sobol indices of the peak tension with their 95 % confidence
+    half-widths (SALib.analyze.sobol, Saltelli's estimators, bootstrap intervals) for a
+    ``sampling = "sobol"`` sweep."""
+    from SALib.analyze import sobol
+
+    values = {name: [min(p[name] for p in spec["points"]), max(p[name] for p in spec["points"])]
+              for name in spec["names"]}
+    r = sobol.analyze(problem(values), ds.peak_tension.values, calc_second_order=False,
+                      seed=spec.get("seed", 0))
+    return {name: {"S1": float(r["S1"][k]), "S1_conf": float(r["S1_conf"][k]), "ST": float(r["ST"][k]),
+                   "ST_conf": float(r["ST_conf"][k])} for k, name in enumerate(spec["names"])}
+
+
+def sobol_dataset(indices: dict) -> xr.Dataset:
+    names = list(indices)
+    long = {"S1": "first-order Sobol index of the peak tension",
+            "ST": "total Sobol index of the peak tension",
+            "S1_conf": "95 % confidence half-width of S1", "ST_conf": "95 % confidence half-width of ST"}
+    return xr.Dataset({f"sobol_{k}": ("parameter", [indices[n][k] for n in names],
+                                      {"units": "1", "long_name": v}) for k, v in long.items()},
+                      coords={"parameter": ("parameter", names, {"long_name": "swept key", "units": "1"})})
 
 
 def coord_name(key: str) -> str:
@@ -176,6 +233,8 @@ def combine(spec: dict, runs: Path) -> xr.Dataset:
         vals = [p[name] for p in spec["points"]]
         attrs = {"long_name": f"swept {name}", "units": config.UNITS.get(name, "1"), "config_key": name}
         out = out.assign_coords({coord_name(name): ("run", vals, attrs)})
+    if spec.get("sampling") == "sobol":
+        out = out.merge(sobol_dataset(sobol_indices(out, spec)))
     base = config.variant(spec["base"], spec["fixed"])
     out.attrs = {"Conventions": "CF-1.10", "title": "beltlab sweep", "sweep": spec["text"],
                  "base_config_source": base.source, "base_config": base.text,

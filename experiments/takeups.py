@@ -57,12 +57,17 @@ def parse(d: dict, source: str, L: float, n: int) -> dict:
         raise ConfigError(source, "takeup.end_stop", d["end_stop"],
                           "needs takeup.travel: the stops sit at ±travel")
     pos, l = d["position"], 2 * L / n
-    if not (l / 2 <= pos < L - l / 2):
+    if not (l / 2 <= pos < L - l / 2 and 1 <= node_of(pos, l) <= n // 2 - 1):
         raise ConfigError(source, "takeup.position", pos,
                           f"must lie on the return strand, away from the drive and the tail: "
                           f"{l / 2:g} <= position < {L - l / 2:g} m (one element l = {l:g} m "
                           f"from s = 0 and s = L)")
     return {**d, "reeving": d["reeving"] or 2, "inertia": d["inertia"] or 0.0}
+
+
+def node_of(position: float, l: float) -> int:
+    """The node a carriage at ``position`` sits on (halves round up, away from the drive)."""
+    return int(np.floor(position / l + 0.5))
 
 
 @dataclass(frozen=True)
@@ -102,5 +107,5 @@ def make(tk: dict, l: float, g: float, v_eps: float, stopping: bool) -> TakeUp:
         speed_limit=speed, limit_damping=pull / (OVERSPEED * speed) if kind == "winch" else 0.0,
         travel=tk["travel"] if tk["end_stop"] else np.inf, end_stiffness=tk["end_stop"] or 0.0)
     trivial = carriage == CarriageForce(v_eps=v_eps)
-    return TakeUp(int(round(tk["position"] / l)), pull / r, tk["mass"] + tk["inertia"], pull, r,
+    return TakeUp(node_of(tk["position"], l), pull / r, tk["mass"] + tk["inertia"], pull, r,
                   None if trivial else carriage)

@@ -153,3 +153,18 @@ BAD_EQUIPMENT = [
 @pytest.mark.parametrize("name,change,key", BAD_EQUIPMENT, ids=[b[0] for b in BAD_EQUIPMENT])
 def test_bad_equipment(tmp_path, capsys, name, change, key):
     test_bad_config(tmp_path, capsys, name, change, key)
+
+
+def test_compare_cases_writes_the_four_side_by_side(tmp_path, write_config):
+    from experiments.cli import main
+
+    path = write_config(t_end=3.0)
+    assert main(["compare", str(path), "--cases", "--out", str(tmp_path / "o")]) == 0
+    import xarray as xr
+
+    with xr.open_dataset(tmp_path / "o" / "cases.nc") as ds:
+        assert list(ds.case.values) == list(settings.CASES)
+        # the empty start carries less than the loaded one
+        peaks = ds.peak_tension
+        assert float(peaks.sel(case="empty start")) < float(peaks.sel(case="loaded start"))
+    assert (tmp_path / "o" / "cases.md").read_text().count("\n|") == 5

@@ -78,7 +78,9 @@ def test_unreachable_scheduler_is_an_error_not_a_hang(tmp_path, capsys):
 
 
 @pytest.mark.parametrize("text,key", [('[parameters]\nlaw = []\n', "parameters.law"),
-                                      ('sampling = "sobol"\n[parameters]\nlaw = ["voigt"]\n', "sampling"),
+                                      ('sampling = "halton"\n[parameters]\nlaw = ["voigt"]\n', "sampling"),
+                                      ('sampling = "sobol"\nsamples = 8\n[parameters]\nlaw = ["voigt"]\n',
+                                       "parameters.law"),
                                       ('bogus = 1\n[parameters]\nlaw = ["voigt"]\n', "bogus")])
 def test_bad_sweep_files(tmp_path, capsys, text, key):
     spec = tmp_path / "s.toml"
@@ -97,3 +99,29 @@ def test_sensitivities_on_a_known_function():
     assert s["a"] == pytest.approx(2.0, rel=1e-9) and s["b"] == pytest.approx(0.5, rel=1e-9)
     S = sobol_first_order(ds, ["a", "b"], bins=10)
     assert S["a"] > 0.8 and S["b"] < 0.15 and S["a"] + S["b"] <= 1.05
+
+
+def test_latin_hypercube_has_one_point_per_stratum():
+    from experiments.sweep import design
+
+    points = design({"a": [0.0, 10.0], "b": [5.0, 6.0]}, "lhs", 20, 3, "t")
+    for name, (lo, hi) in (("a", (0.0, 10.0)), ("b", (5.0, 6.0))):
+        strata = sorted(int((p[name] - lo) / (hi - lo) * 20) for p in points)
+        assert strata == list(range(20))
+
+
+def test_sobol_indices_of_the_ishigami_function():
+    """S1 and ST of f = sin x1 + 7 sin² x2 + 0.1 x3⁴ sin x1 on [-π, π]³, known analytically
+    (Ishigami & Homma 1990): S1 = 0.314, 0.442, 0; ST = 0.558, 0.442, 0.244."""
+    from experiments.sweep import design, sobol_indices
+
+    values = {"x1": [-np.pi, np.pi], "x2": [-np.pi, np.pi], "x3": [-np.pi, np.pi]}
+    points = design(values, "sobol", 2048, 0, "t")
+    assert len(points) == 2048 * (3 + 2)
+    x = np.array([[p[k] for k in values] for p in points])
+    y = np.sin(x[:, 0]) + 7 * np.sin(x[:, 1]) ** 2 + 0.1 * x[:, 2] ** 4 * np.sin(x[:, 0])
+    ds = xr.Dataset({"peak_tension": ("run", y)})
+    S = sobol_indices(ds, {"points": points, "names": list(values), "seed": 0})
+    for name, s1, st in (("x1", 0.3139, 0.5576), ("x2", 0.4424, 0.4424), ("x3", 0.0, 0.2437)):
+        assert abs(S[name]["S1"] - s1) < max(0.03, S[name]["S1_conf"])
+        assert abs(S[name]["ST"] - st) < max(0.03, S[name]["ST_conf"])
