@@ -168,3 +168,17 @@ def test_compare_cases_writes_the_four_side_by_side(tmp_path, write_config):
         peaks = ds.peak_tension
         assert float(peaks.sel(case="empty start")) < float(peaks.sel(case="loaded start"))
     assert (tmp_path / "o" / "cases.md").read_text().count("\n|") == 5
+
+
+def test_end_stops_hold_the_carriage_at_its_travel_limit():
+    free = takeup_run("gravity", "")
+    reach = float(free.takeup_displacement.max())
+    limit, k = reach / 2, 1.0e7  # stops at half the free travel, 10 MN/m
+    held = takeup_run("gravity", f"travel = {limit}\nend_stop = {k}")
+    y = held.takeup_displacement
+    # by energy, a carriage of mass M arriving at speed v and pushed on by at most its weight W
+    # goes past the stop by at most d = W/k + sqrt((W/k)² + M v²/k): a few mm here
+    W, M, v = 2000.0 * G, 2000.0, float(abs(held.takeup_velocity).max())
+    d = W / k + np.sqrt((W / k) ** 2 + M * v**2 / k)
+    assert limit < float(y.max()) <= limit + d
+    assert float(held.takeup_overtravel.max()) == 1  # the flag still says it touched the stop
