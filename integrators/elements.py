@@ -12,6 +12,7 @@ constant tangents assembles them once; its factors then change only with the nod
 
 from __future__ import annotations
 
+import types
 from collections.abc import Callable
 from dataclasses import dataclass, field
 
@@ -63,7 +64,7 @@ def element_kernel(kernels, size: int, n_params: int):
     key = (*kernels, size, n_params)
     if key in _ELEMENTS:
         return _ELEMENTS[key]
-    fz, kz, cz = (numba.njit(k) for k in kernels)
+    fz, kz, cz = (numba.njit(inline="always")(k) for k in kernels)
     args = ", ".join(["e[0]", "r[0]", *(f"e[{j}]" for j in range(1, size)),
                       *(f"r[{j}]" for j in range(1, size)), "l", *(f"p[{j}]" for j in range(n_params))])
     lines = ["def elem(e, r, l, p, fe, Ke, Ce, tangents):", f"    t = _f({args})"]
@@ -73,8 +74,24 @@ def element_kernel(kernels, size: int, n_params: int):
               for a in range(size) for b in range(size)]
     namespace = {"_f": fz, "_k": kz, "_c": cz}
     exec("\n".join(lines) + "\n", namespace)  # the arity is the law's: no generic call in numba
-    _ELEMENTS[key] = elem = numba.njit(namespace["elem"])
+    _ELEMENTS[key] = elem = numba.njit(inline="always")(namespace["elem"])  # no array refcounts per call
     return elem
+
+
+def _elem(e, r, l, p, fe, Ke, Ce, tangents):  # replaced per law in the loops' globals
+    raise NotImplementedError
+
+
+def element_loop(kernels, size: int, n_params: int):
+    """``_advance_elements`` compiled for one law: its element evaluator (and ``_assemble``)
+    bound as globals, so that numba inlines the kernels; a compiled function passed as an
+    argument would cost a call of about 100 ns per element."""
+    key = ("loop", *kernels, size, n_params)
+    if key not in _ELEMENTS:
+        scope = {**globals(), "_elem": element_kernel(kernels, size, n_params)}
+        scope["_assemble"] = numba.njit(types.FunctionType(_assemble.__code__, scope, "_assemble"))
+        _ELEMENTS[key] = numba.njit(types.FunctionType(_advance_elements.__code__, scope, "_advance_elements"))
+    return _ELEMENTS[key]
 
 
 class CompiledElements:
@@ -96,14 +113,17 @@ class CompiledElements:
         where = np.empty_like(p)
         where[p] = np.arange(len(p))
         # each element's DOFs (permuted; -1 pads) and its rows of E over them
-        Ep = E[:, p].tocsr()
-        cols = [np.unique(Ep[e * f.size:(e + 1) * f.size].indices) for e in range(n_el)]
-        width = max(len(c) for c in cols)
+        Q = E[:, p].tocoo()
+        el, j = np.divmod(Q.row, f.size)
+        pairs, slot = np.unique(el * len(p) + Q.col, return_inverse=True)  # sorted by element
+        owner = pairs // len(p)
+        first = np.searchsorted(owner, np.arange(n_el))
+        pos = np.arange(len(pairs)) - first[owner]  # a DOF's place among its element's
+        width = int(pos.max()) + 1
         self.edofs = np.full((n_el, width), -1, dtype=np.int64)
+        self.edofs[owner, pos] = pairs % len(p)
         self.eloc = np.zeros((n_el, f.size, width))
-        for e, c in enumerate(cols):
-            self.edofs[e, : len(c)] = c
-            self.eloc[e, :, : len(c)] = Ep[e * f.size:(e + 1) * f.size][:, c].toarray()
+        np.add.at(self.eloc, (el, j, pos[slot]), Q.data)
         self.eps0 = np.ascontiguousarray(np.asarray(f.eps0, dtype=float).reshape(n_el, f.size))
         self.mass, self.external, self.load, self.friction = (
             np.ascontiguousarray(np.asarray(a, dtype=float)[p]) for a in (f.mass, f.external, f.load, f.friction))
@@ -112,7 +132,7 @@ class CompiledElements:
 
         self.curve = Compiled._curve_tables(self, f, p)
         self.drive = Compiled._drive(self, f.drive, where)
-        self.elem = element_kernel(f.kernels, f.size, len(f.params))
+        self.loop = element_loop(f.kernels, f.size, len(f.params))
         self.params = np.ascontiguousarray(f.params, dtype=float)
         bands = self.lo + self.hi + 1
         self.jb = np.zeros((nb, bands))  # the assembled tangent (kept for constant tangents)
@@ -146,8 +166,8 @@ class CompiledElements:
                 xp[i], vp[i], ap[i] = st.system.motion(t)
         x, v, a = s.x[p], s.v[p], s.a[p]
         o = st.opts
-        status, where, iters, dof = _advance_elements(
-            self.elem, steps, x, v, a, self.table, st.dt, self.mass, self.external, self.load, self.friction,
+        status, where, iters, dof = self.loop(
+            steps, x, v, a, self.table, st.dt, self.mass, self.external, self.load, self.friction,
             f.v_eps, self.varying, vg, vr, *self.curve, *self.drive, dpar, self.nb, xp, vp, ap,
             self.edofs, self.eloc, self.eps0, float(f.length), self.params, bool(f.constant_tangents),
             self.jb, self.lo, self.hi, self.kept, self.flags, self.z,
@@ -175,8 +195,7 @@ def _strains(e, edofs, eloc, eps0, y, w, eps, rate):
                 rate[j] += eloc[e, j, c] * w[q]
 
 
-@numba.njit
-def _assemble(elem, jb, mass, ca, cv, nb, lo, edofs, eloc, eps0, y, w, l, params):
+def _assemble(jb, mass, ca, cv, nb, lo, edofs, eloc, eps0, y, w, l, params):
     """The effective tangent ca·M + Eᵀ·(∂f/∂ε + cv·∂f/∂ε̇)·E over the free DOFs, in band storage."""
     size, width = eloc.shape[1], edofs.shape[1]
     eps, rate, fe = np.zeros(size), np.zeros(size), np.zeros(size)
@@ -186,7 +205,7 @@ def _assemble(elem, jb, mass, ca, cv, nb, lo, edofs, eloc, eps0, y, w, l, params
         jb[i, lo] = ca * mass[i]
     for e in range(edofs.shape[0]):
         _strains(e, edofs, eloc, eps0, y, w, eps, rate)
-        elem(eps, rate, l, params, fe, Ke, Ce, True)
+        _elem(eps, rate, l, params, fe, Ke, Ce, True)
         for ci in range(width):
             i = edofs[e, ci]
             if i < 0 or i >= nb:
@@ -204,8 +223,7 @@ def _assemble(elem, jb, mass, ca, cv, nb, lo, edofs, eloc, eps0, y, w, l, params
                 jb[i, lo + j - i] += s
 
 
-@numba.njit
-def _advance_elements(elem, steps, x, v, a, tab, dt, mass, external, load, fric, v_eps, vdofs, vg, vr,
+def _advance_elements(steps, x, v, a, tab, dt, mass, external, load, fric, v_eps, vdofs, vg, vr,
                       speeds, has_curve, curves, hold, beyond, dkind, dsrc, drows, dstat, rank1, dpar,
                       nb, xp, vp, ap, edofs, eloc, eps0, l, params, constant, jb, lo, hi, lu, flags, z,
                       rtol, atol, max_iter):
@@ -251,7 +269,7 @@ def _advance_elements(elem, steps, x, v, a, tab, dt, mass, external, load, fric,
                 b[i] = -(mass[i] * (ca * d[i] + al_v * v[i] + al_a * a[i]) - external[i] - g[i])
             for e in range(edofs.shape[0]):
                 _strains(e, edofs, eloc, eps0, y, w, eps, rate)
-                elem(eps, rate, l, params, fe, Ke, Ce, False)
+                _elem(eps, rate, l, params, fe, Ke, Ce, False)
                 for c in range(width):
                     i = edofs[e, c]
                     if i < 0 or i >= nb:
@@ -286,7 +304,7 @@ def _advance_elements(elem, steps, x, v, a, tab, dt, mass, external, load, fric,
                         col[i] = -(Fx + cv * Fv)
             if not kept:
                 if not (constant and assembled):
-                    _assemble(elem, jb, mass, ca, cv, nb, lo, edofs, eloc, eps0, y, w, l, params)
+                    _assemble(jb, mass, ca, cv, nb, lo, edofs, eloc, eps0, y, w, l, params)
                     assembled = True
                 if not _refactor(lu, jb, slope, lo, hi, col, z, rank1):
                     return 3, k, worst, 0
@@ -301,7 +319,7 @@ def _advance_elements(elem, steps, x, v, a, tab, dt, mass, external, load, fric,
                     size_ = max(size_, abs(b[i]))
             if size_ > REFRESH * last and not fresh:
                 if not constant:
-                    _assemble(elem, jb, mass, ca, cv, nb, lo, edofs, eloc, eps0, y, w, l, params)
+                    _assemble(jb, mass, ca, cv, nb, lo, edofs, eloc, eps0, y, w, l, params)
                 if not _refactor(lu, jb, slope, lo, hi, col, z, rank1):
                     return 3, k, worst, 0
                 for i in range(nb):
