@@ -37,9 +37,23 @@ PAPER = {  # file stem: (variable, axis label, scale, label unit)
 }
 
 
+def metadata(fmt: str) -> dict:
+    """Provenance in the figure file: beltlab's version and commit, and the command line."""
+    from experiments.output import provenance
+
+    p = provenance()
+    creator = f"beltlab {p['beltlab_version']}" + (f" ({p['git_commit']})" if "git_commit" in p else "")
+    if fmt == "pdf":  # PDF takes its standard keys only
+        return {"Creator": creator, "Subject": p["command_line"]}
+    if fmt == "png":
+        return {"Software": creator, "Comment": p["command_line"]}
+    return {}
+
+
 def save(fig, path: Path, close: bool = True) -> Path:
+    fmt = path.suffix[1:]
     with atomic_path(path) as tmp:
-        fig.savefig(tmp, format=path.suffix[1:], dpi=STYLE["savefig.dpi"], bbox_inches="tight")
+        fig.savefig(tmp, format=fmt, dpi=STYLE["savefig.dpi"], bbox_inches="tight", metadata=metadata(fmt))
     if close:
         plt.close(fig)
     return path

@@ -130,3 +130,13 @@ def test_every_figure_is_written_as_png_and_pdf(tmp_path, one_run, compared):
     for stem in stems:
         assert stem.with_suffix(".png").stat().st_size > 0 and stem.with_suffix(".pdf").stat().st_size > 0
     assert len(files) == 2 * len(stems)
+
+
+def test_figure_files_carry_their_provenance(tmp_path, one_run):
+    from PIL import Image
+
+    from experiments import __version__
+    png, pdf = figures.save_both(figures.space_time(one_run), tmp_path / "st")
+    with Image.open(png) as im:
+        assert im.info["Software"].startswith(f"beltlab {__version__}") and "Comment" in im.info
+    assert f"beltlab {__version__}".encode() in pdf.read_bytes()
