@@ -3,8 +3,15 @@
 DOF-steps per second of the fixed-step methods on a ring (n elements, drive prescribed), for
 n ∈ {100, 1 000, 10 000, 30 000}, each method, and three cases: ``linear`` (Kelvin–Voigt, no
 resistance), ``tanh`` (plus smoothed Coulomb running resistance: Newton) and ``sag`` (the
-nonlinear Voigt-sag law: Newton, no compiled form, so the Python reference path).  A step is
-counted whole: right-hand side, solve, update and output sampling every 100 steps.
+nonlinear Voigt-sag law: Newton on its compiled element kernels, and its Python reference).
+A step is counted whole: right-hand side, solve, update and output sampling every 100 steps;
+a DOF-step is an element-step (n per step), whatever internal coordinates the law adds.
+Every rate is the median of ``REPEAT`` timed runs.
+
+Then every law compiled with tanh resistance (and each against its Python reference), the
+speed-dependent running resistance, and the drives (PI, torque curve, fluid coupling, two PI
+drives) on DT1307 end to end, compiled against the Python path; the first (cold) compile of
+the element loop of a nonlinear law.
 
 Ratios are measured in the same run against
   1. a literal dense implementation of the paper's Table 1 (dense M, C, K and a dense LDLᵀ
@@ -38,31 +45,72 @@ from scipy.integrate import solve_ivp
 import integrators
 from derive.assembly import NodalFriction, Ring
 from integrators.compiled import _tanh
-from rheology import Voigt, VoigtSag
+from rheology import Law, Parameter, Voigt, VoigtSag, make_law
 
 METHODS = ("wilson", "newmark", "hht", "generalized-alpha")
 SIZES = (100, 1000, 10000, 30000)
+REPEAT = 3  # timed runs per rate; the median is reported
 
 
-def ring(n: int, case: str) -> Ring:
-    law = VoigtSag(EA=2e8, eta=2e6, w=2000.0, a=1.2, eta_s=1e6) if case == "sag" else Voigt(EA=2e8, eta=2e6)
-    friction = NodalFriction(np.zeros(n), np.full(n, 200.0), 0.01) if case != "linear" else None
+class HardeningVoigt(Law):
+    """The user law of docs/user-law.md: lambdified kernels, compiled by numba at run time."""
+
+    name = "hardening-voigt-bench"
+    title = "hardening Kelvin–Voigt"
+    parameters = (Parameter("EA", "N", "stiffness"), Parameter("eps_h", "1", "hardening strain"),
+                  Parameter("eta", "N s", "viscosity", positive=False))
+
+    @staticmethod
+    def energies(s):
+        eps = s.delta / s.l
+        return s.l * s.EA * (eps**2 / 2 + eps**3 / (3 * s.eps_h)), s.eta / s.l * s.delta_dot**2 / 2
+
+
+LAWS = {  # the built-in laws (prony with three arms), the sag law and the user law
+    "voigt": lambda: Voigt(EA=2e8, eta=2e6),
+    "maxwell": lambda: make_law("maxwell", {"EA": 2e8, "eta": 2e8}),
+    "nordell4": lambda: make_law("nordell4", {"K1": 2e8, "eta1": 2e6, "K2": 1e8, "eta2": 5e7}),
+    "zener": lambda: make_law("zener", {"EA": 2e8, "EA1": 1e8, "eta1": 5e7}),
+    "burgers": lambda: make_law("burgers", {"EA1": 2e8, "eta1": 2e9, "EA2": 1e8, "eta2": 5e7}),
+    "prony3": lambda: make_law("prony", {"EA_inf": 1.5e8, "EA": [3e7, 2e7, 1e7], "eta": [3e6, 2e7, 1e8]}),
+    "voigt-sag": lambda: VoigtSag(EA=2e8, eta=2e6, w=2000.0, a=1.2, eta_s=1e6),
+    "user": lambda: HardeningVoigt(EA=2e8, eps_h=0.05, eta=2e6),
+}
+
+
+def ring(n: int, case: str, law: Law | None = None) -> Ring:
+    if law is None:
+        law = LAWS["voigt-sag"]() if case == "sag" else Voigt(EA=2e8, eta=2e6)
+    friction = None
+    if case == "curve":  # resistance that depends on speed, through the whole table during the start
+        speeds = np.array([0.0, 0.02, 0.05, 0.1, 0.3])
+        friction = NodalFriction(np.zeros(n), np.full(n, 50.0), 0.01, speeds=speeds,
+                                 curves=np.tile([0.0, 60.0, 100.0, 130.0, 150.0], (n, 1)))
+    elif case != "linear":
+        friction = NodalFriction(np.zeros(n), np.full(n, 200.0), 0.01)
     return Ring(law=law, element_length=10.0, node_mass=np.full(n, 2000.0), pretension=1e5,
                 node_force=friction, prescribed=np.array([0]),
                 motion=lambda t: (np.atleast_1d(t**2 / 20), np.atleast_1d(t / 10), np.atleast_1d(0.1)))
 
 
-def rate(n: int, case: str, method: str, compiled: bool, steps: int, dt: float = 1e-3) -> float:
-    """DOF-steps/s of ``steps`` steps from rest, sampling the nodes every 100 steps (0.1 s)."""
-    r = ring(n, case)
+def rate(n: int, case: str, method: str, compiled: bool, steps: int, dt: float = 1e-3,
+         law: Law | None = None, repeat: int = REPEAT) -> float:
+    """DOF-steps/s of ``steps`` steps from rest, sampling the nodes every 100 steps (0.1 s):
+    the median of ``repeat`` timed runs (the first runs after a warm-up that compiles)."""
+    r = ring(n, case, law)
     st = integrators.create(method, r, dt)
     s = st.init(0.0, np.zeros(r.n_dof), np.zeros(r.n_dof))
-    samples = []
     integrators.integrate(st, s, 2, 1, lambda k, s: None, False, compiled=compiled)  # JIT, cache load
-    t0 = time.perf_counter()
-    integrators.integrate(st, s, steps, 100, lambda k, s: samples.append(s.x[: r.n].copy()), False,
-                          compiled=compiled)
-    return n * steps / (time.perf_counter() - t0)
+    if compiled and st.path != "compiled":
+        raise SystemExit(f"benchmark case {case!r} ({r.law.name}) did not run compiled")
+    rates = []
+    for _ in range(repeat):
+        samples = []
+        t0 = time.perf_counter()
+        integrators.integrate(st, s, steps, 100, lambda k, s: samples.append(s.x[: r.n].copy()), False,
+                              compiled=compiled)
+        rates.append(n * steps / (time.perf_counter() - t0))
+    return float(np.median(rates))
 
 
 def table1_dense(n, steps, dt=1e-3, theta=1.4):
@@ -212,6 +260,84 @@ def profile(n=30000, steps=300) -> dict:
     return out
 
 
+def every_law(sizes, budget) -> list[dict]:
+    """Each law with tanh resistance (wilson): compiled (the linear loop for the linear laws,
+    the element loop for the others) against its Python reference, medians."""
+    out = []
+    for n in sizes:
+        steps = int(max(50, budget // n // 4))
+        for name, make in LAWS.items():
+            fast = rate(n, "tanh", "wilson", True, steps, law=make())
+            ref = rate(n, "tanh", "wilson", False, max(20, steps // 20), law=make())
+            out.append({"law": name, "n": n, "compiled": fast, "reference": ref, "ratio": fast / ref})
+    return out
+
+
+def curve_rows(sizes, budget) -> list[dict]:
+    out = []
+    for n in sizes:
+        steps = int(max(50, budget // n // 4))
+        fast = rate(n, "curve", "wilson", True, steps)
+        ref = rate(n, "curve", "wilson", False, max(20, steps // 20))
+        out.append({"n": n, "compiled": fast, "reference": ref, "ratio": fast / ref})
+    return out
+
+
+def dt1307_drive(mode: str) -> str:
+    """The DT1307 config text with a drive kind: PI (250 kN limit), torque curve, coupling, or
+    the two-drive PI example."""
+    configs = resources.files("experiments.configs")
+    if mode == "two-drive":
+        return configs.joinpath("two-drive.toml").read_text()
+    text = configs.joinpath("dt1307.toml").read_text()
+    head = 'mode = "velocity"'
+    if mode == "pi":
+        return text.replace(head, 'mode = "controlled"\nkp = 1.0e6\nki = 5.0e5\nmax_force = 2.5e5')
+    if mode == "coupling":
+        return text.replace(head, 'mode = "coupling"\nnominal_force = 2.0e5\nslip = 0.03\nstart_factor = 1.6')
+    lines = [ln for ln in text.splitlines() if not ln.startswith(("start_time", "profile"))]
+    return "\n".join(lines).replace(head, 'mode = "torque"\ntorque_curve = [[0, 9000.0], [1000, 9500.0], '
+                                          '[1480, 0.0]]\ngear_ratio = 20.0\npulley_radius = 0.6\nefficiency = 0.95')
+
+
+def drive_runs(t_end: float, elements: int = 200) -> list[dict]:
+    """Wall time of `run.simulate` (config to dataset) of DT1307 starts with each drive kind,
+    compiled and on the Python path, medians of REPEAT (after one compiled warm-up run)."""
+    import warnings
+
+    from experiments import config, run
+
+    out = []
+    for mode in ("pi", "torque", "coupling", "two-drive"):
+        walls, paths = {}, {}
+        for flag in (True, False):
+            cfg = config.loads(dt1307_drive(mode), overrides={"elements": elements, "t_end": t_end,
+                                                              "simulation.compiled": flag})
+            with warnings.catch_warnings():
+                warnings.simplefilter("ignore")
+                if flag:
+                    run.simulate(config.loads(dt1307_drive(mode), overrides={"t_end": 0.1}), progress=False)
+                times = []
+                for _ in range(REPEAT):
+                    t0 = time.perf_counter()
+                    ds = run.simulate(cfg, progress=False)
+                    times.append(time.perf_counter() - t0)
+            walls[flag], paths[flag] = float(np.median(times)), ds.attrs["time_stepping"]
+        out.append({"drive": mode, "elements": elements, "t_end": t_end, "compiled_s": walls[True],
+                    "python_s": walls[False], "ratio": walls[False] / walls[True], "time_stepping": paths[True]})
+    return out
+
+
+def cold_compile() -> float:
+    """Seconds to compile the element loop of voigt-sag in a fresh process (not cached)."""
+    code = ("import time, numpy as np, integrators; from benchmarks.__main__ import ring; r = ring(100, 'sag'); "
+            "st = integrators.create('wilson', r, 1e-3); s = st.init(0.0, np.zeros(r.n_dof), np.zeros(r.n_dof)); "
+            "t0 = time.perf_counter(); integrators.integrate(st, s, 2, 1, lambda k, s: None, False); "
+            "print(time.perf_counter() - t0)")
+    p = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
+    return float(p.stdout.split()[-1])
+
+
 def scaling_plot(rows, path):
     """Time per step against n, log-log, with an O(n) guide."""
     from experiments.figures import COLUMN, STYLE, plt, save
@@ -250,7 +376,7 @@ def main(argv=None):
         raise SystemExit("the dense Table-1 program does not reproduce the toolkit's Wilson-θ steps")
     rows = []
     head = " ".join(f"{m + ' ' + c:>18}" for m in METHODS for c in ("lin", "tanh"))
-    print(f"{'n':>6} {head} {'sag (ref)':>10} {'ref lin':>9} {'dense T1':>9} {'BDF-FD':>8}"
+    print(f"{'n':>6} {head} {'sag':>9} {'sag (ref)':>10} {'ref lin':>9} {'dense T1':>9} {'BDF-FD':>8}"
           f" {'×dense':>7} {'×BDF-FD':>7} {'×ref':>6}   (DOF-steps/s)")
     for n in sizes:
         steps = int(max(50, budget // n))
@@ -259,7 +385,8 @@ def main(argv=None):
             for case in ("linear", "tanh"):
                 row[f"{m}_{case}"] = rate(n, case, m, True, steps)
         small = max(20, steps // 20)  # the Python paths are slow: fewer steps
-        row["sag_reference"] = rate(n, "sag", "wilson", True, small)  # no compiled form: reference
+        row["sag_compiled"] = rate(n, "sag", "wilson", True, max(50, steps // 4))
+        row["sag_reference"] = rate(n, "sag", "wilson", False, small)
         row["reference_linear"] = rate(n, "linear", "wilson", False, small)
         row["reference_tanh"] = rate(n, "tanh", "wilson", False, small)
         row["table1_dense"] = table1_dense(n, max(5, min(steps, 2000000 // n**2)))[0] if n <= 2000 else np.nan
@@ -269,14 +396,29 @@ def main(argv=None):
         row["ratio_reference"] = row["wilson_linear"] / row["reference_linear"]
         rows.append(row)
         cells = " ".join(f"{row[f'{m}_{c}']:18.3g}" for m in METHODS for c in ("linear", "tanh"))
-        print(f"{n:6d} {cells} {row['sag_reference']:10.3g} {row['reference_linear']:9.3g} "
+        print(f"{n:6d} {cells} {row['sag_compiled']:9.3g} {row['sag_reference']:10.3g} {row['reference_linear']:9.3g} "
               f"{row['table1_dense']:9.3g} {row['bdf_fd']:8.3g} {row['ratio_dense']:7.0f} "
               f"{row['ratio_bdf_fd']:7.0f} {row['ratio_reference']:6.0f}")
     lin = min(r[f"{m}_linear"] for r in rows if r["n"] >= 1000 for m in METHODS)
     non = min(r[f"{m}_tanh"] for r in rows if r["n"] >= 1000 for m in METHODS)
     print(f"targets (n >= 1000, slowest method): linear {lin:.3g} of 1e8 ({lin / 1e8:.2f}), "
           f"tanh {non:.3g} of 2e7 ({non / 2e7:.2f})")
-    results = {"machine": platform.platform(), "rows": rows}
+    results = {"machine": platform.platform(), "repeat": REPEAT, "rows": rows}
+    results["laws"] = law_rows = every_law(sizes[1:] if args.quick else sizes[1:], budget)
+    for r in law_rows:
+        print(f"{r['law']:>10} n = {r['n']:6d}: compiled {r['compiled']:.3g}, reference {r['reference']:.3g} "
+              f"DOF-steps/s, {r['ratio']:.1f}× (tanh resistance, wilson)")
+    results["speed_curve"] = curve = curve_rows(sizes[1:], budget)
+    for r in curve:
+        print(f"speed-dependent resistance n = {r['n']:6d}: compiled {r['compiled']:.3g}, reference "
+              f"{r['reference']:.3g} DOF-steps/s, {r['ratio']:.1f}×")
+    results["drives"] = drv = drive_runs(t_end=10.0 if args.quick else 30.0)
+    for r in drv:
+        print(f"DT1307 {r['drive']:>9} start, {r['elements']} elements, {r['t_end']:g} s: compiled "
+              f"{r['compiled_s']:.2f} s, Python {r['python_s']:.2f} s, {r['ratio']:.1f}× "
+              f"(medians of {REPEAT}; time_stepping {r['time_stepping']})")
+    results["cold_compile_s"] = cold = cold_compile()
+    print(f"first compile of the element loop (a fresh process, voigt-sag): {cold:.1f} s")
     results["startup_s"] = start = startup()
     print(f"start-up of `beltlab run` with numba's cache warm: {start:.2f} s (target < 2 s)")
     if not args.quick:

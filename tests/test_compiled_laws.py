@@ -135,3 +135,31 @@ def test_a_user_law_run_compiled_equals_python():
         assert fast.attrs["kernels"] == "lambdify"
     finally:
         LAWS.pop(HardeningVoigt.name, None)
+
+
+@pytest.mark.parametrize("method", ["wilson", "newmark"])
+def test_chunks_and_a_restored_state_do_not_change_the_arithmetic(method):
+    """The element loop carries its kept factors, tangent and flags between samples and into
+    checkpoints: one chunk, thirty chunks, or a loop rebuilt from the saved solver state give
+    the same bits."""
+    from dataclasses import replace
+
+    def start():
+        r = curve_ring(law("voigt-sag"), driven=False)
+        st = integrators.create(method, r, 1e-3)
+        return st, st.init(0.0, np.zeros(r.n_dof), np.zeros(r.n_dof))
+
+    st, s = start()
+    one = integrators.integrate(st, s, 300, 300, lambda k, s: None, False)
+    st, s = start()
+    many = integrators.integrate(st, s, 300, 10, lambda k, s: None, False)
+    np.testing.assert_array_equal(one.x, many.x)
+    st, s = start()
+    half = integrators.integrate(st, s, 150, 10, lambda k, s: None, False)
+    saved = {k: np.array(v, copy=True) for k, v in st.solver_state().items()}
+    st2, _ = start()
+    st2.t0 = st.t0
+    st2.restore_solver_state(saved)
+    resumed = integrators.integrate(st2, replace(half), 300, 10, lambda k, s: None, False)
+    assert st2.path == "compiled"
+    np.testing.assert_array_equal(resumed.x, one.x)
