@@ -163,3 +163,22 @@ def test_chunks_and_a_restored_state_do_not_change_the_arithmetic(method):
     resumed = integrators.integrate(st2, replace(half), 300, 10, lambda k, s: None, False)
     assert st2.path == "compiled"
     np.testing.assert_array_equal(resumed.x, one.x)
+
+
+def test_the_loop_of_a_generated_law_is_a_file_in_the_user_cache(tmp_path, monkeypatch):
+    """Generated kernels get a loop module in the user cache (so numba caches it), its text
+    the same every time; lambdified kernels (a user's law) are compiled in memory."""
+    from derive.generated import voigt_sag
+    from integrators import elements
+
+    names = ("forces", "stiffness", "damping")
+    text = elements.loop_module_source(voigt_sag.__name__, names, 2, 5)
+    assert text == elements.loop_module_source(voigt_sag.__name__, names, 2, 5)
+    monkeypatch.setenv("BELTLAB_CACHE", str(tmp_path))
+    kernels = tuple(getattr(voigt_sag, k) for k in names)
+    monkeypatch.setattr(elements, "_ELEMENTS", {})
+    loop = elements.element_loop(kernels, 2, 5)
+    files = list((tmp_path / "loops").glob("loop_*.py"))
+    assert len(files) == 1 and files[0].read_text() == text and loop.py_func.__module__ == files[0].stem
+    r = ring(law("user"))
+    assert elements._importable(r.element_form()["kernels"]) is None
