@@ -3,8 +3,8 @@
 For systems that can be written in the explicit form of ``LinearForm``
 (constant M, C, K plus smoothed Coulomb friction on some DOFs), every
 one-step method of the registry reduces to a table of scalar coefficients
-(``Table``), and one compiled loop runs them all.  The Python step of each
-method stays the reference; the tests hold the two to 1e-10.
+(``Table``), and one compiled loop runs them all.  The Python step over the same
+table (``integrators.table``) is the reference; the tests hold the two to 1e-10.
 
 Solve: the effective matrix is factorised once (banded, see ``banded``).  With
 friction its diagonal changes with the velocity: modified Newton keeps the
@@ -20,14 +20,13 @@ from __future__ import annotations
 import math
 from collections.abc import Callable
 from dataclasses import dataclass, field
-from typing import NamedTuple
-
 import numba
 import numpy as np
 import scipy.sparse as sps
 
 from integrators import banded
 from integrators.base import Integrator, IntegratorError, State, describe
+from integrators.table import Table  # noqa: F401  (the methods' coefficients, re-exported)
 
 
 @dataclass(frozen=True)
@@ -60,36 +59,6 @@ class LinearForm:
 # Kinds of a ``SourceForce`` (see ``source_force``): how the forces depend on the source DOF.
 PI, TABLE, COUPLING = 1, 2, 3
 KINDS = {"pi": PI, "table": TABLE, "coupling": COUPLING}
-
-
-class Table(NamedTuple):
-    """One step of a method, as coefficients; d = x* - x is the stage displacement increment.
-
-    Stage at t + c·Δt: v* = cv·d + nu_v·v + nu_a·a,  a* = ca·d + al_v·v + al_a·a.
-    Predictor: d = p_v·v + p_a·a; prescribed DOFs:
-    d = q_x·(x_p - x) + q_v·v + q_a·a + q_ap·a_p, from the motion (x_p, a_p) at t + Δt.
-    Update: a' = A_d·d + A_v·v + A_a·a,  v' = v + Δt·((1-γ)·a + γ·a'),
-    x' = x + Δt·v + Δt²·((½-β)·a + β·a').
-    """
-
-    c: float
-    cv: float
-    ca: float
-    nu_v: float
-    nu_a: float
-    al_v: float
-    al_a: float
-    p_v: float
-    p_a: float
-    q_x: float
-    q_v: float
-    q_a: float
-    q_ap: float
-    A_d: float
-    A_v: float
-    A_a: float
-    beta: float
-    gamma: float
 
 
 class Compiled:

@@ -10,19 +10,20 @@ trapezoidal rule on their first-order equations).
 
 from __future__ import annotations
 
-from integrators.base import TINY, Integrator, State, register
+from integrators.base import TINY, Integrator, register
+from integrators.table import Table, TableMethod
 
 
-class GeneralizedAlphaFamily(Integrator):
+class GeneralizedAlphaFamily(TableMethod):
     """Base of the family: subclasses return (alpha_m, alpha_f, beta, gamma) from their options."""
 
     def coefficients(self) -> tuple[float, float, float, float]:
         raise NotImplementedError
 
-    def table(self):
-        """The step below as coefficients (for the compiled loop)."""
-        from integrators.compiled import Table
-
+    def table(self) -> Table:
+        """The unknown is x* = x_{n+1-αf}: x_{n+1} = (x* - αf·x_n)/(1 - αf); the maps are
+        evaluated at x* = x_n; the predictor is x_{n+1} at constant acceleration interpolated
+        to the stage as the scheme does."""
         am, af, beta, gamma = self.coefficients()
         dt = self.dt
         # a1_0 = A_v·v + A_a·a and v1_0 = v + Δt((1-γ)a + γ·a1_0), the maps at x* = x_n
@@ -33,27 +34,6 @@ class GeneralizedAlphaFamily(Integrator):
                      al_a=(1 - am) * A_a + am, p_v=(1 - af) * dt, p_a=(1 - af) * dt**2 / 2,
                      q_x=1 - af, q_v=0, q_a=0, q_ap=0,
                      A_d=1 / ((1 - af) * beta * dt**2), A_v=A_v, A_a=A_a, beta=beta, gamma=gamma)
-
-    def step(self, s: State) -> State:
-        am, af, beta, gamma = self.coefficients()
-        dt = self.dt
-        t1 = self.next_time(s)
-        # x_{n+1} as a function of x*: x1 = (x* - af x_n) / (1 - af); evaluate the maps at x* = x_n.
-        a1_0 = (-dt * s.v - dt**2 * (0.5 - beta) * s.a) / (beta * dt**2)
-        v1_0 = s.v + dt * ((1 - gamma) * s.a + gamma * a1_0)
-        nu = (1 - af) * v1_0 + af * s.v
-        alpha = (1 - am) * a1_0 + am * s.a
-        cv = gamma / (beta * dt)
-        ca = (1 - am) / (beta * dt**2 * (1 - af))
-        # predictor: x_{n+1} at constant acceleration, interpolated to the stage as the scheme does
-        xs = s.x + (1 - af) * (dt * s.v + dt**2 / 2 * s.a)
-        if len(self.fixed):
-            xs[self.fixed] = (1 - af) * self._motion(t1)[0] + af * s.x[self.fixed]
-        xs, _, _, it = self.solve_stage(s.t + (1 - af) * dt, s.x, xs, nu, alpha, cv, ca)
-        x1 = (xs - af * s.x) / (1 - af)
-        a1 = (x1 - s.x - dt * s.v - dt**2 * (0.5 - beta) * s.a) / (beta * dt**2)
-        v1 = s.v + dt * ((1 - gamma) * s.a + gamma * a1)
-        return self.finish(s, x1, v1, a1, it)
 
 
 @register
