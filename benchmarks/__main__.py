@@ -328,14 +328,20 @@ def drive_runs(t_end: float, elements: int = 200) -> list[dict]:
     return out
 
 
-def cold_compile() -> float:
-    """Seconds to compile the element loop of voigt-sag in a fresh process (not cached)."""
+def cold_compile() -> tuple[float, float]:
+    """Seconds to get the element loop of voigt-sag running in a fresh process: with an empty
+    loop cache (it compiles) and again with the cache that run left (numba loads it)."""
+    import os
+
     code = ("import time, numpy as np, integrators; from benchmarks.__main__ import ring; r = ring(100, 'sag'); "
             "st = integrators.create('wilson', r, 1e-3); s = st.init(0.0, np.zeros(r.n_dof), np.zeros(r.n_dof)); "
             "t0 = time.perf_counter(); integrators.integrate(st, s, 2, 1, lambda k, s: None, False); "
             "print(time.perf_counter() - t0)")
-    p = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
-    return float(p.stdout.split()[-1])
+    with tempfile.TemporaryDirectory() as tmp:
+        env = {**os.environ, "BELTLAB_CACHE": tmp}
+        cold, warm = (float(subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
+                                           check=True, env=env).stdout.split()[-1]) for _ in range(2))
+    return cold, warm
 
 
 def scaling_plot(rows, path):
@@ -417,8 +423,9 @@ def main(argv=None):
         print(f"DT1307 {r['drive']:>9} start, {r['elements']} elements, {r['t_end']:g} s: compiled "
               f"{r['compiled_s']:.2f} s, Python {r['python_s']:.2f} s, {r['ratio']:.1f}× "
               f"(medians of {REPEAT}; time_stepping {r['time_stepping']})")
-    results["cold_compile_s"] = cold = cold_compile()
-    print(f"first compile of the element loop (a fresh process, voigt-sag): {cold:.1f} s")
+    results["element_loop_cold_s"], results["element_loop_warm_s"] = cold, warm = cold_compile()
+    print(f"element loop of voigt-sag in a fresh process: {cold:.1f} s compiling (empty cache), "
+          f"{warm:.2f} s from the cache")
     results["startup_s"] = start = startup()
     print(f"start-up of `beltlab run` with numba's cache warm: {start:.2f} s (target < 2 s)")
     if not args.quick:
