@@ -204,7 +204,7 @@ def _constant(w, sign, v_eps, beyond):
     return _stays_saturated(w / v_eps, sign) and abs(w) >= beyond
 
 
-@numba.njit(inline="always")
+@numba.njit(cache=True)
 def _curve(speeds, curves, i, u):
     """(c_i(u), dc_i/du) at u = |v| >= 0: linear between the speeds, held beyond the last
     (``NodalFriction.curve``)."""
@@ -219,7 +219,7 @@ def _curve(speeds, curves, i, u):
     return lo + slope * (u - speeds[k]), slope
 
 
-@numba.njit(inline="always")
+@numba.njit(cache=True)
 def _source_force(kind, j, xs, vs, st, par, m):
     """(F, dF/dx_s, dF/dv_s) of the j-th of the m DOFs a drive force acts on, at the source
     state (xs, vs).  Kinds, with their constants ``st`` and time-dependent ``par``:
@@ -336,6 +336,9 @@ def _advance(steps, x, v, a, tab, dt, mass, Kb, Cb, kp, ki, kx, cp, ci, cx, f0, 
     saved = np.empty(nb)  # the residual, for a re-solve with refreshed factors
     kept, fresh = flags[0] != 0, False  # lu holds factors of an earlier tangent; factorised just now
     saturated = flags[1] != 0  # the last step's friction was all saturated (signs in sgn)
+    any_curve = False  # loop-invariant: the rows' tests cost nothing without speed curves
+    for i in range(nb):
+        any_curve = any_curve or has_curve[i]
     worst = 0
     for k in range(steps):
         for j in range(vdofs.shape[0]):
@@ -398,11 +401,11 @@ def _advance(steps, x, v, a, tab, dt, mass, Kb, Cb, kp, ki, kx, cp, ci, cx, f0, 
                 for i in range(nb):
                     G = _residual(i, mass, Kb, Cb, f0, g, bor, yp, wp, ca * d[i] + al_v * v[i] + al_a * a[i])
                     slope[i] = 0.0
-                    if r[i] != 0.0 or has_curve[i]:
+                    if r[i] != 0.0 or (any_curve and has_curve[i]):
                         w = wp[lo + i]
                         u = w / v_eps
                         R, dc = r[i], 0.0
-                        if has_curve[i]:
+                        if any_curve and has_curve[i]:
                             c, dc = _curve(speeds, curves, i, abs(w))
                             R += c
                             if abs(w) < beyond[i]:  # the curve may change: not the constant shortcut
@@ -412,7 +415,8 @@ def _advance(steps, x, v, a, tab, dt, mass, Kb, Cb, kp, ki, kx, cp, ci, cx, f0, 
                             th = _tanh(u)
                             slope[i] = cv * R / v_eps * (1.0 - th * th)
                             curved = True
-                        slope[i] += cv * dc * abs(th)
+                        if dc != 0.0:
+                            slope[i] += cv * dc * abs(th)
                         G += R * th
                     b[i] = -G
                 if dkind != 0:  # the drive's forces and their tangent (the source's column)
