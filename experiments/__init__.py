@@ -12,13 +12,12 @@ try:
 except PackageNotFoundError:  # running from a source tree that is not installed
     __version__ = "0+unknown"
 
-_API = ("load", "simulate", "optimize_start")  # TODO compare, sweep, fit, validate: renames pending
+_API = ("load", "simulate", "compare", "sweep", "fit", "optimize_start", "validate")
 
 
 def __getattr__(name):
-    # on first use, so that `import experiments` (and the CLI's start-up) stays light; a name that
-    # is also a submodule (compare, sweep, fit, validate) is the function here, `experiments.X` the
-    # module once imported as such
+    # on first use, so that `import experiments` (and the CLI's start-up) stays light; the study
+    # modules have other names (comparison, sweeps, fitting, validation), so these never clash
     if name in _API:
         from experiments import api
 

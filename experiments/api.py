@@ -54,7 +54,7 @@ def compare(cfg: Config | None = None, laws=("voigt", "maxwell", "nordell4"),
             integrators=("wilson", "newmark", "bdf"), profiles=None,
             progress: bool | None = False) -> xr.Dataset:
     """Every law × integrator (× start profile) on one conveyor (laws by the equivalent-law rule)."""
-    from experiments import compare as _compare
+    from experiments import comparison as _compare
 
     return _compare.compare(cfg if cfg is not None else load(), tuple(laws), tuple(integrators),
                             tuple(profiles) if profiles else None, progress=progress)
@@ -65,7 +65,7 @@ def sweep(cfg: Config | None, parameters: dict[str, list], outdir: str | Path, w
     """A grid of runs over dotted keys (``{"belt.parameters.eta": [1e8, 2e8]}``) on Dask, written
     to ``outdir/runs`` (resumable) and combined into ``outdir/sweep.nc``, which is returned."""
     from experiments import output
-    from experiments import sweep as _sweep
+    from experiments import sweeps as _sweep
 
     base = cfg if cfg is not None else load()
     points = [dict(zip(parameters, combo, strict=True)) for combo in itertools.product(*parameters.values())]
@@ -84,7 +84,7 @@ def fit(law: str, data):
     ``f,E1,E2``), or a pandas DataFrame with those columns.  Returns the fit's Dataset."""
     import tempfile
 
-    from experiments import fit as _fit
+    from experiments import fitting as _fit
 
     if hasattr(data, "to_csv"):
         with tempfile.TemporaryDirectory() as tmp:
@@ -104,7 +104,7 @@ def optimize_start(cfg: Config | None, max_start: float, points: int = 4,
 
 def validate(choices: dict | None = None, quick: bool = False) -> xr.Dataset:
     """The published cases against beltlab, as the table's Dataset (``beltlab validate``)."""
-    from experiments import validate as _validate
+    from experiments import validation as _validate
 
     df, _ = _validate.validate(choices, quick=quick)
     return _validate.to_dataset(df, choices)

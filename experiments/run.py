@@ -4,7 +4,6 @@ from __future__ import annotations
 
 import dataclasses
 import hashlib
-import math
 import warnings
 from pathlib import Path
 
@@ -15,109 +14,20 @@ import integrators
 from experiments import __version__, checks, profiles, summary
 from experiments.config import Config
 from experiments.conveyor import Conveyor, build
-from experiments.errors import BeltlabError, ConfigError
+from experiments.errors import BeltlabError
 from experiments.output import COMPRESSION, atomic_path, stamp, to_file
+from experiments.resources import (  # noqa: F401  (run.field_bytes, run.STREAM_ABOVE: the run layer's)
+    DOF_STEPS_PER_S,
+    FIELDS,
+    STREAM_ABOVE,
+    available_memory,
+    check_resources,
+    estimate,
+    field_bytes,
+    sampling,
+)
 
 CONVENTIONS = "CF-1.10"
-
-
-def sampling(sim: dict, warn: bool = False) -> tuple[int, int, int]:
-    """(steps, steps per sample, samples) of a run; ``warn`` when the output interval is not a
-    multiple of the step."""
-    n_steps = max(1, round(sim["t_end"] / sim["dt"]))
-    stride = max(1, round(sim["output_interval"] / sim["dt"]))
-    if warn and not math.isclose(stride * sim["dt"], sim["output_interval"], rel_tol=1e-9):
-        warnings.warn(f"output_interval = {sim['output_interval']:g} s is not a multiple of dt = "
-                      f"{sim['dt']:g} s; saving every {stride} steps ({stride * sim['dt']:g} s)",
-                      stacklevel=3)
-    return n_steps, stride, n_steps // stride + 1
-
-
-# The (time, node | element) variables: the bulk of a run's output.  (dim, units, long_name)
-FIELDS = {
-    "displacement": ("node", "m", "belt displacement"),
-    "velocity": ("node", "m s-1", "belt velocity"),
-    "acceleration": ("node", "m s-2", "belt acceleration"),
-    "tension": ("element", "N", "belt tension (total, pretension included)"),
-}
-STREAM_ABOVE = 2**30  # bytes of FIELDS above which `beltlab run` streams them to the file
-
-
-def field_bytes(cfg: Config) -> int:
-    return 8 * len(FIELDS) * sampling(cfg.simulation)[2] * cfg.conveyor["elements"]
-
-
-BUILD_BYTES_PER_ELEMENT = 1000  # conveyor, ring, stepper and factors (measured: 240-440 B at 2e4-2e5)
-SAMPLE_BYTES = 64  # the small per-sample records: time, energies, take-up, iterations (+ 8 per drive)
-DOF_STEPS_PER_S = 2e7  # the compiled steps with friction (README, Performance); Python ~10x slower
-
-
-def available_memory() -> int:
-    try:
-        with open("/proc/meminfo") as f:
-            for line in f:
-                if line.startswith("MemAvailable:"):
-                    return int(line.split()[1]) * 1024
-    except OSError:
-        pass
-    try:
-        import os
-
-        return os.sysconf("SC_AVPHYS_PAGES") * os.sysconf("SC_PAGE_SIZE")
-    except (ValueError, OSError, AttributeError):
-        return 2**62
-
-
-def estimate(cfg: Config, streamed: bool = False) -> dict[str, float]:
-    """Memory (bytes), file size (bytes, uncompressed) and compute time (s) of a run, from its
-    config alone, before anything is built."""
-    n = cfg.conveyor["elements"]
-    n_steps, _, n_samples = sampling(cfg.simulation)
-    small = n_samples * (SAMPLE_BYTES + 8 * len(cfg.drives))
-    fields = field_bytes(cfg)
-    return {"memory": n * BUILD_BYTES_PER_ELEMENT + small + (0 if streamed else fields),
-            "file": fields + small, "seconds": n_steps * (n + 2) / DOF_STEPS_PER_S,
-            "samples": n_samples, "steps": n_steps}
-
-
-def _blame(cfg: Config, key: str, flag: str):
-    section, name = key.split(".")
-    value = cfg.conveyor[name] if section == "conveyor" else cfg.simulation[name]
-    return ("command line", flag, value) if name in cfg.overrides else (cfg.source, key, value)
-
-
-def check_resources(cfg: Config, streamed: bool = False, path: str | Path | None = None) -> dict[str, float]:
-    """Refuse, before it starts, a run whose memory cannot fit, or whose streamed file (at
-    ``path``) cannot fit on its disk even at the best compression zlib gives float fields
-    (a half): one line naming the key."""
-    est = estimate(cfg, streamed)
-    if streamed and path is not None:
-        import shutil
-
-        folder = Path(path).resolve().parent
-        while not folder.exists():
-            folder = folder.parent
-        disk = shutil.disk_usage(folder).free
-        if est["file"] / 2 > disk:
-            source, shown, value = _blame(cfg, "simulation.t_end", "--t-end")
-            raise ConfigError(source, shown, value,
-                              f"the streamed file would take about {est['file'] / 2**30:.3g} GiB "
-                              f"uncompressed (at least half that compressed), more than the "
-                              f"{disk / 2**30:.3g} GiB free in {folder}; use fewer elements, a shorter "
-                              "t_end or a longer output_interval")
-    free = available_memory()
-    if est["memory"] > free:
-        per_sample = (est["samples"] * (SAMPLE_BYTES + 8 * len(cfg.drives))
-                      + (0 if streamed else field_bytes(cfg)))
-        key, flag = (("simulation.t_end", "--t-end") if per_sample > est["memory"] / 2
-                     else ("conveyor.elements", "--elements"))
-        source, shown, value = _blame(cfg, key, flag)
-        raise ConfigError(source, shown, value,
-                          f"the run would need about {est['memory'] / 2**30:.3g} GiB of memory "
-                          f"({cfg.conveyor['elements']} elements, {est['samples']:.3g} samples), more than "
-                          f"the {free / 2**30:.3g} GiB available; use fewer elements, a shorter t_end or a "
-                          "longer output_interval")
-    return est
 
 
 class Stream:

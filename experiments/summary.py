@@ -151,8 +151,6 @@ def summarize(ds: xr.Dataset) -> dict[str, float]:
 def csv(ds: xr.Dataset) -> str:
     """The summary of one run as a one-row CSV, with the columns of compare's summary.csv (an
     empty cell where a value does not exist: see the settled column)."""
-    from experiments.compare import frame
-
     row = frame(summary_dataset(ds).expand_dims(law=[ds.attrs["law"]], integrator=[ds.attrs["integrator"]]))
     return row.to_csv(index=False, na_rep="", float_format="%.10g")
 
@@ -219,3 +217,28 @@ def format_summary(ds: xr.Dataset, s: dict[str, float] | None = None) -> str:
         lines.append(f"  safety factor             {s['safety_factor_dynamic']:9.2f} dynamic (breaking/"
                      f"peak) vs {static}")
     return "\n".join(lines)
+
+
+COLUMNS = {  # summary variable: (column, scale); the tables' units are in the column names
+    "peak_tension": ("peak_tension_kN", 1e-3), "peak_tension_time": ("peak_time_s", 1.0),
+    "peak_tension_position": ("peak_position_m", 1.0), "settled": ("settled", 1),
+    "steady_tension": ("steady_tension_kN", 1e-3), "overshoot": ("peak_over_steady", 1.0),
+    "time_to_99pct_speed": ("time_to_99pct_speed_s", 1.0),
+    "safety_factor_dynamic": ("safety_factor_dynamic", 1.0),
+    "safety_factor_static": ("safety_factor_static", 1.0),
+}
+
+
+def frame(ds: xr.Dataset):
+    """The summary as a pandas DataFrame, one row per run; NaN where a value does not exist
+    (steady values of a run that has not settled, a speed not reached)."""
+    names = [v for v in COLUMNS if v in ds]
+    df = ds[names].reset_coords(drop=True).to_dataframe().reset_index()
+    for v in names:
+        df[v] = df[v] * COLUMNS[v][1]
+    df["settled"] = df["settled"].astype(int)
+    return df.rename(columns={v: COLUMNS[v][0] for v in names})
+
+
+def table(ds: xr.Dataset) -> list[dict]:
+    return frame(ds).to_dict("records")

@@ -61,8 +61,8 @@ def test_figures_on_a_file_that_is_not_netcdf(tmp_path, capsys):
 
 
 def test_an_impossible_memory_request_is_refused_before_anything_starts(tmp_path, capsys, monkeypatch):
-    from experiments import run
-    monkeypatch.setattr(run, "available_memory", lambda: 16 * 2**30)  # whatever this machine has
+    from experiments import resources
+    monkeypatch.setattr(resources, "available_memory", lambda: 16 * 2**30)  # whatever this machine has
     out = tmp_path / "o.nc"
     start = time.perf_counter()
     assert main(["run", "--t-end", "1e9", "--out", str(out)]) == 2
@@ -110,7 +110,7 @@ def test_crosscheck_does_not_warn_about_its_own_unstable_runs(write_config):
 
 
 def test_sweep_runs_record_their_warnings(tmp_path, write_config):
-    from experiments import sweep
+    from experiments import sweeps as sweep
     base = write_config(t_end=1.0)
     (name,) = sweep.run_batch(str(base), {}, [{"law": "maxwell"}], str(tmp_path))
     with xr.open_dataset(tmp_path / name) as ds:
@@ -150,8 +150,8 @@ def test_a_terminated_run_removes_its_temporary_file(tmp_path):
 def test_a_long_run_prints_its_estimate_before_starting(tmp_path, write_config, capsys, monkeypatch):
     """The estimate is steps × DOFs / rate, from the config: 200 steps of 22 DOFs at a rate of 1
     DOF-step/s (patched, to make a short run look long) is 4400 s."""
-    from experiments import run
-    monkeypatch.setattr(run, "DOF_STEPS_PER_S", 1.0)
+    from experiments import resources
+    monkeypatch.setattr(resources, "DOF_STEPS_PER_S", 1.0)
     assert main(["run", str(write_config(t_end=2.0)), "--out", str(tmp_path / "o.nc")]) == 0
     out = capsys.readouterr().out
     assert out.splitlines()[0].startswith("estimate: about 4.4e+03 s of compute (200 steps of 20 elements")

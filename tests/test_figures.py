@@ -5,7 +5,9 @@ import numpy as np
 import pytest
 import xarray as xr
 
-from experiments import compare, config, figures, fit, run
+from experiments import comparison as compare
+from experiments import config, figures, run
+from experiments import fitting as fit
 from experiments.figures import plt
 from tests.conftest import small_config
 

@@ -3,7 +3,7 @@
 import numpy as np
 import pytest
 
-from experiments import fit
+from experiments import fitting as fit
 from experiments.cli import main
 
 

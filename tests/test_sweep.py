@@ -91,7 +91,7 @@ def test_bad_sweep_files(tmp_path, capsys, text, key):
 
 def test_sensitivities_on_a_known_function():
     """Normalised derivatives and Sobol indices of peak = c·a²·b⁰·⁵ on a Latin-hypercube-like sample."""
-    from experiments.sweep import sensitivity, sobol_first_order
+    from experiments.sweeps import sensitivity, sobol_first_order
     rng = np.random.default_rng(0)
     a, b = rng.uniform(1, 2, 400), rng.uniform(1, 2, 400)
     ds = xr.Dataset({"peak_tension": ("run", 3 * a**2 * b**0.5)}, coords={"a": ("run", a), "b": ("run", b)})
@@ -102,7 +102,7 @@ def test_sensitivities_on_a_known_function():
 
 
 def test_latin_hypercube_has_one_point_per_stratum():
-    from experiments.sweep import design
+    from experiments.sweeps import design
 
     points = design({"a": [0.0, 10.0], "b": [5.0, 6.0]}, "lhs", 20, 3, "t")
     for name, (lo, hi) in (("a", (0.0, 10.0)), ("b", (5.0, 6.0))):
@@ -113,7 +113,7 @@ def test_latin_hypercube_has_one_point_per_stratum():
 def test_sobol_indices_of_the_ishigami_function():
     """S1 and ST of f = sin x1 + 7 sin² x2 + 0.1 x3⁴ sin x1 on [-π, π]³, known analytically
     (Ishigami & Homma 1990): S1 = 0.314, 0.442, 0; ST = 0.558, 0.442, 0.244."""
-    from experiments.sweep import design, sobol_indices
+    from experiments.sweeps import design, sobol_indices
 
     values = {"x1": [-np.pi, np.pi], "x2": [-np.pi, np.pi], "x3": [-np.pi, np.pi]}
     points = design(values, "sobol", 2048, 0, "t")

@@ -4,7 +4,8 @@ against published numbers."""
 import numpy as np
 import pytest
 
-from experiments import measures, validate
+from experiments import measures
+from experiments import validation as validate
 from experiments.cli import main
 
 

@@ -14,6 +14,7 @@ import integrators
 from derive.laws import LAWS
 from experiments import config, run, summary
 from experiments.errors import ConfigError
+from experiments.summary import COLUMNS, frame, table  # noqa: F401  (the tables' columns)
 
 RUN_VARS = ("displacement", "velocity", "acceleration", "tension", "drive_force", "takeup_displacement")
 
@@ -131,31 +132,6 @@ def spreads(ds: xr.Dataset) -> tuple[xr.DataArray, xr.DataArray]:
     def spread(dim):
         return (p.max(dim) - p.min(dim)) / p.mean(dim)
     return spread("integrator"), spread("law")
-
-
-COLUMNS = {  # summary variable: (column, scale); the tables' units are in the column names
-    "peak_tension": ("peak_tension_kN", 1e-3), "peak_tension_time": ("peak_time_s", 1.0),
-    "peak_tension_position": ("peak_position_m", 1.0), "settled": ("settled", 1),
-    "steady_tension": ("steady_tension_kN", 1e-3), "overshoot": ("peak_over_steady", 1.0),
-    "time_to_99pct_speed": ("time_to_99pct_speed_s", 1.0),
-    "safety_factor_dynamic": ("safety_factor_dynamic", 1.0),
-    "safety_factor_static": ("safety_factor_static", 1.0),
-}
-
-
-def frame(ds: xr.Dataset):
-    """The summary as a pandas DataFrame, one row per run; NaN where a value does not exist
-    (steady values of a run that has not settled, a speed not reached)."""
-    names = [v for v in COLUMNS if v in ds]
-    df = ds[names].reset_coords(drop=True).to_dataframe().reset_index()
-    for v in names:
-        df[v] = df[v] * COLUMNS[v][1]
-    df["settled"] = df["settled"].astype(int)
-    return df.rename(columns={v: COLUMNS[v][0] for v in names})
-
-
-def table(ds: xr.Dataset) -> list[dict]:
-    return frame(ds).to_dict("records")
 
 
 def _cell(column: str, value, settled: bool) -> str:

@@ -1,0 +1,259 @@
+"""The commands that run and draw: run, reproduce, crosscheck, figures, derive, equations, and
+the argument helpers every command shares."""
+
+from __future__ import annotations
+
+import argparse
+import sys
+import time
+import warnings
+from pathlib import Path
+
+from experiments.errors import ConfigError
+
+DEFAULT_OUT = Path("beltlab-out")
+DESCRIPTION = ("Longitudinal dynamics of belt conveyors: viscoelastic belt laws from energies, "
+               "pluggable integrators, xarray outputs.")
+
+
+def _number(kind):
+    """Parse a number of ``kind``; its range is for the config validation to judge."""
+    def parse(text):
+        try:
+            value = kind(text)
+        except ValueError:
+            raise argparse.ArgumentTypeError(f"{text!r} is not a {kind.__name__}") from None
+        return value
+    return parse
+
+
+def _settings(items: list[str] | None) -> dict:
+    out = {}
+    for item in items or []:
+        key, sep, value = item.partition("=")
+        try:
+            if not sep or not key:
+                raise ValueError
+            out[key.strip()] = float(value)
+        except ValueError:
+            raise ConfigError("command line", "--set", item, "must be KEY=NUMBER, e.g. beta=0.3") from None
+    return out
+
+
+def _fresh(paths, force: bool) -> None:
+    """Never overwrite silently: an existing output needs --force."""
+    for p in paths:
+        if Path(p).exists() and not force:
+            raise ConfigError("command line", "--out", str(p), "exists; pass --force to overwrite")
+
+
+def _out_dir(path: str) -> Path:
+    """An --out folder: never empty (an empty --out would silently mean the current folder)."""
+    if not str(path).strip():
+        raise ConfigError("command line", "--out", path, "must be a folder name, not empty")
+    return Path(path)
+
+
+def _out_file(path: str | None, force: bool, default: Path) -> Path:
+    if path is not None and not path.strip():
+        raise ConfigError("command line", "--out", path, "must be a file name ending in .nc, not empty")
+    out = Path(path) if path else default
+    if out.suffix != ".nc":
+        raise ConfigError("command line", "--out", str(out), "must be a file name ending in .nc")
+    _fresh([out], force)
+    return out
+
+
+def _conveyor_args(p: argparse.ArgumentParser) -> None:
+    """CONFIG and the overrides every conveyor command takes."""
+    p.add_argument("config", nargs="?", help="TOML config (default: the embedded DT1307)")
+    p.add_argument("--dt", type=_number(float), help="time step, s")
+    p.add_argument("--t-end", type=_number(float), help="end time, s")
+    p.add_argument("--elements", type=_number(int), help="number of loop elements (even)")
+    p.add_argument("--output-interval", type=_number(float), metavar="S",
+                   help="time between saved samples, s (overrides [simulation] output_interval)")
+
+
+def _overrides(args) -> dict:
+    return {"dt": args.dt, "t_end": args.t_end, "elements": args.elements,
+            "simulation.output_interval": args.output_interval}
+
+
+def cmd_run(args) -> int:
+    from experiments import output, resources, run, summary
+
+    settings = _settings(args.set)
+    overrides = {**_overrides(args), "law": args.law, "integrator": args.integrator, "set": settings}
+    cfg = _load(args.config, overrides, settings)
+    if args.case is not None:
+        from experiments.settings import load_case
+
+        cfg = load_case(cfg, f"{args.case} {'stop' if cfg.drive['mode'] == 'coast' else 'start'}")
+    out = _out_file(args.out, args.force, DEFAULT_OUT / f"{cfg.conveyor['name'].lower()}.nc")
+    ckpt = out.with_name(out.name + ".ckpt") if args.checkpoint_every or args.resume else None
+    if args.resume and not ckpt.exists():
+        raise ConfigError("command line", "--resume", str(ckpt), "no checkpoint there to resume from")
+    if args.resume and out.exists():
+        raise ConfigError("command line", "--out", str(out), "exists: the run it would resume has finished")
+    if args.stream and (ckpt is not None or args.keep_partial):
+        raise ConfigError("command line", "--stream", "", "not with --checkpoint-every, --resume or "
+                          "--keep-partial: a streamed run keeps nothing but the finished file")
+    big = run.field_bytes(cfg) > run.STREAM_ABOVE
+    est = run.check_resources(cfg, streamed=big and ckpt is None and not args.keep_partial)
+    if est["seconds"] > 60:
+        print(f"estimate: about {est['seconds']:.3g} s of compute ({est['steps']:.3g} steps of "
+              f"{cfg.conveyor['elements']} elements at {resources.DOF_STEPS_PER_S:.0e} DOF-steps/s; the "
+              f"Python steps are about 10x slower), {est['memory'] / 2**30:.3g} GiB of memory", flush=True)
+    if big and (ckpt is not None or args.keep_partial):
+        warnings.warn(f"{run.field_bytes(cfg) / 2**30:.1f} GiB of node and element fields are held in "
+                      "memory: a checkpointed or --keep-partial run does not stream", stacklevel=2)
+        big = False
+    if args.stream or big:
+        print(f"streaming to {out} ({run.field_bytes(cfg) / 2**30:.1f} GiB of node and element fields)")
+        ds = run.simulate(cfg, progress=None, stream_to=out)
+    else:
+        ds = run.simulate(cfg, progress=None, checkpoint=ckpt, checkpoint_every=args.checkpoint_every,
+                          resume=args.resume, keep_partial=args.keep_partial)
+        output.write_netcdf(ds, out)
+    if ckpt is not None and ckpt.exists():
+        ckpt.unlink()
+    print(summary.format_summary(ds) if not ds.attrs.get("partial") else "partial run kept")
+    ds.close()  # a streamed run's dataset is open on the file
+    print(f"wrote {out}")
+    return 0
+
+
+def _load(path, overrides: dict, settings: dict | None = None):
+    """config.load, with a bad --set or --output-interval blamed on the command line."""
+    from experiments import config
+
+    try:
+        return config.load(path, overrides)
+    except ConfigError as e:
+        parts = e.key.split(".")
+        if settings and len(parts) == 3 and parts[0] == "simulation" and parts[2] in settings:
+            raise ConfigError("command line", "--set", f"{parts[2]}={settings[parts[2]]:g}",
+                              f"{e.allowed} (integrator {parts[1]})") from None
+        if e.key in ("simulation.output_interval", "--simulation.output-interval") \
+                and overrides.get("simulation.output_interval") is not None:
+            raise ConfigError("command line", "--output-interval", e.value, e.allowed) from None
+        raise
+
+
+def cmd_reproduce(args) -> int:
+    from experiments import config, figures, output, run, summary
+
+    start = time.perf_counter()
+    outdir = _out_dir(args.out)
+    _fresh([outdir / "dt1307.nc", outdir / "summary.csv"]
+           + ([] if args.no_compare else [outdir / "compare" / "compare.nc"]), args.force)
+    cfg = config.load(None)
+    ds = run.simulate(cfg, progress=None)
+    files = [output.write_netcdf(ds, outdir / "dt1307.nc"),
+             output.write_text(outdir / "summary.csv", summary.csv(ds)),
+             *figures.paper_figures(ds, outdir)]
+    print(summary.format_summary(ds))
+    print("  paper (Gao 2014): peak 467.85 kN, steady 378.61 kN")
+    if not args.no_compare:
+        from experiments import comparison as compare
+
+        laws, ints = ("voigt", "maxwell", "nordell4"), ("wilson", "newmark", "bdf")
+        print(f"comparing laws {', '.join(laws)} x integrators {', '.join(ints)} ...", flush=True)
+        cmp = compare.compare(None, laws, ints)
+        sub = outdir / "compare"
+        files += [output.write_netcdf(cmp, sub / "compare.nc"),
+                  output.write_text(sub / "summary.csv", compare.csv(cmp)),
+                  output.write_text(sub / "summary.md", compare.markdown(cmp)),
+                  *figures.comparison_figures(cmp, sub)]
+        print(compare.markdown(cmp))
+    for f in files:
+        print(f"wrote {f}")
+    print(f"done in {time.perf_counter() - start:.1f} s")
+    return 0
+
+
+def cmd_crosscheck(args) -> int:
+    from experiments import config, crosscheck, figures, output
+
+    overrides = {"elements": args.elements, "t_end": args.t_end}
+    cfg = config.load(args.config, overrides)
+    outdir = _out_dir(args.out)
+    _fresh([outdir / "crosscheck.nc"], args.force)
+    cc = crosscheck.crosscheck(cfg)
+    print(crosscheck.report(cc))
+    for f in [output.write_netcdf(cc, outdir / "crosscheck.nc"), *figures.crosscheck_figures(cc, outdir)]:
+        print(f"wrote {f}")
+    return 0
+
+
+def cmd_figures(args) -> int:
+    import xarray as xr
+
+    from experiments import figures
+
+    if not Path(args.file).is_file():
+        raise ConfigError("command line", "FILE", args.file, "no such file")
+    try:
+        ds = xr.open_dataset(args.file)
+    except (OSError, ValueError):
+        raise ConfigError("command line", "FILE", args.file, "is not a netCDF file written by beltlab "
+                          "(a run or compare .nc)") from None
+    if "tension" not in ds:
+        raise ConfigError("command line", "FILE", args.file, "has no tension variable: not a beltlab run "
+                          "or compare file")
+    outdir = _out_dir(args.out)
+    _fresh([outdir / "space_time_tension.png"], args.force)
+    if "law" in ds.dims:
+        files = figures.comparison_figures(ds, outdir)
+    else:
+        files = figures.paper_figures(ds, outdir) + figures.save_both(figures.space_time(ds),
+                                                                      outdir / "space_time_tension")
+    print("\n".join(f"wrote {f}" for f in files))
+    return 0
+
+
+def _derived(progress: bool | None = None) -> dict:
+    """build.outputs(), law by law with a progress bar (a terminal only)."""
+    from tqdm import tqdm
+
+    from derive import build
+
+    files = {}
+    for law in tqdm(list(build.LAWS.values()), unit="law", desc="derive", leave=False, disable=progress):
+        files[build.GENERATED / f"{build.module_name(law)}.py"] = build.generate(law)
+    files[build.DOCS] = build.equations_markdown()
+    return files
+
+
+def cmd_derive(args) -> int:
+    from derive import build
+    from derive._io import write_text
+
+    files = _derived(None)
+    if args.check:
+        stale = build.stale(files)
+        for path in stale:
+            print(f"stale: {path}", file=sys.stderr)
+        if stale:
+            print("beltlab: generated code is stale; run `beltlab derive`", file=sys.stderr)
+            return 1
+        print("generated code is up to date")
+        return 0
+    changed = build.stale(files)  # as build.write(), from the files made above
+    for path in changed:
+        if path in files:
+            write_text(path, files[path])
+        else:
+            path.unlink()
+    print("\n".join(f"wrote {p}" for p in changed) or "generated code is up to date")
+    return 0
+
+
+def cmd_equations(args) -> int:
+    from derive.docs import describe
+    from derive.laws import LAWS
+
+    if args.law not in LAWS:
+        raise ConfigError("command line", "LAW", args.law, "must be one of " + ", ".join(LAWS))
+    print(describe(LAWS[args.law], latex=args.latex), end="")
+    return 0

@@ -1,0 +1,159 @@
+"""The study commands: validate, compare (and its load cases), sweep, optimize-start, fit,
+resistance."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+from experiments.commands import _fresh, _load, _out_dir, _overrides
+from experiments.errors import ConfigError
+
+
+def _choices(items: list[str] | None) -> dict:
+    """--choice KEY=VALUE (VALUE in TOML: 1e8, "nordell", [[0, 0], [5, 3e4]])."""
+    import tomllib
+
+    out = {}
+    for item in items or []:
+        key, sep, value = item.partition("=")
+        try:
+            if not sep or not key.strip():
+                raise ValueError
+            out[key.strip()] = tomllib.loads(f"v = {value}")["v"]
+        except (ValueError, tomllib.TOMLDecodeError):
+            raise ConfigError("command line", "--choice", item,
+                              "must be KEY=VALUE with a TOML value, e.g. belt.parameters.eta=1e5") from None
+    return out
+
+
+def cmd_validate(args) -> int:
+    from experiments import output, validation_figures
+    from experiments import validation as validate
+
+    outdir = _out_dir(args.out)
+    choices = _choices(args.choice)
+    if args.candidates:
+        _fresh([outdir / "candidates.md"], args.force)
+        df = validate.candidates(validate.CANDIDATES, progress=lambda label: print(f"done: {label}",
+                                                                                   flush=True))
+        text = validate.candidates_markdown(df)
+        print(text)
+        for f in (output.write_text(outdir / "candidates.md", text),
+                  output.write_text(outdir / "candidates.csv", df.to_csv(index=False, float_format="%.6g"))):
+            print(f"wrote {f}")
+        return 0
+    _fresh([outdir / "validation.md", outdir / "validation.nc"], args.force)
+    df, runs = validate.validate(choices, quick=args.quick)
+    text = validate.markdown(df)
+    print(text)
+    EA = validate.case("lodewijks1996", choices).belt["law_object"].values.get("EA", 4.2137e6)
+    files = [output.write_text(outdir / "validation.md", text),
+             output.write_text(outdir / "validation.csv", df.to_csv(index=False, float_format="%.6g")),
+             output.write_netcdf(validate.to_dataset(df, choices), outdir / "validation.nc"),
+             *validation_figures.write(df, runs, outdir, EA)]
+    print("\n".join(f"wrote {f}" for f in files))
+    return 0
+
+
+def cmd_cases(args) -> int:
+    from experiments import load_cases, output
+
+    outdir = _out_dir(args.out)
+    _fresh([outdir / "cases.nc"], args.force)
+    ds = load_cases.cases(_load(args.config, _overrides(args)),
+                          progress=lambda c: print(f"done: {c}", flush=True))
+    text = load_cases.markdown(ds)
+    print(text)
+    for f in (output.write_netcdf(ds, outdir / "cases.nc"), output.write_text(outdir / "cases.md", text),
+              output.write_text(outdir / "cases.csv", load_cases.frame(ds).to_csv(index=False))):
+        print(f"wrote {f}")
+    return 0
+
+
+def cmd_compare(args) -> int:
+    from experiments import comparison as compare
+    from experiments import figures, output
+
+    if args.cases:
+        return cmd_cases(args)
+    laws = compare.parse_list("--laws", args.laws, compare.KNOWN_LAWS, ("voigt", "maxwell", "nordell4"))
+    ints = compare.parse_list("--integrators", args.integrators, compare.KNOWN_INTEGRATORS,
+                              ("wilson", "newmark", "bdf"))
+    from experiments.config import PROFILES
+    profiles = compare.parse_list("--profiles", args.profiles, PROFILES, ()) or None
+    overrides = _overrides(args)
+    outdir = _out_dir(args.out)
+    _fresh([outdir / "compare.nc"], args.force)
+    _load(args.config, overrides)  # a bad flag is an error before the first run
+    ds = compare.compare(args.config, laws, ints, profiles, overrides)
+    files = [output.write_netcdf(ds, outdir / "compare.nc"),
+             output.write_text(outdir / "summary.csv", compare.csv(ds)),
+             output.write_text(outdir / "summary.md", compare.markdown(ds))]
+    files += figures.comparison_figures(ds, outdir)
+    print(compare.markdown(ds))
+    print("\n".join(f"wrote {f}" for f in files))
+    return 0
+
+
+def cmd_sweep(args) -> int:
+    from experiments import output
+    from experiments import sweeps as sweep
+
+    spec = sweep.load(args.sweep)
+    outdir = _out_dir(args.out)
+    ds = sweep.execute(spec, outdir, args.scheduler, args.workers)
+    target = output.write_netcdf(ds, outdir / "sweep.nc")
+    print(f"{len(spec['points'])} runs combined")
+    for name, value in sweep.sensitivity(ds, spec["names"]).items():
+        print(f"  d ln(peak) / d ln({name}) = {value:+.4f}")
+    if "sobol_S1" in ds:
+        for k, name in enumerate(ds.parameter.values):
+            print(f"  Sobol indices of {name}: first order {float(ds.sobol_S1[k]):.3f} ± "
+                  f"{float(ds.sobol_S1_conf[k]):.3f}, total {float(ds.sobol_ST[k]):.3f} ± "
+                  f"{float(ds.sobol_ST_conf[k]):.3f} (95 %)")
+    else:
+        for name, value in sweep.sobol_first_order(ds, spec["names"]).items():
+            print(f"  first-order Sobol index of {name} (binned estimate): {value:.3f}")
+    print(f"wrote {target}")
+    return 0
+
+
+def cmd_optimize_start(args) -> int:
+    from experiments import optimize, output
+
+    _fresh([_out_dir(args.out) / "optimize.csv"], args.force)
+    r = optimize.optimize(args.config, args.start_time, _overrides(args), args.points)
+    print(optimize.report(r))
+    print(f"wrote {output.write_text(Path(args.out) / 'optimize.csv', optimize.csv(r))}")
+    return 0
+
+
+def cmd_fit(args) -> int:
+    from experiments import figures, output
+    from experiments import fitting as fit
+
+    outdir = _out_dir(args.out)
+    _fresh([outdir / f"fit_{args.law}.nc", outdir / f"fit_{args.law}.png"], args.force)
+    r = fit.fit(args.law, args.data)
+    print(fit.report(r))
+    print("for a config:\n" + fit.toml(r), end="")
+    files = [output.write_netcdf(fit.dataset(r), outdir / f"fit_{args.law}.nc"),
+             *figures.save_both(fit.figure(r), outdir / f"fit_{args.law}")]
+    print("\n".join(f"wrote {f}" for f in files))
+    return 0
+
+
+def cmd_resistance(args) -> int:
+    from experiments import output, resistance
+
+    spec = resistance.load(args.config)
+    laws = resistance.parse_laws(args.laws, spec)
+    outdir = Path(args.out)
+    _fresh([outdir / "resistance.nc", outdir / "resistance.csv"], args.force)
+    ds = resistance.compute(spec, laws)
+    files = [output.write_netcdf(ds, outdir / "resistance.nc"),
+             output.write_text(outdir / "resistance.csv", resistance.csv(ds)),
+             *resistance.figures(ds, outdir)]
+    print(resistance.report(ds))
+    print("\n".join(f"wrote {f}" for f in files))
+    return 0
