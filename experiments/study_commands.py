@@ -43,7 +43,7 @@ def cmd_validate(args) -> int:
             print(f"wrote {f}")
         return 0
     _fresh([outdir / "validation.md", outdir / "validation.nc"], args.force)
-    df, runs = validate.validate(choices, quick=args.quick)
+    df, runs = validate.validate(choices, quick=args.quick, progress=None)
     text = validate.markdown(df)
     print(text)
     EA = validate.case("lodewijks1996", choices).belt["law_object"].values.get("EA", 4.2137e6)

@@ -130,7 +130,7 @@ def _run(cfg):
         return run.simulate(cfg, progress=False)
 
 
-def lodewijks(choices: dict | None = None, profiles: tuple[str, ...] | None = None):
+def lodewijks(choices: dict | None = None, profiles: tuple[str, ...] | None = None, bar=None):
     """Rows for the Lodewijks case and its runs by profile."""
     base = case("lodewijks1996", choices)
     V, EA = base.drive["speed"], base.belt["law_object"].values.get("EA")
@@ -140,6 +140,8 @@ def lodewijks(choices: dict | None = None, profiles: tuple[str, ...] | None = No
             continue
         cfg = config.replace(base, changes)
         ds = runs[name] = _run(cfg)
+        if bar is not None:
+            bar.update()
         strain = measures.drive_entry_strain(ds, EA or _static_stiffness(cfg))
         y_pub, eps_pub = TABLE_8_7[name]
         rows.append(_row("Lodewijks 1996", name, Published("peak drive-entry strain", "1", eps_pub, 0.10,
@@ -174,10 +176,12 @@ def _static_stiffness(cfg) -> float:
         {sym: law.values[str(sym)] for sym in modulus(type(law)).free_symbols if str(sym) in law.values}))
 
 
-def harrison(choices: dict | None = None):
+def harrison(choices: dict | None = None, bar=None):
     """Rows for Harrison's measured start and its run."""
     cfg = case("harrison1985", choices)
     ds = _run(cfg)
+    if bar is not None:
+        bar.update()
     t = ds.time.values
     tension = ds.tension.isel(element=ds.sizes["element"] - 1).values
     wave = measures.dominant_period(tension, t, 0.0, 4.0, 12.0)
@@ -188,15 +192,20 @@ def harrison(choices: dict | None = None):
     return rows, {"measured start": ds}
 
 
-def validate(choices: dict | None = None, quick: bool = False) -> tuple[pd.DataFrame, dict]:
+def validate(choices: dict | None = None, quick: bool = False,
+             progress: bool | None = False) -> tuple[pd.DataFrame, dict]:
     """Every case: (table of rows, {(case, variant): run dataset}).  ``quick`` runs the
-    Lodewijks reference profile alone."""
-    rows, runs = lodewijks(choices, ("linear with offset",) if quick else None)
-    out = {("Lodewijks 1996", k): v for k, v in runs.items()}
-    if not quick:
-        more, hr = harrison()
-        rows += more
-        out.update({("Harrison 1985", k): v for k, v in hr.items()})
+    Lodewijks reference profile alone; ``progress``: a bar of the runs (None: on a terminal)."""
+    from tqdm import tqdm
+
+    with tqdm(total=1 if quick else len(TABLE_8_7) + 1, unit="run", desc="validate", leave=False,
+              disable=None if progress is None else not progress) as bar:
+        rows, runs = lodewijks(choices, ("linear with offset",) if quick else None, bar)
+        out = {("Lodewijks 1996", k): v for k, v in runs.items()}
+        if not quick:
+            more, hr = harrison(choices, bar)
+            rows += more
+            out.update({("Harrison 1985", k): v for k, v in hr.items()})
     return pd.DataFrame(rows), out
 
 
