@@ -6,13 +6,11 @@ the command line and the equivalent-law conversion (``experiments.equivalent``).
 
 from __future__ import annotations
 
-import tomllib
-from importlib import resources
 from pathlib import Path
 
 from experiments.equivalent import convert
 from experiments.errors import ConfigError
-from experiments.schema import PROFILES, SCHEMA, UNITS
+from experiments.schema import PROFILES, SCHEMA, UNITS, parse_toml, read
 from experiments.settings import FLAGS, Config, Strand, replace, set_key, validate
 
 __all__ = ["Config", "Strand", "PROFILES", "SCHEMA", "UNITS", "load", "loads", "replace", "validate"]
@@ -20,10 +18,7 @@ DEFAULT_NAME = "dt1307"
 
 def loads(text_: str, source: str = "<string>", overrides: dict | None = None) -> Config:
     """Validate TOML text; see :func:`load`."""
-    try:
-        raw = tomllib.loads(text_)
-    except tomllib.TOMLDecodeError as e:
-        raise ConfigError(source, "TOML", "", f"is not valid TOML ({e})") from None
+    raw = parse_toml(text_, source)
     overrides = {k: v for k, v in (overrides or {}).items() if v is not None}
     law = overrides.pop("law", None)
     if law is not None and (why := SCHEMA["belt"]["law"][0](law)) is not None:
@@ -58,15 +53,7 @@ def load(path: str | Path | None = None, overrides: dict | None = None) -> Confi
     ``overrides`` maps flag names (``law``, ``integrator``, ``dt``, ``t_end``,
     ``elements``) or ``"section.key"`` to values; they pass the same checks.
     """
-    if path is None:
-        source = f"<embedded {DEFAULT_NAME}.toml>"
-        text_ = resources.files("experiments.configs").joinpath(f"{DEFAULT_NAME}.toml").read_text()
-    else:
-        source = str(path)
-        try:
-            text_ = Path(path).read_text(encoding="utf-8")
-        except OSError as e:
-            raise ConfigError(source, "file", str(path), f"cannot be read ({e.strerror})") from None
+    source, text_ = read(path, f"{DEFAULT_NAME}.toml")
     return loads(text_, source, overrides)
 
 

@@ -20,8 +20,6 @@ A law without a static modulus has no steady contact at v = 0: its values there 
 from __future__ import annotations
 
 import math
-import tomllib
-from importlib import resources
 from pathlib import Path
 
 import numpy as np
@@ -30,6 +28,7 @@ import xarray as xr
 from derive.indentation import Cover, solve, spectrum
 from experiments.cover import parse_cover
 from experiments.errors import MISSING, ConfigError
+from experiments.schema import parse_toml, read
 
 DEFAULT = "covers.toml"
 DEFAULT_LAWS = ("zener", "prony", "burgers")
@@ -76,19 +75,8 @@ def _speeds(source, v) -> np.ndarray:
 
 def load(path: str | Path | None = None) -> dict:
     """Read and validate a covers file; the embedded one when ``path`` is None."""
-    if path is None:
-        source = f"<embedded {DEFAULT}>"
-        text = resources.files("experiments.configs").joinpath(DEFAULT).read_text()
-    else:
-        source = str(path)
-        try:
-            text = Path(path).read_text(encoding="utf-8")
-        except OSError as e:
-            raise ConfigError(source, "file", str(path), f"cannot be read ({e.strerror})") from None
-    try:
-        raw = tomllib.loads(text)
-    except tomllib.TOMLDecodeError as e:
-        raise ConfigError(source, "TOML", "", f"is not valid TOML ({e})") from None
+    source, text = read(path, DEFAULT)
+    raw = parse_toml(text, source)
     for name in raw:
         if name not in ("conditions", "cover"):
             raise ConfigError(source, f"[{name}]", raw[name], "unknown section; valid: conditions, cover")

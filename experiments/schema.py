@@ -8,6 +8,9 @@ from __future__ import annotations
 
 import difflib
 import math
+import tomllib
+from importlib import resources
+from pathlib import Path
 from typing import Any
 
 import integrators
@@ -276,3 +279,21 @@ def _table(data: dict, schema: dict, prefix: str, source: str, extra_ok=()) -> d
         out[key] = float(value) if isinstance(value, int) and check is not even_elements and \
             not isinstance(value, bool) else value
     return out
+
+
+def read(path: str | Path | None, embedded: str) -> tuple[str, str]:
+    """(source, text) of a TOML file, or of the packaged ``experiments/configs/<embedded>`` when
+    ``path`` is None."""
+    if path is None:
+        return f"<embedded {embedded}>", resources.files("experiments.configs").joinpath(embedded).read_text()
+    try:
+        return str(path), Path(path).read_text(encoding="utf-8")
+    except OSError as e:
+        raise ConfigError(str(path), "file", str(path), f"cannot be read ({e.strerror})") from None
+
+
+def parse_toml(text: str, source: str) -> dict:
+    try:
+        return tomllib.loads(text)
+    except tomllib.TOMLDecodeError as e:
+        raise ConfigError(source, "TOML", "", f"is not valid TOML ({e})") from None
