@@ -33,7 +33,7 @@ def simulate(cfg: Config, out: str | Path | None = None, stream: bool | None = N
     atomically); its node and element fields stream to the file while it runs when ``stream``
     is True, or when None and they exceed ``run.STREAM_ABOVE`` (the same rule as `beltlab run`),
     and the Dataset is then the file opened lazily (close it when done)."""
-    from experiments import output, run
+    from experiments import run
 
     big = run.field_bytes(cfg) > run.STREAM_ABOVE
     if out is None:
@@ -43,11 +43,7 @@ def simulate(cfg: Config, out: str | Path | None = None, stream: bool | None = N
             raise BeltlabError(f"the node and element fields take {run.field_bytes(cfg) / 2**30:.1f} GiB: "
                                "give out=PATH so that they stream to a file")
         return run.simulate(cfg, progress=progress)
-    if stream or (stream is None and big):
-        return run.simulate(cfg, progress=progress, stream_to=out)
-    ds = run.simulate(cfg, progress=progress)
-    output.write_netcdf(ds, out)
-    return ds
+    return run.simulate_to(cfg, out, stream, progress)
 
 
 def compare(cfg: Config | None = None, laws=("voigt", "maxwell", "nordell4"),

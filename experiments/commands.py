@@ -6,7 +6,6 @@ from __future__ import annotations
 import argparse
 import sys
 import time
-import warnings
 from pathlib import Path
 
 from experiments.errors import ConfigError
@@ -80,7 +79,7 @@ def _overrides(args) -> dict:
 
 
 def cmd_run(args) -> int:
-    from experiments import output, resources, run, summary
+    from experiments import resources, run, summary
 
     settings = _settings(args.set)
     overrides = {**_overrides(args), "law": args.law, "integrator": args.integrator, "set": settings}
@@ -98,23 +97,18 @@ def cmd_run(args) -> int:
     if args.stream and (ckpt is not None or args.keep_partial):
         raise ConfigError("command line", "--stream", "", "not with --checkpoint-every, --resume or "
                           "--keep-partial: a streamed run keeps nothing but the finished file")
-    big = run.field_bytes(cfg) > run.STREAM_ABOVE
-    est = run.check_resources(cfg, streamed=big and ckpt is None and not args.keep_partial)
+    streaming = run.streams(cfg, True if args.stream else None, ckpt is not None or args.keep_partial)
+    est = run.check_resources(cfg, streamed=streaming)
     if est["seconds"] > 60:
         print(f"estimate: about {est['seconds']:.3g} s of compute ({est['steps']:.3g} steps of "
               f"{cfg.conveyor['elements']} elements at {resources.DOF_STEPS_PER_S:.0e} DOF-steps/s; the "
               f"Python steps are about 10x slower), {est['memory'] / 2**30:.3g} GiB of memory", flush=True)
-    if big and (ckpt is not None or args.keep_partial):
-        warnings.warn(f"{run.field_bytes(cfg) / 2**30:.1f} GiB of node and element fields are held in "
-                      "memory: a checkpointed or --keep-partial run does not stream", stacklevel=2)
-        big = False
-    if args.stream or big:
+    if streaming:
         print(f"streaming to {out} ({run.field_bytes(cfg) / 2**30:.1f} GiB of node and element fields)")
-        ds = run.simulate(cfg, progress=None, stream_to=out)
+        ds = run.simulate_to(cfg, out, stream=True)
     else:
-        ds = run.simulate(cfg, progress=None, checkpoint=ckpt, checkpoint_every=args.checkpoint_every,
-                          resume=args.resume, keep_partial=args.keep_partial)
-        output.write_netcdf(ds, out)
+        ds = run.simulate_to(cfg, out, stream=False, checkpoint=ckpt, checkpoint_every=args.checkpoint_every,
+                             resume=args.resume, keep_partial=args.keep_partial)
     if ckpt is not None and ckpt.exists():
         ckpt.unlink()
     print(summary.format_summary(ds) if not ds.attrs.get("partial") else "partial run kept")

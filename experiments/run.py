@@ -129,6 +129,35 @@ def simulate(cfg: Config, progress: bool | None = None, checkpoint: str | Path |
     return _simulate(cfg, progress, checkpoint, checkpoint_every, resume, keep_partial)
 
 
+def streams(cfg: Config, stream: bool | None = None, keeps_state: bool = False) -> bool:
+    """The run policy: a run written to a file streams its node and element fields when asked,
+    or (None) when they exceed STREAM_ABOVE, unless it keeps a checkpoint or a partial result,
+    which need the fields in memory (then a warning says so)."""
+    if stream and keeps_state:
+        raise BeltlabError("a streamed run takes no checkpoint and keeps no partial result")
+    big = stream is None and field_bytes(cfg) > STREAM_ABOVE
+    if big and keeps_state:
+        warnings.warn(f"{field_bytes(cfg) / 2**30:.1f} GiB of node and element fields are held in "
+                      "memory: a checkpointed or --keep-partial run does not stream", stacklevel=2)
+        return False
+    return bool(stream) or big
+
+
+def simulate_to(cfg: Config, out: str | Path, stream: bool | None = None, progress: bool | None = None,
+                **keep) -> xr.Dataset:
+    """Run ``cfg`` into the netCDF file ``out`` (atomically) under the run policy of
+    :func:`streams`; ``keep`` are simulate's checkpoint and partial-result options.  Returns the
+    dataset: for a streamed run, the file opened lazily (close it when done)."""
+    keeps = keep.get("checkpoint") is not None or bool(keep.get("keep_partial"))
+    if streams(cfg, stream, keeps):
+        return simulate(cfg, progress, stream_to=out)
+    ds = simulate(cfg, progress, **keep)
+    from experiments.output import write_netcdf
+
+    write_netcdf(ds, out)
+    return ds
+
+
 def _streamed(cfg: Config, progress, path) -> None:
     """The FIELDS stream to ``path`` during the run; the small variables, the attributes and
     the checks (computed from the file, one variable at a time) are added after it."""

@@ -80,3 +80,17 @@ def test_a_user_law_without_a_rule_gets_one_line():
     with pytest.raises(ConfigError) as e:
         load(overrides={**SHORT, "law": "spring-only"})
     assert "no equivalence rule" in str(e.value) and "\n" not in str(e.value)
+
+
+def test_simulate_to_a_file_streamed_or_not_gives_the_same_dataset(tmp_path):
+    import xarray as xr
+
+    cfg = load(overrides={**SHORT, "t_end": 5.0})
+    kept = simulate(cfg, out=tmp_path / "a.nc")
+    streamed = simulate(cfg, out=tmp_path / "b.nc", stream=True)
+    with xr.open_dataset(tmp_path / "a.nc") as a:
+        xr.testing.assert_equal(a.tension, streamed.tension.load())
+        xr.testing.assert_equal(a.tension, kept.tension)
+    streamed.close()
+    with pytest.raises(Exception, match="out=PATH"):
+        simulate(cfg, stream=True)
