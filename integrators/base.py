@@ -12,6 +12,8 @@ import numpy as np
 import scipy.sparse as sps
 import scipy.sparse.linalg as spla
 
+from integrators.newton import Newton, NotConverged
+
 
 class System(Protocol):
     """What an integrator needs: M·a = F(t, x, v), with some DOFs prescribed."""
@@ -126,7 +128,7 @@ class Integrator:
         has_mass = np.diff(self.M.tocsr().indptr) > 0
         self.massive = self.free[has_mass[self.free]]
         self.massless = self.free[~has_mass[self.free]]
-        self._lu = None
+        self.newton = Newton.from_options(self.opts)  # the stage solve's, and the compiled loops' tolerances
 
     @classmethod
     def validate(cls, options: dict) -> dict:
@@ -165,14 +167,14 @@ class Integrator:
         xp, vp, a[self.fixed] = self._motion(t0)
         x[self.fixed], v[self.fixed] = xp, vp
         q = self.massless
-        for _ in range(int(self.opts["newton_max_iter"])):
+        for _ in range(self.newton.max_iter):
             if len(q) == 0:
                 break
             Fq = self.system.force(t0, x, v)[q]
             C = sps.csr_matrix(self.system.tangents(t0, x, v)[1])[q][:, q].tocsc()
             dv = spla.spsolve(C, Fq) if len(q) > 1 else Fq / C.toarray().ravel()
             v[q] += dv
-            if np.max(np.abs(dv)) <= self.opts["newton_rtol"] * np.max(np.abs(v)) + self.opts["newton_atol"]:
+            if self.newton.converged(np.max(np.abs(dv)), np.max(np.abs(v))):
                 break
         m = self.massive
         rhs = self.system.force(t0, x, v)[m] - (self.M @ a)[m]
@@ -197,43 +199,24 @@ class Integrator:
         full-Newton robustness at a fraction of the refactorisations.
         Returns (x*, v*, a*, iterations).
         """
-        f, sysm, o = self.free, self.system, self.opts
-        xs = xs.copy()
-        last = np.inf
-        for it in range(1, int(o["newton_max_iter"]) + 1):
-            vs, as_ = cv * (xs - x0) + nu, ca * (xs - x0) + alpha
-            G = (self.M @ as_)[f] - sysm.force(t, xs, vs)[f]
-            if self._lu is None:
-                self._factorise(t, xs, vs, cv, ca)
-            dx = self._lu.solve(-G)
-            size = np.max(np.abs(dx), initial=0.0)
-            if not sysm.linear and size > self.REFRESH * last and not self._fresh:
-                self._factorise(t, xs, vs, cv, ca)  # slow contraction: use current tangents
-                dx = self._lu.solve(-G)
-                size = np.max(np.abs(dx), initial=0.0)
-            self._fresh = False
-            xs[f] += dx
-            if sysm.linear or size <= o["newton_rtol"] * np.max(np.abs(xs[f] - x0[f]), initial=0.0) \
-                    + o["newton_atol"]:
-                return xs, cv * (xs - x0) + nu, ca * (xs - x0) + alpha, it
-            if not np.isfinite(size):
-                break
-            last = size
-        bad = np.abs(dx)
-        worst = f[int(np.argmax(np.where(np.isfinite(bad), bad, np.inf)))]
-        raise IntegratorError(
-            f"{self.name}: Newton did not converge at t = {t:.6g} s after {it} iterations "
-            f"(last correction {size:.3g} at {describe(sysm, worst)}); try a smaller dt or a "
-            f"larger newton_max_iter")
+        f, sysm = self.free, self.system
 
-    REFRESH = 0.1
-    _fresh = False
+        def residual(xs):
+            return (self.M @ (ca * (xs - x0) + alpha))[f] - sysm.force(t, xs, cv * (xs - x0) + nu)[f]
 
-    def _factorise(self, t, x, v, cv, ca):
-        K, C = self.system.tangents(t, x, v)
-        J = sps.csr_matrix(K + cv * C + ca * self.M)[self.free][:, self.free].tocsc()
-        self._lu, self._J = spla.splu(J), J
-        self._fresh = True
+        def jacobian(xs):
+            K, C = sysm.tangents(t, xs, cv * (xs - x0) + nu)
+            return sps.csr_matrix(K + cv * C + ca * self.M)[f][:, f].tocsc()
+        try:
+            xs, it = self.newton.solve(residual, jacobian, xs.copy(), f, x0, sysm.linear)
+        except NotConverged as e:
+            raise IntegratorError(
+                f"{self.name}: Newton did not converge at t = {t:.6g} s after {e.iterations} iterations "
+                f"(last correction {e.size:.3g} at {describe(sysm, f[e.worst])}); try a smaller dt or a "
+                f"larger newton_max_iter") from None
+        return xs, cv * (xs - x0) + nu, ca * (xs - x0) + alpha, it
+
+    REFRESH = Newton.REFRESH
 
     loop = None  # the compiled loop running this method, if any (integrators.driver)
     restored: dict | None = None  # solver state from a checkpoint, for a loop made later
@@ -242,18 +225,19 @@ class Integrator:
         """The matrix behind the kept factorisation (and the compiled loop's kept state), so a
         resumed run repeats the same arithmetic."""
         out = {} if self.loop is None else self.loop.solver_state()
-        if self._lu is None:
+        if self.newton.lu is None:
             return out
-        J = self._J
+        J = self.newton.J
         return {**out, "J_data": J.data, "J_indices": J.indices, "J_indptr": J.indptr,
-                "J_shape": np.array(J.shape), "J_fresh": np.array(self._fresh)}
+                "J_shape": np.array(J.shape), "J_fresh": np.array(self.newton.fresh)}
 
     def restore_solver_state(self, saved) -> None:
         self.restored = saved
         if "J_data" in saved:
             J = sps.csc_matrix((saved["J_data"], saved["J_indices"], saved["J_indptr"]),
                                shape=tuple(saved["J_shape"]))
-            self._lu, self._J, self._fresh = spla.splu(J), J, bool(saved["J_fresh"])
+            self.newton.factorise(J)
+            self.newton.fresh = bool(saved["J_fresh"])
 
     def next_time(self, s: State) -> float:
         return self.t0 + (s.k + 1) * self.dt

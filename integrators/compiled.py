@@ -26,6 +26,7 @@ import scipy.sparse as sps
 
 from integrators import banded
 from integrators.base import Integrator, IntegratorError, State, describe
+from integrators.newton import Newton
 from integrators.table import Table  # noqa: F401  (the methods' coefficients, re-exported)
 
 
@@ -153,12 +154,12 @@ class Compiled:
             for i, t in enumerate(times):
                 xp[i], vp[i], ap[i] = st.system.motion(t)
         x, v, a = s.x[p], s.v[p], s.a[p]
-        o = st.opts
+        nt = st.newton  # the one Newton's tolerances
         status, where, iters, dof = _advance(
             steps, x, v, a, self.table, st.dt, self.mass, *self.bands, *self.border, self.f0, self.load,
             self.friction, f.v_eps, self.varying, vg, vr, *self.curve, *self.drive, dpar, self.nb, xp, vp, ap,
             self.base, self.lu, self.lo, self.hi, self.smooth, self.kept, self.flags, self.sgn, self.z,
-            o["newton_rtol"], o["newton_atol"], int(o["newton_max_iter"]))
+            nt.rtol, nt.atol, nt.max_iter)
         out = [np.empty_like(y) for y in (x, v, a)]
         for o_, y in zip(out, (x, v, a), strict=True):
             o_[p] = y
@@ -170,7 +171,7 @@ class Compiled:
         return State(float(times[-1]), *out, iterations=int(iters), k=s.k + steps)
 
 
-REFRESH = Integrator.REFRESH
+REFRESH = Newton.REFRESH  # the one Newton's refresh rule
 SATURATED = 20.0  # |v/v_eps| beyond which tanh is ±1 to double precision and its slope 0
 
 

@@ -277,13 +277,13 @@ class CompiledElements:
             for i, t in enumerate(times):
                 xp[i], vp[i], ap[i] = st.system.motion(t)
         x, v, a = s.x[p], s.v[p], s.a[p]
-        o = st.opts
+        nt = st.newton  # the one Newton's tolerances
         status, where, iters, dof = self.loop(
             steps, x, v, a, self.table, st.dt, self.mass, self.external, self.load, self.friction,
             f.v_eps, self.varying, vg, vr, *self.curve, *self.drive, dpar, self.nb, xp, vp, ap,
             self.edofs, self.eloc, self.eps0, float(f.length), self.params, bool(f.constant_tangents),
             self.jb, self.lo, self.hi, self.kept, self.flags, self.z,
-            o["newton_rtol"], o["newton_atol"], int(o["newton_max_iter"]))
+            nt.rtol, nt.atol, nt.max_iter)
         out = [np.empty_like(y) for y in (x, v, a)]
         for o_, y in zip(out, (x, v, a), strict=True):
             o_[p] = y
