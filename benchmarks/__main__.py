@@ -107,8 +107,8 @@ def rate(n: int, case: str, method: str, compiled: bool, steps: int, dt: float =
     for _ in range(repeat):
         samples = []
         t0 = time.perf_counter()
-        integrators.integrate(st, s, steps, 100, lambda k, s: samples.append(s.x[: r.n].copy()), False,
-                              compiled=compiled)
+        integrators.integrate(st, s, steps, 100, lambda k, s, out=samples: out.append(s.x[: r.n].copy()),
+                              False, compiled=compiled)
         rates.append(n * steps / (time.perf_counter() - t0))
     return float(np.median(rates))
 
@@ -296,8 +296,9 @@ def dt1307_drive(mode: str) -> str:
     if mode == "coupling":
         return text.replace(head, 'mode = "coupling"\nnominal_force = 2.0e5\nslip = 0.03\nstart_factor = 1.6')
     lines = [ln for ln in text.splitlines() if not ln.startswith(("start_time", "profile"))]
-    return "\n".join(lines).replace(head, 'mode = "torque"\ntorque_curve = [[0, 9000.0], [1000, 9500.0], '
-                                          '[1480, 0.0]]\ngear_ratio = 20.0\npulley_radius = 0.6\nefficiency = 0.95')
+    motor = ('mode = "torque"\ntorque_curve = [[0, 9000.0], [1000, 9500.0], [1480, 0.0]]\n'
+             'gear_ratio = 20.0\npulley_radius = 0.6\nefficiency = 0.95')
+    return "\n".join(lines).replace(head, motor)
 
 
 def drive_runs(t_end: float, elements: int = 200) -> list[dict]:
@@ -324,7 +325,8 @@ def drive_runs(t_end: float, elements: int = 200) -> list[dict]:
                     times.append(time.perf_counter() - t0)
             walls[flag], paths[flag] = float(np.median(times)), ds.attrs["time_stepping"]
         out.append({"drive": mode, "elements": elements, "t_end": t_end, "compiled_s": walls[True],
-                    "python_s": walls[False], "ratio": walls[False] / walls[True], "time_stepping": paths[True]})
+                    "python_s": walls[False], "ratio": walls[False] / walls[True],
+                    "time_stepping": paths[True]})
     return out
 
 
@@ -333,8 +335,9 @@ def cold_compile() -> tuple[float, float]:
     loop cache (it compiles) and again with the cache that run left (numba loads it)."""
     import os
 
-    code = ("import time, numpy as np, integrators; from benchmarks.__main__ import ring; r = ring(100, 'sag'); "
-            "st = integrators.create('wilson', r, 1e-3); s = st.init(0.0, np.zeros(r.n_dof), np.zeros(r.n_dof)); "
+    code = ("import time, numpy as np, integrators; from benchmarks.__main__ import ring; "
+            "r = ring(100, 'sag'); st = integrators.create('wilson', r, 1e-3); "
+            "s = st.init(0.0, np.zeros(r.n_dof), np.zeros(r.n_dof)); "
             "t0 = time.perf_counter(); integrators.integrate(st, s, 2, 1, lambda k, s: None, False); "
             "print(time.perf_counter() - t0)")
     with tempfile.TemporaryDirectory() as tmp:
@@ -402,7 +405,8 @@ def main(argv=None):
         row["ratio_reference"] = row["wilson_linear"] / row["reference_linear"]
         rows.append(row)
         cells = " ".join(f"{row[f'{m}_{c}']:18.3g}" for m in METHODS for c in ("linear", "tanh"))
-        print(f"{n:6d} {cells} {row['sag_compiled']:9.3g} {row['sag_reference']:10.3g} {row['reference_linear']:9.3g} "
+        print(f"{n:6d} {cells} {row['sag_compiled']:9.3g} {row['sag_reference']:10.3g} "
+              f"{row['reference_linear']:9.3g} "
               f"{row['table1_dense']:9.3g} {row['bdf_fd']:8.3g} {row['ratio_dense']:7.0f} "
               f"{row['ratio_bdf_fd']:7.0f} {row['ratio_reference']:6.0f}")
     lin = min(r[f"{m}_linear"] for r in rows if r["n"] >= 1000 for m in METHODS)

@@ -62,9 +62,9 @@ def motor(drive: dict, n: int):
         f[0] = F
         return f, zero, sps.csr_matrix(([-dF], ([0], [0])), shape=(n, n))
     rpm, T = np.array(drive["torque_curve"], dtype=float).T
+    ratio = drive["gear_ratio"] / drive["pulley_radius"]
     control.compiled_form = {"kind": "table", "source": 0, "dofs": np.array([0]), "params": None,
-                             "static": np.r_[drive["gear_ratio"] / drive["pulley_radius"], drive["efficiency"],
-                                             rpm * 2 * np.pi / 60, T]}
+                             "static": np.r_[ratio, drive["efficiency"], rpm * 2 * np.pi / 60, T]}
     return control
 
 

@@ -215,8 +215,9 @@ def dt1307(mode: str, hard: bool = False) -> str:
         text = text.replace("start_time = 63.0", "start_time = 3.0") if hard else text
         return text.replace(head, 'mode = "coupling"\nnominal_force = 2.0e5\nslip = 0.03\nstart_factor = 1.6')
     lines = [ln for ln in text.splitlines() if not ln.startswith(("start_time", "profile"))]
-    return "\n".join(lines).replace(head, 'mode = "torque"\ntorque_curve = [[0, 9000.0], [1000, 9500.0], '
-                                          '[1480, 0.0]]\ngear_ratio = 20.0\npulley_radius = 0.6\nefficiency = 0.95')
+    motor = ('mode = "torque"\ntorque_curve = [[0, 9000.0], [1000, 9500.0], [1480, 0.0]]\n'
+             'gear_ratio = 20.0\npulley_radius = 0.6\nefficiency = 0.95')
+    return "\n".join(lines).replace(head, motor)
 
 
 DRIVES = ("pi", "torque", "coupling", "two-drive")
@@ -257,7 +258,7 @@ def test_drive_explicit_forms_equal_the_callables(mode):
     rng = np.random.default_rng(7)
     got, want = [], []
     for k, (t, x0, v0) in enumerate(zip(rng.uniform(0, 70, 300), rng.uniform(-5, 200, 300),
-                                        rng.uniform(-1, 7, 300))):
+                                        rng.uniform(-1, 7, 300), strict=True)):
         par = np.zeros(1) if form["params"] is None else form["params"](t)
         if form["kind"] == "pi" and k % 2:  # near the reference: inside the limits
             x0, v0 = par[0] + rng.normal(0, 0.01), par[1] + rng.normal(0, 0.01)

@@ -27,7 +27,8 @@ def test_kept_factors_reach_the_root_and_refresh_when_contraction_is_slow():
     assert y == pytest.approx([2.0, 2.0], rel=1e-13)
     assert 1 < len(count) < it  # refreshed, but not every iteration
     with pytest.raises(NotConverged):
-        Newton(1e-14, 0.0, 2).solve(residual, jacobian, np.array([5.0, 0.0]), np.arange(2), np.zeros(2), False)
+        Newton(1e-14, 0.0, 2).solve(residual, jacobian, np.array([5.0, 0.0]), np.arange(2), np.zeros(2),
+                                    False)
 
 
 @pytest.mark.parametrize("name", FIXED_STEP)

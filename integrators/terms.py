@@ -1,0 +1,152 @@
+"""The small compiled pieces the loops share: the smoothed friction and its speed curves, the
+drive forces of one source DOF, the kept factors with a rank-one column, the residual row and
+the Newmark-form update (inlined into ``compiled._advance`` and ``elements_loop``)."""
+
+from __future__ import annotations
+
+import math
+
+import numba
+import numpy as np
+
+from integrators import banded
+from integrators.newton import Newton
+
+# Kinds of a drive force (see ``_source_force``): how the forces depend on the source DOF.
+PI, TABLE, COUPLING = 1, 2, 3
+KINDS = {"pi": PI, "table": TABLE, "coupling": COUPLING}
+
+
+REFRESH = Newton.REFRESH  # the one Newton's refresh rule
+SATURATED = 20.0  # |v/v_eps| beyond which tanh is ±1 to double precision and its slope 0
+
+
+@numba.njit(inline="always")
+def _tanh(u):
+    """tanh to within 4e-16 relative, from expm1: about half the cost of the libm tanh numba calls."""
+    e = math.expm1(-2.0 * abs(u))
+    t = -e / (2.0 + e)
+    return t if u >= 0 else -t
+
+
+@numba.njit(inline="always")
+def _first_bad(y):
+    for i in range(y.shape[0]):
+        if not np.isfinite(y[i]):
+            return i
+    return 0
+
+
+@numba.njit(inline="always")
+def _stays_saturated(u, sign):
+    """Friction at v*/v_eps = u is the constant r·sign: saturated, on the side of ``sign``
+    (a sign of 0, never set, never passes)."""
+    return abs(u) >= SATURATED and u * sign > 0
+
+
+@numba.njit(inline="always")
+def _constant(w, sign, v_eps, beyond):
+    """The resistance at velocity w is constant: saturated on the side of ``sign`` and, with a
+    speed curve, at or beyond its last speed ``beyond`` (where the curve is held)."""
+    return _stays_saturated(w / v_eps, sign) and abs(w) >= beyond
+
+
+@numba.njit(cache=True)
+def _curve(speeds, curves, i, u):
+    """(c_i(u), dc_i/du) at u = |v| >= 0: linear between the speeds, held beyond the last
+    (``NodalFriction.curve``)."""
+    K = speeds.shape[0]
+    if u >= speeds[K - 1]:
+        return curves[i, K - 1], 0.0
+    k = 0
+    while k < K - 2 and speeds[k + 1] <= u:
+        k += 1
+    lo, hi = curves[i, k], curves[i, k + 1]
+    slope = (hi - lo) / (speeds[k + 1] - speeds[k])
+    return lo + slope * (u - speeds[k]), slope
+
+
+@numba.njit(cache=True)
+def _source_force(kind, j, xs, vs, st, par, m):
+    """(F, dF/dx_s, dF/dv_s) of the j-th of the m DOFs a drive force acts on, at the source
+    state (xs, vs).  Kinds, with their constants ``st`` and time-dependent ``par``:
+
+    PI: st = (kp, ki, share_1..m, limit_1..m), par = (x_ref, v_ref, on_1..m);
+        u = kp·(v_ref - vs) + ki·(x_ref - xs), F_j = on_j·limit_j·tanh(share_j·u/limit_j)
+        (share_j·u for an infinite limit).
+    TABLE: st = (ratio, eta, w_1..K, T_1..K): F = eta·T(vs·ratio)·ratio, T linear between the
+        points, the first held below 0, the last segment continued beyond.
+    COUPLING: st = (gain, k), par = (v_m, scale): F = scale·k·tanh(gain·(v_m - vs)/v_m).
+    """
+    if kind == PI:
+        kp, ki, share, limit = st[0], st[1], st[2 + j], st[2 + m + j]
+        on = par[2 + j]
+        a = share * (kp * (par[1] - vs) + ki * (par[0] - xs))
+        if math.isinf(limit):
+            F, dFa = a, 1.0
+        else:
+            th = math.tanh(a / limit)
+            F, dFa = limit * th, 1.0 - th * th
+        s = on * dFa * share
+        return on * F, -ki * s, -kp * s
+    if kind == TABLE:
+        ratio, eta = st[0], st[1]
+        K = (st.shape[0] - 2) // 2
+        wm = vs * ratio
+        if wm <= 0:
+            return eta * st[2 + K] * ratio, 0.0, 0.0
+        k = -1
+        while k + 1 < K and st[2 + k + 1] <= wm:
+            k += 1
+        k = min(k, K - 2)
+        q = k if k >= 0 else K - 1  # below the first point: from the last one, as numpy's T[-1]
+        s = k if k >= 0 else K - 2
+        slope = (st[2 + K + s + 1] - st[2 + K + s]) / (st[2 + s + 1] - st[2 + s])
+        return eta * (st[2 + K + q] + slope * (wm - st[2 + q])) * ratio, 0.0, eta * slope * ratio * ratio
+    # COUPLING
+    gain, k = st[0], st[1]
+    vm, scale = par[0], par[1]
+    th = math.tanh(gain * (vm - vs) / vm)
+    return scale * k * th, 0.0, -scale * k * (1.0 - th * th) * gain / vm
+
+
+@numba.njit(inline="always")
+def _refactor(lu, base, slope, lo, hi, col, z, rank1):
+    """Factors of base + diag(slope), and for a drive coupling its source into other rows the
+    kept rank-one column z = (those factors)⁻¹·col.  False for a zero pivot."""
+    if banded.factorise_shifted(lu, base, slope, lo, hi) >= 0:
+        return False
+    if rank1:
+        for i in range(z.shape[0]):
+            z[i] = col[i]
+        banded.solve(lu, lo, hi, z)
+    return True
+
+
+@numba.njit(inline="always")
+def _solve_kept(lu, lo, hi, b, z, src, rank1):
+    """Solve with the kept tangent B + col·e_srcᵀ (Sherman–Morrison with z = B⁻¹·col)."""
+    banded.solve(lu, lo, hi, b)
+    if rank1:
+        f = b[src] / (1.0 + z[src])
+        for i in range(b.shape[0]):
+            b[i] -= f * z[i]
+
+
+@numba.njit(inline="always")
+def _residual(i, mass, Kb, Cb, f0, g, bor, yp, wp, ad):
+    """Row i of M·a* + K·x* + C·v* + f0 - g, with ad = a* at i.  yp and wp hold x* and v* of
+    the free DOFs padded by lo zeros in front, so that the band needs no bounds; ``bor`` holds
+    the terms of the prescribed DOFs."""
+    G = mass[i] * ad + f0[i] - g[i] + bor[i]
+    for j in range(Kb.shape[1]):
+        G += Kb[i, j] * yp[i + j] + Cb[i, j] * wp[i + j]
+    return G
+
+
+@numba.njit(inline="always")
+def _update(i, d, x, v, a, dt, A_d, A_v, A_a, beta, gamma):
+    a1 = A_d * d + A_v * v[i] + A_a * a[i]
+    x[i] += dt * v[i] + dt * dt * ((0.5 - beta) * a[i] + beta * a1)
+    v[i] += dt * ((1 - gamma) * a[i] + gamma * a1)
+    a[i] = a1
