@@ -165,20 +165,22 @@ def test_chunks_and_a_restored_state_do_not_change_the_arithmetic(method):
     np.testing.assert_array_equal(resumed.x, one.x)
 
 
-def test_the_loop_of_a_generated_law_is_a_file_in_the_user_cache(tmp_path, monkeypatch):
-    """Generated kernels get a loop module in the user cache (so numba caches it), its text
-    the same every time; lambdified kernels (a user's law) are compiled in memory."""
+def test_the_loops_of_a_generated_and_a_user_law_are_files_in_the_user_cache(tmp_path, monkeypatch):
+    """Each law's loop is a module in the user cache (so numba caches it), its text the same
+    every time: the generated kernels imported, a user's lambdified kernels as source."""
     from derive.generated import voigt_sag
     from integrators import elements
 
-    names = ("forces", "stiffness", "damping")
-    text = elements.loop_module_source(voigt_sag.__name__, names, 2, 5)
-    assert text == elements.loop_module_source(voigt_sag.__name__, names, 2, 5)
     monkeypatch.setenv("BELTLAB_CACHE", str(tmp_path))
-    kernels = tuple(getattr(voigt_sag, k) for k in names)
     monkeypatch.setattr(elements, "_ELEMENTS", {})
-    loop = elements.element_loop(kernels, 2, 5)
-    files = list((tmp_path / "loops").glob("loop_*.py"))
-    assert len(files) == 1 and files[0].read_text() == text and loop.py_func.__module__ == files[0].stem
-    r = ring(law("user"))
-    assert elements._importable(r.element_form()["kernels"]) is None
+    generated = tuple(getattr(voigt_sag, k) for k in ("forces", "stiffness", "damping"))
+    user = ring(law("user")).element_form()["kernels"]
+    for kernels, size, n_params in ((generated, 2, 5), (user, 1, 3)):
+        text = elements.loop_module_source(kernels, size, n_params)
+        assert text == elements.loop_module_source(kernels, size, n_params)
+        loop = elements.element_loop(kernels, size, n_params)
+        path = tmp_path / "loops" / f"{loop.py_func.__module__}.py"
+        assert path.read_text() == text
+    sag = next((tmp_path / "loops").glob("*voigt_sag*.py"))
+    assert "from derive.generated.voigt_sag import" in sag.read_text()
+    assert len(list((tmp_path / "loops").glob("loop_lambdified_*.py"))) == 1
