@@ -83,6 +83,10 @@ def element_kernel(kernels, size: int, n_params: int):
     return elem
 
 
+# Approximate functions (x**1.5 as x·√x, 1/x for x**-1.0 in the printed kernels), reciprocals and
+# fused multiply-adds: a few ulps, 1.1-1.6× on voigt-sag.  No assumptions about NaN or infinity,
+# so a non-finite state is still caught.
+FASTMATH = ("afn", "arcp", "contract")  # written out in this order: the loop text stays the same
 HELPERS = ("np", "REFRESH", "SATURATED", "_curve", "_first_bad", "_refactor", "_solve_kept", "_source_force",
            "_strains", "_tanh", "_update")
 
@@ -172,10 +176,10 @@ def loop_module_source(kernels, size: int, n_params: int) -> str | None:
         "_elem = numba.njit(inline='always')(_elem)",
         "",
         inspect.getsource(elements_loop._assemble),
-        "_assemble = numba.njit(cache=True)(_assemble)",
+        f"_assemble = numba.njit(cache=True, fastmath=set({FASTMATH!r}))(_assemble)",
         "",
         inspect.getsource(elements_loop._advance_elements),
-        "_advance_elements = numba.njit(cache=True)(_advance_elements)",
+        f"_advance_elements = numba.njit(cache=True, fastmath=set({FASTMATH!r}))(_advance_elements)",
         ""])
 
 
@@ -241,9 +245,10 @@ def element_loop(kernels, size: int, n_params: int):
         if loop is None:
             scope = {**vars(elements_loop), "_elem": element_kernel(kernels, size, n_params)}
             code = elements_loop._assemble.__code__
-            scope["_assemble"] = numba.njit(types.FunctionType(code, scope, "_assemble"))
+            fast = set(FASTMATH)
+            scope["_assemble"] = numba.njit(types.FunctionType(code, scope, "_assemble"), fastmath=fast)
             code = elements_loop._advance_elements.__code__
-            loop = numba.njit(types.FunctionType(code, scope, "_advance_elements"))
+            loop = numba.njit(types.FunctionType(code, scope, "_advance_elements"), fastmath=fast)
         _ELEMENTS[key] = loop
     return _ELEMENTS[key]
 
