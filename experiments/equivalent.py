@@ -20,12 +20,8 @@ from __future__ import annotations
 import dataclasses
 
 import numpy as np
-import scipy.optimize as so
-import scipy.sparse.linalg as spla
-import sympy as sp
 
 from derive.laws import LAWS, Voigt, get_law
-from derive.material import modulus, s_
 from experiments.conveyor import build
 from experiments.errors import ConfigError
 from experiments.settings import frozen, replace
@@ -34,6 +30,8 @@ from experiments.settings import frozen, replace
 def first_frequency(cfg) -> float:
     """ω1 of the loop with the drive held, rad/s: the smallest eigenvalue of K·φ = ω²·M·φ by a
     sparse shift-invert solve about 0 (O(n) memory, so a 30 000-element ring costs little)."""
+    import scipy.sparse.linalg as spla
+
     ring = build(dataclasses.replace(cfg, belt={**cfg.belt, "law_object": Voigt(
         EA=cfg.belt["law_object"].values["EA"], eta=0.0)})).ring
     K = ring.tangents(0.0, np.zeros(ring.n_dof), np.zeros(ring.n_dof))[0].tocsc()[1:, 1:]
@@ -44,6 +42,10 @@ def first_frequency(cfg) -> float:
 
 
 def complex_modulus(law, values: dict, omega: float) -> complex:
+    import sympy as sp  # here: sympy costs every run's start-up ~0.2 s, and only --law needs it
+
+    from derive.material import modulus, s_
+
     E = modulus(law)
     syms = {str(x): x for x in E.free_symbols}
     return complex(E.subs({syms[k]: v for k, v in values.items() if k in syms}).subs(s_, sp.I * omega))
@@ -83,6 +85,8 @@ def parameters(name: str, EA: float, eta: float, omega: float, line_load: float 
             vals = {"EA1": k1, "eta1": e1, "EA2": k1, "eta2": k1 / w}
             return [np.log(abs(complex_modulus(LAWS["burgers"], vals, w) / target)),
                     np.angle(complex_modulus(LAWS["burgers"], vals, w) / target)]
+
+        import scipy.optimize as so
 
         k1, e1 = np.exp(so.fsolve(residual, np.log([3 * EA, EA / (w * loss) * 3 * EA])))
         return {"EA1": k1, "eta1": e1, "EA2": k1, "eta2": k1 / w}

@@ -8,7 +8,7 @@ import scipy.linalg as sla
 
 from experiments import api, config, equivalent, load, simulate
 from experiments.errors import ConfigError
-from rheology import Voigt, register_law
+from rheology import LAWS, Voigt, register_law
 
 SHORT = {"t_end": 20.0, "elements": 50}
 
@@ -58,8 +58,11 @@ def test_a_law_registered_after_import_is_known():
         name = "late-voigt"
         title = "a Voigt registered late"
 
-    cfg = load(overrides={**SHORT, "belt.law": "late-voigt"})
-    assert cfg.belt["law_object"].name == "late-voigt"
+    try:
+        cfg = load(overrides={**SHORT, "belt.law": "late-voigt"})
+        assert cfg.belt["law_object"].name == "late-voigt"
+    finally:
+        LAWS.pop("late-voigt")
 
 
 def test_first_frequency_sparse_equals_the_dense_eigenproblem():
@@ -77,9 +80,12 @@ def test_a_user_law_without_a_rule_gets_one_line():
         name = "spring-only"
         title = "a law with no equivalence rule"
 
-    with pytest.raises(ConfigError) as e:
-        load(overrides={**SHORT, "law": "spring-only"})
-    assert "no equivalence rule" in str(e.value) and "\n" not in str(e.value)
+    try:
+        with pytest.raises(ConfigError) as e:
+            load(overrides={**SHORT, "law": "spring-only"})
+        assert "no equivalence rule" in str(e.value) and "\n" not in str(e.value)
+    finally:
+        LAWS.pop("spring-only")
 
 
 def test_simulate_to_a_file_streamed_or_not_gives_the_same_dataset(tmp_path):
