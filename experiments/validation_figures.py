@@ -13,12 +13,15 @@ from experiments import measures
 from experiments.figures import STYLE, save_both
 
 DASHES = ["-", "--", "-.", ":", (0, (5, 1, 1, 1, 1, 1))]
+SHORT = {"peak drive-entry strain": "ε₁,max", "peak take-up travel": "y_max", "post-start period": "period",
+         "running tension at the drive entry (mean after the start)": "running tension",
+         "time of the peak strain": "t of ε₁,max", "time of the largest take-up travel": "t of y_max"}
 
 
 def against_published(df: pd.DataFrame):
     """beltlab / published for every row, with each row's band."""
     with plt.rc_context(STYLE):
-        fig, ax = plt.subplots(figsize=(3.5, 0.22 * len(df) + 0.9), layout="constrained")
+        fig, ax = plt.subplots(figsize=(5.0, 0.16 * len(df) + 1.0), layout="constrained")
         y = np.arange(len(df))[::-1]
         ratio = df.beltlab.to_numpy(float) / df.published.to_numpy(float)
         for yi, band in zip(y, df.band.to_numpy(float), strict=True):
@@ -28,8 +31,11 @@ def against_published(df: pd.DataFrame):
         ax.plot(ratio[judged], y[judged], "ko", ms=3, label="judged (grey: band)")
         ax.plot(ratio[~judged], y[~judged], "o", mfc="white", mec="k", ms=3, label="shown, not judged")
         ax.axvline(1.0, color="k", lw=0.5)
-        ax.set_yticks(y, [f"{c.split()[0]}: {v}, {q}" for c, v, q in zip(df.case, df.variant, df.quantity,
-                                                                         strict=True)], fontsize=5.5)
+        labels = [f"{c.split()[0]}, {v}: {SHORT.get(q, q)}"
+                  for c, v, q in zip(df.case, df.variant, df.quantity, strict=True)]
+        ax.set_yticks(y, labels, fontsize=6)
+        finite = ratio[np.isfinite(ratio)]
+        ax.set_xlim(min(0.5, finite.min() - 0.05), max(1.5, finite.max() + 0.05))
         ax.set_xlabel("beltlab / published")
         fig.legend(loc="outside upper center", ncol=2, frameon=False)
     return fig
