@@ -21,7 +21,8 @@ import numpy as np
 import scipy.sparse as sps
 
 from integrators import banded, elements_loop
-from integrators.base import Integrator, IntegratorError, State, describe
+from integrators.base import Integrator, State
+from integrators.terms import chunk_inputs, chunk_state
 
 
 @dataclass(frozen=True)
@@ -309,21 +310,7 @@ class CompiledElements:
 
     def advance(self, s: State, steps: int) -> State:
         st, f, p = self.stepper, self.form, self.perm
-        nv, nf = len(self.varying), len(st.fixed)
-        times = st.t0 + (s.k + 1 + np.arange(steps)) * st.dt
-        stage = times - st.dt + self.table[0] * st.dt
-        vg, vr = np.zeros((steps, nv)), np.zeros((steps, nv))
-        if f.varying is not None:
-            for i, t in enumerate(stage):
-                vg[i], vr[i] = f.varying(t)
-        params = None if f.drive is None else f.drive.get("params")
-        dpar = np.zeros((steps, 1))
-        if params is not None:
-            dpar = np.array([params(t) for t in stage], dtype=float).reshape(steps, -1)
-        xp, vp, ap = (np.zeros((steps, nf)) for _ in range(3))
-        if nf:
-            for i, t in enumerate(times):
-                xp[i], vp[i], ap[i] = st.system.motion(t)
+        times, vg, vr, dpar, xp, vp, ap = chunk_inputs(self, s, steps)
         x, v, a = s.x[p], s.v[p], s.a[p]
         nt = st.newton  # the one Newton's tolerances
         status, where, iters, dof = self.loop(
@@ -332,15 +319,7 @@ class CompiledElements:
             self.edofs, self.eloc, self.eps0, float(f.length), self.params, bool(f.constant_tangents),
             self.jb, self.lo, self.hi, self.kept, self.flags, self.z,
             nt.rtol, nt.atol, nt.max_iter)
-        out = [np.empty_like(y) for y in (x, v, a)]
-        for o_, y in zip(out, (x, v, a), strict=True):
-            o_[p] = y
-        if status:
-            k = s.k + 1 + where
-            what = {1: "Newton did not converge", 2: "non-finite state", 3: "singular effective matrix"}
-            raise IntegratorError(f"{st.name} (compiled): {what[status]} at step {k} "
-                                  f"(t = {st.t0 + k * st.dt:.6g} s), {describe(st.system, int(p[dof]))}")
-        return State(float(times[-1]), *out, iterations=int(iters), k=s.k + steps)
+        return chunk_state(self, s, steps, times, (x, v, a), status, where, iters, dof)
 
 
 __all__ = ["CompiledElements", "ElementForm", "element_kernel", "element_loop"]

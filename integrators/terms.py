@@ -10,6 +10,7 @@ import numba
 import numpy as np
 
 from integrators import banded
+from integrators.base import IntegratorError, State, describe
 from integrators.newton import Newton
 
 # Kinds of a drive force (see ``_source_force``): how the forces depend on the source DOF.
@@ -150,3 +151,41 @@ def _update(i, d, x, v, a, dt, A_d, A_v, A_a, beta, gamma):
     x[i] += dt * v[i] + dt * dt * ((0.5 - beta) * a[i] + beta * a1)
     v[i] += dt * ((1 - gamma) * a[i] + gamma * a1)
     a[i] = a1
+
+
+def chunk_inputs(loop, s: State, steps: int):
+    """The time-dependent inputs of a compiled loop's ``steps`` steps on from ``s``, evaluated in
+    Python: (times, varying loads, varying resistances, drive parameters at the stages, and the
+    prescribed DOFs' x, v, a at the step ends)."""
+    st, f = loop.stepper, loop.form
+    nv, nf = len(loop.varying), len(st.fixed)
+    times = st.t0 + (s.k + 1 + np.arange(steps)) * st.dt
+    stage = times - st.dt + loop.table[0] * st.dt
+    vg, vr = np.zeros((steps, nv)), np.zeros((steps, nv))
+    if f.varying is not None:
+        for i, t in enumerate(stage):
+            vg[i], vr[i] = f.varying(t)
+    params = None if f.drive is None else f.drive.get("params")
+    dpar = np.zeros((steps, 1))
+    if params is not None:
+        dpar = np.array([params(t) for t in stage], dtype=float).reshape(steps, -1)
+    xp, vp, ap = (np.zeros((steps, nf)) for _ in range(3))
+    if nf:
+        for i, t in enumerate(times):
+            xp[i], vp[i], ap[i] = st.system.motion(t)
+    return times, vg, vr, dpar, xp, vp, ap
+
+
+def chunk_state(loop, s: State, steps: int, times, xva, status, where, iters, dof) -> State:
+    """The state after a compiled chunk, back in the system's DOF order, or the loop's failure
+    as an IntegratorError naming the step, the time and the DOF."""
+    st, p = loop.stepper, loop.perm
+    out = [np.empty_like(y) for y in xva]
+    for o_, y in zip(out, xva, strict=True):
+        o_[p] = y
+    if status:
+        k = s.k + 1 + where
+        what = {1: "Newton did not converge", 2: "non-finite state", 3: "singular effective matrix"}
+        raise IntegratorError(f"{st.name} (compiled): {what[status]} at step {k} "
+                              f"(t = {st.t0 + k * st.dt:.6g} s), {describe(st.system, int(p[dof]))}")
+    return State(float(times[-1]), *out, iterations=int(iters), k=s.k + steps)
