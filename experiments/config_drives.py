@@ -41,6 +41,11 @@ def drives(raw: dict, source: str, L: float, n: int) -> tuple[dict, tuple]:
         if tracked:
             _require(source, "drive", drive, ["start_time"], f"required for mode = {mode!r}")
         ramp = "start_time"
+    if drive["power_off"] is not None and (mode not in ("controlled", "torque", "coupling")
+                                           or action == "stop"):
+        raise ConfigError(source, "drive.power_off", drive["power_off"],
+                          "for a start with free drive pulleys (mode = 'controlled', 'torque' or "
+                          "'coupling'); mode = 'coast' is the power failure from steady running")
     if mode == "torque":
         if (drive["force"] is None) == (drive["torque_curve"] is None):
             raise ConfigError(source, "drive.force/torque_curve", MISSING if drive["force"] is None else

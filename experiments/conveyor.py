@@ -128,8 +128,10 @@ def pulley_forces(cfg: Config, l: float, n: int):
     drive's ``brake_force`` and every ``[[brake]]``; a resistance, so a brake holds at rest).
     The head drive's node 0 comes first."""
     drive = cfg.drive
+    off = drive["power_off"] or 0.0  # brake delays count from the power failure
     brakes = [(0, drive["brake_force"], drive["brake_delay"])] if drive["brake_force"] else []
-    brakes += [(round(b["position"] / l) % n, b["force"], b["delay"]) for b in cfg.brakes]
+    brakes += [(round(b["position"] / l) % n, b["force"], off + b["delay"]) for b in cfg.brakes]
+    cut = drive["power_off"] if drive["power_off"] is not None else np.inf
     nodes = np.unique([0] + [b[0] for b in brakes])
     where = {int(k): i for i, k in enumerate(nodes)}
     torque = drive["mode"] == "torque" and drive["force"] is not None
@@ -137,7 +139,7 @@ def pulley_forces(cfg: Config, l: float, n: int):
 
     def varying(t):
         load, resistance = np.zeros(len(nodes)), np.zeros(len(nodes))
-        if torque:
+        if torque and t < cut:
             load[0] = np.interp(t, ft, fF)
         for node, force, delay in brakes:
             if t >= delay:

@@ -198,6 +198,15 @@ def holdback(nodes: np.ndarray, n: int):
     return control
 
 
+def switched_off(control, t0: float, n: int):
+    """A controller whose drives lose power at ``t0``: no force (nor tangent) from then on."""
+    zero = sps.csr_matrix((n, n))
+
+    def off(t, x, v):
+        return control(t, x, v) if t < t0 else (np.zeros(n), zero, zero)
+    return off
+
+
 def _sum(a, b):
     """Two controllers acting together."""
     def control(t, x, v):
@@ -210,6 +219,8 @@ def make(cfg: Config, nodes: np.ndarray, n: int, resistance: float):
     """The controller a config's drives need, or None: the drive's own (below) and the holdbacks."""
     held = [u["node"] for u in cfg.drives if u["holdback"]]
     own = _own(cfg, nodes, n, resistance)
+    if own is not None and cfg.drive["power_off"] is not None:
+        own = switched_off(own, cfg.drive["power_off"], n)
     if not held or cfg.drive["mode"] == "velocity":  # a prescribed pulley needs no holdback
         return own
     return holdback(np.array(held), n) if own is None else _sum(own, holdback(np.array(held), n))

@@ -214,7 +214,7 @@ SCHEMA: dict[str, dict[str, tuple[Any, Any]]] = {  # section -> key -> (check, d
               "start_factor": (number(1), OPTIONAL),
               "action": (choice("start", "stop"), "start"), "speed": (number(0), MISSING),
               "force": (time_series("F", from_rest=False), OPTIONAL), "brake_force": (number(0), OPTIONAL),
-              "brake_delay": (number(0, strict=False), 0.0),
+              "brake_delay": (number(0, strict=False), 0.0), "power_off": (number(0), OPTIONAL),
               "start_time": (number(0), OPTIONAL), "stop_time": (number(0), OPTIONAL),
               "profile": (choice(*PROFILES), "linear"),
               "points": (time_series("v", from_rest=True), OPTIONAL), "jerk": (number(0), OPTIONAL),

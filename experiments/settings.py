@@ -181,9 +181,10 @@ def _brakes(tables_, drive: dict, source: str, L: float) -> tuple:
         return ()
     if (why := tables(tables_)) is not None:
         raise ConfigError(source, "[[brake]]", tables_, why)
-    if drive["mode"] != "coast":
+    if drive["mode"] != "coast" and drive["power_off"] is None:
         raise ConfigError(source, "[[brake]]", f"{len(tables_)} brakes",
-                          f"brakes are for a stop: mode = 'coast', not {drive['mode']!r}")
+                          f"brakes are for a stop: mode = 'coast', or a drive.power_off time, not a "
+                          f"running {drive['mode']!r} drive")
     out = []
     for k, t in enumerate(tables_):
         b = _table(t, BRAKE, f"brake[{k}]", source)

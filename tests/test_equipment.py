@@ -145,6 +145,8 @@ BAD_EQUIPMENT = [
      "takeup.friction"),
     ("unknown take-up kind", (TK, TK.replace("gravity", "spring")), "takeup.kind"),
     ("brake outside a stop", ("[simulation]", "[[brake]]\nforce = 100.0\n\n[simulation]"), "[[brake]]"),
+    ("power off on a prescribed pulley", ('profile = "harrison"', 'profile = "harrison"\npower_off = 5.0'),
+     "drive.power_off"),
     ("holdback not boolean", ('profile = "harrison"', 'profile = "harrison"\nholdback = 1'),
      "drive.holdback"),
 ]
@@ -182,3 +184,25 @@ def test_end_stops_hold_the_carriage_at_its_travel_limit():
     d = W / k + np.sqrt((W / k) ** 2 + M * v**2 / k)
     assert limit < float(y.max()) <= limit + d
     assert float(held.takeup_overtravel.max()) == 1  # the flag still says it touched the stop
+
+
+def test_a_power_failure_during_a_start_coasts_to_rest_as_a_rigid_body():
+    # a PI-controlled start that loses power at 8 s, with a brake at the tail 1 s later
+    text = small_config(eta=2.0e7, t_end=30.0, carry_res=f"resistance = {RC}",
+                        return_res=f"resistance = {RR}")
+    text = text.replace('profile = "harrison"', 'profile = "harrison"\nmode = "controlled"\nkp = 2.0e5\n'
+                        'ki = 5.0e4\npower_off = 8.0')
+    text += "\n[[brake]]\nposition = 500.0\nforce = 4000.0\ndelay = 1.0\n"
+    cfg = config.loads(text)
+    ds = run.simulate(cfg, progress=False)
+    M = run.build(cfg).ring.mass.diagonal()[: cfg.conveyor["elements"]].sum()
+    mean_x, mean_v = ds.displacement.mean("node"), ds.velocity.mean("node")
+    v0, x0 = float(mean_v.interp(time=8.0)), float(mean_x.interp(time=8.0))
+    # by hand from 8 s: R alone for 1 s, then R + B, to rest
+    R, B = RC + RR, 4000.0
+    v1 = v0 - R / M * 1.0
+    x1 = v0 * 1.0 - R / M / 2
+    rest = x0 + x1 + v1**2 * M / (2 * (R + B))
+    assert float(ds.drive_force.sel(time=slice(8.05, None)).max()) == 0.0  # off after the failure
+    assert float(mean_x.isel(time=-1)) == pytest.approx(rest, rel=0.01)
+    assert abs(float(mean_v.isel(time=-1))) < 1e-3
