@@ -65,6 +65,9 @@ def drives(raw: dict, source: str, L: float, n: int) -> tuple[dict, tuple]:
                  "nominal force, stall force / nominal force)")
     else:
         _forbid(source, "drive", drive, coupling_keys, "only for mode = 'coupling'")
+    if drive["anti_windup"] and (mode != "controlled" or any(t.get("max_force") is None for t in tables_)):
+        raise ConfigError(source, "drive.anti_windup", True, "for mode = 'controlled' with a max_force on "
+                          "every drive: the integral is clamped to what the drives can give")
     if mode == "controlled":
         _require(source, "drive", drive, ["kp", "ki"], "required for mode = 'controlled' (N s/m, N/m)")
     else:

@@ -10,8 +10,9 @@
   pulley, u = kp·(v_ref - v_0) + ki·(x_ref - x_0), so its integral state is the
   position error and needs no extra DOF.  Drive i applies share_i·u from its
   ``delay`` on, smoothly saturated as max_force_i·tanh(share_i·u/max_force_i).
-  Anti-windup is not modelled: while a drive saturates the position error keeps
-  growing, and the belt overshoots the reference speed afterwards to make it up.
+  Without ``anti_windup`` the position error keeps growing while a drive saturates, and the
+  belt overshoots the reference speed afterwards to make it up; with it, the integral term
+  ki·(x_ref - x_0) is clamped to the drives' total max_force (integrator clamping).
 
 Each controller also carries its explicit form as ``compiled_form`` (the ``drive`` of
 ``integrators.compiled.LinearForm``: kind, source DOF, DOFs, constants, time-dependent numbers),
@@ -157,17 +158,24 @@ def speed_controller(cfg: Config, nodes: np.ndarray, n: int, resistance: float):
                       f"resistance {resistance:g} N: the belt cannot reach the design speed", stacklevel=3)
     ref = reference(cfg, running_demand(cfg, resistance) if d["action"] == "stop" else 0.0)
     columns = np.zeros(len(nodes), dtype=int)  # every force depends on the first drive's state
+    # anti-windup by clamping: the integral term never asks for more than all drives can give
+    clamp = limits.sum() if d["anti_windup"] else np.inf
 
     def control(t, x, v):
         x_ref, v_ref = ref(t)
-        u = kp * (float(v_ref) - v[0]) + ki * (float(x_ref) - x[0])
+        integral = ki * (float(x_ref) - x[0])
+        held = abs(integral) >= clamp
+        u = kp * (float(v_ref) - v[0]) + float(np.clip(integral, -clamp, clamp))
         on = (t >= delays).astype(float)
         F, dF = _saturate(shares * u, limits)
         f = np.zeros(n)
         f[nodes] = on * F
         slope = on * dF * shares  # dF_i/du
-        return (f, sps.csr_matrix((slope * ki, (nodes, columns)), shape=(n, n)),
+        return (f, sps.csr_matrix((slope * (0.0 if held else ki), (nodes, columns)), shape=(n, n)),
                 sps.csr_matrix((slope * kp, (nodes, columns)), shape=(n, n)))
+
+    if d["anti_windup"]:  # no compiled form of the clamp yet: the reference steps run it
+        return control
 
     def params(t):
         x_ref, v_ref = ref(t)

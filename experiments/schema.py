@@ -219,6 +219,7 @@ SCHEMA: dict[str, dict[str, tuple[Any, Any]]] = {  # section -> key -> (check, d
               "profile": (choice(*PROFILES), "linear"),
               "points": (time_series("v", from_rest=True), OPTIONAL), "jerk": (number(0), OPTIONAL),
               "kp": (number(0), OPTIONAL), "ki": (number(0), OPTIONAL),
+              "anti_windup": (boolean, False),
               "torque_curve": (torque_curve, OPTIONAL), "gear_ratio": (number(0), OPTIONAL),
               "pulley_radius": (number(0), OPTIONAL), "efficiency": (fraction, OPTIONAL),
               **DRIVE_UNIT},

@@ -26,7 +26,7 @@ def controlled(extra="", more_drives="", **changes):
 SHORT = dict(length=100.0, elements=10, takeup='kind = "fixed"\ntension = 20000.0', eta=1.0e6)
 
 
-def rigid_response(cfg, t, max_force=np.inf):
+def rigid_response(cfg, t, max_force=np.inf, clamp=np.inf):
     """The loop as one rigid mass under the same PI law: M v' = F(u) - ΣR tanh(v/v_eps)."""
     conv = build(cfg)
     M, R, eps = conv.ring.node_mass.sum(), conv.node_resistance.sum(), cfg.simulation["v_eps"]
@@ -35,7 +35,7 @@ def rigid_response(cfg, t, max_force=np.inf):
 
     def rhs(time, y):
         xr, vr, _ = ref(time)
-        u = kp * (vr - y[1]) + ki * (xr - y[0])
+        u = kp * (vr - y[1]) + np.clip(ki * (xr - y[0]), -clamp, clamp)
         F = u if np.isinf(max_force) else max_force * np.tanh(u / max_force)
         return [y[1], (F - R * np.tanh(y[1] / eps)) / M]
     return solve_ivp(rhs, (0, t[-1]), [0.0, 0.0], t_eval=t, rtol=1e-9, atol=1e-12, method="LSODA").y[1]
@@ -57,6 +57,18 @@ def test_controlled_start_follows_the_rigid_pi_response(max_force):
         assert float(ds.drive_force.max()) <= max_force
         assert reached > cfg.drive["start_time"] + 3  # force-limited: a longer start
         assert mean_v.max() > 1.05 * V  # no anti-windup: it makes up the position error after
+
+
+def test_anti_windup_clamps_the_integral_and_cuts_the_overshoot():
+    """With the integral term clamped to the drive's limit the force-limited start follows the
+    rigid-body PI response with the same clamp, and overshoots less than without it."""
+    base = "kp = 5.0e4\nki = 2.0e4\nmax_force = 9000.0"
+    free, clamped = (controlled(base + extra, t_end=60.0, **SHORT) for extra in ("", "\nanti_windup = true"))
+    a, b = (run.simulate(c, progress=False) for c in (free, clamped))
+    mean_a, mean_b = a.velocity.mean("node").values, b.velocity.mean("node").values
+    expected = rigid_response(clamped, b.time.values, 9000.0, clamp=9000.0)
+    assert np.max(np.abs(mean_b - expected)) < 0.02 * V
+    assert mean_b.max() - V < 0.5 * (mean_a.max() - V)
 
 
 def test_two_drives_split_the_effective_tension_by_share():
