@@ -196,6 +196,8 @@ def main(argv: list[str] | None = None) -> int:
         print(f"beltlab: error: {e}", file=sys.stderr)
         return 2
     except KeyboardInterrupt:
+        if previous is not None:  # a second signal must not cut the clean-up short
+            signal.signal(signal.SIGTERM, signal.SIG_IGN)
         print("beltlab: interrupted", file=sys.stderr)
         return 130
     finally:
@@ -203,5 +205,18 @@ def main(argv: list[str] | None = None) -> int:
             signal.signal(signal.SIGTERM, previous)
 
 
+def entry() -> None:
+    """The `beltlab` command: main's exit code.  After an interrupt (temporary files already
+    removed) the process ends at once, so that nothing left pending in the interpreter's
+    shutdown can turn exit code 130 into death by a signal."""
+    import os
+
+    code = main()
+    if code == 130:
+        sys.stderr.flush()
+        os._exit(130)
+    sys.exit(code)
+
+
 if __name__ == "__main__":
-    sys.exit(main())
+    entry()

@@ -140,6 +140,11 @@ def test_a_terminated_run_removes_its_temporary_file(tmp_path):
     while time.time() < deadline and not list(tmp_path.glob(".o.nc.*.tmp")) and p.poll() is None:
         time.sleep(0.05)
     assert list(tmp_path.glob(".o.nc.*.tmp")), "the streamed run never started"
+    # wait until samples are being written (numba has compiled the loop, even from a cold cache)
+    tmp = next(tmp_path.glob(".o.nc.*.tmp"))
+    first = tmp.stat().st_size
+    while time.time() < deadline + 60 and tmp.exists() and tmp.stat().st_size <= first and p.poll() is None:
+        time.sleep(0.1)
     time.sleep(0.5)
     p.send_signal(signal.SIGTERM)
     _, err = p.communicate(timeout=60)
