@@ -36,6 +36,7 @@ from integrators.terms import (  # noqa: F401  (re-exported: KINDS, _source_forc
     TABLE,
     _constant,
     _curve,
+    _drive_forces,
     _first_bad,
     _refactor,
     _residual,
@@ -278,15 +279,8 @@ def _advance(steps, x, v, a, tab, dt, mass, Kb, Cb, kp, ki, kx, cp, ci, cx, f0, 
                         G += R * th
                     b[i] = -G
                 if dkind != 0:  # the drive's forces and their tangent (the source's column)
-                    xs, vs = yp[lo + dsrc], wp[lo + dsrc]
-                    for j in range(drows.shape[0]):
-                        F, Fx, Fv = _source_force(dkind, j, xs, vs, dstat, dpar[k], drows.shape[0])
-                        i = drows[j]
-                        b[i] += F
-                        if i == dsrc:
-                            slope[i] -= Fx + cv * Fv
-                        else:
-                            col[i] = -(Fx + cv * Fv)
+                    _drive_forces(dkind, dsrc, drows, dstat, dpar[k], yp[lo + dsrc], wp[lo + dsrc], cv, b,
+                                  slope, col)
                     curved = True
                 if curved:
                     # Modified Newton, as the reference: the factors are kept across iterations

@@ -14,6 +14,7 @@ from integrators.terms import (  # noqa: F401  (the names a generated loop modul
     REFRESH,
     SATURATED,
     _curve,
+    _drive_forces,
     _first_bad,
     _refactor,
     _solve_kept,
@@ -137,15 +138,7 @@ def _advance_elements(steps, x, v, a, tab, dt, mass, external, load, fric, v_eps
                     slope[i] += cv * dc * abs(th)
                     b[i] -= R * th
             if dkind != 0:
-                xs, vs = y[dsrc], w[dsrc]
-                for j in range(drows.shape[0]):
-                    F, Fx, Fv = _source_force(dkind, j, xs, vs, dstat, dpar[k], drows.shape[0])
-                    i = drows[j]
-                    b[i] += F
-                    if i == dsrc:
-                        slope[i] -= Fx + cv * Fv
-                    else:
-                        col[i] = -(Fx + cv * Fv)
+                _drive_forces(dkind, dsrc, drows, dstat, dpar[k], y[dsrc], w[dsrc], cv, b, slope, col)
             if not kept:
                 if not (constant and assembled):
                     _assemble(jb, mass, ca, cv, nb, lo, edofs, eloc, eps0, y, w, l, params)

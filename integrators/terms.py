@@ -112,6 +112,20 @@ def _source_force(kind, j, xs, vs, st, par, m):
 
 
 @numba.njit(inline="always")
+def _drive_forces(dkind, dsrc, drows, dstat, par, xs, vs, cv, b, slope, col):
+    """Add the drives' forces of one source DOF to the residual ``b`` and their tangent to the
+    diagonal ``slope`` (at the source) or the kept column ``col`` (elsewhere)."""
+    for j in range(drows.shape[0]):
+        F, Fx, Fv = _source_force(dkind, j, xs, vs, dstat, par, drows.shape[0])
+        i = drows[j]
+        b[i] += F
+        if i == dsrc:
+            slope[i] -= Fx + cv * Fv
+        else:
+            col[i] = -(Fx + cv * Fv)
+
+
+@numba.njit(inline="always")
 def _refactor(lu, base, slope, lo, hi, col, z, rank1):
     """Factors of base + diag(slope), and for a drive coupling its source into other rows the
     kept rank-one column z = (those factors)⁻¹·col.  False for a zero pivot."""
