@@ -10,10 +10,10 @@ from pathlib import Path
 
 from experiments.equivalent import convert
 from experiments.errors import ConfigError
-from experiments.schema import PROFILES, SCHEMA, UNITS, parse_toml, read
-from experiments.settings import FLAGS, Config, Strand, replace, set_key, validate
+from experiments.schema import PROFILES, UNITS, known_law, parse_toml, read
+from experiments.settings import FLAGS, Config, Scenario, Strand, replace, set_key, validate
 
-__all__ = ["Config", "Strand", "PROFILES", "SCHEMA", "UNITS", "load", "loads", "replace", "validate"]
+__all__ = ["Config", "Scenario", "Strand", "PROFILES", "UNITS", "load", "loads", "replace", "validate"]
 DEFAULT_NAME = "dt1307"
 
 def loads(text_: str, source: str = "<string>", overrides: dict | None = None) -> Config:
@@ -21,7 +21,7 @@ def loads(text_: str, source: str = "<string>", overrides: dict | None = None) -
     raw = parse_toml(text_, source)
     overrides = {k: v for k, v in (overrides or {}).items() if v is not None}
     law = overrides.pop("law", None)
-    if law is not None and (why := SCHEMA["belt"]["law"][0](law)) is not None:
+    if law is not None and (why := known_law(law)) is not None:
         raise ConfigError("command line", "--law", law, why)
     file_integrator = raw.get("simulation", {}).get("integrator", "wilson") \
         if isinstance(raw.get("simulation", {}), dict) else None

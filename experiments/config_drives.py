@@ -1,111 +1,59 @@
-"""The [drive] table, or the [[drive]] tables of several drives: modes, profiles and units."""
+"""The [drive] table, or the [[drive]] tables of several drives: the kind and the units."""
 
 from __future__ import annotations
 
 import warnings
 
+from experiments.drive_kinds import DRIVE, Drive, DriveUnit
 from experiments.errors import MISSING, ConfigError
-from experiments.schema import DRIVE_UNIT, _forbid, _require, _section, _table, tables
+from experiments.schema import tables
+from experiments.sections import frozen, parse
 
 
-def drives(raw: dict, source: str, L: float, n: int) -> tuple[dict, tuple]:
-    """The drive's mode keys (the single [drive] table or the first [[drive]]) and every drive unit."""
+def drives(raw: dict, source: str, L: float, n: int) -> tuple[Drive, tuple]:
+    """The drive (its kind, from the single [drive] table or the first [[drive]]) and every drive
+    unit: each table's unit keys are ``DriveUnit``'s, the first table's others its kind's."""
     tables_ = raw.get("drive", {})
     if isinstance(tables_, list):
         if (why := tables(tables_)) is not None:
             raise ConfigError(source, "[[drive]]", tables_, why)
     else:
         tables_ = [tables_]
-    drive = _section({"drive": tables_[0]}, "drive", source)
-    names = ["drive"] + [f"drive[{i}]" for i in range(1, len(tables_))]
-    units_ = [drive] + [_table(t, {**DRIVE_UNIT, "position": (DRIVE_UNIT["position"][0], MISSING)}, name,
-                               source) for t, name in zip(tables_[1:], names[1:], strict=True)]
-    mode, action = drive["mode"], drive["action"]
-    if len(units_) > 1 and mode not in ("controlled", "coast"):
-        raise ConfigError(source, "[[drive]]", f"{len(units_)} drives", f"several drives need mode = "
+    if not isinstance(tables_[0], dict):
+        raise ConfigError(source, "[drive]", tables_[0], "must be a table")
+    first = {k: v for k, v in tables_[0].items() if k not in DriveUnit.model_fields}
+    mode = first.get("mode", "velocity")
+    if len(tables_) > 1 and mode not in ("controlled", "coast"):
+        raise ConfigError(source, "[[drive]]", f"{len(tables_)} drives", f"several drives need mode = "
                           f"'controlled' (one speed controller shares its demand) or 'coast', not {mode!r}")
-    tracked = mode in ("velocity", "controlled", "coupling")  # the drive (or its motor) follows a profile
-    if not tracked:  # the drive pulley is free: the profile keys do not apply
-        _forbid(source, "drive", drive, ["start_time", "points", "jerk"], f"not for mode = {mode!r}")
-        drive["start_time"] = 0.0
-        drive["profile"] = mode
-    if action == "stop":
-        if mode != "controlled":
-            raise ConfigError(source, "drive.action", action, "'stop' is for mode = 'controlled' "
-                              "(mode = 'coast' is the uncontrolled stop)")
-        _forbid(source, "drive", drive, ["start_time"], "not for action = 'stop': give stop_time")
-        _require(source, "drive", drive, ["stop_time"], "required for action = 'stop' (s, speed to 0)")
-        ramp = "stop_time"
-    else:
-        _forbid(source, "drive", drive, ["stop_time"], "only for action = 'stop'")
-        if tracked:
-            _require(source, "drive", drive, ["start_time"], f"required for mode = {mode!r}")
-        ramp = "start_time"
-    if drive["power_off"] is not None and (mode not in ("controlled", "torque", "coupling")
-                                           or action == "stop"):
-        raise ConfigError(source, "drive.power_off", drive["power_off"],
-                          "for a start with free drive pulleys (mode = 'controlled', 'torque' or "
-                          "'coupling'); mode = 'coast' is the power failure from steady running")
-    if mode == "torque":
-        if (drive["force"] is None) == (drive["torque_curve"] is None):
-            raise ConfigError(source, "drive.force/torque_curve", MISSING if drive["force"] is None else
-                              "both", "give exactly one for mode = 'torque': force = [[t, F], ...] (s, N) "
-                              "or torque_curve = [[rpm, T], ...] (motor speed, N m)")
-    else:
-        _forbid(source, "drive", drive, ["force", "torque_curve"], "only for mode = 'torque'")
-    if drive["torque_curve"] is not None:
-        _require(source, "drive", drive, ["gear_ratio", "pulley_radius"], "required with torque_curve")
-    else:
-        _forbid(source, "drive", drive, ["gear_ratio", "pulley_radius", "efficiency"],
-                "only with torque_curve")
-    drive["efficiency"] = drive["efficiency"] or 1.0
-    coupling_keys = ["nominal_force", "slip", "start_factor"]
-    if mode == "coupling":
-        _require(source, "drive", drive, coupling_keys, "required for mode = 'coupling' (N, slip at the "
-                 "nominal force, stall force / nominal force)")
-    else:
-        _forbid(source, "drive", drive, coupling_keys, "only for mode = 'coupling'")
-    if drive["anti_windup"] and (mode != "controlled" or any(t.get("max_force") is None for t in tables_)):
+    drive = parse(DRIVE, first, "drive", source)
+    names = ["drive"] + [f"drive[{i}]" for i in range(1, len(tables_))]
+    units_ = [parse(DriveUnit, {k: v for k, v in tables_[0].items() if k in DriveUnit.model_fields},
+                    "drive", source)]
+    for t, name in zip(tables_[1:], names[1:], strict=True):
+        unit = parse(DriveUnit, t, name, source)
+        if unit.position is None:
+            raise ConfigError(source, f"{name}.position", MISSING, "required (m, loop coordinate)")
+        units_.append(unit)
+    if getattr(drive, "anti_windup", False) and any(u.max_force is None for u in units_):
         raise ConfigError(source, "drive.anti_windup", True, "for mode = 'controlled' with a max_force on "
                           "every drive: the integral is clamped to what the drives can give")
-    if mode == "controlled":
-        _require(source, "drive", drive, ["kp", "ki"], "required for mode = 'controlled' (N s/m, N/m)")
-    else:
-        _forbid(source, "drive", drive, ["kp", "ki"], "only for mode = 'controlled'")
-    if mode != "coast":
-        _forbid(source, "drive", drive, ["brake_force"], "only for mode = 'coast' (a braked stop)")
-    if drive["profile"] == "piecewise":
-        _require(source, "drive", drive, ["points"], "required for profile = 'piecewise'")
-        if drive["points"][-1][0] > drive[ramp] or drive["points"][-1][1] != drive["speed"]:
-            raise ConfigError(source, "drive.points", drive["points"][-1],
-                              f"the last point must be [t <= {ramp}, speed] = "
-                              f"[<= {drive[ramp]:g}, {drive['speed']:g}]")
-    else:
-        _forbid(source, "drive", drive, ["points"], "only for profile = 'piecewise'")
-    if drive["profile"] == "s-curve":
-        _require(source, "drive", drive, ["jerk"], "required for profile = 's-curve' (m/s3)")
-        least = 4 * drive["speed"] / drive[ramp] ** 2
-        if drive["jerk"] < least:
-            raise ConfigError(source, "drive.jerk", drive["jerk"],
-                              f"must be >= 4·speed/{ramp}² = {least:.4g} m/s3 to reach the speed "
-                              f"within {ramp}")
-    else:
-        _forbid(source, "drive", drive, ["jerk"], "only for profile = 's-curve'")
     return drive, _units(source, units_, names, drive, L, n)
 
 
 def _units(source, units_, names, drive, L, n) -> tuple:
     """Drive units: positions snapped to distinct nodes, shares summing to 1, checks paired."""
-    l, mode = 2 * L / n, drive["mode"]
-    if drive["position"] not in (None, 0.0):
-        raise ConfigError(source, "drive.position", drive["position"], "the first drive is the head drive "
+    l, mode = 2 * L / n, drive.mode
+    head = units_[0]
+    if head.position not in (None, 0.0):
+        raise ConfigError(source, "drive.position", head.position, "the first drive is the head drive "
                           "at s = 0 (the loop coordinate starts at its exit)")
-    if drive["delay"]:
-        raise ConfigError(source, "drive.delay", drive["delay"],
+    if head.delay:
+        raise ConfigError(source, "drive.delay", head.delay,
                           "the first drive starts the reference at t = 0; delay the others")
     taken, out = {}, []
     for u, name in zip(units_, names, strict=True):
-        pos = u["position"] or 0.0
+        pos = u.position or 0.0
         if pos >= 2 * L:
             raise ConfigError(source, f"{name}.position", pos,
                               f"must be a loop coordinate in [0, {2 * L:g}) m")
@@ -117,19 +65,21 @@ def _units(source, units_, names, drive, L, n) -> tuple:
             raise ConfigError(source, f"{name}.position", pos, f"snaps to node {node} (s = {node * l:g} m), "
                               f"the node of {taken[node]}; drives need distinct nodes (l = {l:g} m)")
         taken[node] = name if name != "drive" else "the head drive"
-        if (u["wrap_angle"] is None) != (u["friction"] is None):
-            given = "wrap_angle" if u["friction"] is None else "friction"
+        if (u.wrap_angle is None) != (u.friction is None):
+            given = "wrap_angle" if u.friction is None else "friction"
             missing = "friction" if given == "wrap_angle" else "wrap_angle"
             raise ConfigError(source, f"{name}.{missing}", MISSING,
                               f"required with {name}.{given}: the slip check needs both (degrees, mu)")
         if mode != "controlled":
-            _forbid(source, name, u, ["share", "max_force"], "only for mode = 'controlled'")
-            if u["delay"]:
-                raise ConfigError(source, f"{name}.delay", u["delay"], "only for mode = 'controlled'")
-        elif drive["action"] == "stop" and u["delay"]:
-            raise ConfigError(source, f"{name}.delay", u["delay"],
+            for k in ("share", "max_force"):
+                if u[k] is not None:
+                    raise ConfigError(source, f"{name}.{k}", u[k], "only for mode = 'controlled'")
+            if u.delay:
+                raise ConfigError(source, f"{name}.delay", u.delay, "only for mode = 'controlled'")
+        elif drive.action == "stop" and u.delay:
+            raise ConfigError(source, f"{name}.delay", u.delay,
                               "a start delay: every drive runs when a stop begins")
-        out.append({"position": pos, "node": node, **{k: u[k] for k in DRIVE_UNIT if k != "position"}})
+        out.append({**u, "position": pos, "node": node})
     shares = [u["share"] for u in out]
     if any(s is not None for s in shares):
         for u, name in zip(out, names, strict=True):
@@ -142,4 +92,4 @@ def _units(source, units_, names, drive, L, n) -> tuple:
     else:
         for u in out:
             u["share"] = 1.0 / len(out)
-    return tuple(out)
+    return tuple(frozen(u) for u in out)

@@ -15,7 +15,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from derive.assembly import NodalFriction, Ring
-from experiments import drives, profiles, running, takeups
+from experiments import drives, running
 from experiments.settings import Config, Strand
 
 
@@ -124,23 +124,22 @@ def lumped(per_element: np.ndarray) -> np.ndarray:
 
 def pulley_forces(cfg: Config, l: float, n: int):
     """(nodes, t -> (load, resistance)) of the pulleys whose forces vary in time: the free head
-    drive (the torque mode's force profile) and the brakes, each from its own delay (the
-    drive's ``brake_force`` and every ``[[brake]]``; a resistance, so a brake holds at rest).
+    pulley's force–time load (``drive.pulley_load``) and the brakes, each from its own delay (the
+    drive kind's own and every ``[[brake]]``; a resistance, so a brake holds at rest).
     The head drive's node 0 comes first."""
     drive = cfg.drive
-    off = drive["power_off"] or 0.0  # brake delays count from the power failure
-    brakes = [(0, drive["brake_force"], drive["brake_delay"])] if drive["brake_force"] else []
-    brakes += [(round(b["position"] / l) % n, b["force"], off + b["delay"]) for b in cfg.brakes]
-    cut = drive["power_off"] if drive["power_off"] is not None else np.inf
+    off = drive.power_off or 0.0  # brake delays count from the power failure
+    brakes = drive.brakes()
+    brakes += [(round(b.position / l) % n, b.belt_force, off + b.delay) for b in cfg.brakes]
+    cut = drive.power_off if drive.power_off is not None else np.inf
     nodes = np.unique([0] + [b[0] for b in brakes])
     where = {int(k): i for i, k in enumerate(nodes)}
-    torque = drive["mode"] == "torque" and drive["force"] is not None
-    ft, fF = np.array(drive["force"], dtype=float).T if torque else (None, None)
+    load_points = drive.pulley_load()
 
     def varying(t):
         load, resistance = np.zeros(len(nodes)), np.zeros(len(nodes))
-        if torque and t < cut:
-            load[0] = np.interp(t, ft, fF)
+        if load_points is not None and t < cut:
+            load[0] = np.interp(t, *load_points)
         for node, force, delay in brakes:
             if t >= delay:
                 resistance[where[node]] += force
@@ -178,21 +177,20 @@ def build(cfg: Config) -> Conveyor:
     R = lumped(res_e)
     G = lumped(slope_force(cfg))
     speeds, curves = speed_tables(cfg, load_e / l)
-    coast = cfg.drive["mode"] != "velocity"  # the drive pulley is a free DOF
+    coast = not cfg.drive.prescribed  # the drive pulley is a free DOF
     varying_nodes, varying = pulley_forces(cfg, l, n) if coast else (np.zeros(0, int), None)
     forces = NodalFriction(G, R, cfg.simulation["v_eps"], varying_nodes, varying, speeds, curves)
     V = np.full(n, cfg.drive["speed"])
     running = float(np.sum((R + forces.curve(V)[0]) * np.tanh(V / cfg.simulation["v_eps"])) - G.sum())
 
-    stopping = cfg.drive["mode"] == "coast" or cfg.drive["action"] == "stop"
-    takeup = takeups.make(cfg.takeup, l, g, cfg.simulation["v_eps"], stopping)
-    profile = None if coast else profiles.make(cfg.drive)
+    takeup = cfg.takeup.make(l, g, cfg.simulation.v_eps, cfg.drive.stopping)
+    profile = None if coast else cfg.drive.motion()
 
     def motion(t):
         x, v, a = profile(t)
         return np.atleast_1d(x), np.atleast_1d(v), np.atleast_1d(a)
 
-    ring = Ring(law=cfg.belt["law_object"], element_length=l, node_mass=node_mass, gravity=g,
+    ring = Ring(law=cfg.law_object, element_length=l, node_mass=node_mass, gravity=g,
                 **takeup.ring_fields(),
                 node_force=forces if R.any() or G.any() or coast or curves is not None else None,
                 prescribed=np.zeros(0, dtype=int) if coast else np.array([0]), motion=motion,

@@ -28,7 +28,6 @@ import scipy.sparse as sps
 
 from experiments import profiles
 from experiments.errors import BeltlabError
-from experiments.settings import Config
 
 
 def belt_force_curve(drive: dict):
@@ -106,16 +105,15 @@ def shared(u: float, shares: np.ndarray, limits: np.ndarray) -> np.ndarray:
     return _saturate(shares * u, limits)[0]
 
 
-def reference(cfg: Config, demand: float = 0.0):
+def reference(cfg, demand: float = 0.0):
     """t -> (x_ref, v_ref) of the controller.  A start follows the start profile; a stop
     ramps from the design speed to 0 over stop_time by the same profile's shape, with the
     position offset demand/ki that holds the running demand at t = 0."""
     d = cfg.drive
-    if d["action"] == "start":
-        shape = profiles.make(d)
+    shape = d.motion()
+    if d.action == "start":
         return lambda t: shape(t)[:2]
-    V, offset = d["speed"], demand / d["ki"]
-    shape = profiles.make({**d, "start_time": d["stop_time"]})
+    V, offset = d.speed, demand / d.ki
 
     def ramp(t):
         x, v, _ = shape(t)
@@ -123,12 +121,12 @@ def reference(cfg: Config, demand: float = 0.0):
     return ramp
 
 
-def shares_and_limits(cfg: Config) -> tuple[np.ndarray, np.ndarray]:
+def shares_and_limits(cfg) -> tuple[np.ndarray, np.ndarray]:
     return (np.array([u["share"] for u in cfg.drives]),
             np.array([u["max_force"] or np.inf for u in cfg.drives]))
 
 
-def running_demand(cfg: Config, resistance: float) -> float:
+def running_demand(cfg, resistance: float) -> float:
     """The total demand u that makes the drives deliver ``resistance`` together (negative on a
     decline that drives the belt)."""
     shares, limits = shares_and_limits(cfg)
@@ -146,7 +144,7 @@ def running_demand(cfg: Config, resistance: float) -> float:
     return brentq(gap, *sorted((0.0, edge)))
 
 
-def speed_controller(cfg: Config, nodes: np.ndarray, n: int, resistance: float):
+def speed_controller(cfg, nodes: np.ndarray, n: int, resistance: float):
     """The PI controller of mode = 'controlled' on the drive nodes; ``resistance`` is the steady
     running resistance, needed to start a stop from running."""
     d = cfg.drive
@@ -223,27 +221,10 @@ def _sum(a, b):
     return control
 
 
-def make(cfg: Config, nodes: np.ndarray, n: int, resistance: float):
-    """The controller a config's drives need, or None: the drive's own (below) and the holdbacks."""
+def make(cfg, nodes: np.ndarray, n: int, resistance: float):
+    """The controller a config's drives need, or None: the drive kind's own and the holdbacks."""
     held = [u["node"] for u in cfg.drives if u["holdback"]]
-    own = _own(cfg, nodes, n, resistance)
-    if own is not None and cfg.drive["power_off"] is not None:
-        own = switched_off(own, cfg.drive["power_off"], n)
-    if not held or cfg.drive["mode"] == "velocity":  # a prescribed pulley needs no holdback
+    own = cfg.drive.controller(cfg, nodes, n, resistance)
+    if not held or cfg.drive.prescribed:  # a prescribed pulley needs no holdback
         return own
     return holdback(np.array(held), n) if own is None else _sum(own, holdback(np.array(held), n))
-
-
-def _own(cfg: Config, nodes: np.ndarray, n: int, resistance: float):
-    """The controller a config's drive needs, or None (velocity, coast, force–time torque)."""
-    if cfg.drive["mode"] == "controlled":
-        return speed_controller(cfg, nodes, n, resistance)
-    if cfg.drive["mode"] == "coupling":
-        return coupling(cfg.drive, n)
-    if cfg.drive["mode"] == "torque" and cfg.drive["torque_curve"] is not None:
-        standstill = belt_force_curve(cfg.drive)(0.0)[0]
-        if standstill <= resistance:
-            warnings.warn(f"the motor's belt force at standstill ({standstill:g} N) does not exceed the "
-                          f"running resistance {resistance:g} N: the belt may not start", stacklevel=3)
-        return motor(cfg.drive, n)
-    return None

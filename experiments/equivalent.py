@@ -32,8 +32,7 @@ def first_frequency(cfg) -> float:
     sparse shift-invert solve about 0 (O(n) memory, so a 30 000-element ring costs little)."""
     import scipy.sparse.linalg as spla
 
-    ring = build(dataclasses.replace(cfg, belt={**cfg.belt, "law_object": Voigt(
-        EA=cfg.belt["law_object"].values["EA"], eta=0.0)})).ring
+    ring = build(dataclasses.replace(cfg, law_object=Voigt(EA=cfg.law_object.values["EA"], eta=0.0))).ring
     K = ring.tangents(0.0, np.zeros(ring.n_dof), np.zeros(ring.n_dof))[0].tocsc()[1:, 1:]
     M = ring.mass.tocsc()[1:, 1:]
     # a fixed start vector: ARPACK's random one would make ω1 differ in its last digits per call
@@ -99,7 +98,7 @@ RULES = ("voigt", "voigt-sag", "maxwell", "zener", "nordell4", "prony", "burgers
 def convert(cfg, law: str):
     """The config with its Voigt belt replaced by the equivalent ``law`` belt (a new, validated
     config: a later ``replace`` keeps the law)."""
-    file_law = cfg.belt["law_object"]
+    file_law = cfg.law_object
     if file_law.name != "voigt":
         raise ConfigError("command line", "--law", law,
                           f"needs its own [belt.parameters]: equivalent parameters are derived from a "
@@ -114,6 +113,5 @@ def convert(cfg, law: str):
                           f"rules: {', '.join(RULES)}); give its [belt.parameters] in a config") from None
     new = replace(cfg, {"belt.law": law, "belt.parameters": values})
     EA, eta = file_law.values["EA"], file_law.values["eta"]
-    belt = {**new.belt, "equivalent_to": f"voigt EA={EA:g} N, eta={eta:g} N s at omega1 = {omega:.6g} rad/s "
-                                         "(experiments/equivalent.py)"}
-    return dataclasses.replace(new, belt=frozen(belt), overrides=frozen({**cfg.overrides, "law": law}))
+    rule = f"voigt EA={EA:g} N, eta={eta:g} N s at omega1 = {omega:.6g} rad/s (experiments/equivalent.py)"
+    return dataclasses.replace(new, equivalent_to=rule, overrides=frozen({**cfg.overrides, "law": law}))

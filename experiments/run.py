@@ -288,7 +288,7 @@ def _var(dims, data, units, long_name, **attrs):
 
 def to_dataset(conv: Conveyor, rec: Recorder) -> xr.Dataset:
     cfg = conv.config
-    law = cfg.belt["law_object"]
+    law = cfg.law_object
     T = ("time",)
     fields = {**rec.nodes, "tension": rec.tension}
     data = {} if rec.streamed else {name: _var(("time", dim), fields[name], units, long_name)
@@ -368,8 +368,8 @@ def to_dataset(conv: Conveyor, rec: Recorder) -> xr.Dataset:
     for key in ("stop_time", "kp", "ki", "gear_ratio", "pulley_radius"):
         if cfg.drive[key] is not None:
             attrs[f"drive_{key}"] = cfg.drive[key]
-    if "equivalent_to" in cfg.belt:
-        attrs["law_parameters_rule"] = cfg.belt["equivalent_to"]
+    if cfg.equivalent_to is not None:
+        attrs["law_parameters_rule"] = cfg.equivalent_to
     if cfg.belt["breaking_strength"] is not None:
         attrs["breaking_strength"] = cfg.belt["breaking_strength"]
     if conv.takeup_node is not None:

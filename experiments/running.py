@@ -45,7 +45,7 @@ def element_table(cfg: Config, strand: Strand, name: str, weight_per_m: np.ndarr
     from derive.indentation import resistance
 
     a = strand.idler_spacing
-    cover, width = cfg.belt["cover_object"], cfg.belt["width"]
+    cover, width = cfg.cover, cfg.belt["width"]
     per_m = np.empty((n, len(speeds)))
     for w in np.unique(weight_per_m):  # one contact solution per distinct load
         try:

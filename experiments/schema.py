@@ -1,21 +1,19 @@
-"""The config schema: what each key allows and its default, as one-line checks.
+"""The one-line value checks of the config keys, their SI units, and reading TOML.
 
-Each check returns None when a value is allowed, else what is allowed; ``SCHEMA`` maps
-section -> key -> (check, default).  ``experiments.config`` applies it.
+Each check returns None when a value is allowed, else what is allowed; the typed sections
+(``experiments.sections`` and the kinds) run them before pydantic's own coercion.
 """
 
 from __future__ import annotations
 
-import difflib
 import math
 import tomllib
 from importlib import resources
 from pathlib import Path
-from typing import Any
 
 import integrators
 from derive.laws import LAWS, get_law
-from experiments.errors import MISSING, ConfigError
+from experiments.errors import ConfigError
 
 PROFILES = ("linear", "harrison", "nordell", "parabolic", "s-curve", "piecewise")
 DEFAULT_NAME = "dt1307"
@@ -161,21 +159,6 @@ def torque_curve(v):
     return None
 
 
-OPTIONAL = None  # default of an optional key
-
-# Keys of one drive unit; in a [[drive]] array the first table also holds the drive's mode keys.
-DRIVE_UNIT = {"position": (number(0, strict=False), OPTIONAL), "inertia": (number(0, strict=False), 0.0),
-              "share": (number(0), OPTIONAL), "max_force": (number(0), OPTIONAL),
-              "delay": (number(0, strict=False), 0.0), "holdback": (boolean, False),
-              "wrap_angle": (number(0, hi=720.0001), OPTIONAL), "friction": (number(0), OPTIONAL)}
-
-BRAKE = {"position": (number(0, strict=False), 0.0), "force": (number(0), OPTIONAL),
-         "torque": (number(0), OPTIONAL), "radius": (number(0), OPTIONAL),
-         "delay": (number(0, strict=False), 0.0)}
-
-LOAD_SECTION = {"start": (number(0, strict=False), MISSING), "end": (number(0), MISSING),
-                "load": (number(0, strict=False), MISSING)}
-
 UNITS = {  # SI units of the numeric keys, for outputs that carry config values
     "conveyor.length": "m", "conveyor.gravity": "m s-2", "belt.mass": "kg m-1",
     "belt.breaking_strength": "N", "carry.idlers": "kg m-1", "carry.load": "kg m-1",
@@ -187,100 +170,6 @@ UNITS = {  # SI units of the numeric keys, for outputs that carry config values
     "takeup.reeving": "1", "simulation.dt": "s", "simulation.t_end": "s", "simulation.output_interval": "s",
     "simulation.v_eps": "m s-1", "dt": "s", "t_end": "s",
 }
-
-# The speed-dependent running resistance of a strand (besides resistance and friction).
-RUNNING = {"resistance_curve": (speed_curve, OPTIONAL), "resistance_model": (choice("indentation"), OPTIONAL),
-           "idler_diameter": (number(0), OPTIONAL), "idler_drag": (number(0, strict=False), OPTIONAL),
-           "flexure": (number(0, strict=False), OPTIONAL), "breakaway_speed": (number(0), OPTIONAL)}
-RESISTANCE_KEYS = ("resistance", "friction", "resistance_curve", "resistance_model")
-
-SCHEMA: dict[str, dict[str, tuple[Any, Any]]] = {  # section -> key -> (check, default)
-    "conveyor": {"length": (number(0), MISSING), "elements": (even_elements, MISSING),
-                 "name": (text, "conveyor"), "gravity": (number(0), 9.81),
-                 "C": (number(1, strict=False), 1.0), "max_sag": (number(0, hi=0.1), 0.01)},
-    "belt": {"law": (known_law, MISSING), "mass": (number(0), MISSING),
-             "breaking_strength": (number(0), OPTIONAL), "parameters": (table, MISSING),
-             "width": (number(0), OPTIONAL), "cover": (table, OPTIONAL)},
-    "carry": {"idlers": (number(0, strict=False), 0.0), "load": (number(0, strict=False), 0.0),
-              "lift": (number(), OPTIONAL), "elevation": (elevation_points, OPTIONAL),
-              "load_section": (tables, OPTIONAL), "idler_spacing": (number(0), OPTIONAL),
-              "resistance": (number(0, strict=False), OPTIONAL),
-              "friction": (number(0, strict=False), OPTIONAL), **RUNNING},
-    "return": {"idlers": (number(0, strict=False), 0.0), "idler_spacing": (number(0), OPTIONAL),
-               "resistance": (number(0, strict=False), OPTIONAL),
-               "friction": (number(0, strict=False), OPTIONAL), **RUNNING},
-    "drive": {"mode": (choice("velocity", "coast", "torque", "controlled", "coupling"), "velocity"),
-              "nominal_force": (number(0), OPTIONAL), "slip": (number(0, hi=1), OPTIONAL),
-              "start_factor": (number(1), OPTIONAL),
-              "action": (choice("start", "stop"), "start"), "speed": (number(0), MISSING),
-              "force": (time_series("F", from_rest=False), OPTIONAL), "brake_force": (number(0), OPTIONAL),
-              "brake_delay": (number(0, strict=False), 0.0), "power_off": (number(0), OPTIONAL),
-              "start_time": (number(0), OPTIONAL), "stop_time": (number(0), OPTIONAL),
-              "profile": (choice(*PROFILES), "linear"),
-              "points": (time_series("v", from_rest=True), OPTIONAL), "jerk": (number(0), OPTIONAL),
-              "kp": (number(0), OPTIONAL), "ki": (number(0), OPTIONAL),
-              "anti_windup": (boolean, False),
-              "torque_curve": (torque_curve, OPTIONAL), "gear_ratio": (number(0), OPTIONAL),
-              "pulley_radius": (number(0), OPTIONAL), "efficiency": (fraction, OPTIONAL),
-              **DRIVE_UNIT},
-    "takeup": {"kind": (choice("gravity", "fixed", "winch", "hydraulic"), MISSING),
-               "mass": (number(0), OPTIONAL),
-               "position": (number(0), OPTIONAL), "tension": (number(0), OPTIONAL),
-               "travel": (number(0), OPTIONAL), "reeving": (strands, OPTIONAL),
-               "inertia": (number(0, strict=False), OPTIONAL),
-               "friction": (number(0, strict=False), OPTIONAL),
-               "band": (pair("low", "high"), OPTIONAL), "speed": (number(0), OPTIONAL),
-               "damping": (number(0, strict=False), OPTIONAL), "end_stop": (number(0), OPTIONAL),
-               "brake_force": (number(0), OPTIONAL), "locked_during_stop": (boolean, OPTIONAL)},
-    "simulation": {"integrator": (known_integrator, "wilson"), "dt": (number(0), MISSING),
-                   "t_end": (number(0), MISSING), "output_interval": (number(0), MISSING),
-                   "v_eps": (number(0), 0.01), "compiled": (boolean, True)},
-}
-
-
-def _forbid(source, section, d, keys, why):
-    for k in keys:
-        if d.get(k) is not None:
-            raise ConfigError(source, f"{section}.{k}", d[k], why)
-
-
-def _require(source, section, d, keys, why):
-    for k in keys:
-        if d.get(k) is None:
-            raise ConfigError(source, f"{section}.{k}", MISSING, why)
-
-
-def _suggest(key: str, valid) -> str:
-    close = difflib.get_close_matches(key, list(valid), n=1)
-    return f"unknown key{f'; did you mean {close[0]!r}?' if close else ''} valid: {', '.join(valid)}"
-
-
-def _section(raw: dict, name: str, source: str, extra_ok=()) -> dict:
-    data = raw.get(name, {})
-    if not isinstance(data, dict):
-        raise ConfigError(source, f"[{name}]", data, "must be a table")
-    return _table(data, SCHEMA[name], name, source, extra_ok)
-
-
-def _table(data: dict, schema: dict, prefix: str, source: str, extra_ok=()) -> dict:
-    """Check one table against its schema; errors name ``prefix.key``."""
-    out = {}
-    for key, value in data.items():
-        if key not in schema:
-            if key in extra_ok:
-                out[key] = value
-                continue
-            raise ConfigError(source, f"{prefix}.{key}", value, _suggest(key, [*schema, *extra_ok]))
-    for key, (check, default) in schema.items():
-        value = data.get(key, default)
-        if value is MISSING:
-            raise ConfigError(source, f"{prefix}.{key}", MISSING, "required")
-        if value is not None and (why := check(value)) is not None:
-            raise ConfigError(source, f"{prefix}.{key}", value, why)
-        out[key] = float(value) if isinstance(value, int) and check is not even_elements and \
-            not isinstance(value, bool) else value
-    return out
-
 
 def read(path: str | Path | None, embedded: str) -> tuple[str, str]:
     """(source, text) of a TOML file, or of the packaged ``experiments/configs/<embedded>`` when

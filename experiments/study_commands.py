@@ -46,7 +46,7 @@ def cmd_validate(args) -> int:
     df, runs = validate.validate(choices, quick=args.quick, progress=None)
     text = validate.markdown(df)
     print(text)
-    EA = validate.case("lodewijks1996", choices).belt["law_object"].values.get("EA", 4.2137e6)
+    EA = validate.case("lodewijks1996", choices).law_object.values.get("EA", 4.2137e6)
     files = [output.write_text(outdir / "validation.md", text),
              output.write_text(outdir / "validation.csv", df.to_csv(index=False, float_format="%.6g")),
              output.write_netcdf(validate.to_dataset(df, choices), outdir / "validation.nc"),

@@ -20,49 +20,18 @@ capstan) or ``locked_during_stop`` (a brake 1000× the pull: it creeps below 1e-
 from __future__ import annotations
 
 from dataclasses import dataclass
+from typing import Literal
 
 import numpy as np
+from pydantic import model_validator
 
 from derive.assembly import CarriageForce
-from experiments.errors import MISSING, ConfigError
-from experiments.schema import _forbid, _require
+from experiments.errors import MISSING
+from experiments.schema import boolean, choice, number, pair, strands
+from experiments.sections import Kinds, NonNegativeOr, PositiveOr, Problem, Section, checked
 
-CARRIAGE = ("mass", "position", "travel", "reeving", "inertia", "end_stop", "brake_force",
-            "locked_during_stop")
-OWN = {"gravity": ("friction",), "winch": ("tension", "band", "speed"),
-       "hydraulic": ("tension", "band", "damping"), "fixed": ("tension",)}
-ALL = sorted({k for keys in OWN.values() for k in keys} | set(CARRIAGE))
 LOCK = 1000.0  # a locked carriage: a brake this many times its pull
 OVERSPEED = 0.01  # a winch's gear holds: this fraction over its speed costs the whole pull
-
-
-def parse(d: dict, source: str, L: float, n: int) -> dict:
-    """Check the [takeup] table of its kind (the section's keys are already type-checked)."""
-    kind = d["kind"]
-    allowed = OWN[kind] + (CARRIAGE if kind != "fixed" else ())
-    _forbid(source, "takeup", d, [k for k in ALL if k not in allowed], f"not for kind = {kind!r}")
-    if kind == "fixed":
-        _require(source, "takeup", d, ["tension"], "required for kind = 'fixed'")
-        return d
-    _require(source, "takeup", d, ["mass", "position"], f"required for kind = {kind!r} (kg, m)")
-    if kind in ("winch", "hydraulic") and (d["tension"] is None) == (d["band"] is None):
-        raise ConfigError(source, "takeup.tension/band", MISSING if d["tension"] is None else "both",
-                          f"give exactly one for kind = {kind!r}: tension (N per strand, held) or "
-                          "band = [low, high] (N per strand)")
-    if kind == "winch":
-        _require(source, "takeup", d, ["speed"], "required for kind = 'winch' (m/s, the winch's speed)")
-    if d["band"] is not None and not 0 < d["band"][0] < d["band"][1]:
-        raise ConfigError(source, "takeup.band", d["band"], "must be [low, high] with 0 < low < high (N)")
-    if d["end_stop"] is not None and d["travel"] is None:
-        raise ConfigError(source, "takeup.end_stop", d["end_stop"],
-                          "needs takeup.travel: the stops sit at ±travel")
-    pos, l = d["position"], 2 * L / n
-    if not (l / 2 <= pos < L - l / 2 and 1 <= node_of(pos, l) <= n // 2 - 1):
-        raise ConfigError(source, "takeup.position", pos,
-                          f"must lie on the return strand, away from the drive and the tail: "
-                          f"{l / 2:g} <= position < {L - l / 2:g} m (one element l = {l:g} m "
-                          f"from s = 0 and s = L)")
-    return {**d, "reeving": d["reeving"] or 2, "inertia": d["inertia"] or 0.0}
 
 
 def node_of(position: float, l: float) -> int:
@@ -86,26 +55,130 @@ class TakeUp:
                 "takeup_weight": self.pull, "reeving": self.reeving, "carriage": self.carriage}
 
 
-def make(tk: dict, l: float, g: float, v_eps: float, stopping: bool) -> TakeUp:
-    """The take-up of a [takeup] table for elements of length ``l``; ``stopping``: a stop run."""
-    kind = tk["kind"]
-    if kind == "fixed":
-        return TakeUp(None, tk["tension"])
-    r = tk["reeving"]
-    if kind == "gravity":
-        pull, friction = tk["mass"] * g, tk["friction"] or 0.0
-    else:
-        low, high = tk["band"] or (tk["tension"], tk["tension"])
-        pull, friction = r * (low + high) / 2, r * (high - low) / 2
-    if stopping and tk["locked_during_stop"]:
-        friction += LOCK * pull
-    elif stopping and tk["brake_force"]:
-        friction += tk["brake_force"]
-    speed = tk["speed"] if kind == "winch" else np.inf
-    carriage = CarriageForce(
-        friction=friction, damping=tk["damping"] or 0.0, v_eps=v_eps,
-        speed_limit=speed, limit_damping=pull / (OVERSPEED * speed) if kind == "winch" else 0.0,
-        travel=tk["travel"] if tk["end_stop"] else np.inf, end_stiffness=tk["end_stop"] or 0.0)
-    trivial = carriage == CarriageForce(v_eps=v_eps)
-    return TakeUp(node_of(tk["position"], l), pull / r, tk["mass"] + tk["inertia"], pull, r,
-                  None if trivial else carriage)
+class _TakeUp(Section):
+    kind: str
+
+    def make(self, l: float, g: float, v_eps: float, stopping: bool) -> TakeUp:
+        """The take-up's terms for elements of length ``l``; ``stopping``: a stop run."""
+        raise NotImplementedError
+
+    @classmethod
+    def misplaced(cls, key: str) -> str | None:
+        owners = [name for name, c in KINDS.items() if key in c.model_fields]
+        kind = cls.model_fields["kind"].annotation.__args__[0]
+        if not owners:
+            return None
+        return f"not for kind = {kind!r}; only for kind = {' or '.join(map(repr, owners))}"
+
+
+class Fixed(_TakeUp):
+    """No carriage: a uniform ``tension``."""
+
+    kind: Literal["fixed"]
+    tension: checked(number(0), float, description="N, uniform")
+
+    def make(self, l, g, v_eps, stopping):
+        return TakeUp(None, self.tension)
+
+
+class Carriage(_TakeUp):
+    """A carriage of ``mass`` at ``position`` on the return strand, hung on ``reeving`` strands."""
+
+    mass: checked(number(0), float, description="kg")
+    position: checked(number(0), float, description="m along the return strand from the drive")
+    travel: PositiveOr = None  # m each way to the end stops
+    reeving: checked(strands, float) = 2.0
+    inertia: NonNegativeOr = 0.0  # kg that moves with the carriage but does not weigh
+    end_stop: PositiveOr = None  # N/m beyond ±travel
+    brake_force: PositiveOr = None  # N, in a stop
+    locked_during_stop: checked(boolean, bool | None) = None
+
+    def pull_and_friction(self, g: float) -> tuple[float, float]:
+        raise NotImplementedError
+
+    @model_validator(mode="after")
+    def _carriage(self, info):
+        if self.end_stop is not None and self.travel is None:
+            raise Problem("end_stop", self.end_stop, "needs takeup.travel: the stops sit at ±travel")
+        L, n = info.context["L"], info.context["n"]
+        pos, l = self.position, 2 * L / n
+        if not (l / 2 <= pos < L - l / 2 and 1 <= node_of(pos, l) <= n // 2 - 1):
+            raise Problem("position", pos, f"must lie on the return strand, away from the drive and the "
+                          f"tail: {l / 2:g} <= position < {L - l / 2:g} m (one element l = {l:g} m "
+                          f"from s = 0 and s = L)")
+        return self
+
+    def make(self, l, g, v_eps, stopping):
+        r = self.reeving
+        pull, friction = self.pull_and_friction(g)
+        if stopping and self.locked_during_stop:
+            friction += LOCK * pull
+        elif stopping and self.brake_force:
+            friction += self.brake_force
+        carriage = CarriageForce(friction=friction, v_eps=v_eps, **self.carriage_terms(pull),
+                                 travel=self.travel if self.end_stop else np.inf,
+                                 end_stiffness=self.end_stop or 0.0)
+        trivial = carriage == CarriageForce(v_eps=v_eps)
+        return TakeUp(node_of(self.position, l), pull / r, self.mass + self.inertia, pull, r,
+                      None if trivial else carriage)
+
+    def carriage_terms(self, pull: float) -> dict:
+        return {}
+
+
+class Gravity(Carriage):
+    kind: Literal["gravity"]
+    friction: NonNegativeOr = None  # N, rail friction of a horizontal carriage
+
+    def pull_and_friction(self, g):
+        return self.mass * g, self.friction or 0.0
+
+
+class _Held(Carriage):
+    """A set point ``tension`` held, or a relief ``band`` = [low, high] (N per strand)."""
+
+    tension: PositiveOr = None
+    band: checked(pair("low", "high"), tuple[float, float] | None) = None
+
+    @model_validator(mode="after")
+    def _set_point(self):
+        if (self.tension is None) == (self.band is None):
+            raise Problem("tension/band", MISSING if self.tension is None else "both",
+                          f"give exactly one for kind = {self.kind!r}: tension (N per strand, held) or "
+                          "band = [low, high] (N per strand)")
+        if self.band is not None and not 0 < self.band[0] < self.band[1]:
+            raise Problem("band", list(self.band), "must be [low, high] with 0 < low < high (N)")
+        return self
+
+    def pull_and_friction(self, g):
+        low, high = self.band or (self.tension, self.tension)
+        return self.reeving * (low + high) / 2, self.reeving * (high - low) / 2
+
+
+class Winch(_Held):
+    kind: Literal["winch"]
+    speed: checked(number(0), float, description="m/s, the winch's speed")
+
+    def carriage_terms(self, pull):
+        return {"speed_limit": self.speed, "limit_damping": pull / (OVERSPEED * self.speed)}
+
+
+class Hydraulic(_Held):
+    kind: Literal["hydraulic"]
+    damping: NonNegativeOr = None  # N s/m
+
+    def carriage_terms(self, pull):
+        return {"damping": self.damping or 0.0}
+
+
+KINDS = {"gravity": Gravity, "winch": Winch, "hydraulic": Hydraulic, "fixed": Fixed}
+
+
+def _check_kind(data: dict):
+    if "kind" not in data:
+        raise Problem("kind", MISSING, "required")
+    if (why := choice(*KINDS)(data["kind"])) is not None:
+        raise Problem("kind", data["kind"], why)
+
+
+TAKEUP = Kinds(KINDS, lambda d: d.get("kind") if isinstance(d, dict) else d.kind, _check_kind)

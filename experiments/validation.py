@@ -133,7 +133,7 @@ def _run(cfg):
 def lodewijks(choices: dict | None = None, profiles: tuple[str, ...] | None = None, bar=None):
     """Rows for the Lodewijks case and its runs by profile."""
     base = case("lodewijks1996", choices)
-    V, EA = base.drive["speed"], base.belt["law_object"].values.get("EA")
+    V, EA = base.drive["speed"], base.law_object.values.get("EA")
     rows, runs = [], {}
     for name, changes in _profiles(V).items():
         if profiles is not None and name not in profiles:
@@ -171,7 +171,7 @@ def _static_stiffness(cfg) -> float:
     """EA of a law without one named so: its static (relaxed) stiffness from E(s → 0)."""
     from derive.material import modulus, s_
 
-    law = cfg.belt["law_object"]
+    law = cfg.law_object
     return float(modulus(type(law)).subs(s_, 1e-9).subs(
         {sym: law.values[str(sym)] for sym in modulus(type(law)).free_symbols if str(sym) in law.values}))
 

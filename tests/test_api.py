@@ -20,14 +20,14 @@ def peak(ds):
 def test_replace_changes_the_run_and_assignment_is_refused():
     cfg = load(overrides=SHORT)
     soft = cfg.replace({"belt.parameters.eta": 5.0e7})
-    assert soft.belt["law_object"].values["eta"] == 5.0e7 and cfg.belt["law_object"].values["eta"] == 2.0e8
+    assert soft.law_object.values["eta"] == 5.0e7 and cfg.law_object.values["eta"] == 2.0e8
     assert peak(simulate(soft)) != pytest.approx(peak(simulate(cfg)), rel=1e-3)
     with pytest.raises(TypeError):
         cfg.belt["parameters"]["eta"] = 5e7  # read-only: never silently ignored
 
 
 def test_dotted_overrides_from_python_are_not_blamed_on_the_command_line():
-    assert config.load(overrides={"belt.parameters.eta": 1e8}).belt["law_object"].values["eta"] == 1e8
+    assert config.load(overrides={"belt.parameters.eta": 1e8}).law_object.values["eta"] == 1e8
     with pytest.raises(ConfigError) as e:
         config.load(overrides={"belt.parameters.etaa": 1e8})
     assert "command line" not in str(e.value) and "belt.parameters.etaa" in str(e.value)
@@ -46,7 +46,7 @@ def test_a_user_law_file_runs_from_a_config_and_equals_voigt(tmp_path, monkeypat
                                        '    """A user\'s Kelvin-Voigt."""\n')
     monkeypatch.syspath_prepend(str(tmp_path))
     mine = load(overrides={**SHORT, "belt.law": "mylaw:MyVoigt"})
-    assert type(mine.belt["law_object"]).__name__ == "MyVoigt"
+    assert type(mine.law_object).__name__ == "MyVoigt"
     a, b = simulate(mine), simulate(load(overrides=SHORT))
     assert np.array_equal(a.tension.values, b.tension.values)
     sys.modules.pop("mylaw", None)
@@ -60,7 +60,7 @@ def test_a_law_registered_after_import_is_known():
 
     try:
         cfg = load(overrides={**SHORT, "belt.law": "late-voigt"})
-        assert cfg.belt["law_object"].name == "late-voigt"
+        assert cfg.law_object.name == "late-voigt"
     finally:
         LAWS.pop("late-voigt")
 

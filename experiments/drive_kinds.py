@@ -1,0 +1,307 @@
+"""The drive kinds, one class each: its keys, its checks and what it gives the ring.
+
+A ``[drive]`` table (the first ``[[drive]]``) is one of these, picked by ``mode`` (and, for a
+controlled drive, ``action``): pydantic's discriminated union ``DRIVE``.  Each kind owns
+
+- its keys (the fields) and the checks across them;
+- whether the drive pulley is prescribed (``prescribed``) and its motion (``motion``);
+- the forces that depend on the belt state, with their tangents (``controller``);
+- the force–time load on the free pulley (``pulley_load``) and its brakes (``brakes``);
+- whether the run is a stop (``stopping``) and its one summary line (``describe``).
+
+The keys of one drive unit (position, inertia, share, ...) are ``DriveUnit``'s, for every drive.
+A new kind is one class here, added to ``KINDS``.
+"""
+
+from __future__ import annotations
+
+import warnings
+from typing import Any, ClassVar, Literal
+
+import numpy as np
+from pydantic import model_validator
+
+from experiments import drives, profiles
+from experiments.errors import MISSING
+from experiments.schema import PROFILES, boolean, choice, fraction, number, time_series
+from experiments.schema import torque_curve as motor_curve
+from experiments.sections import (
+    Kinds,
+    NonNegative,
+    Number,
+    Pairs,
+    PositiveOr,
+    Problem,
+    Section,
+    checked,
+    suggest,
+)
+
+
+class DriveUnit(Section):
+    """One drive pulley and its motor: where it sits, its inertia, its part of the demand."""
+
+    position: Number(0, strict=False, optional=True) = None  # m, loop coordinate
+    inertia: NonNegative = 0.0  # kg, the pulley and motor reduced to the belt
+    share: PositiveOr = None  # of the controller's demand
+    max_force: PositiveOr = None  # N
+    delay: NonNegative = 0.0  # s
+    holdback: checked(boolean, bool) = False
+    wrap_angle: checked(number(0, hi=720.0001), float | None) = None  # degrees
+    friction: PositiveOr = None  # pulley friction coefficient, for the slip check
+
+
+class Drive(Section):
+    """What every drive kind has: the design speed, and the defaults of what it gives the ring."""
+
+    speed: checked(number(0),
+                   description="m/s, the design belt speed")
+    prescribed: ClassVar[bool] = False  # the drive pulley follows the profile (a velocity drive)
+
+    @property
+    def label(self) -> str:
+        return f"mode = {self.mode!r}"
+
+    @property
+    def stopping(self) -> bool:
+        return False
+
+    def motion(self):
+        """t -> (x, v, a) of the pulley (prescribed) or of its reference (tracked)."""
+        return profiles.make(self)
+
+    def controller(self, cfg, nodes: np.ndarray, n: int, resistance: float):
+        """The drive's own forces that depend on the belt state, or None."""
+        return None
+
+    def pulley_load(self):
+        """(t, F) points of a force–time load on the free head pulley, or None."""
+        return None
+
+    def brakes(self) -> list[tuple[int, float, float]]:
+        """(node, force N, from t s) of the brakes this kind applies at the head pulley."""
+        return []
+
+    def describe(self) -> str:
+        return f"{self.mode} drive at {self.speed:g} m/s"
+
+    @classmethod
+    def misplaced(cls, key: str) -> str | None:
+        owners = [c.model_construct().label for c in KINDS.values() if key in c.model_fields]
+        if not owners:
+            return suggest(key, [*cls.model_fields, *DriveUnit.model_fields])
+        return f"not for {cls.model_construct().label}; only for {' or '.join(owners)}"
+
+
+class _Shaped(Drive):
+    """A drive (or its motor) that follows a speed profile to the design speed."""
+
+    profile: checked(choice(*PROFILES), str) = "linear"
+    points: checked(time_series("v", from_rest=True), Pairs | None) = None
+    jerk: PositiveOr = None  # m/s3, for the s-curve
+
+    @property
+    def ramp(self) -> tuple[str, float]:
+        return "start_time", self.start_time
+
+    @model_validator(mode="after")
+    def _shape(self):
+        key, t_ramp = self.ramp
+        if self.profile == "piecewise":
+            if self.points is None:
+                raise Problem("points", MISSING, "required for profile = 'piecewise'")
+            if self.points[-1][0] > t_ramp or self.points[-1][1] != self.speed:
+                raise Problem("points", list(self.points[-1]), f"the last point must be [t <= {key}, "
+                              f"speed] = [<= {t_ramp:g}, {self.speed:g}]")
+        elif self.points is not None:
+            raise Problem("points", [list(p) for p in self.points], "only for profile = 'piecewise'")
+        if self.profile == "s-curve":
+            if self.jerk is None:
+                raise Problem("jerk", MISSING, "required for profile = 's-curve' (m/s3)")
+            least = 4 * self.speed / t_ramp**2
+            if self.jerk < least:
+                raise Problem("jerk", self.jerk, f"must be >= 4·speed/{key}² = {least:.4g} m/s3 to reach "
+                              f"the speed within {key}")
+        elif self.jerk is not None:
+            raise Problem("jerk", self.jerk, "only for profile = 's-curve'")
+        return self
+
+
+class _Starts(_Shaped):
+    start_time: checked(number(0),
+                        description="s, the start profile's duration")
+
+
+class _FreePulley:
+    """No profile: the pulley moves under its forces from rest."""
+
+    start_time = 0.0
+
+    @property
+    def profile(self) -> str:
+        return self.mode
+
+
+class VelocityDrive(_Starts):
+    """The drive pulley follows the start profile exactly (an ideal speed-controlled drive)."""
+
+    mode: Literal["velocity"] = "velocity"
+    prescribed: ClassVar[bool] = True
+    action: ClassVar[str] = "start"
+    power_off: ClassVar[None] = None
+
+
+class CoastDrive(_FreePulley, Drive):
+    """Power off from steady running: the pulleys run free, braked by ``brake_force``."""
+
+    mode: Literal["coast"] = "coast"
+    brake_force: PositiveOr = None  # N at the belt
+    brake_delay: NonNegative = 0.0  # s
+    action: ClassVar[str] = "start"
+    power_off: ClassVar[None] = None
+
+    @property
+    def stopping(self) -> bool:
+        return True
+
+    def brakes(self):
+        return [(0, self.brake_force, self.brake_delay)] if self.brake_force else []
+
+
+class _Powered(Drive):
+    power_off: PositiveOr = None  # s: the drives lose power then
+
+    def controller(self, cfg, nodes, n, resistance):
+        own = self.own_controller(cfg, nodes, n, resistance)
+        return own if own is None or self.power_off is None else drives.switched_off(own, self.power_off, n)
+
+    def own_controller(self, cfg, nodes, n, resistance):
+        return None
+
+
+class TorqueDrive(_FreePulley, _Powered):
+    """A force–time profile at the pulley, or a motor on its torque–speed curve through a gear."""
+
+    mode: Literal["torque"] = "torque"
+    force: checked(time_series("F", from_rest=False), Pairs | None) = None  # [[t, F], ...] s, N
+    torque_curve: checked(motor_curve, Pairs | None) = None  # [[rpm, N m], ...] of the motor
+    gear_ratio: PositiveOr = None
+    pulley_radius: PositiveOr = None  # m
+    efficiency: checked(fraction, float) = 1.0
+    action: ClassVar[str] = "start"
+
+    @model_validator(mode="after")
+    def _source(self):
+        if (self.force is None) == (self.torque_curve is None):
+            raise Problem("force/torque_curve", MISSING if self.force is None else "both", "give exactly "
+                          "one for mode = 'torque': force = [[t, F], ...] (s, N) or torque_curve = "
+                          "[[rpm, T], ...] (motor speed, N m)")
+        curve_keys = ("gear_ratio", "pulley_radius")
+        if self.torque_curve is not None:
+            for k in curve_keys:
+                if getattr(self, k) is None:
+                    raise Problem(k, MISSING, "required with torque_curve")
+        else:
+            for k in (*curve_keys, "efficiency"):
+                if k in self.model_fields_set:
+                    raise Problem(k, getattr(self, k), "only with torque_curve")
+        return self
+
+    def own_controller(self, cfg, nodes, n, resistance):
+        if self.torque_curve is None:
+            return None
+        standstill = drives.belt_force_curve(self)(0.0)[0]
+        if standstill <= resistance:
+            warnings.warn(f"the motor's belt force at standstill ({standstill:g} N) does not exceed the "
+                          f"running resistance {resistance:g} N: the belt may not start", stacklevel=4)
+        return drives.motor(self, n)
+
+    def pulley_load(self):
+        return None if self.force is None else np.array(self.force, dtype=float).T
+
+
+class _PI(Drive):
+    kp: checked(number(0), float,
+                description="N s/m, the proportional gain")
+    ki: checked(number(0), float,
+                description="N/m, the integral gain")
+    anti_windup: checked(boolean, bool) = False
+
+    def own_controller(self, cfg, nodes, n, resistance):
+        return drives.speed_controller(cfg, nodes, n, resistance)
+
+
+class ControlledDrive(_Starts, _PI, _Powered):
+    """A VFD speed controller: one PI loop on the head pulley shares its demand over the drives."""
+
+    mode: Literal["controlled"] = "controlled"
+    action: Literal["start"] = "start"
+
+
+class ControlledStop(_Shaped, _PI):
+    """A controlled stop from steady running: the reference ramps from the speed to 0."""
+
+    mode: Literal["controlled"] = "controlled"
+    action: Literal["stop"]
+    stop_time: checked(number(0),
+                       description="s, speed to 0")
+    power_off: ClassVar[None] = None
+
+    @property
+    def label(self) -> str:
+        return "mode = 'controlled' with action = 'stop'"
+
+    @property
+    def ramp(self):
+        return "stop_time", self.stop_time
+
+    @property
+    def stopping(self) -> bool:
+        return True
+
+    def controller(self, cfg, nodes, n, resistance):
+        return drives.speed_controller(cfg, nodes, n, resistance)
+
+    def motion(self):
+        return profiles.make({**self, "start_time": self.stop_time})
+
+
+class CouplingDrive(_Starts, _Powered):
+    """A fluid coupling between a motor that follows the start profile and the head pulley."""
+
+    mode: Literal["coupling"] = "coupling"
+    nominal_force: checked(number(0),
+                           description="N, the belt force at nominal slip")
+    slip: checked(number(0, hi=1),
+                  description="the slip at the nominal force")
+    start_factor: checked(number(1),
+                          description="stall force / nominal force")
+    action: ClassVar[str] = "start"
+
+    def own_controller(self, cfg, nodes, n, resistance):
+        return drives.coupling(self, n)
+
+
+KINDS: dict[str, type[Drive]] = {
+    "velocity": VelocityDrive, "coast": CoastDrive, "torque": TorqueDrive,
+    "controlled": ControlledDrive, "controlled-stop": ControlledStop, "coupling": CouplingDrive}
+MODES = ("velocity", "coast", "torque", "controlled", "coupling")
+
+
+def _tag(data: Any) -> str:
+    mode = data.get("mode", "velocity") if isinstance(data, dict) else data.mode
+    return "controlled-stop" if mode == "controlled" and data.get("action") == "stop" else mode
+
+
+def _check_tag(data: dict):
+    mode, action = data.get("mode", "velocity"), data.get("action", "start")
+    if (why := choice(*MODES)(mode)) is not None:
+        raise Problem("mode", mode, why)
+    if (why := choice("start", "stop")(action)) is not None:
+        raise Problem("action", action, why)
+    if action == "stop" and mode != "controlled":
+        raise Problem("action", action, "'stop' is for mode = 'controlled' (mode = 'coast' is the "
+                      "uncontrolled stop)")
+
+
+DRIVE = Kinds(KINDS, _tag, _check_tag)  # the discriminated union of the drive kinds
