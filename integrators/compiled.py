@@ -37,6 +37,8 @@ from integrators.terms import (  # noqa: F401  (re-exported: KINDS, _source_forc
     _constant,
     _curve,
     _drive_forces,
+    _down_penta,
+    _down_tri,
     _first_bad,
     _refactor,
     _residual,
@@ -44,6 +46,9 @@ from integrators.terms import (  # noqa: F401  (re-exported: KINDS, _source_forc
     _source_force,
     _stays_saturated,
     _tanh,
+    _up_saturated,
+    _up_update,
+    _update_all,
     _update,
     chunk_inputs,
     chunk_state,
@@ -198,6 +203,13 @@ def _advance(steps, x, v, a, tab, dt, mass, Kb, Cb, kp, ki, kx, cp, ci, cx, f0, 
     any_curve = False  # loop-invariant: the rows' tests cost nothing without speed curves
     for i in range(nb):
         any_curve = any_curve or has_curve[i]
+    narrow = (lo == 1 and hi == 1) or (lo == 2 and hi == 2)
+    lw, dg, up = lu0[:, :lo].copy(), lu0[:, lo].copy(), lu0[:, lo + 1:].copy()  # the factors' columns
+    c0 = np.empty(nb)  # f0 - g, and the prescribed DOFs' terms during a step (the narrow direct step)
+    fr = np.empty(nb)  # the saturated resistance (r + held curve)·sign
+    for i in range(nb):
+        c0[i] = f0[i] - g[i]
+        fr[i] = (r[i] + hold[i]) * sgn[i]
     worst = 0
     for k in range(steps):
         for j in range(vdofs.shape[0]):
@@ -211,7 +223,34 @@ def _advance(steps, x, v, a, tab, dt, mass, Kb, Cb, kp, ki, kx, cp, ci, cx, f0, 
             for q in range(cp[j], cp[j + 1]):
                 bor[ci[q]] += cx[q] * (cv * d[i] + nu_v * v[i] + nu_a * a[i])
         direct = not smooth or (saturated and dkind == 0)
-        if direct:
+        if direct and narrow:
+            # the two narrow bands in registers (see terms._down_tri): the same solve, leaner
+            for j in range(vdofs.shape[0]):
+                q = vdofs[j]
+                c0[q] = f0[q] - g[q]
+                fr[q] = (r[q] + hold[q]) * sgn[q]
+            for j in range(n - nb):
+                for q in range(kp[j], kp[j + 1]):
+                    c0[ki[q]] = f0[ki[q]] - g[ki[q]] + bor[ki[q]]
+                for q in range(cp[j], cp[j + 1]):
+                    c0[ci[q]] = f0[ci[q]] - g[ci[q]] + bor[ci[q]]
+            if tri:
+                _down_tri(nb, x, v, a, mass, c0, fr, Kb, Cb, lw, nu_v, nu_a, al_v, al_a, b)
+            else:
+                _down_penta(nb, x, v, a, mass, c0, fr, Kb, Cb, lw, nu_v, nu_a, al_v, al_a, b)
+            if not smooth:
+                total = _up_update(hi, nb, dg, up, b, x, v, a, dt, A_d, A_v, A_a, beta, gamma)
+            else:
+                saturated = _up_saturated(hi, nb, dg, up, b, v, a, cv, nu_v, nu_a, r, has_curve, sgn, v_eps, beyond)
+                if saturated:
+                    total = _update_all(nb, b, x, v, a, dt, A_d, A_v, A_a, beta, gamma)
+            for j in range(n - nb):
+                for q in range(kp[j], kp[j + 1]):
+                    c0[ki[q]] = f0[ki[q]] - g[ki[q]]
+                for q in range(cp[j], cp[j + 1]):
+                    c0[ci[q]] = f0[ci[q]] - g[ci[q]]
+            worst = max(worst, 1)
+        elif direct:
             # One solve from d = 0 is exact without friction, and with friction that stays
             # saturated (a constant ±r): the residual is fused with the forward sweep, the back
             # sweep with the update (or, with friction, with the check that it stayed saturated).
@@ -333,6 +372,7 @@ def _advance(steps, x, v, a, tab, dt, mass, Kb, Cb, kp, ki, kx, cp, ci, cx, f0, 
             for i in range(nb):
                 if saturated and (r[i] != 0.0 or has_curve[i]):
                     sgn[i] = 1.0 if cv * b[i] + wp[lo + i] > 0 else -1.0
+                    fr[i] = (r[i] + hold[i]) * sgn[i]
                 _update(i, d[i], x, v, a, dt, A_d, A_v, A_a, beta, gamma)
                 total += a[i]
         for j in range(n - nb):
