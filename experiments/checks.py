@@ -68,10 +68,10 @@ def sag(ds: xr.Dataset, cfg: Config) -> None:
     a_c, a_r = cfg.carry.idler_spacing, cfg.return_.idler_spacing
     if a_c is None and a_r is None:
         return
-    g, h = cfg.conveyor["gravity"], cfg.conveyor["max_sag"]
+    g, h = cfg.conveyor.gravity, cfg.conveyor.max_sag
     carry = ds.strand == "carry"
-    need = xr.where(carry, (cfg.belt["mass"] + ds.element_load) * g * (a_c or 0) / (8 * h),
-                    cfg.belt["mass"] * g * (a_r or 0) / (8 * h))
+    need = xr.where(carry, (cfg.belt.mass + ds.element_load) * g * (a_c or 0) / (8 * h),
+                    cfg.belt.mass * g * (a_r or 0) / (8 * h))
     margin = (ds.tension / need.where(need > 0)).min("element")
     ds["sag_margin"] = margin.reset_coords(drop=True).assign_attrs(
         units="1", long_name=f"least tension / tension for sag ratio {h:g} between idlers; below 1 sags more")
@@ -107,7 +107,7 @@ def light_takeup(conv, profile_peak_acceleration: float) -> None:
         return
     t = conv.takeup_node
     m = conv.ring.node_mass[1:t + 1].sum()
-    resistance = conv.resistance_at(conv.config.drive["speed"])[1:t + 1].sum()
+    resistance = conv.resistance_at(conv.config.drive.speed)[1:t + 1].sum()
     drop = resistance - conv.slope[1:t + 1].sum() + m * profile_peak_acceleration
     if drop >= conv.pretension:
         warnings.warn(f"take-up may be too light: the slack side needs about {drop / 1e3:.3g} kN at "

@@ -42,7 +42,7 @@ def loads(text_: str, source: str = "<string>", overrides: dict | None = None) -
                 raise ConfigError("command line", f"--{flag.replace('_', '-')}", e.value,
                                   e.allowed) from None
         raise
-    if law is None or law == cfg.belt["law"]:
+    if law is None or law == cfg.belt.law:
         return cfg
     return convert(cfg, law)
 
@@ -66,7 +66,7 @@ def variant(base: Config | str | Path | None, overrides: dict | None = None) -> 
     changes = {k: v for k, v in (overrides or {}).items() if v is not None}
     law = changes.pop("law", None)
     settings = changes.pop("set", None) or {}
-    name = changes.get("integrator", base.simulation["integrator"])
+    name = changes.get("integrator", base.simulation.integrator)
     changes.update({f"simulation.{name}.{k}": v for k, v in settings.items()})
     cfg = replace(base, changes) if changes else base
-    return cfg if law is None or law == cfg.belt["law"] else convert(cfg, law)
+    return cfg if law is None or law == cfg.belt.law else convert(cfg, law)

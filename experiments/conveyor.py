@@ -66,14 +66,14 @@ def elevation(cfg: Config) -> tuple[np.ndarray, np.ndarray]:
     or the two-point profile of ``carry.lift``."""
     if cfg.carry.elevation is not None:
         return tuple(np.array(cfg.carry.elevation, dtype=float).T)
-    L = cfg.conveyor["length"]
+    L = cfg.conveyor.length
     return np.array([0.0, L]), np.array([0.0, cfg.carry.lift])
 
 
 def carry_ends(cfg: Config) -> tuple[np.ndarray, np.ndarray]:
     """Per element, the carry-strand coordinate x (from the tail) at its start and end in the
     direction of travel: the carry strand runs tail to head, the return strand head to tail."""
-    L, n = cfg.conveyor["length"], cfg.conveyor["elements"]
+    L, n = cfg.conveyor.length, cfg.conveyor.elements
     l = 2 * L / n
     s = np.arange(n) * l
     carry = s >= L - l / 2
@@ -88,7 +88,7 @@ def element_load(cfg: Config) -> tuple[np.ndarray, np.ndarray]:
     on_carry = np.arange(len(xa)) >= len(xa) // 2
     xp, zp = elevation(cfg)
     mass, lift = np.zeros(len(xa)), np.zeros(len(xa))
-    for start, end, q in ((0.0, cfg.conveyor["length"], cfg.carry.load), *cfg.carry.load_sections):
+    for start, end, q in ((0.0, cfg.conveyor.length, cfg.carry.load), *cfg.carry.load_sections):
         lo, hi = np.clip(xa, start, end), np.clip(xb, start, end)
         mass += q * (hi - lo)
         lift += q * (np.interp(hi, xp, zp) - np.interp(lo, xp, zp))
@@ -102,7 +102,7 @@ def element_resistance(cfg: Config, strand: Strand, mass: np.ndarray) -> np.ndar
         return np.full(len(mass), strand.resistance / len(mass))
     if strand.friction is None:  # it depends on the speed: experiments.running
         return np.zeros(len(mass))
-    return cfg.conveyor["C"] * strand.friction * cfg.conveyor["gravity"] * mass
+    return cfg.conveyor.C * strand.friction * cfg.conveyor.gravity * mass
 
 
 def slope_force(cfg: Config) -> np.ndarray:
@@ -114,7 +114,7 @@ def slope_force(cfg: Config) -> np.ndarray:
     xa, xb = carry_ends(cfg)
     xp, zp = elevation(cfg)
     rise = np.interp(xb, xp, zp) - np.interp(xa, xp, zp)
-    return -cfg.conveyor["gravity"] * (cfg.belt["mass"] * rise + element_load(cfg)[1])
+    return -cfg.conveyor.gravity * (cfg.belt.mass * rise + element_load(cfg)[1])
 
 
 def lumped(per_element: np.ndarray) -> np.ndarray:
@@ -150,7 +150,7 @@ def pulley_forces(cfg: Config, l: float, n: int):
 def speed_tables(cfg: Config, load_per_m: np.ndarray) -> tuple[np.ndarray | None, np.ndarray | None]:
     """(speeds, node tables) of the resistance that depends on the speed; (None, None) if none does."""
     half = len(load_per_m) // 2
-    weight = cfg.conveyor["gravity"] * (cfg.belt["mass"] + load_per_m)
+    weight = cfg.conveyor.gravity * (cfg.belt.mass + load_per_m)
     speeds = running.speed_grid(cfg)
     tables = [running.element_table(cfg, strand, name, w, speeds) for strand, name, w in
               ((cfg.return_, "return", weight[:half]), (cfg.carry, "carry", weight[half:]))]
@@ -161,14 +161,14 @@ def speed_tables(cfg: Config, load_per_m: np.ndarray) -> tuple[np.ndarray | None
 
 
 def build(cfg: Config) -> Conveyor:
-    L, n = cfg.conveyor["length"], cfg.conveyor["elements"]
-    g = cfg.conveyor["gravity"]
+    L, n = cfg.conveyor.length, cfg.conveyor.elements
+    g = cfg.conveyor.gravity
     l = 2 * L / n
     half = n // 2
     strand = np.array(["return"] * half + ["carry"] * half)
     on_carry = strand == "carry"
     load_e = element_load(cfg)[0]
-    mass_e = (cfg.belt["mass"] + np.where(on_carry, cfg.carry.idlers, cfg.return_.idlers)) * l + load_e
+    mass_e = (cfg.belt.mass + np.where(on_carry, cfg.carry.idlers, cfg.return_.idlers)) * l + load_e
     res_e = np.concatenate([element_resistance(cfg, cfg.return_, mass_e[:half]),
                             element_resistance(cfg, cfg.carry, mass_e[half:])])
     node_mass = lumped(mass_e)
@@ -179,9 +179,9 @@ def build(cfg: Config) -> Conveyor:
     speeds, curves = speed_tables(cfg, load_e / l)
     coast = not cfg.drive.prescribed  # the drive pulley is a free DOF
     varying_nodes, varying = pulley_forces(cfg, l, n) if coast else (np.zeros(0, int), None)
-    forces = NodalFriction(G, R, cfg.simulation["v_eps"], varying_nodes, varying, speeds, curves)
-    V = np.full(n, cfg.drive["speed"])
-    running = float(np.sum((R + forces.curve(V)[0]) * np.tanh(V / cfg.simulation["v_eps"])) - G.sum())
+    forces = NodalFriction(G, R, cfg.simulation.v_eps, varying_nodes, varying, speeds, curves)
+    V = np.full(n, cfg.drive.speed)
+    running = float(np.sum((R + forces.curve(V)[0]) * np.tanh(V / cfg.simulation.v_eps)) - G.sum())
 
     takeup = cfg.takeup.make(l, g, cfg.simulation.v_eps, cfg.drive.stopping)
     profile = None if coast else cfg.drive.motion()

@@ -10,7 +10,8 @@ controlled drive, ``action``): pydantic's discriminated union ``DRIVE``.  Each k
 - whether the run is a stop (``stopping``) and its one summary line (``describe``).
 
 The keys of one drive unit (position, inertia, share, ...) are ``DriveUnit``'s, for every drive.
-A new kind is one class here, added to ``KINDS``.
+A new kind is one class, registered with ``DRIVE.register(tag, cls)`` (here or from a user's
+module); ``tests/test_scenario.py`` adds one.
 """
 
 from __future__ import annotations
@@ -132,7 +133,7 @@ class _Starts(_Shaped):
                         description="s, the start profile's duration")
 
 
-class _FreePulley:
+class FreePulley:
     """No profile: the pulley moves under its forces from rest."""
 
     start_time = 0.0
@@ -151,7 +152,7 @@ class VelocityDrive(_Starts):
     power_off: ClassVar[None] = None
 
 
-class CoastDrive(_FreePulley, Drive):
+class CoastDrive(FreePulley, Drive):
     """Power off from steady running: the pulleys run free, braked by ``brake_force``."""
 
     mode: Literal["coast"] = "coast"
@@ -168,7 +169,7 @@ class CoastDrive(_FreePulley, Drive):
         return [(0, self.brake_force, self.brake_delay)] if self.brake_force else []
 
 
-class _Powered(Drive):
+class Powered(Drive):
     power_off: PositiveOr = None  # s: the drives lose power then
 
     def controller(self, cfg, nodes, n, resistance):
@@ -179,7 +180,7 @@ class _Powered(Drive):
         return None
 
 
-class TorqueDrive(_FreePulley, _Powered):
+class TorqueDrive(FreePulley, Powered):
     """A force–time profile at the pulley, or a motor on its torque–speed curve through a gear."""
 
     mode: Literal["torque"] = "torque"
@@ -231,7 +232,7 @@ class _PI(Drive):
         return drives.speed_controller(cfg, nodes, n, resistance)
 
 
-class ControlledDrive(_Starts, _PI, _Powered):
+class ControlledDrive(_Starts, _PI, Powered):
     """A VFD speed controller: one PI loop on the head pulley shares its demand over the drives."""
 
     mode: Literal["controlled"] = "controlled"
@@ -266,7 +267,7 @@ class ControlledStop(_Shaped, _PI):
         return profiles.make({**self, "start_time": self.stop_time})
 
 
-class CouplingDrive(_Starts, _Powered):
+class CouplingDrive(_Starts, Powered):
     """A fluid coupling between a motor that follows the start profile and the head pulley."""
 
     mode: Literal["coupling"] = "coupling"
@@ -285,7 +286,6 @@ class CouplingDrive(_Starts, _Powered):
 KINDS: dict[str, type[Drive]] = {
     "velocity": VelocityDrive, "coast": CoastDrive, "torque": TorqueDrive,
     "controlled": ControlledDrive, "controlled-stop": ControlledStop, "coupling": CouplingDrive}
-MODES = ("velocity", "coast", "torque", "controlled", "coupling")
 
 
 def _tag(data: Any) -> str:
@@ -295,7 +295,8 @@ def _tag(data: Any) -> str:
 
 def _check_tag(data: dict):
     mode, action = data.get("mode", "velocity"), data.get("action", "start")
-    if (why := choice(*MODES)(mode)) is not None:
+    modes = dict.fromkeys(c.model_fields["mode"].default for c in KINDS.values())
+    if (why := choice(*modes)(mode)) is not None:
         raise Problem("mode", mode, why)
     if (why := choice("start", "stop")(action)) is not None:
         raise Problem("action", action, why)

@@ -36,10 +36,10 @@ def belt_force_curve(drive: dict):
     Between the points T(ω) is linear; below standstill it holds the locked-rotor torque,
     beyond the last point it continues along the last segment.
     """
-    rpm, T = np.array(drive["torque_curve"], dtype=float).T
+    rpm, T = np.array(drive.torque_curve, dtype=float).T
     w = rpm * 2 * np.pi / 60
-    ratio = drive["gear_ratio"] / drive["pulley_radius"]  # ω_m per belt speed, 1/m
-    eta = drive["efficiency"]
+    ratio = drive.gear_ratio / drive.pulley_radius  # ω_m per belt speed, 1/m
+    eta = drive.efficiency
     slopes = np.diff(T) / np.diff(w)
 
     def force(v: float) -> tuple[float, float]:
@@ -61,17 +61,17 @@ def motor(drive: dict, n: int):
         f = np.zeros(n)
         f[0] = F
         return f, zero, sps.csr_matrix(([-dF], ([0], [0])), shape=(n, n))
-    rpm, T = np.array(drive["torque_curve"], dtype=float).T
-    ratio = drive["gear_ratio"] / drive["pulley_radius"]
+    rpm, T = np.array(drive.torque_curve, dtype=float).T
+    ratio = drive.gear_ratio / drive.pulley_radius
     control.compiled_form = {"kind": "table", "source": 0, "dofs": np.array([0]), "params": None,
-                             "static": np.r_[ratio, drive["efficiency"], rpm * 2 * np.pi / 60, T]}
+                             "static": np.r_[ratio, drive.efficiency, rpm * 2 * np.pi / 60, T]}
     return control
 
 
 def coupling(drive: dict, n: int):
     """The fluid coupling on node 0 as a controller: a velocity tangent only."""
     shape = profiles.make(drive)
-    V, Fn, sn, k = drive["speed"], drive["nominal_force"], drive["slip"], drive["start_factor"]
+    V, Fn, sn, k = drive.speed, drive.nominal_force, drive.slip, drive.start_factor
     gain = np.arctanh(1 / k) / sn
     zero = sps.csr_matrix((n, n))
 
@@ -148,16 +148,16 @@ def speed_controller(cfg, nodes: np.ndarray, n: int, resistance: float):
     """The PI controller of mode = 'controlled' on the drive nodes; ``resistance`` is the steady
     running resistance, needed to start a stop from running."""
     d = cfg.drive
-    kp, ki = d["kp"], d["ki"]
+    kp, ki = d.kp, d.ki
     shares, limits = shares_and_limits(cfg)
     delays = np.array([u["delay"] for u in cfg.drives])
-    if d["action"] == "start" and resistance >= limits.sum():
+    if d.action == "start" and resistance >= limits.sum():
         warnings.warn(f"the drives' max_force (together {limits.sum():g} N) is below the running "
                       f"resistance {resistance:g} N: the belt cannot reach the design speed", stacklevel=3)
-    ref = reference(cfg, running_demand(cfg, resistance) if d["action"] == "stop" else 0.0)
+    ref = reference(cfg, running_demand(cfg, resistance) if d.action == "stop" else 0.0)
     columns = np.zeros(len(nodes), dtype=int)  # every force depends on the first drive's state
     # anti-windup by clamping: the integral term never asks for more than all drives can give
-    clamp = limits.sum() if d["anti_windup"] else np.inf
+    clamp = limits.sum() if d.anti_windup else np.inf
 
     def control(t, x, v):
         x_ref, v_ref = ref(t)
@@ -172,7 +172,7 @@ def speed_controller(cfg, nodes: np.ndarray, n: int, resistance: float):
         return (f, sps.csr_matrix((slope * (0.0 if held else ki), (nodes, columns)), shape=(n, n)),
                 sps.csr_matrix((slope * kp, (nodes, columns)), shape=(n, n)))
 
-    if d["anti_windup"]:  # no compiled form of the clamp yet: the reference steps run it
+    if d.anti_windup:  # no compiled form of the clamp yet: the reference steps run it
         return control
 
     def params(t):

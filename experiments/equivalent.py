@@ -105,7 +105,7 @@ def convert(cfg, law: str):
                           f"voigt belt, and this config's belt is {file_law.name!r}")
     target = get_law(law)  # a user law that subclasses a built-in one takes that one's rule
     omega = first_frequency(cfg)
-    line_load = (cfg.belt["mass"] + cfg.carry.load) * cfg.conveyor["gravity"]
+    line_load = (cfg.belt.mass + cfg.carry.load) * cfg.conveyor.gravity
     try:
         values = parameters(target.name, file_law.values["EA"], file_law.values["eta"], omega, line_load)
     except KeyError:

@@ -45,12 +45,12 @@ def optimize(path, max_start: float, overrides: dict | None = None, points: int 
         raise ConfigError("command line", "--start-time", max_start, "must be a finite number > 0")
     if not (isinstance(points, int) and points >= 1):
         raise ConfigError("command line", "--points", points, "must be a whole number >= 1")
-    default = {"drive.profile": base.drive["profile"], "drive.start_time": base.drive["start_time"],
+    default = {"drive.profile": base.drive.profile, "drive.start_time": base.drive.start_time,
                "peak_tension": peak(path, overrides)}
     from tqdm import tqdm
 
     rows = []
-    todo = list(candidates(base.drive["speed"], max_start, points))
+    todo = list(candidates(base.drive.speed, max_start, points))
     for c in tqdm(todo, unit="run", desc="optimize-start", leave=False,
                   disable=None if progress is None else not progress):
         rows.append({**c, "peak_tension": peak(path, {**overrides, **c})})

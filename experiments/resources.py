@@ -34,7 +34,7 @@ STREAM_ABOVE = 2**30  # bytes of FIELDS above which `beltlab run` streams them t
 
 
 def field_bytes(cfg: Config) -> int:
-    return 8 * len(FIELDS) * sampling(cfg.simulation)[2] * cfg.conveyor["elements"]
+    return 8 * len(FIELDS) * sampling(cfg.simulation)[2] * cfg.conveyor.elements
 
 
 BUILD_BYTES_PER_ELEMENT = 1000  # conveyor, ring, stepper and factors (measured: 240-440 B at 2e4-2e5)
@@ -61,7 +61,7 @@ def available_memory() -> int:
 def estimate(cfg: Config, streamed: bool = False) -> dict[str, float]:
     """Memory (bytes), file size (bytes, uncompressed) and compute time (s) of a run, from its
     config alone, before anything is built."""
-    n = cfg.conveyor["elements"]
+    n = cfg.conveyor.elements
     n_steps, _, n_samples = sampling(cfg.simulation)
     small = n_samples * (SAMPLE_BYTES + 8 * len(cfg.drives))
     fields = field_bytes(cfg)

@@ -19,7 +19,7 @@ GRID_POINTS = 61  # on [0, 1.5 V]; plus each curve's own points and the breakawa
 
 def speed_grid(cfg: Config) -> np.ndarray:
     """The speeds (m/s, from 0) the ring's resistance tables are given at."""
-    V = cfg.drive["speed"]
+    V = cfg.drive.speed
     parts = [np.linspace(0.0, 1.5 * V, GRID_POINTS)]
     for strand in (cfg.carry, cfg.return_):
         if strand.curve is not None:
@@ -36,7 +36,7 @@ def element_table(cfg: Config, strand: Strand, name: str, weight_per_m: np.ndarr
 
     ``weight_per_m`` is the weight on the idlers per metre (belt and bulk load, N/m).
     """
-    n, l = len(weight_per_m), 2 * cfg.conveyor["length"] / cfg.conveyor["elements"]
+    n, l = len(weight_per_m), 2 * cfg.conveyor.length / cfg.conveyor.elements
     if strand.curve is not None:
         v, R = np.array(strand.curve).T
         return np.tile(np.interp(speeds, v, R) / n, (n, 1))
@@ -45,7 +45,7 @@ def element_table(cfg: Config, strand: Strand, name: str, weight_per_m: np.ndarr
     from derive.indentation import resistance
 
     a = strand.idler_spacing
-    cover, width = cfg.cover, cfg.belt["width"]
+    cover, width = cfg.cover, cfg.belt.width
     per_m = np.empty((n, len(speeds)))
     for w in np.unique(weight_per_m):  # one contact solution per distinct load
         try:
@@ -56,4 +56,4 @@ def element_table(cfg: Config, strand: Strand, name: str, weight_per_m: np.ndarr
     if strand.idler_drag or strand.flexure:
         onset = np.tanh(speeds / strand.breakaway_speed)
         per_m += np.outer(strand.idler_drag / a + strand.flexure * weight_per_m, onset)
-    return cfg.conveyor["C"] * per_m * l
+    return cfg.conveyor.C * per_m * l

@@ -213,7 +213,8 @@ class Brake(Section):
 
 
 class Simulation(Section):
-    model_config = ConfigDict(frozen=True, extra="allow")  # integrator options are checked by it
+    """The run: integrator, step, end and output interval (its options are the integrator's own)."""
+
     integrator: checked(known_integrator, str) = "wilson"
     dt: Positive
     t_end: Positive
@@ -230,8 +231,16 @@ class Kinds:
 
     def __init__(self, classes: dict, tag, check_tag):
         self.classes, self.tag, self.check_tag = classes, tag, check_tag
-        members = tuple(Annotated[cls, Tag(name)] for name, cls in classes.items())
-        self.adapter = TypeAdapter(Annotated[Union[members], Discriminator(tag)])  # noqa: UP007
+        self._build()
+
+    def _build(self):
+        members = tuple(Annotated[cls, Tag(name)] for name, cls in self.classes.items())
+        self.adapter = TypeAdapter(Annotated[Union[members], Discriminator(self.tag)])  # noqa: UP007
+
+    def register(self, name: str, cls) -> None:
+        """Add a kind (at any time): configs may name it from then on."""
+        self.classes[name] = cls
+        self._build()
 
     def chosen(self, data: dict):
         self.check_tag(data)

@@ -214,12 +214,12 @@ def load_case(cfg: Config, case: str) -> Config:
     if load == "empty":
         raw.setdefault("carry", {})["load"] = 0.0
         raw["carry"].pop("load_section", None)
-    if motion == "stop" and raw.get("drive", {}) and cfg.drive["mode"] != "coast":
+    if motion == "stop" and raw.get("drive", {}) and cfg.drive.mode != "coast":
         for unit in raw["drive"] if isinstance(raw["drive"], list) else [raw["drive"]]:
             for key in (*START_KEYS, "mode", "share", "max_force", "delay"):
                 unit.pop(key, None)
         (raw["drive"][0] if isinstance(raw["drive"], list) else raw["drive"])["mode"] = "coast"
-    if motion == "start" and cfg.drive["mode"] == "coast":
+    if motion == "start" and cfg.drive.mode == "coast":
         raise ConfigError(cfg.source, "drive.mode", "coast",
                           "a start case needs a config that starts the belt")
     return validate(raw, f"{cfg.source} ({case})", cfg.text, {**cfg.overrides, "case": case},

@@ -133,7 +133,7 @@ def _run(cfg):
 def lodewijks(choices: dict | None = None, profiles: tuple[str, ...] | None = None, bar=None):
     """Rows for the Lodewijks case and its runs by profile."""
     base = case("lodewijks1996", choices)
-    V, EA = base.drive["speed"], base.law_object.values.get("EA")
+    V, EA = base.drive.speed, base.law_object.values.get("EA")
     rows, runs = [], {}
     for name, changes in _profiles(V).items():
         if profiles is not None and name not in profiles:
@@ -149,7 +149,7 @@ def lodewijks(choices: dict | None = None, profiles: tuple[str, ...] | None = No
         travel = ds.takeup_displacement.max() if "takeup_displacement" in ds else np.nan
         rows.append(_row("Lodewijks 1996", name, Published("peak take-up travel", "m", y_pub, 0.10,
                                                            LODEWIJKS_SOURCE), float(travel)))
-        after = cfg.drive["start_time"] + 2.0
+        after = cfg.drive.start_time + 2.0
         P = measures.dominant_period(strain.values, ds.time.values, after, 5.0, 60.0)
         reference = name == "linear with offset"
         rows.append(_row("Lodewijks 1996", name, Published("post-start period", "s", POST_START_PERIOD,

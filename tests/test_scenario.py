@@ -1,0 +1,103 @@
+"""The typed Scenario: immutable sections, drive and take-up kinds as classes, one-line errors."""
+
+from typing import ClassVar, Literal
+
+import numpy as np
+import pydantic
+import pytest
+
+from experiments import config, drive_kinds, takeups
+from experiments.api import simulate
+from experiments.errors import ConfigError
+from experiments.sections import PositiveOr
+from tests.conftest import small_config
+
+START = 'start_time = 10.0\nprofile = "harrison"'
+
+
+def loaded(drive: str = START, **changes) -> config.Scenario:
+    return config.loads(small_config(**changes).replace(START, drive))
+
+
+def test_sections_refuse_assignment():
+    cfg = loaded()
+    with pytest.raises(pydantic.ValidationError, match="frozen"):
+        cfg.drive.speed = 3.0
+    with pytest.raises(TypeError):
+        cfg.belt.parameters["eta"] = 5e7  # would be silently ignored by the run
+    assert cfg.replace({"belt.parameters.eta": 5e7}).law_object.values["eta"] == 5e7
+
+
+@pytest.mark.parametrize("drive,kind", [
+    (START, drive_kinds.VelocityDrive),
+    ('mode = "coast"', drive_kinds.CoastDrive),
+    ('mode = "torque"\nforce = [[0, 2e4], [5, 2e4]]', drive_kinds.TorqueDrive),
+    (START + '\nmode = "controlled"\nkp = 1e5\nki = 1e4', drive_kinds.ControlledDrive),
+    ('mode = "controlled"\nkp = 1e5\nki = 1e4\naction = "stop"\nstop_time = 5.0', drive_kinds.ControlledStop),
+    (START + '\nmode = "coupling"\nnominal_force = 2e4\nslip = 0.04\nstart_factor = 1.2',
+     drive_kinds.CouplingDrive),
+])
+def test_the_drive_table_is_one_kind(drive, kind):
+    cfg = loaded(drive)
+    assert type(cfg.drive) is kind
+    assert cfg.drive.prescribed == (kind is drive_kinds.VelocityDrive)
+    assert cfg.drive.stopping == (kind in (drive_kinds.CoastDrive, drive_kinds.ControlledStop))
+    assert "inertia" not in type(cfg.drive).model_fields and cfg.drives[0]["inertia"] == 2000.0
+
+
+@pytest.mark.parametrize("takeup,kind", [
+    ('kind = "gravity"\nmass = 8000.0\nposition = 50.0', takeups.Gravity),
+    ('kind = "winch"\nmass = 800.0\nposition = 50.0\ntension = 4e4\nspeed = 0.5', takeups.Winch),
+    ('kind = "hydraulic"\nmass = 800.0\nposition = 50.0\nband = [3e4, 5e4]', takeups.Hydraulic),
+    ('kind = "fixed"\ntension = 4e4', takeups.Fixed),
+])
+def test_the_takeup_table_is_one_kind(takeup, kind):
+    assert type(loaded(takeup=takeup).takeup) is kind
+
+
+def test_a_key_of_another_kind_is_named_with_its_kinds():
+    with pytest.raises(ConfigError, match=r"drive\.kp = 100000\.0: not for mode = 'velocity'; only for "
+                                          r"mode = 'controlled'"):
+        loaded(START + "\nkp = 1e5")
+    with pytest.raises(ConfigError, match=r"takeup\.speed = 0\.5: not for kind = 'gravity'; only for "
+                                          r"kind = 'winch'"):
+        loaded(takeup='kind = "gravity"\nmass = 8000.0\nposition = 50.0\nspeed = 0.5')
+
+
+def test_python_errors_name_the_config_not_the_command_line():
+    cfg = loaded()
+    with pytest.raises(ConfigError) as e:
+        cfg.replace({"drive.speed": -1.0})
+    assert str(e.value).startswith("<string>: drive.speed = -1.0:") and "command line" not in str(e.value)
+
+
+class ConstantForce(drive_kinds.FreePulley, drive_kinds.Powered):
+    """A new kind in one class: a constant force on the free head pulley."""
+
+    mode: Literal["constant-force"] = "constant-force"
+    force: PositiveOr = None
+    action: ClassVar[str] = "start"
+
+    def pulley_load(self):
+        return np.array([[0.0, 1e3], [self.force, self.force]])
+
+
+@pytest.fixture
+def constant_force_kind():
+    drive_kinds.DRIVE.register("constant-force", ConstantForce)
+    yield
+    del drive_kinds.KINDS["constant-force"]
+    drive_kinds.DRIVE.register("velocity", drive_kinds.VelocityDrive)  # rebuilds the union
+
+
+def test_a_new_drive_kind_is_one_class(constant_force_kind):
+    """Registered, it is parsed, validated and run like the built-in ones, and equals the torque
+    kind's force–time load of the same constant force."""
+    new = loaded('mode = "constant-force"\nforce = 3e4', t_end=2.0)
+    assert type(new.drive) is ConstantForce
+    same = loaded('mode = "torque"\nforce = [[0, 3e4], [1e3, 3e4]]', t_end=2.0)
+    a, b = simulate(new), simulate(same)
+    assert float(abs(a.tension - b.tension).max()) == 0.0
+    assert float(a.velocity.isel(time=-1, node=0)) > 0.01  # the force moved the belt
+    with pytest.raises(ConfigError, match="drive.force = -1"):
+        loaded('mode = "constant-force"\nforce = -1.0')
