@@ -10,8 +10,8 @@ from pathlib import Path
 
 from experiments.equivalent import convert
 from experiments.errors import ConfigError
-from experiments.schema import PROFILES, UNITS, known_law, parse_toml, read
-from experiments.settings import FLAGS, Config, Scenario, Strand, replace, set_key, validate
+from experiments.schema import PROFILES, known_law, parse_toml, read
+from experiments.settings import FLAGS, UNITS, Config, Scenario, Strand, replace, set_key, validate
 
 __all__ = ["Config", "Scenario", "Strand", "PROFILES", "UNITS", "load", "loads", "replace", "validate"]
 DEFAULT_NAME = "dt1307"

@@ -42,6 +42,8 @@ from experiments.sections import (
 class DriveUnit(Section):
     """One drive pulley and its motor: where it sits, its inertia, its part of the demand."""
 
+    units: ClassVar = {"position": "m", "inertia": "kg", "share": "1", "max_force": "N", "delay": "s",
+                       "wrap_angle": "degree", "friction": "1"}
     position: Number(0, strict=False, optional=True) = None  # m, loop coordinate
     inertia: NonNegative = 0.0  # kg, the pulley and motor reduced to the belt
     share: PositiveOr = None  # of the controller's demand
@@ -55,8 +57,13 @@ class DriveUnit(Section):
 class Drive(Section):
     """What every drive kind has: the design speed, and the defaults of what it gives the ring."""
 
-    speed: checked(number(0),
-                   description="m/s, the design belt speed")
+    speed: checked(number(0), description="m/s, the design belt speed")
+    units: ClassVar = {"speed": "m s-1", "start_time": "s", "stop_time": "s", "jerk": "m s-3",
+                       "power_off": "s", "brake_force": "N", "brake_delay": "s", "gear_ratio": "1",
+                       "pulley_radius": "m",
+                       "efficiency": "1", "kp": "N s m-1", "ki": "N m-1", "nominal_force": "N", "slip": "1",
+                       "start_factor": "1", "points": "[s, m s-1]", "force": "[s, N]",
+                       "torque_curve": "[rpm, N m]"}
     prescribed: ClassVar[bool] = False  # the drive pulley follows the profile (a velocity drive)
 
     @property

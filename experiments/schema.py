@@ -159,18 +159,6 @@ def torque_curve(v):
     return None
 
 
-UNITS = {  # SI units of the numeric keys, for outputs that carry config values
-    "conveyor.length": "m", "conveyor.gravity": "m s-2", "belt.mass": "kg m-1",
-    "belt.breaking_strength": "N", "carry.idlers": "kg m-1", "carry.load": "kg m-1",
-    "carry.resistance": "N", "return.idlers": "kg m-1", "return.resistance": "N", "drive.speed": "m s-1",
-    "drive.start_time": "s", "drive.inertia": "kg", "takeup.mass": "kg", "drive.stop_time": "s",
-    "drive.nominal_force": "N", "drive.slip": "1", "drive.start_factor": "1", "drive.kp": "N s m-1",
-    "drive.ki": "N m-1", "drive.max_force": "N", "drive.brake_force": "N", "drive.pulley_radius": "m",
-    "drive.gear_ratio": "1", "takeup.position": "m", "takeup.tension": "N", "takeup.inertia": "kg",
-    "takeup.reeving": "1", "simulation.dt": "s", "simulation.t_end": "s", "simulation.output_interval": "s",
-    "simulation.v_eps": "m s-1", "dt": "s", "t_end": "s",
-}
-
 def read(path: str | Path | None, embedded: str) -> tuple[str, str]:
     """(source, text) of a TOML file, or of the packaged ``experiments/configs/<embedded>`` when
     ``path`` is None."""

@@ -15,7 +15,7 @@ from __future__ import annotations
 
 import difflib
 from types import MappingProxyType
-from typing import Annotated, Any, Union
+from typing import Annotated, Any, ClassVar, Union
 
 from pydantic import (
     BaseModel,
@@ -82,6 +82,7 @@ class Section(BaseModel):
     """One table: immutable, no unknown keys, readable as attributes or as a mapping."""
 
     model_config = ConfigDict(frozen=True, extra="forbid", arbitrary_types_allowed=True)
+    units: ClassVar[dict[str, str]] = {}  # SI units of the numeric keys (UDUNITS spelling)
 
     def __getitem__(self, key: str):
         try:
@@ -149,6 +150,7 @@ def validated(model, data, context: dict | None = None, key: str = ""):
 
 # -- the tables -------------------------------------------------------------------------------
 class Conveyor(Section):
+    units: ClassVar = {"length": "m", "gravity": "m s-2", "C": "1", "max_sag": "1"}
     length: checked(number(0), description="m, the distance between the pulleys")
     elements: checked(even_elements, int)
     name: checked(text, str) = "conveyor"
@@ -158,6 +160,7 @@ class Conveyor(Section):
 
 
 class Belt(Section):
+    units: ClassVar = {"mass": "kg m-1", "breaking_strength": "N", "width": "m"}
     law: checked(known_law, str)
     mass: checked(number(0), description="kg/m")
     parameters: checked(table, Any)
@@ -167,6 +170,7 @@ class Belt(Section):
 
 
 class LoadSection(Section):
+    units: ClassVar = {"start": "m", "end": "m", "load": "kg m-1"}
     start: NonNegative
     end: Positive
     load: NonNegative
@@ -189,6 +193,7 @@ class Brake(Section):
     """A brake on a pulley at loop coordinate ``position``, from ``delay`` s after power off:
     constant force (``force``) or constant torque (``torque`` at ``radius``)."""
 
+    units: ClassVar = {"position": "m", "force": "N", "torque": "N m", "radius": "m", "delay": "s"}
     position: NonNegative = 0.0
     force: PositiveOr = None
     torque: PositiveOr = None
@@ -215,6 +220,7 @@ class Brake(Section):
 class Simulation(Section):
     """The run: integrator, step, end and output interval (its options are the integrator's own)."""
 
+    units: ClassVar = {"dt": "s", "t_end": "s", "output_interval": "s", "v_eps": "m s-1"}
     integrator: checked(known_integrator, str) = "wilson"
     dt: Positive
     t_end: Positive

@@ -17,9 +17,9 @@ import integrators
 from derive.laws import ParameterError, make_law
 from experiments import sections, takeups
 from experiments.config_drives import drives as _drives
-from experiments.drive_kinds import Drive
+from experiments.drive_kinds import DRIVE, Drive, DriveUnit
 from experiments.errors import MISSING, ConfigError
-from experiments.schema import UNITS, known_integrator, tables
+from experiments.schema import known_integrator, tables
 from experiments.sections import frozen, parse, suggest
 from experiments.strands import Carry, Return, Strand
 
@@ -132,6 +132,15 @@ def _brakes(tables_, drive: Drive, source: str, L: float) -> tuple:
     return tuple(parse(sections.Brake, t, f"brake[{k}]", source, {"L": L}) for k, t in enumerate(tables_))
 
 
+def _units() -> dict[str, str]:
+    """``section.key`` -> SI unit, from the sections' own ``units`` (every drive and take-up kind)."""
+    classes = {"conveyor": [sections.Conveyor], "belt": [sections.Belt], "carry": [Carry], "return": [Return],
+               "drive": [DriveUnit, *DRIVE.classes.values()], "takeup": list(takeups.KINDS.values()),
+               "simulation": [sections.Simulation], "brake": [sections.Brake]}
+    out = {f"{name}.{k}": u for name, group in classes.items() for cls in group for k, u in cls.units.items()}
+    return {**out, **{flag: out[".".join(key)] for flag, key in FLAGS.items() if ".".join(key) in out}}
+
+
 TABLES = ("conveyor", "belt", "carry", "return", "drive", "takeup", "simulation", "brake")
 
 
@@ -164,6 +173,9 @@ def validate(raw: dict, source: str, text: str = "", overrides: dict | None = No
 FLAGS = {"law": ("belt", "law"), "integrator": ("simulation", "integrator"),
          "dt": ("simulation", "dt"), "t_end": ("simulation", "t_end"),
          "elements": ("conveyor", "elements")}  # command-line flags: the keys they set
+
+
+UNITS = _units()
 
 
 def _restore(raw, source, text, overrides, file_integrator, equivalent_to) -> Scenario:

@@ -7,7 +7,7 @@ Exactly one running resistance per strand: ``resistance`` (strand total, N), ``f
 
 from __future__ import annotations
 
-from typing import Any
+from typing import Any, ClassVar
 
 from pydantic import model_validator
 
@@ -33,6 +33,9 @@ MODEL_PARTS = ("idler_diameter", "idler_drag", "flexure", "breakaway_speed")
 class Strand(Section):
     """What every strand has; the carry strand's own keys are refused on the return strand."""
 
+    units: ClassVar = {"idlers": "kg m-1", "idler_spacing": "m", "resistance": "N", "friction": "1",
+                       "idler_diameter": "m", "idler_drag": "N", "flexure": "1", "breakaway_speed": "m s-1",
+                       "load": "kg m-1", "lift": "m", "resistance_curve": "[m s-1, N]", "elevation": "[m, m]"}
     idlers: NonNegative = 0.0
     idler_spacing: PositiveOr = None
     resistance: NonNegativeOr = None

@@ -20,7 +20,7 @@ capstan) or ``locked_during_stop`` (a brake 1000× the pull: it creeps below 1e-
 from __future__ import annotations
 
 from dataclasses import dataclass
-from typing import Literal
+from typing import ClassVar, Literal
 
 import numpy as np
 from pydantic import model_validator
@@ -56,6 +56,9 @@ class TakeUp:
 
 
 class _TakeUp(Section):
+    units: ClassVar = {"tension": "N", "mass": "kg", "position": "m", "travel": "m", "reeving": "1",
+                       "inertia": "kg", "end_stop": "N m-1", "brake_force": "N", "friction": "N", "band": "N",
+                       "speed": "m s-1", "damping": "N s m-1"}
     kind: str
 
     def make(self, l: float, g: float, v_eps: float, stopping: bool) -> TakeUp:

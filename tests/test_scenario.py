@@ -101,3 +101,16 @@ def test_a_new_drive_kind_is_one_class(constant_force_kind):
     assert float(a.velocity.isel(time=-1, node=0)) > 0.01  # the force moved the belt
     with pytest.raises(ConfigError, match="drive.force = -1"):
         loaded('mode = "constant-force"\nforce = -1.0')
+
+
+def test_every_number_of_every_section_has_its_unit():
+    """The sections carry the units of their numeric keys (config.UNITS is built from them)."""
+    from experiments import sections, strands
+
+    classes = [sections.Conveyor, sections.Belt, sections.LoadSection, sections.Brake, sections.Simulation,
+               strands.Carry, strands.Return, drive_kinds.DriveUnit, *drive_kinds.KINDS.values(),
+               *takeups.KINDS.values()]
+    missing = [f"{cls.__name__}.{name}" for cls in classes for name, field in cls.model_fields.items()
+               if "float" in str(field.annotation) and name not in cls.units]
+    assert not missing, missing
+    assert config.UNITS["drive.kp"] == "N s m-1" and config.UNITS["t_end"] == "s"
