@@ -12,11 +12,14 @@ import xarray as xr
 
 import integrators
 from derive.laws import LAWS
-from experiments import config, run, summary
+from experiments import config, observables, run, summary
 from experiments.errors import ConfigError
 from experiments.summary import COLUMNS, frame, table  # noqa: F401  (the tables' columns)
 
-RUN_VARS = ("displacement", "velocity", "acceleration", "tension", "drive_force", "takeup_displacement")
+
+def run_vars() -> tuple[str, ...]:
+    """The sampled variables compare keeps from each run (the registry's)."""
+    return observables.compared()
 
 
 def parse_list(flag: str, text: str | None, known, default: tuple[str, ...]) -> tuple[str, ...]:
@@ -30,16 +33,37 @@ def parse_list(flag: str, text: str | None, known, default: tuple[str, ...]) -> 
     return names
 
 
-SKIP = {"date_created", "title", "law", "integrator", "start_profile"}
+SKIP = {"date_created", "title", "law", "integrator", "start_profile", "attribute_units"}
 PER_RUN_LONG_NAMES = {"time_stepping": "how the steps ran (compiled or python)",
                       "config_overrides": "the overrides of this run's config"}
 
 
 def _unit(key: str) -> str:
-    params = {p.name: p.unit for law in LAWS.values() for p in law.parameters}
-    if key.startswith("law_") and key[4:] in params:
-        return params[key[4:]]
-    return {"dt": "s", "t_end": "s", "output_interval": "s", "start_time": "s"}.get(key, "1")
+    return observables.attribute_unit(key) or "1"
+
+
+def _reduce(arr: np.ndarray, dims: list[str], nan_equal: bool) -> tuple[np.ndarray, list[str]]:
+    """``arr`` over ``dims`` without the dims it does not vary along."""
+    keep = list(dims)
+    for axis in reversed(range(len(dims))):
+        first_slice = np.take(arr, [0], axis=axis)
+        same = (arr == first_slice) | (nan_equal and np.isnan(arr) & np.isnan(first_slice))
+        if np.all(same):
+            arr = np.take(arr, 0, axis=axis)
+            keep.pop(axis)
+    return arr, keep
+
+
+def split_quantities(runs: list[xr.Dataset], dims: list[str], shape: tuple[int, ...]) -> dict:
+    """The runs' quantities with a unit (scalar variables of the registry's RUN), each over the
+    comparison dims it varies along (a scalar when every run shares it; NaN where a run lacks it)."""
+    out = {}
+    for name in (n for n in observables.RUN if any(n in ds for ds in runs)):
+        attrs = next(ds[name].attrs for ds in runs if name in ds)
+        values = np.array([float(ds[name]) if name in ds else np.nan for ds in runs]).reshape(shape)
+        arr, keep = _reduce(values, dims, nan_equal=True)
+        out[name] = xr.Variable(keep, arr, attrs)
+    return out
 
 
 def split_attrs(attrs: list[dict], dims: list[str], shape: tuple[int, ...]):
@@ -60,14 +84,7 @@ def split_attrs(attrs: list[dict], dims: list[str], shape: tuple[int, ...]):
         arr = np.array(values, dtype=np.int64) if whole else \
             np.array([np.nan if v is None else float(v) for v in values]) if numeric else \
             np.array(["" if v is None else str(v) for v in values], dtype=object)
-        arr = arr.reshape(shape)
-        keep = list(dims)
-        for axis in reversed(range(len(dims))):
-            first_slice = np.take(arr, [0], axis=axis)
-            same = (arr == first_slice) | (numeric and not whole and np.isnan(arr) & np.isnan(first_slice))
-            if np.all(same):
-                arr = np.take(arr, 0, axis=axis)
-                keep.pop(axis)
+        arr, keep = _reduce(arr.reshape(shape), dims, nan_equal=numeric and not whole)
         long_name = PER_RUN_LONG_NAMES.get(key, f"run attribute {key}, per run")
         per_run[key] = xr.Variable(keep, arr, {"long_name": long_name, "units": _unit(key)})
     return shared, per_run
@@ -76,7 +93,8 @@ def split_attrs(attrs: list[dict], dims: list[str], shape: tuple[int, ...]):
 def compare(path, laws, integrators_, profiles=None, overrides=None, progress=None) -> xr.Dataset:
     """Run every combination; return one Dataset with dims (profile,) law, integrator."""
     overrides = dict(overrides or {})
-    grid, attrs = [], []
+    grid, attrs, quantities = [], [], []
+    keep = run_vars()
     dims = ["law", "integrator"] if profiles is None else ["profile", "law", "integrator"]
     shape = (len(laws), len(integrators_)) if profiles is None else \
         (len(profiles), len(laws), len(integrators_))
@@ -98,7 +116,8 @@ def compare(path, laws, integrators_, profiles=None, overrides=None, progress=No
                     ds = run.simulate(cfg, progress=False)
                     base = ds
                     attrs.append(ds.attrs)
-                    cells.append(ds[[v for v in RUN_VARS if v in ds]])
+                    quantities.append(ds[[q for q in observables.RUN if q in ds]])
+                    cells.append(ds[[v for v in keep if v in ds]])
                     bar.update()
                 row.append(cells)
             grid.append(row)
@@ -110,18 +129,19 @@ def compare(path, laws, integrators_, profiles=None, overrides=None, progress=No
     if profiles is not None:
         out = out.assign_coords(profile=("profile", list(profiles),
                                          {"long_name": "start profile", "units": "1"}))
-    for name in RUN_VARS:
+    for name in keep:
         if name in out:
             out[name].attrs = base[name].attrs
     shared, per_run = split_attrs(attrs, dims, shape)
     out.attrs = shared
+    out.attrs["attribute_units"] = observables.attribute_units(shared)
     out.attrs.update({
         "title": f"beltlab compare: {base.attrs['conveyor']}",
         "laws": ",".join(laws), "integrators": ",".join(integrators_),
         "profiles": ",".join(profiles) if profiles else base.attrs["start_profile"],
         "compare_overrides": repr(overrides),
     })
-    out = out.assign(per_run)
+    out = out.assign(per_run).assign(split_quantities(quantities, dims, shape))
     return out.merge(summary.summary_dataset(out))
 
 

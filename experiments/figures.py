@@ -21,6 +21,7 @@ import xarray as xr  # noqa: E402
 
 from experiments.conveyor import units  # noqa: E402
 from experiments.output import atomic_path  # noqa: E402
+from experiments.summary import run_quantity  # noqa: E402
 
 COLUMN = (3.5, 2.4)  # inches: one journal column
 STYLE = {
@@ -242,8 +243,9 @@ def space_time(ds: xr.Dataset):
         L = ds.attrs["length"] / 1e3
         ax.axhline(L, color="white", lw=0.6, ls="--")
         ax.text(float(sub.time[-1]), L, " tail", color="white", va="bottom", ha="right", fontsize=6)
-        if "takeup_s" in ds.attrs:
-            ax.axhline(ds.attrs["takeup_s"] / 1e3, color="white", lw=0.6, ls=":")
+        takeup_s = run_quantity(sub, "takeup_s")
+        if takeup_s is not None:
+            ax.axhline(float(takeup_s) / 1e3, color="white", lw=0.6, ls=":")
         ax.set_xlabel("Time (s)")
         ax.set_ylabel("Loop position s (km)")
         fig.colorbar(mesh, ax=ax, label="Tension (kN)")

@@ -11,7 +11,7 @@ import numpy as np
 import xarray as xr
 
 import integrators
-from experiments import __version__, checks, profiles, summary
+from experiments import __version__, checks, observables, profiles, summary
 from experiments.config import Config
 from experiments.conveyor import Conveyor, build
 from experiments.errors import BeltlabError
@@ -31,51 +31,60 @@ CONVENTIONS = "CF-1.10"
 
 
 class Stream:
-    """The FIELDS written to a netCDF file sample by sample while the run goes, so that memory
-    holds one sample of them, not the run; the rest of the dataset is added at the end."""
+    """The fields (the observables over node or element) written to a netCDF file sample by
+    sample while the run goes, so that memory holds one sample of them, not the run; the rest
+    of the dataset is added at the end."""
 
-    def __init__(self, path, n_samples: int, n: int):
+    def __init__(self, path, conv: Conveyor, n_samples: int):
         import netCDF4
 
         self.nc = netCDF4.Dataset(path, "w", format="NETCDF4")
         self.nc.createDimension("time", n_samples)
-        self.nc.createDimension("node", n)
-        self.nc.createDimension("element", n)
+        self.nc.createDimension("node", conv.n)
+        self.nc.createDimension("element", conv.n)
         self.vars = {}
-        for name, (dim, units, long_name) in FIELDS.items():
-            var = self.nc.createVariable(name, "f8", ("time", dim), chunksizes=(1, n), **COMPRESSION)
-            var.set_var_chunk_cache(size=2 * 8 * n)  # a sample fills a chunk once: no need to cache more
-            var.units, var.long_name = units, long_name
-            self.vars[name] = var
+        for obs in observables.active(conv):
+            if not obs.field:
+                continue
+            shape = obs.shape(conv, n_samples)
+            for dim, size in zip(obs.dims[1:], shape[1:], strict=True):
+                if dim not in self.nc.dimensions:
+                    self.nc.createDimension(dim, size)
+            compression = COMPRESSION if np.dtype(obs.dtype).kind == "f" else {}
+            var = self.nc.createVariable(obs.name, obs.dtype, obs.dims, chunksizes=(1, *shape[1:]),
+                                         **compression)
+            var.set_var_chunk_cache(size=2 * np.dtype(obs.dtype).itemsize * int(np.prod(shape[1:])))
+            var.setncatts(obs.cf_attrs())  # a sample fills a chunk once: no need to cache more
+            self.vars[obs.name] = var
 
     def close(self) -> None:
         self.nc.close()
 
 
 class Recorder:
-    """Keeps the outputs at the sampled steps only, so memory follows the samples."""
+    """Keeps the observables at the sampled steps only, so memory follows the samples; with a
+    stream, the fields go to the file as they come."""
 
     def __init__(self, conv: Conveyor, n_samples: int, stream: Stream | None = None):
-        self.conv, n = conv, conv.n
-        self.time = np.zeros(n_samples)
-        if stream is None:
-            self.nodes = {k: np.zeros((n_samples, n)) for k in ("displacement", "velocity", "acceleration")}
-            self.tension = np.zeros((n_samples, n))
-        else:  # rows go to the file as they come
-            self.nodes = {k: stream.vars[k] for k in ("displacement", "velocity", "acceleration")}
-            self.tension = stream.vars["tension"]
-        self.streamed = stream is not None
-        self.drive_force = np.zeros((n_samples, len(conv.drive_nodes)))
-        self.takeup = np.zeros((n_samples, 2))
-        self.energy = np.zeros((n_samples, 3))
-        self.iterations = np.zeros(n_samples, dtype=np.int32)
+        self.conv = conv
+        self.observables = observables.active(conv)
+        self.stream, self.streamed = stream, stream is not None
+        self.data = {o.name: stream.vars[o.name] if self.streamed and o.field
+                     else np.zeros(o.shape(conv, n_samples), dtype=o.dtype) for o in self.observables}
         self._max_iter = 0
         self.count = 0  # samples filled
 
+    def close(self) -> None:
+        if self.stream is not None:
+            self.stream.close()
+
+    @property
+    def time(self) -> np.ndarray:
+        return self.data["time"]
+
     def arrays(self) -> dict[str, np.ndarray]:
-        return {"time": self.time, "tension": self.tension, "drive_force": self.drive_force,
-                "takeup": self.takeup, "energy": self.energy, "iterations": self.iterations,
-                **{f"nodes_{k}": v for k, v in self.nodes.items()}}
+        """The in-memory records, for a checkpoint."""
+        return {f"sample_{k}": v for k, v in self.data.items() if isinstance(v, np.ndarray)}
 
     def restore(self, saved: dict, count: int) -> None:
         for key, arr in self.arrays().items():
@@ -89,24 +98,10 @@ class Recorder:
         return out
 
     def __call__(self, i: int, s: integrators.State) -> None:
-        ring, n = self.conv.ring, self.conv.n
-        self._max_iter = max(self._max_iter, s.iterations)
-        self.time[i] = s.t
-        for key, arr in zip(self.nodes, (s.x, s.v, s.a), strict=True):
-            self.nodes[key][i] = arr[:n]
-        self.tension[i] = ring.tension(s.x, s.v)
-        # Drive force: the reaction that makes the drive node follow its motion, or the applied ones.
-        if len(ring.prescribed):
-            self.drive_force[i] = (ring.mass @ s.a)[0] - ring.force(s.t, s.x, s.v)[0]
-        else:
-            self.drive_force[i] = 0.0
-            self.drive_force[i, 0] = ring.node_force.varying_force(s.t, s.v[:n])[0]  # its load and brake
-            if ring.controller is not None:
-                self.drive_force[i] += ring.controller(s.t, s.x[:n], s.v[:n])[0][self.conv.drive_nodes]
-        if ring.takeup_node is not None:
-            self.takeup[i] = s.x[n], s.v[n]
-        self.energy[i] = ring.energies(s.x, s.v)
-        self.iterations[i], self._max_iter = self._max_iter, 0
+        sample = observables.Sample(self.conv, s, max(self._max_iter, s.iterations))
+        for obs in self.observables:
+            self.data[obs.name][i] = obs.compute(sample)
+        self._max_iter = 0
         self.count = i + 1
 
 
@@ -161,11 +156,7 @@ def simulate_to(cfg: Config, out: str | Path, stream: bool | None = None, progre
 def _streamed(cfg: Config, progress, path) -> None:
     """The FIELDS stream to ``path`` during the run; the small variables, the attributes and
     the checks (computed from the file, one variable at a time) are added after it."""
-    stream = Stream(path, sampling(cfg.simulation)[2], cfg.conveyor["elements"])
-    try:
-        ds = _simulate(cfg, progress, None, None, False, False, stream)
-    finally:
-        stream.close()
+    ds = _simulate(cfg, progress, None, None, False, False, stream_to=path)
     stamp(ds)
     to_file(ds, path, mode="a")
     with xr.open_dataset(path) as full:
@@ -176,7 +167,7 @@ def _streamed(cfg: Config, progress, path) -> None:
     to_file(added, path, mode="a")
 
 
-def _simulate(cfg, progress, checkpoint, checkpoint_every, resume, keep_partial, stream=None):
+def _simulate(cfg, progress, checkpoint, checkpoint_every, resume, keep_partial, stream_to=None):
     conv = build(cfg)
     sim = cfg.simulation
     stepper = integrators.create(sim["integrator"], conv.ring, sim["dt"], **cfg.integrator_options)
@@ -187,7 +178,18 @@ def _simulate(cfg, progress, checkpoint, checkpoint_every, resume, keep_partial,
         times = np.linspace(0.0, cfg.drive["start_time"], 2001)
         checks.light_takeup(conv, float(np.max(profiles.make(cfg.drive)(times)[2])))
     n_steps, stride, n_samples = sampling(sim, warn=True)
-    rec = Recorder(conv, n_samples, stream)
+    rec = Recorder(conv, n_samples, None if stream_to is None else Stream(stream_to, conv, n_samples))
+    try:
+        ds = _steps(cfg, conv, stepper, rec, (n_steps, stride), progress, checkpoint, checkpoint_every,
+                    resume, keep_partial)
+    finally:
+        rec.close()
+    return ds if rec.streamed or "partial" in ds.attrs else summary.with_summary(checks.apply(ds, cfg))
+
+
+def _steps(cfg, conv, stepper, rec, steps, progress, checkpoint, checkpoint_every, resume, keep_partial):
+    """From the initial state through the steps to the run's dataset (before its checks)."""
+    sim, (n_steps, stride) = cfg.simulation, steps
     zeros = np.zeros(conv.ring.n_dof)
     x0, v0 = zeros, zeros
     if cfg.drive["mode"] == "coast" or cfg.drive["action"] == "stop":
@@ -221,13 +223,13 @@ def _simulate(cfg, progress, checkpoint, checkpoint_every, resume, keep_partial,
             ds.attrs.update(partial=1, failure=str(e))
             if rec.count > 1:
                 ds = summary.with_summary(ds)
-            warnings.warn(f"run failed, partial result kept: {e}", stacklevel=2)
+            warnings.warn(f"run failed, partial result kept: {e}", stacklevel=3)
             return ds
         raise BeltlabError(f"run failed: {e} (pass --keep-partial to keep the samples before it)") \
             from None
     ds = to_dataset(conv, rec)
     ds.attrs["time_stepping"] = stepper.path
-    return ds if rec.streamed else summary.with_summary(checks.apply(ds, cfg))
+    return ds
 
 
 def restore(path, fingerprint: str, state: integrators.State, rec: Recorder) -> integrators.State:
@@ -289,27 +291,14 @@ def _var(dims, data, units, long_name, **attrs):
 def to_dataset(conv: Conveyor, rec: Recorder) -> xr.Dataset:
     cfg = conv.config
     law = cfg.law_object
-    T = ("time",)
-    fields = {**rec.nodes, "tension": rec.tension}
-    data = {} if rec.streamed else {name: _var(("time", dim), fields[name], units, long_name)
-                                    for name, (dim, units, long_name) in FIELDS.items()}
-    data |= {
-        "drive_force": _var(("time", "drive"), rec.drive_force, "N",
-                            "drive force on the belt at each drive pulley"),
-        "kinetic_energy": _var(T, rec.energy[:, 0], "J", "kinetic energy of belt, pulleys and carriage"),
-        "potential_energy": _var(T, rec.energy[:, 1], "J",
-                                 "stored energy: strain, pretension work and carriage gravity"),
-        "dissipation_power": _var(T, rec.energy[:, 2], "W", "power dissipated in the belt"),
-        "newton_iterations": _var(T, rec.iterations, "1",
-                                  "largest number of Newton iterations in a step since the last sample"),
-    }
-    if conv.takeup_node is not None:
-        data["takeup_displacement"] = _var(T, rec.takeup[:, 0], "m",
-                                           "take-up carriage travel (positive lengthens the loop)")
-        data["takeup_velocity"] = _var(T, rec.takeup[:, 1], "m s-1", "take-up carriage velocity")
-    coords = {
-        "time": _var(("time",), rec.time, "s", "time since the start of the run", axis="T",
-                     standard_name="time"),
+    data, coords = {}, {}
+    for obs in rec.observables:  # the sampled ones; a streamed run's fields are in its file
+        if not (rec.streamed and obs.field):
+            (coords if obs.coord else data)[obs.name] = xr.Variable(obs.dims, rec.data[obs.name],
+                                                                    obs.cf_attrs())
+    data |= {name: xr.Variable((), value, attrs)  # the run's quantities with a unit
+             for name, (value, attrs) in observables.run_values(conv).items()}
+    coords |= {
         "node": _var(("node",), np.arange(conv.n, dtype=np.int32), "1", "node index (0 = drive)"),
         "element": _var(("element",), np.arange(conv.n, dtype=np.int32), "1",
                         "element index (element e joins node e to node e+1)"),
@@ -363,16 +352,9 @@ def to_dataset(conv: Conveyor, rec: Recorder) -> xr.Dataset:
         "law_holds_pretension": int(conv.ring.holds_pretension),
         **{f"integrator_{k}": v for k, v in cfg.integrator_options.items()},
     }
-    if cfg.drive["start_time"] is not None:  # none for a stop
-        attrs["start_time"] = cfg.drive["start_time"]
-    for key in ("stop_time", "kp", "ki", "gear_ratio", "pulley_radius"):
-        if cfg.drive[key] is not None:
-            attrs[f"drive_{key}"] = cfg.drive[key]
     if cfg.equivalent_to is not None:
         attrs["law_parameters_rule"] = cfg.equivalent_to
-    if cfg.belt["breaking_strength"] is not None:
-        attrs["breaking_strength"] = cfg.belt["breaking_strength"]
     if conv.takeup_node is not None:
         attrs["takeup_node"] = conv.takeup_node
-        attrs["takeup_s"] = float(conv.s_node[conv.takeup_node])
+    attrs["attribute_units"] = observables.attribute_units(attrs, law)
     return xr.Dataset(data, coords, attrs)

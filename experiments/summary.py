@@ -36,6 +36,14 @@ NAMES = ("peak_tension", "peak_tension_time", "peak_tension_position", "settled"
          "max_takeup_force")
 
 
+def run_quantity(ds: xr.Dataset, name: str):
+    """A run quantity with a unit (a scalar variable, or over compare's dims); in a file written
+    before they were variables, the attribute; None when the run has none."""
+    if name in ds:
+        return ds[name].reset_coords(drop=True)
+    return ds.attrs.get(name)
+
+
 def window(ds: xr.Dataset) -> float:
     t = ds.time.values
     return float(min(STEADY_WINDOW, (t[-1] - t[0]) / 2))
@@ -112,8 +120,8 @@ def summary_dataset(ds: xr.Dataset) -> xr.Dataset:
                                 "(NaN: not reached)"),
         "min_tension": (T.min(("time", "element")), "N", "lowest tension anywhere during the run"),
     }
-    if "breaking_strength" in ds.attrs:
-        bs = ds.attrs["breaking_strength"]
+    bs = run_quantity(ds, "breaking_strength")
+    if bs is not None:
         out["safety_factor_dynamic"] = (bs / peak_value, "1", "breaking strength / peak tension")
         out["safety_factor_static"] = (bs / steady, "1", "breaking strength / steady tension "
                                                          "(NaN when not settled)")
