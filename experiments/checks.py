@@ -37,14 +37,14 @@ def slack(ds: xr.Dataset) -> None:
 
 def slip(ds: xr.Dataset, cfg: Config) -> None:
     """Per drive with wrap_angle and friction: T1 the element entering its pulley, T2 leaving it."""
-    if all(u["wrap_angle"] is None for u in cfg.drives):
+    if all(u.wrap_angle is None for u in cfg.drives):
         return
     n = ds.sizes["element"]
     margins, limits = [], []
     for u in cfg.drives:
-        T1, T2 = ds.tension.isel(element=(u["node"] - 1) % n), ds.tension.isel(element=u["node"])
-        limit = np.nan if u["wrap_angle"] is None else \
-            float(np.exp(u["friction"] * np.radians(u["wrap_angle"])))
+        T1, T2 = ds.tension.isel(element=(u.node - 1) % n), ds.tension.isel(element=u.node)
+        limit = np.nan if u.wrap_angle is None else \
+            float(np.exp(u.friction * np.radians(u.wrap_angle)))
         # Either side may be the tight one: a braking drive has T2 > T1.  A side at or below zero
         # tension holds nothing: margin 0.
         low, high = np.minimum(T1, T2), np.maximum(T1, T2)

@@ -4,10 +4,10 @@ from __future__ import annotations
 
 import warnings
 
-from experiments.drive_kinds import DRIVE, Drive, DriveUnit
+from experiments.drive_kinds import DRIVE, Drive, DriveUnit, PlacedUnit
 from experiments.errors import MISSING, ConfigError
 from experiments.schema import tables
-from experiments.sections import frozen, parse
+from experiments.sections import parse
 
 
 def drives(raw: dict, source: str, L: float, n: int) -> tuple[Drive, tuple]:
@@ -80,7 +80,7 @@ def _units(source, units_, names, drive, L, n) -> tuple:
             raise ConfigError(source, f"{name}.delay", u.delay,
                               "a start delay: every drive runs when a stop begins")
         out.append({**u, "position": pos, "node": node})
-    shares = [u["share"] for u in out]
+    shares = [u["share"] for u in out]  # the units' own, before equal shares fill them in
     if any(s is not None for s in shares):
         for u, name in zip(out, names, strict=True):
             if u["share"] is None:
@@ -92,4 +92,4 @@ def _units(source, units_, names, drive, L, n) -> tuple:
     else:
         for u in out:
             u["share"] = 1.0 / len(out)
-    return tuple(frozen(u) for u in out)
+    return tuple(PlacedUnit.model_construct(**u) for u in out)  # checked above

@@ -172,8 +172,8 @@ def build(cfg: Config) -> Conveyor:
     res_e = np.concatenate([element_resistance(cfg, cfg.return_, mass_e[:half]),
                             element_resistance(cfg, cfg.carry, mass_e[half:])])
     node_mass = lumped(mass_e)
-    drive_nodes = np.array([u["node"] for u in cfg.drives], dtype=int)
-    node_mass[drive_nodes] += [u["inertia"] for u in cfg.drives]
+    drive_nodes = np.array([u.node for u in cfg.drives], dtype=int)
+    node_mass[drive_nodes] += [u.inertia for u in cfg.drives]
     R = lumped(res_e)
     G = lumped(slope_force(cfg))
     speeds, curves = speed_tables(cfg, load_e / l)

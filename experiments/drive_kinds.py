@@ -54,6 +54,14 @@ class DriveUnit(Section):
     friction: PositiveOr = None  # pulley friction coefficient, for the slip check
 
 
+class PlacedUnit(DriveUnit):
+    """A drive unit on its node, with its share of the demand (equal shares when none given)."""
+
+    node: int
+    position: float
+    share: float
+
+
 class Drive(Section):
     """What every drive kind has: the design speed, and the defaults of what it gives the ring."""
 

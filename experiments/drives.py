@@ -122,8 +122,8 @@ def reference(cfg, demand: float = 0.0):
 
 
 def shares_and_limits(cfg) -> tuple[np.ndarray, np.ndarray]:
-    return (np.array([u["share"] for u in cfg.drives]),
-            np.array([u["max_force"] or np.inf for u in cfg.drives]))
+    return (np.array([u.share for u in cfg.drives]),
+            np.array([u.max_force or np.inf for u in cfg.drives]))
 
 
 def running_demand(cfg, resistance: float) -> float:
@@ -150,7 +150,7 @@ def speed_controller(cfg, nodes: np.ndarray, n: int, resistance: float):
     d = cfg.drive
     kp, ki = d.kp, d.ki
     shares, limits = shares_and_limits(cfg)
-    delays = np.array([u["delay"] for u in cfg.drives])
+    delays = np.array([u.delay for u in cfg.drives])
     if d.action == "start" and resistance >= limits.sum():
         warnings.warn(f"the drives' max_force (together {limits.sum():g} N) is below the running "
                       f"resistance {resistance:g} N: the belt cannot reach the design speed", stacklevel=3)
@@ -223,7 +223,7 @@ def _sum(a, b):
 
 def make(cfg, nodes: np.ndarray, n: int, resistance: float):
     """The controller a config's drives need, or None: the drive kind's own and the holdbacks."""
-    held = [u["node"] for u in cfg.drives if u["holdback"]]
+    held = [u.node for u in cfg.drives if u.holdback]
     own = cfg.drive.controller(cfg, nodes, n, resistance)
     if not held or cfg.drive.prescribed:  # a prescribed pulley needs no holdback
         return own

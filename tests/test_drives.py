@@ -179,7 +179,7 @@ def test_two_drive_example_runs():
     from experiments import summary
     path = Path(__file__).parents[1] / "experiments" / "configs" / "two-drive.toml"
     cfg = config.load(path, {"t_end": 3.0, "elements": 100})
-    assert [u["node"] for u in cfg.drives] == [0, 50] and cfg.drive["mode"] == "controlled"
+    assert [u.node for u in cfg.drives] == [0, 50] and cfg.drive.mode == "controlled"
     ds = run.simulate(cfg, progress=False)
     assert ds.drive_force.dims == ("time", "drive") and ds.slip_margin.sizes["drive"] == 2
     # 3 s of a start: not settled, so the drive forces are not called steady
@@ -198,4 +198,4 @@ def test_a_motor_too_weak_to_start_is_warned_about():
 def test_a_drive_off_the_nodes_is_placed_with_a_warning():
     with pytest.warns(UserWarning, match=r"drive\[1\].position = 965 m is placed on node 19"):
         cfg = controlled("kp = 2.0e5\nki = 5.0e4", "\n[[drive]]\nposition = 965.0\n")
-    assert cfg.drives[1]["node"] == 19
+    assert cfg.drives[1].node == 19

@@ -42,7 +42,7 @@ def test_the_drive_table_is_one_kind(drive, kind):
     assert type(cfg.drive) is kind
     assert cfg.drive.prescribed == (kind is drive_kinds.VelocityDrive)
     assert cfg.drive.stopping == (kind in (drive_kinds.CoastDrive, drive_kinds.ControlledStop))
-    assert "inertia" not in type(cfg.drive).model_fields and cfg.drives[0]["inertia"] == 2000.0
+    assert "inertia" not in type(cfg.drive).model_fields and cfg.drives[0].inertia == 2000.0
 
 
 @pytest.mark.parametrize("takeup,kind", [
