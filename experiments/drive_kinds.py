@@ -99,7 +99,12 @@ class Drive(Section):
         return []
 
     def describe(self) -> str:
-        return f"{self.mode} drive at {self.speed:g} m/s"
+        """The kind in one line, for the run's summary."""
+        return f"{self.mode} drive, {self.speed:g} m/s"
+
+    def _ramp_text(self) -> str:
+        key, t = self.ramp
+        return f"{self.profile} profile to {self.speed:g} m/s in {t:g} s"
 
     @classmethod
     def misplaced(cls, key: str) -> str | None:
@@ -166,6 +171,9 @@ class VelocityDrive(_Starts):
     action: ClassVar[str] = "start"
     power_off: ClassVar[None] = None
 
+    def describe(self):
+        return f"velocity drive: the head pulley follows the {self._ramp_text()}"
+
 
 class CoastDrive(FreePulley, Drive):
     """Power off from steady running: the pulleys run free, braked by ``brake_force``."""
@@ -183,6 +191,11 @@ class CoastDrive(FreePulley, Drive):
     def brakes(self):
         return [(0, self.brake_force, self.brake_delay)] if self.brake_force else []
 
+    def describe(self):
+        brake = f", braked by {self.brake_force / 1e3:g} kN from {self.brake_delay:g} s" if self.brake_force \
+            else ""
+        return f"coast: power off from {self.speed:g} m/s{brake}"
+
 
 class Powered(Drive):
     power_off: PositiveOr = None  # s: the drives lose power then
@@ -193,6 +206,13 @@ class Powered(Drive):
 
     def own_controller(self, cfg, nodes, n, resistance):
         return None
+
+    def describe(self):
+        text = self.powered()
+        return text if self.power_off is None else f"{text}; power off at {self.power_off:g} s"
+
+    def powered(self) -> str:
+        return super().describe()
 
 
 class TorqueDrive(FreePulley, Powered):
@@ -235,6 +255,12 @@ class TorqueDrive(FreePulley, Powered):
     def pulley_load(self):
         return None if self.force is None else np.array(self.force, dtype=float).T
 
+    def powered(self):
+        if self.force is not None:
+            return f"torque drive: a force–time profile of {len(self.force)} points at the head pulley"
+        return (f"torque drive: a motor on its torque–speed curve, gear {self.gear_ratio:g}, pulley radius "
+                f"{self.pulley_radius:g} m, efficiency {self.efficiency:g}")
+
 
 class _PI(Drive):
     kp: checked(number(0), float,
@@ -252,6 +278,10 @@ class ControlledDrive(_Starts, _PI, Powered):
 
     mode: Literal["controlled"] = "controlled"
     action: Literal["start"] = "start"
+
+    def powered(self):
+        return (f"controlled drive: PI (kp {self.kp:g} N s/m, ki {self.ki:g} N/m"
+                f"{', anti-windup' if self.anti_windup else ''}) on the {self._ramp_text()}")
 
 
 class ControlledStop(_Shaped, _PI):
@@ -281,6 +311,10 @@ class ControlledStop(_Shaped, _PI):
     def motion(self):
         return profiles.make({**self, "start_time": self.stop_time})
 
+    def describe(self):
+        return (f"controlled stop: PI (kp {self.kp:g} N s/m, ki {self.ki:g} N/m) from {self.speed:g} m/s "
+                f"to 0 by the {self.profile} profile in {self.stop_time:g} s")
+
 
 class CouplingDrive(_Starts, Powered):
     """A fluid coupling between a motor that follows the start profile and the head pulley."""
@@ -296,6 +330,10 @@ class CouplingDrive(_Starts, Powered):
 
     def own_controller(self, cfg, nodes, n, resistance):
         return drives.coupling(self, n)
+
+    def powered(self):
+        return (f"fluid coupling: {self.nominal_force / 1e3:g} kN at slip {self.slip:g}, start factor "
+                f"{self.start_factor:g}; the motor follows the {self._ramp_text()}")
 
 
 KINDS: dict[str, type[Drive]] = {
