@@ -34,16 +34,23 @@ from integrators.terms import (  # noqa: F401  (re-exported: KINDS, _source_forc
     REFRESH,
     SATURATED,
     TABLE,
+    _all_constant,
     _constant,
+    _correct,
     _curve,
     _drive_forces,
     _down_penta,
     _down_tri,
     _first_bad,
+    _max_abs,
+    _newton_update,
+    _predict,
     _refactor,
     _residual,
     _solve_kept,
     _source_force,
+    _stage_rows,
+    _stage_rows_again,
     _stays_saturated,
     _tanh,
     _up_saturated,
@@ -123,6 +130,7 @@ class Compiled:
         # for a drive force that couples its source into other rows, the kept rank-one correction
         self.kept, self.flags, self.sgn = self.lu.copy(), np.zeros(2, dtype=np.int64), np.zeros(nb)
         self.z = np.zeros(nb)
+        self.kslope = np.zeros(nb)  # the resistance's tangent in the kept factors
 
     def _curve_tables(self, f: LinearForm, p: np.ndarray):
         """(speeds, has-a-curve per row, curves, held value, speed beyond which it is held)."""
@@ -146,7 +154,7 @@ class Compiled:
 
     def solver_state(self) -> dict[str, np.ndarray]:
         return {"compiled_kept": self.kept, "compiled_flags": self.flags, "compiled_sgn": self.sgn,
-                "compiled_z": self.z}
+                "compiled_z": self.z, "compiled_kslope": self.kslope}
 
     def restore_solver_state(self, saved) -> None:
         if "compiled_kept" in saved and saved["compiled_kept"].shape == self.kept.shape:
@@ -154,6 +162,10 @@ class Compiled:
                                                         ("compiled_kept", "compiled_flags", "compiled_sgn"))
             if "compiled_z" in saved:
                 self.z[:] = saved["compiled_z"]
+            if "compiled_kslope" in saved:
+                self.kslope[:] = saved["compiled_kslope"]
+            else:  # an older checkpoint: the kept factors' tangent is unknown, so factorise afresh
+                self.flags[0] = 0
 
     def advance(self, s: State, steps: int) -> State:
         """``steps`` steps on from ``s``."""
@@ -165,17 +177,18 @@ class Compiled:
             steps, x, v, a, self.table, st.dt, self.mass, *self.bands, *self.border, self.f0, self.load,
             self.friction, f.v_eps, self.varying, vg, vr, *self.curve, *self.drive, dpar, self.nb, xp, vp, ap,
             self.base, self.lu, self.lo, self.hi, self.smooth, self.kept, self.flags, self.sgn, self.z,
-            nt.rtol, nt.atol, nt.max_iter)
+            self.kslope, nt.rtol, nt.atol, nt.max_iter)
         return chunk_state(self, s, steps, times, (x, v, a), status, where, iters, dof)
 
 
 @numba.njit(cache=True)
 def _advance(steps, x, v, a, tab, dt, mass, Kb, Cb, kp, ki, kx, cp, ci, cx, f0, load, fric, v_eps,
              vdofs, vg, vr, speeds, has_curve, curves, hold, beyond, dkind, dsrc, drows, dstat, rank1, dpar,
-             nb, xp, vp, ap, base, lu0, lo, hi, smooth, lu, flags, sgn, z, rtol, atol, max_iter):
+             nb, xp, vp, ap, base, lu0, lo, hi, smooth, lu, flags, sgn, z, kslope, rtol, atol, max_iter):
     """Advance (x, v, a), in the permuted order, in place.  Free DOFs are the first ``nb``.
-    ``lu`` (kept factors), ``flags`` ([kept, saturated]), ``sgn`` (friction signs) and ``z``
-    (the kept rank-one column of a drive) carry from call to call.  Returns (status, step,
+    ``lu`` (kept factors), ``flags`` ([kept, saturated]), ``sgn`` (friction signs), ``z``
+    (the kept rank-one column of a drive) and ``kslope`` (the resistance's tangent in the
+    kept factors) carry from call to call.  Returns (status, step,
     largest iteration count, DOF): status 0 ok, 1 no Newton convergence, 2 non-finite,
     3 singular matrix.
 
@@ -205,6 +218,9 @@ def _advance(steps, x, v, a, tab, dt, mass, Kb, Cb, kp, ki, kx, cp, ci, cx, f0, 
         any_curve = any_curve or has_curve[i]
     narrow = (lo == 1 and hi == 1) or (lo == 2 and hi == 2)
     lw, dg, up = lu0[:, :lo].copy(), lu0[:, lo].copy(), lu0[:, lo + 1:].copy()  # the factors' columns
+    force = np.zeros(nb)  # the resistance at the last Newton iterate, and the tangent of the solve's matrix
+    zero = np.zeros(nb)
+    used_kept = False
     c0 = np.empty(nb)  # f0 - g, and the prescribed DOFs' terms during a step (the narrow direct step)
     fr = np.empty(nb)  # the saturated resistance (r + held curve)·sign
     for i in range(nb):
@@ -287,36 +303,18 @@ def _advance(steps, x, v, a, tab, dt, mass, Kb, Cb, kp, ki, kx, cp, ci, cx, f0, 
                     total += a[i]
             worst = max(worst, 1)
         if smooth and not (direct and saturated):  # Newton
-            for i in range(nb):
-                d[i] = p_v * v[i] + p_a * a[i]
+            # (each pass over the rows is a small function of its own: see terms._up_update)
+            _predict(nb, d, v, a, p_v, p_a)
             converged = False
             last = np.inf
             for it in range(1, max_iter + 1):
-                for i in range(nb):
-                    yp[lo + i] = x[i] + d[i]
-                    wp[lo + i] = cv * d[i] + nu_v * v[i] + nu_a * a[i]
-                curved = False
-                for i in range(nb):
-                    G = _residual(i, mass, Kb, Cb, f0, g, bor, yp, wp, ca * d[i] + al_v * v[i] + al_a * a[i])
-                    slope[i] = 0.0
-                    if r[i] != 0.0 or (any_curve and has_curve[i]):
-                        w = wp[lo + i]
-                        u = w / v_eps
-                        R, dc = r[i], 0.0
-                        if any_curve and has_curve[i]:
-                            c, dc = _curve(speeds, curves, i, abs(w))
-                            R += c
-                            if abs(w) < beyond[i]:  # the curve may change: not the constant shortcut
-                                curved = True
-                        th = 1.0 if u > 0 else -1.0
-                        if abs(u) < SATURATED:
-                            th = _tanh(u)
-                            slope[i] = cv * R / v_eps * (1.0 - th * th)
-                            curved = True
-                        if dc != 0.0:
-                            slope[i] += cv * dc * abs(th)
-                        G += R * th
-                    b[i] = -G
+                if it == 1 or dkind != 0:
+                    curved = _stage_rows(nb, lo, x, v, a, d, mass, Kb, Cb, f0, g, bor, yp, wp, r, has_curve,
+                                         any_curve, speeds, curves, beyond, v_eps, cv, ca, nu_v, nu_a, al_v, al_a, b,
+                                         slope, force)
+                else:  # the resistance alone: the linear rows' part of the residual follows from the solve
+                    curved = _stage_rows_again(nb, lo, v, a, d, wp, r, has_curve, any_curve, speeds, curves, beyond,
+                                               v_eps, cv, nu_v, nu_a, kslope if used_kept else zero, b, slope, force)
                 if dkind != 0:  # the drive's forces and their tangent (the source's column)
                     _drive_forces(dkind, dsrc, drows, dstat, dpar[k], yp[lo + dsrc], wp[lo + dsrc], cv, b,
                                   slope, col)
@@ -327,39 +325,30 @@ def _advance(steps, x, v, a, tab, dt, mass, Kb, Cb, kp, ki, kx, cp, ci, cx, f0, 
                     if not kept:
                         if not _refactor(lu, base, slope, lo, hi, col, z, rank1):
                             return 3, k, worst, 0
+                        kslope[:] = slope
                         kept, fresh = True, True
                     if not fresh:
-                        for i in range(nb):
-                            saved[i] = b[i]
+                        saved[:] = b
                     _solve_kept(lu, lo, hi, b, z, dsrc, rank1)
                     size = 0.0
                     if not fresh:
-                        for i in range(nb):
-                            size = max(size, abs(b[i]))
+                        size = _max_abs(b)
                     if size > REFRESH * last and not fresh:
                         if not _refactor(lu, base, slope, lo, hi, col, z, rank1):
                             return 3, k, worst, 0
-                        for i in range(nb):
-                            b[i] = saved[i]
+                        kslope[:] = slope
+                        b[:] = saved
                         _solve_kept(lu, lo, hi, b, z, dsrc, rank1)
                     fresh = False
+                    used_kept = True
                 else:
                     banded.solve(lu0, lo, hi, b)
-                size = 0.0
-                scale = 0.0
-                for i in range(nb):
-                    d[i] += b[i]
-                    size = max(size, abs(b[i]))
-                    scale = max(scale, abs(d[i]))
+                    used_kept = False
+                size, scale = _correct(nb, d, b)
                 if not np.isfinite(size):
                     return 2, k, worst, _first_bad(b)
                 if not curved:  # all friction constant: exact if it still is at the new velocities
-                    converged = True
-                    for i in range(nb):
-                        if (r[i] != 0.0 or has_curve[i]) and not _constant(
-                                wp[lo + i] + cv * b[i], 1.0 if wp[lo + i] > 0 else -1.0, v_eps, beyond[i]):
-                            converged = False
-                            break
+                    converged = _all_constant(nb, lo, wp, b, cv, r, has_curve, v_eps, beyond)
                 if converged or size <= rtol * scale + atol:
                     converged = True
                     worst = max(worst, it)
@@ -368,13 +357,8 @@ def _advance(steps, x, v, a, tab, dt, mass, Kb, Cb, kp, ki, kx, cp, ci, cx, f0, 
             if not converged:
                 return 1, k, worst, 0
             saturated = not curved  # then try the direct solve next step, with these signs
-            total = 0.0
-            for i in range(nb):
-                if saturated and (r[i] != 0.0 or has_curve[i]):
-                    sgn[i] = 1.0 if cv * b[i] + wp[lo + i] > 0 else -1.0
-                    fr[i] = (r[i] + hold[i]) * sgn[i]
-                _update(i, d[i], x, v, a, dt, A_d, A_v, A_a, beta, gamma)
-                total += a[i]
+            total = _newton_update(nb, lo, saturated, d, b, wp, cv, r, hold, has_curve, sgn, fr, x, v, a, dt, A_d,
+                                   A_v, A_a, beta, gamma)
         for j in range(n - nb):
             i = nb + j
             x[i], v[i], a[i] = xp[k, j], vp[k, j], ap[k, j]

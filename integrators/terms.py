@@ -22,11 +22,22 @@ REFRESH = Newton.REFRESH  # the one Newton's refresh rule
 SATURATED = 20.0  # |v/v_eps| beyond which tanh is ±1 to double precision and its slope 0
 
 
+# tanh(z) = z + z·s·P(s)/Q(s), s = z², for |z| < 0.625 (the rational form of Cephes' tanh)
+_TP0, _TP1, _TP2 = -9.64399179425052238628e-1, -9.92877231001918586564e1, -1.61468768441708447952e3
+_TQ0, _TQ1, _TQ2 = 1.12811678491632931402e2, 2.23548839060100448583e3, 4.84406305325125486048e3
+
+
 @numba.njit(inline="always")
 def _tanh(u):
-    """tanh to within 4e-16 relative, from expm1: about half the cost of the libm tanh numba calls."""
-    e = math.expm1(-2.0 * abs(u))
-    t = -e / (2.0 + e)
+    """tanh to within 4e-16 relative (2 ulps against numpy's): a rational form below 0.625, from
+    expm1 above; about a third and a half of the cost of the libm tanh numba calls."""
+    z = abs(u)
+    if z < 0.625:
+        s = z * z
+        t = z + z * s * ((_TP0 * s + _TP1) * s + _TP2) / (((s + _TQ0) * s + _TQ1) * s + _TQ2)
+    else:
+        e = math.expm1(-2.0 * z)
+        t = -e / (2.0 + e)
     return t if u >= 0 else -t
 
 
@@ -318,3 +329,126 @@ def _update_all(nb, d, x, v, a, dt, A_d, A_v, A_a, beta, gamma):
         _update(i, d[i], x, v, a, dt, A_d, A_v, A_a, beta, gamma)
         total += a[i]
     return total
+
+
+@numba.njit(cache=True)
+def _stage_rows(nb, lo, x, v, a, d, mass, Kb, Cb, f0, g, bor, yp, wp, r, has_curve, any_curve, speeds, curves,
+                beyond, v_eps, cv, ca, nu_v, nu_a, al_v, al_a, b, slope, force):
+    """A Newton iteration's rows at the stage increment d: b = -(residual), the resistance's
+    tangent in ``slope`` and its force in ``force`` (on its rows), x* and v* in ``yp`` and
+    ``wp`` (padded by lo in front).  Returns whether some resistance is on its smooth part (or
+    on a speed curve that may change)."""
+    for i in range(nb):
+        yp[lo + i] = x[i] + d[i]
+        wp[lo + i] = cv * d[i] + nu_v * v[i] + nu_a * a[i]
+    curved = False
+    for i in range(nb):
+        G = _residual(i, mass, Kb, Cb, f0, g, bor, yp, wp, ca * d[i] + al_v * v[i] + al_a * a[i])
+        slope[i] = 0.0
+        if r[i] != 0.0 or (any_curve and has_curve[i]):
+            w = wp[lo + i]
+            u = w / v_eps
+            R, dc = r[i], 0.0
+            if any_curve and has_curve[i]:
+                c, dc = _curve(speeds, curves, i, abs(w))
+                R += c
+                if abs(w) < beyond[i]:  # the curve may change: not the constant shortcut
+                    curved = True
+            th = 1.0 if u > 0 else -1.0
+            if abs(u) < SATURATED:
+                th = _tanh(u)
+                slope[i] = cv * R / v_eps * (1.0 - th * th)
+                curved = True
+            if dc != 0.0:
+                slope[i] += cv * dc * abs(th)
+            G += R * th
+            force[i] = R * th
+        b[i] = -G
+    return curved
+
+
+@numba.njit(cache=True)
+def _correct(nb, d, b):
+    """d += b; (the largest |b|, the largest |d|)."""
+    size = 0.0
+    scale = 0.0
+    for i in range(nb):
+        d[i] += b[i]
+        size = max(size, abs(b[i]))
+        scale = max(scale, abs(d[i]))
+    return size, scale
+
+
+@numba.njit(cache=True)
+def _max_abs(b):
+    size = 0.0
+    for i in range(b.shape[0]):
+        size = max(size, abs(b[i]))
+    return size
+
+
+@numba.njit(cache=True)
+def _predict(nb, d, v, a, p_v, p_a):
+    for i in range(nb):
+        d[i] = p_v * v[i] + p_a * a[i]
+
+
+@numba.njit(cache=True)
+def _all_constant(nb, lo, wp, b, cv, r, has_curve, v_eps, beyond):
+    """Every resistance stays constant at the velocities after the correction b."""
+    for i in range(nb):
+        if (r[i] != 0.0 or has_curve[i]) and not _constant(
+                wp[lo + i] + cv * b[i], 1.0 if wp[lo + i] > 0 else -1.0, v_eps, beyond[i]):
+            return False
+    return True
+
+
+@numba.njit(cache=True)
+def _newton_update(nb, lo, saturated, d, b, wp, cv, r, hold, has_curve, sgn, fr, x, v, a, dt, A_d, A_v, A_a,
+                   beta, gamma):
+    """The update after a converged Newton stage; when every resistance was constant, their
+    signs (and ``fr``) for a direct step next.  The sum of the new accelerations."""
+    total = 0.0
+    for i in range(nb):
+        if saturated and (r[i] != 0.0 or has_curve[i]):
+            sgn[i] = 1.0 if cv * b[i] + wp[lo + i] > 0 else -1.0
+            fr[i] = (r[i] + hold[i]) * sgn[i]
+        _update(i, d[i], x, v, a, dt, A_d, A_v, A_a, beta, gamma)
+        total += a[i]
+    return total
+
+
+@numba.njit(cache=True)
+def _stage_rows_again(nb, lo, v, a, d, wp, r, has_curve, any_curve, speeds, curves, beyond, v_eps, cv, nu_v, nu_a,
+                      kslope, b, slope, force):
+    """``_stage_rows`` after a correction b (already added to d) that solved J·b = -G with
+    J = (the linear rows' matrix) + diag(kslope): the residual's linear part is then known, and
+    only the resistance is evaluated again, -G' = kslope·b - (F(v*') - F(v*)).  (It leaves out
+    the solve's own residual, roundoff, where the whole residual would carry the roundoff of
+    K·x*.)  b becomes -G'; wp, slope and force are those at the new d."""
+    curved = False
+    for i in range(nb):
+        bi = kslope[i] * b[i]
+        slope[i] = 0.0
+        w = cv * d[i] + nu_v * v[i] + nu_a * a[i]
+        wp[lo + i] = w
+        if r[i] != 0.0 or (any_curve and has_curve[i]):
+            u = w / v_eps
+            R, dc = r[i], 0.0
+            if any_curve and has_curve[i]:
+                c, dc = _curve(speeds, curves, i, abs(w))
+                R += c
+                if abs(w) < beyond[i]:
+                    curved = True
+            th = 1.0 if u > 0 else -1.0
+            if abs(u) < SATURATED:
+                th = _tanh(u)
+                slope[i] = cv * R / v_eps * (1.0 - th * th)
+                curved = True
+            if dc != 0.0:
+                slope[i] += cv * dc * abs(th)
+            F = R * th
+            bi -= F - force[i]
+            force[i] = F
+        b[i] = bi
+    return curved
