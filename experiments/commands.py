@@ -181,14 +181,12 @@ def cmd_crosscheck(args) -> int:
 
 
 def cmd_figures(args) -> int:
-    import xarray as xr
-
-    from experiments import figures
+    from experiments import figures, output
 
     if not Path(args.file).is_file():
         raise ConfigError("command line", "FILE", args.file, "no such file")
     try:
-        ds = xr.open_dataset(args.file)
+        ds = output.open_dataset(args.file)
     except (OSError, ValueError):
         raise ConfigError("command line", "FILE", args.file, "is not a netCDF file written by beltlab "
                           "(a run or compare .nc)") from None

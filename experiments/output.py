@@ -1,4 +1,12 @@
-"""Atomic writes of datasets, figures and tables."""
+"""Atomic writes of datasets, figures and tables, and the one reader of beltlab netCDF files.
+
+In memory a run's ``time`` is float seconds (units "s").  On disk it carries CF time units,
+``seconds since 2000-01-01 00:00:00`` (a nominal reference date) with its calendar: the writer
+(:func:`to_file`, under :func:`write_netcdf` and the stream) translates, and
+:func:`open_dataset` translates back.  Read a beltlab file with ``open_dataset(path)``, or with
+``xarray.open_dataset(path, decode_times=False)`` for the seconds under the CF units (xarray's
+default decoding gives datetime64 times from 2000-01-01).
+"""
 
 from __future__ import annotations
 
@@ -14,10 +22,49 @@ import xarray as xr
 
 from derive._io import atomic_path, write_text
 
-__all__ = ["atomic_path", "write_netcdf", "write_text", "CREATED", "COMPRESSION", "provenance"]
+__all__ = ["atomic_path", "open_dataset", "write_netcdf", "write_text", "CREATED", "COMPRESSION",
+           "provenance", "TIME_UNITS"]
 
 CREATED = "date_created"  # the one attribute that differs between identical runs
 COMPRESSION = {"zlib": True, "complevel": 4}  # of every float variable
+
+
+TIME_UNITS = "seconds since 2000-01-01 00:00:00"
+TIME_ON_DISK = {"units": TIME_UNITS, "calendar": "proleptic_gregorian", "standard_name": "time", "axis": "T",
+                "comment": "simulated time from the start of the run; the reference date is nominal"}
+
+
+def _is_time(attrs) -> bool:
+    """A time coordinate in float seconds: the one CF's time units apply to (durations such as
+    time_to_99pct_speed have no standard_name)."""
+    return attrs.get("standard_name") == "time" and attrs.get("units") == "s"
+
+
+def to_disk(ds: xr.Dataset) -> xr.Dataset:
+    """``ds`` with its time coordinate in CF time units (the values untouched); a shallow copy."""
+    if not any(_is_time(v.attrs) for v in ds.variables.values()):
+        return ds
+    ds = ds.copy(deep=False)
+    for var in ds.variables.values():
+        if _is_time(var.attrs):
+            var.attrs = {**var.attrs, **TIME_ON_DISK}
+    return ds
+
+
+def from_disk(ds: xr.Dataset) -> xr.Dataset:
+    """Undo :func:`to_disk` in place on a file opened with ``decode_times=False``."""
+    for var in ds.variables.values():
+        if var.attrs.get("units") == TIME_UNITS:
+            attrs = {k: v for k, v in var.attrs.items() if k != "calendar"
+                     and not (k == "comment" and v == TIME_ON_DISK["comment"])}
+            var.attrs = {**attrs, "units": "s"}
+    return ds
+
+
+def open_dataset(path: str | Path, **kwargs) -> xr.Dataset:
+    """Open a beltlab netCDF file (lazily: close it when done), its time in float seconds as the
+    run had it in memory.  ``kwargs`` go to ``xarray.open_dataset``."""
+    return from_disk(xr.open_dataset(path, decode_times=False, decode_timedelta=False, **kwargs))
 
 
 PACKAGES = ("numpy", "scipy", "sympy", "xarray", "numba", "netCDF4", "pandas", "matplotlib")
@@ -76,13 +123,14 @@ def stamp(ds: xr.Dataset) -> None:
 
 
 def to_file(ds: xr.Dataset, path: str | Path, mode: str = "w") -> None:
-    """Write (or with mode "a", add) variables, floats compressed.
+    """Write (or with mode "a", add) variables, floats compressed, time in CF units.
 
     Through the netCDF4 store with a plain lock: ``to_netcdf`` would ask dask for its scheduler
     to choose a lock, and importing dask.distributed costs every run a quarter of a second.
     """
     import threading
 
+    ds = to_disk(ds)
     encoding = {name: COMPRESSION for name in ds.data_vars if ds[name].dtype.kind == "f"}
     store = xr.backends.NetCDF4DataStore.open(str(path), mode=mode, format="NETCDF4", lock=threading.Lock())
     try:

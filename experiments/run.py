@@ -15,7 +15,7 @@ from experiments import __version__, checks, observables, profiles, summary
 from experiments.config import Config
 from experiments.conveyor import Conveyor, build
 from experiments.errors import BeltlabError
-from experiments.output import COMPRESSION, atomic_path, stamp, to_file
+from experiments.output import COMPRESSION, atomic_path, open_dataset, stamp, to_file
 from experiments.resources import (  # noqa: F401  (run.field_bytes, run.STREAM_ABOVE: the run layer's)
     DOF_STEPS_PER_S,
     FIELDS,
@@ -120,7 +120,7 @@ def simulate(cfg: Config, progress: bool | None = None, checkpoint: str | Path |
             raise BeltlabError("a streamed run takes no checkpoint and keeps no partial result")
         with atomic_path(stream_to) as tmp:
             _streamed(cfg, progress, tmp)
-        return xr.open_dataset(stream_to)
+        return open_dataset(stream_to)
     return _simulate(cfg, progress, checkpoint, checkpoint_every, resume, keep_partial)
 
 
@@ -159,7 +159,7 @@ def _streamed(cfg: Config, progress, path) -> None:
     ds = _simulate(cfg, progress, None, None, False, False, stream_to=path)
     stamp(ds)
     to_file(ds, path, mode="a")
-    with xr.open_dataset(path) as full:
+    with open_dataset(path) as full:
         before = set(full.data_vars)
         checks.apply(full, cfg)
         full = full.merge(summary.summary_dataset(full))

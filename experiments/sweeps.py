@@ -217,11 +217,11 @@ def execute(spec: dict, outdir: Path, address: str | None = None, workers: int =
 
 
 def combine(spec: dict, runs: Path) -> xr.Dataset:
-    from experiments import summary
+    from experiments import output, summary
 
     rows = []
     for p in spec["points"]:
-        ds = xr.open_dataset(runs / f"{run_id(p)}.nc")
+        ds = output.open_dataset(runs / f"{run_id(p)}.nc")
         s = summary.summary_dataset(ds)
         s["tight_tension"] = ds.tension.isel(element=int(ds.attrs["tight_element"])).reset_coords(drop=True)
         rows.append(s.load())

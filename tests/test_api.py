@@ -8,6 +8,7 @@ import scipy.linalg as sla
 
 from experiments import api, config, equivalent, load, simulate
 from experiments.errors import ConfigError
+from experiments.output import open_dataset
 from rheology import LAWS, Voigt, register_law
 
 SHORT = {"t_end": 20.0, "elements": 50}
@@ -94,7 +95,7 @@ def test_simulate_to_a_file_streamed_or_not_gives_the_same_dataset(tmp_path):
     cfg = load(overrides={**SHORT, "t_end": 5.0})
     kept = simulate(cfg, out=tmp_path / "a.nc")
     streamed = simulate(cfg, out=tmp_path / "b.nc", stream=True)
-    with xr.open_dataset(tmp_path / "a.nc") as a:
+    with open_dataset(tmp_path / "a.nc") as a:
         xr.testing.assert_equal(a.tension, streamed.tension.load())
         xr.testing.assert_equal(a.tension, kept.tension)
     streamed.close()

@@ -9,10 +9,10 @@ import warnings
 
 import numpy as np
 import pytest
-import xarray as xr
 
 from experiments import __version__
 from experiments.cli import main, parser
+from experiments.output import open_dataset
 from tests.conftest import small_config
 
 
@@ -82,7 +82,7 @@ def test_set_on_an_integrator_without_that_option_blames_the_command_line(tmp_pa
 def test_output_interval_flag(tmp_path, write_config):
     out = tmp_path / "o.nc"
     assert main(["run", str(write_config(t_end=2.0)), "--output-interval", "0.5", "--out", str(out)]) == 0
-    with xr.open_dataset(out) as ds:
+    with open_dataset(out) as ds:
         np.testing.assert_allclose(ds.time.values, [0, 0.5, 1.0, 1.5, 2.0])
 
 
@@ -113,7 +113,7 @@ def test_sweep_runs_record_their_warnings(tmp_path, write_config):
     from experiments import sweeps as sweep
     base = write_config(t_end=1.0)
     (name,) = sweep.run_batch(str(base), {}, [{"law": "maxwell"}], str(tmp_path))
-    with xr.open_dataset(tmp_path / name) as ds:
+    with open_dataset(tmp_path / name) as ds:
         assert "cannot hold a static pretension" in ds.attrs["warnings"]
 
 

@@ -2,10 +2,10 @@
 
 import numpy as np
 import pytest
-import xarray as xr
 from PIL import Image
 
 from experiments.cli import main
+from experiments.output import open_dataset
 
 
 @pytest.fixture(scope="module")
@@ -20,7 +20,7 @@ def compared(tmp_path_factory):
 
 
 def test_dataset_dims_units_and_summary(compared):
-    ds = xr.open_dataset(compared / "compare.nc")
+    ds = open_dataset(compared / "compare.nc")
     assert ds.tension.dims == ("law", "integrator", "time", "element")
     assert list(ds.law.values) == ["voigt", "maxwell", "nordell4"]
     for name in [*ds.data_vars, *ds.coords]:
@@ -61,7 +61,7 @@ def test_dataset_dims_units_and_summary(compared):
 
 
 def test_integrator_spread_per_law_is_small(compared):
-    ds = xr.open_dataset(compared / "compare.nc")
+    ds = open_dataset(compared / "compare.nc")
     p = ds.peak_tension
     spread = (p.max("integrator") - p.min("integrator")) / p.mean("integrator")
     assert (spread < 0.005).all(), spread.values

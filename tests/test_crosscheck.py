@@ -2,10 +2,10 @@
 
 import numpy as np
 import pytest
-import xarray as xr
 
 from experiments import config, crosscheck
 from experiments.cli import main
+from experiments.output import open_dataset
 from tests.conftest import small_config
 
 
@@ -44,7 +44,7 @@ def test_numerical_damping(cc):
 def test_cli_writes_dataset_and_figures(tmp_path, write_config):
     path = write_config(t_end=3.0, output_interval=0.04)
     assert main(["crosscheck", str(path), "--elements", "20", "--t-end", "3", "--out", str(tmp_path)]) == 0
-    ds = xr.open_dataset(tmp_path / "crosscheck.nc")
+    ds = open_dataset(tmp_path / "crosscheck.nc")
     assert set(ds.integrator.values) >= {"wilson", "bdf", "radau", "lsoda"}
     assert (tmp_path / "convergence.png").stat().st_size > 0
     assert (tmp_path / "tension_overlay.png").stat().st_size > 0

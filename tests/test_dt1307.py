@@ -2,11 +2,11 @@
 
 import numpy as np
 import pytest
-import xarray as xr
 from PIL import Image
 
 from experiments import config, run, summary
 from experiments.cli import main
+from experiments.output import open_dataset
 
 PAPER_STEADY, PAPER_PEAK = 378.61e3, 467.85e3
 FILES = ["dt1307.nc", "fig4_tension.png", "fig5_speed.png", "fig6_acceleration.png",
@@ -31,7 +31,7 @@ def test_reproduce_writes_the_five_files(reproduced, capsys):
 
 
 def test_calibration_targets(reproduced):
-    ds = xr.open_dataset(reproduced / "dt1307.nc")
+    ds = open_dataset(reproduced / "dt1307.nc")
     s = summary.summarize(ds)
     assert ds.time[-1] >= 90
     assert abs(s["steady_tension"] / PAPER_STEADY - 1) < 0.01, s
@@ -48,14 +48,14 @@ def test_reproduce_writes_a_summary_csv(reproduced):
     import pandas as pd
 
     row = pd.read_csv(reproduced / "summary.csv").iloc[0]
-    ds = xr.open_dataset(reproduced / "dt1307.nc")
+    ds = open_dataset(reproduced / "dt1307.nc")
     assert row["peak_tension_kN"] == pytest.approx(float(ds.tension.max()) / 1e3, rel=1e-9)
     assert row["settled"] == 1
     assert row["time_to_99pct_speed_s"] == pytest.approx(float(ds.time_to_99pct_speed))
 
 
 def test_dataset_is_cf_described(reproduced):
-    ds = xr.open_dataset(reproduced / "dt1307.nc")
+    ds = open_dataset(reproduced / "dt1307.nc")
     for name in ["displacement", "velocity", "acceleration", "tension", "drive_force",
                  "takeup_displacement"]:
         assert name in ds
@@ -73,7 +73,7 @@ def test_dataset_is_cf_described(reproduced):
 
 def test_drive_force_equals_tension_jump_at_steady_state(reproduced):
     """At constant speed the drive force balances T_tight - T_slack + the drive node's resistance."""
-    ds = xr.open_dataset(reproduced / "dt1307.nc").isel(time=-1)
+    ds = open_dataset(reproduced / "dt1307.nc").isel(time=-1)
     jump = float(ds.tension.isel(element=-1) - ds.tension.isel(element=0))
     expected = jump + float(ds.node_resistance.isel(node=0))
     assert float(ds.drive_force.sum("drive")) == pytest.approx(expected, rel=2e-3)

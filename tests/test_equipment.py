@@ -5,6 +5,7 @@ import numpy as np
 import pytest
 
 from experiments import config, run, settings
+from experiments.output import open_dataset
 from tests.conftest import small_config
 from tests.test_config import test_bad_config
 
@@ -162,9 +163,8 @@ def test_compare_cases_writes_the_four_side_by_side(tmp_path, write_config):
 
     path = write_config(t_end=3.0)
     assert main(["compare", str(path), "--cases", "--out", str(tmp_path / "o")]) == 0
-    import xarray as xr
 
-    with xr.open_dataset(tmp_path / "o" / "cases.nc") as ds:
+    with open_dataset(tmp_path / "o" / "cases.nc") as ds:
         assert list(ds.case.values) == list(settings.CASES)
         # the empty start carries less than the loaded one
         peaks = ds.peak_tension

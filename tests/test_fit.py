@@ -5,6 +5,7 @@ import pytest
 
 from experiments import fitting as fit
 from experiments.cli import main
+from experiments.output import open_dataset
 
 
 def write(path, header, columns):
@@ -75,7 +76,6 @@ def test_a_parameter_the_data_cannot_identify_is_warned_about(tmp_path):
 
 
 def test_cli_fit_writes_parameters_sigma_covariance_and_data(tmp_path, capsys):
-    import xarray as xr
 
     path, (f, E1, E2) = zener_dma(tmp_path)
     assert main(["fit", "zener", str(path), "--out", str(tmp_path / "o")]) == 0
@@ -84,7 +84,7 @@ def test_cli_fit_writes_parameters_sigma_covariance_and_data(tmp_path, capsys):
     import tomllib
     snippet = tomllib.loads(out[out.index("[belt]"):out.index("wrote")])
     assert snippet["belt"]["law"] == "zener" and set(snippet["belt"]["parameters"]) == {"EA", "EA1", "eta1"}
-    with xr.open_dataset(tmp_path / "o" / "fit_zener.nc") as ds:
+    with open_dataset(tmp_path / "o" / "fit_zener.nc") as ds:
         assert list(ds.parameter.values) == ["EA", "EA1", "eta1"]
         assert snippet["belt"]["parameters"]["EA"] == pytest.approx(float(ds.value.sel(parameter="EA")),
                                                                     rel=1e-5)

@@ -22,6 +22,7 @@ from derive.kernels import lambdified
 from derive.material import material_functions, modulus, s_, t_
 from experiments.cover import parse_cover
 from experiments.errors import ConfigError
+from experiments.output import open_dataset
 from rheology import make_law, prony
 
 D, B, W, H = 0.133, 0.465, 1000.0, 0.005  # roll diameter, contact width, load, cover thickness
@@ -338,7 +339,6 @@ def _covers(tmp_path, diameter=0.133, speeds="[0.0, 0.5, 1.0, 2.0, 3.0]", thickn
 
 
 def test_cli_resistance_writes_dataset_table_and_figures(tmp_path, capsys):
-    import xarray as xr
 
     from experiments.cli import main
 
@@ -347,7 +347,7 @@ def test_cli_resistance_writes_dataset_table_and_figures(tmp_path, capsys):
     names = sorted(p.name for p in out.iterdir())
     # one load and one temperature: the speed figure only
     assert names == ["resistance.csv", "resistance.nc", "resistance_speed.pdf", "resistance_speed.png"]
-    with xr.open_dataset(out / "resistance.nc") as ds:
+    with open_dataset(out / "resistance.nc") as ds:
         for name, var in {**ds.coords, **ds.data_vars}.items():
             assert var.attrs.get("units") and var.attrs.get("long_name"), name
         F = ds.resistance.sel(law="zener", temperature=20.0, load=1000.0).values

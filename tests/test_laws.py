@@ -11,6 +11,7 @@ from derive.symbolic import DerivationError, element_equations
 from experiments import config, equivalent, run
 from experiments.cli import main
 from experiments.errors import ConfigError
+from experiments.output import open_dataset
 from rheology import LAWS, Law, Maxwell, Parameter, ParameterError, make_law
 
 
@@ -104,8 +105,7 @@ def test_equivalence_rule(name):
 def test_every_law_runs_on_the_default(tmp_path, name):
     out = tmp_path / f"{name}.nc"
     assert main(["run", "--law", name, "--t-end", "3", "--out", str(out)]) == 0
-    import xarray as xr
-    ds = xr.open_dataset(out)
+    ds = open_dataset(out)
     assert ds.attrs["law"] == name and np.isfinite(ds.tension).all()
 
 

@@ -2,9 +2,9 @@
 
 import numpy as np
 import pytest
-import xarray as xr
 
 from experiments import comparison, config, observables, resources, run
+from experiments.output import open_dataset
 
 
 @pytest.fixture
@@ -29,7 +29,7 @@ def registered():
 def test_a_registered_observable_appears_in_memory_and_streamed(cfg, tmp_path, registered):
     mem = run.simulate(cfg, progress=False)
     streamed = run.simulate(cfg, progress=False, stream_to=tmp_path / "s.nc")
-    with streamed, xr.open_dataset(tmp_path / "s.nc") as again:
+    with streamed, open_dataset(tmp_path / "s.nc") as again:
         for ds in (mem, streamed, again):
             speed, momentum = ds.mean_belt_speed, ds.node_momentum
             assert speed.dims == ("time",) and momentum.dims == ("time", "node")

@@ -8,14 +8,13 @@ import time
 
 import numpy as np
 import pytest
-import xarray as xr
 from hypothesis import HealthCheck, example, given, settings
 from hypothesis import strategies as st
 
 from experiments import config, run
 from experiments.cli import main
 from experiments.errors import ConfigError
-from experiments.output import CREATED
+from experiments.output import CREATED, open_dataset
 from tests.conftest import small_config
 
 BASE = small_config()
@@ -26,7 +25,7 @@ def test_same_config_gives_bit_identical_data(tmp_path, write_config):
     a, b = tmp_path / "a.nc", tmp_path / "b.nc"
     assert main(["run", str(path), "--out", str(a)]) == 0
     assert main(["run", str(path), "--out", str(b)]) == 0
-    da, db = xr.open_dataset(a), xr.open_dataset(b)
+    da, db = open_dataset(a), open_dataset(b)
     for name in da.data_vars:
         assert np.array_equal(da[name].values, db[name].values, equal_nan=da[name].dtype.kind == "f"), name
     differing = {k for k in da.attrs if da.attrs[k] != db.attrs.get(k)}
@@ -52,7 +51,7 @@ def test_kill_during_write_leaves_old_file_untouched(tmp_path, sig):
     time.sleep(0.3)  # inside the write: 72 MB of compressed doubles
     p.send_signal(sig)
     p.wait(timeout=30)
-    assert target.read_bytes() == b"older" or xr.open_dataset(target).x.shape == (3000, 3000)
+    assert target.read_bytes() == b"older" or open_dataset(target).x.shape == (3000, 3000)
     leftovers = [f for f in os.listdir(tmp_path) if f != "out.nc"]
     # a SIGKILL can leave the temporary file, never a half-written target
     assert all(f.startswith(".out.nc.") for f in leftovers)
@@ -139,7 +138,7 @@ def test_checkpoint_resume_equals_an_uninterrupted_run(tmp_path, write_config, i
         pytest.skip("the run finished before it could be killed")
     assert ckpt.exists()
     assert main(["run", str(path), "--integrator", integrator, "--out", str(cut), "--resume"]) == 0
-    a, b = xr.open_dataset(whole), xr.open_dataset(cut)
+    a, b = open_dataset(whole), open_dataset(cut)
     for name in ("tension", "velocity", "displacement", "drive_force"):
         np.testing.assert_allclose(b[name], a[name], rtol=1e-12, atol=1e-12 * float(np.abs(a[name]).max()))
     assert not ckpt.exists()
@@ -154,7 +153,7 @@ def test_keep_partial_marks_the_result(tmp_path, write_config, capsys):
     assert "--keep-partial" in capsys.readouterr().err and not out.exists()
     assert main(["run", str(path), "--out", str(out), "--dt", "0.1", "--set", "newton_max_iter=1",
                  "--set", "newton_rtol=1e-15", "--set", "newton_atol=0", "--keep-partial"]) == 0
-    ds = xr.open_dataset(out)
+    ds = open_dataset(out)
     assert ds.attrs["partial"] == 1 and "Newton" in ds.attrs["failure"] and ds.sizes["time"] >= 1
 
 

@@ -3,10 +3,10 @@ in every run file (checked against the stored fields), CF attributes, provenance
 
 import numpy as np
 import pytest
-import xarray as xr
 
 from experiments import config, run, summary
 from experiments.cli import main
+from experiments.output import open_dataset
 from tests.conftest import small_config
 
 
@@ -61,7 +61,7 @@ def test_the_run_file_stores_the_summary_with_cf_attributes(tmp_path, write_conf
     path = write_config(t_end=12.0)
     out = tmp_path / "run.nc"
     assert main(["run", str(path), "--out", str(out)]) == 0
-    ds = xr.open_dataset(out)
+    ds = open_dataset(out)
     T = ds.tension.values
     k, e = np.unravel_index(np.argmax(T), T.shape)
     assert float(ds.peak_tension) == T.max()
@@ -93,7 +93,7 @@ def test_a_streamed_run_stores_the_same_summary(tmp_path, write_config):
     a, b = tmp_path / "a.nc", tmp_path / "b.nc"
     assert main(["run", str(path), "--out", str(a)]) == 0
     assert main(["run", str(path), "--out", str(b), "--stream"]) == 0
-    da, db = xr.open_dataset(a), xr.open_dataset(b)
+    da, db = open_dataset(a), open_dataset(b)
     for name in summary.NAMES:
         if name in da:
             np.testing.assert_array_equal(da[name].values, db[name].values, err_msg=name)

@@ -11,6 +11,7 @@ import pytest
 import xarray as xr
 
 from experiments.cli import main
+from experiments.output import open_dataset
 
 SWEEP = """
 sampling = "grid"
@@ -44,7 +45,7 @@ def test_killed_sweep_resumes_without_losing_or_repeating(tmp_path):
     final = {f.name: f.stat().st_mtime_ns for f in runs.glob("*.nc")}
     assert len(final) == 12
     assert all(final[name] == mtime for name, mtime in first.items())  # not run again
-    ds = xr.open_dataset(out / "sweep.nc")
+    ds = open_dataset(out / "sweep.nc")
     assert ds.sizes["run"] == 12 and len(set(ds.run.values)) == 12
     # swept keys as attribute-safe coordinate names, the dotted key kept; the base config and the
     # provenance in the file; each run's warnings recorded in its own file
@@ -52,7 +53,7 @@ def test_killed_sweep_resumes_without_losing_or_repeating(tmp_path):
     assert ds.takeup_mass.attrs["config_key"] == "takeup.mass" and "drive_start_time" in ds.coords
     assert "[belt.parameters]" in ds.attrs["base_config"] and "beltlab_version" in ds.attrs
     assert "git_commit" in ds.attrs and "package_versions" in ds.attrs and "command_line" in ds.attrs
-    with xr.open_dataset(next(runs.glob("*.nc"))) as one:
+    with open_dataset(next(runs.glob("*.nc"))) as one:
         assert "warnings" in one.attrs and "settled" in one and "peak_tension_position" in one
     assert ds.peak_tension.attrs["units"] == "N" and np.isfinite(ds.peak_tension).all()
     # a heavier take-up raises the pretension, so every peak rises with it
