@@ -98,6 +98,11 @@ class Drive(Section):
         """(node, force N, from t s) of the brakes this kind applies at the head pulley."""
         return []
 
+    def target_acceleration(self) -> float | None:
+        """The belt's largest acceleration in a start the drive holds it to (m/s²), or None when
+        the belt's motion is not set by a profile (free pulleys, couplings, stops)."""
+        return None
+
     def describe(self) -> str:
         """The kind in one line, for the run's summary."""
         return f"{self.mode} drive, {self.speed:g} m/s"
@@ -173,6 +178,9 @@ class VelocityDrive(_Starts):
 
     def describe(self):
         return f"velocity drive: the head pulley follows the {self._ramp_text()}"
+
+    def target_acceleration(self):
+        return float(np.max(self.motion()(np.linspace(0.0, self.start_time, 2001))[2]))
 
 
 class CoastDrive(FreePulley, Drive):
@@ -278,6 +286,8 @@ class ControlledDrive(_Starts, _PI, Powered):
 
     mode: Literal["controlled"] = "controlled"
     action: Literal["start"] = "start"
+
+    target_acceleration = VelocityDrive.target_acceleration
 
     def powered(self):
         return (f"controlled drive: PI (kp {self.kp:g} N s/m, ki {self.ki:g} N/m"

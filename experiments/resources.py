@@ -7,6 +7,7 @@ import math
 import warnings
 from pathlib import Path
 
+from experiments import observables
 from experiments.errors import ConfigError
 from experiments.settings import Config
 
@@ -23,18 +24,12 @@ def sampling(sim: dict, warn: bool = False) -> tuple[int, int, int]:
     return n_steps, stride, n_steps // stride + 1
 
 
-# The (time, node | element) variables: the bulk of a run's output.  (dim, units, long_name)
-FIELDS = {
-    "displacement": ("node", "m", "belt displacement"),
-    "velocity": ("node", "m s-1", "belt velocity"),
-    "acceleration": ("node", "m s-2", "belt acceleration"),
-    "tension": ("element", "N", "belt tension (total, pretension included)"),
-}
-STREAM_ABOVE = 2**30  # bytes of FIELDS above which `beltlab run` streams them to the file
+STREAM_ABOVE = 2**30  # bytes of the fields above which `beltlab run` streams them to the file
 
 
 def field_bytes(cfg: Config) -> int:
-    return 8 * len(FIELDS) * sampling(cfg.simulation)[2] * cfg.conveyor.elements
+    """Bytes of the (time, node | element) variables of the registry: the bulk of a run's output."""
+    return 8 * len(observables.fields()) * sampling(cfg.simulation)[2] * cfg.conveyor.elements
 
 
 BUILD_BYTES_PER_ELEMENT = 1000  # conveyor, ring, stepper and factors (measured: 240-440 B at 2e4-2e5)

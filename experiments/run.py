@@ -11,14 +11,13 @@ import numpy as np
 import xarray as xr
 
 import integrators
-from experiments import __version__, checks, observables, profiles, summary
+from experiments import __version__, checks, observables, summary
 from experiments.config import Config
 from experiments.conveyor import Conveyor, build
 from experiments.errors import BeltlabError
 from experiments.output import COMPRESSION, atomic_path, open_dataset, stamp, to_file
 from experiments.resources import (  # noqa: F401  (run.field_bytes, run.STREAM_ABOVE: the run layer's)
     DOF_STEPS_PER_S,
-    FIELDS,
     STREAM_ABOVE,
     available_memory,
     check_resources,
@@ -154,8 +153,8 @@ def simulate_to(cfg: Config, out: str | Path, stream: bool | None = None, progre
 
 
 def _streamed(cfg: Config, progress, path) -> None:
-    """The FIELDS stream to ``path`` during the run; the small variables, the attributes and
-    the checks (computed from the file, one variable at a time) are added after it."""
+    """The fields (``observables.fields()``) stream to ``path`` during the run; the small variables,
+    the attributes and the checks (computed from the file, one variable at a time) are added after it."""
     ds = _simulate(cfg, progress, None, None, False, False, stream_to=path)
     stamp(ds)
     to_file(ds, path, mode="a")
@@ -170,13 +169,12 @@ def _streamed(cfg: Config, progress, path) -> None:
 def _simulate(cfg, progress, checkpoint, checkpoint_every, resume, keep_partial, stream_to=None):
     conv = build(cfg)
     sim = cfg.simulation
-    stepper = integrators.create(sim["integrator"], conv.ring, sim["dt"], **cfg.integrator_options)
+    stepper = integrators.create(sim.integrator, conv.ring, sim.dt, **cfg.integrator_options)
     if hasattr(stepper, "solve"):  # adaptive: its own bar, on simulated time
         stepper.progress = progress
     check_step(conv, stepper)
-    if cfg.drive["mode"] in ("velocity", "controlled") and cfg.drive["action"] == "start":
-        times = np.linspace(0.0, cfg.drive["start_time"], 2001)
-        checks.light_takeup(conv, float(np.max(profiles.make(cfg.drive)(times)[2])))
+    if (accel := cfg.drive.target_acceleration()) is not None:
+        checks.light_takeup(conv, accel)
     n_steps, stride, n_samples = sampling(sim, warn=True)
     rec = Recorder(conv, n_samples, None if stream_to is None else Stream(stream_to, conv, n_samples))
     try:
@@ -192,7 +190,7 @@ def _steps(cfg, conv, stepper, rec, steps, progress, checkpoint, checkpoint_ever
     sim, (n_steps, stride) = cfg.simulation, steps
     zeros = np.zeros(conv.ring.n_dof)
     x0, v0 = zeros, zeros
-    if cfg.drive["mode"] == "coast" or cfg.drive["action"] == "stop":
+    if cfg.drive.stopping:  # from steady running
         x0, v0 = steady_running(conv)
     elif conv.slope.any():  # on an incline the rest state is not the unstrained one
         try:
@@ -205,7 +203,7 @@ def _steps(cfg, conv, stepper, rec, steps, progress, checkpoint, checkpoint_ever
     if checkpoint is not None:
         if hasattr(stepper, "solve"):
             raise BeltlabError(f"checkpoints are for the fixed-step integrators, not {stepper.name}")
-        every = stride * max(1, round(checkpoint_every / (stride * sim["dt"]))) if checkpoint_every else 0
+        every = stride * max(1, round(checkpoint_every / (stride * sim.dt))) if checkpoint_every else 0
         fingerprint = hashlib.sha256((cfg.text + repr(cfg.overrides)).encode()).hexdigest()
 
         def save(s):
@@ -216,7 +214,7 @@ def _steps(cfg, conv, stepper, rec, steps, progress, checkpoint, checkpoint_ever
             state = restore(checkpoint, fingerprint, state, rec)
             stepper.restore_solver_state(np.load(checkpoint))
     try:
-        integrators.integrate(stepper, state, n_steps, stride, rec, progress, save, every, sim["compiled"])
+        integrators.integrate(stepper, state, n_steps, stride, rec, progress, save, every, sim.compiled)
     except integrators.IntegratorError as e:
         if keep_partial and rec.count:
             ds = to_dataset(conv, rec.truncated())
@@ -262,7 +260,7 @@ def steady_running(conv: Conveyor) -> tuple[np.ndarray, np.ndarray]:
     there, so the first drive's reaction is zero."""
     ring = conv.ring
     v = np.zeros(ring.n_dof)
-    v[: ring.n] = conv.config.drive["speed"]
+    v[: ring.n] = conv.config.drive.speed
     held = dataclasses.replace(ring, prescribed=np.array([0]), motion=lambda t: (np.zeros(1),) * 3,
                                kernels=ring.kernels)
     try:
@@ -325,25 +323,26 @@ def to_dataset(conv: Conveyor, rec: Recorder) -> xr.Dataset:
         "title": f"beltlab run: {cfg.conveyor['name']}",
         "source": f"beltlab {__version__}",
         "beltlab_version": __version__,
-        "conveyor": cfg.conveyor["name"],
+        "conveyor": cfg.conveyor.name,
         "law": law.name,
-        "integrator": cfg.simulation["integrator"],
-        "dt": cfg.simulation["dt"],
-        "t_end": cfg.simulation["t_end"],
+        "integrator": cfg.simulation.integrator,
+        "dt": cfg.simulation.dt,
+        "t_end": cfg.simulation.t_end,
         "output_interval": float(rec.time[1] - rec.time[0]) if len(rec.time) > 1 else 0.0,
         "elements": conv.n,
         "element_length": conv.element_length,
-        "length": cfg.conveyor["length"],
+        "length": cfg.conveyor.length,
         "pretension": conv.pretension,
         "lift": cfg.carry.lift,
-        "secondary_resistance_C": cfg.conveyor["C"],
-        "design_speed": cfg.drive["speed"],
-        "start_profile": cfg.drive["profile"],
-        "drive_mode": cfg.drive["mode"],
-        "drive_action": cfg.drive["action"],
+        "secondary_resistance_C": cfg.conveyor.C,
+        "design_speed": cfg.drive.speed,
+        "start_profile": cfg.drive.profile,
+        "drive_mode": cfg.drive.mode,
+        "drive_action": cfg.drive.action,
+        "drive": cfg.drive.describe(),
         "drives": len(conv.drive_nodes),
         "tight_element": conv.tight_element,
-        "v_eps": cfg.simulation["v_eps"],
+        "v_eps": cfg.simulation.v_eps,
         "kernels": conv.ring.kernels.source,
         "config_source": cfg.source,
         "config": cfg.text,

@@ -178,6 +178,7 @@ def format_summary(ds: xr.Dataset, s: dict[str, float] | None = None) -> str:
     lines = [
         f"{ds.attrs['conveyor']}: law {ds.attrs['law']}, integrator {ds.attrs['integrator']}, "
         f"dt {ds.attrs['dt']:g} s, {ds.attrs['elements']} elements",
+        *([f"  {ds.attrs['drive']}"] if "drive" in ds.attrs else []),
         f"  peak tension              {s['peak_tension'] / 1e3:9.2f} kN at t = "
         f"{s['peak_tension_time']:.1f} s, s = {s['peak_tension_position']:.0f} m",
     ]

@@ -52,8 +52,10 @@ def test_the_registry_is_what_a_run_records(cfg):
     for name, obs in observables.SAMPLED.items():
         assert ds[name].dims == obs.dims and ds[name].attrs == obs.cf_attrs(), name
     assert ds.newton_iterations.dtype == np.int32
-    # the memory estimate counts the registry's fields
-    assert resources.FIELDS == observables.fields()
+    # the memory estimate counts the registry's fields: 8 bytes per value of each
+    samples, n = ds.sizes["time"], cfg.conveyor.elements
+    assert resources.field_bytes(cfg) == 8 * samples * n * len(observables.fields()) == \
+        sum(ds[name].nbytes for name in observables.fields())
 
 
 def test_run_quantities_with_a_unit_are_scalar_variables(cfg):

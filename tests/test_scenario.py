@@ -114,3 +114,14 @@ def test_every_number_of_every_section_has_its_unit():
                if "float" in str(field.annotation) and name not in cls.units]
     assert not missing, missing
     assert config.UNITS["drive.kp"] == "N s m-1" and config.UNITS["t_end"] == "s"
+
+
+def test_the_drive_kind_states_itself_in_the_run_and_its_summary():
+    from experiments.summary import format_summary
+
+    coupling = '\nmode = "coupling"\nnominal_force = 2e4\nslip = 0.04\nstart_factor = 1.2'
+    cfg = loaded(START + coupling, t_end=1.0)
+    ds = simulate(cfg)
+    line = "fluid coupling: 20 kN at slip 0.04, start factor 1.2; the motor follows the harrison profile " \
+           "to 4 m/s in 10 s"
+    assert ds.attrs["drive"] == line and f"  {line}\n" in format_summary(ds)
