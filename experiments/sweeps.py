@@ -30,14 +30,45 @@ import json
 import re
 import tomllib
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 import xarray as xr
+from pydantic import model_validator
 
 from experiments import config
-from experiments.errors import ConfigError
+from experiments.errors import MISSING, ConfigError
+from experiments.schema import choice, table, text
+from experiments.sections import Problem, Section, checked, validated
 
-KEYS = {"base", "sampling", "samples", "seed", "batch", "overrides", "parameters"}
+
+def _whole(least: int):
+    def check(v):
+        ok = isinstance(v, int) and not isinstance(v, bool) and v >= least
+        return None if ok else f"must be a whole number >= {least}"
+    return check
+
+
+def _parameters(v):
+    return None if isinstance(v, dict) and v else "must be a table of at least one parameter"
+
+
+class SweepFile(Section):
+    """A sweep file's keys (validated like a config's tables: one-line errors naming the key)."""
+
+    base: checked(text, str | None) = None  # a config file, relative to the sweep file
+    sampling: checked(choice("grid", "lhs", "sobol"), str) = "grid"
+    samples: checked(_whole(2), int | None) = None
+    seed: checked(_whole(0), int) = 0
+    batch: checked(_whole(1), int) = 4
+    overrides: checked(table, Any) = {}
+    parameters: checked(_parameters, Any)
+
+    @model_validator(mode="after")
+    def _samples(self):
+        if self.sampling != "grid" and self.samples is None:
+            raise Problem("samples", MISSING, f"must be a whole number >= 2 for sampling = {self.sampling!r}")
+        return self
 
 
 def _values(name: str, spec, source: str) -> list:
@@ -55,27 +86,18 @@ def load(path: str | Path) -> dict:
         spec = tomllib.loads(Path(path).read_text())
     except (OSError, tomllib.TOMLDecodeError) as e:
         raise ConfigError(source, "file", source, f"must be a readable TOML sweep file ({e})") from None
-    for key in spec:
-        if key not in KEYS:
-            raise ConfigError(source, key, spec[key], "unknown; valid: " + ", ".join(sorted(KEYS)))
-    params = spec.get("parameters")
-    if not isinstance(params, dict) or not params:
-        raise ConfigError(source, "parameters", params, "must be a table of at least one parameter")
-    sampling = spec.get("sampling", "grid")
-    if sampling not in ("grid", "lhs", "sobol"):
-        raise ConfigError(source, "sampling", sampling, "must be 'grid', 'lhs' or 'sobol'")
-    base = spec.get("base")
+    try:
+        sweep = validated(SweepFile, spec)
+    except Problem as p:
+        raise ConfigError(source, p.key, p.value, p.why) from None
+    base, sampling = sweep.base, sweep.sampling
     if base is not None:
         base = str((Path(path).parent / base).resolve())
-    values = {name: _values(name, s, source) for name, s in params.items()}
+    values = {name: _values(name, s, source) for name, s in spec["parameters"].items()}
     if sampling == "grid":
         points = [dict(zip(values, combo, strict=True)) for combo in itertools.product(*values.values())]
     else:
-        n = spec.get("samples")
-        if not isinstance(n, int) or n < 2:
-            raise ConfigError(source, "samples", n,
-                              f"must be a whole number >= 2 for sampling = {sampling!r}")
-        points = design(values, sampling, n, spec.get("seed", 0), source)
+        points = design(values, sampling, sweep.samples, sweep.seed, source)
     fixed = spec.get("overrides", {})
     # every point must be a valid config: fail before any run starts
     for p in points:
@@ -83,11 +105,8 @@ def load(path: str | Path) -> dict:
             config.variant(base, {**fixed, **p})
         except ConfigError as e:
             raise ConfigError(source, f"parameters ({e.key})", e.value, e.allowed) from None
-    batch = spec.get("batch", 4)
-    if not isinstance(batch, int) or batch < 1:
-        raise ConfigError(source, "batch", batch, "must be a whole number >= 1")
-    return {"base": base, "points": points, "fixed": fixed, "batch": batch, "names": list(values),
-            "text": Path(path).read_text(), "sampling": sampling, "seed": spec.get("seed", 0)}
+    return {"base": base, "points": points, "fixed": fixed, "batch": sweep.batch, "names": list(values),
+            "text": Path(path).read_text(), "sampling": sampling, "seed": sweep.seed}
 
 
 def _numeric(vals) -> bool:
