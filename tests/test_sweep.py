@@ -82,7 +82,12 @@ def test_unreachable_scheduler_is_an_error_not_a_hang(tmp_path, capsys):
                                       ('sampling = "halton"\n[parameters]\nlaw = ["voigt"]\n', "sampling"),
                                       ('sampling = "sobol"\nsamples = 8\n[parameters]\nlaw = ["voigt"]\n',
                                        "parameters.law"),
-                                      ('bogus = 1\n[parameters]\nlaw = ["voigt"]\n', "bogus")])
+                                      ('bogus = 1\n[parameters]\nlaw = ["voigt"]\n', "bogus"),
+                                      ('smaples = 3\n[parameters]\nlaw = ["voigt"]\n',
+                                       "did you mean 'samples'"),
+                                      ('sampling = "lhs"\n[parameters]\nlaw = ["voigt"]\n',
+                                       "samples = (missing)"),
+                                      ('batch = 0\n[parameters]\nlaw = ["voigt"]\n', "batch = 0")])
 def test_bad_sweep_files(tmp_path, capsys, text, key):
     spec = tmp_path / "s.toml"
     spec.write_text(text)
