@@ -3,6 +3,7 @@
 The Python front door (``experiments.api``)::
 
     from experiments import load, simulate, compare, sweep, fit, optimize_start, validate
+    from experiments import open_dataset   # a beltlab netCDF file, time in float seconds
 """
 
 from importlib.metadata import PackageNotFoundError, version
@@ -22,4 +23,8 @@ def __getattr__(name):
         from experiments import api
 
         return getattr(api, name)
+    if name == "open_dataset":
+        from experiments import output
+
+        return output.open_dataset
     raise AttributeError(f"module 'experiments' has no attribute {name!r}")
