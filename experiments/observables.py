@@ -108,16 +108,8 @@ def compared() -> tuple[str, ...]:
     return tuple(o.name for o in SAMPLED.values() if o.compare and not o.coord)
 
 
-def drive_force(p: Sample) -> np.ndarray | float:
-    """The reaction that makes the drive node follow its motion, or the applied forces."""
-    ring, n = p.ring, p.n
-    if len(ring.prescribed):
-        return (ring.mass @ p.a)[0] - ring.force(p.t, p.x, p.v)[0]
-    f = np.zeros(len(p.conv.drive_nodes))
-    f[0] = ring.node_force.varying_force(p.t, p.v[:n])[0]  # its load and brake
-    if ring.controller is not None:
-        f += ring.controller(p.t, p.x[:n], p.v[:n])[0][p.conv.drive_nodes]
-    return f
+def drive_force(p: Sample) -> np.ndarray:
+    return p.conv.drive_forces(p.t, p.x, p.v, p.a)
 
 
 def _has_takeup(conv) -> bool:
