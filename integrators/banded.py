@@ -113,6 +113,23 @@ def solve(ab, lo, hi, b):
             carry = (b[i] - ab[i, 2] * carry) * ab[i, 1]
             b[i] = carry
         return
+    if lo == 2 and hi == 2:  # half-width 2 (an endless ring, a take-up): the same, two neighbours
+        c1, c2 = 0.0, 0.0  # b[i-1], b[i-2]
+        for i in range(n):
+            s = b[i]
+            s -= ab[i, 0] * c2
+            s -= ab[i, 1] * c1
+            b[i] = s
+            c1, c2 = s, c1
+        c1, c2 = 0.0, 0.0  # b[i+1], b[i+2]
+        for i in range(n - 1, -1, -1):
+            s = b[i]
+            s -= ab[i, 3] * c1
+            s -= ab[i, 4] * c2
+            s *= ab[i, 2]
+            b[i] = s
+            c1, c2 = s, c1
+        return
     for i in range(n):
         forward_row(ab, lo, b, i)
     for i in range(n - 1, -1, -1):

@@ -51,6 +51,7 @@ from integrators.terms import (  # noqa: F401  (re-exported: KINDS, _source_forc
     _source_force,
     _stage_rows,
     _stage_rows_again,
+    _stage_rows_narrow,
     _stays_saturated,
     _tanh,
     _up_saturated,
@@ -308,7 +309,11 @@ def _advance(steps, x, v, a, tab, dt, mass, Kb, Cb, kp, ki, kx, cp, ci, cx, f0, 
             converged = False
             last = np.inf
             for it in range(1, max_iter + 1):
-                if it == 1 or dkind != 0:
+                if it == 1 and narrow and dkind == 0:
+                    curved = _stage_rows_narrow(hi, nb, lo, x, v, a, d, mass, Kb, Cb, f0, g, bor, wp, r, has_curve,
+                                                any_curve, speeds, curves, beyond, v_eps, cv, ca, nu_v, nu_a, al_v,
+                                                al_a, b, slope, force)
+                elif it == 1 or dkind != 0:
                     curved = _stage_rows(nb, lo, x, v, a, d, mass, Kb, Cb, f0, g, bor, yp, wp, r, has_curve,
                                          any_curve, speeds, curves, beyond, v_eps, cv, ca, nu_v, nu_a, al_v, al_a, b,
                                          slope, force)

@@ -32,7 +32,9 @@ def _tanh(u):
     """tanh to within 4e-16 relative (2 ulps against numpy's): a rational form below 0.625, from
     expm1 above; about a third and a half of the cost of the libm tanh numba calls."""
     z = abs(u)
-    if z < 0.625:
+    if z < 1e-8:  # tanh(z) = z·(1 - z²/3 ...) is z to double precision; and no denormal squares
+        t = z
+    elif z < 0.625:
         s = z * z
         t = z + z * s * ((_TP0 * s + _TP1) * s + _TP2) / (((s + _TQ0) * s + _TQ1) * s + _TQ2)
     else:
@@ -361,8 +363,9 @@ def _stage_rows(nb, lo, x, v, a, d, mass, Kb, Cb, f0, g, bor, yp, wp, r, has_cur
                 curved = True
             if dc != 0.0:
                 slope[i] += cv * dc * abs(th)
-            G += R * th
-            force[i] = R * th
+            F = R * th
+            G += F
+            force[i] = F
         b[i] = -G
     return curved
 
@@ -438,7 +441,7 @@ def _stage_rows_again(nb, lo, v, a, d, wp, r, has_curve, any_curve, speeds, curv
             if any_curve and has_curve[i]:
                 c, dc = _curve(speeds, curves, i, abs(w))
                 R += c
-                if abs(w) < beyond[i]:
+                if abs(w) < beyond[i]:  # the curve may change: not the constant shortcut
                     curved = True
             th = 1.0 if u > 0 else -1.0
             if abs(u) < SATURATED:
@@ -451,4 +454,63 @@ def _stage_rows_again(nb, lo, v, a, d, wp, r, has_curve, any_curve, speeds, curv
             bi -= F - force[i]
             force[i] = F
         b[i] = bi
+    return curved
+
+
+@numba.njit(cache=True)
+def _stage_rows_narrow(h, nb, lo, x, v, a, d, mass, Kb, Cb, f0, g, bor, wp, r, has_curve, any_curve, speeds,
+                       curves, beyond, v_eps, cv, ca, nu_v, nu_a, al_v, al_a, b, slope, force):
+    """``_stage_rows`` (the same arithmetic) for the bands of half-width h = 1 or 2, with x*
+    and v* of the neighbours in registers; wp is written, yp is not."""
+    ym2, wm2, ym1, wm1, y0, w0, y1, w1 = 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0
+    if nb > 0:
+        y0 = x[0] + d[0]
+        w0 = cv * d[0] + nu_v * v[0] + nu_a * a[0]
+    if h == 2 and nb > 1:
+        y1 = x[1] + d[1]
+        w1 = cv * d[1] + nu_v * v[1] + nu_a * a[1]
+    curved = False
+    for i in range(nb):
+        j = i + h  # the row that enters the window
+        yn, wn = 0.0, 0.0
+        if j < nb:
+            yn = x[j] + d[j]
+            wn = cv * d[j] + nu_v * v[j] + nu_a * a[j]
+        G = mass[i] * (ca * d[i] + al_v * v[i] + al_a * a[i]) + f0[i] - g[i] + bor[i]
+        if h == 1:
+            G += Kb[i, 0] * ym1 + Cb[i, 0] * wm1
+            G += Kb[i, 1] * y0 + Cb[i, 1] * w0
+            G += Kb[i, 2] * yn + Cb[i, 2] * wn
+        else:
+            G += Kb[i, 0] * ym2 + Cb[i, 0] * wm2
+            G += Kb[i, 1] * ym1 + Cb[i, 1] * wm1
+            G += Kb[i, 2] * y0 + Cb[i, 2] * w0
+            G += Kb[i, 3] * y1 + Cb[i, 3] * w1
+            G += Kb[i, 4] * yn + Cb[i, 4] * wn
+        wp[lo + i] = w0
+        slope[i] = 0.0
+        if r[i] != 0.0 or (any_curve and has_curve[i]):
+            w = w0
+            u = w / v_eps
+            R, dc = r[i], 0.0
+            if any_curve and has_curve[i]:
+                c, dc = _curve(speeds, curves, i, abs(w))
+                R += c
+                if abs(w) < beyond[i]:  # the curve may change: not the constant shortcut
+                    curved = True
+            th = 1.0 if u > 0 else -1.0
+            if abs(u) < SATURATED:
+                th = _tanh(u)
+                slope[i] = cv * R / v_eps * (1.0 - th * th)
+                curved = True
+            if dc != 0.0:
+                slope[i] += cv * dc * abs(th)
+            F = R * th
+            G += F
+            force[i] = F
+        b[i] = -G
+        if h == 1:
+            ym1, wm1, y0, w0 = y0, w0, yn, wn
+        else:
+            ym2, wm2, ym1, wm1, y0, w0, y1, w1 = ym1, wm1, y0, w0, y1, w1, yn, wn
     return curved
