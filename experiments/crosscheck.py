@@ -92,7 +92,7 @@ def tight(ds: xr.Dataset) -> xr.DataArray:
 
 
 def crosscheck(cfg, halvings: int = 4) -> xr.Dataset:
-    interval = cfg.simulation["output_interval"]
+    interval = cfg.simulation.output_interval
     dts = tuple(interval / 2**k for k in range(1, halvings + 1))  # all land on the output times
     ref = tight(_run(cfg, REFERENCE["integrator"], interval, every_step=False, **REFERENCE["set"]))
     scale = float(np.abs(ref).max())

@@ -12,15 +12,14 @@ from experiments.errors import ConfigError
 from experiments.settings import Config
 
 
-def sampling(sim: dict, warn: bool = False) -> tuple[int, int, int]:
-    """(steps, steps per sample, samples) of a run; ``warn`` when the output interval is not a
-    multiple of the step."""
-    n_steps = max(1, round(sim["t_end"] / sim["dt"]))
-    stride = max(1, round(sim["output_interval"] / sim["dt"]))
-    if warn and not math.isclose(stride * sim["dt"], sim["output_interval"], rel_tol=1e-9):
-        warnings.warn(f"output_interval = {sim['output_interval']:g} s is not a multiple of dt = "
-                      f"{sim['dt']:g} s; saving every {stride} steps ({stride * sim['dt']:g} s)",
-                      stacklevel=3)
+def sampling(sim, warn: bool = False) -> tuple[int, int, int]:
+    """(steps, steps per sample, samples) of a run's [simulation]; ``warn`` when the output
+    interval is not a multiple of the step."""
+    n_steps = max(1, round(sim.t_end / sim.dt))
+    stride = max(1, round(sim.output_interval / sim.dt))
+    if warn and not math.isclose(stride * sim.dt, sim.output_interval, rel_tol=1e-9):
+        warnings.warn(f"output_interval = {sim.output_interval:g} s is not a multiple of dt = "
+                      f"{sim.dt:g} s; saving every {stride} steps ({stride * sim.dt:g} s)", stacklevel=3)
     return n_steps, stride, n_steps // stride + 1
 
 
