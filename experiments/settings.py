@@ -17,7 +17,7 @@ import integrators
 from derive.laws import ParameterError, make_law
 from experiments import sections, takeups
 from experiments.config_drives import drives as _drives
-from experiments.drive_kinds import DRIVE, Drive, DriveUnit
+from experiments.drive_kinds import DRIVE, CoastDrive, Drive, DriveUnit
 from experiments.errors import MISSING, ConfigError
 from experiments.schema import known_integrator, tables
 from experiments.sections import frozen, parse, suggest
@@ -210,8 +210,6 @@ def replace(cfg: Config, changes: dict[str, Any], source: str | None = None) -> 
     return validate(raw, source or cfg.source, cfg.text, {**cfg.overrides, **changes}, file_integrator)
 
 
-START_KEYS = ("start_time", "profile", "points", "jerk", "kp", "ki", "force", "torque_curve", "gear_ratio",
-              "pulley_radius", "efficiency", "nominal_force", "slip", "start_factor", "action", "stop_time")
 CASES = ("loaded start", "empty start", "loaded stop", "empty stop")
 
 
@@ -226,13 +224,15 @@ def load_case(cfg: Config, case: str) -> Config:
     if load == "empty":
         raw.setdefault("carry", {})["load"] = 0.0
         raw["carry"].pop("load_section", None)
-    if motion == "stop" and raw.get("drive", {}) and cfg.drive.mode != "coast":
-        for unit in raw["drive"] if isinstance(raw["drive"], list) else [raw["drive"]]:
-            for key in (*START_KEYS, "mode", "share", "max_force", "delay"):
-                unit.pop(key, None)
-        (raw["drive"][0] if isinstance(raw["drive"], list) else raw["drive"])["mode"] = "coast"
-    if motion == "start" and cfg.drive.mode == "coast":
-        raise ConfigError(cfg.source, "drive.mode", "coast",
-                          "a start case needs a config that starts the belt")
+    if motion == "stop" and not isinstance(cfg.drive, CoastDrive):  # the units keep their keys
+        units_ = raw["drive"] if isinstance(raw["drive"], list) else [raw["drive"]]
+        controller_only = ("share", "max_force", "delay")
+        for unit in units_:
+            for key in [k for k in unit if k not in DriveUnit.model_fields or k in controller_only]:
+                unit.pop(key)
+        units_[0].update(mode="coast", speed=cfg.drive.speed)
+    if motion == "start" and cfg.drive.stopping:
+        raise ConfigError(cfg.source, "drive.mode", cfg.drive.mode, f"a start case needs a config that "
+                          f"starts the belt, not a {cfg.drive.label} stop")
     return validate(raw, f"{cfg.source} ({case})", cfg.text, {**cfg.overrides, "case": case},
                     cfg.file_integrator)
