@@ -207,10 +207,16 @@ def overland(t_end: float) -> dict:
         t0 = time.perf_counter()
         p = subprocess.run(cmd, capture_output=True, text=True)
         wall = time.perf_counter() - t0
+        peak = float("nan")
+        if p.returncode == 0:
+            import xarray as xr
+
+            with xr.open_dataset(out) as ds:
+                peak = float(ds["peak_tension"].max())
     rss = [line for line in p.stderr.splitlines() if "Maximum resident" in line]
     return {"t_end": t_end, "wall_s": wall, "ok": p.returncode == 0,
             "peak_rss_MB": int(rss[0].split()[-1]) / 1024 if rss else float("nan"),
-            "dof_steps_per_s": 30000 * t_end / 1e-3 / wall}
+            "dof_steps_per_s": 30000 * t_end / 1e-3 / wall, "peak_tension_N": peak}
 
 
 def startup(repeat: int = 5) -> float:
@@ -445,7 +451,7 @@ def main(argv=None):
         results["overland"] = o = overland(args.overland)
         print(f"overland, 30000 elements, {o['t_end']:g} s at dt = 1 ms: {o['wall_s']:.0f} s wall "
               f"(target 60 s), peak memory {o['peak_rss_MB']:.0f} MB (target 2048), "
-              f"{o['dof_steps_per_s']:.3g} DOF-steps/s"
+              f"{o['dof_steps_per_s']:.3g} DOF-steps/s, peak tension {o['peak_tension_N'] / 1e3:.2f} kN"
               + ("" if o["ok"] else "  [the run FAILED]"))
     if args.plot:
         scaling_plot(rows, args.plot)

@@ -38,9 +38,9 @@ from integrators.terms import (  # noqa: F401  (re-exported: KINDS, _source_forc
     _constant,
     _correct,
     _curve,
-    _drive_forces,
     _down_penta,
     _down_tri,
+    _drive_forces,
     _first_bad,
     _max_abs,
     _newton_update,
@@ -56,8 +56,8 @@ from integrators.terms import (  # noqa: F401  (re-exported: KINDS, _source_forc
     _tanh,
     _up_saturated,
     _up_update,
-    _update_all,
     _update,
+    _update_all,
     chunk_inputs,
     chunk_state,
 )
@@ -258,7 +258,8 @@ def _advance(steps, x, v, a, tab, dt, mass, Kb, Cb, kp, ki, kx, cp, ci, cx, f0, 
             if not smooth:
                 total = _up_update(hi, nb, dg, up, b, x, v, a, dt, A_d, A_v, A_a, beta, gamma)
             else:
-                saturated = _up_saturated(hi, nb, dg, up, b, v, a, cv, nu_v, nu_a, r, has_curve, sgn, v_eps, beyond)
+                saturated = _up_saturated(hi, nb, dg, up, b, v, a, cv, nu_v, nu_a, r, has_curve, sgn, v_eps,
+                                          beyond)
                 if saturated:
                     total = _update_all(nb, b, x, v, a, dt, A_d, A_v, A_a, beta, gamma)
             for j in range(n - nb):
@@ -310,16 +311,17 @@ def _advance(steps, x, v, a, tab, dt, mass, Kb, Cb, kp, ki, kx, cp, ci, cx, f0, 
             last = np.inf
             for it in range(1, max_iter + 1):
                 if it == 1 and narrow and dkind == 0:
-                    curved = _stage_rows_narrow(hi, nb, lo, x, v, a, d, mass, Kb, Cb, f0, g, bor, wp, r, has_curve,
-                                                any_curve, speeds, curves, beyond, v_eps, cv, ca, nu_v, nu_a, al_v,
-                                                al_a, b, slope, force)
+                    curved = _stage_rows_narrow(hi, nb, lo, x, v, a, d, mass, Kb, Cb, f0, g, bor, wp, r,
+                                                has_curve, any_curve, speeds, curves, beyond, v_eps, cv, ca,
+                                                nu_v, nu_a, al_v, al_a, b, slope, force)
                 elif it == 1 or dkind != 0:
                     curved = _stage_rows(nb, lo, x, v, a, d, mass, Kb, Cb, f0, g, bor, yp, wp, r, has_curve,
-                                         any_curve, speeds, curves, beyond, v_eps, cv, ca, nu_v, nu_a, al_v, al_a, b,
-                                         slope, force)
+                                         any_curve, speeds, curves, beyond, v_eps, cv, ca, nu_v, nu_a, al_v,
+                                         al_a, b, slope, force)
                 else:  # the resistance alone: the linear rows' part of the residual follows from the solve
-                    curved = _stage_rows_again(nb, lo, v, a, d, wp, r, has_curve, any_curve, speeds, curves, beyond,
-                                               v_eps, cv, nu_v, nu_a, kslope if used_kept else zero, b, slope, force)
+                    curved = _stage_rows_again(nb, lo, v, a, d, wp, r, has_curve, any_curve, speeds, curves,
+                                               beyond, v_eps, cv, nu_v, nu_a, kslope if used_kept else zero,
+                                               b, slope, force)
                 if dkind != 0:  # the drive's forces and their tangent (the source's column)
                     _drive_forces(dkind, dsrc, drows, dstat, dpar[k], yp[lo + dsrc], wp[lo + dsrc], cv, b,
                                   slope, col)
@@ -362,8 +364,8 @@ def _advance(steps, x, v, a, tab, dt, mass, Kb, Cb, kp, ki, kx, cp, ci, cx, f0, 
             if not converged:
                 return 1, k, worst, 0
             saturated = not curved  # then try the direct solve next step, with these signs
-            total = _newton_update(nb, lo, saturated, d, b, wp, cv, r, hold, has_curve, sgn, fr, x, v, a, dt, A_d,
-                                   A_v, A_a, beta, gamma)
+            total = _newton_update(nb, lo, saturated, d, b, wp, cv, r, hold, has_curve, sgn, fr, x, v, a, dt,
+                                   A_d, A_v, A_a, beta, gamma)
         for j in range(n - nb):
             i = nb + j
             x[i], v[i], a[i] = xp[k, j], vp[k, j], ap[k, j]

@@ -29,8 +29,8 @@ _TQ0, _TQ1, _TQ2 = 1.12811678491632931402e2, 2.23548839060100448583e3, 4.8440630
 
 @numba.njit(inline="always")
 def _tanh(u):
-    """tanh to within 4e-16 relative (2 ulps against numpy's): a rational form below 0.625, from
-    expm1 above; about a third and a half of the cost of the libm tanh numba calls."""
+    """tanh to within 4e-16 relative: z itself below 1e-8, a rational form below 0.625, from
+    expm1 above (at a third to a half of the cost of the libm tanh numba calls)."""
     z = abs(u)
     if z < 1e-8:  # tanh(z) = z·(1 - z²/3 ...) is z to double precision; and no denormal squares
         t = z
@@ -422,8 +422,8 @@ def _newton_update(nb, lo, saturated, d, b, wp, cv, r, hold, has_curve, sgn, fr,
 
 
 @numba.njit(cache=True)
-def _stage_rows_again(nb, lo, v, a, d, wp, r, has_curve, any_curve, speeds, curves, beyond, v_eps, cv, nu_v, nu_a,
-                      kslope, b, slope, force):
+def _stage_rows_again(nb, lo, v, a, d, wp, r, has_curve, any_curve, speeds, curves, beyond, v_eps, cv, nu_v,
+                      nu_a, kslope, b, slope, force):
     """``_stage_rows`` after a correction b (already added to d) that solved J·b = -G with
     J = (the linear rows' matrix) + diag(kslope): the residual's linear part is then known, and
     only the resistance is evaluated again, -G' = kslope·b - (F(v*') - F(v*)).  (It leaves out

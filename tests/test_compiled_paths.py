@@ -1,0 +1,159 @@
+"""The compiled loop's narrow-band paths and its Newton against the Python reference: the direct
+step and the first Newton rows with the neighbours in registers (tridiagonal: a prescribed drive;
+half-width 2: a free drive or a take-up), the later Newton iterations that evaluate only the
+resistance, the tanh, and a checkpoint from before the kept tangent was saved."""
+
+import numpy as np
+import pytest
+
+import integrators
+from derive.assembly import NodalFriction, Ring
+from integrators import banded
+from integrators.compiled import Compiled, LinearForm, _tanh
+from integrators.terms import _stage_rows, _stage_rows_narrow
+from rheology import Voigt, Zener, make_law
+from tests.test_compiled import FIXED_STEP, both, ring
+
+
+def test_tanh_is_numpys_to_4e_16():
+    import numba
+
+    @numba.njit
+    def all_(u, out):
+        for i in range(u.shape[0]):
+            out[i] = _tanh(u[i])
+
+    pos = np.concatenate([np.logspace(-320, 1.4, 200001), np.linspace(0.0, 25.0, 200001),
+                          np.nextafter(0.625, [0.0, 1.0]), [1e-8, np.nextafter(1e-8, 0.0), 0.625, 20.0]])
+    u = np.concatenate([pos, -pos])
+    out = np.empty_like(u)
+    all_(u, out)
+    ref = np.tanh(u)
+    assert np.all(np.abs(out - ref) <= 4e-16 * np.abs(ref))
+    assert np.all(np.sign(out) == np.sign(ref))
+
+
+@pytest.mark.parametrize("driven, width", [(True, 1), (False, 2)])
+@pytest.mark.parametrize("case", ["linear", "smooth", "running"])
+@pytest.mark.parametrize("name", ["wilson", "newmark", "generalized-alpha"])
+def test_the_narrow_bands_match_the_reference(driven, width, case, name):
+    """No take-up: a prescribed drive gives a tridiagonal band, a free one (the endless ring) a
+    band of half-width 2; linear (the direct step), from rest in the smooth zone of the tanh
+    (Newton), and running saturated (the direct step with the resistance's signs)."""
+    r = ring(Voigt(EA=2e8, eta=2e6), friction=case != "linear", driven=driven, takeup=None)
+    st = integrators.create(name, r, 1e-3)
+    loop = Compiled(st, LinearForm(**r.linear_form()))
+    assert (loop.lo, loop.hi) == (width, width)
+    ref, fast = both(name, r, steps=200, speed=2.0 if case == "running" else 0.0, atol=1e-14)
+    for a, b in ((fast.x, ref.x), (fast.v, ref.v)):
+        assert np.max(np.abs(a - b)) <= 1e-10 * np.max(np.abs(b))
+
+
+def test_a_take_up_on_a_free_ring_is_a_band_of_half_width_2_and_matches():
+    """The overland layout: an endless ring with a free drive and a take-up, everything in the
+    smooth zone of the tanh for the first steps."""
+    r = ring(Zener(EA=2e8, EA1=1e8, eta1=5e7), driven=False, takeup=7)
+    ref, fast = both("wilson", r, steps=300, atol=1e-14)
+    assert np.max(np.abs(fast.x - ref.x)) <= 1e-10 * np.max(np.abs(ref.x))
+
+
+def test_the_narrow_rows_are_the_general_rows():
+    """The first Newton iteration's rows with the neighbours in registers give the same bits as
+    the general rows over the padded copies."""
+    for driven in (True, False):
+        r = ring(Voigt(EA=2e8, eta=2e6), driven=driven, takeup=None)
+        st = integrators.create("wilson", r, 1e-3)
+        c = Compiled(st, LinearForm(**r.linear_form()))
+        nb, lo = c.nb, c.lo
+        assert (lo, c.hi) == ((1, 1) if driven else (2, 2))
+        rng = np.random.default_rng(1)
+        x, v, a, d = (rng.normal(0, s, len(c.perm)) for s in (1.0, 0.01, 0.1, 1e-4))
+        T = c.table
+        out = []
+        for f in (_stage_rows, _stage_rows_narrow):
+            b, slope, force, wp = np.zeros(nb), np.zeros(nb), np.zeros(nb), np.zeros(nb + 2 * lo)
+            common = (x, v, a, d, c.mass, *c.bands, c.f0, c.load, np.zeros(nb))
+            tail = (c.friction, c.curve[1], False, c.curve[0], c.curve[2], c.curve[4], 0.01, T[1], T[2],
+                    T[3], T[4], T[5], T[6], b, slope, force)
+            if f is _stage_rows:
+                curved = f(nb, lo, *common, np.zeros(nb + 2 * lo), wp, *tail)
+            else:
+                curved = f(c.hi, nb, lo, *common, wp, *tail)
+            out.append((curved, b, slope, force, wp))
+        assert out[0][0] == out[1][0]
+        for p, q in zip(out[0][1:], out[1][1:], strict=True):
+            np.testing.assert_array_equal(p, q)
+
+
+@pytest.mark.parametrize("name", ["wilson", "hht"])
+@pytest.mark.parametrize("law", ["burgers", "prony"])
+def test_the_wide_bands_match_the_reference(name, law):
+    """Laws with more internal coordinates (half-widths 3 and 6): the general paths."""
+    params = {"burgers": {"EA1": 2e8, "eta1": 2e9, "EA2": 1e8, "eta2": 5e7},
+              "prony": {"EA_inf": 1.5e8, "EA": [3e7, 2e7, 1e7], "eta": [3e6, 2e7, 1e8]}}[law]
+    r = ring(make_law(law, params), driven=False)
+    st = integrators.create(name, r, 1e-3)
+    assert Compiled(st, LinearForm(**r.linear_form())).lo > 2
+    ref, fast = both(name, r, steps=150, atol=1e-14)
+    assert np.max(np.abs(fast.x - ref.x)) <= 1e-10 * np.max(np.abs(ref.x))
+
+
+def test_a_checkpoint_without_the_kept_tangent_factorises_afresh():
+    """A solver state saved before ``compiled_kslope`` existed: the kept factors' tangent is
+    unknown, so the loop refactorises, and stays with the reference."""
+    r = ring(Voigt(EA=2e8, eta=2e6), driven=False)
+    st = integrators.create("wilson", r, 1e-3, newton_rtol=1e-13, newton_atol=1e-14)
+    s0 = st.init(0.0, np.zeros(r.n_dof), np.zeros(r.n_dof))
+    a = Compiled(st, LinearForm(**r.linear_form()))
+    mid = a.advance(s0, 100)
+    saved = {k: v.copy() for k, v in a.solver_state().items() if k != "compiled_kslope"}
+    b = Compiled(st, LinearForm(**r.linear_form()))
+    b.restore_solver_state(saved)
+    assert b.flags[0] == 0
+    end = b.advance(mid, 100)
+    ref = s0
+    for _ in range(200):
+        ref = st.step(ref)
+    assert np.max(np.abs(end.x - ref.x)) <= 1e-10 * np.max(np.abs(ref.x))
+    # with the tangent saved, the restored loop repeats the same bits
+    c = Compiled(st, LinearForm(**r.linear_form()))
+    c.restore_solver_state({k: v.copy() for k, v in a.solver_state().items()})
+    np.testing.assert_array_equal(c.advance(mid, 50).x, a.advance(mid, 50).x)
+
+
+@pytest.mark.parametrize("lo", [1, 2])
+def test_the_narrow_banded_solves_against_dense(lo):
+    rng = np.random.default_rng(lo)
+    n = 30
+    A = np.zeros((n, n))
+    for k in range(-lo, lo + 1):
+        A += np.diag(rng.uniform(-1, 1, n - abs(k)), k)
+    A += np.diag(np.full(n, 4.0 * lo))
+    import scipy.sparse as sps
+
+    ab = banded.to_band(sps.csr_matrix(A), lo, lo)
+    assert banded.factorise(ab, lo, lo) < 0
+    b = rng.normal(size=n)
+    y = b.copy()
+    banded.solve(ab, lo, lo, y)
+    assert np.max(np.abs(A @ y - b)) <= 1e-13 * np.max(np.abs(b))
+
+
+def test_a_friction_ring_with_nodes_in_the_smooth_zone_and_others_saturated():
+    """Part of a ring saturated, part in the smooth zone (the overland's middle phase), with a
+    take-up: every fixed-step method."""
+    n = 60
+    nf = NodalFriction(np.zeros(n), np.full(n, 300.0), 0.01)
+    r = Ring(law=Voigt(EA=2e8, eta=2e6), element_length=10.0, node_mass=np.full(n, 2000.0), pretension=1e5,
+             takeup_node=20, takeup_mass=2e4, node_force=nf, prescribed=np.zeros(0, int),
+             motion=lambda t: (np.zeros(0), np.zeros(0), np.zeros(0)))
+    for name in FIXED_STEP:
+        st = integrators.create(name, r, 1e-3, newton_rtol=1e-13, newton_atol=1e-14)
+        v0 = np.zeros(r.n_dof)
+        v0[: n // 2] = 1.0  # half of it moving, half at rest: the wave between them
+        s0 = st.init(0.0, np.zeros(r.n_dof), v0)
+        ref = s0
+        for _ in range(150):
+            ref = st.step(ref)
+        fast = Compiled(st, LinearForm(**r.linear_form())).advance(s0, 150)
+        assert np.max(np.abs(fast.x - ref.x)) <= 1e-10 * np.max(np.abs(ref.x)), name
