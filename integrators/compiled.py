@@ -12,7 +12,14 @@ factors of an earlier tangent, across iterations and steps, and refreshes them
 when a correction shrinks by less than ``REFRESH``, the reference's rule.  The
 kept factors and the friction state live on the ``Compiled`` object, so that
 the chunks between samples do not change the arithmetic, and go into
-checkpoints.
+checkpoints.  After the first iteration of a stage only the resistance is
+evaluated again: the linear rows' part of the residual follows from the solve
+with the kept factors, whose tangent (``kslope``) is kept with them.
+
+The passes over the rows are small compiled functions of their own
+(``terms``), the tridiagonal and half-width-2 bands with the neighbours in
+registers: inside one large function LLVM compiled some of these loops several
+times slower.
 """
 
 from __future__ import annotations
