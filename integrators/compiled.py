@@ -229,11 +229,11 @@ def _advance(steps, x, v, a, tab, dt, mass, Kb, Cb, kp, ki, kx, cp, ci, cx, f0, 
     force = np.zeros(nb)  # the resistance at the last Newton iterate, and the tangent of the solve's matrix
     zero = np.zeros(nb)
     used_kept = False
-    c0 = np.empty(nb)  # f0 - g, and the prescribed DOFs' terms during a step (the narrow direct step)
-    fr = np.empty(nb)  # the saturated resistance (r + held curve)·sign
+    # f0 - g + the saturated resistance (r + held curve)·sign, and the prescribed DOFs' terms during
+    # a step: the constant part of the narrow direct step's rows
+    c0 = np.empty(nb)
     for i in range(nb):
-        c0[i] = f0[i] - g[i]
-        fr[i] = (r[i] + hold[i]) * sgn[i]
+        c0[i] = f0[i] - g[i] + (r[i] + hold[i]) * sgn[i]
     worst = 0
     for k in range(steps):
         for j in range(vdofs.shape[0]):
@@ -251,17 +251,16 @@ def _advance(steps, x, v, a, tab, dt, mass, Kb, Cb, kp, ki, kx, cp, ci, cx, f0, 
             # the two narrow bands in registers (see terms._down_tri): the same solve, leaner
             for j in range(vdofs.shape[0]):
                 q = vdofs[j]
-                c0[q] = f0[q] - g[q]
-                fr[q] = (r[q] + hold[q]) * sgn[q]
+                c0[q] = f0[q] - g[q] + (r[q] + hold[q]) * sgn[q]
             for j in range(n - nb):
                 for q in range(kp[j], kp[j + 1]):
-                    c0[ki[q]] = f0[ki[q]] - g[ki[q]] + bor[ki[q]]
+                    c0[ki[q]] = f0[ki[q]] - g[ki[q]] + (r[ki[q]] + hold[ki[q]]) * sgn[ki[q]] + bor[ki[q]]
                 for q in range(cp[j], cp[j + 1]):
-                    c0[ci[q]] = f0[ci[q]] - g[ci[q]] + bor[ci[q]]
+                    c0[ci[q]] = f0[ci[q]] - g[ci[q]] + (r[ci[q]] + hold[ci[q]]) * sgn[ci[q]] + bor[ci[q]]
             if tri:
-                _down_tri(nb, x, v, a, mass, c0, fr, Kb, Cb, lw, nu_v, nu_a, al_v, al_a, b)
+                _down_tri(nb, x, v, a, mass, c0, Kb, Cb, lw, nu_v, nu_a, al_v, al_a, b)
             else:
-                _down_penta(nb, x, v, a, mass, c0, fr, Kb, Cb, lw, nu_v, nu_a, al_v, al_a, b)
+                _down_penta(nb, x, v, a, mass, c0, Kb, Cb, lw, nu_v, nu_a, al_v, al_a, b)
             if not smooth:
                 total = _up_update(hi, nb, dg, up, b, x, v, a, dt, A_d, A_v, A_a, beta, gamma)
             else:
@@ -271,9 +270,9 @@ def _advance(steps, x, v, a, tab, dt, mass, Kb, Cb, kp, ki, kx, cp, ci, cx, f0, 
                     total = _update_all(nb, b, x, v, a, dt, A_d, A_v, A_a, beta, gamma)
             for j in range(n - nb):
                 for q in range(kp[j], kp[j + 1]):
-                    c0[ki[q]] = f0[ki[q]] - g[ki[q]]
+                    c0[ki[q]] = f0[ki[q]] - g[ki[q]] + (r[ki[q]] + hold[ki[q]]) * sgn[ki[q]]
                 for q in range(cp[j], cp[j + 1]):
-                    c0[ci[q]] = f0[ci[q]] - g[ci[q]]
+                    c0[ci[q]] = f0[ci[q]] - g[ci[q]] + (r[ci[q]] + hold[ci[q]]) * sgn[ci[q]]
             worst = max(worst, 1)
         elif direct:
             # One solve from d = 0 is exact without friction, and with friction that stays
@@ -371,8 +370,8 @@ def _advance(steps, x, v, a, tab, dt, mass, Kb, Cb, kp, ki, kx, cp, ci, cx, f0, 
             if not converged:
                 return 1, k, worst, 0
             saturated = not curved  # then try the direct solve next step, with these signs
-            total = _newton_update(nb, lo, saturated, d, b, wp, cv, r, hold, has_curve, sgn, fr, x, v, a, dt,
-                                   A_d, A_v, A_a, beta, gamma)
+            total = _newton_update(nb, lo, saturated, d, b, wp, cv, r, hold, has_curve, sgn, c0, f0, g, x, v,
+                                   a, dt, A_d, A_v, A_a, beta, gamma)
         for j in range(n - nb):
             i = nb + j
             x[i], v[i], a[i] = xp[k, j], vp[k, j], ap[k, j]

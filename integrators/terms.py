@@ -222,14 +222,14 @@ def chunk_state(loop, s: State, steps: int, times, xva, status, where, iters, do
 # systems give (tridiagonal: a ring with its drive prescribed; half-width 2: an endless ring, a
 # take-up), with the neighbours carried in registers: the residual rows, fused with the forward
 # sweep, read x, v and a once and no padded copies of them; the factors are read as separate
-# columns (``lw``, ``dg``, ``up``), each sweep only its own.  ``c0`` is f0 - g + (the prescribed
-# DOFs' terms) and ``fr`` the saturated resistance (r + held curve)·sign, both kept by the loop.
+# columns (``lw``, ``dg``, ``up``), each sweep only its own.  ``c0`` is f0 - g + the saturated
+# resistance (r + held curve)·sign + (the prescribed DOFs' terms), kept by the loop.
 # (Band entries outside the matrix are 0, so the registers past the ends may hold 0.)
 
 
 @numba.njit(cache=True)
-def _down_tri(nb, x, v, a, mass, c0, fr, Kb, Cb, lw, nu_v, nu_a, al_v, al_a, b):
-    """b = L⁻¹·(-(residual rows) - fr) for a tridiagonal band."""
+def _down_tri(nb, x, v, a, mass, c0, Kb, Cb, lw, nu_v, nu_a, al_v, al_a, b):
+    """b = L⁻¹·(-(residual rows)) for a tridiagonal band."""
     xm, wm, carry = 0.0, 0.0, 0.0
     x0 = x[0]
     w0 = nu_v * v[0] + nu_a * a[0]
@@ -244,13 +244,13 @@ def _down_tri(nb, x, v, a, mass, c0, fr, Kb, Cb, lw, nu_v, nu_a, al_v, al_a, b):
         G += Kb[i, 0] * xm + Cb[i, 0] * wm
         G += Kb[i, 1] * x0 + Cb[i, 1] * w0
         G += Kb[i, 2] * x1 + Cb[i, 2] * w1
-        carry = (-G - fr[i]) - lw[i, 0] * carry
+        carry = -G - lw[i, 0] * carry
         b[i] = carry
         xm, wm, x0, w0, ad0 = x0, w0, x1, w1, ad1
 
 
 @numba.njit(cache=True)
-def _down_penta(nb, x, v, a, mass, c0, fr, Kb, Cb, lw, nu_v, nu_a, al_v, al_a, b):
+def _down_penta(nb, x, v, a, mass, c0, Kb, Cb, lw, nu_v, nu_a, al_v, al_a, b):
     """As ``_down_tri`` for a band of half-width 2."""
     xm2, wm2, xm1, wm1, bm2, bm1 = 0.0, 0.0, 0.0, 0.0, 0.0, 0.0
     x0, w0, ad0, x1, w1, ad1 = 0.0, 0.0, 0.0, 0.0, 0.0, 0.0
@@ -274,7 +274,7 @@ def _down_penta(nb, x, v, a, mass, c0, fr, Kb, Cb, lw, nu_v, nu_a, al_v, al_a, b
         G += Kb[i, 2] * x0 + Cb[i, 2] * w0
         G += Kb[i, 3] * x1 + Cb[i, 3] * w1
         G += Kb[i, 4] * x2 + Cb[i, 4] * w2
-        s = -G - fr[i]
+        s = -G
         s -= lw[i, 0] * bm2
         s -= lw[i, 1] * bm1
         b[i] = s
@@ -407,15 +407,16 @@ def _all_constant(nb, lo, wp, b, cv, r, has_curve, v_eps, beyond):
 
 
 @numba.njit(cache=True)
-def _newton_update(nb, lo, saturated, d, b, wp, cv, r, hold, has_curve, sgn, fr, x, v, a, dt, A_d, A_v, A_a,
-                   beta, gamma):
+def _newton_update(nb, lo, saturated, d, b, wp, cv, r, hold, has_curve, sgn, c0, f0, g, x, v, a, dt, A_d, A_v,
+                   A_a, beta, gamma):
     """The update after a converged Newton stage; when every resistance was constant, their
-    signs (and ``fr``) for a direct step next.  The sum of the new accelerations."""
+    signs (and ``c0``, see ``_down_tri``) for a direct step next.  The sum of the new
+    accelerations."""
     total = 0.0
     for i in range(nb):
         if saturated and (r[i] != 0.0 or has_curve[i]):
             sgn[i] = 1.0 if cv * b[i] + wp[lo + i] > 0 else -1.0
-            fr[i] = (r[i] + hold[i]) * sgn[i]
+            c0[i] = f0[i] - g[i] + (r[i] + hold[i]) * sgn[i]
         _update(i, d[i], x, v, a, dt, A_d, A_v, A_a, beta, gamma)
         total += a[i]
     return total
