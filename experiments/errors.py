@@ -13,5 +13,9 @@ class ConfigError(BeltlabError):
         shown = "(missing)" if value is MISSING else repr(value)
         super().__init__(f"{source}: {key} = {shown}: {allowed}")
 
+    def __reduce__(self):  # rebuilt from its parts (a Dask worker's error reaches the client whole)
+        return type(self), (self.source, self.key, None if self.value is MISSING else self.value,
+                            self.allowed)
+
 
 MISSING = object()

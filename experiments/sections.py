@@ -14,6 +14,7 @@ as a read-only mapping (``cfg.drive["speed"]``); assigning to either raises.
 from __future__ import annotations
 
 import difflib
+from collections.abc import Mapping
 from types import MappingProxyType
 from typing import Annotated, Any, ClassVar, Union
 
@@ -56,6 +57,15 @@ def frozen(value):
         return MappingProxyType({k: frozen(v) for k, v in value.items()})
     if isinstance(value, list | tuple):
         return tuple(frozen(v) for v in value)
+    return value
+
+
+def thaw(value):
+    """The plain tables and lists of a :func:`frozen` value (a copy to change)."""
+    if isinstance(value, Mapping):
+        return {k: thaw(v) for k, v in value.items()}
+    if isinstance(value, tuple):
+        return [thaw(v) for v in value]
     return value
 
 

@@ -9,6 +9,7 @@ key, the value and what is allowed.  The sections are pydantic models (``experim
 from __future__ import annotations
 
 import copy
+import json
 from collections.abc import Mapping
 from dataclasses import dataclass
 from typing import Any
@@ -20,13 +21,13 @@ from experiments.config_drives import drives as _drives
 from experiments.drive_kinds import DRIVE, CoastDrive, Drive, DriveUnit
 from experiments.errors import MISSING, ConfigError
 from experiments.schema import known_integrator, tables
-from experiments.sections import frozen, parse, suggest
+from experiments.sections import frozen, parse, suggest, thaw
 from experiments.strands import Carry, Return, Strand
 
 __all__ = ["Scenario", "Config", "Strand", "UNITS", "replace", "validate", "set_key"]
 
 
-@dataclass(frozen=True)
+@dataclass(frozen=True, eq=False)
 class Scenario:
     """A validated conveyor scenario: typed, immutable sections (``experiments.sections``), the
     drive as one of the drive kinds and the take-up as one of the take-up kinds.  Change it with
@@ -45,16 +46,29 @@ class Scenario:
     integrator_options: Mapping
     drives: tuple = ()  # per drive unit: position, node, inertia, share, max_force, delay, ...
     brakes: tuple[sections.Brake, ...] = ()
-    raw: dict | None = None  # the validated tables as given, for :func:`replace`
+    raw: Mapping | None = None  # the validated tables as given (read-only), for :func:`replace`
     file_integrator: str | None = None  # the integrator the plain [simulation] options are for
     law_object: Any = None  # the belt's law (derive.laws), built from belt.law and its parameters
     cover: Any = None  # the bottom cover's law, for indentation resistance
     equivalent_to: str | None = None  # the --law rule that set the parameters, if any
 
     def __reduce__(self):
-        """Pickled as its tables, validated again on unpickling (Dask workers get configs)."""
-        return _restore, (self.raw, self.source, self.text, dict(self.overrides), self.file_integrator,
-                          self.equivalent_to)
+        """Pickled as its tables, validated again on unpickling (Dask workers get configs), with
+        the drive and take-up kinds it uses, so that a kind registered at run time comes along
+        (by reference: its module must be importable where it is unpickled)."""
+        kinds = ({_tag_of(DRIVE, self.drive): type(self.drive)}, {self.takeup.kind: type(self.takeup)})
+        return _restore, (thaw(self.raw), self.source, self.text, dict(self.overrides), self.file_integrator,
+                          self.equivalent_to, kinds)
+
+    def __eq__(self, other) -> bool:
+        """Equal when built from the same tables, the same way (the source text aside)."""
+        return isinstance(other, Scenario) and self._key() == other._key()
+
+    def __hash__(self) -> int:
+        return hash(json.dumps(self._key()[0], sort_keys=True, default=repr))
+
+    def _key(self):
+        return thaw(self.raw), self.file_integrator, self.equivalent_to, self.law_object
 
     def replace(self, changes: dict[str, Any], source: str | None = None) -> Scenario:
         """A new, revalidated scenario with dotted-key ``changes`` (see :func:`replace`)."""
@@ -166,7 +180,7 @@ def validate(raw: dict, source: str, text: str = "", overrides: dict | None = No
     sim, opts, file_name = _integrator_options(raw, source, file_integrator)
     brakes = _brakes(raw.get("brake"), drive, source, L)
     return Scenario(source, text, frozen(dict(overrides or {})), conveyor, belt, carry, return_, drive,
-                    takeup, sim, opts, drives, brakes, copy.deepcopy(raw), file_name, law, cover,
+                    takeup, sim, opts, drives, brakes, frozen(copy.deepcopy(raw)), file_name, law, cover,
                     equivalent_to)
 
 
@@ -178,7 +192,15 @@ FLAGS = {"law": ("belt", "law"), "integrator": ("simulation", "integrator"),
 UNITS = _units()
 
 
-def _restore(raw, source, text, overrides, file_integrator, equivalent_to) -> Scenario:
+def _tag_of(kinds, obj) -> str:
+    return next(tag for tag, cls in kinds.classes.items() if cls is type(obj))
+
+
+def _restore(raw, source, text, overrides, file_integrator, equivalent_to, kinds=({}, {})) -> Scenario:
+    for union, used in zip((DRIVE, takeups.TAKEUP), kinds, strict=True):
+        for tag, cls in used.items():
+            if union.classes.get(tag) is not cls:
+                union.register(tag, cls)
     return validate(raw, source, text, overrides, file_integrator, equivalent_to)
 
 
@@ -203,7 +225,7 @@ def replace(cfg: Config, changes: dict[str, Any], source: str | None = None) -> 
     """A new config with ``changes`` applied and validated again: dotted keys such as
     ``"belt.parameters.eta"`` or ``"drive.profile"`` (the first ``[[drive]]`` table), a value of
     None removes the key.  Errors name ``source`` (default: the config's own)."""
-    raw = copy.deepcopy(cfg.raw)
+    raw = thaw(cfg.raw)
     file_integrator = cfg.file_integrator  # owns the plain options
     for key, value in changes.items():
         set_key(raw, key, value, source or cfg.source)
@@ -220,7 +242,7 @@ def load_case(cfg: Config, case: str) -> Config:
     load, _, motion = case.partition(" ")
     if load not in ("loaded", "empty") or motion not in ("start", "stop"):
         raise ConfigError("load case", "case", case, "must be one of " + ", ".join(map(repr, CASES)))
-    raw = copy.deepcopy(cfg.raw)
+    raw = thaw(cfg.raw)
     if load == "empty":
         raw.setdefault("carry", {})["load"] = 0.0
         raw["carry"].pop("load_section", None)

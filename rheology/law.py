@@ -10,7 +10,7 @@ from __future__ import annotations
 import hashlib
 import math
 from dataclasses import dataclass
-from types import SimpleNamespace
+from types import MappingProxyType, SimpleNamespace
 from typing import TYPE_CHECKING, ClassVar
 
 if TYPE_CHECKING:  # sympy is imported where energies are built: a run need not pay for it
@@ -70,7 +70,16 @@ class Law:
         for p in self.parameters:
             if p.name not in values:
                 raise ParameterError(self.name, p.name, None, "missing; " + p.allowed)
-        self.values = {p.name: p.check(self.name, values[p.name]) for p in self.parameters}
+        checked = {p.name: p.check(self.name, values[p.name]) for p in self.parameters}
+        # read-only: a law is a value; a changed parameter is a new law, never a silent edit of a run's
+        self.values = MappingProxyType({k: tuple(v) if isinstance(v, list) else v
+                                        for k, v in checked.items()})
+
+    def __eq__(self, other) -> bool:
+        return type(self) is type(other) and dict(self.values) == dict(other.values)
+
+    def __hash__(self) -> int:
+        return hash((type(self), tuple(self.values.items())))
 
     def __repr__(self) -> str:
         args = ", ".join(f"{k}={v!r}" for k, v in self.values.items())

@@ -125,3 +125,28 @@ def test_the_drive_kind_states_itself_in_the_run_and_its_summary():
     line = "fluid coupling: 20 kN at slip 0.04, start factor 1.2; the motor follows the harrison profile " \
            "to 4 m/s in 10 s"
     assert ds.attrs["drive"] == line and f"  {line}\n" in format_summary(ds)
+
+
+def test_a_scenario_is_a_value():
+    """Equal when built from the same tables, hashable, and nothing behind it can be edited."""
+    import pickle
+
+    cfg = loaded()
+    assert cfg == loaded() == cfg.replace({}) == pickle.loads(pickle.dumps(cfg))
+    assert hash(cfg) == hash(loaded()) and cfg != cfg.replace({"t_end": 3.0})
+    with pytest.raises(TypeError):
+        cfg.raw["drive"]["speed"] = 1.0  # what replace and pickling rebuild from
+    with pytest.raises(TypeError):
+        cfg.law_object.values["eta"] = 5e7  # what the run uses
+
+
+def test_a_registered_kind_travels_with_its_pickle(constant_force_kind):
+    """A Dask worker that never registered the kind still rebuilds the scenario; a worker's
+    ConfigError reaches the client whole."""
+    import pickle
+
+    blob = pickle.dumps(loaded('mode = "constant-force"\nforce = 3e4'))
+    del drive_kinds.KINDS["constant-force"]
+    assert type(pickle.loads(blob).drive) is ConstantForce
+    error = pickle.loads(pickle.dumps(ConfigError("case.toml", "drive.speed", -1.0, "must be > 0")))
+    assert str(error) == "case.toml: drive.speed = -1.0: must be > 0" and error.key == "drive.speed"
