@@ -52,8 +52,8 @@ def compare(cfg: Config | None = None, laws=("voigt", "maxwell", "nordell4"),
     """Every law × integrator (× start profile) on one conveyor (laws by the equivalent-law rule)."""
     from experiments import comparison as _compare
 
-    return _compare.compare(cfg if cfg is not None else load(), tuple(laws), tuple(integrators),
-                            tuple(profiles) if profiles else None, progress=progress)
+    return _compare.compare(cfg if cfg is not None else load(), laws, integrators, profiles or None,
+                            progress=progress)
 
 
 def sweep(cfg: Config | None, parameters: dict[str, list], outdir: str | Path, workers: int = 2,

@@ -18,7 +18,7 @@ from experiments.commands import (
     cmd_reproduce,
     cmd_run,
 )
-from experiments.errors import BeltlabError
+from experiments.errors import BeltlabError, ConfigError, on_command_line
 from experiments.study_commands import (
     cmd_compare,
     cmd_fit,
@@ -193,7 +193,8 @@ def main(argv: list[str] | None = None) -> int:
     try:
         return args.func(args)
     except BeltlabError as e:
-        print(f"beltlab: error: {e}", file=sys.stderr)
+        shown = on_command_line(e) if isinstance(e, ConfigError) else e
+        print(f"beltlab: error: {shown}", file=sys.stderr)
         return 2
     except KeyboardInterrupt:
         if previous is not None:  # a second signal must not cut the clean-up short
@@ -211,6 +212,9 @@ def entry() -> None:
     shutdown can turn exit code 130 into death by a signal."""
     import os
 
+    # as `python -m experiments.cli` does: a user's module:Class law next to the config is importable
+    if "" not in sys.path and os.getcwd() not in sys.path:
+        sys.path.insert(0, os.getcwd())
     code = main()
     if code == 130:
         sys.stderr.flush()

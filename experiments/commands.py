@@ -243,9 +243,10 @@ def cmd_derive(args) -> int:
 
 def cmd_equations(args) -> int:
     from derive.docs import describe
-    from derive.laws import LAWS
+    from derive.laws import get_law
+    from experiments.schema import known_law
 
-    if args.law not in LAWS:
-        raise ConfigError("command line", "LAW", args.law, "must be one of " + ", ".join(LAWS))
-    print(describe(LAWS[args.law], latex=args.latex), end="")
+    if (why := known_law(args.law)) is not None:  # a registered name, module:Class or an entry point
+        raise ConfigError("command line", "LAW", args.law, why)
+    print(describe(get_law(args.law), latex=args.latex), end="")
     return 0

@@ -13,7 +13,8 @@ import xarray as xr
 import integrators
 from derive.laws import LAWS
 from experiments import config, observables, run, summary
-from experiments.errors import ConfigError
+from experiments.errors import ARGUMENTS, ConfigError
+from experiments.schema import PROFILES, known_integrator, known_law
 from experiments.summary import COLUMNS, frame, table  # noqa: F401  (the tables' columns)
 
 
@@ -23,14 +24,32 @@ def run_vars() -> tuple[str, ...]:
 
 
 def parse_list(flag: str, text: str | None, known, default: tuple[str, ...]) -> tuple[str, ...]:
+    """A comma-separated flag's names; ``known``: the names, or a one-line check of one name."""
     if text is None:
         return default
     names = tuple(x.strip() for x in text.split(",") if x.strip())
-    bad = [x for x in names if x not in known]
-    if bad or not names:
-        raise ConfigError("command line", flag, text, "must be a comma-separated list of: "
-                          + ", ".join(sorted(known)))
+    why = _first_bad(names, known)
+    if why is not None or not names:
+        raise ConfigError("command line", flag, text, f"must be a comma-separated list of: {why or known}")
     return names
+
+
+def _first_bad(names, known) -> str | None:
+    for name in names:
+        why = known(name) if callable(known) else \
+            (None if name in known else ", ".join(sorted(known)))
+        if why is not None:
+            return f"{name!r} {why}" if callable(known) else why
+    return None
+
+
+def names(key: str, value, known) -> tuple[str, ...]:
+    """A Python caller's list of names (a single name is a list of one), each checked."""
+    chosen = (value,) if isinstance(value, str) else tuple(value)
+    why = _first_bad(chosen, known)
+    if why is not None or not chosen:
+        raise ConfigError(ARGUMENTS, key, list(chosen), f"must be a list of: {why or known}")
+    return chosen
 
 
 SKIP = {"date_created", "title", "law", "integrator", "start_profile", "attribute_units"}
@@ -93,6 +112,8 @@ def split_attrs(attrs: list[dict], dims: list[str], shape: tuple[int, ...]):
 def compare(path, laws, integrators_, profiles=None, overrides=None, progress=None) -> xr.Dataset:
     """Run every combination; return one Dataset with dims (profile,) law, integrator."""
     overrides = dict(overrides or {})
+    laws, integrators_ = names("laws", laws, known_law), names("integrators", integrators_, known_integrator)
+    profiles = None if profiles is None else names("profiles", profiles, PROFILES)
     grid, attrs, quantities = [], [], []
     keep = run_vars()
     dims = ["law", "integrator"] if profiles is None else ["profile", "law", "integrator"]

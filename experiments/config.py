@@ -9,7 +9,7 @@ from __future__ import annotations
 from pathlib import Path
 
 from experiments.equivalent import convert
-from experiments.errors import ConfigError
+from experiments.errors import ARGUMENTS, ConfigError
 from experiments.schema import PROFILES, known_law, parse_toml, read
 from experiments.settings import FLAGS, UNITS, Config, Scenario, Strand, replace, set_key, validate
 
@@ -22,7 +22,7 @@ def loads(text_: str, source: str = "<string>", overrides: dict | None = None) -
     overrides = {k: v for k, v in (overrides or {}).items() if v is not None}
     law = overrides.pop("law", None)
     if law is not None and (why := known_law(law)) is not None:
-        raise ConfigError("command line", "--law", law, why)
+        raise ConfigError(ARGUMENTS, "law", law, why)
     file_integrator = raw.get("simulation", {}).get("integrator", "wilson") \
         if isinstance(raw.get("simulation", {}), dict) else None
     settings = overrides.pop("set", {}) or {}
@@ -37,10 +37,9 @@ def loads(text_: str, source: str = "<string>", overrides: dict | None = None) -
     try:
         cfg = validate(raw, source, text_, overrides, file_integrator)
     except ConfigError as e:
-        for flag in overrides:  # a command-line flag is blamed on the command line, a dotted key not
+        for flag in overrides:  # a flag name is blamed on the caller's arguments, a dotted key not
             if flag in FLAGS and e.key == ".".join(FLAGS[flag]):
-                raise ConfigError("command line", f"--{flag.replace('_', '-')}", e.value,
-                                  e.allowed) from None
+                raise ConfigError(ARGUMENTS, flag, e.value, e.allowed) from None
         raise
     if law is None or law == cfg.belt.law:
         return cfg

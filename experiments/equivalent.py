@@ -23,7 +23,8 @@ import numpy as np
 
 from derive.laws import LAWS, Voigt, get_law
 from experiments.conveyor import build
-from experiments.errors import ConfigError
+from experiments.errors import ARGUMENTS, ConfigError
+from experiments.schema import known_law
 from experiments.settings import frozen, replace
 
 
@@ -100,16 +101,20 @@ def convert(cfg, law: str):
     config: a later ``replace`` keeps the law)."""
     file_law = cfg.law_object
     if file_law.name != "voigt":
-        raise ConfigError("command line", "--law", law,
+        raise ConfigError(ARGUMENTS, "law", law,
                           f"needs its own [belt.parameters]: equivalent parameters are derived from a "
                           f"voigt belt, and this config's belt is {file_law.name!r}")
-    target = get_law(law)  # a user law that subclasses a built-in one takes that one's rule
+    if (why := known_law(law)) is not None:
+        raise ConfigError(ARGUMENTS, "law", law, why)
+    target = get_law(law)
+    # a user law that subclasses a built-in one takes that one's rule (the nearest in its MRO)
+    rule = next((c.name for c in target.__mro__ if getattr(c, "name", None) in RULES), target.name)
     omega = first_frequency(cfg)
     line_load = (cfg.belt.mass + cfg.carry.load) * cfg.conveyor.gravity
     try:
-        values = parameters(target.name, file_law.values["EA"], file_law.values["eta"], omega, line_load)
+        values = parameters(rule, file_law.values["EA"], file_law.values["eta"], omega, line_load)
     except KeyError:
-        raise ConfigError("command line", "--law", law, f"has no equivalence rule (law {target.name!r}; "
+        raise ConfigError(ARGUMENTS, "law", law, f"has no equivalence rule (law {target.name!r}; "
                           f"rules: {', '.join(RULES)}); give its [belt.parameters] in a config") from None
     new = replace(cfg, {"belt.law": law, "belt.parameters": values})
     EA, eta = file_law.values["EA"], file_law.values["eta"]

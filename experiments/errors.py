@@ -19,3 +19,15 @@ class ConfigError(BeltlabError):
 
 
 MISSING = object()
+ARGUMENTS = "arguments"  # the source of a value a Python caller passed (the CLI names its flag instead)
+FLAGS = {"law": "--law", "integrator": "--integrator", "dt": "--dt", "t_end": "--t-end",
+         "elements": "--elements", "output_interval": "--output-interval", "max_start": "--start-time",
+         "points": "--points", "laws": "--laws", "integrators": "--integrators", "profiles": "--profiles",
+         "law_name": "LAW"}
+
+
+def on_command_line(e: ConfigError) -> ConfigError:
+    """A Python caller's bad argument as the command-line flag that passed it."""
+    if e.source == ARGUMENTS and e.key in FLAGS:
+        return ConfigError("command line", FLAGS[e.key], e.value, e.allowed)
+    return e

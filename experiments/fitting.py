@@ -19,9 +19,10 @@ import numpy as np
 import scipy.optimize as so
 import sympy as sp
 
-from derive.laws import LAWS
+from derive.laws import get_law
 from derive.material import material_functions, s_, t_
-from experiments.errors import ConfigError
+from experiments.errors import ARGUMENTS, ConfigError
+from experiments.schema import known_law
 
 
 @dataclass
@@ -68,9 +69,9 @@ def read(path: str | Path) -> tuple[str, np.ndarray, np.ndarray]:
 
 
 def fit(law_name: str, path: str | Path) -> Fit:
-    if law_name not in LAWS:
-        raise ConfigError("command line", "LAW", law_name, "must be one of " + ", ".join(LAWS))
-    law = LAWS[law_name]
+    if (why := known_law(law_name)) is not None:  # a registered name, module:Class or an entry point
+        raise ConfigError(ARGUMENTS, "law_name", law_name, why)
+    law = get_law(law_name)
     kind, x, y = read(path)
     m = material_functions(law, creep=False)
     names = [p.name for p in law.parameters]
@@ -127,7 +128,7 @@ def fit(law_name: str, path: str | Path) -> Fit:
 
 def report(r: Fit) -> str:
     lines = [f"fit of {r.law} to {r.kind} data: RMS relative residual {r.residual:.3e}"]
-    unit = {p.name: p.unit for p in LAWS[r.law].parameters}
+    unit = {p.name: p.unit for p in get_law(r.law).parameters}
     lines += [f"  {n:8s} = {v:.6g} ± {s:.2g} {unit[n]} (1 sigma, {s / v:.1%})"
               + ("  NOT IDENTIFIED by the data" if n in r.unidentified() else "")
               for n, v, s in zip(r.names, r.values, r.sigma, strict=True)]
@@ -145,7 +146,7 @@ def dataset(r: Fit):
     """The result as a Dataset: parameters, 1σ, covariance, the data and the fitted model."""
     import xarray as xr
 
-    unit = {p.name: p.unit for p in LAWS[r.law].parameters}
+    unit = {p.name: p.unit for p in get_law(r.law).parameters}
     units = [unit[n] for n in r.names]
     n = len(r.x)
     if r.kind == "relaxation":

@@ -12,7 +12,7 @@ import warnings
 import numpy as np
 
 from experiments import config, run, summary
-from experiments.errors import ConfigError
+from experiments.errors import ARGUMENTS, ConfigError
 
 CANDIDATES = ("linear", "harrison", "nordell", "parabolic", "s-curve")
 JERK_FACTORS = (1.25, 2.0, 4.0)
@@ -42,9 +42,9 @@ def optimize(path, max_start: float, overrides: dict | None = None, points: int 
     overrides = {k: v for k, v in (overrides or {}).items() if v is not None}
     base = config.variant(path, overrides)
     if not (max_start > 0 and np.isfinite(max_start)):
-        raise ConfigError("command line", "--start-time", max_start, "must be a finite number > 0")
+        raise ConfigError(ARGUMENTS, "max_start", max_start, "must be a finite number > 0")
     if not (isinstance(points, int) and points >= 1):
-        raise ConfigError("command line", "--points", points, "must be a whole number >= 1")
+        raise ConfigError(ARGUMENTS, "points", points, "must be a whole number >= 1")
     default = {"drive.profile": base.drive.profile, "drive.start_time": base.drive.start_time,
                "peak_tension": peak(path, overrides)}
     from tqdm import tqdm

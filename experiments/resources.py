@@ -8,7 +8,7 @@ import warnings
 from pathlib import Path
 
 from experiments import observables
-from experiments.errors import ConfigError
+from experiments.errors import ARGUMENTS, ConfigError
 from experiments.settings import Config
 
 
@@ -64,10 +64,11 @@ def estimate(cfg: Config, streamed: bool = False) -> dict[str, float]:
             "samples": n_samples, "steps": n_steps}
 
 
-def _blame(cfg: Config, key: str, flag: str):
+def _blame(cfg: Config, key: str):
+    """Who gave the value of ``key``: the caller's arguments (a flag name) or the config."""
     section, name = key.split(".")
     value = cfg.conveyor[name] if section == "conveyor" else cfg.simulation[name]
-    return ("command line", flag, value) if name in cfg.overrides else (cfg.source, key, value)
+    return (ARGUMENTS, name, value) if name in cfg.overrides else (cfg.source, key, value)
 
 
 def check_resources(cfg: Config, streamed: bool = False, path: str | Path | None = None) -> dict[str, float]:
@@ -83,7 +84,7 @@ def check_resources(cfg: Config, streamed: bool = False, path: str | Path | None
             folder = folder.parent
         disk = shutil.disk_usage(folder).free
         if est["file"] / 2 > disk:
-            source, shown, value = _blame(cfg, "simulation.t_end", "--t-end")
+            source, shown, value = _blame(cfg, "simulation.t_end")
             raise ConfigError(source, shown, value,
                               f"the streamed file would take about {est['file'] / 2**30:.3g} GiB "
                               f"uncompressed (at least half that compressed), more than the "
@@ -93,9 +94,8 @@ def check_resources(cfg: Config, streamed: bool = False, path: str | Path | None
     if est["memory"] > free:
         per_sample = (est["samples"] * (SAMPLE_BYTES + 8 * len(cfg.drives))
                       + (0 if streamed else field_bytes(cfg)))
-        key, flag = (("simulation.t_end", "--t-end") if per_sample > est["memory"] / 2
-                     else ("conveyor.elements", "--elements"))
-        source, shown, value = _blame(cfg, key, flag)
+        key = "simulation.t_end" if per_sample > est["memory"] / 2 else "conveyor.elements"
+        source, shown, value = _blame(cfg, key)
         raise ConfigError(source, shown, value,
                           f"the run would need about {est['memory'] / 2**30:.3g} GiB of memory "
                           f"({cfg.conveyor['elements']} elements, {est['samples']:.3g} samples), more than "

@@ -19,7 +19,7 @@ from derive.laws import ParameterError, make_law
 from experiments import sections, takeups
 from experiments.config_drives import drives as _drives
 from experiments.drive_kinds import DRIVE, CoastDrive, Drive, DriveUnit
-from experiments.errors import MISSING, ConfigError
+from experiments.errors import ARGUMENTS, MISSING, ConfigError
 from experiments.schema import known_integrator, tables
 from experiments.sections import frozen, parse, suggest, thaw
 from experiments.strands import Carry, Return, Strand
@@ -224,12 +224,26 @@ def set_key(raw: dict, key: str, value, source: str) -> None:
 def replace(cfg: Config, changes: dict[str, Any], source: str | None = None) -> Config:
     """A new config with ``changes`` applied and validated again: dotted keys such as
     ``"belt.parameters.eta"`` or ``"drive.profile"`` (the first ``[[drive]]`` table), a value of
-    None removes the key.  Errors name ``source`` (default: the config's own)."""
+    None removes the key.  An error in a changed key names the caller's arguments (``source``,
+    default "arguments"); one in a key the changes left names the config's source.  ``law``
+    sets ``belt.law`` only: the equivalent-law rule is ``experiments.equivalent.convert``."""
     raw = thaw(cfg.raw)
     file_integrator = cfg.file_integrator  # owns the plain options
+    given = {".".join(FLAGS[k]) if k in FLAGS else k for k in changes}
     for key, value in changes.items():
-        set_key(raw, key, value, source or cfg.source)
-    return validate(raw, source or cfg.source, cfg.text, {**cfg.overrides, **changes}, file_integrator)
+        set_key(raw, key, value, source or ARGUMENTS)
+    keeps_law = not any(k.startswith("belt.law") or k.startswith("belt.parameters") for k in given)
+    try:
+        return validate(raw, cfg.source, cfg.text, {**cfg.overrides, **changes}, file_integrator,
+                        cfg.equivalent_to if keeps_law else None)
+    except ConfigError as e:
+        if "belt.law" in given and e.key.startswith("belt.parameters") and "belt.parameters" not in given:
+            raise ConfigError(source or ARGUMENTS, e.key, e.value, f"{e.allowed} (the new law keeps this "
+                              "config's parameters: give belt.parameters too, or take the equivalent-law "
+                              "rule, experiments.equivalent.convert(cfg, law))") from None
+        if e.key in given or any(e.key.startswith(f"{k}.") for k in given):
+            raise ConfigError(source or ARGUMENTS, e.key, e.value, e.allowed) from None
+        raise
 
 
 CASES = ("loaded start", "empty start", "loaded stop", "empty stop")

@@ -76,7 +76,7 @@ def cmd_compare(args) -> int:
 
     if args.cases:
         return cmd_cases(args)
-    laws = compare.parse_list("--laws", args.laws, compare.KNOWN_LAWS, ("voigt", "maxwell", "nordell4"))
+    laws = compare.parse_list("--laws", args.laws, compare.known_law, ("voigt", "maxwell", "nordell4"))
     ints = compare.parse_list("--integrators", args.integrators, compare.KNOWN_INTEGRATORS,
                               ("wilson", "newmark", "bdf"))
     from experiments.config import PROFILES

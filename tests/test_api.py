@@ -75,18 +75,34 @@ def test_first_frequency_sparse_equals_the_dense_eigenproblem():
     assert equivalent.first_frequency(cfg) == pytest.approx(dense, rel=1e-10)
 
 
-def test_a_user_law_without_a_rule_gets_one_line():
+def test_a_user_law_takes_its_base_rule_or_gets_one_line():
+    """A subclass of a built-in law takes that law's rule; a law of its own gets a one-line error."""
+    from rheology import Law, Parameter
+
     @register_law
     class Spring(Voigt):
-        name = "spring-only"
+        name = "spring-voigt"
+        title = "a Voigt belt by another name"
+
+    @register_law
+    class Elastic(Law):
+        name = "elastic-only"
         title = "a law with no equivalence rule"
+        parameters = (Parameter("EA", "N", "stiffness per unit strain"),)
+
+        @staticmethod
+        def energies(s):
+            return s.EA * s.delta**2 / (2 * s.l), 0 * s.delta_dot
 
     try:
+        same = load(overrides={**SHORT, "law": "spring-voigt"})
+        assert dict(same.law_object.values) == dict(load(overrides=SHORT).law_object.values)
         with pytest.raises(ConfigError) as e:
-            load(overrides={**SHORT, "law": "spring-only"})
+            load(overrides={**SHORT, "law": "elastic-only"})
         assert "no equivalence rule" in str(e.value) and "\n" not in str(e.value)
     finally:
-        LAWS.pop("spring-only")
+        LAWS.pop("spring-voigt")
+        LAWS.pop("elastic-only")
 
 
 def test_simulate_to_a_file_streamed_or_not_gives_the_same_dataset(tmp_path):

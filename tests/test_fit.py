@@ -49,8 +49,10 @@ def test_cli_fit_and_bad_data(tmp_path, capsys):
     bad.write_text("x,y\n1,2\n3,4\n5,6\n")
     assert main(["fit", "maxwell", str(bad)]) == 2
     assert "header" in capsys.readouterr().err
-    with pytest.raises(Exception, match="LAW"):
-        fit.fit("hooke", path)
+    with pytest.raises(Exception, match="arguments: law_name = 'hooke'"):
+        fit.fit("hooke", path)  # from Python; the command line names LAW
+    assert main(["fit", "hooke", str(path)]) == 2
+    assert "command line: LAW = 'hooke'" in capsys.readouterr().err
 
 
 def zener_dma(tmp_path):

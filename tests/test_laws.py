@@ -10,7 +10,7 @@ from derive.material import material_functions, s_, t_, w_
 from derive.symbolic import DerivationError, element_equations
 from experiments import config, equivalent, run
 from experiments.cli import main
-from experiments.errors import ConfigError
+from experiments.errors import ConfigError, on_command_line
 from experiments.output import open_dataset
 from rheology import LAWS, Law, Maxwell, Parameter, ParameterError, make_law
 
@@ -143,8 +143,9 @@ def test_law_without_internal_dashpot_is_refused_at_derivation():
 
 def test_override_from_a_non_voigt_belt_is_refused(write_config):
     text = write_config().read_text().replace('law = "voigt"', 'law = "maxwell"')
-    with pytest.raises(ConfigError, match="--law"):
+    with pytest.raises(ConfigError, match="arguments: law = 'zener': needs its own") as e:
         config.loads(text, overrides={"law": "zener"})
+    assert on_command_line(e.value).key == "--law"  # what `beltlab run --law zener` prints
 
 
 def test_user_law_example_in_docs_runs():

@@ -64,11 +64,25 @@ def test_a_key_of_another_kind_is_named_with_its_kinds():
         loaded(takeup='kind = "gravity"\nmass = 8000.0\nposition = 50.0\nspeed = 0.5')
 
 
-def test_python_errors_name_the_config_not_the_command_line():
+def test_python_errors_name_the_arguments_not_the_command_line():
+    """A value a Python caller gave is blamed on the arguments (the CLI prints the flag that
+    passed it); a file's value that a change made invalid is blamed on the file."""
+    from experiments import compare, equivalent, optimize_start
+    from experiments.errors import on_command_line
+
     cfg = loaded()
-    with pytest.raises(ConfigError) as e:
-        cfg.replace({"drive.speed": -1.0})
-    assert str(e.value).startswith("<string>: drive.speed = -1.0:") and "command line" not in str(e.value)
+    calls = [lambda: cfg.replace({"drive.speed": -1.0}),
+             lambda: config.loads(small_config(), overrides={"law": "zenr"}),
+             lambda: config.loads(small_config(), overrides={"dt": -1.0}),
+             lambda: equivalent.convert(cfg, "voigtt"), lambda: optimize_start(cfg, -1.0),
+             lambda: compare(cfg, laws=["voigtt"], integrators=["wilson"])]
+    for call in calls:
+        with pytest.raises(ConfigError) as e:
+            call()
+        assert str(e.value).startswith("arguments: "), str(e.value)
+    assert on_command_line(ConfigError("arguments", "t_end", 0.0, "must be > 0")).key == "--t-end"
+    with pytest.raises(ConfigError, match=r"^<string>: takeup\.position = 50\.0: must lie on the return"):
+        cfg.replace({"conveyor.length": 40.0})
 
 
 class ConstantForce(drive_kinds.FreePulley, drive_kinds.Powered):
