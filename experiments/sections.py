@@ -18,6 +18,7 @@ from collections.abc import Mapping
 from types import MappingProxyType
 from typing import Annotated, Any, ClassVar, Union
 
+import numpy as np
 from pydantic import (
     BaseModel,
     BeforeValidator,
@@ -73,6 +74,8 @@ def checked(check, tp: Any = float, description: str = ""):
     """A field type whose raw value passes ``check`` (a one-line check) before pydantic's coercion;
     a value pydantic does not type (``Any``) is frozen."""
     def before(v):
+        if isinstance(v, np.generic):  # a numpy number (from np.arange, say) as its Python one
+            v = v.item()
         if v is not None and (why := check(v)) is not None:
             raise PydanticCustomError("beltlab", "{why}", {"why": why})
         return frozen(v) if tp is Any else v
@@ -114,7 +117,8 @@ class Section(BaseModel):
 
 def suggest(key: str, valid) -> str:
     close = difflib.get_close_matches(key, list(valid), n=1)
-    return f"unknown key{f'; did you mean {close[0]!r}?' if close else ''} valid: {', '.join(valid)}"
+    hint = f"did you mean {close[0]!r}?" if close else "valid:"
+    return f"unknown key; {hint} {'valid: ' if close else ''}{', '.join(valid)}"
 
 
 def _path(loc) -> str:

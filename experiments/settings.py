@@ -9,13 +9,14 @@ key, the value and what is allowed.  The sections are pydantic models (``experim
 from __future__ import annotations
 
 import copy
+import difflib
 import json
 from collections.abc import Mapping
 from dataclasses import dataclass
 from typing import Any
 
 import integrators
-from derive.laws import ParameterError, make_law
+from derive.laws import ParameterError, get_law, make_law
 from experiments import sections, takeups
 from experiments.config_drives import drives as _drives
 from experiments.drive_kinds import DRIVE, CoastDrive, Drive, DriveUnit
@@ -170,8 +171,14 @@ def validate(raw: dict, source: str, text: str = "", overrides: dict | None = No
     try:
         law = make_law(belt.law, copy.deepcopy(raw["belt"]["parameters"]))  # as given: lists stay lists
     except ParameterError as e:
+        allowed = e.allowed
+        if allowed.startswith("unknown"):  # the closest parameter, as for a key
+            names = [p.name for p in get_law(belt.law).parameters]
+            close = difflib.get_close_matches(e.key, names, n=1) or \
+                [n for n in names if n.lower() == str(e.key).lower()]
+            allowed = f"unknown; {f'did you mean {close[0]!r}? ' if close else ''}known: {', '.join(names)}"
         raise ConfigError(source, f"belt.parameters.{e.key}", MISSING if e.value is None else e.value,
-                          e.allowed) from None
+                          allowed) from None
     carry = parse(Carry, raw.get("carry", {}), "carry", source, where)
     return_ = parse(Return, raw.get("return", {}), "return", source, where)
     cover = _cover(belt, (carry, return_), source)

@@ -164,3 +164,12 @@ def test_a_registered_kind_travels_with_its_pickle(constant_force_kind):
     assert type(pickle.loads(blob).drive) is ConstantForce
     error = pickle.loads(pickle.dumps(ConfigError("case.toml", "drive.speed", -1.0, "must be > 0")))
     assert str(error) == "case.toml: drive.speed = -1.0: must be > 0" and error.key == "drive.speed"
+
+
+def test_numpy_numbers_and_close_law_parameters():
+    import numpy as np
+
+    cfg = loaded().replace({"elements": np.int64(40), "t_end": np.float64(3.0)})
+    assert cfg.conveyor.elements == 40 and type(cfg.conveyor.elements) is int
+    with pytest.raises(ConfigError, match=r"belt\.parameters\.etaa = 1\.0: unknown; did you mean 'eta'\?"):
+        cfg.replace({"belt.parameters.etaa": 1.0})
