@@ -43,7 +43,9 @@ def simulate(cfg: Config, out: str | Path | None = None, stream: bool | None = N
             raise BeltlabError(f"the node and element fields take {run.field_bytes(cfg) / 2**30:.1f} GiB: "
                                "give out=PATH so that they stream to a file")
         return run.simulate(cfg, progress=progress)
-    return run.simulate_to(cfg, out, stream, progress)
+    from experiments import output
+
+    return run.simulate_to(cfg, output.target(out), stream, progress)
 
 
 def compare(cfg: Config | None = None, laws=("voigt", "maxwell", "nordell4"),

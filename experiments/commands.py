@@ -54,11 +54,9 @@ def _out_dir(path: str) -> Path:
 
 
 def _out_file(path: str | None, force: bool, default: Path) -> Path:
-    if path is not None and not path.strip():
-        raise ConfigError("command line", "--out", path, "must be a file name ending in .nc, not empty")
-    out = Path(path) if path else default
-    if out.suffix != ".nc":
-        raise ConfigError("command line", "--out", str(out), "must be a file name ending in .nc")
+    from experiments import output
+
+    out = output.target(default if path is None else path)
     _fresh([out], force)
     return out
 
@@ -183,13 +181,7 @@ def cmd_crosscheck(args) -> int:
 def cmd_figures(args) -> int:
     from experiments import figures, output
 
-    if not Path(args.file).is_file():
-        raise ConfigError("command line", "FILE", args.file, "no such file")
-    try:
-        ds = output.open_dataset(args.file)
-    except (OSError, ValueError):
-        raise ConfigError("command line", "FILE", args.file, "is not a netCDF file written by beltlab "
-                          "(a run or compare .nc)") from None
+    ds = output.open_dataset(args.file)
     if "tension" not in ds:
         raise ConfigError("command line", "FILE", args.file, "has no tension variable: not a beltlab run "
                           "or compare file")

@@ -13,6 +13,7 @@
 from __future__ import annotations
 
 import dataclasses
+import json
 import warnings
 
 import numpy as np
@@ -149,7 +150,7 @@ def crosscheck(cfg, halvings: int = 4) -> xr.Dataset:
         },
         attrs={"Conventions": run.CONVENTIONS, "title": "beltlab crosscheck",
                "peak_spread": spread, "reference": "radau rtol=1e-10 atol=1e-12",
-               "config": cfg.text, "config_overrides": repr(cfg.overrides)},
+               "config": cfg.text, "config_overrides": json.dumps(dict(cfg.overrides), default=repr)},
     )
 
 

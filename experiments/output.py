@@ -21,6 +21,7 @@ from pathlib import Path
 import xarray as xr
 
 from derive._io import atomic_path, write_text
+from experiments.errors import ARGUMENTS, ConfigError
 
 __all__ = ["atomic_path", "open_dataset", "write_netcdf", "write_text", "CREATED", "COMPRESSION",
            "provenance", "TIME_UNITS"]
@@ -64,7 +65,25 @@ def from_disk(ds: xr.Dataset) -> xr.Dataset:
 def open_dataset(path: str | Path, **kwargs) -> xr.Dataset:
     """Open a beltlab netCDF file (lazily: close it when done), its time in float seconds as the
     run had it in memory.  ``kwargs`` go to ``xarray.open_dataset``."""
-    return from_disk(xr.open_dataset(path, decode_times=False, decode_timedelta=False, **kwargs))
+    if not Path(path).is_file():
+        raise ConfigError(ARGUMENTS, "path", str(path), "no such file")
+    try:
+        ds = xr.open_dataset(path, decode_times=False, decode_timedelta=False, **kwargs)
+    except (OSError, ValueError):
+        raise ConfigError(ARGUMENTS, "path", str(path), "is not a netCDF file written by beltlab") from None
+    return from_disk(ds)
+
+
+def target(path: str | Path) -> Path:
+    """A netCDF file to write: a name ending in .nc, not a folder."""
+    if not str(path).strip():
+        raise ConfigError(ARGUMENTS, "out", str(path), "must be a file name ending in .nc, not empty")
+    out = Path(path)
+    if out.is_dir():
+        raise ConfigError(ARGUMENTS, "out", str(out), "is a folder: give a file name ending in .nc")
+    if out.suffix != ".nc":
+        raise ConfigError(ARGUMENTS, "out", str(out), "must be a file name ending in .nc")
+    return out
 
 
 PACKAGES = ("numpy", "scipy", "sympy", "xarray", "numba", "netCDF4", "pandas", "matplotlib")

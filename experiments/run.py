@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import dataclasses
 import hashlib
+import json
 import warnings
 from pathlib import Path
 
@@ -346,7 +347,7 @@ def to_dataset(conv: Conveyor, rec: Recorder) -> xr.Dataset:
         "kernels": conv.ring.kernels.source,
         "config_source": cfg.source,
         "config": cfg.text,
-        "config_overrides": repr(cfg.overrides),
+        "config_overrides": json.dumps(dict(cfg.overrides), default=repr),
         **{f"law_{k}": v for k, v in law.values.items()},
         "law_holds_pretension": int(conv.ring.holds_pretension),
         **{f"integrator_{k}": v for k, v in cfg.integrator_options.items()},

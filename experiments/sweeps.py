@@ -171,6 +171,13 @@ def sobol_dataset(indices: dict) -> xr.Dataset:
                       coords={"parameter": ("parameter", names, {"long_name": "swept key", "units": "1"})})
 
 
+def unit_of(key: str, base) -> str:
+    """The SI unit of a swept key: the sections' own, or the law's for ``belt.parameters.X``."""
+    if key.startswith("belt.parameters."):
+        return {p.name: p.unit for p in type(base.law_object).parameters}.get(key.split(".")[2], "1")
+    return config.UNITS.get(key, "1")
+
+
 def coord_name(key: str) -> str:
     """A swept key as a name usable as a Python attribute: takeup.mass -> takeup_mass."""
     name = re.sub(r"\W", "_", key)
@@ -248,13 +255,15 @@ def combine(spec: dict, runs: Path) -> xr.Dataset:
     out = xr.concat(rows, dim="run", join="override", combine_attrs="override")
     out = out.assign_coords(run=("run", [run_id(p) for p in spec["points"]], {"long_name": "run id",
                                                                               "units": "1"}))
+    base = config.variant(spec["base"], spec["fixed"])
     for name in spec["names"]:
         vals = [p[name] for p in spec["points"]]
-        attrs = {"long_name": f"swept {name}", "units": config.UNITS.get(name, "1"), "config_key": name}
+        attrs = {"long_name": f"swept {name}", "config_key": name}
+        if _numeric(vals):  # a name (a law) has no unit
+            attrs["units"] = unit_of(name, base)
         out = out.assign_coords({coord_name(name): ("run", vals, attrs)})
     if spec.get("sampling") == "sobol":
         out = out.merge(sobol_dataset(sobol_indices(out, spec)))
-    base = config.variant(spec["base"], spec["fixed"])
     out.attrs = {"Conventions": "CF-1.10", "title": "beltlab sweep", "sweep": spec["text"],
                  "base_config_source": base.source, "base_config": base.text,
                  "overrides": json.dumps(spec["fixed"], default=float)}

@@ -173,3 +173,17 @@ def test_numpy_numbers_and_close_law_parameters():
     assert cfg.conveyor.elements == 40 and type(cfg.conveyor.elements) is int
     with pytest.raises(ConfigError, match=r"belt\.parameters\.etaa = 1\.0: unknown; did you mean 'eta'\?"):
         cfg.replace({"belt.parameters.etaa": 1.0})
+
+
+def test_the_front_door_refuses_bad_paths_in_one_line(tmp_path):
+    from experiments import open_dataset
+
+    cfg = loaded(t_end=0.5)
+    (tmp_path / "folder.nc").mkdir()
+    (tmp_path / "text.nc").write_text("not netCDF")
+    for call, message in [(lambda: simulate(cfg, out=""), "out = '': must be a file name ending in .nc"),
+                          (lambda: simulate(cfg, out=tmp_path / "folder.nc"), "is a folder"),
+                          (lambda: open_dataset(tmp_path / "text.nc"), "is not a netCDF file written by")]:
+        with pytest.raises(ConfigError, match=message) as e:
+            call()
+        assert "\n" not in str(e.value)
