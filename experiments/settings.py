@@ -228,6 +228,16 @@ def set_key(raw: dict, key: str, value, source: str) -> None:
         table_[last] = value
 
 
+def _option_key(key: str, integrator: str) -> str:
+    """``simulation.X`` for an X that is no key of [simulation]: an option of the integrator
+    that runs (``simulation.<integrator>.X``), as ``--set X=…`` is."""
+    parts = key.split(".")
+    if len(parts) == 2 and parts[0] == "simulation" and parts[1] not in sections.Simulation.model_fields \
+            and parts[1] not in integrators.REGISTRY:
+        return f"simulation.{integrator}.{parts[1]}"
+    return key
+
+
 def replace(cfg: Config, changes: dict[str, Any], source: str | None = None) -> Config:
     """A new config with ``changes`` applied and validated again: dotted keys such as
     ``"belt.parameters.eta"`` or ``"drive.profile"`` (the first ``[[drive]]`` table), a value of
@@ -236,6 +246,8 @@ def replace(cfg: Config, changes: dict[str, Any], source: str | None = None) -> 
     sets ``belt.law`` only: the equivalent-law rule is ``experiments.equivalent.convert``."""
     raw = thaw(cfg.raw)
     file_integrator = cfg.file_integrator  # owns the plain options
+    runs = changes.get("integrator", changes.get("simulation.integrator", cfg.simulation.integrator))
+    changes = {_option_key(k, runs): v for k, v in changes.items()}
     given = {".".join(FLAGS[k]) if k in FLAGS else k for k in changes}
     for key, value in changes.items():
         set_key(raw, key, value, source or ARGUMENTS)

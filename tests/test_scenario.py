@@ -187,3 +187,13 @@ def test_the_front_door_refuses_bad_paths_in_one_line(tmp_path):
         with pytest.raises(ConfigError, match=message) as e:
             call()
         assert "\n" not in str(e.value)
+
+
+def test_replace_gives_integrator_options_to_the_integrator_that_runs():
+    cfg = loaded()
+    bdf = cfg.replace({"integrator": "bdf", "simulation.rtol": 1e-4})
+    newmark = cfg.replace({"simulation.integrator": "newmark", "simulation.beta": 0.3})
+    assert dict(bdf.integrator_options) == {"rtol": 1e-4}
+    assert dict(newmark.integrator_options) == {"beta": 0.3}
+    with pytest.raises(ConfigError, match=r"^arguments: simulation\.bdf\.theta = 1\.2: not an option of bdf"):
+        cfg.replace({"integrator": "bdf", "simulation.theta": 1.2})
