@@ -88,16 +88,18 @@ def fit(law: str, data):
         with tempfile.TemporaryDirectory() as tmp:
             path = Path(tmp) / "data.csv"
             data.to_csv(path, index=False)
-            return _fit.dataset(_fit.fit(law, path))
+            return _fit.dataset(_fit.fit(law, path)).assign_attrs(data_file="a pandas DataFrame")
     return _fit.dataset(_fit.fit(law, data))
 
 
 def optimize_start(cfg: Config | None, max_start: float, points: int = 4,
-                   progress: bool | None = False) -> dict:
-    """Start profiles and times up to ``max_start`` ranked by peak tension."""
+                   progress: bool | None = False) -> xr.Dataset:
+    """Start profiles and times up to ``max_start`` ranked by peak tension (best first), as a
+    Dataset over ``candidate``; the config's own start and the reduction are its attributes."""
     from experiments import optimize
 
-    return optimize.optimize(cfg if cfg is not None else load(), max_start, points=points, progress=progress)
+    r = optimize.optimize(cfg if cfg is not None else load(), max_start, points=points, progress=progress)
+    return optimize.dataset(r)
 
 
 def validate(choices: dict | None = None, quick: bool = False) -> xr.Dataset:

@@ -59,6 +59,27 @@ def optimize(path, max_start: float, overrides: dict | None = None, points: int 
             "reduction": 1 - rows[0]["peak_tension"] / default["peak_tension"]}
 
 
+def dataset(r: dict):
+    """The ranked candidates as a Dataset (dim ``candidate``, best first), the config's own start
+    and the reduction of the peak in its attributes."""
+    import xarray as xr
+
+    rows, d = r["rows"], r["default"]
+    return xr.Dataset(
+        {"peak_tension": ("candidate", [x["peak_tension"] for x in rows],
+                          {"units": "N", "long_name": "peak belt tension of the start"}),
+         "start_time": ("candidate", [x["drive.start_time"] for x in rows],
+                        {"units": "s", "long_name": "duration of the start (drive.start_time)"}),
+         "jerk": ("candidate", [x.get("drive.jerk", np.nan) for x in rows],
+                  {"units": "m s-3", "long_name": "jerk of the s-curve start (drive.jerk)"}),
+         "profile": ("candidate", [x["drive.profile"] for x in rows], {"long_name": "start profile"})},
+        attrs={"title": "beltlab optimize-start", "max_start": r["max_start"], "reduction": r["reduction"],
+               "default_profile": d["drive.profile"], "default_start_time": d["drive.start_time"],
+               "default_peak_tension": d["peak_tension"],
+               "attribute_units": "max_start: s, default_start_time: s, default_peak_tension: N, "
+                                  "reduction: 1"})
+
+
 def describe(c: dict) -> str:
     jerk = f", jerk {c['drive.jerk']:.4g} m/s3" if "drive.jerk" in c else ""
     return f"{c['drive.profile']}, t_a = {c['drive.start_time']:.1f} s{jerk}"

@@ -197,3 +197,18 @@ def test_replace_gives_integrator_options_to_the_integrator_that_runs():
     assert dict(newmark.integrator_options) == {"beta": 0.3}
     with pytest.raises(ConfigError, match=r"^arguments: simulation\.bdf\.theta = 1\.2: not an option of bdf"):
         cfg.replace({"integrator": "bdf", "simulation.theta": 1.2})
+
+
+def test_optimize_start_and_fit_give_datasets():
+    import pandas as pd
+
+    from experiments import fit, optimize_start
+
+    ds = optimize_start(loaded(t_end=12.0), 10.0, points=1)
+    peaks = ds.peak_tension.values
+    assert ds.sizes["candidate"] >= 5 and (np.diff(peaks) >= 0).all()
+    assert ds.peak_tension.attrs["units"] == "N"
+    assert ds.attrs["reduction"] == pytest.approx(1 - peaks[0] / ds.attrs["default_peak_tension"])
+    t = np.linspace(0.0, 5.0, 40)
+    fitted = fit("maxwell", pd.DataFrame({"t": t, "G": 1e8 * np.exp(-t)}))
+    assert fitted.attrs["data_file"] == "a pandas DataFrame"
