@@ -41,6 +41,7 @@ class _Help(argparse.HelpFormatter):
 
 
 def parser() -> argparse.ArgumentParser:
+    import integrators
     from derive.laws import LAWS
     from experiments import __version__
 
@@ -50,8 +51,10 @@ def parser() -> argparse.ArgumentParser:
 
     r = sub.add_parser("run", help="run one config and write a netCDF dataset")
     _conveyor_args(r)
-    r.add_argument("--law", help="belt law, overrides [belt] law")
-    r.add_argument("--integrator", help="overrides [simulation] integrator")
+    r.add_argument("--law", help="belt law by the equivalent-law rule: " + ", ".join(LAWS)
+                   + ", or module:Class (default: the config's [belt] law)")
+    r.add_argument("--integrator", help="one of " + ", ".join(integrators.REGISTRY)
+                   + " (default: the config's [simulation] integrator)")
     r.add_argument("--set", action="append", metavar="KEY=VALUE",
                    help="an integrator option, e.g. --set beta=0.3 (repeatable)")
     r.add_argument("--out", help="output file (.nc); default beltlab-out/<conveyor>.nc")

@@ -64,9 +64,10 @@ def _out_file(path: str | None, force: bool, default: Path) -> Path:
 def _conveyor_args(p: argparse.ArgumentParser) -> None:
     """CONFIG and the overrides every conveyor command takes."""
     p.add_argument("config", nargs="?", help="TOML config (default: the embedded DT1307)")
-    p.add_argument("--dt", type=_number(float), help="time step, s")
-    p.add_argument("--t-end", type=_number(float), help="end time, s")
-    p.add_argument("--elements", type=_number(int), help="number of loop elements (even)")
+    p.add_argument("--dt", type=_number(float), help="time step, s (default: the config's [simulation] dt)")
+    p.add_argument("--t-end", type=_number(float), help="end time, s (default: the config's t_end)")
+    p.add_argument("--elements", type=_number(int),
+                   help="number of loop elements, even (default: the config's [conveyor] elements)")
     p.add_argument("--output-interval", type=_number(float), metavar="S",
                    help="time between saved samples, s (overrides [simulation] output_interval)")
 

@@ -202,8 +202,9 @@ def peak_dots(ds: xr.Dataset):
             ax2.plot(x + offsets[k], rel.sel(integrator=name), **style)
         ax2.axhline(0.0, color="0.7", lw=0.6, zorder=0)
         spread = (p.max("integrator") - p.min("integrator")) / p.mean("integrator")
-        for a in (ax, ax2):
-            a.set_xticks(x, laws)
+        slant = {"rotation": 35, "ha": "right", "rotation_mode": "anchor"} if len(laws) > 2 else {}
+        for a in (ax, ax2):  # names slanted: side by side, longer ones would run into each other
+            a.set_xticks(x, laws, **slant)
             a.set_xlim(-0.5, len(laws) - 0.5)
             a.margins(y=0.15)
         ax.set_ylabel("Peak tension (kN)")
