@@ -198,14 +198,19 @@ def bdf_vs_fixed(t_end=25.0, elements=1000):
 
 
 def overland(t_end: float) -> dict:
-    """`beltlab run` on the overland config: wall time and peak resident memory."""
+    """`beltlab run` on the overland config: wall time, CPU time and peak resident memory, on one
+    core (the BLAS threads of numpy's linear algebra, which otherwise spin beside the run, set to
+    one)."""
+    import os
+
     cfg = resources.files("experiments.configs").joinpath("overland.toml")
+    one = {k: os.environ.get(k, "1") for k in ("OPENBLAS_NUM_THREADS", "OMP_NUM_THREADS", "MKL_NUM_THREADS")}
     with tempfile.TemporaryDirectory() as tmp:
         out = Path(tmp) / "o.nc"
         cmd = ["/usr/bin/time", "-v", sys.executable, "-m", "experiments.cli", "run", str(cfg),
                "--t-end", str(t_end), "--out", str(out)]
         t0 = time.perf_counter()
-        p = subprocess.run(cmd, capture_output=True, text=True)
+        p = subprocess.run(cmd, capture_output=True, text=True, env={**os.environ, **one})
         wall = time.perf_counter() - t0
         peak = float("nan")
         if p.returncode == 0:
@@ -214,7 +219,9 @@ def overland(t_end: float) -> dict:
             with xr.open_dataset(out) as ds:
                 peak = float(ds["peak_tension"].max())
     rss = [line for line in p.stderr.splitlines() if "Maximum resident" in line]
-    return {"t_end": t_end, "wall_s": wall, "ok": p.returncode == 0,
+    cpu = sum(float(line.split()[-1]) for line in p.stderr.splitlines()
+              if line.strip().startswith(("User time", "System time")))
+    return {"t_end": t_end, "wall_s": wall, "cpu_s": cpu, "ok": p.returncode == 0,
             "peak_rss_MB": int(rss[0].split()[-1]) / 1024 if rss else float("nan"),
             "dof_steps_per_s": 30000 * t_end / 1e-3 / wall, "peak_tension_N": peak}
 
@@ -450,6 +457,7 @@ def main(argv=None):
     if args.overland > 0 and not args.quick:
         results["overland"] = o = overland(args.overland)
         print(f"overland, 30000 elements, {o['t_end']:g} s at dt = 1 ms: {o['wall_s']:.0f} s wall "
+              f"({o['cpu_s']:.0f} s CPU) "
               f"(target 60 s), peak memory {o['peak_rss_MB']:.0f} MB (target 2048), "
               f"{o['dof_steps_per_s']:.3g} DOF-steps/s, peak tension {o['peak_tension_N'] / 1e3:.2f} kN"
               + ("" if o["ok"] else "  [the run FAILED]"))
