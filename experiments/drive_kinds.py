@@ -42,6 +42,8 @@ from experiments.sections import (
 class DriveUnit(Section):
     """One drive pulley and its motor: where it sits, its inertia, its part of the demand."""
 
+    toml_table: ClassVar = "drive"
+
     units: ClassVar = {"position": "m", "inertia": "kg", "share": "1", "max_force": "N", "delay": "s",
                        "wrap_angle": "degree", "friction": "1"}
     position: Number(0, strict=False, optional=True) = None  # m, loop coordinate
@@ -72,6 +74,7 @@ class Drive(Section):
                        "efficiency": "1", "kp": "N s m-1", "ki": "N m-1", "nominal_force": "N", "slip": "1",
                        "start_factor": "1", "points": "[s, m s-1]", "force": "[s, N]",
                        "torque_curve": "[rpm, N m]"}
+    toml_table: ClassVar = "drive"
     prescribed: ClassVar[bool] = False  # the drive pulley follows the profile (a velocity drive)
 
     @property

@@ -96,6 +96,12 @@ class Section(BaseModel):
 
     model_config = ConfigDict(frozen=True, extra="forbid", arbitrary_types_allowed=True)
     units: ClassVar[dict[str, str]] = {}  # SI units of the numeric keys (UDUNITS spelling)
+    toml_table: ClassVar[str] = "section"  # its TOML table, for messages
+
+    def __setattr__(self, key: str, value):
+        name = f"{self.toml_table}.{key}"
+        raise TypeError(f"a scenario's sections are read-only: {name} = {value!r} would change nothing "
+                        f"of a run; use cfg.replace({{{name!r}: {value!r}}})")
 
     def __getitem__(self, key: str):
         try:
@@ -164,6 +170,7 @@ def validated(model, data, context: dict | None = None, key: str = ""):
 
 # -- the tables -------------------------------------------------------------------------------
 class Conveyor(Section):
+    toml_table: ClassVar = "conveyor"
     units: ClassVar = {"length": "m", "gravity": "m s-2", "C": "1", "max_sag": "1"}
     length: checked(number(0), description="m, the distance between the pulleys")
     elements: checked(even_elements, int)
@@ -174,6 +181,7 @@ class Conveyor(Section):
 
 
 class Belt(Section):
+    toml_table: ClassVar = "belt"
     units: ClassVar = {"mass": "kg m-1", "breaking_strength": "N", "width": "m"}
     law: checked(known_law, str)
     mass: checked(number(0), description="kg/m")
@@ -233,6 +241,8 @@ class Brake(Section):
 
 class Simulation(Section):
     """The run: integrator, step, end and output interval (its options are the integrator's own)."""
+
+    toml_table: ClassVar = "simulation"
 
     units: ClassVar = {"dt": "s", "t_end": "s", "output_interval": "s", "v_eps": "m s-1"}
     integrator: checked(known_integrator, str) = "wilson"

@@ -89,6 +89,8 @@ class Strand(Section):
 class Return(Strand):
     """The return strand: no bulk load, and its profile follows the carry strand's."""
 
+    toml_table: ClassVar = "return"
+
     @model_validator(mode="after")
     def _carry_only(self):
         for k in ("load", "lift", "elevation", "load_section"):
@@ -99,6 +101,8 @@ class Return(Strand):
 
 class Carry(Strand):
     """The carry strand: bulk load, its sections, and the profile from the tail."""
+
+    toml_table: ClassVar = "carry"
 
     @model_validator(mode="after")
     def _profile(self, info):

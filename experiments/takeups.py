@@ -56,6 +56,7 @@ class TakeUp:
 
 
 class _TakeUp(Section):
+    toml_table: ClassVar = "takeup"
     units: ClassVar = {"tension": "N", "mass": "kg", "position": "m", "travel": "m", "reeving": "1",
                        "inertia": "kg", "end_stop": "N m-1", "brake_force": "N", "friction": "N", "band": "N",
                        "speed": "m s-1", "damping": "N s m-1"}

@@ -3,7 +3,6 @@
 from typing import ClassVar, Literal
 
 import numpy as np
-import pydantic
 import pytest
 
 from experiments import config, drive_kinds, takeups
@@ -21,7 +20,7 @@ def loaded(drive: str = START, **changes) -> config.Scenario:
 
 def test_sections_refuse_assignment():
     cfg = loaded()
-    with pytest.raises(pydantic.ValidationError, match="frozen"):
+    with pytest.raises(TypeError, match=r"drive\.speed = 3\.0 .* replace\(\{'drive\.speed': 3\.0\}\)"):
         cfg.drive.speed = 3.0
     with pytest.raises(TypeError):
         cfg.belt.parameters["eta"] = 5e7  # would be silently ignored by the run
