@@ -20,7 +20,7 @@ def loaded(drive: str = START, **changes) -> config.Scenario:
 
 def test_sections_refuse_assignment():
     cfg = loaded()
-    with pytest.raises(TypeError, match=r"drive\.speed = 3\.0 .* replace\(\{'drive\.speed': 3\.0\}\)"):
+    with pytest.raises(TypeError, match=r"drive\.speed = 3\.0 .*replace\(\{'drive\.speed': 3\.0\}\)"):
         cfg.drive.speed = 3.0
     with pytest.raises(TypeError):
         cfg.belt.parameters["eta"] = 5e7  # would be silently ignored by the run
