@@ -33,6 +33,21 @@ import scipy.sparse as sps
 
 from integrators import banded
 from integrators.base import Integrator, IntegratorError, State
+from integrators.rows import (  # noqa: F401  (re-exported)
+    _all_constant,
+    _correct,
+    _down_penta,
+    _down_tri,
+    _max_abs,
+    _newton_update,
+    _predict,
+    _stage_rows,
+    _stage_rows_again,
+    _stage_rows_narrow,
+    _up_saturated,
+    _up_update,
+    _update_all,
+)
 from integrators.table import Table  # noqa: F401  (the methods' coefficients, re-exported)
 from integrators.terms import (  # noqa: F401  (re-exported: KINDS, _source_force, _tanh, ...)
     COUPLING,
@@ -41,30 +56,17 @@ from integrators.terms import (  # noqa: F401  (re-exported: KINDS, _source_forc
     REFRESH,
     SATURATED,
     TABLE,
-    _all_constant,
     _constant,
-    _correct,
     _curve,
-    _down_penta,
-    _down_tri,
     _drive_forces,
     _first_bad,
-    _max_abs,
-    _newton_update,
-    _predict,
     _refactor,
     _residual,
     _solve_kept,
     _source_force,
-    _stage_rows,
-    _stage_rows_again,
-    _stage_rows_narrow,
     _stays_saturated,
     _tanh,
-    _up_saturated,
-    _up_update,
     _update,
-    _update_all,
     chunk_inputs,
     chunk_state,
 )
@@ -248,7 +250,7 @@ def _advance(steps, x, v, a, tab, dt, mass, Kb, Cb, kp, ki, kx, cp, ci, cx, f0, 
                 bor[ci[q]] += cx[q] * (cv * d[i] + nu_v * v[i] + nu_a * a[i])
         direct = not smooth or (saturated and dkind == 0)
         if direct and narrow:
-            # the two narrow bands in registers (see terms._down_tri): the same solve, leaner
+            # the two narrow bands in registers (see rows._down_tri): the same solve, leaner
             for j in range(vdofs.shape[0]):
                 q = vdofs[j]
                 c0[q] = f0[q] - g[q] + (r[q] + hold[q]) * sgn[q]
@@ -311,7 +313,7 @@ def _advance(steps, x, v, a, tab, dt, mass, Kb, Cb, kp, ki, kx, cp, ci, cx, f0, 
                     total += a[i]
             worst = max(worst, 1)
         if smooth and not (direct and saturated):  # Newton
-            # (each pass over the rows is a small function of its own: see terms._up_update)
+            # (each pass over the rows is a small function of its own: see rows._up_update)
             _predict(nb, d, v, a, p_v, p_a)
             converged = False
             last = np.inf

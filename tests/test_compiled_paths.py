@@ -10,7 +10,7 @@ import integrators
 from derive.assembly import NodalFriction, Ring
 from integrators import banded
 from integrators.compiled import Compiled, LinearForm, _tanh
-from integrators.terms import _stage_rows, _stage_rows_narrow
+from integrators.rows import _stage_rows, _stage_rows_narrow
 from rheology import Voigt, Zener, make_law
 from tests.test_compiled import FIXED_STEP, both, ring
 

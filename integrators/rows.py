@@ -1,0 +1,314 @@
+"""The compiled linear loop's passes over the rows: the direct step of the narrow bands, the
+stage residual rows, the Newton update and its later iterations (each pass a small function of
+its own: LLVM compiled these loops several times slower inside one large function)."""
+
+from __future__ import annotations
+
+import numba
+
+from integrators.terms import (
+    SATURATED,
+    _constant,
+    _curve,
+    _residual,
+    _tanh,
+    _update,
+)
+
+# The direct step of the linear loop (one solve from d = 0) for the two narrow bands that most
+# systems give (tridiagonal: a ring with its drive prescribed; half-width 2: an endless ring, a
+# take-up), with the neighbours carried in registers: the residual rows, fused with the forward
+# sweep, read x, v and a once and no padded copies of them; the factors are read as separate
+# columns (``lw``, ``dg``, ``up``), each sweep only its own.  ``c0`` is f0 - g + the saturated
+# resistance (r + held curve)·sign + (the prescribed DOFs' terms), kept by the loop.
+# (Band entries outside the matrix are 0, so the registers past the ends may hold 0.)
+
+
+@numba.njit(cache=True)
+def _down_tri(nb, x, v, a, mass, c0, Kb, Cb, lw, nu_v, nu_a, al_v, al_a, b):
+    """b = L⁻¹·(-(residual rows)) for a tridiagonal band."""
+    xm, wm, carry = 0.0, 0.0, 0.0
+    x0 = x[0]
+    w0 = nu_v * v[0] + nu_a * a[0]
+    ad0 = al_v * v[0] + al_a * a[0]
+    for i in range(nb):
+        x1, w1, ad1 = 0.0, 0.0, 0.0
+        if i + 1 < nb:
+            x1 = x[i + 1]
+            w1 = nu_v * v[i + 1] + nu_a * a[i + 1]
+            ad1 = al_v * v[i + 1] + al_a * a[i + 1]
+        G = mass[i] * ad0 + c0[i]
+        G += Kb[i, 0] * xm + Cb[i, 0] * wm
+        G += Kb[i, 1] * x0 + Cb[i, 1] * w0
+        G += Kb[i, 2] * x1 + Cb[i, 2] * w1
+        carry = -G - lw[i, 0] * carry
+        b[i] = carry
+        xm, wm, x0, w0, ad0 = x0, w0, x1, w1, ad1
+
+
+@numba.njit(cache=True)
+def _down_penta(nb, x, v, a, mass, c0, Kb, Cb, lw, nu_v, nu_a, al_v, al_a, b):
+    """As ``_down_tri`` for a band of half-width 2."""
+    xm2, wm2, xm1, wm1, bm2, bm1 = 0.0, 0.0, 0.0, 0.0, 0.0, 0.0
+    x0, w0, ad0, x1, w1, ad1 = 0.0, 0.0, 0.0, 0.0, 0.0, 0.0
+    if nb > 0:
+        x0 = x[0]
+        w0 = nu_v * v[0] + nu_a * a[0]
+        ad0 = al_v * v[0] + al_a * a[0]
+    if nb > 1:
+        x1 = x[1]
+        w1 = nu_v * v[1] + nu_a * a[1]
+        ad1 = al_v * v[1] + al_a * a[1]
+    for i in range(nb):
+        x2, w2, ad2 = 0.0, 0.0, 0.0
+        if i + 2 < nb:
+            x2 = x[i + 2]
+            w2 = nu_v * v[i + 2] + nu_a * a[i + 2]
+            ad2 = al_v * v[i + 2] + al_a * a[i + 2]
+        G = mass[i] * ad0 + c0[i]
+        G += Kb[i, 0] * xm2 + Cb[i, 0] * wm2
+        G += Kb[i, 1] * xm1 + Cb[i, 1] * wm1
+        G += Kb[i, 2] * x0 + Cb[i, 2] * w0
+        G += Kb[i, 3] * x1 + Cb[i, 3] * w1
+        G += Kb[i, 4] * x2 + Cb[i, 4] * w2
+        s = -G
+        s -= lw[i, 0] * bm2
+        s -= lw[i, 1] * bm1
+        b[i] = s
+        bm2, bm1 = bm1, s
+        xm2, wm2, xm1, wm1, x0, w0, ad0, x1, w1, ad1 = xm1, wm1, x0, w0, x1, w1, ad1, x2, w2, ad2
+
+
+@numba.njit(inline="always")
+def _up_row(h, i, dg, up, b, c1, c2):
+    """Row i of the back substitution with the next rows' values c1, c2 (h = 1 or 2)."""
+    s = b[i] - up[i, 0] * c1
+    if h == 2:
+        s -= up[i, 1] * c2
+    return s * dg[i]
+
+
+
+# Each sweep is a small function of its own, called once a step: in one function with the other
+# loops of a step, LLVM compiles these loops several times slower.
+
+@numba.njit(cache=True)
+def _up_update(h, nb, dg, up, b, x, v, a, dt, A_d, A_v, A_a, beta, gamma):
+    """The back substitution (h = 1 or 2) fused with the update; the sum of the new accelerations."""
+    total = 0.0
+    c1, c2 = 0.0, 0.0
+    for i in range(nb - 1, -1, -1):
+        bi = _up_row(h, i, dg, up, b, c1, c2)
+        c1, c2 = bi, c1
+        _update(i, bi, x, v, a, dt, A_d, A_v, A_a, beta, gamma)
+        total += a[i]
+    return total
+
+
+@numba.njit(cache=True)
+def _up_saturated(h, nb, dg, up, b, v, a, cv, nu_v, nu_a, r, has_curve, sgn, v_eps, beyond):
+    """The back substitution (h = 1 or 2) into b, and whether every resistance stays constant
+    at the new velocities, on the side of its sign."""
+    saturated = True
+    c1, c2 = 0.0, 0.0
+    for i in range(nb - 1, -1, -1):
+        bi = _up_row(h, i, dg, up, b, c1, c2)
+        c1, c2 = bi, c1
+        b[i] = bi
+        if saturated and (r[i] != 0.0 or has_curve[i]):
+            saturated = _constant(cv * bi + (nu_v * v[i] + nu_a * a[i]), sgn[i], v_eps, beyond[i])
+    return saturated
+
+
+@numba.njit(cache=True)
+def _update_all(nb, d, x, v, a, dt, A_d, A_v, A_a, beta, gamma):
+    """The update of every free DOF from its stage increment d; the sum of the new accelerations."""
+    total = 0.0
+    for i in range(nb):
+        _update(i, d[i], x, v, a, dt, A_d, A_v, A_a, beta, gamma)
+        total += a[i]
+    return total
+
+
+@numba.njit(cache=True)
+def _stage_rows(nb, lo, x, v, a, d, mass, Kb, Cb, f0, g, bor, yp, wp, r, has_curve, any_curve, speeds, curves,
+                beyond, v_eps, cv, ca, nu_v, nu_a, al_v, al_a, b, slope, force):
+    """A Newton iteration's rows at the stage increment d: b = -(residual), the resistance's
+    tangent in ``slope`` and its force in ``force`` (on its rows), x* and v* in ``yp`` and
+    ``wp`` (padded by lo in front).  Returns whether some resistance is on its smooth part (or
+    on a speed curve that may change)."""
+    for i in range(nb):
+        yp[lo + i] = x[i] + d[i]
+        wp[lo + i] = cv * d[i] + nu_v * v[i] + nu_a * a[i]
+    curved = False
+    for i in range(nb):
+        G = _residual(i, mass, Kb, Cb, f0, g, bor, yp, wp, ca * d[i] + al_v * v[i] + al_a * a[i])
+        slope[i] = 0.0
+        if r[i] != 0.0 or (any_curve and has_curve[i]):
+            w = wp[lo + i]
+            u = w / v_eps
+            R, dc = r[i], 0.0
+            if any_curve and has_curve[i]:
+                c, dc = _curve(speeds, curves, i, abs(w))
+                R += c
+                if abs(w) < beyond[i]:  # the curve may change: not the constant shortcut
+                    curved = True
+            th = 1.0 if u > 0 else -1.0
+            if abs(u) < SATURATED:
+                th = _tanh(u)
+                slope[i] = cv * R / v_eps * (1.0 - th * th)
+                curved = True
+            if dc != 0.0:
+                slope[i] += cv * dc * abs(th)
+            F = R * th
+            G += F
+            force[i] = F
+        b[i] = -G
+    return curved
+
+
+@numba.njit(cache=True)
+def _correct(nb, d, b):
+    """d += b; (the largest |b|, the largest |d|)."""
+    size = 0.0
+    scale = 0.0
+    for i in range(nb):
+        d[i] += b[i]
+        size = max(size, abs(b[i]))
+        scale = max(scale, abs(d[i]))
+    return size, scale
+
+
+@numba.njit(cache=True)
+def _max_abs(b):
+    size = 0.0
+    for i in range(b.shape[0]):
+        size = max(size, abs(b[i]))
+    return size
+
+
+@numba.njit(cache=True)
+def _predict(nb, d, v, a, p_v, p_a):
+    for i in range(nb):
+        d[i] = p_v * v[i] + p_a * a[i]
+
+
+@numba.njit(cache=True)
+def _all_constant(nb, lo, wp, b, cv, r, has_curve, v_eps, beyond):
+    """Every resistance stays constant at the velocities after the correction b."""
+    for i in range(nb):
+        if (r[i] != 0.0 or has_curve[i]) and not _constant(
+                wp[lo + i] + cv * b[i], 1.0 if wp[lo + i] > 0 else -1.0, v_eps, beyond[i]):
+            return False
+    return True
+
+
+@numba.njit(cache=True)
+def _newton_update(nb, lo, saturated, d, b, wp, cv, r, hold, has_curve, sgn, c0, f0, g, x, v, a, dt, A_d, A_v,
+                   A_a, beta, gamma):
+    """The update after a converged Newton stage; when every resistance was constant, their
+    signs (and ``c0``, see ``_down_tri``) for a direct step next.  The sum of the new
+    accelerations."""
+    total = 0.0
+    for i in range(nb):
+        if saturated and (r[i] != 0.0 or has_curve[i]):
+            sgn[i] = 1.0 if cv * b[i] + wp[lo + i] > 0 else -1.0
+            c0[i] = f0[i] - g[i] + (r[i] + hold[i]) * sgn[i]
+        _update(i, d[i], x, v, a, dt, A_d, A_v, A_a, beta, gamma)
+        total += a[i]
+    return total
+
+
+@numba.njit(cache=True)
+def _stage_rows_again(nb, lo, v, a, d, wp, r, has_curve, any_curve, speeds, curves, beyond, v_eps, cv, nu_v,
+                      nu_a, kslope, b, slope, force):
+    """``_stage_rows`` after a correction b (already added to d) that solved J·b = -G with
+    J = (the linear rows' matrix) + diag(kslope): the residual's linear part is then known, and
+    only the resistance is evaluated again, -G' = kslope·b - (F(v*') - F(v*)).  (It leaves out
+    the solve's own residual, roundoff, where the whole residual would carry the roundoff of
+    K·x*.)  b becomes -G'; wp, slope and force are those at the new d."""
+    curved = False
+    for i in range(nb):
+        bi = kslope[i] * b[i]
+        slope[i] = 0.0
+        w = cv * d[i] + nu_v * v[i] + nu_a * a[i]
+        wp[lo + i] = w
+        if r[i] != 0.0 or (any_curve and has_curve[i]):
+            u = w / v_eps
+            R, dc = r[i], 0.0
+            if any_curve and has_curve[i]:
+                c, dc = _curve(speeds, curves, i, abs(w))
+                R += c
+                if abs(w) < beyond[i]:  # the curve may change: not the constant shortcut
+                    curved = True
+            th = 1.0 if u > 0 else -1.0
+            if abs(u) < SATURATED:
+                th = _tanh(u)
+                slope[i] = cv * R / v_eps * (1.0 - th * th)
+                curved = True
+            if dc != 0.0:
+                slope[i] += cv * dc * abs(th)
+            F = R * th
+            bi -= F - force[i]
+            force[i] = F
+        b[i] = bi
+    return curved
+
+
+@numba.njit(cache=True)
+def _stage_rows_narrow(h, nb, lo, x, v, a, d, mass, Kb, Cb, f0, g, bor, wp, r, has_curve, any_curve, speeds,
+                       curves, beyond, v_eps, cv, ca, nu_v, nu_a, al_v, al_a, b, slope, force):
+    """``_stage_rows`` (the same arithmetic) for the bands of half-width h = 1 or 2, with x*
+    and v* of the neighbours in registers; wp is written, yp is not."""
+    ym2, wm2, ym1, wm1, y0, w0, y1, w1 = 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0
+    if nb > 0:
+        y0 = x[0] + d[0]
+        w0 = cv * d[0] + nu_v * v[0] + nu_a * a[0]
+    if h == 2 and nb > 1:
+        y1 = x[1] + d[1]
+        w1 = cv * d[1] + nu_v * v[1] + nu_a * a[1]
+    curved = False
+    for i in range(nb):
+        j = i + h  # the row that enters the window
+        yn, wn = 0.0, 0.0
+        if j < nb:
+            yn = x[j] + d[j]
+            wn = cv * d[j] + nu_v * v[j] + nu_a * a[j]
+        G = mass[i] * (ca * d[i] + al_v * v[i] + al_a * a[i]) + f0[i] - g[i] + bor[i]
+        if h == 1:
+            G += Kb[i, 0] * ym1 + Cb[i, 0] * wm1
+            G += Kb[i, 1] * y0 + Cb[i, 1] * w0
+            G += Kb[i, 2] * yn + Cb[i, 2] * wn
+        else:
+            G += Kb[i, 0] * ym2 + Cb[i, 0] * wm2
+            G += Kb[i, 1] * ym1 + Cb[i, 1] * wm1
+            G += Kb[i, 2] * y0 + Cb[i, 2] * w0
+            G += Kb[i, 3] * y1 + Cb[i, 3] * w1
+            G += Kb[i, 4] * yn + Cb[i, 4] * wn
+        wp[lo + i] = w0
+        slope[i] = 0.0
+        if r[i] != 0.0 or (any_curve and has_curve[i]):
+            w = w0
+            u = w / v_eps
+            R, dc = r[i], 0.0
+            if any_curve and has_curve[i]:
+                c, dc = _curve(speeds, curves, i, abs(w))
+                R += c
+                if abs(w) < beyond[i]:  # the curve may change: not the constant shortcut
+                    curved = True
+            th = 1.0 if u > 0 else -1.0
+            if abs(u) < SATURATED:
+                th = _tanh(u)
+                slope[i] = cv * R / v_eps * (1.0 - th * th)
+                curved = True
+            if dc != 0.0:
+                slope[i] += cv * dc * abs(th)
+            F = R * th
+            G += F
+            force[i] = F
+        b[i] = -G
+        if h == 1:
+            ym1, wm1, y0, w0 = y0, w0, yn, wn
+        else:
+            ym2, wm2, ym1, wm1, y0, w0, y1, w1 = ym1, wm1, y0, w0, y1, w1, yn, wn
+    return curved
