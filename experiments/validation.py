@@ -9,6 +9,7 @@ or one the source gives only roughly).  One set of modelling choices serves ever
 
 from __future__ import annotations
 
+import json
 import warnings
 from dataclasses import dataclass
 from importlib import resources
@@ -236,8 +237,12 @@ def to_dataset(df: pd.DataFrame, choices: dict | None = None) -> xr.Dataset:
         coords={"row": ("row", np.arange(len(df), dtype=np.int32), {"long_name": "row", "units": "1"}),
                 **{c: ("row", df[c].to_numpy(str).astype(object), {"long_name": c, "units": "1"})
                    for c in ("case", "variant", "quantity", "units", "source")}})
-    ds.attrs.update(title="beltlab validation against published cases", modelling_choices=repr(choices or {}),
-                    comment="published and beltlab values are in the units of the row's `units` coordinate")
+    ds.attrs.update(title="beltlab validation against published cases",
+                    modelling_choices=json.dumps(choices or {}, default=repr),
+                    comment="published and beltlab values are in the units of the row's `units` coordinate",
+                    **{f"config_{name}": path.read_text()  # each case's config ("Lodewijks 1996")
+                       for name in sorted({c.lower().replace(" ", "") for c in df.case})
+                       if (path := resources.files("experiments.cases").joinpath(f"{name}.toml")).is_file()})
     return ds
 
 

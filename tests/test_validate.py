@@ -49,6 +49,10 @@ def test_cli_writes_the_report(tmp_path):
     for name in ("validation.md", "validation.nc", "validation.csv", "validation_against_published.pdf",
                  "lodewijks_starts.png"):
         assert (tmp_path / name).exists(), name
+    from experiments import open_dataset
+
+    with open_dataset(tmp_path / "validation.nc") as ds:  # provenance: each case's config text
+        assert "[conveyor]" in ds.attrs["config_lodewijks1996"] and "git_commit" in ds.attrs
 
 
 def test_bad_choice_is_one_line(tmp_path, capsys):
