@@ -260,7 +260,8 @@ def replace(cfg: Config, changes: dict[str, Any], source: str | None = None) -> 
             raise ConfigError(source or ARGUMENTS, e.key, e.value, f"{e.allowed} (the new law keeps this "
                               "config's parameters: give belt.parameters too, or take the equivalent-law "
                               "rule, experiments.equivalent.convert(cfg, law))") from None
-        if e.key in given or any(e.key.startswith(f"{k}.") for k in given):
+        key = e.key.strip("[]")  # an unknown table is named [name]
+        if key in given or any(key.startswith(f"{k}.") for k in given):
             raise ConfigError(source or ARGUMENTS, e.key, e.value, e.allowed) from None
         raise
 

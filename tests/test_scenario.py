@@ -82,6 +82,8 @@ def test_python_errors_name_the_arguments_not_the_command_line():
     assert on_command_line(ConfigError("arguments", "t_end", 0.0, "must be > 0")).key == "--t-end"
     with pytest.raises(ConfigError, match=r"^<string>: takeup\.position = 50\.0: must lie on the return"):
         cfg.replace({"conveyor.length": 40.0})
+    with pytest.raises(ConfigError, match=r"^arguments: \[bogus\] = 1: unknown key"):
+        cfg.replace({"bogus": 1})
 
 
 class ConstantForce(drive_kinds.FreePulley, drive_kinds.Powered):
