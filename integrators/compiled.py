@@ -24,8 +24,7 @@ times slower.
 
 from __future__ import annotations
 
-from collections.abc import Callable
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 
 import numba
 import numpy as np
@@ -56,6 +55,7 @@ from integrators.terms import (  # noqa: F401  (re-exported: KINDS, _source_forc
     REFRESH,
     SATURATED,
     TABLE,
+    NodeTerms,
     _constant,
     _curve,
     _drive_forces,
@@ -72,8 +72,8 @@ from integrators.terms import (  # noqa: F401  (re-exported: KINDS, _source_forc
 )
 
 
-@dataclass(frozen=True)
-class LinearForm:
+@dataclass(frozen=True, kw_only=True)
+class LinearForm(NodeTerms):
     """M·a = g(t) - K·x - C·v - f0 - (r(t) + c(|v|))·tanh(v/v_eps) + F(t, x_s, v_s), M diagonal.
 
     ``load`` (g) and ``friction`` (r) are constant vectors plus
@@ -89,14 +89,6 @@ class LinearForm:
     K: sps.csr_matrix
     C: sps.csr_matrix
     f0: np.ndarray
-    load: np.ndarray
-    friction: np.ndarray
-    v_eps: float = 1.0
-    varying_dofs: np.ndarray = field(default_factory=lambda: np.zeros(0, dtype=np.int64))
-    varying: Callable[[float], tuple[np.ndarray, np.ndarray]] | None = None
-    speeds: np.ndarray | None = None
-    curves: np.ndarray | None = None
-    drive: dict | None = None
 
 
 class Compiled:

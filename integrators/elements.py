@@ -14,7 +14,7 @@ from __future__ import annotations
 
 import types
 from collections.abc import Callable
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 
 import numba
 import numpy as np
@@ -22,11 +22,11 @@ import scipy.sparse as sps
 
 from integrators import banded, elements_loop
 from integrators.base import Integrator, State
-from integrators.terms import chunk_inputs, chunk_state
+from integrators.terms import NodeTerms, chunk_inputs, chunk_state
 
 
-@dataclass(frozen=True)
-class ElementForm:
+@dataclass(frozen=True, kw_only=True)
+class ElementForm(NodeTerms):
     """M·a = external + g(t) - Eᵀ·f(E·x + ε0, E·v) - (r(t) + c(|v|))·tanh(v/v_eps) + drive.
 
     ``kernels`` are (forces, stiffness, damping) with the arguments
@@ -44,14 +44,6 @@ class ElementForm:
     params: np.ndarray
     kernels: tuple[Callable, Callable, Callable]
     constant_tangents: bool
-    load: np.ndarray
-    friction: np.ndarray
-    v_eps: float = 1.0
-    varying_dofs: np.ndarray = field(default_factory=lambda: np.zeros(0, dtype=np.int64))
-    varying: Callable[[float], tuple[np.ndarray, np.ndarray]] | None = None
-    speeds: np.ndarray | None = None
-    curves: np.ndarray | None = None
-    drive: dict | None = None
 
 
 _ELEMENTS: dict = {}  # compiled element evaluators, by kernels

@@ -6,6 +6,8 @@ loop's passes over the rows are in ``rows``)."""
 from __future__ import annotations
 
 import math
+from collections.abc import Callable
+from dataclasses import dataclass, field
 
 import numba
 import numpy as np
@@ -13,6 +15,22 @@ import numpy as np
 from integrators import banded
 from integrators.base import IntegratorError, State, describe
 from integrators.newton import Newton
+
+
+@dataclass(frozen=True, kw_only=True)
+class NodeTerms:
+    """The node terms both compiled forms share: the load g(t) and the running resistance
+    (r(t) + c(|v|))·tanh(v/v_eps) per DOF, their time-varying DOFs, and the drive forces."""
+
+    load: np.ndarray
+    friction: np.ndarray
+    v_eps: float = 1.0
+    varying_dofs: np.ndarray = field(default_factory=lambda: np.zeros(0, dtype=np.int64))
+    varying: Callable[[float], tuple[np.ndarray, np.ndarray]] | None = None
+    speeds: np.ndarray | None = None
+    curves: np.ndarray | None = None
+    drive: dict | None = None
+
 
 # Kinds of a drive force (see ``_source_force``): how the forces depend on the source DOF.
 PI, TABLE, COUPLING = 1, 2, 3
