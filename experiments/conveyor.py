@@ -148,13 +148,13 @@ def pulley_forces(cfg: Config, l: float, n: int):
     where = {int(k): i for i, k in enumerate(nodes)}
     load_points = drive.pulley_load()
 
-    def varying(t):
-        load, resistance = np.zeros(len(nodes)), np.zeros(len(nodes))
-        if load_points is not None and t < cut:
-            load[0] = np.interp(t, *load_points)
+    def varying(t):  # t a time, or an array of them (a row each)
+        t = np.asarray(t, dtype=float)
+        load, resistance = np.zeros((*t.shape, len(nodes))), np.zeros((*t.shape, len(nodes)))
+        if load_points is not None:
+            load[..., 0] = np.where(t < cut, np.interp(t, *load_points), 0.0)
         for node, force, delay in brakes:
-            if t >= delay:
-                resistance[where[node]] += force
+            resistance[..., where[node]] += np.where(t >= delay, force, 0.0)
         return load, resistance
     return nodes, varying
 

@@ -51,16 +51,31 @@ def belt_force_curve(drive: dict):
     return force
 
 
+
+def _pattern(rows, cols, n: int):
+    """values -> the n×n CSR matrix with them at (rows, cols), the structure built once: a
+    matrix from coordinates costs 70 µs a call, more than a compiled chunk of steps."""
+    rows, cols = np.asarray(rows, dtype=np.int32), np.asarray(cols, dtype=np.int32)
+    order = np.lexsort((cols, rows))
+    indptr = np.r_[0, np.cumsum(np.bincount(rows, minlength=n))].astype(np.int32)
+    indices = cols[order]
+
+    def at(values):
+        data = np.broadcast_to(np.asarray(values, dtype=float), rows.shape)[order]
+        return sps.csr_matrix((data, indices, indptr), shape=(n, n))
+    return at
+
+
 def motor(drive: dict, n: int):
     """The torque-curve motor on node 0 as a controller: a velocity tangent only."""
     force = belt_force_curve(drive)
-    zero = sps.csr_matrix((n, n))
+    zero, head = sps.csr_matrix((n, n)), _pattern([0], [0], n)
 
     def control(t, x, v):
         F, dF = force(float(v[0]))
         f = np.zeros(n)
         f[0] = F
-        return f, zero, sps.csr_matrix(([-dF], ([0], [0])), shape=(n, n))
+        return f, zero, head(-dF)
     rpm, T = np.array(drive.torque_curve, dtype=float).T
     ratio = drive.gear_ratio / drive.pulley_radius
     control.compiled_form = {"kind": "table", "source": 0, "dofs": np.array([0]), "params": None,
@@ -73,7 +88,7 @@ def coupling(drive: dict, n: int):
     shape = profiles.make(drive)
     V, Fn, sn, k = drive.speed, drive.nominal_force, drive.slip, drive.start_factor
     gain = np.arctanh(1 / k) / sn
-    zero = sps.csr_matrix((n, n))
+    zero, head = sps.csr_matrix((n, n)), _pattern([0], [0], n)
 
     def control(t, x, v):
         vm = max(float(shape(t)[1]), 1e-9)  # the motor at rest transmits nothing
@@ -82,11 +97,11 @@ def coupling(drive: dict, n: int):
         f = np.zeros(n)
         f[0] = scale * k * th
         dF = -scale * k * (1 - th**2) * gain / vm
-        return f, zero, sps.csr_matrix(([-dF], ([0], [0])), shape=(n, n))
+        return f, zero, head(-dF)
 
-    def params(t):
-        vm = max(float(shape(t)[1]), 1e-9)
-        return np.array([vm, Fn * (vm / V) ** 2])
+    def params(t):  # at the stage times t, a row each
+        vm = np.maximum(shape(t)[1], 1e-9)
+        return np.column_stack([vm, Fn * (vm / V) ** 2])
     control.compiled_form = {"kind": "coupling", "source": 0, "dofs": np.array([0]), "params": params,
                              "static": np.array([gain, k])}
     return control
@@ -155,7 +170,7 @@ def speed_controller(cfg, nodes: np.ndarray, n: int, resistance: float):
         warnings.warn(f"the drives' max_force (together {limits.sum():g} N) is below the running "
                       f"resistance {resistance:g} N: the belt cannot reach the design speed", stacklevel=3)
     ref = reference(cfg, running_demand(cfg, resistance) if d.action == "stop" else 0.0)
-    columns = np.zeros(len(nodes), dtype=int)  # every force depends on the first drive's state
+    tangent = _pattern(nodes, np.zeros(len(nodes)), n)  # every force depends on the first drive's state
     # anti-windup by clamping: the integral term never asks for more than all drives can give
     clamp = limits.sum() if d.anti_windup else np.inf
 
@@ -169,15 +184,14 @@ def speed_controller(cfg, nodes: np.ndarray, n: int, resistance: float):
         f = np.zeros(n)
         f[nodes] = on * F
         slope = on * dF * shares  # dF_i/du
-        return (f, sps.csr_matrix((slope * (0.0 if held else ki), (nodes, columns)), shape=(n, n)),
-                sps.csr_matrix((slope * kp, (nodes, columns)), shape=(n, n)))
+        return f, tangent(slope * (0.0 if held else ki)), tangent(slope * kp)
 
     if d.anti_windup:  # no compiled form of the clamp yet: the reference steps run it
         return control
 
-    def params(t):
+    def params(t):  # at the stage times t, a row each
         x_ref, v_ref = ref(t)
-        return np.r_[float(x_ref), float(v_ref), (t >= delays).astype(float)]
+        return np.column_stack([x_ref, v_ref, (t[:, None] >= delays).astype(float)])
     control.compiled_form = {"kind": "pi", "source": 0, "dofs": np.asarray(nodes), "params": params,
                              "static": np.r_[kp, ki, shares, limits]}
     return control
@@ -191,7 +205,7 @@ def holdback(nodes: np.ndarray, n: int):
     """One-way clutches on ``nodes``: f = -c·v·(1 - tanh(v/v_h))/2, a stiff damper against
     reverse motion (v < 0) that lets go within a few v_h forwards, with its tangent."""
     rows = np.asarray(nodes, dtype=int)
-    zero = sps.csr_matrix((n, n))
+    zero, tangent = sps.csr_matrix((n, n)), _pattern(rows, rows, n)
 
     def control(t, x, v):
         u = v[rows]
@@ -200,7 +214,7 @@ def holdback(nodes: np.ndarray, n: int):
         f = np.zeros(n)
         f[rows] = -HOLDBACK_DAMPING * u * w
         dfdv = -HOLDBACK_DAMPING * (w - u * (1 - th**2) / (2 * HOLDBACK_SPEED))
-        return f, zero, sps.csr_matrix((-dfdv, (rows, rows)), shape=(n, n))
+        return f, zero, tangent(-dfdv)
     return control
 
 

@@ -73,8 +73,7 @@ def _blame(cfg: Config, key: str):
 
 def check_resources(cfg: Config, streamed: bool = False, path: str | Path | None = None) -> dict[str, float]:
     """Refuse, before it starts, a run whose memory cannot fit, or whose streamed file (at
-    ``path``) cannot fit on its disk even at the best compression zlib gives float fields
-    (a half): one line naming the key."""
+    ``path``, written uncompressed) cannot fit on its disk: one line naming the key."""
     est = estimate(cfg, streamed)
     if streamed and path is not None:
         import shutil
@@ -83,11 +82,11 @@ def check_resources(cfg: Config, streamed: bool = False, path: str | Path | None
         while not folder.exists():
             folder = folder.parent
         disk = shutil.disk_usage(folder).free
-        if est["file"] / 2 > disk:
+        if est["file"] > disk:
             source, shown, value = _blame(cfg, "simulation.t_end")
             raise ConfigError(source, shown, value,
-                              f"the streamed file would take about {est['file'] / 2**30:.3g} GiB "
-                              f"uncompressed (at least half that compressed), more than the "
+                              f"the streamed file would take about {est['file'] / 2**30:.3g} GiB, "
+                              f"more than the "
                               f"{disk / 2**30:.3g} GiB free in {folder}; use fewer elements, a shorter "
                               "t_end or a longer output_interval")
     free = available_memory()

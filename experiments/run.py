@@ -16,7 +16,7 @@ from experiments import __version__, checks, observables, summary
 from experiments.config import Config
 from experiments.conveyor import Conveyor, build
 from experiments.errors import BeltlabError
-from experiments.output import COMPRESSION, atomic_path, open_dataset, stamp, to_file
+from experiments.output import atomic_path, open_dataset, stamp, to_file
 from experiments.resources import (  # noqa: F401  (run.field_bytes, run.STREAM_ABOVE: the run layer's)
     DOF_STEPS_PER_S,
     STREAM_ABOVE,
@@ -50,9 +50,9 @@ class Stream:
             for dim, size in zip(obs.dims[1:], shape[1:], strict=True):
                 if dim not in self.nc.dimensions:
                     self.nc.createDimension(dim, size)
-            compression = COMPRESSION if np.dtype(obs.dtype).kind == "f" else {}
-            var = self.nc.createVariable(obs.name, obs.dtype, obs.dims, chunksizes=(1, *shape[1:]),
-                                         **compression)
+            # uncompressed: zlib took 16 ms a sample of a 30 000-node ring (a fifth of the overland
+            # run) for 40 % off the file
+            var = self.nc.createVariable(obs.name, obs.dtype, obs.dims, chunksizes=(1, *shape[1:]))
             var.set_var_chunk_cache(size=2 * np.dtype(obs.dtype).itemsize * int(np.prod(shape[1:])))
             var.setncatts(obs.cf_attrs())  # a sample fills a chunk once: no need to cache more
             self.vars[obs.name] = var

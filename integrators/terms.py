@@ -208,13 +208,12 @@ def chunk_inputs(loop, s: State, steps: int):
     times = st.t0 + (s.k + 1 + np.arange(steps)) * st.dt
     stage = times - st.dt + loop.table[0] * st.dt
     vg, vr = np.zeros((steps, nv)), np.zeros((steps, nv))
-    if f.varying is not None:
-        for i, t in enumerate(stage):
-            vg[i], vr[i] = f.varying(t)
+    if f.varying is not None:  # a row per stage time
+        vg[:], vr[:] = f.varying(stage)
     params = None if f.drive is None else f.drive.get("params")
     dpar = np.zeros((steps, 1))
     if params is not None:
-        dpar = np.array([params(t) for t in stage], dtype=float).reshape(steps, -1)
+        dpar = np.asarray(params(stage), dtype=float).reshape(steps, -1)
     xp, vp, ap = (np.zeros((steps, nf)) for _ in range(3))
     if nf:
         for i, t in enumerate(times):

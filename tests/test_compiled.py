@@ -19,7 +19,7 @@ def ring(law, n=40, friction=True, driven=True, takeup=5):
     time-varying pulley force and brake (the varying terms)."""
     nf = None
     if friction:
-        varying = (lambda t: (np.array([3e3 * min(t, 0.1) * 10]), np.array([50.0 * (t > 0.1)]))) \
+        varying = (lambda t: ((3e4 * np.minimum(t, 0.1))[..., None], (50.0 * (np.asarray(t) > 0.1))[..., None])) \
             if not driven else None
         nf = NodalFriction(np.full(n, 5.0), np.full(n, 200.0), 0.01,
                            np.array([0]) if not driven else np.zeros(0, int), varying)
@@ -107,7 +107,7 @@ def test_a_brake_switching_on_under_a_reversing_belt(name):
     direct solve must not carry a sign that was never set."""
     n = 20
     brake = NodalFriction(np.zeros(n), np.zeros(n), 0.01, np.array([0]),
-                          lambda t: (np.zeros(1), np.array([5e4 * (t > 0.15)])))
+                          lambda t: (np.zeros((*np.shape(t), 1)), (5e4 * (np.asarray(t) > 0.15))[..., None]))
     r = Ring(law=Voigt(EA=2e8, eta=2e6), element_length=10.0, node_mass=np.full(n, 2000.0),
              pretension=1e5, node_force=brake)
     ref, fast = both(name, r, steps=300, speed=-2.0)
@@ -259,7 +259,7 @@ def test_drive_explicit_forms_equal_the_callables(mode):
     got, want = [], []
     for k, (t, x0, v0) in enumerate(zip(rng.uniform(0, 70, 300), rng.uniform(-5, 200, 300),
                                         rng.uniform(-1, 7, 300), strict=True)):
-        par = np.zeros(1) if form["params"] is None else form["params"](t)
+        par = np.zeros(1) if form["params"] is None else form["params"](np.array([t]))[0]
         if form["kind"] == "pi" and k % 2:  # near the reference: inside the limits
             x0, v0 = par[0] + rng.normal(0, 0.01), par[1] + rng.normal(0, 0.01)
         x, v = np.zeros(r.n), np.zeros(r.n)
