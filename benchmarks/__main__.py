@@ -265,7 +265,7 @@ def profile(n=30000, steps=300) -> dict:
     tanh_all(u, b)
     for name, f in (("banded solve", lambda: banded.solve(lu, 1, 1, b)),
                     ("banded factorisation", lambda: banded.factorise(ab.copy(), 1, 1)),
-                    ("tanh (the loop's, from expm1)", lambda: tanh_all(u, b))):
+                    ("tanh (the loop's)", lambda: tanh_all(u, b))):
         t0 = time.perf_counter()
         for _ in range(50):
             f()

@@ -184,7 +184,8 @@ class Ring:
     returns external node forces and their derivative with respect to the node
     velocity (a diagonal tangent).  ``controller(t, x, v)`` adds node forces that depend on
     node displacements and velocities, with their full tangents (see ``Controller``).
-    The prescribed DOFs follow ``motion(t)``.
+    The prescribed DOFs follow ``motion(t)``; a motion with ``vectorized = True`` also takes
+    an array of times and returns a row per time (the compiled loops ask for a chunk at once).
     """
 
     law: Law

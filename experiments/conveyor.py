@@ -198,9 +198,12 @@ def build(cfg: Config) -> Conveyor:
     takeup = cfg.takeup.make(l, g, cfg.simulation.v_eps, cfg.drive.stopping)
     profile = None if coast else cfg.drive.motion()
 
-    def motion(t):
+    def motion(t):  # t a time, or an array of them (a row each: see integrators.terms.chunk_inputs)
         x, v, a = profile(t)
+        if np.ndim(t):
+            return x[:, None], v[:, None], a[:, None]
         return np.atleast_1d(x), np.atleast_1d(v), np.atleast_1d(a)
+    motion.vectorized = True
 
     ring = Ring(law=cfg.law_object, element_length=l, node_mass=node_mass, gravity=g,
                 **takeup.ring_fields(),

@@ -186,14 +186,11 @@ def speed_controller(cfg, nodes: np.ndarray, n: int, resistance: float):
         slope = on * dF * shares  # dF_i/du
         return f, tangent(slope * (0.0 if held else ki)), tangent(slope * kp)
 
-    if d.anti_windup:  # no compiled form of the clamp yet: the reference steps run it
-        return control
-
     def params(t):  # at the stage times t, a row each
         x_ref, v_ref = ref(t)
         return np.column_stack([x_ref, v_ref, (t[:, None] >= delays).astype(float)])
     control.compiled_form = {"kind": "pi", "source": 0, "dofs": np.asarray(nodes), "params": params,
-                             "static": np.r_[kp, ki, shares, limits]}
+                             "static": np.r_[kp, ki, shares, limits, clamp]}
     return control
 
 

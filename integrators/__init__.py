@@ -3,7 +3,9 @@
 Nothing here knows about belts or conveyors.
 """
 
-from integrators import newmark, scipy_ivp, wilson  # noqa: F401  (they register themselves)
+# (numba_cache clears a stale cache of the loops on import, before any loop is called; the
+# methods register themselves)
+from integrators import newmark, numba_cache, scipy_ivp, wilson  # noqa: F401
 from integrators.base import (
     REGISTRY,
     Integrator,

@@ -77,8 +77,9 @@ class LinearForm(NodeTerms):
     """M·a = g(t) - K·x - C·v - f0 - (r(t) + c(|v|))·tanh(v/v_eps) + F(t, x_s, v_s), M diagonal.
 
     ``load`` (g) and ``friction`` (r) are constant vectors plus
-    ``varying(t) -> (dg, dr)`` on the DOFs ``varying_dofs`` (for an array of times, a row each).  ``curves`` (n_dof × K, or None)
-    tabulate c_i against ``speeds`` (K, from 0): linear in |v| between them, held beyond.
+    ``varying(t) -> (dg, dr)`` on the DOFs ``varying_dofs`` (for an array of times, a row
+    each).  ``curves`` (n_dof × K, or None) tabulate c_i against ``speeds`` (K, from 0):
+    linear in |v| between them, held beyond.
     ``drive`` (or None) is a force on a few DOFs that depends on the state of one source DOF
     s, in one of the explicit kinds of ``source_force``: a dict with ``kind`` ("pi", "table",
     "coupling"), ``source`` (s), ``dofs`` (where it acts), ``static`` (its constants) and
@@ -297,8 +298,10 @@ def _advance(steps, x, v, a, tab, dt, mass, Kb, Cb, kp, ki, kx, cp, ci, cx, f0, 
                 if not smooth:
                     _update(i, b[i], x, v, a, dt, A_d, A_v, A_a, beta, gamma)
                     total += a[i]
-                elif (r[i] != 0.0 or has_curve[i]) and saturated:
-                    saturated = _constant(cv * b[i] + wp[lo + i], sgn[i], v_eps, beyond[i])
+                elif (r[i] != 0.0 or has_curve[i]) and not _constant(cv * b[i] + wp[lo + i], sgn[i], v_eps,
+                                                                       beyond[i]):
+                    saturated = False  # b is not used: Newton follows (see rows._up_saturated)
+                    break
             if smooth and saturated:
                 for i in range(nb):
                     _update(i, b[i], x, v, a, dt, A_d, A_v, A_a, beta, gamma)

@@ -108,16 +108,17 @@ def _up_update(h, nb, dg, up, b, x, v, a, dt, A_d, A_v, A_a, beta, gamma):
 @numba.njit(cache=True)
 def _up_saturated(h, nb, dg, up, b, v, a, cv, nu_v, nu_a, r, has_curve, sgn, v_eps, beyond):
     """The back substitution (h = 1 or 2) into b, and whether every resistance stays constant
-    at the new velocities, on the side of its sign."""
-    saturated = True
+    at the new velocities, on the side of its sign (if not, it stops there: b is not used).
+    (The early return, not a flag carried through the loop: with the flag it ran 8x slower.)"""
     c1, c2 = 0.0, 0.0
     for i in range(nb - 1, -1, -1):
         bi = _up_row(h, i, dg, up, b, c1, c2)
         c1, c2 = bi, c1
         b[i] = bi
-        if saturated and (r[i] != 0.0 or has_curve[i]):
-            saturated = _constant(cv * bi + (nu_v * v[i] + nu_a * a[i]), sgn[i], v_eps, beyond[i])
-    return saturated
+        if (r[i] != 0.0 or has_curve[i]) and not _constant(cv * bi + (nu_v * v[i] + nu_a * a[i]), sgn[i],
+                                                           v_eps, beyond[i]):
+            return False
+    return True
 
 
 @numba.njit(cache=True)
@@ -140,10 +141,23 @@ def _stage_rows(nb, lo, x, v, a, d, mass, Kb, Cb, f0, g, bor, yp, wp, r, has_cur
     for i in range(nb):
         yp[lo + i] = x[i] + d[i]
         wp[lo + i] = cv * d[i] + nu_v * v[i] + nu_a * a[i]
-    curved = False
     for i in range(nb):
-        G = _residual(i, mass, Kb, Cb, f0, g, bor, yp, wp, ca * d[i] + al_v * v[i] + al_a * a[i])
-        slope[i] = 0.0
+        b[i] = -_residual(i, mass, Kb, Cb, f0, g, bor, yp, wp, ca * d[i] + al_v * v[i] + al_a * a[i])
+    return _resistance(nb, lo, wp, r, has_curve, any_curve, speeds, curves, beyond, v_eps, cv, b, slope,
+                       force)
+
+
+# The resistance is a pass of its own after the linear rows: in the loop of the band rows, with
+# their neighbours in registers, the tanh made the whole pass twice as slow.
+
+@numba.njit(cache=True)
+def _resistance(nb, lo, wp, r, has_curve, any_curve, speeds, curves, beyond, v_eps, cv, b, slope, force):
+    """b -= the resistance at the velocities wp (padded by lo in front); its tangent in
+    ``slope`` and its force in ``force``.  Whether some resistance is on its smooth part (or
+    on a speed curve that may change)."""
+    curved = 0
+    for i in range(nb):
+        s = 0.0
         if r[i] != 0.0 or (any_curve and has_curve[i]):
             w = wp[lo + i]
             u = w / v_eps
@@ -152,19 +166,19 @@ def _stage_rows(nb, lo, x, v, a, d, mass, Kb, Cb, f0, g, bor, yp, wp, r, has_cur
                 c, dc = _curve(speeds, curves, i, abs(w))
                 R += c
                 if abs(w) < beyond[i]:  # the curve may change: not the constant shortcut
-                    curved = True
+                    curved += 1
             th = 1.0 if u > 0 else -1.0
             if abs(u) < SATURATED:
                 th = _tanh(u)
-                slope[i] = cv * R / v_eps * (1.0 - th * th)
-                curved = True
+                s = cv * R / v_eps * (1.0 - th * th)
+                curved += 1
             if dc != 0.0:
-                slope[i] += cv * dc * abs(th)
+                s += cv * dc * abs(th)
             F = R * th
-            G += F
+            b[i] -= F
             force[i] = F
-        b[i] = -G
-    return curved
+        slope[i] = s
+    return curved > 0
 
 
 @numba.njit(cache=True)
@@ -260,55 +274,56 @@ def _stage_rows_narrow(h, nb, lo, x, v, a, d, mass, Kb, Cb, f0, g, bor, wp, r, h
                        curves, beyond, v_eps, cv, ca, nu_v, nu_a, al_v, al_a, b, slope, force):
     """``_stage_rows`` (the same arithmetic) for the bands of half-width h = 1 or 2, with x*
     and v* of the neighbours in registers; wp is written, yp is not."""
+    if h == 1:
+        _linear_tri(nb, lo, x, v, a, d, mass, Kb, Cb, f0, g, bor, wp, cv, ca, nu_v, nu_a, al_v, al_a, b)
+    else:
+        _linear_penta(nb, lo, x, v, a, d, mass, Kb, Cb, f0, g, bor, wp, cv, ca, nu_v, nu_a, al_v, al_a, b)
+    return _resistance(nb, lo, wp, r, has_curve, any_curve, speeds, curves, beyond, v_eps, cv, b, slope,
+                       force)
+
+
+@numba.njit(cache=True)
+def _linear_tri(nb, lo, x, v, a, d, mass, Kb, Cb, f0, g, bor, wp, cv, ca, nu_v, nu_a, al_v, al_a, b):
+    """b = -(the linear rows' residual) at the stage increment d, tridiagonal; v* into wp."""
+    ym1, wm1, y0, w0 = 0.0, 0.0, 0.0, 0.0
+    if nb > 0:
+        y0 = x[0] + d[0]
+        w0 = cv * d[0] + nu_v * v[0] + nu_a * a[0]
+    for i in range(nb):
+        yn, wn = 0.0, 0.0
+        if i + 1 < nb:
+            yn = x[i + 1] + d[i + 1]
+            wn = cv * d[i + 1] + nu_v * v[i + 1] + nu_a * a[i + 1]
+        G = mass[i] * (ca * d[i] + al_v * v[i] + al_a * a[i]) + f0[i] - g[i] + bor[i]
+        G += Kb[i, 0] * ym1 + Cb[i, 0] * wm1
+        G += Kb[i, 1] * y0 + Cb[i, 1] * w0
+        G += Kb[i, 2] * yn + Cb[i, 2] * wn
+        wp[lo + i] = w0
+        b[i] = -G
+        ym1, wm1, y0, w0 = y0, w0, yn, wn
+
+
+@numba.njit(cache=True)
+def _linear_penta(nb, lo, x, v, a, d, mass, Kb, Cb, f0, g, bor, wp, cv, ca, nu_v, nu_a, al_v, al_a, b):
+    """As ``_linear_tri`` for a band of half-width 2."""
     ym2, wm2, ym1, wm1, y0, w0, y1, w1 = 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0
     if nb > 0:
         y0 = x[0] + d[0]
         w0 = cv * d[0] + nu_v * v[0] + nu_a * a[0]
-    if h == 2 and nb > 1:
+    if nb > 1:
         y1 = x[1] + d[1]
         w1 = cv * d[1] + nu_v * v[1] + nu_a * a[1]
-    curved = False
     for i in range(nb):
-        j = i + h  # the row that enters the window
         yn, wn = 0.0, 0.0
-        if j < nb:
-            yn = x[j] + d[j]
-            wn = cv * d[j] + nu_v * v[j] + nu_a * a[j]
+        if i + 2 < nb:
+            yn = x[i + 2] + d[i + 2]
+            wn = cv * d[i + 2] + nu_v * v[i + 2] + nu_a * a[i + 2]
         G = mass[i] * (ca * d[i] + al_v * v[i] + al_a * a[i]) + f0[i] - g[i] + bor[i]
-        if h == 1:
-            G += Kb[i, 0] * ym1 + Cb[i, 0] * wm1
-            G += Kb[i, 1] * y0 + Cb[i, 1] * w0
-            G += Kb[i, 2] * yn + Cb[i, 2] * wn
-        else:
-            G += Kb[i, 0] * ym2 + Cb[i, 0] * wm2
-            G += Kb[i, 1] * ym1 + Cb[i, 1] * wm1
-            G += Kb[i, 2] * y0 + Cb[i, 2] * w0
-            G += Kb[i, 3] * y1 + Cb[i, 3] * w1
-            G += Kb[i, 4] * yn + Cb[i, 4] * wn
+        G += Kb[i, 0] * ym2 + Cb[i, 0] * wm2
+        G += Kb[i, 1] * ym1 + Cb[i, 1] * wm1
+        G += Kb[i, 2] * y0 + Cb[i, 2] * w0
+        G += Kb[i, 3] * y1 + Cb[i, 3] * w1
+        G += Kb[i, 4] * yn + Cb[i, 4] * wn
         wp[lo + i] = w0
-        slope[i] = 0.0
-        if r[i] != 0.0 or (any_curve and has_curve[i]):
-            w = w0
-            u = w / v_eps
-            R, dc = r[i], 0.0
-            if any_curve and has_curve[i]:
-                c, dc = _curve(speeds, curves, i, abs(w))
-                R += c
-                if abs(w) < beyond[i]:  # the curve may change: not the constant shortcut
-                    curved = True
-            th = 1.0 if u > 0 else -1.0
-            if abs(u) < SATURATED:
-                th = _tanh(u)
-                slope[i] = cv * R / v_eps * (1.0 - th * th)
-                curved = True
-            if dc != 0.0:
-                slope[i] += cv * dc * abs(th)
-            F = R * th
-            G += F
-            force[i] = F
         b[i] = -G
-        if h == 1:
-            ym1, wm1, y0, w0 = y0, w0, yn, wn
-        else:
-            ym2, wm2, ym1, wm1, y0, w0, y1, w1 = ym1, wm1, y0, w0, y1, w1, yn, wn
-    return curved
+        ym2, wm2, ym1, wm1, y0, w0, y1, w1 = ym1, wm1, y0, w0, y1, w1, yn, wn

@@ -49,7 +49,8 @@ _TQ0, _TQ1, _TQ2 = 1.12811678491632931402e2, 2.23548839060100448583e3, 4.8440630
 @numba.njit(inline="always")
 def _tanh(u):
     """tanh to within 4e-16 relative: z itself below 1e-8, a rational form below 0.625, from
-    expm1 above (at a third to a half of the cost of the libm tanh numba calls)."""
+    exp above, (1 - e)/(1 + e) with e = exp(-2z) <= 0.29, no cancellation (expm1 there took
+    twice the time, the libm tanh numba calls two to three times)."""
     z = abs(u)
     if z < 1e-8:  # tanh(z) = z·(1 - z²/3 ...) is z to double precision; and no denormal squares
         t = z
@@ -57,8 +58,8 @@ def _tanh(u):
         s = z * z
         t = z + z * s * ((_TP0 * s + _TP1) * s + _TP2) / (((s + _TQ0) * s + _TQ1) * s + _TQ2)
     else:
-        e = math.expm1(-2.0 * z)
-        t = -e / (2.0 + e)
+        e = math.exp(-2.0 * z)
+        t = (1.0 - e) / (1.0 + e)
     return t if u >= 0 else -t
 
 
@@ -104,24 +105,27 @@ def _source_force(kind, j, xs, vs, st, par, m):
     """(F, dF/dx_s, dF/dv_s) of the j-th of the m DOFs a drive force acts on, at the source
     state (xs, vs).  Kinds, with their constants ``st`` and time-dependent ``par``:
 
-    PI: st = (kp, ki, share_1..m, limit_1..m), par = (x_ref, v_ref, on_1..m);
-        u = kp·(v_ref - vs) + ki·(x_ref - xs), F_j = on_j·limit_j·tanh(share_j·u/limit_j)
-        (share_j·u for an infinite limit).
+    PI: st = (kp, ki, share_1..m, limit_1..m, clamp), par = (x_ref, v_ref, on_1..m);
+        u = kp·(v_ref - vs) + I, I = ki·(x_ref - xs) clipped to ±clamp (anti-windup; inf
+        without it, and I then has no x tangent while it is clipped),
+        F_j = on_j·limit_j·tanh(share_j·u/limit_j) (share_j·u for an infinite limit).
     TABLE: st = (ratio, eta, w_1..K, T_1..K): F = eta·T(vs·ratio)·ratio, T linear between the
         points, the first held below 0, the last segment continued beyond.
     COUPLING: st = (gain, k), par = (v_m, scale): F = scale·k·tanh(gain·(v_m - vs)/v_m).
     """
     if kind == PI:
-        kp, ki, share, limit = st[0], st[1], st[2 + j], st[2 + m + j]
+        kp, ki, share, limit, clamp = st[0], st[1], st[2 + j], st[2 + m + j], st[2 + 2 * m]
         on = par[2 + j]
-        a = share * (kp * (par[1] - vs) + ki * (par[0] - xs))
+        integral = ki * (par[0] - xs)
+        held = abs(integral) >= clamp
+        a = share * (kp * (par[1] - vs) + min(max(integral, -clamp), clamp))
         if math.isinf(limit):
             F, dFa = a, 1.0
         else:
             th = math.tanh(a / limit)
             F, dFa = limit * th, 1.0 - th * th
         s = on * dFa * share
-        return on * F, -ki * s, -kp * s
+        return on * F, 0.0 if held else -ki * s, -kp * s
     if kind == TABLE:
         ratio, eta = st[0], st[1]
         K = (st.shape[0] - 2) // 2
@@ -215,9 +219,12 @@ def chunk_inputs(loop, s: State, steps: int):
     if params is not None:
         dpar = np.asarray(params(stage), dtype=float).reshape(steps, -1)
     xp, vp, ap = (np.zeros((steps, nf)) for _ in range(3))
-    if nf:
+    motion = st.system.motion
+    if nf and getattr(motion, "vectorized", False):  # it takes the array of times: a row each
+        xp[:], vp[:], ap[:] = motion(times)
+    elif nf:
         for i, t in enumerate(times):
-            xp[i], vp[i], ap[i] = st.system.motion(t)
+            xp[i], vp[i], ap[i] = motion(t)
     return times, vg, vr, dpar, xp, vp, ap
 
 

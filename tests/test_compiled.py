@@ -19,8 +19,9 @@ def ring(law, n=40, friction=True, driven=True, takeup=5):
     time-varying pulley force and brake (the varying terms)."""
     nf = None
     if friction:
-        varying = (lambda t: ((3e4 * np.minimum(t, 0.1))[..., None], (50.0 * (np.asarray(t) > 0.1))[..., None])) \
-            if not driven else None
+        def varying(t):  # at a time, or a row per time
+            return (3e4 * np.minimum(t, 0.1))[..., None], (50.0 * (np.asarray(t) > 0.1))[..., None]
+        varying = None if driven else varying
         nf = NodalFriction(np.full(n, 5.0), np.full(n, 200.0), 0.01,
                            np.array([0]) if not driven else np.zeros(0, int), varying)
     return Ring(law=law, element_length=10.0, node_mass=np.full(n, 2000.0), pretension=1e5,
@@ -195,7 +196,8 @@ def test_a_run_with_speed_curves_compiled_equals_python():
 
 
 def dt1307(mode: str, hard: bool = False) -> str:
-    """The DT1307 default (coarse) with one drive kind: a PI start limited to 250 kN, a motor
+    """The DT1307 default (coarse) with one drive kind: a PI start limited to 250 kN (with its
+    integral clamped: "pi-clamped"), a motor
     on its torque–speed curve, a fluid coupling, or the two-drive PI example.  ``hard``: the
     PI limits at a few kN (saturated within a few seconds), the coupling's motor at speed in 3 s."""
     from importlib import resources
@@ -208,9 +210,10 @@ def dt1307(mode: str, hard: bool = False) -> str:
     text = configs.joinpath("dt1307.toml").read_text()
     head = 'mode = "velocity"'
     assert head in text
-    if mode == "pi":
+    if mode in ("pi", "pi-clamped"):
+        clamp = "\nanti_windup = true" if mode == "pi-clamped" else ""
         return text.replace(head, 'mode = "controlled"\nkp = 1.0e6\nki = 5.0e5\nmax_force = '
-                            + ("1.2e4" if hard else "2.5e5"))
+                            + ("1.2e4" if hard else "2.5e5") + clamp)
     if mode == "coupling":
         text = text.replace("start_time = 63.0", "start_time = 3.0") if hard else text
         return text.replace(head, 'mode = "coupling"\nnominal_force = 2.0e5\nslip = 0.03\nstart_factor = 1.6')
@@ -220,7 +223,7 @@ def dt1307(mode: str, hard: bool = False) -> str:
     return "\n".join(lines).replace(head, motor)
 
 
-DRIVES = ("pi", "torque", "coupling", "two-drive")
+DRIVES = ("pi", "pi-clamped", "torque", "coupling", "two-drive")
 
 
 @pytest.mark.parametrize("name", FIXED_STEP)
