@@ -134,3 +134,51 @@ def solve(ab, lo, hi, b):
         forward_row(ab, lo, b, i)
     for i in range(n - 1, -1, -1):
         back_row(ab, lo, hi, b, i)
+
+
+@numba.njit(cache=True)
+def solve_saving(ab, lo, hi, b, saved, keep):
+    """``solve``, and when ``keep`` the right-hand side copied into ``saved`` on the way (for a
+    re-solve with other factors); returns the largest |solution| (0 when not ``keep``).  The
+    narrow bands do both inside their sweeps: as passes of their own they cost a third more."""
+    n = ab.shape[0]
+    size = 0.0
+    if lo == 1 and hi == 1:
+        carry = 0.0
+        for i in range(n):
+            bi = b[i]
+            if keep:
+                saved[i] = bi
+            carry = bi - ab[i, 0] * carry
+            b[i] = carry
+        carry = 0.0
+        for i in range(n - 1, -1, -1):
+            carry = (b[i] - ab[i, 2] * carry) * ab[i, 1]
+            b[i] = carry
+            size = max(size, abs(carry))
+    elif lo == 2 and hi == 2:
+        c1, c2 = 0.0, 0.0
+        for i in range(n):
+            s = b[i]
+            if keep:
+                saved[i] = s
+            s -= ab[i, 0] * c2
+            s -= ab[i, 1] * c1
+            b[i] = s
+            c1, c2 = s, c1
+        c1, c2 = 0.0, 0.0
+        for i in range(n - 1, -1, -1):
+            s = b[i]
+            s -= ab[i, 3] * c1
+            s -= ab[i, 4] * c2
+            s *= ab[i, 2]
+            b[i] = s
+            c1, c2 = s, c1
+            size = max(size, abs(s))
+    else:
+        if keep:
+            saved[:] = b
+        solve(ab, lo, hi, b)
+        for i in range(n):
+            size = max(size, abs(b[i]))
+    return size if keep else 0.0

@@ -37,7 +37,6 @@ from integrators.rows import (  # noqa: F401  (re-exported)
     _correct,
     _down_penta,
     _down_tri,
-    _max_abs,
     _newton_update,
     _predict,
     _stage_rows,
@@ -63,6 +62,7 @@ from integrators.terms import (  # noqa: F401  (re-exported: KINDS, _source_forc
     _refactor,
     _residual,
     _solve_kept,
+    _solve_kept_saving,
     _source_force,
     _stays_saturated,
     _tanh,
@@ -337,12 +337,7 @@ def _advance(steps, x, v, a, tab, dt, mass, Kb, Cb, kp, ki, kx, cp, ci, cx, f0, 
                             return 3, k, worst, 0
                         kslope[:] = slope
                         kept, fresh = True, True
-                    if not fresh:
-                        saved[:] = b
-                    _solve_kept(lu, lo, hi, b, z, dsrc, rank1)
-                    size = 0.0
-                    if not fresh:
-                        size = _max_abs(b)
+                    size = _solve_kept_saving(lu, lo, hi, b, saved, not fresh, z, dsrc, rank1)
                     if size > REFRESH * last and not fresh:
                         if not _refactor(lu, base, slope, lo, hi, col, z, rank1):
                             return 3, k, worst, 0

@@ -81,7 +81,7 @@ def element_kernel(kernels, size: int, n_params: int):
 # so a non-finite state is still caught.
 FASTMATH = ("afn", "arcp", "contract")  # written out in this order: the loop text stays the same
 HELPERS = ("np", "REFRESH", "SATURATED", "_curve", "_drive_forces", "_first_bad", "_refactor", "_solve_kept",
-           "_source_force", "_strains", "_tanh", "_update")
+           "_solve_kept_saving", "_source_force", "_strains", "_tanh", "_update")
 
 
 def _importable(kernels) -> str | None:

@@ -18,6 +18,7 @@ from integrators.terms import (  # noqa: F401  (the names a generated loop modul
     _first_bad,
     _refactor,
     _solve_kept,
+    _solve_kept_saving,
     _source_force,
     _tanh,
     _update,
@@ -146,14 +147,7 @@ def _advance_elements(steps, x, v, a, tab, dt, mass, external, load, fric, v_eps
                 if not _refactor(lu, jb, slope, lo, hi, col, z, rank1):
                     return 3, k, worst, 0
                 kept, fresh = True, True
-            if not fresh:
-                for i in range(nb):
-                    saved[i] = b[i]
-            _solve_kept(lu, lo, hi, b, z, dsrc, rank1)
-            size_ = 0.0
-            if not fresh:
-                for i in range(nb):
-                    size_ = max(size_, abs(b[i]))
+            size_ = _solve_kept_saving(lu, lo, hi, b, saved, not fresh, z, dsrc, rank1)
             if size_ > REFRESH * last and not fresh:
                 if not constant:
                     _assemble(jb, mass, ca, cv, nb, lo, edofs, eloc, eps0, y, w, l, params)

@@ -194,14 +194,6 @@ def _correct(nb, d, b):
 
 
 @numba.njit(cache=True)
-def _max_abs(b):
-    size = 0.0
-    for i in range(b.shape[0]):
-        size = max(size, abs(b[i]))
-    return size
-
-
-@numba.njit(cache=True)
 def _predict(nb, d, v, a, p_v, p_a):
     for i in range(nb):
         d[i] = p_v * v[i] + p_a * a[i]

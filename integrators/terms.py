@@ -185,6 +185,22 @@ def _solve_kept(lu, lo, hi, b, z, src, rank1):
 
 
 @numba.njit(inline="always")
+def _solve_kept_saving(lu, lo, hi, b, saved, keep, z, src, rank1):
+    """``_solve_kept``, the right-hand side into ``saved`` when ``keep``; the largest
+    |correction| when ``keep``, else 0 (see ``banded.solve_saving``)."""
+    if not rank1:
+        return banded.solve_saving(lu, lo, hi, b, saved, keep)
+    if keep:
+        saved[:] = b
+    _solve_kept(lu, lo, hi, b, z, src, rank1)
+    size = 0.0
+    if keep:
+        for i in range(b.shape[0]):
+            size = max(size, abs(b[i]))
+    return size
+
+
+@numba.njit(inline="always")
 def _residual(i, mass, Kb, Cb, f0, g, bor, yp, wp, ad):
     """Row i of M·a* + K·x* + C·v* + f0 - g, with ad = a* at i.  yp and wp hold x* and v* of
     the free DOFs padded by lo zeros in front, so that the band needs no bounds; ``bor`` holds
