@@ -275,10 +275,11 @@ def profile(n=30000, steps=300) -> dict:
 
 def every_law(sizes, budget) -> list[dict]:
     """Each law with tanh resistance (wilson): compiled (the linear loop for the linear laws,
-    the element loop for the others) against its Python reference, medians."""
+    the element loop for the others) against its Python reference, medians; the same DOF-steps
+    per measurement as the methods' rows."""
     out = []
     for n in sizes:
-        steps = int(max(50, budget // n // 4))
+        steps = int(max(50, budget // n))
         for name, make in LAWS.items():
             fast = rate(n, "tanh", "wilson", True, steps, law=make())
             ref = rate(n, "tanh", "wilson", False, max(20, steps // 20), law=make())
@@ -431,6 +432,9 @@ def main(argv=None):
     for r in law_rows:
         print(f"{r['law']:>10} n = {r['n']:6d}: compiled {r['compiled']:.3g}, reference {r['reference']:.3g} "
               f"DOF-steps/s, {r['ratio']:.1f}× (tanh resistance, wilson)")
+    slowest = {name: min(r["compiled"] for r in law_rows if r["law"] == name) for name in LAWS}
+    print("target 2e7 for every law (slowest n): "
+          + ", ".join(f"{k} {v / 2e7:.2f}" for k, v in slowest.items()))
     results["speed_curve"] = curve = curve_rows(sizes[1:], budget)
     for r in curve:
         print(f"speed-dependent resistance n = {r['n']:6d}: compiled {r['compiled']:.3g}, reference "

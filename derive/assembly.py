@@ -236,9 +236,12 @@ class Ring:
         self._element_tangents = None
 
     # -- the integrators' system protocol -------------------------------------------------
-    def force(self, t: float, x: np.ndarray, v: np.ndarray) -> np.ndarray:
-        """Net generalised force F = f_ext - f_int, so that M·a = F."""
-        f = self._external - self.ET @ self.element_forces(x, v).ravel()
+    def force(self, t: float, x: np.ndarray, v: np.ndarray,
+              element_forces: np.ndarray | None = None) -> np.ndarray:
+        """Net generalised force F = f_ext - f_int, so that M·a = F; ``element_forces`` are those
+        of (x, v) when the caller has them already."""
+        ef = self.element_forces(x, v) if element_forces is None else element_forces
+        f = self._external - self.ET @ ef.ravel()
         if self.node_force is not None:
             f[: self.n] += self.node_force(t, v[: self.n])[0]
         if self.carriage is not None:

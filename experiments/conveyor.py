@@ -49,12 +49,14 @@ class Conveyor:
     def element_length(self) -> float:
         return self.ring.element_length
 
-    def drive_forces(self, t: float, x: np.ndarray, v: np.ndarray, a: np.ndarray) -> np.ndarray:
+    def drive_forces(self, t: float, x: np.ndarray, v: np.ndarray, a: np.ndarray,
+                     element_forces: np.ndarray | None = None) -> np.ndarray:
         """The force on the belt at each drive pulley, N: the reaction that makes a prescribed head
-        pulley follow its motion, or the applied forces (pulley load, brakes, controller)."""
+        pulley follow its motion, or the applied forces (pulley load, brakes, controller).
+        ``element_forces``: the ring's at (x, v), when the caller has them."""
         ring, n = self.ring, self.n
         if len(ring.prescribed):
-            return np.atleast_1d((ring.mass @ a)[0] - ring.force(t, x, v)[0])
+            return np.atleast_1d((ring.mass @ a)[0] - ring.force(t, x, v, element_forces)[0])
         f = np.zeros(len(self.drive_nodes))
         f[0] = ring.node_force.varying_force(t, v[:n])[0]
         if ring.controller is not None:

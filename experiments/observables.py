@@ -73,6 +73,11 @@ class Sample:
         self.iterations = iterations
 
     @functools.cached_property
+    def element_forces(self) -> np.ndarray:
+        """(n, 1 + m): tension, then the internal residuals"""
+        return self.ring.element_forces(self.x, self.v)
+
+    @functools.cached_property
     def energies(self) -> np.ndarray:
         """(kinetic, potential, dissipation power)"""
         return self.ring.energies(self.x, self.v)
@@ -109,7 +114,7 @@ def compared() -> tuple[str, ...]:
 
 
 def drive_force(p: Sample) -> np.ndarray:
-    return p.conv.drive_forces(p.t, p.x, p.v, p.a)
+    return p.conv.drive_forces(p.t, p.x, p.v, p.a, p.element_forces)
 
 
 def _has_takeup(conv) -> bool:
@@ -123,7 +128,7 @@ for _obs in (
     Observable("velocity", ("time", "node"), "m s-1", "belt velocity", lambda p: p.v[: p.n]),
     Observable("acceleration", ("time", "node"), "m s-2", "belt acceleration", lambda p: p.a[: p.n]),
     Observable("tension", ("time", "element"), "N", "belt tension (total, pretension included)",
-               lambda p: p.ring.tension(p.x, p.v)),
+               lambda p: p.element_forces[:, 0]),
     Observable("drive_force", ("time", "drive"), "N", "drive force on the belt at each drive pulley",
                drive_force),
     Observable("kinetic_energy", ("time",), "J", "kinetic energy of belt, pulleys and carriage",
