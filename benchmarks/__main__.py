@@ -242,7 +242,7 @@ def startup(repeat: int = 5) -> float:
     return min(walls)
 
 
-@numba.njit(cache=True)
+@numba.njit  # not cached: numba would not notice an edit of the _tanh it inlines
 def tanh_all(u, out):
     for i in range(u.shape[0]):
         out[i] = _tanh(u[i])
@@ -275,8 +275,9 @@ def profile(n=30000, steps=300) -> dict:
 
 def every_law(sizes, budget) -> list[dict]:
     """Each law with tanh resistance (wilson): compiled (the linear loop for the linear laws,
-    the element loop for the others) against its Python reference, medians; the same DOF-steps
-    per measurement as the methods' rows."""
+    the element loop for the others) against its Python reference, medians; element-steps
+    (n a step, whatever internal coordinates the law adds), as many a measurement as in the
+    methods' rows."""
     out = []
     for n in sizes:
         steps = int(max(50, budget // n))
@@ -431,7 +432,7 @@ def main(argv=None):
     results["laws"] = law_rows = every_law(sizes[1:] if args.quick else sizes[1:], budget)
     for r in law_rows:
         print(f"{r['law']:>10} n = {r['n']:6d}: compiled {r['compiled']:.3g}, reference {r['reference']:.3g} "
-              f"DOF-steps/s, {r['ratio']:.1f}× (tanh resistance, wilson)")
+              f"element-steps/s, {r['ratio']:.1f}× (tanh resistance, wilson)")
     slowest = {name: min(r["compiled"] for r in law_rows if r["law"] == name) for name in LAWS}
     print("target 2e7 for every law (slowest n): "
           + ", ".join(f"{k} {v / 2e7:.2f}" for k, v in slowest.items()))

@@ -33,10 +33,10 @@ class NodalFriction:
     """Node forces f = g(t) - (r(t) + c(|v|))·tanh(v/v_eps): loads and smoothed resistance.
 
     g and r are constant vectors, plus ``varying(t) -> (dg, dr)`` on the few
-    ``varying_nodes`` (driven or braked pulleys); given an array of times, it returns a row per
-    time.  ``curves`` (n × K, N) adds a resistance
-    that depends on the speed, linear in |v| between the ``speeds`` (K, from 0) and held
-    beyond the last; a curve that starts from 0 makes the breakaway smooth whatever v_eps.
+    ``varying_nodes`` (driven or braked pulleys); one with ``vectorized = True`` also takes an
+    array of times and returns a row per time (see ``integrators.terms._at_times``).
+    ``curves`` (n × K, N) adds a resistance that depends on the speed, linear in |v| between
+    the ``speeds`` (K, from 0) and held beyond the last; a curve that starts from 0 makes the breakaway smooth whatever v_eps.
     One explicit form, so that the compiled loops can evaluate the constant part without
     calling back into Python.
     """

@@ -158,6 +158,7 @@ def pulley_forces(cfg: Config, l: float, n: int):
         for node, force, delay in brakes:
             resistance[..., where[node]] += np.where(t >= delay, force, 0.0)
         return load, resistance
+    varying.vectorized = True
     return nodes, varying
 
 
@@ -200,7 +201,7 @@ def build(cfg: Config) -> Conveyor:
     takeup = cfg.takeup.make(l, g, cfg.simulation.v_eps, cfg.drive.stopping)
     profile = None if coast else cfg.drive.motion()
 
-    def motion(t):  # t a time, or an array of them (a row each: see integrators.terms.chunk_inputs)
+    def motion(t):  # t a time, or an array of them (a row each: see integrators.terms._at_times)
         x, v, a = profile(t)
         if np.ndim(t):
             return x[:, None], v[:, None], a[:, None]

@@ -51,7 +51,6 @@ def belt_force_curve(drive: dict):
     return force
 
 
-
 def _pattern(rows, cols, n: int):
     """values -> the n×n CSR matrix with them at (rows, cols), the structure built once: a
     matrix from coordinates costs 70 µs a call, more than a compiled chunk of steps."""
@@ -102,6 +101,7 @@ def coupling(drive: dict, n: int):
     def params(t):  # at the stage times t, a row each
         vm = np.maximum(shape(t)[1], 1e-9)
         return np.column_stack([vm, Fn * (vm / V) ** 2])
+    params.vectorized = True
     control.compiled_form = {"kind": "coupling", "source": 0, "dofs": np.array([0]), "params": params,
                              "static": np.array([gain, k])}
     return control
@@ -189,6 +189,7 @@ def speed_controller(cfg, nodes: np.ndarray, n: int, resistance: float):
     def params(t):  # at the stage times t, a row each
         x_ref, v_ref = ref(t)
         return np.column_stack([x_ref, v_ref, (t[:, None] >= delays).astype(float)])
+    params.vectorized = True
     control.compiled_form = {"kind": "pi", "source": 0, "dofs": np.asarray(nodes), "params": params,
                              "static": np.r_[kp, ki, shares, limits, clamp]}
     return control

@@ -77,13 +77,13 @@ class LinearForm(NodeTerms):
     """M·a = g(t) - K·x - C·v - f0 - (r(t) + c(|v|))·tanh(v/v_eps) + F(t, x_s, v_s), M diagonal.
 
     ``load`` (g) and ``friction`` (r) are constant vectors plus
-    ``varying(t) -> (dg, dr)`` on the DOFs ``varying_dofs`` (for an array of times, a row
-    each).  ``curves`` (n_dof × K, or None) tabulate c_i against ``speeds`` (K, from 0):
-    linear in |v| between them, held beyond.
+    ``varying(t) -> (dg, dr)`` on the DOFs ``varying_dofs``.  ``curves`` (n_dof × K, or None)
+    tabulate c_i against ``speeds`` (K, from 0): linear in |v| between them, held beyond.
     ``drive`` (or None) is a force on a few DOFs that depends on the state of one source DOF
     s, in one of the explicit kinds of ``source_force``: a dict with ``kind`` ("pi", "table",
     "coupling"), ``source`` (s), ``dofs`` (where it acts), ``static`` (its constants) and
-    ``params(times)`` (its time-dependent numbers, a row per time, or None).
+    ``params(t)`` (its time-dependent numbers, or None).  Each of these functions of time may
+    take an array of times in one call (``vectorized = True``: see ``terms._at_times``).
     """
 
     mass: np.ndarray

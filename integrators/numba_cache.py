@@ -3,33 +3,53 @@
 numba keys a cached function by the stamp of its own file only, not by the files of the
 functions it inlines: after an edit or an upgrade of ``terms.py``, ``rows.py`` or
 ``banded.py``, the cached ``compiled._advance`` would still run the old code.  On import the
-package's cache is cleared when a digest of its sources has changed.  (The element loops of
-the laws carry such a digest in their own files: see ``elements.loop_module_source``.)
+package's cache (``integrators/__pycache__``) is cleared when a digest of its sources has
+changed.  (The element loops of the laws carry such a digest in their own files: see
+``elements.loop_module_source``.)
+
+Limits: a cache elsewhere (``NUMBA_CACHE_DIR``, or numba's user-wide cache on a read-only
+install) is not cleared; and a process that imported the old sources and compiles after an
+edit may still write old code under the new stamp (clear ``__pycache__/*.nb*`` by hand then).
 """
 
 from __future__ import annotations
 
 import hashlib
+import os
+import tempfile
 from pathlib import Path
 
 STAMP = "numba-sources.sha256"
 HERE = Path(__file__).resolve().parent
 
 
+def digest(folder: Path) -> str:
+    """Of the names and contents of the package's modules (regular files, no dot-files such as
+    an editor's lock)."""
+    h = hashlib.sha256()
+    for p in sorted(folder.glob("*.py")):
+        if p.is_file() and not p.name.startswith("."):
+            h.update(p.name.encode() + b"\0" + p.read_bytes())
+    return h.hexdigest()
+
+
 def refresh(folder: Path = HERE) -> bool:
     """Clear the numba cache in ``folder``/__pycache__ if the sources changed since it was
-    written; whether it was cleared.  A read-only install is left alone (numba then keeps its
-    cache elsewhere, and cannot have cached these files)."""
-    digest = hashlib.sha256(b"".join(p.read_bytes() for p in sorted(folder.glob("*.py")))).hexdigest()
+    written; whether it was cleared.  Any error (a file gone during a checkout, a read-only
+    install) leaves the cache as it is: importing never fails here."""
     cache = folder / "__pycache__"
     stamp = cache / STAMP
     try:
-        if stamp.exists() and stamp.read_text() == digest:
+        now = digest(folder)
+        if stamp.exists() and stamp.read_text() == now:
             return False
         for f in (*cache.glob("*.nbi"), *cache.glob("*.nbc")):
             f.unlink(missing_ok=True)
         cache.mkdir(exist_ok=True)
-        stamp.write_text(digest)
+        fd, tmp = tempfile.mkstemp(dir=cache, suffix=".tmp")
+        with os.fdopen(fd, "w") as f:
+            f.write(now)
+        os.replace(tmp, stamp)  # atomic: a reader never sees half a stamp
     except OSError:
         return False
     return True

@@ -19,9 +19,8 @@ def ring(law, n=40, friction=True, driven=True, takeup=5):
     time-varying pulley force and brake (the varying terms)."""
     nf = None
     if friction:
-        def varying(t):  # at a time, or a row per time
-            return (3e4 * np.minimum(t, 0.1))[..., None], (50.0 * (np.asarray(t) > 0.1))[..., None]
-        varying = None if driven else varying
+        varying = (lambda t: (np.array([3e3 * min(t, 0.1) * 10]), np.array([50.0 * (t > 0.1)]))) \
+            if not driven else None  # a time at a time: the compiled loop calls it for each
         nf = NodalFriction(np.full(n, 5.0), np.full(n, 200.0), 0.01,
                            np.array([0]) if not driven else np.zeros(0, int), varying)
     return Ring(law=law, element_length=10.0, node_mass=np.full(n, 2000.0), pretension=1e5,
@@ -108,7 +107,7 @@ def test_a_brake_switching_on_under_a_reversing_belt(name):
     direct solve must not carry a sign that was never set."""
     n = 20
     brake = NodalFriction(np.zeros(n), np.zeros(n), 0.01, np.array([0]),
-                          lambda t: (np.zeros((*np.shape(t), 1)), (5e4 * (np.asarray(t) > 0.15))[..., None]))
+                          lambda t: (np.zeros(1), np.array([5e4 * (t > 0.15)])))
     r = Ring(law=Voigt(EA=2e8, eta=2e6), element_length=10.0, node_mass=np.full(n, 2000.0),
              pretension=1e5, node_force=brake)
     ref, fast = both(name, r, steps=300, speed=-2.0)

@@ -157,3 +157,27 @@ def test_a_friction_ring_with_nodes_in_the_smooth_zone_and_others_saturated():
             ref = st.step(ref)
         fast = Compiled(st, LinearForm(**r.linear_form())).advance(s0, 150)
         assert np.max(np.abs(fast.x - ref.x)) <= 1e-10 * np.max(np.abs(ref.x)), name
+
+
+def test_functions_of_time_at_a_chunks_times_one_call_or_one_a_time_alike():
+    """A varying load, called time by time or, when it says it can (``vectorized``), once for a
+    chunk's times, gives the same rows; a wrong shape is a one-line error, not a scrambled input."""
+    from integrators.terms import _at_times, _rows
+
+    times = np.linspace(0.0, 0.3, 7)
+
+    def scalar(t):
+        return np.array([3e4 * min(t, 0.1)]), np.array([50.0 * (t > 0.1)])
+
+    def many(t):
+        return (3e4 * np.minimum(t, 0.1))[..., None], (50.0 * (np.asarray(t) > 0.1))[..., None]
+    many.vectorized = True
+    one, all_ = ([_rows(y, 7, 1, "varying") for y in _at_times(f, times)] for f in (scalar, many))
+    assert all(np.array_equal(a, b) for a, b in zip(one, all_, strict=True))
+    assert one[0][2, 0] == 3e4 * times[2] and one[1][-1, 0] == 50.0
+
+    def transposed(t):
+        return np.vstack([t, t])
+    transposed.vectorized = True
+    with pytest.raises(ValueError, match=r"drive params: 7 times gave shape \(2, 7\)"):
+        _rows(_at_times(transposed, times), 7, None, "drive params")

@@ -23,3 +23,12 @@ def test_a_changed_source_clears_the_cache_and_an_unchanged_one_keeps_it(tmp_pat
     assert refresh(tmp_path)
     assert not any(f.exists() for f in entries)
     assert bytecode.exists()  # only numba's files go
+
+
+def test_editor_locks_and_links_to_nowhere_are_not_sources_and_never_fail_an_import(tmp_path):
+    """An editor's lock file is a dangling symlink named .#x.py; reading it used to raise."""
+    (tmp_path / "loop.py").write_text("def f(): pass\n")
+    assert refresh(tmp_path)
+    (tmp_path / ".#loop.py").symlink_to(tmp_path / "nowhere")
+    (tmp_path / "gone.py").symlink_to(tmp_path / "nowhere")
+    assert not refresh(tmp_path)  # neither changes the digest, nor raises
