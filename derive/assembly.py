@@ -36,9 +36,9 @@ class NodalFriction:
     ``varying_nodes`` (driven or braked pulleys); one with ``vectorized = True`` also takes an
     array of times and returns a row per time (see ``integrators.terms._at_times``).
     ``curves`` (n × K, N) adds a resistance that depends on the speed, linear in |v| between
-    the ``speeds`` (K, from 0) and held beyond the last; a curve that starts from 0 makes the breakaway smooth whatever v_eps.
-    One explicit form, so that the compiled loops can evaluate the constant part without
-    calling back into Python.
+    the ``speeds`` (K, from 0) and held beyond the last; a curve that starts from 0 makes the
+    breakaway smooth whatever v_eps.  One explicit form, so that the compiled loops can
+    evaluate the constant part without calling back into Python.
     """
 
     load: np.ndarray
