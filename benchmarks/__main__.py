@@ -78,6 +78,17 @@ LAWS = {  # the built-in laws (prony with three arms), the sag law and the user 
 }
 
 
+def _motion(t):
+    """The prescribed drive: x = t²/20, at a time or (a row each) at a chunk's times, as the
+    toolkit's own start profiles."""
+    t = np.asarray(t, dtype=float)
+    x, v, a = t**2 / 20, t / 10, np.full_like(t, 0.1)
+    return tuple(y[..., None] if t.ndim else np.atleast_1d(y) for y in (x, v, a))
+
+
+_motion.vectorized = True
+
+
 def ring(n: int, case: str, law: Law | None = None) -> Ring:
     if law is None:
         law = LAWS["voigt-sag"]() if case == "sag" else Voigt(EA=2e8, eta=2e6)
@@ -89,8 +100,7 @@ def ring(n: int, case: str, law: Law | None = None) -> Ring:
     elif case != "linear":
         friction = NodalFriction(np.zeros(n), np.full(n, 200.0), 0.01)
     return Ring(law=law, element_length=10.0, node_mass=np.full(n, 2000.0), pretension=1e5,
-                node_force=friction, prescribed=np.array([0]),
-                motion=lambda t: (np.atleast_1d(t**2 / 20), np.atleast_1d(t / 10), np.atleast_1d(0.1)))
+                node_force=friction, prescribed=np.array([0]), motion=_motion)
 
 
 def rate(n: int, case: str, method: str, compiled: bool, steps: int, dt: float = 1e-3,

@@ -131,7 +131,8 @@ def test_default_output_folders_do_not_collide():
 
 def test_a_terminated_run_removes_its_temporary_file(tmp_path):
     cfg = tmp_path / "long.toml"
-    cfg.write_text(small_config(elements=20000, length=5000.0, t_end=200.0,
+    # long enough (2e9 DOF-steps) that it cannot end by itself before the signal
+    cfg.write_text(small_config(elements=20000, length=5000.0, t_end=200.0, dt=0.002,
                                 takeup='kind = "gravity"\nmass = 8000.0\nposition = 500.0'))
     out = tmp_path / "o.nc"
     argv = [sys.executable, "-m", "experiments.cli", "run", str(cfg), "--stream", "--out", str(out)]
