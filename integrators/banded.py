@@ -102,48 +102,18 @@ def back_row(ab, lo, hi, b, i):
 @numba.njit(cache=True)
 def solve(ab, lo, hi, b):
     """Solve in place with the factors from ``factorise``."""
-    n = ab.shape[0]
-    if lo == 1 and hi == 1:  # tridiagonal: the neighbour carried in a register, not through memory
-        carry = 0.0
-        for i in range(n):
-            carry = b[i] - ab[i, 0] * carry  # ab[0, 0] and ab[n-1, 2] are outside the matrix: 0
-            b[i] = carry
-        carry = 0.0
-        for i in range(n - 1, -1, -1):
-            carry = (b[i] - ab[i, 2] * carry) * ab[i, 1]
-            b[i] = carry
-        return
-    if lo == 2 and hi == 2:  # half-width 2 (an endless ring, a take-up): the same, two neighbours
-        c1, c2 = 0.0, 0.0  # b[i-1], b[i-2]
-        for i in range(n):
-            s = b[i]
-            s -= ab[i, 0] * c2
-            s -= ab[i, 1] * c1
-            b[i] = s
-            c1, c2 = s, c1
-        c1, c2 = 0.0, 0.0  # b[i+1], b[i+2]
-        for i in range(n - 1, -1, -1):
-            s = b[i]
-            s -= ab[i, 3] * c1
-            s -= ab[i, 4] * c2
-            s *= ab[i, 2]
-            b[i] = s
-            c1, c2 = s, c1
-        return
-    for i in range(n):
-        forward_row(ab, lo, b, i)
-    for i in range(n - 1, -1, -1):
-        back_row(ab, lo, hi, b, i)
+    solve_saving(ab, lo, hi, b, b, False)
 
 
 @numba.njit(cache=True)
 def solve_saving(ab, lo, hi, b, saved, keep):
     """``solve``, and when ``keep`` the right-hand side copied into ``saved`` on the way (for a
     re-solve with other factors); returns the largest |solution| (0 when not ``keep``).  The
-    narrow bands do both inside their sweeps: as passes of their own they cost a third more."""
+    narrow bands do both inside their sweeps (as passes of their own they cost a third more),
+    with the neighbours carried in registers, not through memory."""
     n = ab.shape[0]
     size = 0.0
-    if lo == 1 and hi == 1:
+    if lo == 1 and hi == 1:  # ab[0, 0] and ab[n-1, 2] are outside the matrix: 0
         carry = 0.0
         for i in range(n):
             bi = b[i]
@@ -156,8 +126,8 @@ def solve_saving(ab, lo, hi, b, saved, keep):
             carry = (b[i] - ab[i, 2] * carry) * ab[i, 1]
             b[i] = carry
             size = max(size, abs(carry))
-    elif lo == 2 and hi == 2:
-        c1, c2 = 0.0, 0.0
+    elif lo == 2 and hi == 2:  # half-width 2 (an endless ring, a take-up): two neighbours
+        c1, c2 = 0.0, 0.0  # b[i-1], b[i-2]
         for i in range(n):
             s = b[i]
             if keep:
@@ -166,7 +136,7 @@ def solve_saving(ab, lo, hi, b, saved, keep):
             s -= ab[i, 1] * c1
             b[i] = s
             c1, c2 = s, c1
-        c1, c2 = 0.0, 0.0
+        c1, c2 = 0.0, 0.0  # b[i+1], b[i+2]
         for i in range(n - 1, -1, -1):
             s = b[i]
             s -= ab[i, 3] * c1
@@ -178,7 +148,9 @@ def solve_saving(ab, lo, hi, b, saved, keep):
     else:
         if keep:
             saved[:] = b
-        solve(ab, lo, hi, b)
         for i in range(n):
+            forward_row(ab, lo, b, i)
+        for i in range(n - 1, -1, -1):
+            back_row(ab, lo, hi, b, i)
             size = max(size, abs(b[i]))
     return size if keep else 0.0
