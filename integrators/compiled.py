@@ -34,7 +34,6 @@ from integrators import banded
 from integrators.base import Integrator, IntegratorError, State
 from integrators.rows import (  # noqa: F401  (re-exported)
     _all_constant,
-    _correct,
     _down_penta,
     _down_tri,
     _newton_update,
@@ -56,6 +55,7 @@ from integrators.terms import (  # noqa: F401  (re-exported: KINDS, _source_forc
     TABLE,
     NodeTerms,
     _constant,
+    _correct,
     _curve,
     _drive_forces,
     _first_bad,

@@ -13,6 +13,7 @@ import numpy as np
 from integrators.terms import (  # noqa: F401  (the names a generated loop module imports from here)
     REFRESH,
     SATURATED,
+    _correct,
     _curve,
     _drive_forces,
     _first_bad,
@@ -157,12 +158,7 @@ def _advance_elements(steps, x, v, a, tab, dt, mass, external, load, fric, v_eps
                     b[i] = saved[i]
                 _solve_kept(lu, lo, hi, b, z, dsrc, rank1)
             fresh = False
-            size_ = 0.0
-            scale = 0.0
-            for i in range(nb):
-                d[i] += b[i]
-                size_ = max(size_, abs(b[i]))
-                scale = max(scale, abs(d[i]))
+            size_, scale = _correct(nb, d, b)
             if not np.isfinite(size_):
                 return 2, k, worst, _first_bad(b)
             if size_ <= rtol * scale + atol:

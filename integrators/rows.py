@@ -182,18 +182,6 @@ def _resistance(nb, lo, wp, r, has_curve, any_curve, speeds, curves, beyond, v_e
 
 
 @numba.njit(cache=True)
-def _correct(nb, d, b):
-    """d += b; (the largest |b|, the largest |d|)."""
-    size = 0.0
-    scale = 0.0
-    for i in range(nb):
-        d[i] += b[i]
-        size = max(size, abs(b[i]))
-        scale = max(scale, abs(d[i]))
-    return size, scale
-
-
-@numba.njit(cache=True)
 def _predict(nb, d, v, a, p_v, p_a):
     for i in range(nb):
         d[i] = p_v * v[i] + p_a * a[i]

@@ -174,6 +174,18 @@ def _refactor(lu, base, slope, lo, hi, col, z, rank1):
     return True
 
 
+@numba.njit(cache=True)
+def _correct(nb, d, b):
+    """d += b; (the largest |b|, the largest |d|)."""
+    size = 0.0
+    scale = 0.0
+    for i in range(nb):
+        d[i] += b[i]
+        size = max(size, abs(b[i]))
+        scale = max(scale, abs(d[i]))
+    return size, scale
+
+
 @numba.njit(inline="always")
 def _solve_kept(lu, lo, hi, b, z, src, rank1):
     """Solve with the kept tangent B + col·e_srcᵀ (Sherman–Morrison with z = B⁻¹·col)."""
