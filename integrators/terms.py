@@ -268,7 +268,7 @@ def _rows(y, steps: int, width: int | None, name: str) -> np.ndarray:
     y = np.asarray(y, dtype=float)
     if y.ndim == 1 and y.shape[0] == steps and width in (None, 1):
         y = y[:, None]
-    if y.shape[0] != steps or y.ndim != 2 or (width is not None and y.shape[1] != width):
+    if y.ndim != 2 or y.shape[0] != steps or (width is not None and y.shape[1] != width):
         raise ValueError(f"{name}: {steps} times gave shape {y.shape}; a row per time of "
                          f"{width if width is not None else 'its'} values is expected")
     return y
