@@ -229,7 +229,8 @@ class Integrator:
             return out
         J = self.newton.J
         return {**out, "J_data": J.data, "J_indices": J.indices, "J_indptr": J.indptr,
-                "J_shape": np.array(J.shape), "J_fresh": np.array(self.newton.fresh)}
+                "J_shape": np.array(J.shape), "J_fresh": np.array(self.newton.fresh),
+                "J_age": np.array(self.newton.age)}
 
     def restore_solver_state(self, saved) -> None:
         self.restored = saved
@@ -238,6 +239,7 @@ class Integrator:
                                shape=tuple(saved["J_shape"]))
             self.newton.factorise(J)
             self.newton.fresh = bool(saved["J_fresh"])
+            self.newton.age = int(saved.get("J_age", 0))
 
     def next_time(self, s: State) -> float:
         return self.t0 + (s.k + 1) * self.dt

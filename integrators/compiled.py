@@ -7,14 +7,17 @@ one-step method of the registry reduces to a table of scalar coefficients
 table (``integrators.table``) is the reference; the tests hold the two to 1e-10.
 
 Solve: the effective matrix is factorised once (banded, see ``banded``).  With
-friction its diagonal changes with the velocity: modified Newton keeps the
-factors of an earlier tangent, across iterations and steps, and refreshes them
-when a correction shrinks by less than ``REFRESH``, the reference's rule.  The
+friction its diagonal changes with the velocity: modified Newton keeps the factors of an
+earlier tangent, across iterations and steps, and refreshes them when a correction shrinks
+by less than ``REFRESH`` or they are ``KEEP`` steps old, the reference's rule.  The
 kept factors and the friction state live on the ``Compiled`` object, so that
 the chunks between samples do not change the arithmetic, and go into
 checkpoints.  After the first iteration of a stage only the resistance is
 evaluated again: the linear rows' part of the residual follows from the solve
-with the kept factors, whose tangent (``kslope``) is kept with them.
+with the kept factors, whose tangent (``kslope``) is kept with them.  Newton stops, as the
+reference, at the first iterate whose correction is within the tolerance, proved without
+the solve when it can: a bound on |T⁻¹| (``terms._kept_bound``) times the residual, or
+times a bound on the residual from the tanh's Taylor remainder (``rows._next_residual``).
 
 The passes over the rows are small compiled functions of their own
 (``terms``), the tridiagonal and half-width-2 bands with the neighbours in
@@ -37,7 +40,9 @@ from integrators.rows import (  # noqa: F401  (re-exported)
     _down_penta,
     _down_tri,
     _newton_update,
+    _next_residual,
     _predict,
+    _small,
     _stage_rows,
     _stage_rows_again,
     _stage_rows_narrow,
@@ -59,6 +64,8 @@ from integrators.terms import (  # noqa: F401  (re-exported: KINDS, _source_forc
     _curve,
     _drive_forces,
     _first_bad,
+    _inverse_bound,
+    _kept_bound,
     _refactor,
     _residual,
     _solve_kept,
@@ -66,9 +73,12 @@ from integrators.terms import (  # noqa: F401  (re-exported: KINDS, _source_forc
     _source_force,
     _stays_saturated,
     _tanh,
+    _undo,
     _update,
     chunk_inputs,
     chunk_state,
+    curve_tables,
+    drive_terms,
 )
 
 
@@ -125,35 +135,17 @@ class Compiled:
         where = np.empty_like(p)
         where[p] = np.arange(len(p))
         self.varying = where[np.asarray(f.varying_dofs, dtype=np.int64)]
-        self.curve = self._curve_tables(f, p)
-        self.drive = self._drive(f.drive, where)
+        self.curve = curve_tables(self.nb, f, p)
+        self.drive = drive_terms(self.nb, f.drive, where)
         self.smooth = bool(f.friction.any() or f.varying is not None or self.curve[1].any()
                            or self.drive[0] != 0)
-        # carried from chunk to chunk: the kept factors, [kept, saturated], the friction signs and,
-        # for a drive force that couples its source into other rows, the kept rank-one correction
-        self.kept, self.flags, self.sgn = self.lu.copy(), np.zeros(2, dtype=np.int64), np.zeros(nb)
+        # carried from chunk to chunk: the kept factors, [kept, saturated, their age in steps], the
+        # friction signs and, for a drive force that couples its source into other rows, the kept
+        # rank-one correction
+        self.kept, self.flags, self.sgn = self.lu.copy(), np.zeros(3, dtype=np.int64), np.zeros(nb)
         self.z = np.zeros(nb)
         self.kslope = np.zeros(nb)  # the resistance's tangent in the kept factors
-
-    def _curve_tables(self, f: LinearForm, p: np.ndarray):
-        """(speeds, has-a-curve per row, curves, held value, speed beyond which it is held)."""
-        nb = self.nb
-        if f.curves is None:
-            return np.array([0.0, 1.0]), np.zeros(nb, dtype=np.bool_), np.zeros((nb, 2)), np.zeros(nb), \
-                np.zeros(nb)
-        speeds = np.ascontiguousarray(f.speeds, dtype=float)
-        curves = np.ascontiguousarray(np.asarray(f.curves, dtype=float)[p][:nb])
-        has = np.any(curves != 0.0, axis=1)
-        return speeds, has, curves, np.where(has, curves[:, -1], 0.0), np.where(has, speeds[-1], 0.0)
-
-    def _drive(self, d: dict | None, where: np.ndarray):
-        """(kind, source row, rows, constants, whether it couples the source into other rows)."""
-        if d is None:
-            return 0, 0, np.zeros(0, dtype=np.int64), np.zeros(1), False
-        src, rows = int(where[d["source"]]), where[np.asarray(d["dofs"], dtype=np.int64)]
-        if src >= self.nb or np.any(rows >= self.nb):
-            raise ValueError("a drive force on or from a prescribed DOF has no compiled form")
-        return KINDS[d["kind"]], src, rows, np.asarray(d["static"], dtype=float), bool(np.any(rows != src))
+        self.nu0 = _inverse_bound(self.lu, self.base, np.zeros(nb), self.lo, self.hi)  # ||base⁻¹||∞ at most
 
     def solver_state(self) -> dict[str, np.ndarray]:
         return {"compiled_kept": self.kept, "compiled_flags": self.flags, "compiled_sgn": self.sgn,
@@ -161,8 +153,9 @@ class Compiled:
 
     def restore_solver_state(self, saved) -> None:
         if "compiled_kept" in saved and saved["compiled_kept"].shape == self.kept.shape:
-            self.kept[:], self.flags[:], self.sgn[:] = (saved[k] for k in
-                                                        ("compiled_kept", "compiled_flags", "compiled_sgn"))
+            self.kept[:], self.sgn[:] = saved["compiled_kept"], saved["compiled_sgn"]
+            flags = saved["compiled_flags"]
+            self.flags[: len(flags)] = flags  # (older checkpoints: no age, the factors count as new)
             if "compiled_z" in saved:
                 self.z[:] = saved["compiled_z"]
             if "compiled_kslope" in saved:
@@ -180,16 +173,17 @@ class Compiled:
             steps, x, v, a, self.table, st.dt, self.mass, *self.bands, *self.border, self.f0, self.load,
             self.friction, f.v_eps, self.varying, vg, vr, *self.curve, *self.drive, dpar, self.nb, xp, vp, ap,
             self.base, self.lu, self.lo, self.hi, self.smooth, self.kept, self.flags, self.sgn, self.z,
-            self.kslope, nt.rtol, nt.atol, nt.max_iter)
+            self.kslope, self.nu0, nt.rtol, nt.atol, nt.max_iter, nt.KEEP)
         return chunk_state(self, s, steps, times, (x, v, a), status, where, iters, dof)
 
 
 @numba.njit(cache=True)
 def _advance(steps, x, v, a, tab, dt, mass, Kb, Cb, kp, ki, kx, cp, ci, cx, f0, load, fric, v_eps,
              vdofs, vg, vr, speeds, has_curve, curves, hold, beyond, dkind, dsrc, drows, dstat, rank1, dpar,
-             nb, xp, vp, ap, base, lu0, lo, hi, smooth, lu, flags, sgn, z, kslope, rtol, atol, max_iter):
+             nb, xp, vp, ap, base, lu0, lo, hi, smooth, lu, flags, sgn, z, kslope, nu0, rtol, atol, max_iter,
+             keep_steps):
     """Advance (x, v, a), in the permuted order, in place.  Free DOFs are the first ``nb``.
-    ``lu`` (kept factors), ``flags`` ([kept, saturated]), ``sgn`` (friction signs), ``z``
+    ``lu`` (kept factors), ``flags`` ([kept, saturated, their age]), ``sgn`` (friction signs), ``z``
     (the kept rank-one column of a drive) and ``kslope`` (the resistance's tangent in the
     kept factors) carry from call to call.  Returns (status, step,
     largest iteration count, DOF): status 0 ok, 1 no Newton convergence, 2 non-finite,
@@ -215,6 +209,8 @@ def _advance(steps, x, v, a, tab, dt, mass, Kb, Cb, kp, ki, kx, cp, ci, cx, f0, 
     b = np.empty(nb)
     saved = np.empty(nb)  # the residual, for a re-solve with refreshed factors
     kept, fresh = flags[0] != 0, False  # lu holds factors of an earlier tangent; factorised just now
+    age = flags[2]  # steps since they were made: refreshed after ``keep_steps``, as the reference
+    nu = _kept_bound(nu0, lu, base, kslope, lo, hi, z, dsrc, rank1)  # ||their tangent's inverse||∞ at most
     saturated = flags[1] != 0  # the last step's friction was all saturated (signs in sgn)
     any_curve = False  # loop-invariant: the rows' tests cost nothing without speed curves
     for i in range(nb):
@@ -229,6 +225,7 @@ def _advance(steps, x, v, a, tab, dt, mass, Kb, Cb, kp, ki, kx, cp, ci, cx, f0, 
     c0 = np.empty(nb)
     for i in range(nb):
         c0[i] = f0[i] - g[i] + (r[i] + hold[i]) * sgn[i]
+    taylor = dkind == 0 and not any_curve  # the residual after a correction has a cheap bound
     worst = 0
     for k in range(steps):
         for j in range(vdofs.shape[0]):
@@ -307,12 +304,20 @@ def _advance(steps, x, v, a, tab, dt, mass, Kb, Cb, kp, ki, kx, cp, ci, cx, f0, 
                     _update(i, b[i], x, v, a, dt, A_d, A_v, A_a, beta, gamma)
                     total += a[i]
             worst = max(worst, 1)
+        if smooth and direct and saturated and age >= keep_steps:
+            # the reference refreshes its factors now, from the tangent of constant resistance
+            lu[:, :] = lu0
+            kslope[:] = 0.0
+            nu, kept, age = nu0, True, 0
         if smooth and not (direct and saturated):  # Newton
             # (each pass over the rows is a small function of its own: see rows._up_update)
-            _predict(nb, d, v, a, p_v, p_a)
+            if age >= keep_steps:
+                kept = False
+            scale = _predict(nb, d, v, a, p_v, p_a)
             converged = False
             last = np.inf
             for it in range(1, max_iter + 1):
+                tol = rtol * scale + atol  # for the correction of the iterate d (as the reference)
                 if it == 1 and narrow and dkind == 0:
                     curved = _stage_rows_narrow(hi, nb, lo, x, v, a, d, mass, Kb, Cb, f0, g, bor, wp, r,
                                                 has_curve, any_curve, speeds, curves, beyond, v_eps, cv, ca,
@@ -329,6 +334,7 @@ def _advance(steps, x, v, a, tab, dt, mass, Kb, Cb, kp, ki, kx, cp, ci, cx, f0, 
                     _drive_forces(dkind, dsrc, drows, dstat, dpar[k], yp[lo + dsrc], wp[lo + dsrc], cv, b,
                                   slope, col)
                     curved = True
+                refreshed = False
                 if curved:
                     # Modified Newton, as the reference: the factors are kept across iterations
                     # and steps, and refreshed from the current tangent when contraction is slow.
@@ -336,26 +342,42 @@ def _advance(steps, x, v, a, tab, dt, mass, Kb, Cb, kp, ki, kx, cp, ci, cx, f0, 
                         if not _refactor(lu, base, slope, lo, hi, col, z, rank1):
                             return 3, k, worst, 0
                         kslope[:] = slope
-                        kept, fresh = True, True
+                        nu = _kept_bound(nu0, lu, base, slope, lo, hi, z, dsrc, rank1)
+                        kept, fresh, age = True, True, 0
+                    elif _small(b, nu, tol):  # its correction is within tol, proved without it
+                        b[:] = 0.0
+                        converged = True
+                        worst = max(worst, it - 1)
+                        break
                     size = _solve_kept_saving(lu, lo, hi, b, saved, not fresh, z, dsrc, rank1)
-                    if size > REFRESH * last and not fresh:
+                    if size > tol and size > REFRESH * last and not fresh:
                         if not _refactor(lu, base, slope, lo, hi, col, z, rank1):
                             return 3, k, worst, 0
                         kslope[:] = slope
+                        nu = _kept_bound(nu0, lu, base, slope, lo, hi, z, dsrc, rank1)
+                        age = 0
                         b[:] = saved
                         _solve_kept(lu, lo, hi, b, z, dsrc, rank1)
+                        refreshed = True
                     fresh = False
                     used_kept = True
                 else:
                     banded.solve(lu0, lo, hi, b)
                     used_kept = False
-                size, scale = _correct(nb, d, b)
+                size, after = _correct(nb, d, b)
                 if not np.isfinite(size):
                     return 2, k, worst, _first_bad(b)
+                if curved and not refreshed and size <= tol:  # the reference stops before this correction
+                    _undo(nb, d, b)
+                    converged = True
+                    worst = max(worst, it - 1)
+                    break
                 if not curved:  # all friction constant: exact if it still is at the new velocities
                     converged = _all_constant(nb, lo, wp, b, cv, r, has_curve, v_eps, beyond)
-                if converged or size <= rtol * scale + atol:
-                    converged = True
+                scale = after
+                if converged or (taylor and used_kept and nu > 0.0 and nu * _next_residual(
+                        nb, lo, b, wp, slope, kslope, r, v_eps, cv) <= rtol * scale + atol):
+                    converged = True  # exact, or the next correction is within tol (proved without it)
                     worst = max(worst, it)
                     break
                 last = size
@@ -371,7 +393,8 @@ def _advance(steps, x, v, a, tab, dt, mass, Kb, Cb, kp, ki, kx, cp, ci, cx, f0, 
                 bor[ki[q]] = 0.0
             for q in range(cp[j], cp[j + 1]):
                 bor[ci[q]] = 0.0
+        age += 1
         if not np.isfinite(total):
             return 2, k, worst, _first_bad(a)
-    flags[0], flags[1] = kept, saturated
+    flags[0], flags[1], flags[2] = kept, saturated, age
     return 0, steps, worst, 0

@@ -22,7 +22,7 @@ import scipy.sparse as sps
 
 from integrators import banded, elements_loop
 from integrators.base import Integrator, State
-from integrators.terms import NodeTerms, chunk_inputs, chunk_state
+from integrators.terms import NodeTerms, chunk_inputs, chunk_state, curve_tables, drive_terms
 
 
 @dataclass(frozen=True, kw_only=True)
@@ -81,7 +81,7 @@ def element_kernel(kernels, size: int, n_params: int):
 # so a non-finite state is still caught.
 FASTMATH = ("afn", "arcp", "contract")  # written out in this order: the loop text stays the same
 HELPERS = ("np", "REFRESH", "SATURATED", "_correct", "_curve", "_drive_forces", "_first_bad", "_refactor",
-           "_solve_kept", "_solve_kept_saving", "_source_force", "_strains", "_tanh", "_update")
+           "_solve_kept", "_solve_kept_saving", "_source_force", "_strains", "_tanh", "_undo", "_update")
 
 
 def _importable(kernels) -> str | None:
@@ -281,15 +281,13 @@ class CompiledElements:
             np.ascontiguousarray(np.asarray(a, dtype=float)[p])
             for a in (f.mass, f.external, f.load, f.friction))
         self.varying = where[np.asarray(f.varying_dofs, dtype=np.int64)]
-        from integrators.compiled import Compiled
-
-        self.curve = Compiled._curve_tables(self, f, p)
-        self.drive = Compiled._drive(self, f.drive, where)
+        self.curve = curve_tables(nb, f, p)
+        self.drive = drive_terms(nb, f.drive, where)
         self.loop = element_loop(f.kernels, f.size, len(f.params))
         self.params = np.ascontiguousarray(f.params, dtype=float)
         bands = self.lo + self.hi + 1
         self.jb = np.zeros((nb, bands))  # the assembled tangent (kept for constant tangents)
-        self.kept, self.flags, self.z = np.zeros((nb, bands)), np.zeros(2, dtype=np.int64), np.zeros(nb)
+        self.kept, self.flags, self.z = np.zeros((nb, bands)), np.zeros(3, dtype=np.int64), np.zeros(nb)
 
     def solver_state(self) -> dict[str, np.ndarray]:
         return {"compiled_kept": self.kept, "compiled_flags": self.flags, "compiled_z": self.z,
@@ -297,8 +295,10 @@ class CompiledElements:
 
     def restore_solver_state(self, saved) -> None:
         if "compiled_jb" in saved and saved["compiled_kept"].shape == self.kept.shape:
-            self.kept[:], self.flags[:], self.z[:], self.jb[:] = (
-                saved[k] for k in ("compiled_kept", "compiled_flags", "compiled_z", "compiled_jb"))
+            self.kept[:], self.z[:], self.jb[:] = (saved[k] for k in
+                                                   ("compiled_kept", "compiled_z", "compiled_jb"))
+            flags = saved["compiled_flags"]
+            self.flags[: len(flags)] = flags  # (older checkpoints: no age, the factors count as new)
 
     def advance(self, s: State, steps: int) -> State:
         st, f, p = self.stepper, self.form, self.perm
@@ -310,7 +310,7 @@ class CompiledElements:
             f.v_eps, self.varying, vg, vr, *self.curve, *self.drive, dpar, self.nb, xp, vp, ap,
             self.edofs, self.eloc, self.eps0, float(f.length), self.params, bool(f.constant_tangents),
             self.jb, self.lo, self.hi, self.kept, self.flags, self.z,
-            nt.rtol, nt.atol, nt.max_iter)
+            nt.rtol, nt.atol, nt.max_iter, np.iinfo(np.int64).max if st.system.linear else nt.KEEP)
         return chunk_state(self, s, steps, times, (x, v, a), status, where, iters, dof)
 
 

@@ -22,6 +22,7 @@ from integrators.terms import (  # noqa: F401  (the names a generated loop modul
     _solve_kept_saving,
     _source_force,
     _tanh,
+    _undo,
     _update,
 )
 
@@ -73,10 +74,10 @@ def _assemble(jb, mass, ca, cv, nb, lo, edofs, eloc, eps0, y, w, l, params):
 def _advance_elements(steps, x, v, a, tab, dt, mass, external, load, fric, v_eps, vdofs, vg, vr,
                       speeds, has_curve, curves, hold, beyond, dkind, dsrc, drows, dstat, rank1, dpar,
                       nb, xp, vp, ap, edofs, eloc, eps0, l, params, constant, jb, lo, hi, lu, flags, z,
-                      rtol, atol, max_iter):
+                      rtol, atol, max_iter, keep_steps):
     """Advance (x, v, a), in the permuted order, in place; returns as ``compiled._advance``.
-    ``lu`` (kept factors), ``flags`` ([kept, tangent assembled]), ``z`` and ``jb`` (the
-    assembled tangent) carry from call to call."""
+    ``lu`` (kept factors), ``flags`` ([kept, tangent assembled, the factors' age in steps]),
+    ``z`` and ``jb`` (the assembled tangent) carry from call to call."""
     _, cv, ca, nu_v, nu_a, al_v, al_a, p_v, p_a = tab[0], tab[1], tab[2], tab[3], tab[4], tab[5], \
         tab[6], tab[7], tab[8]
     q_x, q_v, q_a, q_ap, A_d, A_v, A_a, beta, gamma = tab[9], tab[10], tab[11], tab[12], tab[13], \
@@ -96,6 +97,7 @@ def _advance_elements(steps, x, v, a, tab, dt, mass, external, load, fric, v_eps
     Ke, Ce = np.zeros((size, size)), np.zeros((size, size))
     kept, fresh = flags[0] != 0, False
     assembled = flags[1] != 0
+    age = flags[2]  # refreshed after ``keep_steps``, as the reference
     worst = 0
     for k in range(steps):
         for j in range(vdofs.shape[0]):
@@ -104,11 +106,16 @@ def _advance_elements(steps, x, v, a, tab, dt, mass, external, load, fric, v_eps
         for j in range(n - nb):
             i = nb + j
             d[i] = q_x * (xp[k, j] - x[i]) + q_v * v[i] + q_a * a[i] + q_ap * ap[k, j]
+        scale = 0.0
         for i in range(nb):
             d[i] = p_v * v[i] + p_a * a[i]
+            scale = max(scale, abs(d[i]))
         converged = False
         last = np.inf
+        if age >= keep_steps:
+            kept = False
         for it in range(1, max_iter + 1):
+            tol = rtol * scale + atol  # for the correction of the iterate d (as the reference)
             for i in range(n):
                 y[i] = x[i] + d[i]
                 w[i] = cv * d[i] + nu_v * v[i] + nu_a * a[i]
@@ -147,13 +154,15 @@ def _advance_elements(steps, x, v, a, tab, dt, mass, external, load, fric, v_eps
                     assembled = True
                 if not _refactor(lu, jb, slope, lo, hi, col, z, rank1):
                     return 3, k, worst, 0
-                kept, fresh = True, True
+                kept, fresh, age = True, True, 0
             size_ = _solve_kept_saving(lu, lo, hi, b, saved, not fresh, z, dsrc, rank1)
-            if size_ > REFRESH * last and not fresh:
+            refreshed = size_ > tol and size_ > REFRESH * last and not fresh
+            if refreshed:
                 if not constant:
                     _assemble(jb, mass, ca, cv, nb, lo, edofs, eloc, eps0, y, w, l, params)
                 if not _refactor(lu, jb, slope, lo, hi, col, z, rank1):
                     return 3, k, worst, 0
+                age = 0
                 for i in range(nb):
                     b[i] = saved[i]
                 _solve_kept(lu, lo, hi, b, z, dsrc, rank1)
@@ -161,9 +170,10 @@ def _advance_elements(steps, x, v, a, tab, dt, mass, external, load, fric, v_eps
             size_, scale = _correct(nb, d, b)
             if not np.isfinite(size_):
                 return 2, k, worst, _first_bad(b)
-            if size_ <= rtol * scale + atol:
+            if not refreshed and size_ <= tol:  # the reference stops before this correction
+                _undo(nb, d, b)
                 converged = True
-                worst = max(worst, it)
+                worst = max(worst, it - 1)
                 break
             last = size_
         if not converged:
@@ -175,8 +185,9 @@ def _advance_elements(steps, x, v, a, tab, dt, mass, external, load, fric, v_eps
         for j in range(n - nb):
             i = nb + j
             x[i], v[i], a[i] = xp[k, j], vp[k, j], ap[k, j]
+        age += 1
         if not np.isfinite(total):
             return 2, k, worst, _first_bad(a)
-    flags[0], flags[1] = kept, assembled
+    flags[0], flags[1], flags[2] = kept, assembled, age
     return 0, steps, worst, 0
 

@@ -181,10 +181,44 @@ def _resistance(nb, lo, wp, r, has_curve, any_curve, speeds, curves, beyond, v_e
     return curved > 0
 
 
+# half the largest |tanh''|, 4/(3·sqrt 3)/2: the Taylor remainder of the resistance's tanh
+_HALF_TANH2 = 0.3849001794597505
+
+
+@numba.njit(cache=True)
+def _next_residual(nb, lo, b, wp, slope, kslope, r, v_eps, cv):
+    """A bound on the largest |residual| after the correction b (already added to d), solved
+    with the linear rows' matrix + diag(kslope), when the resistance is r·tanh(v*/v_eps) with no
+    speed curves: per row |slope - kslope|·|b| (slope: the tangent before b) plus the tanh's
+    Taylor remainder r·max|tanh''|/2·(cv·b/v_eps)².  (Branch-free, so that it vectorises.)"""
+    worst = 0.0
+    c = cv / v_eps
+    for i in range(nb):
+        du = c * b[i]
+        worst = max(worst, abs(slope[i] - kslope[i]) * abs(b[i]) + _HALF_TANH2 * r[i] * du * du)
+    return worst
+
+
+@numba.njit(cache=True)
+def _small(b, bound, tol):
+    """bound·max|b| <= tol, with bound > 0 that of ``terms._inverse_bound``: the correction of
+    the residual -b is within tol."""
+    if not bound > 0.0:
+        return False
+    for i in range(b.shape[0]):
+        if bound * abs(b[i]) > tol:
+            return False
+    return True
+
+
 @numba.njit(cache=True)
 def _predict(nb, d, v, a, p_v, p_a):
+    """The predicted stage increment; its largest |d|."""
+    scale = 0.0
     for i in range(nb):
         d[i] = p_v * v[i] + p_a * a[i]
+        scale = max(scale, abs(d[i]))
+    return scale
 
 
 @numba.njit(cache=True)

@@ -175,6 +175,62 @@ def _refactor(lu, base, slope, lo, hi, col, z, rank1):
 
 
 @numba.njit(cache=True)
+def _inverse_bound(lu, base, slope, lo, hi):
+    """A bound on the largest row sum of |A⁻¹|, A = base + diag(slope) (band), factors in ``lu``.  When the
+    comparison matrix ⟨A⟩ (|diagonal|, -|off-diagonal|) factorises with positive pivots it
+    is an M-matrix and |A⁻¹| <= ⟨A⟩⁻¹ (Ostrowski), so ⟨A⟩⁻¹·1 bounds the row sums (exactly,
+    for a belt's chain, whose couplings are negative already); else |(LU)⁻¹| <= ⟨U⟩⁻¹·⟨L⟩⁻¹
+    for the triangular factors (a take-up's couplings of both sides have opposite signs)."""
+    n = lu.shape[0]
+    m = np.empty_like(lu)
+    for i in range(n):
+        for j in range(lu.shape[1]):
+            m[i, j] = -abs(base[i, j])
+        m[i, lo] = abs(base[i, lo] + slope[i])
+    positive = banded.factorise(m, lo, hi) < 0
+    for i in range(n):
+        positive = positive and m[i, lo] > 0.0
+    if not positive:  # the sweeps of ⟨L⟩ and ⟨U⟩ (lu holds the pivots' inverses)
+        for i in range(n):
+            for j in range(m.shape[1]):
+                m[i, j] = -abs(lu[i, j])
+            m[i, lo] = abs(lu[i, lo])
+    y = np.ones(n)
+    banded.solve(m, lo, hi, y)
+    return np.max(np.abs(y))
+
+
+@numba.njit(cache=True)
+def _kept_bound(nu0, lu, base, slope, lo, hi, z, src, rank1):
+    """A bound on the largest row sum of |T⁻¹|, T the kept tangent B + col·e_srcᵀ (factors of
+    B = A + diag(slope) in lu, z = B⁻¹·col), from nu0, A's (``_inverse_bound``):
+    ||B⁻¹|| <= nu0/(1 - nu0·max|slope|) (a Neumann series) while nu0·max|slope| <= 1/2, else
+    B's own; T⁻¹ = B⁻¹ - z·(e_srcᵀB⁻¹)/(1 + z_src).  A residual G has a correction of at most
+    max|G| times it, and the linear loop stops on that (see ``newton.Newton``)."""
+    big = 0.0
+    for i in range(slope.shape[0]):
+        big = max(big, abs(slope[i]))
+    if nu0 * big <= 0.5:
+        nu = nu0 / (1.0 - nu0 * big)
+    else:
+        nu = _inverse_bound(lu, base, slope, lo, hi)
+    if rank1:
+        big = 0.0
+        for i in range(z.shape[0]):
+            big = max(big, abs(z[i]))
+        nu *= 1.0 + big / abs(1.0 + z[src])
+    return nu
+
+
+@numba.njit(cache=True)
+def _undo(nb, d, b):
+    """d -= b, and b = 0: the iterate before a correction that was within the tolerance."""
+    for i in range(nb):
+        d[i] -= b[i]
+        b[i] = 0.0
+
+
+@numba.njit(cache=True)
 def _correct(nb, d, b):
     """d += b; (the largest |b|, the largest |d|)."""
     size = 0.0
@@ -287,3 +343,26 @@ def chunk_state(loop, s: State, steps: int, times, xva, status, where, iters, do
         raise IntegratorError(f"{st.name} (compiled): {what[status]} at step {k} "
                               f"(t = {st.t0 + k * st.dt:.6g} s), {describe(st.system, int(p[dof]))}")
     return State(float(times[-1]), *out, iterations=int(iters), k=s.k + steps)
+
+
+def curve_tables(nb: int, f: NodeTerms, p: np.ndarray):
+    """The speed curves of ``f`` over the first nb of the DOFs in order p: (speeds, has-a-curve
+    per row, curves, held value, speed beyond which it is held)."""
+    if f.curves is None:
+        zero = np.zeros(nb)
+        return np.array([0.0, 1.0]), np.zeros(nb, dtype=np.bool_), np.zeros((nb, 2)), zero, zero.copy()
+    speeds = np.ascontiguousarray(f.speeds, dtype=float)
+    curves = np.ascontiguousarray(np.asarray(f.curves, dtype=float)[p][:nb])
+    has = np.any(curves != 0.0, axis=1)
+    return speeds, has, curves, np.where(has, curves[:, -1], 0.0), np.where(has, speeds[-1], 0.0)
+
+
+def drive_terms(nb: int, d: dict | None, where: np.ndarray):
+    """The drive force ``d`` of a form, its DOFs renumbered by ``where``: (kind, source row,
+    rows, constants, whether it couples the source into other rows)."""
+    if d is None:
+        return 0, 0, np.zeros(0, dtype=np.int64), np.zeros(1), False
+    src, rows = int(where[d["source"]]), where[np.asarray(d["dofs"], dtype=np.int64)]
+    if src >= nb or np.any(rows >= nb):
+        raise ValueError("a drive force on or from a prescribed DOF has no compiled form")
+    return KINDS[d["kind"]], src, rows, np.asarray(d["static"], dtype=float), bool(np.any(rows != src))

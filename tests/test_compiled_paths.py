@@ -100,9 +100,12 @@ def test_the_wide_bands_match_the_reference(name, law):
 
 def test_a_checkpoint_without_the_kept_tangent_factorises_afresh():
     """A solver state saved before ``compiled_kslope`` existed: the kept factors' tangent is
-    unknown, so the loop refactorises, and stays with the reference."""
+    unknown, so the loop refactorises, and stays with the reference.  The two then iterate
+    from different factors, each stopping within the Newton tolerance of the stage, which
+    Wilson-θ's extrapolation (6/(θ³Δt²) on the stage displacement) magnifies in the
+    accelerations: hence the tight tolerance."""
     r = ring(Voigt(EA=2e8, eta=2e6), driven=False)
-    st = integrators.create("wilson", r, 1e-3, newton_rtol=1e-13, newton_atol=1e-14)
+    st = integrators.create("wilson", r, 1e-3, newton_rtol=1e-15, newton_atol=1e-17)
     s0 = st.init(0.0, np.zeros(r.n_dof), np.zeros(r.n_dof))
     a = Compiled(st, LinearForm(**r.linear_form()))
     mid = a.advance(s0, 100)

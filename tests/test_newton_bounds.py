@@ -1,0 +1,118 @@
+"""The proofs with which the compiled loop stops Newton without the last solve, against dense
+linear algebra and the tanh itself; and the reference's stopping rule they reproduce."""
+
+import numpy as np
+import pytest
+import scipy.sparse as sps
+
+from integrators import banded
+from integrators.newton import Newton
+from integrators.rows import _next_residual
+from integrators.terms import SATURATED, _inverse_bound, _kept_bound
+
+
+def chain(n, rng, takeup=False):
+    """An effective matrix of a belt's chain (mass + stiffness + damping, couplings negative);
+    with ``takeup`` a carriage coupled to both sides of a pulley with opposite signs, as the
+    gravity take-up does, so that it is no longer an M-matrix."""
+    k = rng.uniform(1e8, 1e9, n)
+    A = sps.diags(rng.uniform(1e6, 1e8, n)).tolil()
+    for e in range(n - 1):
+        A[e, e] += k[e]
+        A[e + 1, e + 1] += k[e]
+        A[e, e + 1] -= k[e]
+        A[e + 1, e] -= k[e]
+    if takeup:  # the last DOF: a carriage on rows n//2 - 1 and n//2 + 1
+        c, i, j = 5e8, n // 2 - 1, n // 2 + 1
+        for p, s in ((i, -1.0), (j, 1.0)):
+            A[p, n - 1] += s * c
+            A[n - 1, p] += s * c
+        A[n - 1, n - 1] += 2 * c
+    return A.tocsr()
+
+
+def band(A):
+    order, lo, hi = banded.ordering(abs(A) + sps.identity(A.shape[0]))
+    P = A[order][:, order]
+    ab = banded.to_band(P, lo, hi)
+    lu = ab.copy()
+    assert banded.factorise(lu, lo, hi) < 0
+    return P.toarray(), ab, lu, lo, hi
+
+
+def inf_norm_of_inverse(T):
+    return np.max(np.sum(np.abs(np.linalg.inv(T)), axis=1))
+
+
+@pytest.mark.parametrize("takeup", [False, True])
+def test_the_inverse_bound_holds_and_is_exact_for_a_chain(takeup):
+    rng = np.random.default_rng(3)
+    T, ab, lu, lo, hi = band(chain(60, rng, takeup))
+    nu, exact = _inverse_bound(lu, ab, np.zeros(len(T)), lo, hi), inf_norm_of_inverse(T)
+    assert nu >= exact * (1 - 1e-12)
+    if not takeup:  # an M-matrix: ⟨A⟩ = A, the bound is the norm
+        assert nu == pytest.approx(exact, rel=1e-10)
+    else:
+        assert nu < 100 * exact
+
+
+def test_the_kept_bound_covers_a_resistance_tangent_and_a_drive_column():
+    rng = np.random.default_rng(4)
+    T, ab, lu0, lo, hi = band(chain(50, rng))
+    nu0 = _inverse_bound(lu0, ab, np.zeros(len(T)), lo, hi)
+    for scale in (1e5, 1e9):  # the Neumann series, then the tangent's own bound
+        slope = rng.uniform(0, scale, len(T))
+        col, src = np.zeros(len(T)), 7
+        col[[3, 20]] = rng.uniform(-1e8, 1e8, 2)
+        lu = ab.copy()
+        assert banded.factorise_shifted(lu, ab, slope, lo, hi) < 0
+        z = col.copy()
+        banded.solve(lu, lo, hi, z)
+        B = T + np.diag(slope)
+        Tk = B + np.outer(col, np.eye(len(T))[src])
+        for rank1, M in ((False, B), (True, Tk)):
+            nu = _kept_bound(nu0, lu, ab, slope, lo, hi, z, src, rank1)
+            assert nu >= inf_norm_of_inverse(M) * (1 - 1e-12)
+
+
+def test_the_next_residual_bound_covers_the_tanh():
+    """After a correction b solved with the tangent kslope, the residual of r·tanh(v/v_eps) is
+    kslope·b - (F(v + cv·b) - F(v)) on each row: the bound covers it, saturated rows included."""
+    rng = np.random.default_rng(5)
+    n, lo, cv, v_eps = 4000, 2, 2000.0, 0.01
+    w = np.r_[np.zeros(lo), rng.normal(0, 0.05, n)]
+    w[lo:lo + 100] = rng.choice([-1, 1], 100) * SATURATED * v_eps * rng.uniform(1.0, 2.0, 100)
+    r = rng.uniform(0, 50, n)
+    r[::7] = 0.0
+    b = rng.normal(0, 1e-6, n)
+    u0 = w[lo:] / v_eps
+
+    def F(u):
+        return r * np.where(np.abs(u) < SATURATED, np.tanh(u), np.sign(u))
+    slope = np.where(np.abs(u0) < SATURATED, cv * r / v_eps / np.cosh(u0) ** 2, 0.0)
+    for kslope in (slope, slope * rng.uniform(0, 2, n)):
+        actual = np.abs(kslope * b - (F(u0 + cv * b / v_eps) - F(u0)))
+        bound = _next_residual(n, lo, b, w, slope, kslope, r, v_eps, cv)
+        assert np.max(actual) <= bound * (1 + 1e-9)
+        assert bound < 10 * np.max(actual) + 1e-300  # a bound, not a wild one
+
+
+def test_newton_stops_before_a_correction_within_the_tolerance_and_refreshes_old_factors():
+    """y³ + y = 10: the returned iterate's own correction is within tol (it is not applied),
+    and the factors are made again once they are ``KEEP`` steps old."""
+    made = []
+
+    def residual(y):
+        return np.array([y[0] ** 3 + y[0] - 10])
+
+    def jacobian(y):
+        made.append(1)
+        return sps.csc_matrix([[3 * y[0] ** 2 + 1]])
+    nt = Newton(1e-6, 0.0, 50)
+    y, it = nt.solve(residual, jacobian, np.array([2.1]), np.arange(1), np.zeros(1), False)
+    step = -residual(y)[0] / (3 * 2.0 ** 2 + 1)
+    assert abs(step) <= 1e-6 * abs(y[0]) and it >= 1
+    assert abs(y[0] - 2.0) > 1e-15  # stopped before that correction
+    for _ in range(Newton.KEEP):
+        nt.solve(residual, jacobian, np.array([2.0001]), np.arange(1), np.zeros(1), False)
+    assert len(made) == 2  # once at the start, once KEEP steps later
