@@ -226,6 +226,7 @@ def _advance(steps, x, v, a, tab, dt, mass, Kb, Cb, kp, ki, kx, cp, ci, cx, f0, 
     for i in range(nb):
         c0[i] = f0[i] - g[i] + (r[i] + hold[i]) * sgn[i]
     taylor = dkind == 0 and not any_curve  # the residual after a correction has a cheap bound
+    predicted, scale = False, 0.0  # whether d holds this stage's prediction (and its largest |d|)
     worst = 0
     for k in range(steps):
         for j in range(vdofs.shape[0]):
@@ -304,18 +305,16 @@ def _advance(steps, x, v, a, tab, dt, mass, Kb, Cb, kp, ki, kx, cp, ci, cx, f0, 
                     _update(i, b[i], x, v, a, dt, A_d, A_v, A_a, beta, gamma)
                     total += a[i]
             worst = max(worst, 1)
+        predicted = predicted and not (direct and (saturated or not smooth))
         if smooth and direct and saturated and age >= keep_steps:
-            # the reference refreshes its factors now, from the tangent of constant resistance
-            lu[:, :] = lu0
-            kslope[:] = 0.0
-            nu, kept, age = nu0, True, 0
+            lu[:, :] = lu0  # the reference refreshes its factors now, at constant resistance
+            kslope[:], nu, kept, age = 0.0, nu0, True, 0
         if smooth and not (direct and saturated):  # Newton
             # (each pass over the rows is a small function of its own: see rows._up_update)
-            if age >= keep_steps:
-                kept = False
-            scale = _predict(nb, d, v, a, p_v, p_a)
-            converged = False
-            last = np.inf
+            kept = kept and age < keep_steps
+            if not predicted:
+                scale = _predict(nb, d, v, a, p_v, p_a)
+            converged, last = False, np.inf
             for it in range(1, max_iter + 1):
                 tol = rtol * scale + atol  # for the correction of the iterate d (as the reference)
                 if it == 1 and narrow and dkind == 0:
@@ -349,7 +348,7 @@ def _advance(steps, x, v, a, tab, dt, mass, Kb, Cb, kp, ki, kx, cp, ci, cx, f0, 
                         converged = True
                         worst = max(worst, it - 1)
                         break
-                    size = _solve_kept_saving(lu, lo, hi, b, saved, not fresh, z, dsrc, rank1)
+                    size = _solve_kept_saving(lu, lo, hi, b, saved, not fresh and it > 1, z, dsrc, rank1)
                     if size > tol and size > REFRESH * last and not fresh:
                         if not _refactor(lu, base, slope, lo, hi, col, z, rank1):
                             return 3, k, worst, 0
@@ -384,8 +383,9 @@ def _advance(steps, x, v, a, tab, dt, mass, Kb, Cb, kp, ki, kx, cp, ci, cx, f0, 
             if not converged:
                 return 1, k, worst, 0
             saturated = not curved  # then try the direct solve next step, with these signs
-            total = _newton_update(nb, lo, saturated, d, b, wp, cv, r, hold, has_curve, sgn, c0, f0, g, x, v,
-                                   a, dt, A_d, A_v, A_a, beta, gamma)
+            total, scale = _newton_update(nb, lo, saturated, d, b, wp, cv, r, hold, has_curve, sgn, c0, f0, g,
+                                          x, v, a, dt, A_d, A_v, A_a, beta, gamma, p_v, p_a)
+            predicted = True  # d holds the next stage's prediction
         for j in range(n - nb):
             i = nb + j
             x[i], v[i], a[i] = xp[k, j], vp[k, j], ap[k, j]

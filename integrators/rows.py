@@ -233,18 +233,22 @@ def _all_constant(nb, lo, wp, b, cv, r, has_curve, v_eps, beyond):
 
 @numba.njit(cache=True)
 def _newton_update(nb, lo, saturated, d, b, wp, cv, r, hold, has_curve, sgn, c0, f0, g, x, v, a, dt, A_d, A_v,
-                   A_a, beta, gamma):
+                   A_a, beta, gamma, p_v, p_a):
     """The update after a converged Newton stage; when every resistance was constant, their
-    signs (and ``c0``, see ``_down_tri``) for a direct step next.  The sum of the new
-    accelerations."""
+    signs (and ``c0``, see ``_down_tri``) for a direct step next; and the next stage's
+    prediction into d (``_predict``, fused: a pass less).  (The sum of the new accelerations,
+    the largest |d| predicted.)"""
     total = 0.0
+    scale = 0.0
     for i in range(nb):
         if saturated and (r[i] != 0.0 or has_curve[i]):
             sgn[i] = 1.0 if cv * b[i] + wp[lo + i] > 0 else -1.0
             c0[i] = f0[i] - g[i] + (r[i] + hold[i]) * sgn[i]
         _update(i, d[i], x, v, a, dt, A_d, A_v, A_a, beta, gamma)
         total += a[i]
-    return total
+        d[i] = p_v * v[i] + p_a * a[i]
+        scale = max(scale, abs(d[i]))
+    return total, scale
 
 
 @numba.njit(cache=True)
