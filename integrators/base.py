@@ -195,8 +195,9 @@ class Integrator:
         uses the effective matrix K + cv·C + ca·M.  A linear system factorises
         it once.  Otherwise the factorisation is kept across iterations and
         steps (modified Newton) and refreshed from the current tangents
-        whenever a correction shrinks by less than ``REFRESH``, which keeps
-        full-Newton robustness at a fraction of the refactorisations.
+        whenever a correction shrinks by less than ``REFRESH`` (or they are
+        ``Newton.KEEP`` steps old), which keeps full-Newton robustness at a
+        fraction of the refactorisations.
         Returns (x*, v*, a*, iterations).
         """
         f, sysm = self.free, self.system

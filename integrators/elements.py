@@ -6,7 +6,8 @@ numba can compile (the generated ones of ``derive.generated``, or a law's lambdi
 plus the node terms of ``compiled.LinearForm`` (loads, running resistance with its speed
 curves, a drive force).  The loop is the compiled loop's, with the stage solved by Newton on
 the assembled band and the same kept-factor rule as the reference: the factors are refreshed
-from the current tangents only when a correction shrinks by less than ``REFRESH``.  A law with
+from the current tangents when a correction shrinks by less than ``REFRESH`` or they are
+``Newton.KEEP`` steps old, and Newton stops before a correction within the tolerance.  A law with
 constant tangents assembles them once; its factors then change only with the node terms.
 """
 
