@@ -17,7 +17,9 @@ from integrators.terms import (  # noqa: F401  (the names a generated loop modul
     _curve,
     _drive_forces,
     _first_bad,
+    _kept_bound,
     _refactor,
+    _small,
     _solve_kept,
     _solve_kept_saving,
     _source_force,
@@ -98,6 +100,7 @@ def _advance_elements(steps, x, v, a, tab, dt, mass, external, load, fric, v_eps
     kept, fresh = flags[0] != 0, False
     assembled = flags[1] != 0
     age = flags[2]  # refreshed after ``keep_steps``, as the reference
+    nu = 0.0  # a bound on ||(kept tangent)⁻¹||∞ (terms._kept_bound), known once they are made here
     worst = 0
     for k in range(steps):
         for j in range(vdofs.shape[0]):
@@ -155,6 +158,11 @@ def _advance_elements(steps, x, v, a, tab, dt, mass, external, load, fric, v_eps
                 if not _refactor(lu, jb, slope, lo, hi, col, z, rank1):
                     return 3, k, worst, 0
                 kept, fresh, age = True, True, 0
+                nu = _kept_bound(np.inf, lu, jb, slope, lo, hi, z, dsrc, rank1)
+            elif _small(b, nu, tol):  # its correction is within tol, proved without it (compiled.py)
+                converged = True
+                worst = max(worst, it - 1)
+                break
             size_ = _solve_kept_saving(lu, lo, hi, b, saved, not fresh, z, dsrc, rank1)
             refreshed = size_ > tol and size_ > REFRESH * last and not fresh
             if refreshed:
@@ -163,6 +171,7 @@ def _advance_elements(steps, x, v, a, tab, dt, mass, external, load, fric, v_eps
                 if not _refactor(lu, jb, slope, lo, hi, col, z, rank1):
                     return 3, k, worst, 0
                 age = 0
+                nu = _kept_bound(np.inf, lu, jb, slope, lo, hi, z, dsrc, rank1)
                 for i in range(nb):
                     b[i] = saved[i]
                 _solve_kept(lu, lo, hi, b, z, dsrc, rank1)

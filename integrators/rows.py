@@ -200,18 +200,6 @@ def _next_residual(nb, lo, b, wp, slope, kslope, r, v_eps, cv):
 
 
 @numba.njit(cache=True)
-def _small(b, bound, tol):
-    """bound·max|b| <= tol, with bound > 0 that of ``terms._inverse_bound``: the correction of
-    the residual -b is within tol."""
-    if not bound > 0.0:
-        return False
-    for i in range(b.shape[0]):
-        if bound * abs(b[i]) > tol:
-            return False
-    return True
-
-
-@numba.njit(cache=True)
 def _predict(nb, d, v, a, p_v, p_a):
     """The predicted stage increment; its largest |d|."""
     scale = 0.0

@@ -223,6 +223,18 @@ def _kept_bound(nu0, lu, base, slope, lo, hi, z, src, rank1):
 
 
 @numba.njit(cache=True)
+def _small(b, bound, tol):
+    """bound·max|b| <= tol, with bound > 0 that of ``terms._inverse_bound``: the correction of
+    the residual -b is within tol."""
+    if not bound > 0.0:
+        return False
+    for i in range(b.shape[0]):
+        if bound * abs(b[i]) > tol:
+            return False
+    return True
+
+
+@numba.njit(cache=True)
 def _undo(nb, d, b):
     """d -= b, and b = 0: the iterate before a correction that was within the tolerance."""
     for i in range(nb):
