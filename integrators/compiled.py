@@ -155,7 +155,8 @@ class Compiled:
         if "compiled_kept" in saved and saved["compiled_kept"].shape == self.kept.shape:
             self.kept[:], self.sgn[:] = saved["compiled_kept"], saved["compiled_sgn"]
             flags = saved["compiled_flags"]
-            self.flags[: len(flags)] = flags  # (older checkpoints: no age, the factors count as new)
+            self.flags[:] = 0  # (older checkpoints: no age, the factors count as new)
+            self.flags[: len(flags)] = flags
             if "compiled_z" in saved:
                 self.z[:] = saved["compiled_z"]
             if "compiled_kslope" in saved:
@@ -307,10 +308,9 @@ def _advance(steps, x, v, a, tab, dt, mass, Kb, Cb, kp, ki, kx, cp, ci, cx, f0, 
             worst = max(worst, 1)
         predicted = predicted and not (direct and (saturated or not smooth))
         if smooth and direct and saturated and age >= keep_steps:
-            lu[:, :] = lu0  # the reference refreshes its factors now, at constant resistance
+            lu[:, :] = lu0  # the reference refreshes now, at its prediction (if saturated, lu0)
             kslope[:], nu, kept, age = 0.0, nu0, True, 0
-        if smooth and not (direct and saturated):  # Newton
-            # (each pass over the rows is a small function of its own: see rows._up_update)
+        if smooth and not (direct and saturated):  # Newton (its passes: small functions, see rows)
             kept = kept and age < keep_steps
             if not predicted:
                 scale = _predict(nb, d, v, a, p_v, p_a)
@@ -366,16 +366,16 @@ def _advance(steps, x, v, a, tab, dt, mass, Kb, Cb, kp, ki, kx, cp, ci, cx, f0, 
                 size, after = _correct(nb, d, b)
                 if not np.isfinite(size):
                     return 2, k, worst, _first_bad(b)
-                if curved and not refreshed and size <= tol:  # the reference stops before this correction
+                if not refreshed and size <= tol:  # the reference stops before this correction
                     _undo(nb, d, b)
                     converged = True
                     worst = max(worst, it - 1)
                     break
-                if not curved:  # all friction constant: exact if it still is at the new velocities
+                scale = after  # (the reference tests this correction at one iteration more)
+                if it < max_iter and not curved:  # all friction constant: exact if it still is
                     converged = _all_constant(nb, lo, wp, b, cv, r, has_curve, v_eps, beyond)
-                scale = after
-                if converged or (taylor and used_kept and nu > 0.0 and nu * _next_residual(
-                        nb, lo, b, wp, slope, kslope, r, v_eps, cv) <= rtol * scale + atol):
+                if converged or (it < max_iter and taylor and used_kept and nu > 0.0 and nu * _next_residual(
+                        nb, b, slope, kslope, r, v_eps, cv) <= rtol * scale + atol):
                     converged = True  # exact, or the next correction is within tol (proved without it)
                     worst = max(worst, it)
                     break

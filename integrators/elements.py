@@ -290,16 +290,18 @@ class CompiledElements:
         bands = self.lo + self.hi + 1
         self.jb = np.zeros((nb, bands))  # the assembled tangent (kept for constant tangents)
         self.kept, self.flags, self.z = np.zeros((nb, bands)), np.zeros(3, dtype=np.int64), np.zeros(nb)
+        self.bound = np.zeros(1)  # bounds ||(kept tangent)⁻¹||∞ (terms._kept_bound); 0: not known
 
     def solver_state(self) -> dict[str, np.ndarray]:
         return {"compiled_kept": self.kept, "compiled_flags": self.flags, "compiled_z": self.z,
-                "compiled_jb": self.jb}
+                "compiled_jb": self.jb, "compiled_bound": self.bound}
 
     def restore_solver_state(self, saved) -> None:
         if "compiled_jb" in saved and saved["compiled_kept"].shape == self.kept.shape:
             self.kept[:], self.z[:], self.jb[:] = (saved[k] for k in
                                                    ("compiled_kept", "compiled_z", "compiled_jb"))
             flags = saved["compiled_flags"]
+            self.flags[:], self.bound[:] = 0, saved["compiled_bound"] if "compiled_bound" in saved else 0.0
             self.flags[: len(flags)] = flags  # (older checkpoints: no age, the factors count as new)
 
     def advance(self, s: State, steps: int) -> State:
@@ -311,7 +313,7 @@ class CompiledElements:
             steps, x, v, a, self.table, st.dt, self.mass, self.external, self.load, self.friction,
             f.v_eps, self.varying, vg, vr, *self.curve, *self.drive, dpar, self.nb, xp, vp, ap,
             self.edofs, self.eloc, self.eps0, float(f.length), self.params, bool(f.constant_tangents),
-            self.jb, self.lo, self.hi, self.kept, self.flags, self.z,
+            self.jb, self.lo, self.hi, self.kept, self.flags, self.z, self.bound,
             nt.rtol, nt.atol, nt.max_iter, np.iinfo(np.int64).max if st.system.linear else nt.KEEP)
         return chunk_state(self, s, steps, times, (x, v, a), status, where, iters, dof)
 

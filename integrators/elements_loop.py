@@ -76,10 +76,11 @@ def _assemble(jb, mass, ca, cv, nb, lo, edofs, eloc, eps0, y, w, l, params):
 def _advance_elements(steps, x, v, a, tab, dt, mass, external, load, fric, v_eps, vdofs, vg, vr,
                       speeds, has_curve, curves, hold, beyond, dkind, dsrc, drows, dstat, rank1, dpar,
                       nb, xp, vp, ap, edofs, eloc, eps0, l, params, constant, jb, lo, hi, lu, flags, z,
-                      rtol, atol, max_iter, keep_steps):
+                      bound, rtol, atol, max_iter, keep_steps):
     """Advance (x, v, a), in the permuted order, in place; returns as ``compiled._advance``.
     ``lu`` (kept factors), ``flags`` ([kept, tangent assembled, the factors' age in steps]),
-    ``z`` and ``jb`` (the assembled tangent) carry from call to call."""
+    ``z``, ``bound`` (terms._kept_bound of the kept factors) and ``jb`` (the assembled tangent)
+    carry from call to call."""
     _, cv, ca, nu_v, nu_a, al_v, al_a, p_v, p_a = tab[0], tab[1], tab[2], tab[3], tab[4], tab[5], \
         tab[6], tab[7], tab[8]
     q_x, q_v, q_a, q_ap, A_d, A_v, A_a, beta, gamma = tab[9], tab[10], tab[11], tab[12], tab[13], \
@@ -100,7 +101,7 @@ def _advance_elements(steps, x, v, a, tab, dt, mass, external, load, fric, v_eps
     kept, fresh = flags[0] != 0, False
     assembled = flags[1] != 0
     age = flags[2]  # refreshed after ``keep_steps``, as the reference
-    nu = 0.0  # a bound on ||(kept tangent)⁻¹||∞ (terms._kept_bound), known once they are made here
+    nu = bound[0]
     worst = 0
     for k in range(steps):
         for j in range(vdofs.shape[0]):
@@ -197,6 +198,6 @@ def _advance_elements(steps, x, v, a, tab, dt, mass, external, load, fric, v_eps
         age += 1
         if not np.isfinite(total):
             return 2, k, worst, _first_bad(a)
-    flags[0], flags[1], flags[2] = kept, assembled, age
+    flags[0], flags[1], flags[2], bound[0] = kept, assembled, age, nu
     return 0, steps, worst, 0
 

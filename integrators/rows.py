@@ -186,16 +186,16 @@ _HALF_TANH2 = 0.3849001794597505
 
 
 @numba.njit(cache=True)
-def _next_residual(nb, lo, b, wp, slope, kslope, r, v_eps, cv):
+def _next_residual(nb, b, slope, kslope, r, v_eps, cv):
     """A bound on the largest |residual| after the correction b (already added to d), solved
     with the linear rows' matrix + diag(kslope), when the resistance is r·tanh(v*/v_eps) with no
     speed curves: per row |slope - kslope|·|b| (slope: the tangent before b) plus the tanh's
-    Taylor remainder r·max|tanh''|/2·(cv·b/v_eps)².  (Branch-free, so that it vectorises.)"""
+    Taylor remainder |r|·max|tanh''|/2·(cv·b/v_eps)².  (Branch-free, so that it vectorises.)"""
     worst = 0.0
     c = cv / v_eps
     for i in range(nb):
         du = c * b[i]
-        worst = max(worst, abs(slope[i] - kslope[i]) * abs(b[i]) + _HALF_TANH2 * r[i] * du * du)
+        worst = max(worst, abs(slope[i] - kslope[i]) * abs(b[i]) + _HALF_TANH2 * abs(r[i]) * du * du)
     return worst
 
 

@@ -224,12 +224,12 @@ def _kept_bound(nu0, lu, base, slope, lo, hi, z, src, rank1):
 
 @numba.njit(cache=True)
 def _small(b, bound, tol):
-    """bound·max|b| <= tol, with bound > 0 that of ``terms._inverse_bound``: the correction of
-    the residual -b is within tol."""
-    if not bound > 0.0:
+    """bound·max|b| <= tol, with 0 < bound < inf that of ``_kept_bound``: the correction of the
+    residual -b is within tol (False for a NaN in b)."""
+    if not (bound > 0.0 and math.isfinite(bound)):
         return False
     for i in range(b.shape[0]):
-        if bound * abs(b[i]) > tol:
+        if not bound * abs(b[i]) <= tol:
             return False
     return True
 

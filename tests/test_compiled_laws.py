@@ -138,14 +138,15 @@ def test_a_user_law_run_compiled_equals_python():
 
 
 @pytest.mark.parametrize("method", ["wilson", "newmark"])
-def test_chunks_and_a_restored_state_do_not_change_the_arithmetic(method):
-    """The element loop carries its kept factors, tangent and flags between samples and into
-    checkpoints: one chunk, thirty chunks, or a loop rebuilt from the saved solver state give
-    the same bits."""
+@pytest.mark.parametrize("make", [curve_ring, ring])
+def test_chunks_and_a_restored_state_do_not_change_the_arithmetic(method, make):
+    """The element loop carries its kept factors, tangent, flags and the bound on their
+    inverse between samples and into checkpoints: one chunk, thirty chunks, or a loop rebuilt
+    from the saved solver state give the same bits."""
     from dataclasses import replace
 
     def start():
-        r = curve_ring(law("voigt-sag"), driven=False)
+        r = make(law("voigt-sag"), driven=False)
         st = integrators.create(method, r, 1e-3)
         return st, st.init(0.0, np.zeros(r.n_dof), np.zeros(r.n_dof))
 

@@ -42,3 +42,25 @@ def test_one_set_of_tolerances_for_the_python_steps_and_the_compiled_loops(name)
         s = st.init(0.0, np.zeros(r.n_dof), np.zeros(r.n_dof))
         with pytest.raises(integrators.IntegratorError, match="Newton did not converge"):
             integrators.integrate(st, s, 5, 5, lambda k, s: None, False, compiled=compiled)
+
+
+@pytest.mark.parametrize("max_iter", [2, 3])
+@pytest.mark.parametrize("sag", [False, True])
+def test_the_compiled_loop_stops_at_the_reference_iteration_limit(max_iter, sag):
+    """newton_max_iter counts the iteration that tests the last correction: where the reference
+    runs out, the compiled loops (which may prove that test without the solve) run out too, at
+    the same step: the linear loop (voigt) and the element loop (voigt-sag)."""
+    from rheology import Voigt
+
+    r = ring(VoigtSag(EA=2e8, eta=2e6, w=500.0, a=1.2, eta_s=1e6) if sag else Voigt(EA=2e8, eta=2e6),
+             driven=False)
+    outcomes = []
+    for compiled in (False, True):
+        st = integrators.create("wilson", r, 1e-3, newton_max_iter=max_iter)
+        s = st.init(0.0, np.zeros(r.n_dof), np.zeros(r.n_dof))
+        try:
+            s = integrators.integrate(st, s, 100, 100, lambda k, s: None, False, compiled=compiled)
+            outcomes.append(("ok", s.k))
+        except integrators.IntegratorError as e:
+            outcomes.append(("failed", "Newton did not converge" in str(e)))
+    assert outcomes[0] == outcomes[1]

@@ -82,7 +82,7 @@ def test_the_next_residual_bound_covers_the_tanh():
     n, lo, cv, v_eps = 4000, 2, 2000.0, 0.01
     w = np.r_[np.zeros(lo), rng.normal(0, 0.05, n)]
     w[lo:lo + 100] = rng.choice([-1, 1], 100) * SATURATED * v_eps * rng.uniform(1.0, 2.0, 100)
-    r = rng.uniform(0, 50, n)
+    r = rng.uniform(-10, 50, n)  # a time-varying r(t) may go negative: |r| bounds it
     r[::7] = 0.0
     b = rng.normal(0, 1e-6, n)
     u0 = w[lo:] / v_eps
@@ -92,7 +92,7 @@ def test_the_next_residual_bound_covers_the_tanh():
     slope = np.where(np.abs(u0) < SATURATED, cv * r / v_eps / np.cosh(u0) ** 2, 0.0)
     for kslope in (slope, slope * rng.uniform(0, 2, n)):
         actual = np.abs(kslope * b - (F(u0 + cv * b / v_eps) - F(u0)))
-        bound = _next_residual(n, lo, b, w, slope, kslope, r, v_eps, cv)
+        bound = _next_residual(n, b, slope, kslope, r, v_eps, cv)
         assert np.max(actual) <= bound * (1 + 1e-9)
         assert bound < 10 * np.max(actual) + 1e-300  # a bound, not a wild one
 
