@@ -17,7 +17,7 @@ evaluated again: the linear rows' part of the residual follows from the solve
 with the kept factors, whose tangent (``kslope``) is kept with them.  Newton stops, as the
 reference, at the first iterate whose correction is within the tolerance, proved without
 the solve when it can: a bound on |T⁻¹| (``terms._kept_bound``) times the residual, or
-times a bound on the residual from the tanh's Taylor remainder (``rows._next_residual``).
+times a bound on the residual from the tanh's Taylor remainder (``rows._correct_bounded``).
 
 The passes over the rows are small compiled functions of their own
 (``terms``), the tridiagonal and half-width-2 bands with the neighbours in
@@ -37,10 +37,10 @@ from integrators import banded
 from integrators.base import Integrator, IntegratorError, State
 from integrators.rows import (  # noqa: F401  (re-exported)
     _all_constant,
+    _correct_bounded,
     _down_penta,
     _down_tri,
     _newton_update,
-    _next_residual,
     _predict,
     _stage_rows,
     _stage_rows_again,
@@ -185,14 +185,11 @@ def _advance(steps, x, v, a, tab, dt, mass, Kb, Cb, kp, ki, kx, cp, ci, cx, f0, 
              keep_steps):
     """Advance (x, v, a), in the permuted order, in place.  Free DOFs are the first ``nb``.
     ``lu`` (kept factors), ``flags`` ([kept, saturated, their age]), ``sgn`` (friction signs), ``z``
-    (the kept rank-one column of a drive) and ``kslope`` (the resistance's tangent in the
-    kept factors) carry from call to call.  Returns (status, step,
-    largest iteration count, DOF): status 0 ok, 1 no Newton convergence, 2 non-finite,
-    3 singular matrix.
-
-    Without friction one solve from d = 0 is exact, and it is fused with the
-    residual (forward sweep) and the update (back sweep): one pass each way.
-    """
+    (the kept rank-one column of a drive) and ``kslope`` (the resistance's tangent in the kept
+    factors) carry from call to call.  Returns (status, step, largest iteration count, DOF):
+    status 0 ok, 1 no Newton convergence, 2 non-finite, 3 singular matrix.  Without friction
+    one solve from d = 0 is exact, fused with the residual (forward sweep) and the update
+    (back sweep): one pass each way."""
     _, cv, ca, nu_v, nu_a, al_v, al_a, p_v, p_a = tab[0], tab[1], tab[2], tab[3], tab[4], tab[5], \
         tab[6], tab[7], tab[8]
     q_x, q_v, q_a, q_ap, A_d, A_v, A_a, beta, gamma = tab[9], tab[10], tab[11], tab[12], tab[13], \
@@ -363,7 +360,10 @@ def _advance(steps, x, v, a, tab, dt, mass, Kb, Cb, kp, ki, kx, cp, ci, cx, f0, 
                 else:
                     banded.solve(lu0, lo, hi, b)
                     used_kept = False
-                size, after = _correct(nb, d, b)
+                if taylor and used_kept:  # and a bound on the next residual (Taylor)
+                    size, after, residual = _correct_bounded(nb, d, b, slope, kslope, r, v_eps, cv)
+                else:
+                    (size, after), residual = _correct(nb, d, b), np.inf
                 if not np.isfinite(size):
                     return 2, k, worst, _first_bad(b)
                 if not refreshed and size <= tol:  # the reference stops before this correction
@@ -374,8 +374,7 @@ def _advance(steps, x, v, a, tab, dt, mass, Kb, Cb, kp, ki, kx, cp, ci, cx, f0, 
                 scale = after  # (the reference tests this correction at one iteration more)
                 if it < max_iter and not curved:  # all friction constant: exact if it still is
                     converged = _all_constant(nb, lo, wp, b, cv, r, has_curve, v_eps, beyond)
-                if converged or (it < max_iter and taylor and used_kept and nu > 0.0 and nu * _next_residual(
-                        nb, b, slope, kslope, r, v_eps, cv) <= rtol * scale + atol):
+                if converged or (it < max_iter and nu > 0.0 and nu * residual <= rtol * scale + atol):
                     converged = True  # exact, or the next correction is within tol (proved without it)
                     worst = max(worst, it)
                     break

@@ -186,17 +186,22 @@ _HALF_TANH2 = 0.3849001794597505
 
 
 @numba.njit(cache=True)
-def _next_residual(nb, b, slope, kslope, r, v_eps, cv):
-    """A bound on the largest |residual| after the correction b (already added to d), solved
-    with the linear rows' matrix + diag(kslope), when the resistance is r·tanh(v*/v_eps) with no
-    speed curves: per row |slope - kslope|·|b| (slope: the tangent before b) plus the tanh's
-    Taylor remainder |r|·max|tanh''|/2·(cv·b/v_eps)².  (Branch-free, so that it vectorises.)"""
-    worst = 0.0
+def _correct_bounded(nb, d, b, slope, kslope, r, v_eps, cv):
+    """``terms._correct`` (d += b; the largest |b| and |d|) with, in the same pass, a bound on
+    the largest |residual| after the correction b, solved with the linear rows' matrix +
+    diag(kslope), when the resistance is r·tanh(v*/v_eps) with no speed curves: per row
+    |slope - kslope|·|b| (slope: the tangent before b) plus the tanh's Taylor remainder
+    |r|·max|tanh''|/2·(cv·b/v_eps)²."""
+    size, scale, worst = 0.0, 0.0, 0.0
     c = cv / v_eps
     for i in range(nb):
-        du = c * b[i]
-        worst = max(worst, abs(slope[i] - kslope[i]) * abs(b[i]) + _HALF_TANH2 * abs(r[i]) * du * du)
-    return worst
+        bi = b[i]
+        d[i] += bi
+        size = max(size, abs(bi))
+        scale = max(scale, abs(d[i]))
+        du = c * bi
+        worst = max(worst, abs(slope[i] - kslope[i]) * abs(bi) + _HALF_TANH2 * abs(r[i]) * du * du)
+    return size, scale, worst
 
 
 @numba.njit(cache=True)

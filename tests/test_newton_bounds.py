@@ -7,7 +7,7 @@ import scipy.sparse as sps
 
 from integrators import banded
 from integrators.newton import Newton
-from integrators.rows import _next_residual
+from integrators.rows import _correct_bounded
 from integrators.terms import SATURATED, _inverse_bound, _kept_bound
 
 
@@ -92,7 +92,9 @@ def test_the_next_residual_bound_covers_the_tanh():
     slope = np.where(np.abs(u0) < SATURATED, cv * r / v_eps / np.cosh(u0) ** 2, 0.0)
     for kslope in (slope, slope * rng.uniform(0, 2, n)):
         actual = np.abs(kslope * b - (F(u0 + cv * b / v_eps) - F(u0)))
-        bound = _next_residual(n, b, slope, kslope, r, v_eps, cv)
+        d = np.ones(n)
+        size, scale, bound = _correct_bounded(n, d, b, slope, kslope, r, v_eps, cv)
+        assert np.array_equal(d, 1.0 + b) and size == np.max(np.abs(b)) and scale == np.max(np.abs(d))
         assert np.max(actual) <= bound * (1 + 1e-9)
         assert bound < 10 * np.max(actual) + 1e-300  # a bound, not a wild one
 
