@@ -18,6 +18,7 @@ from integrators.terms import (  # noqa: F401  (the names a generated loop modul
     _drive_forces,
     _first_bad,
     _kept_bound,
+    _predict,
     _refactor,
     _small,
     _solve_kept,
@@ -110,10 +111,7 @@ def _advance_elements(steps, x, v, a, tab, dt, mass, external, load, fric, v_eps
         for j in range(n - nb):
             i = nb + j
             d[i] = q_x * (xp[k, j] - x[i]) + q_v * v[i] + q_a * a[i] + q_ap * ap[k, j]
-        scale = 0.0
-        for i in range(nb):
-            d[i] = p_v * v[i] + p_a * a[i]
-            scale = max(scale, abs(d[i]))
+        scale = _predict(nb, d, v, a, p_v, p_a)
         converged = False
         last = np.inf
         if age >= keep_steps:

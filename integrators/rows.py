@@ -205,16 +205,6 @@ def _correct_bounded(nb, d, b, slope, kslope, r, v_eps, cv):
 
 
 @numba.njit(cache=True)
-def _predict(nb, d, v, a, p_v, p_a):
-    """The predicted stage increment; its largest |d|."""
-    scale = 0.0
-    for i in range(nb):
-        d[i] = p_v * v[i] + p_a * a[i]
-        scale = max(scale, abs(d[i]))
-    return scale
-
-
-@numba.njit(cache=True)
 def _all_constant(nb, lo, wp, b, cv, r, has_curve, v_eps, beyond):
     """Every resistance stays constant at the velocities after the correction b."""
     for i in range(nb):
@@ -229,7 +219,7 @@ def _newton_update(nb, lo, saturated, d, b, wp, cv, r, hold, has_curve, sgn, c0,
                    A_a, beta, gamma, p_v, p_a):
     """The update after a converged Newton stage; when every resistance was constant, their
     signs (and ``c0``, see ``_down_tri``) for a direct step next; and the next stage's
-    prediction into d (``_predict``, fused: a pass less).  (The sum of the new accelerations,
+    prediction into d (``terms._predict``, fused: a pass less).  (The sum of the new accelerations,
     the largest |d| predicted.)"""
     total = 0.0
     scale = 0.0

@@ -205,12 +205,13 @@ def _kept_bound(nu0, lu, base, slope, lo, hi, z, src, rank1):
     """A bound on the largest row sum of |T⁻¹|, T the kept tangent B + col·e_srcᵀ (factors of
     B = A + diag(slope) in lu, z = B⁻¹·col), from nu0, A's (``_inverse_bound``):
     ||B⁻¹|| <= nu0/(1 - nu0·max|slope|) (a Neumann series) while nu0·max|slope| <= 1/2, else
-    B's own; T⁻¹ = B⁻¹ - z·(e_srcᵀB⁻¹)/(1 + z_src).  A residual G has a correction of at most
-    max|G| times it, and the linear loop stops on that (see ``newton.Newton``)."""
+    B's own (always, for nu0 = inf: the element loop, whose A changes with the state);
+    T⁻¹ = B⁻¹ - z·(e_srcᵀB⁻¹)/(1 + z_src).  A residual G has a correction of at most max|G|
+    times it, and the loops stop on that (see ``newton.Newton``)."""
     big = 0.0
     for i in range(slope.shape[0]):
         big = max(big, abs(slope[i]))
-    if nu0 * big <= 0.5:
+    if math.isfinite(nu0) and nu0 * big <= 0.5:
         nu = nu0 / (1.0 - nu0 * big)
     else:
         nu = _inverse_bound(lu, base, slope, lo, hi)
@@ -232,6 +233,16 @@ def _small(b, bound, tol):
         if not bound * abs(b[i]) <= tol:
             return False
     return True
+
+
+@numba.njit(cache=True)
+def _predict(nb, d, v, a, p_v, p_a):
+    """The predicted stage increment; its largest |d|."""
+    scale = 0.0
+    for i in range(nb):
+        d[i] = p_v * v[i] + p_a * a[i]
+        scale = max(scale, abs(d[i]))
+    return scale
 
 
 @numba.njit(cache=True)
