@@ -12,6 +12,7 @@ resistance, drives) is passed in, not known here.
 
 from __future__ import annotations
 
+import inspect
 from collections.abc import Callable
 from dataclasses import dataclass, field
 
@@ -24,7 +25,8 @@ from rheology import Law
 NodeForce = Callable[[float, np.ndarray], tuple[np.ndarray, np.ndarray]]
 Motion = Callable[[float], tuple[np.ndarray, np.ndarray, np.ndarray]]
 # (t, x_nodes, v_nodes) -> (f, Kc, Cc): node forces that depend on the state, such as a speed
-# controller's, with Kc = -df/dx and Cc = -df/dv as sparse n×n matrices.
+# controller's, with Kc = -df/dx and Cc = -df/dv as sparse n×n matrices.  A controller that takes
+# a ``tangents`` keyword is asked with tangents=False where its force alone is needed.
 Controller = Callable[[float, np.ndarray, np.ndarray], tuple[np.ndarray, sps.spmatrix, sps.spmatrix]]
 
 
@@ -216,10 +218,12 @@ class Ring:
         masses[:n] = self.node_mass
         if self.takeup_node is not None:
             masses[n] = self.takeup_mass
-        self.mass = sps.diags(masses).tocsr()
+        self.mass, self._masses = sps.diags(masses).tocsr(), masses
         self.linear = k.linear and self.node_force is None and self.controller is None \
             and self.carriage is None
         self._params = tuple(self.law.values.values())
+        self._force_only = self.controller is not None and \
+            "tangents" in inspect.signature(self.controller).parameters
         self._external = np.zeros(self.n_dof)
         if self.takeup_node is not None:
             self._external[n] = self.takeup_mass * self.gravity if self.takeup_weight is None \
@@ -247,8 +251,14 @@ class Ring:
         if self.carriage is not None:
             f[self.n] += self.carriage(x[self.n], v[self.n])[0]
         if self.controller is not None:
-            f[: self.n] += self.controller(t, x[: self.n], v[: self.n])[0]
+            f[: self.n] += self.controller_force(t, x[: self.n], v[: self.n])
         return f
+
+    def controller_force(self, t: float, x: np.ndarray, v: np.ndarray) -> np.ndarray:
+        """The controller's node forces at node state (x, v), without its tangents if it can."""
+        if self._force_only:
+            return self.controller(t, x, v, tangents=False)[0]
+        return self.controller(t, x, v)[0]
 
     def tangents(self, t: float, x: np.ndarray, v: np.ndarray):
         """(K, C) = (-dF/dx, -dF/dv), sparse."""
@@ -336,10 +346,16 @@ class Ring:
         return f"internal coordinate {self.law.internal[j]} of element {e}"
 
     # -- element evaluation -----------------------------------------------------------------
-    def _call(self, kernel, x, v):
+    def strains(self, x: np.ndarray, v: np.ndarray) -> tuple[np.ndarray, ...]:
+        """The kernels' state arguments at (x, v): per element (δ, δ̇, q..., q̇...); a caller that
+        evaluates several kernels at one state passes them on (``strains=``)."""
         eps = (self.E @ x + self._eps0).reshape(self.n, self.size).T
         rate = (self.E @ v).reshape(self.n, self.size).T
-        return kernel(eps[0], rate[0], *eps[1:], *rate[1:], self.element_length, *self._params)
+        return (eps[0], rate[0], *eps[1:], *rate[1:])
+
+    def _call(self, kernel, x, v, strains=None):
+        args = self.strains(x, v) if strains is None else strains
+        return kernel(*args, self.element_length, *self._params)
 
     def _blocks(self, entries) -> sps.csr_matrix:
         data = np.stack([np.broadcast_to(np.asarray(d, dtype=float), self.n) for d in entries], axis=1)
@@ -349,24 +365,26 @@ class Ring:
     def _sum(self, values) -> float:
         return float(np.sum(np.broadcast_to(values, self.n)))
 
-    def element_forces(self, x: np.ndarray, v: np.ndarray) -> np.ndarray:
+    def element_forces(self, x: np.ndarray, v: np.ndarray, strains=None) -> np.ndarray:
         """f per element, shape (n, 1 + m): tension, then internal residuals."""
-        f = self._call(self.kernels.forces, x, v)
+        f = self._call(self.kernels.forces, x, v, strains)
         return np.stack([np.broadcast_to(np.asarray(c, dtype=float), self.n) for c in f], axis=1)
 
     def tension(self, x: np.ndarray, v: np.ndarray) -> np.ndarray:
         """Total element tension, pretension included, N."""
         return self.element_forces(x, v)[:, 0]
 
-    def energies(self, x: np.ndarray, v: np.ndarray) -> tuple[float, float, float]:
+    def energies(self, x: np.ndarray, v: np.ndarray, strains=None) -> tuple[float, float, float]:
         """(kinetic J, potential J, dissipated power W) of the ring.
 
         The potential is U(ε) - U(ε0) - M_t·g·y, the U of the Lagrangian
         measured from the rest state.
         """
-        kinetic = 0.5 * float(v @ (self.mass @ v))
-        potential = self._sum(self._call(self.kernels.potential, x, v)) - self._U0 - self._external @ x
-        power = self._sum(self._call(self.kernels.power, x, v))
+        strains = self.strains(x, v) if strains is None else strains
+        kinetic = 0.5 * float(v @ (self._masses * v))
+        stored = self._sum(self._call(self.kernels.potential, x, v, strains))
+        potential = stored - self._U0 - self._external @ x
+        power = self._sum(self._call(self.kernels.power, x, v, strains))
         if self.carriage is not None:  # the carriage's dissipation counts with the belt's
             potential += self.carriage.energy(x[self.n])
             power += self.carriage.power(v[self.n])

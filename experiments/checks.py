@@ -19,84 +19,96 @@ import xarray as xr
 from experiments.settings import Config
 
 
-def _first(flag: xr.DataArray) -> int:
-    return int(np.argmax(flag.values))
+def _first(flag: np.ndarray) -> int:
+    return int(np.argmax(flag))
 
 
-def slack(ds: xr.Dataset) -> None:
-    s = ds.tension < 0
-    ds["slack"] = s.any("element").astype(np.int8).assign_attrs(
-        units="1", long_name="1 where some element has negative total tension (slack belt)")
-    if bool(s.any()):
-        k = _first(s.any("element"))
-        e = _first(s.isel(time=k))
+# The checks read the fields as numpy arrays and put their variables in ``out``: on a run of a few
+# hundred samples, xarray's alignment costs more than the run's compiled steps.
+def _var(dims, values, units: str, long_name: str) -> xr.Variable:
+    return xr.Variable(dims, values, {"units": units, "long_name": long_name})
+
+
+def slack(ds: xr.Dataset, out: dict) -> None:
+    below = ds.tension.values < 0
+    rows = below.any(axis=1)
+    out["slack"] = _var(("time",), rows.astype(np.int8), "1",
+                       "1 where some element has negative total tension (slack belt)")
+    if rows.any():
+        k = _first(rows)
+        e = _first(below[k])
         warnings.warn(f"slack belt: negative tension first at t = {float(ds.time[k]):.3g} s, "
                       f"s = {float(ds.s_element[e]):.0f} m; the model does not represent slack "
                       "belt, so the results after that are not physical", stacklevel=4)
 
 
-def slip(ds: xr.Dataset, cfg: Config) -> None:
+def slip(ds: xr.Dataset, cfg: Config, out: dict) -> None:
     """Per drive with wrap_angle and friction: T1 the element entering its pulley, T2 leaving it."""
     if all(u.wrap_angle is None for u in cfg.drives):
         return
     n = ds.sizes["element"]
     margins, limits = [], []
     for u in cfg.drives:
-        T1, T2 = ds.tension.isel(element=(u.node - 1) % n), ds.tension.isel(element=u.node)
+        T1, T2 = (ds.tension.isel(element=e).values for e in ((u.node - 1) % n, u.node))
         limit = np.nan if u.wrap_angle is None else \
             float(np.exp(u.friction * np.radians(u.wrap_angle)))
         # Either side may be the tight one: a braking drive has T2 > T1.  A side at or below zero
         # tension holds nothing: margin 0.
         low, high = np.minimum(T1, T2), np.maximum(T1, T2)
-        ratio = xr.where(low > 0, high / low.where(low > 0), np.inf)
-        margins.append((limit / ratio).reset_coords(drop=True))
+        held = low > 0
+        ratio = np.full(low.shape, np.inf)
+        ratio[held] = high[held] / low[held]
+        margins.append(limit / ratio)
         limits.append(limit)
-    ds["slip_margin"] = xr.concat(margins, "drive").transpose("time", "drive").assign_attrs(
-        units="1", long_name="Euler-Eytelwein limit e^(mu phi) / (T_tight/T_slack) at each drive; "
+    out["slip_margin"] = _var(("time", "drive"), np.stack(margins, axis=1), "1",
+                             "Euler-Eytelwein limit e^(mu phi) / (T_tight/T_slack) at each drive; "
                              "below 1 it slips")
-    ds["slip_limit"] = xr.Variable(("drive",), np.array(limits), {
-        "units": "1", "long_name": "Euler-Eytelwein limit e^(mu phi) of each drive pulley"})
+    out["slip_limit"] = _var(("drive",), np.array(limits), "1",
+                            "Euler-Eytelwein limit e^(mu phi) of each drive pulley")
     for k, margin in enumerate(margins):
-        worst = int(margin.fillna(np.inf).argmin("time"))
-        if float(margin[worst]) < 1:
+        worst = int(np.argmin(np.where(np.isnan(margin), np.inf, margin)))
+        if margin[worst] < 1:
             warnings.warn(f"drive slip at drive {k} (s = {float(ds.drive_s[k]):.0f} m): T_tight/T_slack "
-                          f"exceeds e^(mu phi) = {limits[k]:.3g} (margin {float(margin[worst]):.3g}) at "
+                          f"exceeds e^(mu phi) = {limits[k]:.3g} (margin {margin[worst]:.3g}) at "
                           f"t = {float(ds.time[worst]):.3g} s", stacklevel=4)
 
 
-def sag(ds: xr.Dataset, cfg: Config) -> None:
+def sag(ds: xr.Dataset, cfg: Config, out: dict) -> None:
     a_c, a_r = cfg.carry.idler_spacing, cfg.return_.idler_spacing
     if a_c is None and a_r is None:
         return
     g, h = cfg.conveyor.gravity, cfg.conveyor.max_sag
-    carry = ds.strand == "carry"
-    need = xr.where(carry, (cfg.belt.mass + ds.element_load) * g * (a_c or 0) / (8 * h),
+    carry = ds.strand.values == "carry"
+    need = np.where(carry, (cfg.belt.mass + ds.element_load.values) * g * (a_c or 0) / (8 * h),
                     cfg.belt.mass * g * (a_r or 0) / (8 * h))
-    margin = (ds.tension / need.where(need > 0)).min("element")
-    ds["sag_margin"] = margin.reset_coords(drop=True).assign_attrs(
-        units="1", long_name=f"least tension / tension for sag ratio {h:g} between idlers; below 1 sags more")
-    worst = int(margin.argmin("time"))
-    if float(margin[worst]) < 1:
+    # the least over the elements that need a tension: fmin skips the NaN of the others
+    scale = np.divide(1.0, need, out=np.full(need.shape, np.nan), where=need > 0)
+    margin = np.fmin.reduce(ds.tension.values * scale, axis=1)
+    out["sag_margin"] = _var(("time",), margin, "1",
+                            f"least tension / tension for sag ratio {h:g} between idlers; below 1 sags more")
+    worst = int(np.argmin(np.where(np.isnan(margin), np.inf, margin)))
+    if margin[worst] < 1:
         warnings.warn(f"sag: tension below the DIN 22101 minimum for sag ratio {h:g} (margin "
-                      f"{float(margin[worst]):.3g}) at t = {float(ds.time[worst]):.3g} s", stacklevel=4)
+                      f"{margin[worst]:.3g}) at t = {float(ds.time[worst]):.3g} s", stacklevel=4)
 
 
-def takeup(ds: xr.Dataset, cfg: Config) -> None:
+def takeup(ds: xr.Dataset, cfg: Config, out: dict) -> None:
     if "takeup_node" not in ds.attrs:
         return
     t = int(ds.attrs["takeup_node"])
     half = cfg.takeup.get("reeving", 2) / 2  # each element beside the carriage stands for half its strands
-    ds["takeup_force"] = (half * (ds.tension.isel(element=t - 1) + ds.tension.isel(element=t))).reset_coords(
-        drop=True).assign_attrs(units="N", long_name="force of the belt on the take-up carriage")
+    sides = (ds.tension.isel(element=e).values for e in (t - 1, t))
+    out["takeup_force"] = _var(("time",), half * sum(sides), "N", "force of the belt on the take-up carriage")
     limit = cfg.takeup.get("travel")
     if limit is None:
         return
-    over = np.abs(ds.takeup_displacement) > limit
-    ds["takeup_overtravel"] = over.astype(np.int8).assign_attrs(
-        units="1", long_name=f"1 where the carriage travel exceeds takeup.travel = {limit:g} m")
-    if bool(over.any()):
+    travel = np.abs(ds.takeup_displacement.values)
+    over = travel > limit
+    out["takeup_overtravel"] = _var(("time",), over.astype(np.int8), "1",
+                                   f"1 where the carriage travel exceeds takeup.travel = {limit:g} m")
+    if over.any():
         k = _first(over)
-        warnings.warn(f"take-up overtravel: |y| = {float(abs(ds.takeup_displacement[k])):.3g} m > "
+        warnings.warn(f"take-up overtravel: |y| = {travel[k]:.3g} m > "
                       f"{limit:g} m at t = {float(ds.time[k]):.3g} s", stacklevel=4)
 
 
@@ -116,8 +128,11 @@ def light_takeup(conv, profile_peak_acceleration: float) -> None:
 
 
 def apply(ds: xr.Dataset, cfg: Config) -> xr.Dataset:
-    slack(ds)
-    slip(ds, cfg)
-    sag(ds, cfg)
-    takeup(ds, cfg)
+    """The run with its checks' variables added (in place, in one update: each costs a merge)."""
+    out: dict[str, xr.Variable] = {}
+    slack(ds, out)
+    slip(ds, cfg, out)
+    sag(ds, cfg, out)
+    takeup(ds, cfg, out)
+    ds.update(out)
     return ds

@@ -60,7 +60,7 @@ class Conveyor:
         f = np.zeros(len(self.drive_nodes))
         f[0] = ring.node_force.varying_force(t, v[:n])[0]
         if ring.controller is not None:
-            f += ring.controller(t, x[:n], v[:n])[0][self.drive_nodes]
+            f += ring.controller_force(t, x[:n], v[:n])[self.drive_nodes]
         return f
 
     def resistance_at(self, speed: float) -> np.ndarray:
@@ -201,7 +201,7 @@ def build(cfg: Config) -> Conveyor:
     takeup = cfg.takeup.make(l, g, cfg.simulation.v_eps, cfg.drive.stopping)
     profile = None if coast else cfg.drive.motion()
 
-    def motion(t):  # t a time, or an array of them (a row each: see integrators.terms._at_times)
+    def motion(t):  # t a time, or an array of them (a row each: see integrators.inputs._at_times)
         x, v, a = profile(t)
         if np.ndim(t):
             return x[:, None], v[:, None], a[:, None]

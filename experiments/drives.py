@@ -17,6 +17,7 @@
 Each controller also carries its explicit form as ``compiled_form`` (the ``drive`` of
 ``integrators.compiled.LinearForm``: kind, source DOF, DOFs, constants, time-dependent numbers),
 so that the compiled loop evaluates the same forces and tangents without calling back here.
+Each takes ``tangents=False`` to give its force alone, (f, None, None): a sample needs no more.
 """
 
 from __future__ import annotations
@@ -70,11 +71,11 @@ def motor(drive: dict, n: int):
     force = belt_force_curve(drive)
     zero, head = sps.csr_matrix((n, n)), _pattern([0], [0], n)
 
-    def control(t, x, v):
+    def control(t, x, v, tangents=True):
         F, dF = force(float(v[0]))
         f = np.zeros(n)
         f[0] = F
-        return f, zero, head(-dF)
+        return (f, zero, head(-dF)) if tangents else (f, None, None)
     rpm, T = np.array(drive.torque_curve, dtype=float).T
     ratio = drive.gear_ratio / drive.pulley_radius
     control.compiled_form = {"kind": "table", "source": 0, "dofs": np.array([0]), "params": None,
@@ -89,12 +90,14 @@ def coupling(drive: dict, n: int):
     gain = np.arctanh(1 / k) / sn
     zero, head = sps.csr_matrix((n, n)), _pattern([0], [0], n)
 
-    def control(t, x, v):
+    def control(t, x, v, tangents=True):
         vm = max(float(shape(t)[1]), 1e-9)  # the motor at rest transmits nothing
         th = np.tanh(gain * (vm - v[0]) / vm)
         scale = Fn * (vm / V) ** 2
         f = np.zeros(n)
         f[0] = scale * k * th
+        if not tangents:
+            return f, None, None
         dF = -scale * k * (1 - th**2) * gain / vm
         return f, zero, head(-dF)
 
@@ -174,7 +177,7 @@ def speed_controller(cfg, nodes: np.ndarray, n: int, resistance: float):
     # anti-windup by clamping: the integral term never asks for more than all drives can give
     clamp = limits.sum() if d.anti_windup else np.inf
 
-    def control(t, x, v):
+    def control(t, x, v, tangents=True):
         x_ref, v_ref = ref(t)
         integral = ki * (float(x_ref) - x[0])
         held = abs(integral) >= clamp
@@ -183,6 +186,8 @@ def speed_controller(cfg, nodes: np.ndarray, n: int, resistance: float):
         F, dF = _saturate(shares * u, limits)
         f = np.zeros(n)
         f[nodes] = on * F
+        if not tangents:
+            return f, None, None
         slope = on * dF * shares  # dF_i/du
         return f, tangent(slope * (0.0 if held else ki)), tangent(slope * kp)
 
@@ -205,12 +210,14 @@ def holdback(nodes: np.ndarray, n: int):
     rows = np.asarray(nodes, dtype=int)
     zero, tangent = sps.csr_matrix((n, n)), _pattern(rows, rows, n)
 
-    def control(t, x, v):
+    def control(t, x, v, tangents=True):
         u = v[rows]
         th = np.tanh(u / HOLDBACK_SPEED)
         w = (1 - th) / 2
         f = np.zeros(n)
         f[rows] = -HOLDBACK_DAMPING * u * w
+        if not tangents:
+            return f, None, None
         dfdv = -HOLDBACK_DAMPING * (w - u * (1 - th**2) / (2 * HOLDBACK_SPEED))
         return f, zero, tangent(-dfdv)
     return control
@@ -220,16 +227,18 @@ def switched_off(control, t0: float, n: int):
     """A controller whose drives lose power at ``t0``: no force (nor tangent) from then on."""
     zero = sps.csr_matrix((n, n))
 
-    def off(t, x, v):
-        return control(t, x, v) if t < t0 else (np.zeros(n), zero, zero)
+    def off(t, x, v, tangents=True):
+        if t < t0:
+            return control(t, x, v, tangents)
+        return (np.zeros(n), zero, zero) if tangents else (np.zeros(n), None, None)
     return off
 
 
 def _sum(a, b):
     """Two controllers acting together."""
-    def control(t, x, v):
-        (fa, Ka, Ca), (fb, Kb, Cb) = a(t, x, v), b(t, x, v)
-        return fa + fb, Ka + Kb, Ca + Cb
+    def control(t, x, v, tangents=True):
+        (fa, Ka, Ca), (fb, Kb, Cb) = a(t, x, v, tangents), b(t, x, v, tangents)
+        return (fa + fb, Ka + Kb, Ca + Cb) if tangents else (fa + fb, None, None)
     return control
 
 

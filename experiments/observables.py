@@ -73,14 +73,18 @@ class Sample:
         self.iterations = iterations
 
     @functools.cached_property
+    def strains(self) -> tuple[np.ndarray, ...]:
+        return self.ring.strains(self.x, self.v)
+
+    @functools.cached_property
     def element_forces(self) -> np.ndarray:
         """(n, 1 + m): tension, then the internal residuals"""
-        return self.ring.element_forces(self.x, self.v)
+        return self.ring.element_forces(self.x, self.v, self.strains)
 
     @functools.cached_property
     def energies(self) -> np.ndarray:
         """(kinetic, potential, dissipation power)"""
-        return self.ring.energies(self.x, self.v)
+        return self.ring.energies(self.x, self.v, self.strains)
 
 
 SAMPLED: dict[str, Observable] = {}

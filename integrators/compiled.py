@@ -35,6 +35,7 @@ import scipy.sparse as sps
 
 from integrators import banded
 from integrators.base import Integrator, IntegratorError, State
+from integrators.inputs import ChunkInputs
 from integrators.rows import (  # noqa: F401  (re-exported)
     _all_constant,
     _correct_bounded,
@@ -75,7 +76,6 @@ from integrators.terms import (  # noqa: F401  (re-exported: KINDS, _source_forc
     _tanh,
     _undo,
     _update,
-    chunk_inputs,
     chunk_state,
     curve_tables,
     drive_terms,
@@ -93,7 +93,7 @@ class LinearForm(NodeTerms):
     s, in one of the explicit kinds of ``source_force``: a dict with ``kind`` ("pi", "table",
     "coupling"), ``source`` (s), ``dofs`` (where it acts), ``static`` (its constants) and
     ``params(t)`` (its time-dependent numbers, or None).  Each of these functions of time may
-    take an array of times in one call (``vectorized = True``: see ``terms._at_times``).
+    take an array of times in one call (``vectorized = True``: see ``inputs._at_times``).
     """
 
     mass: np.ndarray
@@ -111,6 +111,7 @@ class Compiled:
 
     def __init__(self, stepper: Integrator, form: LinearForm):
         self.stepper, self.form = stepper, form
+        self.inputs = ChunkInputs(self)
         tab = stepper.table()
         self.table = np.array(tab, dtype=float)
         free, f = stepper.free, form
@@ -167,7 +168,7 @@ class Compiled:
     def advance(self, s: State, steps: int) -> State:
         """``steps`` steps on from ``s``."""
         st, f, p = self.stepper, self.form, self.perm
-        times, vg, vr, dpar, xp, vp, ap = chunk_inputs(self, s, steps)
+        times, vg, vr, dpar, xp, vp, ap = self.inputs(s, steps)
         x, v, a = s.x[p], s.v[p], s.a[p]
         nt = st.newton  # the one Newton's tolerances
         status, where, iters, dof = _advance(

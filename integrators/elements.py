@@ -23,7 +23,8 @@ import scipy.sparse as sps
 
 from integrators import banded, elements_loop
 from integrators.base import Integrator, State
-from integrators.terms import NodeTerms, chunk_inputs, chunk_state, curve_tables, drive_terms
+from integrators.inputs import ChunkInputs
+from integrators.terms import NodeTerms, chunk_state, curve_tables, drive_terms
 
 
 @dataclass(frozen=True, kw_only=True)
@@ -253,6 +254,7 @@ class CompiledElements:
 
     def __init__(self, stepper: Integrator, form: ElementForm):
         self.stepper, self.form = stepper, form
+        self.inputs = ChunkInputs(self)
         tab = stepper.table()
         self.table = np.array(tab, dtype=float)
         free, f = stepper.free, form
@@ -306,7 +308,7 @@ class CompiledElements:
 
     def advance(self, s: State, steps: int) -> State:
         st, f, p = self.stepper, self.form, self.perm
-        times, vg, vr, dpar, xp, vp, ap = chunk_inputs(self, s, steps)
+        times, vg, vr, dpar, xp, vp, ap = self.inputs(s, steps)
         x, v, a = s.x[p], s.v[p], s.a[p]
         nt = st.newton  # the one Newton's tolerances
         status, where, iters, dof = self.loop(

@@ -165,7 +165,7 @@ def test_a_friction_ring_with_nodes_in_the_smooth_zone_and_others_saturated():
 def test_functions_of_time_at_a_chunks_times_one_call_or_one_a_time_alike():
     """A varying load, called time by time or, when it says it can (``vectorized``), once for a
     chunk's times, gives the same rows; a wrong shape is a one-line error, not a scrambled input."""
-    from integrators.terms import _at_times, _rows
+    from integrators.inputs import _at_times, _rows
 
     times = np.linspace(0.0, 0.3, 7)
 
@@ -184,3 +184,35 @@ def test_functions_of_time_at_a_chunks_times_one_call_or_one_a_time_alike():
     transposed.vectorized = True
     with pytest.raises(ValueError, match=r"drive params: 7 times gave shape \(2, 7\)"):
         _rows(_at_times(transposed, times), 7, None, "drive params")
+
+
+@pytest.mark.parametrize("mode", ["velocity", "coupling"])
+def test_inputs_evaluated_ahead_are_each_chunks_own(mode):
+    """The compiled loop's time-dependent inputs, handed out of a block evaluated ahead, are what
+    each chunk evaluates alone: through chunks of other sizes, a jump back (a restored
+    checkpoint) and a new start time.  DT1307 with its prescribed head pulley (motion) and with a
+    fluid coupling (drive parameters)."""
+    from importlib import resources
+
+    from experiments import config, run
+    from integrators.inputs import ChunkInputs, chunk_inputs
+
+    text = resources.files("experiments.configs").joinpath("dt1307.toml").read_text()
+    if mode == "coupling":
+        text = text.replace('mode = "velocity"',
+                            'mode = "coupling"\nnominal_force = 2.0e5\nslip = 0.03\nstart_factor = 1.6')
+    ring = run.build(config.loads(text, overrides={"elements": 100})).ring
+    st = integrators.create("wilson", ring, 1e-3)
+    zero = np.zeros(ring.n_dof)
+    s = st.init(0.0, zero, zero)
+    loop = Compiled(st, LinearForm(**ring.linear_form()))
+    ahead = ChunkInputs(loop)
+    used = 0
+    for k, steps in [(0, 100), (100, 100), (200, 37), (237, 250), (487, 100), (50, 100), (50, 3000)]:
+        if k == 487:
+            s = st.init(0.25, zero, zero)  # the same loop from another start time
+        at = integrators.State(s.t, s.x, s.v, s.a, k=k)
+        got, own = ahead(at, steps), chunk_inputs(loop, at, steps)
+        used += sum(y.size for y in own[1:])
+        assert all(np.array_equal(a, b) for a, b in zip(got, own, strict=True)), (k, steps)
+    assert used > 0  # the inputs are not all empty

@@ -199,3 +199,36 @@ def test_a_drive_off_the_nodes_is_placed_with_a_warning():
     with pytest.warns(UserWarning, match=r"drive\[1\].position = 965 m is placed on node 19"):
         cfg = controlled("kp = 2.0e5\nki = 5.0e4", "\n[[drive]]\nposition = 965.0\n")
     assert cfg.drives[1].node == 19
+
+
+COUPLING = 'mode = "coupling"\nnominal_force = 2.0e5\nslip = 0.03\nstart_factor = 1.6'
+
+
+@pytest.mark.parametrize("drive", ["controlled", "coupling", "torque", "two-drive",
+                                   "coupling held, power off"])
+def test_a_controller_asked_for_its_force_alone_gives_the_same_force(drive):
+    """``tangents=False`` (what a sample asks for) changes nothing in the force of any drive kind,
+    alone, or switched off and summed with a holdback."""
+    from importlib import resources
+
+    configs = resources.files("experiments.configs")
+    dt1307 = configs.joinpath("dt1307.toml").read_text()
+    text = {
+        "controlled": dt1307.replace('mode = "velocity"', 'mode = "controlled"\nkp = 1.0e6\nki = 5.0e5'),
+        "coupling": dt1307.replace('mode = "velocity"', COUPLING),
+        "torque": "\n".join(ln for ln in dt1307.splitlines() if not ln.startswith(("start_time", "profile")))
+        .replace('mode = "velocity"', 'mode = "torque"\ntorque_curve = [[0, 9000.0], [1480, 0.0]]\n'
+                 'gear_ratio = 20.0\npulley_radius = 0.6'),
+        "two-drive": configs.joinpath("two-drive.toml").read_text(),
+        "coupling held, power off": dt1307.replace('mode = "velocity"',
+                                                   COUPLING + "\npower_off = 5.0\nholdback = true"),
+    }[drive]
+    ring = build(config.loads(text, overrides={"elements": 100})).ring
+    rng = np.random.default_rng(3)
+    for t in (0.5, 8.0, 40.0):
+        x, v = rng.normal(size=ring.n) * 0.1, rng.normal(size=ring.n) * 0.5 + np.sign(t - 8.0)
+        full = ring.controller(t, x, v)
+        alone = ring.controller(t, x, v, tangents=False)
+        np.testing.assert_array_equal(alone[0], full[0])
+        assert alone[1:] == (None, None) and full[2] is not None
+        np.testing.assert_array_equal(ring.controller_force(t, x, v), full[0])
