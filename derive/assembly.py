@@ -358,17 +358,26 @@ class Ring:
         return kernel(*args, self.element_length, *self._params)
 
     def _blocks(self, entries) -> sps.csr_matrix:
-        data = np.stack([np.broadcast_to(np.asarray(d, dtype=float), self.n) for d in entries], axis=1)
+        data = self._columns(entries)
         N = self.n * self.size
         return sps.csr_matrix((data.ravel(), (self._rows, self._cols)), shape=(N, N))
 
     def _sum(self, values) -> float:
-        return float(np.sum(np.broadcast_to(values, self.n)))
+        """The sum over the elements of a kernel's value (a number when it is the same for all)."""
+        values = np.asarray(values, dtype=float)
+        return float(values.sum() if values.ndim else values * self.n)
+
+    def _columns(self, values) -> np.ndarray:
+        """(n, k): the kernels' k values per element, a number standing for all elements."""
+        out = np.empty((self.n, len(values)))
+        for j, c in enumerate(values):
+            out[:, j] = c
+        return out
 
     def element_forces(self, x: np.ndarray, v: np.ndarray, strains=None) -> np.ndarray:
         """f per element, shape (n, 1 + m): tension, then internal residuals."""
         f = self._call(self.kernels.forces, x, v, strains)
-        return np.stack([np.broadcast_to(np.asarray(c, dtype=float), self.n) for c in f], axis=1)
+        return self._columns(f)
 
     def tension(self, x: np.ndarray, v: np.ndarray) -> np.ndarray:
         """Total element tension, pretension included, N."""
