@@ -187,7 +187,8 @@ class Ring:
     velocity (a diagonal tangent).  ``controller(t, x, v)`` adds node forces that depend on
     node displacements and velocities, with their full tangents (see ``Controller``).
     The prescribed DOFs follow ``motion(t)``; a motion with ``vectorized = True`` also takes
-    an array of times and returns a row per time (the compiled loops ask for a chunk at once).
+    an array of times and returns a row per time (the compiled loops ask for several chunks at
+    once: a motion is a function of time alone).
     """
 
     law: Law
