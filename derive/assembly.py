@@ -30,13 +30,20 @@ Motion = Callable[[float], tuple[np.ndarray, np.ndarray, np.ndarray]]
 Controller = Callable[[float, np.ndarray, np.ndarray], tuple[np.ndarray, sps.spmatrix, sps.spmatrix]]
 
 
+def _takes_tangents(controller) -> bool:
+    try:
+        return controller is not None and "tangents" in inspect.signature(controller).parameters
+    except (TypeError, ValueError):  # a callable without a signature
+        return False
+
+
 @dataclass(frozen=True)
 class NodalFriction:
     """Node forces f = g(t) - (r(t) + c(|v|))·tanh(v/v_eps): loads and smoothed resistance.
 
     g and r are constant vectors, plus ``varying(t) -> (dg, dr)`` on the few
     ``varying_nodes`` (driven or braked pulleys); one with ``vectorized = True`` also takes an
-    array of times and returns a row per time (see ``integrators.terms._at_times``).
+    array of times and returns a row per time (see ``integrators.inputs._at_times``).
     ``curves`` (n × K, N) adds a resistance that depends on the speed, linear in |v| between
     the ``speeds`` (K, from 0) and held beyond the last; a curve that starts from 0 makes the
     breakaway smooth whatever v_eps.  One explicit form, so that the compiled loops can
@@ -223,8 +230,7 @@ class Ring:
         self.linear = k.linear and self.node_force is None and self.controller is None \
             and self.carriage is None
         self._params = tuple(self.law.values.values())
-        self._force_only = self.controller is not None and \
-            "tangents" in inspect.signature(self.controller).parameters
+        self._force_only = _takes_tangents(self.controller)
         self._external = np.zeros(self.n_dof)
         if self.takeup_node is not None:
             self._external[n] = self.takeup_mass * self.gravity if self.takeup_weight is None \
@@ -355,42 +361,33 @@ class Ring:
         return (eps[0], rate[0], *eps[1:], *rate[1:])
 
     def _call(self, kernel, x, v, strains=None):
-        args = self.strains(x, v) if strains is None else strains
-        return kernel(*args, self.element_length, *self._params)
+        return kernel(*(strains or self.strains(x, v)), self.element_length, *self._params)
 
     def _blocks(self, entries) -> sps.csr_matrix:
-        data = self._columns(entries)
         N = self.n * self.size
-        return sps.csr_matrix((data.ravel(), (self._rows, self._cols)), shape=(N, N))
+        return sps.csr_matrix((self._columns(entries).ravel(), (self._rows, self._cols)), shape=(N, N))
 
     def _sum(self, values) -> float:
-        """The sum over the elements of a kernel's value (a number when it is the same for all)."""
-        values = np.asarray(values, dtype=float)
-        return float(values.sum() if values.ndim else values * self.n)
+        """The sum over the elements of a kernel's value (a number stands for every element)."""
+        return float(np.sum(values if np.ndim(values) else np.full(self.n, values, dtype=float)))
 
     def _columns(self, values) -> np.ndarray:
-        """(n, k): the kernels' k values per element, a number standing for all elements."""
-        out = np.empty((self.n, len(values)))
-        for j, c in enumerate(values):
-            out[:, j] = c
-        return out
+        """(n, k): the kernels' k values per element (a number stands for every element)."""
+        return np.column_stack([np.full(self.n, c, dtype=float) if np.ndim(c) == 0 else
+                                np.asarray(c, dtype=float) for c in values])
 
     def element_forces(self, x: np.ndarray, v: np.ndarray, strains=None) -> np.ndarray:
         """f per element, shape (n, 1 + m): tension, then internal residuals."""
-        f = self._call(self.kernels.forces, x, v, strains)
-        return self._columns(f)
+        return self._columns(self._call(self.kernels.forces, x, v, strains))
 
     def tension(self, x: np.ndarray, v: np.ndarray) -> np.ndarray:
         """Total element tension, pretension included, N."""
         return self.element_forces(x, v)[:, 0]
 
     def energies(self, x: np.ndarray, v: np.ndarray, strains=None) -> tuple[float, float, float]:
-        """(kinetic J, potential J, dissipated power W) of the ring.
-
-        The potential is U(ε) - U(ε0) - M_t·g·y, the U of the Lagrangian
-        measured from the rest state.
-        """
-        strains = self.strains(x, v) if strains is None else strains
+        """(kinetic J, potential J, dissipated power W) of the ring.  The potential is
+        U(ε) - U(ε0) - M_t·g·y, the U of the Lagrangian measured from the rest state."""
+        strains = strains or self.strains(x, v)
         kinetic = 0.5 * float(v @ (self._masses * v))
         stored = self._sum(self._call(self.kernels.potential, x, v, strains))
         potential = stored - self._U0 - self._external @ x

@@ -82,8 +82,7 @@ def sag(ds: xr.Dataset, cfg: Config, out: dict) -> None:
     need = np.where(carry, (cfg.belt.mass + ds.element_load.values) * g * (a_c or 0) / (8 * h),
                     cfg.belt.mass * g * (a_r or 0) / (8 * h))
     # the least over the elements that need a tension: fmin skips the NaN of the others
-    scale = np.divide(1.0, need, out=np.full(need.shape, np.nan), where=need > 0)
-    margin = np.fmin.reduce(ds.tension.values * scale, axis=1)
+    margin = np.fmin.reduce(ds.tension.values / np.where(need > 0, need, np.nan), axis=1)
     out["sag_margin"] = _var(("time",), margin, "1",
                             f"least tension / tension for sag ratio {h:g} between idlers; below 1 sags more")
     worst = int(np.argmin(np.where(np.isnan(margin), np.inf, margin)))

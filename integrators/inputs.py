@@ -8,26 +8,30 @@ import numpy as np
 
 from integrators.base import State
 
-AHEAD = 16  # chunks evaluated at once
+AHEAD = 16  # chunks evaluated at once, at most
 AHEAD_BYTES = 1 << 22  # and at most this much of them held
 
 
 class ChunkInputs:
     """``inputs(s, steps)``: the inputs of the ``steps`` steps on from ``s`` (see
     :func:`chunk_inputs`), handed out of a block evaluated ahead.  The inputs are functions of
-    time alone, so a block gives the same numbers as chunk by chunk."""
+    time alone, so a block gives the same numbers as chunk by chunk.  The block grows from one
+    chunk, doubling while the run goes on, so a short run evaluates little past its end."""
 
     def __init__(self, loop):
-        self.loop, self.t0, self.first, self.block = loop, None, 0, None
+        self.loop, self.t0, self.first, self.block, self.ahead = loop, None, 0, None, 0
 
     def __call__(self, s: State, steps: int):
         st = self.loop.stepper
         at = s.k + 1 - self.first  # the chunk's first step in the block
-        if self.block is not None and st.t0 == self.t0 and 0 <= at and at + steps <= len(self.block[0]):
+        held = 0 if self.block is None else len(self.block[0])
+        if st.t0 == self.t0 and 0 <= at and at + steps <= held:
             return tuple(y[at: at + steps] for y in self.block)
         width = 2 * len(self.loop.varying) + 3 * len(st.fixed) + 8
-        ahead = int(np.clip(AHEAD_BYTES // (8 * width * steps), 1, AHEAD))
-        self.t0, self.first, self.block = st.t0, s.k + 1, chunk_inputs(self.loop, s, steps * ahead)
+        ahead = 2 * self.ahead if st.t0 == self.t0 and at == held else 1  # on from the block, or anew
+        self.ahead = int(np.clip(min(ahead, AHEAD_BYTES // (8 * width * steps)), 1, AHEAD))
+        self.t0, self.first = st.t0, s.k + 1
+        self.block = chunk_inputs(self.loop, s, steps * self.ahead)
         return tuple(y[:steps] for y in self.block)
 
 

@@ -216,3 +216,6 @@ def test_inputs_evaluated_ahead_are_each_chunks_own(mode):
         used += sum(y.size for y in own[1:])
         assert all(np.array_equal(a, b) for a, b in zip(got, own, strict=True)), (k, steps)
     assert used > 0  # the inputs are not all empty
+    once = ChunkInputs(loop)
+    once(s, 100)
+    assert len(once.block[0]) == 100  # a run of one chunk evaluates that chunk alone

@@ -2,6 +2,8 @@
 sharing the demand (against the DIN sum), a motor torque–speed curve (steady speed by brentq)
 and a controlled ramp-down stop."""
 
+import dataclasses
+
 import numpy as np
 import pytest
 from scipy.integrate import solve_ivp
@@ -205,25 +207,32 @@ COUPLING = 'mode = "coupling"\nnominal_force = 2.0e5\nslip = 0.03\nstart_factor 
 
 
 @pytest.mark.parametrize("drive", ["controlled", "coupling", "torque", "two-drive",
-                                   "coupling held, power off"])
+                                   "coupling held, power off", "coast held"])
 def test_a_controller_asked_for_its_force_alone_gives_the_same_force(drive):
     """``tangents=False`` (what a sample asks for) changes nothing in the force of any drive kind,
-    alone, or switched off and summed with a holdback."""
+    alone (a holdback too), or switched off and summed with a holdback."""
     from importlib import resources
 
     configs = resources.files("experiments.configs")
     dt1307 = configs.joinpath("dt1307.toml").read_text()
+    unprofiled = "\n".join(ln for ln in dt1307.splitlines() if not ln.startswith(("start_time", "profile")))
     text = {
         "controlled": dt1307.replace('mode = "velocity"', 'mode = "controlled"\nkp = 1.0e6\nki = 5.0e5'),
         "coupling": dt1307.replace('mode = "velocity"', COUPLING),
-        "torque": "\n".join(ln for ln in dt1307.splitlines() if not ln.startswith(("start_time", "profile")))
-        .replace('mode = "velocity"', 'mode = "torque"\ntorque_curve = [[0, 9000.0], [1480, 0.0]]\n'
-                 'gear_ratio = 20.0\npulley_radius = 0.6'),
+        "torque": unprofiled.replace('mode = "velocity"', 'mode = "torque"\ngear_ratio = 20.0\n'
+                                     'torque_curve = [[0, 9000.0], [1480, 0.0]]\npulley_radius = 0.6'),
         "two-drive": configs.joinpath("two-drive.toml").read_text(),
         "coupling held, power off": dt1307.replace('mode = "velocity"',
                                                    COUPLING + "\npower_off = 5.0\nholdback = true"),
+        "coast held": unprofiled.replace('mode = "velocity"', 'mode = "coast"\nholdback = true'),
     }[drive]
     ring = build(config.loads(text, overrides={"elements": 100})).ring
+    asked = []
+
+    def spy(t, x, v, tangents=True):
+        asked.append(tangents)
+        return ring.controller(t, x, v, tangents)
+    spied = dataclasses.replace(ring, controller=spy)
     rng = np.random.default_rng(3)
     for t in (0.5, 8.0, 40.0):
         x, v = rng.normal(size=ring.n) * 0.1, rng.normal(size=ring.n) * 0.5 + np.sign(t - 8.0)
@@ -231,4 +240,6 @@ def test_a_controller_asked_for_its_force_alone_gives_the_same_force(drive):
         alone = ring.controller(t, x, v, tangents=False)
         np.testing.assert_array_equal(alone[0], full[0])
         assert alone[1:] == (None, None) and full[2] is not None
-        np.testing.assert_array_equal(ring.controller_force(t, x, v), full[0])
+        asked.clear()
+        np.testing.assert_array_equal(spied.controller_force(t, x, v), full[0])
+        assert asked == [False]  # the ring asks for the force alone
