@@ -19,7 +19,8 @@ Ratios are measured in the same run against
   2. scipy solve_ivp BDF with a finite-difference Jacobian (what a user would write without
      this toolkit), on the same ring with resistance;
   3. the toolkit's own Python reference steps.
-Then: the start-up time of `beltlab run` (numba's cache warm), BDF with the analytic sparse
+Then: `beltlab run` end to end on a linear ring of 10 000 elements (net of start-up), the
+start-up time of `beltlab run` (numba's cache warm), BDF with the analytic sparse
 Jacobian against Wilson-θ at equal accuracy (0.1 % on the tight-side peak), the long overland
 case (wall time and peak memory of `beltlab run`), and a profile of what dominates a compiled
 step.  Quote the ratios: absolute times vary.
@@ -252,6 +253,41 @@ def startup(repeat: int = 5) -> float:
     return min(walls)
 
 
+def linear_run(elements: int = 10000, steps: int = 10000) -> dict:
+    """`beltlab run` end to end on a linear ring: DT1307 with its running resistance set to 0,
+    ``elements`` elements, ``steps`` steps of 1 ms, output every 100 steps, written to netCDF.
+    Net of start-up: the wall time less that of the same command for one output interval
+    (imports, building the ring, the file), medians of REPEAT, so the rate counts the other
+    steps with their sampling, checks, summary and writing."""
+    import os
+
+    text = resources.files("experiments.configs").joinpath("dt1307.toml").read_text()
+    text = "\n".join("resistance = 0.0" if ln.startswith("friction = 0.025") else ln
+                     for ln in text.splitlines())  # both strands' DIN friction
+    one = {k: os.environ.get(k, "1") for k in ("OPENBLAS_NUM_THREADS", "OMP_NUM_THREADS", "MKL_NUM_THREADS")}
+    walls = {}
+    with tempfile.TemporaryDirectory() as tmp:
+        cfg = Path(tmp) / "linear.toml"
+        cfg.write_text(text)
+        for n_steps in (100, steps, 100, steps):  # the first pair warms numba's cache
+            cmd = [sys.executable, "-m", "experiments.cli", "run", str(cfg), "--elements", str(elements),
+                   "--dt", "0.001", "--t-end", f"{n_steps / 1000:g}", "--output-interval", "0.1",
+                   "--out", str(Path(tmp) / "l.nc"), "--force"]
+            times = []
+            for _ in range(REPEAT):
+                t0 = time.perf_counter()
+                subprocess.run(cmd, capture_output=True, check=True, env={**os.environ, **one})
+                times.append(time.perf_counter() - t0)
+            walls[n_steps] = float(np.median(times))
+        import xarray as xr
+
+        with xr.open_dataset(Path(tmp) / "l.nc") as ds:
+            path = ds.attrs["time_stepping"]
+    net = walls[steps] - walls[100]
+    return {"elements": elements, "steps": steps, "wall_s": walls[steps], "startup_s": walls[100],
+            "dof_steps_per_s": elements * (steps - 100) / net, "time_stepping": path}
+
+
 @numba.njit  # not cached: numba would not notice an edit of the _tanh it inlines
 def tanh_all(u, out):
     for i in range(u.shape[0]):
@@ -455,6 +491,11 @@ def main(argv=None):
         print(f"DT1307 {r['drive']:>9} start, {r['elements']} elements, {r['t_end']:g} s: compiled "
               f"{r['compiled_s']:.2f} s, Python {r['python_s']:.2f} s, {r['ratio']:.1f}× "
               f"(medians of {REPEAT}; time_stepping {r['time_stepping']})")
+    if not args.quick:
+        results["linear_run"] = lr = linear_run()
+        print(f"`beltlab run`, linear ring of {lr['elements']} elements, {lr['steps']} steps, output every "
+              f"100: {lr['wall_s']:.2f} s wall, {lr['startup_s']:.2f} s for one output interval, "
+              f"{lr['dof_steps_per_s']:.3g} DOF-steps/s net of that (target 7e7; {lr['time_stepping']})")
     results["element_loop_cold_s"], results["element_loop_warm_s"] = cold, warm = cold_compile()
     print(f"element loop of voigt-sag in a fresh process: {cold:.1f} s compiling (empty cache), "
           f"{warm:.2f} s from the cache")
