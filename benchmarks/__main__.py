@@ -362,32 +362,35 @@ def dt1307_drive(mode: str) -> str:
     return "\n".join(lines).replace(head, motor)
 
 
-def drive_runs(t_end: float, elements: int = 200) -> list[dict]:
+def drive_runs(t_end: float, elements: int = 200, repeat: int = 2 * REPEAT + 1) -> list[dict]:
     """Wall time of `run.simulate` (config to dataset) of DT1307 starts with each drive kind,
-    compiled and on the Python path, medians of REPEAT (after one compiled warm-up run)."""
+    compiled and on the Python path, in turn (compiled, Python, compiled, ...) after one compiled
+    warm-up run: the medians of ``repeat`` and the median of the pair-by-pair ratios, which the
+    VM's drifting speed moves least."""
     import warnings
 
     from experiments import config, run
 
     out = []
     for mode in ("pi", "torque", "coupling", "two-drive"):
-        walls, paths = {}, {}
-        for flag in (True, False):
-            cfg = config.loads(dt1307_drive(mode), overrides={"elements": elements, "t_end": t_end,
-                                                              "simulation.compiled": flag})
-            with warnings.catch_warnings():
-                warnings.simplefilter("ignore")
-                if flag:
-                    run.simulate(config.loads(dt1307_drive(mode), overrides={"t_end": 0.1}), progress=False)
-                times = []
-                for _ in range(REPEAT):
+        cfgs = {flag: config.loads(dt1307_drive(mode), overrides={"elements": elements, "t_end": t_end,
+                                                                  "simulation.compiled": flag})
+                for flag in (True, False)}
+        walls, paths = {True: [], False: []}, {}
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore")
+            run.simulate(config.loads(dt1307_drive(mode), overrides={"t_end": 0.1}), progress=False)
+            for _ in range(repeat):
+                for flag in (True, False):
                     t0 = time.perf_counter()
-                    ds = run.simulate(cfg, progress=False)
-                    times.append(time.perf_counter() - t0)
-            walls[flag], paths[flag] = float(np.median(times)), ds.attrs["time_stepping"]
-        out.append({"drive": mode, "elements": elements, "t_end": t_end, "compiled_s": walls[True],
-                    "python_s": walls[False], "ratio": walls[False] / walls[True],
-                    "time_stepping": paths[True]})
+                    ds = run.simulate(cfgs[flag], progress=False)
+                    walls[flag].append(time.perf_counter() - t0)
+                    paths[flag] = ds.attrs["time_stepping"]
+        ratios = np.array(walls[False]) / np.array(walls[True])
+        out.append({"drive": mode, "elements": elements, "t_end": t_end, "repeat": repeat,
+                    "compiled_s": float(np.median(walls[True])), "python_s": float(np.median(walls[False])),
+                    "ratio": float(np.median(ratios)), "ratio_min": float(ratios.min()),
+                    "ratio_max": float(ratios.max()), "time_stepping": paths[True]})
     return out
 
 
@@ -489,8 +492,8 @@ def main(argv=None):
     results["drives"] = drv = drive_runs(t_end=10.0 if args.quick else 30.0)
     for r in drv:
         print(f"DT1307 {r['drive']:>9} start, {r['elements']} elements, {r['t_end']:g} s: compiled "
-              f"{r['compiled_s']:.2f} s, Python {r['python_s']:.2f} s, {r['ratio']:.1f}× "
-              f"(medians of {REPEAT}; time_stepping {r['time_stepping']})")
+              f"{r['compiled_s']:.3f} s, Python {r['python_s']:.2f} s, {r['ratio']:.1f}× (median of "
+              f"{r['repeat']} pairs; {r['ratio_min']:.1f}–{r['ratio_max']:.1f}; {r['time_stepping']})")
     if not args.quick:
         results["linear_run"] = lr = linear_run()
         print(f"`beltlab run`, linear ring of {lr['elements']} elements, {lr['steps']} steps, output every "
