@@ -16,6 +16,7 @@ import warnings
 import numpy as np
 import xarray as xr
 
+from experiments.output import variable as _var
 from experiments.settings import Config
 
 
@@ -25,10 +26,6 @@ def _first(flag: np.ndarray) -> int:
 
 # The checks read the fields as numpy arrays and put their variables in ``out``: on a run of a few
 # hundred samples, xarray's alignment costs more than the run's compiled steps.
-def _var(dims, values, units: str, long_name: str) -> xr.Variable:
-    return xr.Variable(dims, values, {"units": units, "long_name": long_name})
-
-
 def slack(ds: xr.Dataset, out: dict) -> None:
     below = ds.tension.values < 0
     rows = below.any(axis=1)

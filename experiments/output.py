@@ -141,6 +141,11 @@ def stamp(ds: xr.Dataset) -> None:
     ds.attrs[CREATED] = _dt.datetime.now(_dt.UTC).isoformat(timespec="seconds")
 
 
+def variable(dims, data, units: str, long_name: str, **attrs) -> xr.Variable:
+    """A variable with its CF ``units`` and ``long_name``."""
+    return xr.Variable(dims, data, {"units": units, "long_name": long_name, **attrs})
+
+
 def to_file(ds: xr.Dataset, path: str | Path, mode: str = "w") -> None:
     """Write (or with mode "a", add) variables, floats compressed, time in CF units.
 

@@ -17,6 +17,7 @@ from experiments.config import Config
 from experiments.conveyor import Conveyor, build
 from experiments.errors import BeltlabError
 from experiments.output import atomic_path, open_dataset, stamp, to_file
+from experiments.output import variable as _var
 from experiments.resources import (  # noqa: F401  (run.field_bytes, run.STREAM_ABOVE: the run layer's)
     DOF_STEPS_PER_S,
     STREAM_ABOVE,
@@ -281,10 +282,6 @@ def check_step(conv: Conveyor, stepper: integrators.Integrator) -> None:
     if stepper.dt > transit / 10:
         warnings.warn(f"{stepper.name} is only conditionally stable and dt = {stepper.dt:g} s exceeds a "
                       f"tenth of the shortest element wave transit time ({transit:.3g} s)", stacklevel=3)
-
-
-def _var(dims, data, units, long_name, **attrs):
-    return xr.Variable(dims, data, {"units": units, "long_name": long_name, **attrs})
 
 
 def to_dataset(conv: Conveyor, rec: Recorder) -> xr.Dataset:
