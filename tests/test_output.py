@@ -34,6 +34,8 @@ def test_streamed_run_equals_in_memory_and_holds_less(tmp_path):
     from experiments import config, run
 
     cfg = config.load(None, {"t_end": 10.0, "simulation.output_interval": 0.01})
+    run.simulate(config.load(None, {"t_end": 0.1}), progress=False, stream_to=tmp_path / "warm.nc")
+    (tmp_path / "warm.nc").unlink()  # the imports and caches of a first run are not the run's memory
     peaks, out = {}, {}
     for how in ("memory", "stream"):
         tracemalloc.start()
