@@ -29,7 +29,7 @@ class ChunkInputs:
             return tuple(y[at: at + steps] for y in self.block)
         width = 2 * len(self.loop.varying) + 3 * len(st.fixed) + 8
         ahead = 2 * self.ahead if st.t0 == self.t0 and at == held else 1  # on from the block, or anew
-        self.ahead = int(np.clip(min(ahead, AHEAD_BYTES // (8 * width * steps)), 1, AHEAD))
+        self.ahead = int(np.clip(min(ahead, AHEAD_BYTES // (8 * width * max(steps, 1))), 1, AHEAD))
         self.t0, self.first = st.t0, s.k + 1
         self.block = chunk_inputs(self.loop, s, steps * self.ahead)
         return tuple(y[:steps] for y in self.block)
