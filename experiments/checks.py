@@ -16,6 +16,7 @@ import warnings
 import numpy as np
 import xarray as xr
 
+from experiments.output import sample_blocks
 from experiments.output import variable as _var
 from experiments.settings import Config
 
@@ -78,11 +79,9 @@ def sag(ds: xr.Dataset, cfg: Config, out: dict) -> None:
     carry = ds.strand.values == "carry"
     need = np.where(carry, (cfg.belt.mass + ds.element_load.values) * g * (a_c or 0) / (8 * h),
                     cfg.belt.mass * g * (a_r or 0) / (8 * h))
-    # the least over the elements that need a tension (fmin skips the NaN of the others), in
-    # blocks of samples: a temporary of the whole field would double a streamed run's peak
+    # the least over the elements that need a tension (fmin skips the NaN of the others)
     T, need = ds.tension.values, np.where(need > 0, need, np.nan)
-    step = max(1, 2**16 // len(need))
-    margin = np.concatenate([np.fmin.reduce(T[i: i + step] / need, axis=1) for i in range(0, len(T), step)]
+    margin = np.concatenate([np.fmin.reduce(T[b] / need, axis=1) for b in sample_blocks(*T.shape)]
                             or [np.zeros(0)])
     out["sag_margin"] = _var(("time",), margin, "1",
                             f"least tension / tension for sag ratio {h:g} between idlers; below 1 sags more")

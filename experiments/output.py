@@ -141,6 +141,13 @@ def stamp(ds: xr.Dataset) -> None:
     ds.attrs[CREATED] = _dt.datetime.now(_dt.UTC).isoformat(timespec="seconds")
 
 
+def sample_blocks(n_samples: int, width: int) -> list[slice]:
+    """Slices of the samples of a (time, width) field, half a MiB of float64 each: a field is
+    worked through block by block where a whole temporary would double a streamed run's peak."""
+    step = max(1, 2**16 // max(width, 1))
+    return [slice(i, i + step) for i in range(0, n_samples, step)]
+
+
 def variable(dims, data, units: str, long_name: str, **attrs) -> xr.Variable:
     """A variable with its CF ``units`` and ``long_name``."""
     return xr.Variable(dims, data, {"units": units, "long_name": long_name, **attrs})

@@ -19,6 +19,8 @@ import math
 import numpy as np
 import xarray as xr
 
+from experiments.output import sample_blocks
+
 STEADY_WINDOW = 10.0  # s: the steady values are taken over the last this-many seconds
 SETTLED_SWING = 0.02  # the tight side's (max - min) / mean over the window, below which it is steady
 SETTLED_SPEED = 0.01  # of design speed: the mean belt speed's allowed distance from its target
@@ -64,8 +66,7 @@ def mean_speed(ds: xr.Dataset) -> xr.DataArray:
     v = ds.velocity
     if v.variable._in_memory:
         return v.mean("node")
-    step = max(1, 2**16 // v.sizes["node"])  # half a MiB at a time
-    return xr.concat([v.isel(time=slice(i, i + step)).mean("node") for i in range(0, v.sizes["time"], step)],
+    return xr.concat([v.isel(time=b).mean("node") for b in sample_blocks(v.sizes["time"], v.sizes["node"])],
                      dim="time")
 
 
