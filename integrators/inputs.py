@@ -24,11 +24,11 @@ class ChunkInputs:
     def __call__(self, s: State, steps: int):
         st = self.loop.stepper
         at = s.k + 1 - self.first  # the chunk's first step in the block
-        held = 0 if self.block is None else len(self.block[0])
-        if st.t0 == self.t0 and 0 <= at and at + steps <= held:
+        held = 0 if self.block is None or st.t0 != self.t0 else len(self.block[0])
+        if 0 <= at and at + steps <= held:
             return tuple(y[at: at + steps] for y in self.block)
         width = 2 * len(self.loop.varying) + 3 * len(st.fixed) + 8
-        ahead = 2 * self.ahead if st.t0 == self.t0 and at == held else 1  # on from the block, or anew
+        ahead = 2 * self.ahead if at == held > 0 else 1  # on from the block, or anew
         self.ahead = int(np.clip(min(ahead, AHEAD_BYTES // (8 * width * max(steps, 1))), 1, AHEAD))
         self.t0, self.first = st.t0, s.k + 1
         self.block = chunk_inputs(self.loop, s, steps * self.ahead)
