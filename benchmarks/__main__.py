@@ -45,7 +45,7 @@ from scipy.integrate import solve_ivp
 
 import integrators
 from derive.assembly import NodalFriction, Ring
-from integrators.compiled import _tanh
+from integrators.terms import _tanh
 from rheology import Law, Parameter, Voigt, VoigtSag, make_law
 
 METHODS = ("wilson", "newmark", "hht", "generalized-alpha")

@@ -36,7 +36,7 @@ import scipy.sparse as sps
 from integrators import banded
 from integrators.base import Integrator, IntegratorError, State
 from integrators.inputs import ChunkInputs
-from integrators.rows import (  # noqa: F401  (re-exported)
+from integrators.rows import (
     _all_constant,
     _correct_bounded,
     _down_penta,
@@ -50,17 +50,11 @@ from integrators.rows import (  # noqa: F401  (re-exported)
     _update_all,
 )
 from integrators.table import Table  # noqa: F401  (the methods' coefficients, re-exported)
-from integrators.terms import (  # noqa: F401  (re-exported: KINDS, _source_force, _tanh, ...)
-    COUPLING,
-    KINDS,
-    PI,
+from integrators.terms import (
     REFRESH,
-    SATURATED,
-    TABLE,
     NodeTerms,
     _constant,
     _correct,
-    _curve,
     _drive_forces,
     _first_bad,
     _inverse_bound,
@@ -71,9 +65,6 @@ from integrators.terms import (  # noqa: F401  (re-exported: KINDS, _source_forc
     _small,
     _solve_kept,
     _solve_kept_saving,
-    _source_force,
-    _stays_saturated,
-    _tanh,
     _undo,
     _update,
     chunk_state,

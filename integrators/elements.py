@@ -82,9 +82,9 @@ def element_kernel(kernels, size: int, n_params: int):
 # fused multiply-adds: a few ulps, 1.1-1.6× on voigt-sag.  No assumptions about NaN or infinity,
 # so a non-finite state is still caught.
 FASTMATH = ("afn", "arcp", "contract")  # written out in this order: the loop text stays the same
-HELPERS = ("np", "REFRESH", "SATURATED", "_correct", "_curve", "_drive_forces", "_first_bad", "_kept_bound",
-           "_predict", "_refactor", "_small", "_solve_kept", "_solve_kept_saving", "_source_force",
-           "_strains", "_tanh", "_undo", "_update")
+HELPERS = ("np", "REFRESH", "_correct", "_curve", "_drive_forces", "_first_bad", "_kept_bound", "_predict",
+           "_refactor", "_small", "_smooth", "_solve_kept", "_solve_kept_saving", "_source_force", "_strains",
+           "_undo", "_update")
 
 
 def _importable(kernels) -> str | None:

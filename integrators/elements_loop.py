@@ -12,7 +12,6 @@ import numpy as np
 
 from integrators.terms import (  # noqa: F401  (the names a generated loop module imports from here)
     REFRESH,
-    SATURATED,
     _correct,
     _curve,
     _drive_forces,
@@ -21,10 +20,10 @@ from integrators.terms import (  # noqa: F401  (the names a generated loop modul
     _predict,
     _refactor,
     _small,
+    _smooth,
     _solve_kept,
     _solve_kept_saving,
     _source_force,
-    _tanh,
     _undo,
     _update,
 )
@@ -137,17 +136,12 @@ def _advance_elements(steps, x, v, a, tab, dt, mass, external, load, fric, v_eps
             for i in range(nb):  # running resistance, as in compiled._advance
                 slope[i] = 0.0
                 if r[i] != 0.0 or has_curve[i]:
-                    u = w[i] / v_eps
                     R, dc = r[i], 0.0
                     if has_curve[i]:
                         c_, dc = _curve(speeds, curves, i, abs(w[i]))
                         R += c_
-                    th = 1.0 if u > 0 else -1.0
-                    if abs(u) < SATURATED:
-                        th = _tanh(u)
-                        slope[i] = cv * R / v_eps * (1.0 - th * th)
-                    slope[i] += cv * dc * abs(th)
-                    b[i] -= R * th
+                    F, slope[i], _ = _smooth(w[i], R, dc, v_eps, cv)
+                    b[i] -= F
             if dkind != 0:
                 _drive_forces(dkind, dsrc, drows, dstat, dpar[k], y[dsrc], w[dsrc], cv, b, slope, col)
             if not kept:

@@ -7,11 +7,10 @@ from __future__ import annotations
 import numba
 
 from integrators.terms import (
-    SATURATED,
     _constant,
     _curve,
     _residual,
-    _tanh,
+    _smooth,
     _update,
 )
 
@@ -160,21 +159,14 @@ def _resistance(nb, lo, wp, r, has_curve, any_curve, speeds, curves, beyond, v_e
         s = 0.0
         if r[i] != 0.0 or (any_curve and has_curve[i]):
             w = wp[lo + i]
-            u = w / v_eps
             R, dc = r[i], 0.0
             if any_curve and has_curve[i]:
                 c, dc = _curve(speeds, curves, i, abs(w))
                 R += c
                 if abs(w) < beyond[i]:  # the curve may change: not the constant shortcut
                     curved += 1
-            th = 1.0 if u > 0 else -1.0
-            if abs(u) < SATURATED:
-                th = _tanh(u)
-                s = cv * R / v_eps * (1.0 - th * th)
-                curved += 1
-            if dc != 0.0:
-                s += cv * dc * abs(th)
-            F = R * th
+            F, s, k = _smooth(w, R, dc, v_eps, cv)
+            curved += k
             b[i] -= F
             force[i] = F
         slope[i] = s
@@ -249,21 +241,14 @@ def _stage_rows_again(nb, lo, v, a, d, wp, r, has_curve, any_curve, speeds, curv
         w = cv * d[i] + nu_v * v[i] + nu_a * a[i]
         wp[lo + i] = w
         if r[i] != 0.0 or (any_curve and has_curve[i]):
-            u = w / v_eps
             R, dc = r[i], 0.0
             if any_curve and has_curve[i]:
                 c, dc = _curve(speeds, curves, i, abs(w))
                 R += c
                 if abs(w) < beyond[i]:  # the curve may change: not the constant shortcut
                     curved = True
-            th = 1.0 if u > 0 else -1.0
-            if abs(u) < SATURATED:
-                th = _tanh(u)
-                slope[i] = cv * R / v_eps * (1.0 - th * th)
-                curved = True
-            if dc != 0.0:
-                slope[i] += cv * dc * abs(th)
-            F = R * th
+            F, slope[i], k = _smooth(w, R, dc, v_eps, cv)
+            curved = curved or k > 0
             bi -= F - force[i]
             force[i] = F
         b[i] = bi

@@ -64,6 +64,22 @@ def _tanh(u):
 
 
 @numba.njit(inline="always")
+def _smooth(w, R, dc, v_eps, cv):
+    """The resistance R·tanh(w/v_eps) at the velocity w, with dc = dR/d|w|: (its force, its
+    tangent times cv, 1 on the tanh's smooth part, else 0).  (Scalars only: an inlined function
+    that takes arrays costs their reference counts in every row, three times the pass.)"""
+    u = w / v_eps
+    th, s, k = 1.0 if u > 0 else -1.0, 0.0, 0
+    if abs(u) < SATURATED:
+        th = _tanh(u)
+        s = cv * R / v_eps * (1.0 - th * th)
+        k = 1
+    if dc != 0.0:
+        s += cv * dc * abs(th)
+    return R * th, s, k
+
+
+@numba.njit(inline="always")
 def _first_bad(y):
     for i in range(y.shape[0]):
         if not np.isfinite(y[i]):

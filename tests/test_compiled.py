@@ -252,7 +252,7 @@ def test_drive_explicit_forms_equal_the_callables(mode):
     """Forces and tangents of each explicit form, evaluated as the compiled loop does, against
     the Python controller over the whole range: standstill to overspeed, before and after the
     tail drive's delay, into and out of the limits, every segment of the torque curve."""
-    from integrators.compiled import KINDS, _source_force
+    from integrators.terms import KINDS, _source_force
 
     r = run.build(config.loads(dt1307(mode, hard=True), overrides={"elements": 120})).ring
     form = r.linear_form()["drive"]

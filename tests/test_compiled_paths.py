@@ -9,8 +9,9 @@ import pytest
 import integrators
 from derive.assembly import NodalFriction, Ring
 from integrators import banded
-from integrators.compiled import Compiled, LinearForm, _tanh
+from integrators.compiled import Compiled, LinearForm
 from integrators.rows import _stage_rows, _stage_rows_narrow
+from integrators.terms import _tanh
 from rheology import Voigt, Zener, make_law
 from tests.test_compiled import FIXED_STEP, both, ring
 
