@@ -237,20 +237,25 @@ def overland(t_end: float) -> dict:
             "dof_steps_per_s": 30000 * t_end / 1e-3 / wall, "peak_tension_N": peak}
 
 
-def startup(repeat: int = 5) -> float:
+def startup(repeat: int = 5) -> dict:
     """Wall time of a whole `beltlab run` of the default for one output interval (imports, config,
     compiled code loaded from numba's cache, the run, the netCDF file): the best of ``repeat``,
-    after one run that fills the cache."""
+    after one run that fills the cache; as installed here, and with dask hidden as in an install
+    without the ``parallel`` extra (xarray then does not import dask.array), alternating."""
+    hide = ("import sys; sys.modules['dask'] = None\n"
+            "from experiments.cli import main; sys.exit(main(sys.argv[1:]))")
+    walls = {"installed": [], "without_dask": []}
     with tempfile.TemporaryDirectory() as tmp:
-        cmd = [sys.executable, "-m", "experiments.cli", "run", "--t-end", "0.1", "--force",
-               "--out", str(Path(tmp) / "s.nc")]
-        subprocess.run(cmd, capture_output=True, check=True)
-        walls = []
+        args = ["run", "--t-end", "0.1", "--force", "--out", str(Path(tmp) / "s.nc")]
+        cmds = {"installed": [sys.executable, "-m", "experiments.cli", *args],
+                "without_dask": [sys.executable, "-c", hide, *args]}
+        subprocess.run(cmds["installed"], capture_output=True, check=True)
         for _ in range(repeat):
-            t0 = time.perf_counter()
-            subprocess.run(cmd, capture_output=True, check=True)
-            walls.append(time.perf_counter() - t0)
-    return min(walls)
+            for key, cmd in cmds.items():
+                t0 = time.perf_counter()
+                subprocess.run(cmd, capture_output=True, check=True)
+                walls[key].append(time.perf_counter() - t0)
+    return {key: min(w) for key, w in walls.items()}
 
 
 def linear_run(elements: int = 10000, steps: int = 10000) -> dict:
@@ -502,8 +507,10 @@ def main(argv=None):
     results["element_loop_cold_s"], results["element_loop_warm_s"] = cold, warm = cold_compile()
     print(f"element loop of voigt-sag in a fresh process: {cold:.1f} s compiling (empty cache), "
           f"{warm:.2f} s from the cache")
-    results["startup_s"] = start = startup()
-    print(f"start-up of `beltlab run` with numba's cache warm: {start:.2f} s (target < 2 s)")
+    start = startup()
+    results["startup_s"], results["startup_without_dask_s"] = start["installed"], start["without_dask"]
+    print(f"start-up of `beltlab run` with numba's cache warm: {start['installed']:.2f} s as installed, "
+          f"{start['without_dask']:.2f} s without dask (installed without the parallel extra) (target < 2 s)")
     if not args.quick:
         results["bdf_vs_fixed"] = cmp = bdf_vs_fixed()
         if {"wilson", "bdf"} <= cmp.keys():

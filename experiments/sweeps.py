@@ -37,7 +37,7 @@ import xarray as xr
 from pydantic import model_validator
 
 from experiments import config
-from experiments.errors import MISSING, ConfigError
+from experiments.errors import MISSING, BeltlabError, ConfigError
 from experiments.schema import choice, table, text
 from experiments.sections import Problem, Section, checked, validated
 
@@ -210,21 +210,30 @@ def run_batch(base, fixed, points, outdir) -> list[str]:
     return done
 
 
-def client(address: str | None, workers: int):
-    from dask.distributed import Client, LocalCluster
-
-    if address is None:
-        return Client(LocalCluster(n_workers=workers, threads_per_worker=1, processes=True,
-                                   dashboard_address=None))
+def distributed():
+    """``dask.distributed``, an optional dependency (the ``parallel`` extra): where dask is
+    installed, xarray imports dask.array at its first variable, in every run (see README)."""
     try:
-        return Client(address, timeout="10s")
+        import dask.distributed
+    except ImportError:
+        raise BeltlabError("a sweep runs its points on Dask, which is not installed: "
+                           "pip install 'beltlab[parallel]'") from None
+    return dask.distributed
+
+
+def client(address: str | None, workers: int):
+    dd = distributed()
+    if address is None:
+        return dd.Client(dd.LocalCluster(n_workers=workers, threads_per_worker=1, processes=True,
+                                         dashboard_address=None))
+    try:
+        return dd.Client(address, timeout="10s")
     except (OSError, TimeoutError) as e:
         raise ConfigError("command line", "--scheduler", address, f"cannot be reached ({e})") from None
 
 
 def execute(spec: dict, outdir: Path, address: str | None = None, workers: int = 2,
             progress: bool | None = None) -> xr.Dataset:
-    from dask.distributed import as_completed
     from tqdm import tqdm
 
     runs = outdir / "runs"
@@ -237,7 +246,7 @@ def execute(spec: dict, outdir: Path, address: str | None = None, workers: int =
                        for b in batches]
             with tqdm(total=len(spec["points"]), initial=len(spec["points"]) - len(todo), unit="run",
                       disable=None if progress is None else not progress) as bar:
-                for f in as_completed(futures):
+                for f in distributed().as_completed(futures):
                     bar.update(len(f.result()))
     return combine(spec, runs)
 

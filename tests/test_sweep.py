@@ -78,6 +78,34 @@ def test_unreachable_scheduler_is_an_error_not_a_hang(tmp_path, capsys):
     assert "--scheduler" in capsys.readouterr().err
 
 
+def test_a_sweep_without_dask_names_the_extra(tmp_path, capsys, monkeypatch):
+    """Dask is the ``parallel`` extra: without it a sweep stops with one line that says how to
+    install it, before any run."""
+    monkeypatch.setitem(sys.modules, "dask.distributed", None)  # import fails as if not installed
+    spec = tmp_path / "s.toml"
+    spec.write_text(SWEEP.format(t_end=1.0))
+    assert main(["sweep", str(spec), "--out", str(tmp_path / "o")]) == 2
+    err = capsys.readouterr().err
+    assert "beltlab[parallel]" in err and len(err.strip().splitlines()) == 1
+    assert not list((tmp_path / "o").glob("runs/*.nc"))
+
+
+def test_a_run_does_not_import_dask():
+    """A run, its file included, imports no dask of its own: without dask installed (hidden
+    here) it runs as well."""
+    code = ("import sys; sys.modules['dask'] = None\n"
+            "from experiments.cli import main\n"
+            "sys.exit(main(['run', '--t-end', '0.2', '--out', sys.argv[1]]))")
+    import tempfile
+
+    with tempfile.TemporaryDirectory() as tmp:
+        p = subprocess.run([sys.executable, "-c", code, os.path.join(tmp, "r.nc")], capture_output=True,
+                           text=True)
+        assert p.returncode == 0, p.stderr[-2000:]
+        with xr.open_dataset(os.path.join(tmp, "r.nc")) as ds:
+            assert np.isfinite(ds.tension.values).all()
+
+
 @pytest.mark.parametrize("text,key", [('[parameters]\nlaw = []\n', "parameters.law"),
                                       ('sampling = "halton"\n[parameters]\nlaw = ["voigt"]\n', "sampling"),
                                       ('sampling = "sobol"\nsamples = 8\n[parameters]\nlaw = ["voigt"]\n',
