@@ -220,7 +220,6 @@ class Integrator:
     REFRESH = Newton.REFRESH
 
     loop = None  # the compiled loop running this method, if any (integrators.driver)
-    loop_made_for = None  # the system, step and options it was made for
     restored: dict | None = None  # solver state from a checkpoint, for a loop made later
 
     def solver_state(self) -> dict[str, np.ndarray]:
@@ -236,8 +235,6 @@ class Integrator:
 
     def restore_solver_state(self, saved) -> None:
         self.restored = saved
-        if self.loop is not None:  # a loop made before (integrators.driver) takes it now
-            self.loop.restore_solver_state(saved)
         if "J_data" in saved:
             J = sps.csc_matrix((saved["J_data"], saved["J_indices"], saved["J_indptr"]),
                                shape=tuple(saved["J_shape"]))

@@ -35,20 +35,6 @@ def compiled_loop(stepper: Integrator):
     return loop
 
 
-def _loop(stepper: Integrator):
-    """``stepper``'s compiled loop (or None), made once for its system, step and options and
-    used again by later calls: they carry on its kept factors as the reference's Newton carries
-    its own, so that a run in segments takes the steps of one call, and the set-up (ordering,
-    bands, factors) is paid once."""
-    made_for = (stepper.system, stepper.dt, dict(stepper.opts))
-    old = stepper.loop_made_for
-    if stepper.loop is not None and old is not None and old[0] is made_for[0] and old[1:] == made_for[1:]:
-        return stepper.loop
-    loop = compiled_loop(stepper)
-    stepper.loop_made_for = made_for
-    return loop
-
-
 def integrate(stepper: Integrator, state: State, n_steps: int, every: int,
               observe: Callable[[int, State], None], progress: bool | None = None,
               checkpoint: Callable[[State], None] | None = None, checkpoint_every: int = 0,
@@ -69,7 +55,7 @@ def integrate(stepper: Integrator, state: State, n_steps: int, every: int,
         return stepper.solve(state, times, observe)
     if state.k == 0:
         observe(0, state)
-    loop = _loop(stepper) if compiled else None
+    loop = compiled_loop(stepper) if compiled else None
     if loop is not None:
         stepper.path, stepper.loop = "compiled", loop
     else:

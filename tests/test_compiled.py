@@ -53,34 +53,6 @@ def test_compiled_matches_reference(name, law, case):
         assert np.max(np.abs(a - b)) <= tol * np.max(np.abs(b))
 
 
-@pytest.mark.parametrize("law", [Voigt(EA=2e8, eta=2e6), None], ids=["linear loop", "element loop"])
-def test_a_run_in_segments_takes_the_steps_of_one_call(law, monkeypatch):
-    """A later ``integrate`` on the same stepper carries on its compiled loop (kept factors,
-    friction signs, the inputs ahead), as the reference's Newton carries its factors: two
-    segments give the bits of one call, and the loop is made once; a new step size makes a new one."""
-    from rheology import VoigtSag
-
-    law = law or VoigtSag(EA=2e8, eta=2e6, w=500.0, a=1.2, eta_s=1e6)
-    r = ring(law, driven=False, takeup=None)
-    made = []
-    build = integrators.driver.compiled_loop
-    monkeypatch.setattr(integrators.driver, "compiled_loop", lambda st: made.append(st) or build(st))
-    ends = []
-    for cuts in ((300,), (120, 300)):
-        st = integrators.create("wilson", r, 1e-3)
-        s = st.init(0.0, np.zeros(r.n_dof), np.zeros(r.n_dof))
-        for k in cuts:
-            s = integrators.integrate(st, s, k, 20, lambda i, s: None, False)
-        assert st.path == "compiled"
-        ends.append(s)
-    assert len(made) == 2  # one for each stepper
-    for name in ("x", "v", "a"):
-        np.testing.assert_array_equal(getattr(ends[0], name), getattr(ends[1], name))
-    st.dt = 2e-3
-    integrators.integrate(st, s, 320, 20, lambda i, s: None, False)
-    assert len(made) == 3
-
-
 def test_no_linear_form_for_a_nonlinear_law():
     from rheology import VoigtSag
 
