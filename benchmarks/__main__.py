@@ -107,7 +107,8 @@ def ring(n: int, case: str, law: Law | None = None) -> Ring:
 def rate(n: int, case: str, method: str, compiled: bool, steps: int, dt: float = 1e-3,
          law: Law | None = None, repeat: int = REPEAT) -> float:
     """DOF-steps/s of ``steps`` steps from rest, sampling the nodes every 100 steps (0.1 s):
-    the median of ``repeat`` timed runs (the first runs after a warm-up that compiles)."""
+    the median of ``repeat`` timed runs (the first runs after a warm-up that compiles).  Each
+    run makes its compiled loop, as a run does once (``loop_setup`` times that alone)."""
     r = ring(n, case, law)
     st = integrators.create(method, r, dt)
     s = st.init(0.0, np.zeros(r.n_dof), np.zeros(r.n_dof))
@@ -324,6 +325,19 @@ def profile(n=30000, steps=300) -> dict:
     return out
 
 
+def loop_setup(n: int, case: str, law: Law | None = None) -> float:
+    """Seconds to make the compiled loop of a ring (its form, ordering, bands and factors),
+    once a run: the median of REPEAT, after one that compiles."""
+    st = integrators.create("wilson", ring(n, case, law), 1e-3)
+    integrators.driver.compiled_loop(st)
+    walls = []
+    for _ in range(REPEAT):
+        t0 = time.perf_counter()
+        integrators.driver.compiled_loop(st)
+        walls.append(time.perf_counter() - t0)
+    return float(np.median(walls))
+
+
 def every_law(sizes, budget) -> list[dict]:
     """Each law with tanh resistance (wilson): compiled (the linear loop for the linear laws,
     the element loop for the others) against its Python reference, medians; element-steps
@@ -335,7 +349,11 @@ def every_law(sizes, budget) -> list[dict]:
         for name, make in LAWS.items():
             fast = rate(n, "tanh", "wilson", True, steps, law=make())
             ref = rate(n, "tanh", "wilson", False, max(20, steps // 20), law=make())
-            out.append({"law": name, "n": n, "compiled": fast, "reference": ref, "ratio": fast / ref})
+            setup = loop_setup(n, "tanh", make())
+            net = n * steps / fast - setup  # the timed run's seconds less the loop's set-up
+            steps_only = n * steps / net if net > 0 else float("nan")
+            out.append({"law": name, "n": n, "compiled": fast, "reference": ref, "ratio": fast / ref,
+                        "setup_s": setup, "compiled_steps": steps_only})
     return out
 
 
@@ -486,10 +504,12 @@ def main(argv=None):
     results["laws"] = law_rows = every_law(sizes[1:] if args.quick else sizes[1:], budget)
     for r in law_rows:
         print(f"{r['law']:>10} n = {r['n']:6d}: compiled {r['compiled']:.3g}, reference {r['reference']:.3g} "
-              f"element-steps/s, {r['ratio']:.1f}× (tanh resistance, wilson)")
-    slowest = {name: min(r["compiled"] for r in law_rows if r["law"] == name) for name in LAWS}
-    print("target 2e7 for every law (slowest n): "
-          + ", ".join(f"{k} {v / 2e7:.2f}" for k, v in slowest.items()))
+              f"element-steps/s, {r['ratio']:.1f}× (tanh resistance, wilson); the loop made in "
+              f"{r['setup_s'] * 1e3:.0f} ms, the steps net of that {r['compiled_steps']:.3g}")
+    for key, what in (("compiled", "with the set-up"), ("compiled_steps", "the steps alone")):
+        slowest = {name: min(r[key] for r in law_rows if r["law"] == name) for name in LAWS}
+        print(f"target 2e7 for every law (slowest n, {what}): "
+              + ", ".join(f"{k} {v / 2e7:.2f}" for k, v in slowest.items()))
     results["speed_curve"] = curve = curve_rows(sizes[1:], budget)
     for r in curve:
         print(f"speed-dependent resistance n = {r['n']:6d}: compiled {r['compiled']:.3g}, reference "

@@ -216,8 +216,8 @@ def distributed():
     try:
         import dask.distributed
     except ImportError:
-        raise BeltlabError("a sweep runs its points on Dask, which is not installed: "
-                           "pip install 'beltlab[parallel]'") from None
+        raise BeltlabError("a sweep runs its points on Dask, which is not installed: pip install "
+                           "'beltlab[parallel]' (in a clone: pip install -e '.[parallel]')") from None
     return dask.distributed
 
 
@@ -237,8 +237,10 @@ def execute(spec: dict, outdir: Path, address: str | None = None, workers: int =
     from tqdm import tqdm
 
     runs = outdir / "runs"
-    runs.mkdir(parents=True, exist_ok=True)
     todo = [p for p in spec["points"] if not (runs / f"{run_id(p)}.nc").exists()]
+    if todo:
+        distributed()  # without Dask, the error before anything is written
+    runs.mkdir(parents=True, exist_ok=True)
     batches = [todo[i:i + spec["batch"]] for i in range(0, len(todo), spec["batch"])]
     if batches:
         with client(address, workers) as c:

@@ -87,23 +87,20 @@ def test_a_sweep_without_dask_names_the_extra(tmp_path, capsys, monkeypatch):
     assert main(["sweep", str(spec), "--out", str(tmp_path / "o")]) == 2
     err = capsys.readouterr().err
     assert "beltlab[parallel]" in err and len(err.strip().splitlines()) == 1
-    assert not list((tmp_path / "o").glob("runs/*.nc"))
+    assert not (tmp_path / "o" / "runs").exists()
 
 
-def test_a_run_does_not_import_dask():
+def test_a_run_does_not_import_dask(tmp_path):
     """A run, its file included, imports no dask of its own: without dask installed (hidden
     here) it runs as well."""
     code = ("import sys; sys.modules['dask'] = None\n"
             "from experiments.cli import main\n"
             "sys.exit(main(['run', '--t-end', '0.2', '--out', sys.argv[1]]))")
-    import tempfile
-
-    with tempfile.TemporaryDirectory() as tmp:
-        p = subprocess.run([sys.executable, "-c", code, os.path.join(tmp, "r.nc")], capture_output=True,
-                           text=True)
-        assert p.returncode == 0, p.stderr[-2000:]
-        with xr.open_dataset(os.path.join(tmp, "r.nc")) as ds:
-            assert np.isfinite(ds.tension.values).all()
+    out = tmp_path / "r.nc"
+    p = subprocess.run([sys.executable, "-c", code, str(out)], capture_output=True, text=True)
+    assert p.returncode == 0, p.stderr[-2000:]
+    with xr.open_dataset(out) as ds:
+        assert np.isfinite(ds.tension.values).all()
 
 
 @pytest.mark.parametrize("text,key", [('[parameters]\nlaw = []\n', "parameters.law"),
