@@ -27,8 +27,9 @@ __all__ = ["atomic_path", "open_dataset", "write_netcdf", "write_text", "CREATED
            "provenance", "TIME_UNITS"]
 
 CREATED = "date_created"  # the one attribute that differs between identical runs
-# of every float variable, byte-shuffled (netCDF4's default with zlib): level 1 wrote a run's
-# 97 MB of fields in 1.37 s against 2.18 s at level 4, for a file 1.6 % larger (63.0 against 61.9 MB)
+# of every float variable, byte-shuffled (netCDF4's default with zlib): level 1 against 4 wrote
+# 97 MB of a start's fields in 1.37 s against 2.18 s, 32 MB of a linear run's in 0.79 s against
+# 0.84 s, the files 1.6-1.8 % larger
 COMPRESSION = {"zlib": True, "complevel": 1, "shuffle": True}
 
 

@@ -238,8 +238,7 @@ def execute(spec: dict, outdir: Path, address: str | None = None, workers: int =
 
     runs = outdir / "runs"
     todo = [p for p in spec["points"] if not (runs / f"{run_id(p)}.nc").exists()]
-    if todo:
-        distributed()  # without Dask, the error before anything is written
+    dd = distributed() if todo else None  # without Dask, the error before anything is written
     runs.mkdir(parents=True, exist_ok=True)
     batches = [todo[i:i + spec["batch"]] for i in range(0, len(todo), spec["batch"])]
     if batches:
@@ -248,7 +247,7 @@ def execute(spec: dict, outdir: Path, address: str | None = None, workers: int =
                        for b in batches]
             with tqdm(total=len(spec["points"]), initial=len(spec["points"]) - len(todo), unit="run",
                       disable=None if progress is None else not progress) as bar:
-                for f in distributed().as_completed(futures):
+                for f in dd.as_completed(futures):
                     bar.update(len(f.result()))
     return combine(spec, runs)
 
