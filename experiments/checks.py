@@ -25,6 +25,11 @@ def _first(flag: np.ndarray) -> int:
     return int(np.argmax(flag))
 
 
+def _least(margin: np.ndarray) -> int:
+    """The sample of the least margin, a NaN (no margin there) never the least."""
+    return int(np.argmin(np.where(np.isnan(margin), np.inf, margin)))
+
+
 # The checks read the fields as numpy arrays and put their variables in ``out``: on a run of a few
 # hundred samples, xarray's alignment costs more than the run's compiled steps.
 def slack(ds: xr.Dataset, out: dict) -> None:
@@ -64,7 +69,7 @@ def slip(ds: xr.Dataset, cfg: Config, out: dict) -> None:
     out["slip_limit"] = _var(("drive",), np.array(limits), "1",
                             "Euler-Eytelwein limit e^(mu phi) of each drive pulley")
     for k, margin in enumerate(margins):
-        worst = int(np.argmin(np.where(np.isnan(margin), np.inf, margin)))
+        worst = _least(margin)
         if margin[worst] < 1:
             warnings.warn(f"drive slip at drive {k} (s = {float(ds.drive_s[k]):.0f} m): T_tight/T_slack "
                           f"exceeds e^(mu phi) = {limits[k]:.3g} (margin {margin[worst]:.3g}) at "
@@ -85,7 +90,7 @@ def sag(ds: xr.Dataset, cfg: Config, out: dict) -> None:
                             or [np.zeros(0)])
     out["sag_margin"] = _var(("time",), margin, "1",
                             f"least tension / tension for sag ratio {h:g} between idlers; below 1 sags more")
-    worst = int(np.argmin(np.where(np.isnan(margin), np.inf, margin)))
+    worst = _least(margin)
     if margin[worst] < 1:
         warnings.warn(f"sag: tension below the DIN 22101 minimum for sag ratio {h:g} (margin "
                       f"{margin[worst]:.3g}) at t = {float(ds.time[worst]):.3g} s", stacklevel=4)
