@@ -124,7 +124,7 @@ def _cover(belt: sections.Belt, strands, source: str):
     if belt.cover is not None:
         from experiments.cover import parse_cover
 
-        cover = parse_cover(dict(belt.cover), source)
+        cover = parse_cover(sections.thaw(belt.cover), source)
     elif wanted:
         raise ConfigError(source, "belt.cover", MISSING, "required with resistance_model = 'indentation': "
                           "the bottom cover's law, parameters (Pa, Pa s) and thickness (m)")

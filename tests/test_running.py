@@ -163,3 +163,28 @@ BAD_COUPLING = [
 @pytest.mark.parametrize("name,change,key", BAD_COUPLING, ids=[b[0] for b in BAD_COUPLING])
 def test_bad_coupling_configs(tmp_path, capsys, name, change, key):
     test_bad_config(tmp_path, capsys, name, (change[0], change[1].replace("{F}", "1200.0")), key)
+
+
+COVER = ('[belt.cover]\nlaw = "zener"\nthickness = 0.005\n'
+         '[belt.cover.parameters]\nEA = 8.0e6\nEA1 = 4.0e6\neta1 = 4.0e3\n')
+
+
+def test_indentation_config_runs_and_its_drive_force_balances_the_cover_resistance():
+    # A config with resistance_model = "indentation" and its [belt.cover] loads from TOML (the
+    # tables are read-only there) and runs.  At steady speed on a level belt the drive force is
+    # the sum of the resistances (momentum): the return strand's total, and per carry roll the
+    # cover's rolling resistance under the weight of belt and load, from derive.indentation.
+    from derive.indentation import resistance
+    from experiments.cover import parse_cover
+
+    text = small_config(t_end=40.0, carry_res="", return_res="resistance = 300.0", eta=5.0e7)
+    text = text.replace("load = 60.0", INDENT.split("[carry]\nidlers = 20.0\n")[1])
+    text = text.replace("breaking_strength = 2.0e6", "breaking_strength = 2.0e6\nwidth = 1.0\n")
+    text = text.replace("[belt.parameters]", COVER + "\n[belt.parameters]")
+    ds = run.simulate(config.loads(text))
+    cover = parse_cover({"law": "zener", "thickness": 0.005,
+                         "parameters": {"EA": 8.0e6, "EA1": 4.0e6, "eta1": 4.0e3}}, "t.toml")
+    per_roll = resistance(cover, 0.133, (40.0 + 60.0) * 9.81 * 1.2, 1.0, np.array([4.0]))[0]
+    expected = 300.0 + per_roll * 500.0 / 1.2
+    steady = float(ds["drive_force"].sel(time=slice(30.0, 40.0)).mean())  # (eta: the take-up mode damped)
+    assert steady == pytest.approx(expected, rel=1e-4)
