@@ -91,7 +91,8 @@ def parser() -> argparse.ArgumentParser:
                    help="output folder (default: %(default)s)")
     v.add_argument("--quick", action="store_true", help="the Lodewijks reference start only")
     v.add_argument("--candidates", action="store_true",
-                   help="tabulate what each candidate modelling choice does to the Lodewijks deviations")
+                   help="tabulate what each candidate modelling choice does to the Lodewijks deviations, "
+                        "and what each assumed Harrison input does")
     v.add_argument("--choice", action="append", metavar="KEY=VALUE",
                    help="a modelling choice applied to every case, e.g. takeup.inertia=1606 (repeatable)")
     v.add_argument("--force", action="store_true", help="overwrite earlier outputs")

@@ -34,13 +34,20 @@ def cmd_validate(args) -> int:
     choices = _choices(args.choice)
     if args.candidates:
         _fresh([outdir / "candidates.md"], args.force)
-        df = validate.candidates(validate.CANDIDATES, progress=lambda label: print(f"done: {label}",
-                                                                                   flush=True))
-        text = validate.candidates_markdown(df)
+        parts, files = [], []
+        for study, options, title in (
+                ("lodewijks", validate.CANDIDATES, "Lodewijks (1996): candidate modelling choices"),
+                ("harrison", validate.HARRISON_CANDIDATES,
+                 "Harrison (1985): each assumed input changed alone")):
+            df = validate.candidates(options, progress=lambda label: print(f"done: {label}", flush=True),
+                                     study=study)
+            parts.append(f"## {title}\n\n" + validate.candidates_markdown(df, study))
+            name = "candidates.csv" if study == "lodewijks" else f"candidates_{study}.csv"
+            files.append(output.write_text(outdir / name, df.to_csv(index=False, float_format="%.6g")))
+        text = "\n".join(parts)
         print(text)
-        for f in (output.write_text(outdir / "candidates.md", text),
-                  output.write_text(outdir / "candidates.csv", df.to_csv(index=False, float_format="%.6g"))):
-            print(f"wrote {f}")
+        files.insert(0, output.write_text(outdir / "candidates.md", text))
+        print("\n".join(f"wrote {f}" for f in files))
         return 0
     _fresh([outdir / "validation.md", outdir / "validation.nc"], args.force)
     df, runs = validate.validate(choices, quick=args.quick, progress=None)

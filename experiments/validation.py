@@ -95,6 +95,8 @@ CANDIDATES = {  # what each candidate modelling choice does to the Lodewijks dev
     "indentation (assumed cover) + rest as idler drag, breakaway 0.01 m/s": lambda: _indentation(0.01),
     "indentation (assumed cover) + rest as idler drag, breakaway 0.5 m/s": lambda: _indentation(0.5),
     "take-up pulley 1606 kg apart from the counterweight": {"takeup.inertia": 1606.0},
+    "take-up: 42.66 kN held (hydraulic), 1606 kg carriage, no counterweight": {
+        "takeup.kind": "hydraulic", "takeup.tension": 21330.0, "takeup.mass": 1606.0},
     "belt damping eta/EA = 0.1 s": {"belt.parameters.eta": 0.1 * _EA},
     "belt damping eta/EA = 0.5 s": {"belt.parameters.eta": 0.5 * _EA},
     "take-up at 20 m": {"takeup.position": 20.0},
@@ -105,6 +107,35 @@ CANDIDATES = {  # what each candidate modelling choice does to the Lodewijks dev
         "drive.inertia": 0.95 * (14.28 + 6.95) * 1000.0, "drive.wrap_angle": None, "drive.friction": None},
     "diagnostic: take-up locked (fixed, T = 21.33 kN)": {
         "takeup.kind": "fixed", "takeup.tension": 21330.0, "takeup.mass": None, "takeup.position": None},
+}
+
+
+_H_RUN, _H_C = 5285.0, 1450.0  # N m: the Harrison motor's torque at the running force; the wave speed
+
+
+def _torque(flat: float, running: float = _H_RUN) -> dict:
+    """The Harrison case's assumed motor curve with its flat part at ``flat`` times the running
+    torque (``running``: N m at 3.7 m/s), the falling branch through the running torque."""
+    return {"drive.torque_curve": [[0.0, flat * running], [818.5, flat * running], [1009.5, running],
+                                   [1050.4, 0.0]]}
+
+
+HARRISON_CANDIDATES = {  # each assumed input of experiments/cases/harrison1985.toml changed alone
+    "as checked in": {},
+    "starting torque 120 % (140 % assumed)": _torque(1.2),
+    "starting torque 200 %": _torque(2.0),
+    "loop mass 39 kg/m (the paper's other figure), EA = c^2 m": {
+        "belt.mass": 39.0, "belt.parameters.EA": _H_C ** 2 * 39.0},
+    "resistance from the 900 kW figure (243 kN), torque with it": {
+        "carry.resistance": 0.5 * 900e3 / 3.7, "return.resistance": 0.5 * 900e3 / 3.7,
+        **_torque(1.4, _H_RUN * 900e3 / 3.7 / 151000.0)},
+    "resistance 2:1 carry:return (even split assumed)": {
+        "carry.resistance": 151000.0 * 2 / 3, "return.resistance": 151000.0 / 3},
+    "drive inertia 5 t (20 t assumed)": {"drive.inertia": 5000.0},
+    "drive inertia 60 t": {"drive.inertia": 60000.0},
+    "take-up at 60 m (30 m assumed: one 30 m element)": {"takeup.position": 60.0},
+    "take-up at 90 m": {"takeup.position": 90.0},
+    "belt damping eta/EA = 0.1 s (none assumed)": {"belt.parameters.eta": 0.1 * _H_C ** 2 * 79.0},
 }
 
 
@@ -246,31 +277,50 @@ def to_dataset(df: pd.DataFrame, choices: dict | None = None) -> xr.Dataset:
     return ds
 
 
-def candidates(options: dict[str, dict], progress=None) -> pd.DataFrame:
-    """For each candidate modelling choice (a dict of config changes), the Lodewijks deviations
-    on every profile: one row per candidate and quantity, one column per profile."""
+# What each study's candidate table shows: per quantity, the deviation from the published value or
+# beltlab's value itself (the periods, and Harrison's travel, which a deviation would hide).
+SHOWN = {"lodewijks": {"peak drive-entry strain": "deviation", "peak take-up travel": "deviation",
+                       "post-start period": "value"},
+         "harrison": {"stress-wave period": "value", "take-up period": "value", "carriage travel": "value"}}
+NOTES = {"lodewijks": "Strain and travel: deviation from Table 8.7; period: the measured period "
+                      f"(published {POST_START_PERIOD} s, read from a figure).",
+         "harrison": "Measured: stress-wave period 7.3 ± 0.4 s, take-up period 23.0-26.7 s, carriage "
+                     "travel about 2 m; the validation's bands are ±10 % on the two periods."}
+
+
+def candidates(options: dict[str, dict], progress=None, study: str = "lodewijks") -> pd.DataFrame:
+    """For each candidate modelling choice (a dict of config changes, or a function giving one),
+    what it does to a case's rows: for "lodewijks" one row per candidate and quantity, one
+    column per profile; for "harrison" (one start) one row per candidate, one column per
+    quantity, its units in the name."""
+    rows_of = {"lodewijks": lodewijks, "harrison": harrison}[study]
     out = []
     for label, changes in options.items():
-        rows, _ = lodewijks(changes() if callable(changes) else changes)
+        rows, _ = rows_of(changes() if callable(changes) else changes)
         for r in rows:
-            q = r["quantity"]
-            if q in ("peak drive-entry strain", "peak take-up travel", "post-start period"):
-                out.append({"candidate": label, "quantity": q, "variant": r["variant"],
-                            "value": r["beltlab"] if q == "post-start period" else r["deviation"]})
+            shown = SHOWN[study].get(r["quantity"])
+            if shown is not None:
+                units = "relative deviation" if shown == "deviation" else r["units"]
+                out.append({"candidate": label, "quantity": r["quantity"], "units": units,
+                            "column": r["variant"] if study == "lodewijks" else f"{r['quantity']} ({units})",
+                            "value": r["deviation"] if shown == "deviation" else r["beltlab"]})
         if progress is not None:
             progress(label)
-    df = pd.DataFrame(out).pivot_table(index=["candidate", "quantity"], columns="variant", values="value",
-                                       sort=False)
-    return df[list(TABLE_8_7)].reset_index()
+    df = pd.DataFrame(out)
+    columns = list(dict.fromkeys(df.column))
+    index = ["candidate", "quantity", "units"] if study == "lodewijks" else ["candidate"]
+    return df.pivot_table(index=index, columns="column", values="value", sort=False)[columns].reset_index()
 
 
-def candidates_markdown(df: pd.DataFrame) -> str:
-    cols = list(TABLE_8_7)
-    lines = ["| candidate | quantity | " + " | ".join(cols) + " |", "| --- | --- |" + " --- |" * len(cols)]
+def candidates_markdown(df: pd.DataFrame, study: str = "lodewijks") -> str:
+    keys = [c for c in ("candidate", "quantity") if c in df.columns]
+    cols = [c for c in df.columns if c not in (*keys, "units")]
+    lines = ["| " + " | ".join(keys + cols) + " |", "|" + " --- |" * (len(keys) + len(cols))]
     for r in df.to_dict("records"):
-        period = r["quantity"] == "post-start period"
-        cells = ["–" if r[c] != r[c] else f"{r[c]:.1f} s" if period else f"{r[c]:+.1%}" for c in cols]
-        lines.append(f"| {r['candidate']} | {r['quantity']} | " + " | ".join(cells) + " |")
-    lines += ["", "Strain and travel: deviation from Table 8.7; period: the measured period "
-              f"(published {POST_START_PERIOD} s, read from a figure)."]
+        units = r.get("units", "")
+        relative = units == "relative deviation"
+        cells = ["–" if r[c] != r[c] else f"{r[c]:+.1%}" if relative else f"{r[c]:.3g} {units}".rstrip()
+                 for c in cols]
+        lines.append("| " + " | ".join([str(r[k]) for k in keys] + cells) + " |")
+    lines += ["", NOTES[study]]
     return "\n".join(lines) + "\n"

@@ -60,3 +60,22 @@ def test_bad_choice_is_one_line(tmp_path, capsys):
     err = capsys.readouterr().err.strip()
     assert len(err.splitlines()) == 1 and "takeup.reeving" in err
     assert list(tmp_path.iterdir()) == []
+
+
+@pytest.mark.parametrize("name,options", [("lodewijks1996", validate.CANDIDATES),
+                                          ("harrison1985", validate.HARRISON_CANDIDATES)])
+def test_every_candidate_is_a_valid_config(name, options):
+    # `validate --candidates` runs them all (minutes); each must at least load (the indentation
+    # candidate's [belt.cover] once did not)
+    for label, changes in options.items():
+        cfg = validate.case(name, changes() if callable(changes) else changes)
+        assert cfg.conveyor.elements > 0, label
+
+
+def test_harrison_candidates_table_has_the_checked_in_rows():
+    df = validate.candidates({"as checked in": {}}, study="harrison")
+    rows, _ = validate.harrison()
+    assert list(df.columns) == ["candidate", "stress-wave period (s)", "take-up period (s)",
+                                "carriage travel (m)"]
+    assert df.iloc[0, 1:].tolist() == [r["beltlab"] for r in rows]
+    assert "| as checked in |" in validate.candidates_markdown(df, "harrison")
