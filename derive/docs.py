@@ -150,7 +150,10 @@ $$\ddot x_\tau = \frac{6}{\tau^2}(x_\tau - x_t) - \frac{6}{\tau}\dot x_t - 2\ddo
 $$M\ddot x_\tau + C\dot x_\tau + Kx_\tau = F_t + \theta(F_{t+\Delta t} - F_t)$$
 
 (for nonlinear forces the residual $M\ddot x_\tau - F(t+\tau, x_\tau, \dot x_\tau) = 0$ is solved by
-Newton with the effective matrix $K + \frac{3}{\tau}C + \frac{6}{\tau^2}M$), then
+Newton with the effective matrix $K + \frac{3}{\tau}C + \frac{6}{\tau^2}M$).  beltlab takes every
+load so, at $t+\tau$: the two forms agree for a load linear in time over the step, and a load with a
+kink or a step inside it (a piecewise force-time drive, say) is felt up to $(\theta-1)\Delta t$
+early.  Then
 
 $$\ddot x_{t+\Delta t} = \frac{6}{\theta^3\Delta t^2}(x_\tau - x_t) - \frac{6}{\theta^2\Delta t}\dot x_t
 + \left(1 - \frac{3}{\theta}\right)\ddot x_t$$
