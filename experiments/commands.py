@@ -50,7 +50,9 @@ def _out_dir(path: str) -> Path:
     """An --out folder: never empty (an empty --out would silently mean the current folder)."""
     if not str(path).strip():
         raise ConfigError("command line", "--out", path, "must be a folder name, not empty")
-    return Path(path)
+    from experiments import output
+
+    return output.writable(path)
 
 
 def _out_file(path: str | None, force: bool, default: Path) -> Path:

@@ -23,7 +23,7 @@ ARGUMENTS = "arguments"  # the source of a value a Python caller passed (the CLI
 FLAGS = {"law": "--law", "integrator": "--integrator", "dt": "--dt", "t_end": "--t-end",
          "elements": "--elements", "output_interval": "--output-interval", "max_start": "--start-time",
          "points": "--points", "laws": "--laws", "integrators": "--integrators", "profiles": "--profiles",
-         "law_name": "LAW", "out": "--out", "path": "FILE"}
+         "law_name": "LAW", "out": "--out", "path": "FILE", "data": "DATA"}
 
 
 def on_command_line(e: ConfigError) -> ConfigError:

@@ -48,6 +48,7 @@ class Fit:
 
 
 UNIDENTIFIED = 1.0  # relative 1σ above which a parameter is not identified by the data
+RCOND = 1e-8  # singular values of the Jacobian below this fraction of the largest: directions not seen
 
 
 def read(path: str | Path) -> tuple[str, np.ndarray, np.ndarray]:
@@ -57,8 +58,9 @@ def read(path: str | Path) -> tuple[str, np.ndarray, np.ndarray]:
         header = [h.strip() for h in lines[0].split(",")]
         rows = np.array([[float(v) for v in ln.split(",")] for ln in lines[1:] if ln.strip()])
     except (OSError, ValueError, IndexError) as e:
-        raise ConfigError(str(path), "data", "", f"must be a readable CSV of numbers with a header ({e})") \
-            from None
+        reason = e.strerror if isinstance(e, OSError) and e.strerror else e
+        raise ConfigError(ARGUMENTS, "data", str(path),
+                          f"must be a readable CSV of numbers with a header ({reason})") from None
     kinds = {("t", "G"): "relaxation", ("f", "E1", "E2"): "dynamic"}
     if tuple(header) not in kinds or rows.ndim != 2 or len(rows) < 3:
         raise ConfigError(str(path), "header", ",".join(header),
@@ -76,12 +78,16 @@ def fit(law_name: str, path: str | Path) -> Fit:
     m = material_functions(law, creep=False)
     names = [p.name for p in law.parameters]
     syms = [getattr(law.symbols(), n) for n in names]
+    extra = (m.relaxation if kind == "relaxation" else m.modulus).free_symbols - {t_, s_, *syms}
+    if extra:  # voigt-sag, say: its stiffness follows the tension
+        raise ConfigError(ARGUMENTS, "law_name", law_name, "is nonlinear (its response depends on "
+                          f"{', '.join(sorted(map(str, extra)))}): only a linear law fits {kind} data")
     if kind == "relaxation":
         f = sp.lambdify([t_, *syms], m.relaxation, "numpy")
         data = y[:, 0]
 
-        def model(p):
-            return np.broadcast_to(f(x, *p), x.shape)
+        def model(p):  # complex: a law's G(t) may hold the square root of a negative discriminant
+            return np.broadcast_to(np.real(f(x.astype(complex), *p)), x.shape)
     else:
         E = sp.lambdify([s_, *syms], m.modulus, "numpy")
         data = np.concatenate([y[:, 0], y[:, 1]])
@@ -100,22 +106,32 @@ def fit(law_name: str, path: str | Path) -> Fit:
     else:
         guess = np.array([np.log(scale / (2 * np.pi * np.median(x[x > 0])) if n.startswith("eta")
                                  else scale) for n in names])
-    best = None
+    best, failed = None, None
     for shift in (0.0, -2.0, 2.0):  # a few starts: exponentials have local minima
-        r = so.least_squares(residual, guess + shift * np.array([n.startswith("eta") for n in names]),
-                             method="trf", x_scale="jac")
+        try:
+            r = so.least_squares(residual, guess + shift * np.array([n.startswith("eta") for n in names]),
+                                 method="trf", x_scale="jac")
+        except ValueError as e:  # the model is not finite at this start (a fluid law's G(t), say)
+            failed = e
+            continue
         if best is None or r.cost < best.cost:
             best = r
+    if best is None:
+        raise ConfigError(ARGUMENTS, "data", str(path), f"the {law_name} law could not be fitted to these "
+                          f"{kind} data from any starting guess ({failed})")
     J = best.jac
     dof = max(1, len(best.fun) - len(names))
     s2 = 2 * best.cost / dof
     values = np.exp(best.x)
-    try:
-        cov = np.linalg.inv(J.T @ J) * s2
-        sigma_log = np.sqrt(np.clip(np.diag(cov), 0, None))
-    except np.linalg.LinAlgError:
-        cov = np.full((len(names), len(names)), np.inf)
-        sigma_log = np.full(len(names), np.inf)
+    # Covariance from the SVD of the Jacobian: the directions the data do not see (singular values
+    # below RCOND of the largest) leave the parameters on them unidentified (σ = inf) and the
+    # others with their σ, where inverting JᵀJ would fail or make every σ inf.
+    _, S, Vt = np.linalg.svd(J, full_matrices=False)
+    seen = S > RCOND * S[0] if S.size and S[0] > 0 else np.zeros(len(S), bool)
+    cov = (Vt[seen].T / S[seen] ** 2) @ Vt[seen] * s2
+    blind = (np.abs(Vt[~seen]) > 1e-3).any(axis=0) if (~seen).any() else np.zeros(len(names), bool)
+    cov[blind, :] = cov[:, blind] = np.inf
+    sigma_log = np.where(blind, np.inf, np.sqrt(np.clip(np.diag(cov), 0, None)))
     r = Fit(law_name, kind, names, values, values * sigma_log, float(np.sqrt(np.mean(best.fun**2))),
             x, data, model(values), cov * np.outer(values, values), str(path))
     for name in r.unidentified():

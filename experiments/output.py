@@ -86,7 +86,31 @@ def target(path: str | Path) -> Path:
         raise ConfigError(ARGUMENTS, "out", str(out), "is a folder: give a file name ending in .nc")
     if out.suffix != ".nc":
         raise ConfigError(ARGUMENTS, "out", str(out), "must be a file name ending in .nc")
+    writable(out.parent, "out", str(out))
     return out
+
+
+def writable(folder: str | Path, key: str = "out", value: str | None = None) -> Path:
+    """Check, before any computing, that files can be made in ``folder`` (created later if it is
+    missing): a probe file in its nearest existing ancestor, removed at once."""
+    import os
+    import tempfile
+
+    folder = Path(folder)
+    here = folder.absolute()
+    while not here.exists():
+        here = here.parent
+    if not here.is_dir():
+        raise ConfigError(ARGUMENTS, key, str(value or folder),
+                          f"cannot be written: {here} is a file, not a folder")
+    try:
+        fd, probe = tempfile.mkstemp(dir=here, prefix=".beltlab-probe-")
+    except OSError as e:
+        raise ConfigError(ARGUMENTS, key, str(value or folder),
+                          f"cannot be written: {here}: {e.strerror or e}") from None
+    os.close(fd)
+    os.unlink(probe)
+    return folder
 
 
 PACKAGES = ("numpy", "scipy", "sympy", "xarray", "numba", "netCDF4", "pandas", "matplotlib")

@@ -155,7 +155,7 @@ def cmd_resistance(args) -> int:
 
     spec = resistance.load(args.config)
     laws = resistance.parse_laws(args.laws, spec)
-    outdir = Path(args.out)
+    outdir = _out_dir(args.out)
     _fresh([outdir / "resistance.nc", outdir / "resistance.csv"], args.force)
     ds = resistance.compute(spec, laws)
     files = [output.write_netcdf(ds, outdir / "resistance.nc"),

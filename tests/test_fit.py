@@ -105,3 +105,25 @@ def test_fit_help_names_the_laws_and_the_csv_units(capsys):
         main(["fit", "--help"])
     text = " ".join(capsys.readouterr().out.split())
     assert "zener" in text and "burgers" in text and "f in Hz" in text and "t in s" in text
+
+
+def test_a_nonlinear_law_and_a_failed_fit_are_one_line(tmp_path, capsys):
+    path, _ = zener_dma(tmp_path)
+    assert main(["fit", "voigt-sag", str(path), "--out", str(tmp_path / "o")]) == 2
+    assert "LAW = 'voigt-sag': is nonlinear" in capsys.readouterr().err
+    assert main(["fit", "zener", str(tmp_path / "none.csv"), "--out", str(tmp_path / "o")]) == 2
+    assert f"DATA = '{tmp_path / 'none.csv'}'" in capsys.readouterr().err
+    assert not (tmp_path / "o").exists()
+
+
+def test_an_arm_the_data_cannot_see_leaves_the_others_identified(tmp_path):
+    """Nordell's four-parameter law on Zener relaxation data: its first arm's dashpot is not seen
+    (η1 → ∞ makes K1 the equilibrium spring), the other three parameters are the Zener ones."""
+    t = np.geomspace(0.01, 100.0, 40)
+    path = write(tmp_path / "r.csv", "t,G", [t, 1e8 + 5e7 * np.exp(-t / 2.0)])
+    with pytest.warns(UserWarning, match="eta1 is not identified"):
+        r = fit.fit("nordell4", path)
+    for name, true in (("K1", 1e8), ("K2", 5e7), ("eta2", 1e8)):
+        k = r.names.index(name)
+        assert r.values[k] == pytest.approx(true, rel=1e-6) and np.isfinite(r.sigma[k]), name
+    assert "eta1" in r.unidentified() and len(r.unidentified()) == 1

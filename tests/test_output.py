@@ -54,3 +54,16 @@ def test_streamed_run_equals_in_memory_and_holds_less(tmp_path):
     assert peaks["memory"] > run.field_bytes(cfg)
     assert peaks["stream"] < 0.5 * peaks["memory"]
     assert [p.name for p in tmp_path.iterdir()] == ["s.nc"]  # no temporary left
+
+
+@pytest.mark.parametrize("command", [["run", "--t-end", "1"], ["crosscheck"], ["resistance"]])
+def test_an_unwritable_out_is_one_line_before_any_run(tmp_path, capsys, command):
+    from experiments.cli import main
+
+    a_file = tmp_path / "file.txt"
+    a_file.write_text("")
+    out = str(a_file / ("x.nc" if command[0] == "run" else "folder"))
+    assert main([*command, "--out", out]) == 2
+    err = capsys.readouterr().err
+    assert err.count("\n") == 1 and f"--out = '{out}': cannot be written" in err and "is a file" in err
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["file.txt"]
