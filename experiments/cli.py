@@ -60,8 +60,9 @@ def parser() -> argparse.ArgumentParser:
     r.add_argument("--out", help="output file (.nc); default beltlab-out/<conveyor>.nc")
     r.add_argument("--force", action="store_true", help="overwrite an existing output file")
     r.add_argument("--checkpoint-every", type=_number(float), metavar="S",
-                   help="write OUT.ckpt every S seconds of simulated time (fixed-step integrators)")
-    r.add_argument("--resume", action="store_true", help="continue from OUT.ckpt")
+                   help="write OUT.nc.ckpt (the --out file name + .ckpt) every S seconds of simulated time "
+                        "(fixed-step integrators)")
+    r.add_argument("--resume", action="store_true", help="continue from OUT.nc.ckpt")
     r.add_argument("--keep-partial", action="store_true",
                    help="on a failed run, keep the samples before the failure (marked partial)")
     r.add_argument("--case", choices=("loaded", "empty"),
@@ -200,6 +201,11 @@ def main(argv: list[str] | None = None) -> int:
         shown = on_command_line(e) if isinstance(e, ConfigError) else e
         print(f"beltlab: error: {shown}", file=sys.stderr)
         return 2
+    except BrokenPipeError:  # `beltlab ... | head`: the reader has gone; end quietly, as a shell would
+        import os
+
+        os.dup2(os.open(os.devnull, os.O_WRONLY), sys.stdout.fileno())
+        return 141
     except KeyboardInterrupt:
         if previous is not None:  # a second signal must not cut the clean-up short
             signal.signal(signal.SIGTERM, signal.SIG_IGN)

@@ -89,7 +89,8 @@ def cmd_run(args) -> int:
         from experiments.settings import load_case
 
         cfg = load_case(cfg, f"{args.case} {'stop' if cfg.drive['mode'] == 'coast' else 'start'}")
-    out = _out_file(args.out, args.force, DEFAULT_OUT / f"{cfg.conveyor['name'].lower()}.nc")
+    stem = "-".join(cfg.conveyor["name"].lower().split())  # no spaces in a default file name
+    out = _out_file(args.out, args.force, DEFAULT_OUT / f"{stem}.nc")
     ckpt = out.with_name(out.name + ".ckpt") if args.checkpoint_every or args.resume else None
     if args.resume and not ckpt.exists():
         raise ConfigError("command line", "--resume", str(ckpt), "no checkpoint there to resume from")

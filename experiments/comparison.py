@@ -30,7 +30,12 @@ def parse_list(flag: str, text: str | None, known, default: tuple[str, ...]) -> 
     names = tuple(x.strip() for x in text.split(",") if x.strip())
     why = _first_bad(names, known)
     if why is not None or not names:
-        raise ConfigError("command line", flag, text, f"must be a comma-separated list of: {why or known}")
+        listed = why or ("law names" if callable(known) else ", ".join(sorted(known)))
+        raise ConfigError("command line", flag, text, f"must be a comma-separated list of: {listed}")
+    twice = sorted({x for x in names if names.count(x) > 1})
+    if twice:
+        raise ConfigError("command line", flag, text,
+                          f"names {', '.join(map(repr, twice))} twice: give each once")
     return names
 
 

@@ -28,6 +28,7 @@ STYLE = {
     "font.size": 8, "axes.labelsize": 8, "legend.fontsize": 7, "xtick.labelsize": 7,
     "ytick.labelsize": 7, "axes.linewidth": 0.6, "lines.linewidth": 1.0, "savefig.dpi": 300,
     "font.family": "DejaVu Sans", "axes.spines.top": False, "axes.spines.right": False,
+    "pdf.fonttype": 42, "ps.fonttype": 42,  # TrueType embedded, not Type 3: journals refuse Type 3
 }
 UNITS = (("drive", "-", "0.0"), ("carry", "--", "0.35"), ("return", ":", "0.55"))
 PAPER = {  # file stem: (variable, axis label, scale, label unit)
@@ -53,7 +54,7 @@ def metadata(fmt: str) -> dict:
 
 def save(fig, path: Path, close: bool = True) -> Path:
     fmt = path.suffix[1:]
-    with atomic_path(path) as tmp:
+    with atomic_path(path) as tmp, plt.rc_context(STYLE):  # (the font type is read at saving)
         fig.savefig(tmp, format=fmt, dpi=STYLE["savefig.dpi"], bbox_inches="tight", metadata=metadata(fmt))
     if close:
         plt.close(fig)

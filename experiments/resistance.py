@@ -175,16 +175,18 @@ def compute(spec: dict, laws) -> xr.Dataset:
                 "load": ("load", loads, _attrs("N", "vertical load per roll")),
                 "speed": ("speed", v, _attrs("m s-1", "belt speed"))})
     ds.attrs = {"title": "beltlab resistance: indentation rolling resistance per idler roll",
-                "Conventions": "CF-1.8", "source": spec["source"], "covers_toml": spec["text"],
+                "Conventions": "CF-1.10", "source": spec["source"], "covers_toml": spec["text"],
                 "model": "1-D Winkler foundation, rigid roll, uniform load across the width "
                          "(derive/indentation.py)",
-                "diameter": spec["diameter"], "diameter_units": "m",
-                "width": spec["width"], "width_units": "m",
+                "diameter": spec["diameter"], "width": spec["width"],
                 "parameters": "; ".join(f"{n}: {spec['covers'][n].law!r}, wlf={spec['covers'][n].wlf}"
                                         for n in laws),
                 "notes": "; ".join(notes) or "none"}  # provenance: output.write_netcdf
+    units = ["diameter: m", "width: m"]
     if spec["design_speed"] is not None:
-        ds.attrs.update(design_speed=spec["design_speed"], design_speed_units="m s-1")
+        ds.attrs.update(design_speed=spec["design_speed"])
+        units.append("design_speed: m s-1")
+    ds.attrs["attribute_units"] = ", ".join(units)  # as in every run file
     return ds
 
 

@@ -90,6 +90,13 @@ def test_unknown_law_lists_the_known(capsys, tmp_path):
     assert "--laws" in err and "maxwell" in err and not list(tmp_path.iterdir())
 
 
+@pytest.mark.parametrize("laws, says", [("voigt,voigt", "names 'voigt' twice"), ("", "list of: law names")])
+def test_a_law_twice_or_none_is_one_line_before_any_run(capsys, tmp_path, laws, says):
+    assert main(["compare", "--laws", laws, "--out", str(tmp_path / "c")]) == 2
+    err = capsys.readouterr().err
+    assert err.count("\n") == 1 and says in err and not list(tmp_path.iterdir())
+
+
 def test_figures_command_on_a_run(tmp_path, write_config):
     path = write_config(t_end=2.0)
     nc = tmp_path / "run.nc"

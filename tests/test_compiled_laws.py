@@ -28,7 +28,7 @@ class HardeningVoigt(Law):
     name = "hardening-voigt-test"
     title = "hardening Kelvin–Voigt"
     parameters = (Parameter("EA", "N", "small-strain stiffness per unit strain"),
-                  Parameter("eps_h", "1", "strain at which the stiffness has grown by half"),
+                  Parameter("eps_h", "1", "strain at which the secant stiffness T/ε has doubled"),
                   Parameter("eta", "N s", "viscous coefficient per unit strain", positive=False))
 
     @staticmethod
