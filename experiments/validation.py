@@ -157,9 +157,14 @@ def _row(case_, variant, pub: Published, model: float) -> dict:
 
 
 def _run(cfg):
-    with warnings.catch_warnings():  # a validation reports its deviations, not the design checks
-        warnings.simplefilter("ignore")
-        return run.simulate(cfg, progress=False)
+    """The run, its warnings (slack belt, drive slip, sag) kept in ``attrs["caveats"]``: the
+    report shows them beside the rows instead of the terminal."""
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always")
+        ds = run.simulate(cfg, progress=False)
+    said = dict.fromkeys(str(w.message).split(";")[0] for w in caught)  # in order, once each
+    ds.attrs["caveats"] = "; ".join(said)
+    return ds
 
 
 def lodewijks(choices: dict | None = None, profiles: tuple[str, ...] | None = None, bar=None):
@@ -238,6 +243,8 @@ def validate(choices: dict | None = None, quick: bool = False,
             more, hr = harrison(choices, bar)
             rows += more
             out.update({("Harrison 1985", k): v for k, v in hr.items()})
+    for r in rows:
+        r["caveat"] = out[(r["case"], r["variant"])].attrs.get("caveats", "")
     return pd.DataFrame(rows), out
 
 
@@ -252,6 +259,11 @@ def markdown(df: pd.DataFrame) -> str:
     judged = df[df.result != "shown"]
     lines += ["", f"{(judged.result == 'pass').sum()} of {len(judged)} judged rows within their band. "
               "Sources: " + "; ".join(sorted(set(df.source))) + "."]
+    warned = df[df.caveat.astype(bool)].drop_duplicates(["case", "variant"]) if "caveat" in df else df[:0]
+    if len(warned):
+        lines += ["", "Warnings of the runs (their rows are judged as computed; a slack belt or a slipping "
+                  "drive is outside the model, so read those rows with them):"]
+        lines += [f"- {r['case']}, {r['variant']}: {r['caveat']}" for r in warned.to_dict("records")]
     return "\n".join(lines) + "\n"
 
 
@@ -267,7 +279,7 @@ def to_dataset(df: pd.DataFrame, choices: dict | None = None) -> xr.Dataset:
                     {"long_name": "1 where the deviation is within the band", "units": "1"})},
         coords={"row": ("row", np.arange(len(df), dtype=np.int32), {"long_name": "row", "units": "1"}),
                 **{c: ("row", df[c].to_numpy(str).astype(object), {"long_name": c, "units": "1"})
-                   for c in ("case", "variant", "quantity", "units", "source")}})
+                   for c in ("case", "variant", "quantity", "units", "source", "caveat") if c in df}})
     ds.attrs.update(title="beltlab validation against published cases",
                     modelling_choices=json.dumps(choices or {}, default=repr),
                     comment="published and beltlab values are in the units of the row's `units` coordinate",

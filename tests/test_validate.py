@@ -79,3 +79,15 @@ def test_harrison_candidates_table_has_the_checked_in_rows():
                                 "carriage travel (m)"]
     assert df.iloc[0, 1:].tolist() == [r["beltlab"] for r in rows]
     assert "| as checked in |" in validate.candidates_markdown(df, "harrison")
+
+
+def test_a_run_that_goes_slack_says_so_beside_its_rows(quick):
+    # the report keeps each run's warnings (a slack belt is outside the model) instead of hiding them
+    cfg = validate.case("lodewijks1996", validate._profiles(5.11)["Nordell"])  # slack after 32 s
+    ds = validate._run(cfg)
+    assert "slack belt: negative tension first at t = 32" in ds.attrs["caveats"]
+    assert float(ds.tension.min()) < 0  # the run's own tension says it too
+    df, _ = quick
+    assert "caveat" in df and (df.caveat == df.caveat.iloc[0]).all()
+    text = validate.markdown(df.assign(caveat="slack belt: negative tension first at t = 1 s"))
+    assert "Warnings of the runs" in text and "slack belt" in text
