@@ -162,6 +162,11 @@ def _first(ds: xr.Dataset, keep: tuple[str, ...] = ()) -> xr.Dataset:
     return ds.isel({d: 0 for d in ("profile", "law", "integrator") if d in ds.dims and d not in keep})
 
 
+def _start(ds: xr.Dataset) -> str:
+    """", <profile> start" for a figure that shows one profile of a comparison over profiles."""
+    return f", {ds.profile.values[0]} start" if "profile" in ds.dims else ""
+
+
 def law_panels(ds: xr.Dataset, variable: str, ylabel: str, scale: float, unit: str):
     """One panel per law: drive, carry and return units (first integrator and profile)."""
     sub = _first(ds, keep=("law",))
@@ -179,8 +184,7 @@ def law_panels(ds: xr.Dataset, variable: str, ylabel: str, scale: float, unit: s
         legend_below(fig, axes[0, 0], ncol=2, fontsize=6)
         axes[-1, 0].set_xlabel("Time (s)")
         integ = str(ds.integrator.values[0]) if "integrator" in ds.dims else ds.attrs.get("integrator", "")
-        prof = f", {ds.profile.values[0]} start" if "profile" in ds.dims else ""
-        fig.suptitle(f"{ds.attrs['conveyor']}: units by law ({integ}{prof})", fontsize=7)
+        fig.suptitle(f"{ds.attrs['conveyor']}: units by law ({integ}{_start(ds)})", fontsize=7)
     return fig
 
 
@@ -211,8 +215,8 @@ def peak_dots(ds: xr.Dataset):
         ax.set_ylabel("Peak tension (kN)")
         ax2.set_ylabel(f"Peak relative to {laws[0]} (%)")
         worst = float(spread.max())
-        ax.set_title(f"integrator spread ≤ {worst:.1e}" if worst < 1e-4 else
-                     f"integrator spread ≤ {worst:.2%}", fontsize=6)
+        ax.set_title((f"relative integrator spread ≤ {worst:.1e}" if worst < 1e-4 else
+                      f"integrator spread ≤ {worst:.2%}") + _start(ds), fontsize=6)
         legend_below(fig, ax, ncol=len(ints), fontsize=6)
     return fig
 
@@ -231,7 +235,7 @@ def tight_by_law(ds: xr.Dataset):
         ax.set_xlim(float(sub.time[0]), float(sub.time[-1]))
         legend_below(fig, ax, ncol=4)
         integ = str(sub.integrator.values) if "integrator" in sub.coords else ""
-        fig.suptitle(f"{ds.attrs['conveyor']}: tight side by law ({integ})", fontsize=7)
+        fig.suptitle(f"{ds.attrs['conveyor']}: tight side by law ({integ}{_start(ds)})", fontsize=7)
     return fig
 
 
@@ -283,6 +287,7 @@ def takeup_by_law(ds: xr.Dataset):
         ax.set_xlabel("Time (s)")
         ax.set_ylabel("Take-up carriage travel (m)")
         legend_below(fig, ax, ncol=4)
+        fig.suptitle(f"{ds.attrs['conveyor']}: take-up travel by law{_start(ds)}", fontsize=7)
     return fig
 
 
@@ -296,7 +301,9 @@ def comparison_figures(ds: xr.Dataset, outdir: str | Path) -> list[Path]:
     files = []
     for stem, spec in PAPER.items():
         files += save_both(law_panels(ds, *spec), outdir / f"compare_{stem}")
-    files += save_both(peak_dots(ds), outdir / "compare_peak_tension")
+    for k, prof in enumerate(ds.profile.values if "profile" in ds.dims else [None]):  # each start's peaks
+        one = ds if prof is None else ds.isel(profile=[k])
+        files += save_both(peak_dots(one), outdir / ("compare_peak_tension" + ("" if k == 0 else f"_{prof}")))
     files += save_both(tight_by_law(ds), outdir / "compare_tight_tension")
     files += save_both(space_time(ds), outdir / "space_time_tension")
     if "takeup_displacement" in ds:
