@@ -64,7 +64,7 @@ def parser() -> argparse.ArgumentParser:
                         "(fixed-step integrators)")
     r.add_argument("--resume", action="store_true", help="continue from OUT.nc.ckpt")
     r.add_argument("--keep-partial", action="store_true",
-                   help="on a failed run, keep the samples before the failure (marked partial)")
+                   help="on a failed run, keep the samples before the failure (marked partial; exit code 3)")
     r.add_argument("--case", choices=("loaded", "empty"),
                    help="the load case: the config's bulk load, or none on the carry strand")
     r.add_argument("--stream", action="store_true",

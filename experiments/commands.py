@@ -113,9 +113,14 @@ def cmd_run(args) -> int:
                              resume=args.resume, keep_partial=args.keep_partial)
     if ckpt is not None and ckpt.exists():
         ckpt.unlink()
-    print(summary.format_summary(ds) if not ds.attrs.get("partial") else "partial run kept")
+    partial = bool(ds.attrs.get("partial"))
+    if not partial:
+        print(summary.format_summary(ds))
     ds.close()  # a streamed run's dataset is open on the file
     print(f"wrote {out}")
+    if partial:  # the file is kept as asked, but the run did not finish: not a success
+        print(f"beltlab: error: partial run kept in {out}: {ds.attrs['failure']}", file=sys.stderr)
+        return 3
     return 0
 
 

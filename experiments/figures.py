@@ -104,7 +104,8 @@ def unit_histories(ds: xr.Dataset, variable: str, ylabel: str, scale: float, uni
         if variable == "tension":
             ax.set_title("drive unit: the tight side, the element entering the pulley", fontsize=6)
         legend_below(fig, ax, ncol=2)
-        fig.suptitle(f"{ds.attrs['conveyor']}, {ds.attrs['law']}, {ds.attrs['integrator']}", fontsize=7)
+        fig.suptitle(heading(ds, f"{ds.attrs['conveyor']}, {ds.attrs['law']}, {ds.attrs['integrator']}"),
+                     fontsize=7)
     return fig
 
 
@@ -160,6 +161,13 @@ def crosscheck_figures(cc: xr.Dataset, outdir: str | Path) -> list[Path]:
 def _first(ds: xr.Dataset, keep: tuple[str, ...] = ()) -> xr.Dataset:
     """Select the first entry of every comparison dim not in ``keep``."""
     return ds.isel({d: 0 for d in ("profile", "law", "integrator") if d in ds.dims and d not in keep})
+
+
+def heading(ds: xr.Dataset, text: str) -> str:
+    """A figure's title, marked when the run failed and only its samples before the failure are kept."""
+    if not ds.attrs.get("partial"):
+        return text
+    return f"PARTIAL RUN, failed at t = {float(ds.time[-1]):g} s: {text}"
 
 
 def _start(ds: xr.Dataset) -> str:
@@ -256,7 +264,7 @@ def space_time(ds: xr.Dataset):
         ax.set_ylabel("Loop position s (km)")
         fig.colorbar(mesh, ax=ax, label="Tension (kN)")
         name = "" if "law" not in ds.dims else f" ({sub.law.item()}, {sub.integrator.item()})"
-        ax.set_title(f"{ds.attrs['conveyor']}: return [0, L), carry [L, 2L){name}", fontsize=7)
+        ax.set_title(heading(ds, f"{ds.attrs['conveyor']}: return [0, L), carry [L, 2L){name}"), fontsize=7)
     return fig
 
 

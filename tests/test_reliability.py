@@ -152,9 +152,14 @@ def test_keep_partial_marks_the_result(tmp_path, write_config, capsys):
                  "--set", "newton_rtol=1e-15", "--set", "newton_atol=0"]) == 2
     assert "--keep-partial" in capsys.readouterr().err and not out.exists()
     assert main(["run", str(path), "--out", str(out), "--dt", "0.1", "--set", "newton_max_iter=1",
-                 "--set", "newton_rtol=1e-15", "--set", "newton_atol=0", "--keep-partial"]) == 0
+                 "--set", "newton_rtol=1e-15", "--set", "newton_atol=0", "--keep-partial"]) == 3
+    assert f"partial run kept in {out}" in capsys.readouterr().err  # kept, and not called a success
     ds = open_dataset(out)
     assert ds.attrs["partial"] == 1 and "Newton" in ds.attrs["failure"] and ds.sizes["time"] >= 1
+    from experiments import figures
+
+    fig = figures.unit_histories(ds, *figures.PAPER["fig4_tension"])
+    assert fig._suptitle.get_text().startswith("PARTIAL RUN, failed at t = ")
 
 
 def test_an_output_interval_off_the_step_is_warned_about_and_rounded():
