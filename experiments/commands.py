@@ -138,7 +138,14 @@ def _load(path, overrides: dict, settings: dict | None = None):
         if e.key in ("simulation.output_interval", "--simulation.output-interval") \
                 and overrides.get("simulation.output_interval") is not None:
             raise ConfigError("command line", "--output-interval", e.value, e.allowed) from None
+        given = [f"--{k.split('.')[-1].replace('_', '-')} {v:g}" for k, v in overrides.items()
+                 if k in _FLAGGED and v is not None]
+        if given:  # the config's key, made wrong by a flag: say which
+            raise ConfigError(e.source, e.key, e.value, f"{e.allowed} (with {', '.join(given)})") from None
         raise
+
+
+_FLAGGED = ("dt", "t_end", "elements", "simulation.output_interval")  # _overrides' numeric flags
 
 
 def cmd_reproduce(args) -> int:

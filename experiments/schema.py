@@ -174,4 +174,4 @@ def parse_toml(text: str, source: str) -> dict:
     try:
         return tomllib.loads(text)
     except tomllib.TOMLDecodeError as e:
-        raise ConfigError(source, "TOML", "", f"is not valid TOML ({e})") from None
+        raise ConfigError(source, "file", source, f"is not valid TOML ({e})") from None

@@ -42,7 +42,7 @@ BAD = [
     ("unknown integrator option", ("dt = 0.01", "dt = 0.01\nbeta = 0.25"), "simulation.beta"),
     ("bad theta", ("dt = 0.01", "dt = 0.01\ntheta = 0.5"), "theta"),
     ("fixed takeup with a mass", ('kind = "gravity"', 'kind = "fixed"\ntension = 1e4'), "takeup.mass"),
-    ("not TOML", ("[conveyor]", "[conveyor"), "TOML"),
+    ("not TOML", ("[conveyor]", "[conveyor"), "file"),
 ]
 
 
@@ -198,3 +198,11 @@ def test_table_has_at_least_30_distinct_cases():
             config.loads(changed(change))
         messages.add(str(e.value))
     assert len(BAD + MORE_BAD) >= 30 and len(messages) == len(BAD + MORE_BAD)
+
+
+def test_a_key_a_flag_made_wrong_names_the_flag_too(tmp_path, capsys):
+    # the embedded default's take-up position is fine at 200 elements, outside the return strand's
+    # allowed range at 20 (250 m elements): the error names the config's key and the flag
+    assert main(["run", "--elements", "20", "--out", str(tmp_path / "x.nc")]) == 2
+    err = capsys.readouterr().err
+    assert err.count("\n") == 1 and "takeup.position = 50.0" in err and "(with --elements 20)" in err
