@@ -205,13 +205,16 @@ def figure(r: Fit):
         if r.kind == "relaxation":
             ax.plot(r.x, r.data / 1e6, "o", ms=2.5, color="0.5", mfc="none", label="data")
             ax.plot(r.x, r.model / 1e6, "-", color="0", label=f"{r.law} fit")
+            if r.x.min() > 0 and r.x.max() > 100 * r.x.min():  # log-spaced data: a log time axis
+                ax.set_xscale("log")
             ax.set_xlabel("Time (s)")
             ax.set_ylabel("Relaxation modulus G (MN)")
         else:
             n = len(r.x)
             for part, (lo, hi), mk in (("E′", (0, n), "o"), ("E″", (n, 2 * n), "s")):
                 ax.loglog(r.x, r.data[lo:hi], mk, ms=2.5, color="0.5", mfc="none", label=f"{part} data")
-                ax.loglog(r.x, r.model[lo:hi], "-" if mk == "o" else "--", color="0", label=f"{part} fit")
+                ax.loglog(r.x, r.model[lo:hi], "-" if mk == "o" else "--", color="0",
+                          label=f"{part} {r.law} fit")
             ax.set_xlabel("Frequency (Hz)")
             ax.set_ylabel("Modulus (N)")
         legend_below(fig, ax, ncol=2)

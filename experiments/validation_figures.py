@@ -49,7 +49,7 @@ def lodewijks_starts(runs: dict, EA: float):
             t = ds.time.values
             top.plot(t, measures.drive_entry_strain(ds, EA), ls=DASHES[k % 5], color="k", lw=0.8, label=name)
             bottom.plot(t, ds.takeup_displacement, ls=DASHES[k % 5], color="k", lw=0.8)
-        top.set_ylabel("Strain at the drive entry")
+        top.set_ylabel("Strain at the drive entry (1)")
         bottom.set_ylabel("Take-up travel (m)")
         bottom.set_xlabel("Time (s)")
         fig.legend(loc="outside upper center", ncol=2, frameon=False)
