@@ -127,3 +127,13 @@ def test_an_arm_the_data_cannot_see_leaves_the_others_identified(tmp_path):
         k = r.names.index(name)
         assert r.values[k] == pytest.approx(true, rel=1e-6) and np.isfinite(r.sigma[k]), name
     assert "eta1" in r.unidentified() and len(r.unidentified()) == 1
+
+
+def test_the_shipped_example_gives_back_the_law_that_made_it():
+    # docs/examples/zener_dma.csv: Zener EA = 2e8, EA1 = 1e8, eta1 = 5e7 with 1 % noise (README)
+    from pathlib import Path
+
+    r = fit.fit("zener", Path(__file__).parents[1] / "docs" / "examples" / "zener_dma.csv")
+    for name, true in (("EA", 2e8), ("EA1", 1e8), ("eta1", 5e7)):
+        k = r.names.index(name)
+        assert abs(r.values[k] - true) < 2 * r.sigma[k], name
