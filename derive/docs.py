@@ -127,14 +127,19 @@ def describe(law: type[Law], latex: bool = False) -> str:
     ]
     rows += [(f"node equation, {k} (= 0)", v) for k, v in node_equations(law).items()]
     m = material_functions(law)
-    rows += [("modulus E(s) per unit strain (Laplace)", m.modulus),
-             ("complex modulus E*(omega)", m.complex_modulus)]
-    rows += [(name, f) for name, f in (("relaxation function G(t), t > 0", m.relaxation),
-                                       ("creep function J(t)", m.creep)) if f is not None]
+    known = {str(s_), *(p.name for p in law.parameters)}
+    state = sorted(str(x) for x in m.modulus.free_symbols if str(x) not in known)
+    about = f"; nonlinear: at given {', '.join(state)}, linearised" if state else ""
+    rows += [(f"modulus E(s) per unit strain (Laplace{about})", m.modulus),
+             (f"complex modulus E*(omega){about}", m.complex_modulus)]
+    if not state:  # a nonlinear law has no one relaxation or creep function
+        rows += [(name, f) for name, f in (("relaxation function G(t), t > 0", m.relaxation),
+                                           ("creep function J(t)", m.creep)) if f is not None]
     head = f"{law.title} ({law.name}); parameters: " + ", ".join(
         f"{p.name} [{p.unit}] {p.long_name}" for p in law.parameters)
     body = [f"{name}:\n    {show(expr)}" for name, expr in rows]
-    body.insert(len(rows) - 2 - (m.relaxation is not None) - (m.creep is not None),
+    shown = 0 if state else (m.relaxation is not None) + (m.creep is not None)
+    body.insert(len(rows) - 2 - shown,
                 f"tension-strain ODE, {'∂_t' if latex else 'd_dt'} = d/dt:\n    {operator(law, latex=latex)}")
     return "\n".join([head, *body]) + "\n"
 

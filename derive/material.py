@@ -49,7 +49,15 @@ def _inverse_laplace(F: sp.Expr) -> sp.Expr | None:
         f = sp.inverse_laplace_transform(sp.apart(sp.together(F), s_), s_, t_)
     except (TypeError, ValueError, NotImplementedError):
         return None
-    return None if f.has(sp.InverseLaplaceTransform) else sp.simplify(f)
+    if f.has(sp.InverseLaplaceTransform):
+        return None
+    whole = sp.simplify(f)
+    if f.has(sp.sin, sp.cos):
+        return whole
+    # Real exponentials: simplify term by term too (Zener's J(t) as 1/EA - c·exp(-t/τ) rather
+    # than one fraction with exp(+t/τ)·exp(-t/τ)), and keep the shorter form.
+    terms = sp.Add(*[sp.simplify(a) for a in sp.Add.make_args(sp.expand(f))])
+    return min((whole, terms), key=sp.count_ops)
 
 
 @functools.cache
