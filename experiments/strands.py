@@ -7,6 +7,7 @@ Exactly one running resistance per strand: ``resistance`` (strand total, N), ``f
 
 from __future__ import annotations
 
+import warnings
 from typing import Any, ClassVar
 
 from pydantic import model_validator
@@ -26,6 +27,7 @@ from experiments.sections import (
     validated,
 )
 
+PLAUSIBLE_F = (0.005, 0.08)  # DIN 22101 f beyond these is most likely a mistake (a warning only)
 RESISTANCE_KEYS = ("resistance", "friction", "resistance_curve", "resistance_model")
 MODEL_PARTS = ("idler_diameter", "idler_drag", "flexure", "breakaway_speed")
 
@@ -72,6 +74,11 @@ class Strand(Section):
             raise Problem("/".join(given or RESISTANCE_KEYS[:2]), given or MISSING,
                           "give exactly one: resistance (strand total, N), friction (DIN 22101 "
                           "coefficient f), resistance_curve ([[v, R], ...]) or resistance_model")
+        f = self.friction
+        if f is not None and not PLAUSIBLE_F[0] <= f <= PLAUSIBLE_F[1]:  # allowed, but likely a slip
+            lo, hi = PLAUSIBLE_F
+            warnings.warn(f"{self.toml_table}.friction = {f:g}: outside {lo:g}-{hi:g}; DIN 22101's f is "
+                          "about 0.010-0.040 (is it f, not a pulley's or a total?)", stacklevel=2)
         if self.model is None:
             for k in MODEL_PARTS:
                 if k in self.model_fields_set:

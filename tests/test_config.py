@@ -206,3 +206,11 @@ def test_a_key_a_flag_made_wrong_names_the_flag_too(tmp_path, capsys):
     assert main(["run", "--elements", "20", "--out", str(tmp_path / "x.nc")]) == 2
     err = capsys.readouterr().err
     assert err.count("\n") == 1 and "takeup.position = 50.0" in err and "(with --elements 20)" in err
+
+
+def test_an_implausible_din_friction_is_warned_about_and_accepted():
+    from tests.conftest import small_config
+
+    with pytest.warns(UserWarning, match=r"carry.friction = 2: outside 0.005-0.08"):
+        cfg = config.loads(small_config(carry_res="friction = 2.0"))
+    assert cfg.carry.friction == 2.0
