@@ -125,6 +125,20 @@ def compare(path, laws, integrators_, profiles=None, overrides=None, progress=No
     shape = (len(laws), len(integrators_)) if profiles is None else \
         (len(profiles), len(laws), len(integrators_))
     total = int(np.prod(shape))
+    cfgs = {}  # every run's config first: a bad combination stops before any run
+    for profile in profiles or [None]:
+        for law in laws:
+            for name in integrators_:
+                o = {**overrides, "law": law, "integrator": name}
+                if profile is not None:
+                    o["drive.profile"] = profile
+                try:
+                    cfgs[profile, law, name] = config.variant(path, o)
+                except ConfigError as e:
+                    if profile is None:
+                        raise
+                    raise ConfigError(e.source, e.key, e.value, f"{e.allowed} (with --profiles {profile})") \
+                        from None
     from tqdm import tqdm
 
     with tqdm(total=total, unit="run", desc="compare", leave=False,
@@ -134,10 +148,7 @@ def compare(path, laws, integrators_, profiles=None, overrides=None, progress=No
             for law in laws:
                 cells = []
                 for name in integrators_:
-                    o = {**overrides, "law": law, "integrator": name}
-                    if profile is not None:
-                        o["drive.profile"] = profile
-                    cfg = config.variant(path, o)
+                    cfg = cfgs[profile, law, name]
                     bar.set_postfix_str(f"{law}, {name}" + (f", {profile}" if profile else ""))
                     ds = run.simulate(cfg, progress=False)
                     base = ds
