@@ -6,7 +6,7 @@ from __future__ import annotations
 from pathlib import Path
 
 from experiments.commands import _fresh, _load, _out_dir, _overrides
-from experiments.errors import ConfigError
+from experiments.errors import ARGUMENTS, ConfigError
 
 
 def _choices(items: list[str] | None) -> dict:
@@ -50,6 +50,12 @@ def cmd_validate(args) -> int:
         print("\n".join(f"wrote {f}" for f in files))
         return 0
     _fresh([outdir / "validation.md", outdir / "validation.nc"], args.force)
+    try:  # a bad choice is the command line's: found before any run
+        validate.case("lodewijks1996", choices), validate.case("harrison1985", choices)
+    except ConfigError as e:
+        if e.source != ARGUMENTS:
+            raise
+        raise ConfigError("command line", "--choice", f"{e.key}={e.value!r}", e.allowed) from None
     df, runs = validate.validate(choices, quick=args.quick, progress=None)
     text = validate.markdown(df)
     print(text)

@@ -58,7 +58,7 @@ def test_cli_writes_the_report(tmp_path):
 def test_bad_choice_is_one_line(tmp_path, capsys):
     assert main(["validate", "--quick", "--out", str(tmp_path), "--choice", "takeup.reeving=3"]) == 2
     err = capsys.readouterr().err.strip()
-    assert len(err.splitlines()) == 1 and "takeup.reeving" in err
+    assert len(err.splitlines()) == 1 and "command line: --choice = 'takeup.reeving=3'" in err
     assert list(tmp_path.iterdir()) == []
 
 
