@@ -201,25 +201,26 @@ def speed_controller(cfg, nodes: np.ndarray, n: int, resistance: float):
 
 
 HOLDBACK_DAMPING = 1e9  # N s/m against reverse motion: 100 kN of rollback reverses at 0.1 mm/s
-HOLDBACK_SPEED = 1e-4  # m/s over which the clutch lets go forwards
+HOLDBACK_SPEED = 1e-4  # m/s: the clutch engages fully over this reverse speed
 
 
 def holdback(nodes: np.ndarray, n: int):
-    """One-way clutches on ``nodes``: f = -c·v·(1 - tanh(v/v_h))/2, a stiff damper against
-    reverse motion (v < 0) that lets go within a few v_h forwards, with its tangent."""
+    """One-way clutches on ``nodes``: a stiff damper against reverse motion, none forwards,
+    f = c·v_h·h(-v/v_h) with h(z) = 0 (z <= 0), z²/2 (0 < z < 1), z - 1/2 (z >= 1).  Its force
+    never falls as the pulley speeds backwards (df/dv = -c·min(max(z, 0), 1) <= 0: no negative
+    damping anywhere, which a tanh blend of -c·v has just forwards of rest and where Newton then
+    failed at every breakaway), and its tangent is continuous."""
     rows = np.asarray(nodes, dtype=int)
     zero, tangent = sps.csr_matrix((n, n)), _pattern(rows, rows, n)
 
     def control(t, x, v, tangents=True):
-        u = v[rows]
-        th = np.tanh(u / HOLDBACK_SPEED)
-        w = (1 - th) / 2
+        z = -v[rows] / HOLDBACK_SPEED
+        engaged = np.clip(z, 0.0, 1.0)
         f = np.zeros(n)
-        f[rows] = -HOLDBACK_DAMPING * u * w
+        f[rows] = HOLDBACK_DAMPING * HOLDBACK_SPEED * np.where(z >= 1.0, z - 0.5, 0.5 * engaged**2)
         if not tangents:
             return f, None, None
-        dfdv = -HOLDBACK_DAMPING * (w - u * (1 - th**2) / (2 * HOLDBACK_SPEED))
-        return f, zero, tangent(-dfdv)
+        return f, zero, tangent(HOLDBACK_DAMPING * engaged)  # -df/dv
     return control
 
 

@@ -243,3 +243,20 @@ def test_a_controller_asked_for_its_force_alone_gives_the_same_force(drive):
         asked.clear()
         np.testing.assert_array_equal(spied.controller_force(t, x, v), full[0])
         assert asked == [False]  # the ring asks for the force alone
+
+
+@pytest.mark.parametrize("mode", ["controlled", "coupling"])
+def test_a_holdback_is_inert_on_a_start_that_never_runs_back(mode):
+    # A one-way clutch exerts nothing forwards: a start through breakaway (once a Newton failure,
+    # where the clutch's force fell just forwards of rest) runs, and equals the start without it.
+    from importlib import resources
+
+    dt1307 = resources.files("experiments.configs").joinpath("dt1307.toml").read_text()
+    drive = {"controlled": 'mode = "controlled"\nkp = 1.0e6\nki = 5.0e5', "coupling": COUPLING}[mode]
+    t_end = 15.0 if mode == "controlled" else 40.0  # the coupling breaks away later
+    runs = [run.simulate(config.loads(dt1307.replace('mode = "velocity"', drive + held),
+                                      overrides={"elements": 80, "t_end": t_end}), progress=False)
+            for held in ("", "\nholdback = true")]
+    assert float(runs[0].velocity.isel(node=0).min()) >= 0.0  # it never runs back
+    assert float(runs[0].velocity.isel(node=0).max()) > 0.1  # and it has broken away
+    assert np.abs(runs[1].tension - runs[0].tension).max() <= 1e-9 * float(runs[0].tension.max())
