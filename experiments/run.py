@@ -195,11 +195,7 @@ def _steps(cfg, conv, stepper, rec, steps, progress, checkpoint, checkpoint_ever
     if cfg.drive.stopping:  # from steady running
         x0, v0 = steady_running(conv)
     elif conv.slope.any():  # on an incline the rest state is not the unstrained one
-        try:
-            x0 = integrators.equilibrium(conv.ring, 0.0, zeros)
-        except integrators.IntegratorError as e:
-            raise BeltlabError(f"{cfg.source}: law {cfg.belt['law']!r} on carry.lift = "
-                               f"{cfg.carry.lift:g} m: {e}") from None
+        x0 = rest_on_slope(conv)
     state = stepper.init(0.0, x0, v0)
     save, every = None, 0
     if checkpoint is not None:
@@ -255,6 +251,29 @@ def resistance_curves(conv: Conveyor) -> dict:
                                           "speed-dependent running resistance of the node")}
 
 
+def _held_at_the_drive(ring):
+    """The ring with its head pulley held at rest (as a brake or holdback holds it)."""
+    return dataclasses.replace(ring, prescribed=np.array([0]), motion=lambda t: (np.zeros(1),) * 3,
+                               kernels=ring.kernels)
+
+
+def rest_on_slope(conv: Conveyor) -> np.ndarray:
+    """The static state a start on an incline begins from.  A free drive pulley (a torque curve,
+    a coupling) cannot hold the belt by itself at rest, where the running resistance is zero:
+    there the rest state is solved with the pulley held, as its brake or holdback holds it before
+    the start, which then releases it."""
+    ring, zeros = conv.ring, np.zeros(conv.ring.n_dof)
+    try:
+        return integrators.equilibrium(ring, 0.0, zeros)
+    except integrators.IntegratorError:
+        pass
+    try:
+        return integrators.equilibrium(_held_at_the_drive(ring), 0.0, zeros)
+    except integrators.IntegratorError as e:
+        raise BeltlabError(f"{conv.config.source}: law {conv.config.belt['law']!r} on the sloped "
+                           f"profile: {e}") from None
+
+
 def steady_running(conv: Conveyor) -> tuple[np.ndarray, np.ndarray]:
     """The state a stop starts from: every node at the design speed and the belt strained so
     that each node is in balance with the drive holding it (a direct static solve; the
@@ -263,10 +282,8 @@ def steady_running(conv: Conveyor) -> tuple[np.ndarray, np.ndarray]:
     ring = conv.ring
     v = np.zeros(ring.n_dof)
     v[: ring.n] = conv.config.drive.speed
-    held = dataclasses.replace(ring, prescribed=np.array([0]), motion=lambda t: (np.zeros(1),) * 3,
-                               kernels=ring.kernels)
     try:
-        return integrators.equilibrium(held, 0.0, np.zeros(ring.n_dof), v), v
+        return integrators.equilibrium(_held_at_the_drive(ring), 0.0, np.zeros(ring.n_dof), v), v
     except integrators.IntegratorError as e:
         raise BeltlabError(f"no steady running state to stop from: {e}") from None
 

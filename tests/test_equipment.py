@@ -206,3 +206,19 @@ def test_a_power_failure_during_a_start_coasts_to_rest_as_a_rigid_body():
     assert float(ds.drive_force.sel(time=slice(8.05, None)).max()) == 0.0  # off after the failure
     assert float(mean_x.isel(time=-1)) == pytest.approx(rest, rel=0.01)
     assert abs(float(mean_v.isel(time=-1))) < 1e-3
+
+
+def test_a_free_pulley_start_on_an_incline_rests_held_at_the_drive():
+    # A torque drive's pulley is free, and at rest no resistance holds the belt: the rest state is
+    # solved with the pulley held (by its brake or holdback), so the drive takes the load's whole
+    # weight down the slope, q·g·H (the belt's own weight goes up the carry and down the return).
+    torque = ('mode = "torque"\ngear_ratio = 20.0\npulley_radius = 0.5\nholdback = true\n'
+              'torque_curve = [[0.0, 3000.0], [1500.0, 2000.0], [1550.0, 0.0]]')
+    text = small_config(**{**INCLINE, "t_end": 1.0}).replace("[carry]", "[carry]\nlift = 40.0").replace(
+        'profile = "harrison"', torque).replace("start_time = 10.0\n", "")
+    ds = run.simulate(config.loads(text), progress=False)
+    T = ds.tension.isel(time=0)  # at element centres, l/2 = 25 m from the pulley on each side,
+    # where the carry's gradient (q + m)·g·H/L and the return's m·g·H/L take off q·g·H·(l/2)/L
+    expected = 150.0 * G * 40.0 * (1 - 25.0 / 500.0)
+    assert float(T.isel(element=-1) - T.isel(element=0)) == pytest.approx(expected, rel=1e-6)
+    assert float(ds.velocity.isel(node=0).max()) > 0.0  # and the start then runs
