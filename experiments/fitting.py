@@ -154,7 +154,9 @@ def report(r: Fit) -> str:
 def toml(r: Fit) -> str:
     """The fitted parameters as a config snippet."""
     lines = ["[belt]", f'law = "{r.law}"', "", "[belt.parameters]"]
-    lines += [f"{n} = {v:.6g}" for n, v in zip(r.names, r.values, strict=True)]
+    loose = r.unidentified()
+    lines += [f"{n} = {v:.6g}" + ("  # NOT IDENTIFIED by the data: choose it yourself" if n in loose else "")
+              for n, v in zip(r.names, r.values, strict=True)]
     return "\n".join(lines) + "\n"
 
 

@@ -127,6 +127,12 @@ def test_an_arm_the_data_cannot_see_leaves_the_others_identified(tmp_path):
         k = r.names.index(name)
         assert r.values[k] == pytest.approx(true, rel=1e-6) and np.isfinite(r.sigma[k]), name
     assert "eta1" in r.unidentified() and len(r.unidentified()) == 1
+    import tomllib
+
+    snippet = fit.toml(r)  # the config snippet says so too, and stays valid TOML
+    assert tomllib.loads(snippet)["belt"]["parameters"]["K2"] == pytest.approx(5e7, rel=1e-5)
+    assert [ln for ln in snippet.splitlines() if "NOT IDENTIFIED" in ln] == [ln for ln in snippet.splitlines()
+                                                                           if ln.startswith("eta1 =")]
 
 
 def test_the_shipped_example_gives_back_the_law_that_made_it():
