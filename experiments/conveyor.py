@@ -183,9 +183,13 @@ def build(cfg: Config) -> Conveyor:
     strand = np.array(["return"] * half + ["carry"] * half)
     on_carry = strand == "carry"
     load_e = element_load(cfg)[0]
-    mass_e = (cfg.belt.mass + np.where(on_carry, cfg.carry.idlers, cfg.return_.idlers)) * l + load_e
-    res_e = np.concatenate([element_resistance(cfg, cfg.return_, mass_e[:half]),
-                            element_resistance(cfg, cfg.carry, mass_e[half:])])
+
+    def moving(idlers):  # kg per element: belt, the strand's idlers, bulk load
+        return (cfg.belt.mass + np.where(on_carry, idlers(cfg.carry), idlers(cfg.return_))) * l + load_e
+    mass_e = moving(lambda s: s.idlers)  # the inertia: the rolls' reduced mass
+    resisting = moving(lambda s: s.resisting_idlers)  # DIN's m′: their rotating mass where given
+    res_e = np.concatenate([element_resistance(cfg, cfg.return_, resisting[:half]),
+                            element_resistance(cfg, cfg.carry, resisting[half:])])
     node_mass = lumped(mass_e)
     drive_nodes = np.array([u.node for u in cfg.drives], dtype=int)
     node_mass[drive_nodes] += [u.inertia for u in cfg.drives]

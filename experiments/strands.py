@@ -35,10 +35,12 @@ MODEL_PARTS = ("idler_diameter", "idler_drag", "flexure", "breakaway_speed")
 class Strand(Section):
     """What every strand has; the carry strand's own keys are refused on the return strand."""
 
-    units: ClassVar = {"idlers": "kg m-1", "idler_spacing": "m", "resistance": "N", "friction": "1",
-                       "idler_diameter": "m", "idler_drag": "N", "flexure": "1", "breakaway_speed": "m s-1",
-                       "load": "kg m-1", "lift": "m", "resistance_curve": "[m s-1, N]", "elevation": "[m, m]"}
-    idlers: NonNegative = 0.0
+    units: ClassVar = {"idlers": "kg m-1", "idler_rotating_mass": "kg m-1", "idler_spacing": "m",
+                       "resistance": "N", "friction": "1", "idler_diameter": "m", "idler_drag": "N",
+                       "flexure": "1", "breakaway_speed": "m s-1", "load": "kg m-1", "lift": "m",
+                       "resistance_curve": "[m s-1, N]", "elevation": "[m, m]"}
+    idlers: NonNegative = 0.0  # kg/m the rolls add to the inertia (their reduced mass)
+    idler_rotating_mass: NonNegativeOr = None  # kg/m in DIN 22101's m'_R (default: idlers)
     idler_spacing: PositiveOr = None
     resistance: NonNegativeOr = None
     friction: NonNegativeOr = None
@@ -53,6 +55,12 @@ class Strand(Section):
     lift: Number(optional=True) = None  # m the strand rises from the tail to the head
     elevation: checked(elevation_points, Pairs | None) = None  # ((x, z), ...) m from the tail
     load_section: checked(tables, Any) = None  # [[carry.load_section]] tables
+
+    @property
+    def resisting_idlers(self) -> float:
+        """The rolls' mass per metre in the DIN resistance C·f·g·m′: their rotating mass where
+        given, else the same ``idlers`` as the inertia."""
+        return self.idlers if self.idler_rotating_mass is None else self.idler_rotating_mass
 
     @property
     def load_sections(self) -> tuple:

@@ -93,3 +93,17 @@ def test_torque_drive_accelerates_the_loop_by_newtons_law():
     slope = np.polyfit(late.time, mean_v, 1)[0]
     assert slope == pytest.approx(expected, rel=0.03)
     assert float(ds.drive_force.isel(time=3).sum("drive")) == F
+
+
+def test_the_idlers_rotating_mass_sets_the_din_resistance_and_not_the_inertia():
+    # DIN 22101's m'_R is the rolls' rotating mass; `idlers` is their reduced mass, the inertia's
+    C, f, g, L = 1.0, 0.025, 9.81, 500.0
+    belt, load, rot_c, rot_r = 40.0, 60.0, 25.0, 12.5
+    base = config.loads(small_config())
+    given = base.replace({"carry.idler_rotating_mass": rot_c, "return.idler_rotating_mass": rot_r})
+    a, b = run.build(base).ring, run.build(given).ring
+    by_hand = C * f * g * L * ((belt + rot_c + load) + (belt + rot_r))
+    assert b.node_force.resistance.sum() == pytest.approx(by_hand, rel=1e-12)
+    default = C * f * g * L * ((belt + 20.0 + load) + (belt + 10.0))  # the same as idlers
+    assert a.node_force.resistance.sum() == pytest.approx(default, rel=1e-12)
+    assert (a.node_mass == b.node_mass).all()
