@@ -7,7 +7,7 @@ import re
 
 import sympy as sp
 
-from derive.material import material_functions, s_
+from derive.material import material_functions, s_, state_symbols
 from derive.paper import TYPOS
 from derive.symbolic import element_equations, ring_equations
 from rheology import LAWS, Law
@@ -126,12 +126,11 @@ def describe(law: type[Law], latex: bool = False) -> str:
         ("dissipated power", eq.power),
     ]
     rows += [(f"node equation, {k} (= 0)", v) for k, v in node_equations(law).items()]
-    m = material_functions(law)
-    known = {str(s_), *(p.name for p in law.parameters)}
-    state = sorted(str(x) for x in m.modulus.free_symbols if str(x) not in known)
-    about = f"; nonlinear: at given {', '.join(state)}, linearised" if state else ""
+    m, state = material_functions(law), state_symbols(law)
+    about = f"; nonlinear: linearised at given {', '.join(state)}" if state else ""
     rows += [(f"modulus E(s) per unit strain (Laplace{about})", m.modulus),
-             (f"complex modulus E*(omega){about}", m.complex_modulus)]
+             (f"complex modulus E*(omega) ({about[2:]})" if state else "complex modulus E*(omega)",
+              m.complex_modulus)]
     if not state:  # a nonlinear law has no one relaxation or creep function
         rows += [(name, f) for name, f in (("relaxation function G(t), t > 0", m.relaxation),
                                            ("creep function J(t)", m.creep)) if f is not None]
@@ -193,12 +192,13 @@ def equations_markdown() -> str:
         parts.append(f"\nElement tension (paper eq. 8): $$T = {to_latex(eq.tension)}$$\n")
         for name, expr in node_equations(law).items():
             parts.append(f"\n{name}: $${to_latex(expr)} = 0$$\n")
-        m = material_functions(law)
+        m, state = material_functions(law), state_symbols(law)
         parts.append(f"\nTension–strain law: $${operator(law, latex=True)}$$\n")
-        parts.append(f"\nComplex modulus: $$E^*(\\omega) = {to_latex(m.complex_modulus)}$$\n")
-        if m.relaxation is not None:
+        about = f" (nonlinear: linearised at given {', '.join(state)})" if state else ""
+        parts.append(f"\nComplex modulus{about}: $$E^*(\\omega) = {to_latex(m.complex_modulus)}$$\n")
+        if m.relaxation is not None and not state:  # a nonlinear law has no one G(t) or J(t)
             parts.append(f"\nRelaxation function (t > 0): $$G(t) = {to_latex(m.relaxation)}$$\n")
-        if m.creep is not None:
+        if m.creep is not None and not state:
             parts.append(f"\nCreep function: $$J(t) = {to_latex(m.creep)}$$\n")
     parts.append(WILSON)
     parts.append("\n## Typos of the paper corrected here\n\n| where | printed | corrected |\n"

@@ -60,6 +60,14 @@ def _inverse_laplace(F: sp.Expr) -> sp.Expr | None:
     return min((whole, terms), key=sp.count_ops)
 
 
+def state_symbols(law: type[Law]) -> list[str]:
+    """The names in a law's modulus E(s) besides its parameters: for a nonlinear law, the state
+    and geometry it is linearised at (voigt-sag's element length l and sag coordinate q); none
+    for a linear law, whose material functions are then its own."""
+    known = {str(s_), *(p.name for p in law.parameters)}
+    return sorted(str(x) for x in modulus(law).free_symbols if str(x) not in known)
+
+
 @functools.cache
 def material_functions(law: type[Law], creep: bool = True) -> MaterialFunctions:
     E = modulus(law)

@@ -204,8 +204,12 @@ def main(argv: list[str] | None = None) -> int:
     except BrokenPipeError:  # `beltlab ... | head`: the reader has gone; end quietly, as a shell would
         import os
 
-        os.dup2(os.open(os.devnull, os.O_WRONLY), sys.stdout.fileno())
-        return 141
+        try:
+            sys.stdout.flush()
+        except BrokenPipeError:  # it is stdout's pipe that broke, not another (a Dask connection)
+            os.dup2(os.open(os.devnull, os.O_WRONLY), sys.stdout.fileno())
+            return 141
+        raise
     except KeyboardInterrupt:
         if previous is not None:  # a second signal must not cut the clean-up short
             signal.signal(signal.SIGTERM, signal.SIG_IGN)

@@ -8,7 +8,7 @@ import sys
 import time
 from pathlib import Path
 
-from experiments.errors import ConfigError
+from experiments.errors import FLAGS, ConfigError
 
 DEFAULT_OUT = Path("beltlab-out")
 DESCRIPTION = ("Longitudinal dynamics of belt conveyors: viscoelastic belt laws from energies, "
@@ -138,14 +138,25 @@ def _load(path, overrides: dict, settings: dict | None = None):
         if e.key in ("simulation.output_interval", "--simulation.output-interval") \
                 and overrides.get("simulation.output_interval") is not None:
             raise ConfigError("command line", "--output-interval", e.value, e.allowed) from None
-        given = [f"--{k.split('.')[-1].replace('_', '-')} {v:g}" for k, v in overrides.items()
-                 if k in _FLAGGED and v is not None]
-        if given:  # the config's key, made wrong by a flag: say which
-            raise ConfigError(e.source, e.key, e.value, f"{e.allowed} (with {', '.join(given)})") from None
+        given = {k: v for k, v in overrides.items() if k in _FLAGGED and v is not None}
+        if given and _loads(path, {k: v for k, v in overrides.items() if k not in given}):
+            shown = ", ".join(f"{FLAGS[k.split('.')[-1]]} {v:g}" for k, v in given.items())
+            raise ConfigError(e.source, e.key, e.value, f"{e.allowed} (with {shown})") from None
         raise
 
 
 _FLAGGED = ("dt", "t_end", "elements", "simulation.output_interval")  # _overrides' numeric flags
+
+
+def _loads(path, overrides: dict) -> bool:
+    """Whether the config loads with these overrides (then a flag left out made it wrong)."""
+    from experiments import config
+
+    try:
+        config.load(path, overrides)
+    except ConfigError:
+        return False
+    return True
 
 
 def cmd_reproduce(args) -> int:

@@ -27,16 +27,21 @@ def parse_list(flag: str, text: str | None, known, default: tuple[str, ...]) -> 
     """A comma-separated flag's names; ``known``: the names, or a one-line check of one name."""
     if text is None:
         return default
-    names = tuple(x.strip() for x in text.split(",") if x.strip())
-    why = _first_bad(names, known)
-    if why is not None or not names:
-        listed = why or ("law names" if callable(known) else ", ".join(sorted(known)))
-        raise ConfigError("command line", flag, text, f"must be a comma-separated list of: {listed}")
-    twice = sorted({x for x in names if names.count(x) > 1})
+    chosen = tuple(x.strip() for x in text.split(",") if x.strip())
+    return _checked("command line", flag, text, chosen, known, "a comma-separated list of")
+
+
+def _checked(source: str, key: str, shown, chosen: tuple[str, ...], known, listed_as: str):
+    """The names, each known and each once, or one line saying what is wrong."""
+    if not chosen:
+        raise ConfigError(source, key, shown, f"must be {listed_as} at least one name")
+    why = _first_bad(chosen, known)
+    if why is not None:
+        raise ConfigError(source, key, shown, f"must be {listed_as}: {why}")
+    twice = sorted({x for x in chosen if chosen.count(x) > 1})
     if twice:
-        raise ConfigError("command line", flag, text,
-                          f"names {', '.join(map(repr, twice))} twice: give each once")
-    return names
+        raise ConfigError(source, key, shown, f"names {', '.join(map(repr, twice))} twice: give each once")
+    return chosen
 
 
 def _first_bad(names, known) -> str | None:
@@ -51,10 +56,7 @@ def _first_bad(names, known) -> str | None:
 def names(key: str, value, known) -> tuple[str, ...]:
     """A Python caller's list of names (a single name is a list of one), each checked."""
     chosen = (value,) if isinstance(value, str) else tuple(value)
-    why = _first_bad(chosen, known)
-    if why is not None or not chosen:
-        raise ConfigError(ARGUMENTS, key, list(chosen), f"must be a list of: {why or known}")
-    return chosen
+    return _checked(ARGUMENTS, key, list(chosen), chosen, known, "a list of")
 
 
 SKIP = {"date_created", "title", "law", "integrator", "start_profile", "attribute_units"}
@@ -137,7 +139,7 @@ def compare(path, laws, integrators_, profiles=None, overrides=None, progress=No
                 except ConfigError as e:
                     if profile is None:
                         raise
-                    raise ConfigError(e.source, e.key, e.value, f"{e.allowed} (with --profiles {profile})") \
+                    raise ConfigError(e.source, e.key, e.value, f"{e.allowed} (with profile {profile!r})") \
                         from None
     from tqdm import tqdm
 

@@ -200,7 +200,7 @@ def speed_controller(cfg, nodes: np.ndarray, n: int, resistance: float):
     return control
 
 
-HOLDBACK_DAMPING = 1e9  # N s/m against reverse motion: 100 kN of rollback reverses at 0.1 mm/s
+HOLDBACK_DAMPING = 1e9  # N s/m against reverse motion: 100 kN of rollback reverses at 0.15 mm/s
 HOLDBACK_SPEED = 1e-4  # m/s: the clutch engages fully over this reverse speed
 
 

@@ -167,7 +167,7 @@ def heading(ds: xr.Dataset, text: str) -> str:
     """A figure's title, marked when the run failed and only its samples before the failure are kept."""
     if not ds.attrs.get("partial"):
         return text
-    return f"PARTIAL RUN, failed at t = {float(ds.time[-1]):g} s: {text}"
+    return f"PARTIAL RUN, failed after t = {float(ds.time[-1]):g} s: {text}"
 
 
 def _start(ds: xr.Dataset) -> str:

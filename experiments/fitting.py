@@ -20,7 +20,7 @@ import scipy.optimize as so
 import sympy as sp
 
 from derive.laws import get_law
-from derive.material import material_functions, s_, t_
+from derive.material import material_functions, s_, state_symbols, t_
 from experiments.errors import ARGUMENTS, ConfigError
 from experiments.schema import known_law
 
@@ -78,10 +78,13 @@ def fit(law_name: str, path: str | Path) -> Fit:
     m = material_functions(law, creep=False)
     names = [p.name for p in law.parameters]
     syms = [getattr(law.symbols(), n) for n in names]
-    extra = (m.relaxation if kind == "relaxation" else m.modulus).free_symbols - {t_, s_, *syms}
-    if extra:  # voigt-sag, say: its stiffness follows the tension
+    state = state_symbols(law)
+    if state:  # voigt-sag, say: its stiffness follows the tension
         raise ConfigError(ARGUMENTS, "law_name", law_name, "is nonlinear (its response depends on "
-                          f"{', '.join(sorted(map(str, extra)))}): only a linear law fits {kind} data")
+                          f"{', '.join(state)}): only a linear law fits {kind} data")
+    if kind == "relaxation" and m.relaxation is None:
+        raise ConfigError(ARGUMENTS, "law_name", law_name, "has no closed-form relaxation function G(t): "
+                          "fit it to dynamic data (f,E1,E2)")
     if kind == "relaxation":
         f = sp.lambdify([t_, *syms], m.relaxation, "numpy")
         data = y[:, 0]
@@ -126,8 +129,9 @@ def fit(law_name: str, path: str | Path) -> Fit:
     # Covariance from the SVD of the Jacobian: the directions the data do not see (singular values
     # below RCOND of the largest) leave the parameters on them unidentified (σ = inf) and the
     # others with their σ, where inverting JᵀJ would fail or make every σ inf.
-    _, S, Vt = np.linalg.svd(J, full_matrices=False)
-    seen = S > RCOND * S[0] if S.size and S[0] > 0 else np.zeros(len(S), bool)
+    _, S, Vt = np.linalg.svd(J)  # full Vᵀ: fewer data than parameters leave directions unseen
+    S = np.concatenate([S, np.zeros(len(names) - len(S))])
+    seen = S > RCOND * S[0] if S[0] > 0 else np.zeros(len(S), bool)
     cov = (Vt[seen].T / S[seen] ** 2) @ Vt[seen] * s2
     blind = (np.abs(Vt[~seen]) > 1e-3).any(axis=0) if (~seen).any() else np.zeros(len(names), bool)
     cov[blind, :] = cov[:, blind] = np.inf

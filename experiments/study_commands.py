@@ -37,7 +37,7 @@ def cmd_validate(args) -> int:
         parts, files = [], []
         for study, options, title in (
                 ("lodewijks", validate.CANDIDATES, "Lodewijks (1996): candidate modelling choices"),
-                ("harrison", validate.HARRISON_CANDIDATES,
+                ("harrison", validate.harrison_candidates(),
                  "Harrison (1985): each assumed input changed alone")):
             df = validate.candidates(options, progress=lambda label: print(f"done: {label}", flush=True),
                                      study=study)
@@ -51,7 +51,8 @@ def cmd_validate(args) -> int:
         return 0
     _fresh([outdir / "validation.md", outdir / "validation.nc"], args.force)
     try:  # a bad choice is the command line's: found before any run
-        validate.case("lodewijks1996", choices), validate.case("harrison1985", choices)
+        for name in ("lodewijks1996",) if args.quick else ("lodewijks1996", "harrison1985"):
+            validate.case(name, choices)
     except ConfigError as e:
         if e.source != ARGUMENTS:
             raise

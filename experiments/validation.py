@@ -110,33 +110,37 @@ CANDIDATES = {  # what each candidate modelling choice does to the Lodewijks dev
 }
 
 
-_H_RUN, _H_C = 5285.0, 1450.0  # N m: the Harrison motor's torque at the running force; the wave speed
+def harrison_candidates() -> dict[str, dict]:
+    """Each assumed input of ``experiments/cases/harrison1985.toml`` changed alone, and the
+    paper's other loop mass and power, all from the case's own values."""
+    cfg = case("harrison1985")
+    curve = [list(p) for p in cfg.drive.torque_curve]  # flat, flat, the running torque, 0
+    running, V = curve[2][1], cfg.drive.speed
+    EA, m = cfg.law_object.values["EA"], cfg.belt.mass
+    total = cfg.carry.resistance + cfg.return_.resistance  # T1 - T2
 
-
-def _torque(flat: float, running: float = _H_RUN) -> dict:
-    """The Harrison case's assumed motor curve with its flat part at ``flat`` times the running
-    torque (``running``: N m at 3.7 m/s), the falling branch through the running torque."""
-    return {"drive.torque_curve": [[0.0, flat * running], [818.5, flat * running], [1009.5, running],
-                                   [1050.4, 0.0]]}
-
-
-HARRISON_CANDIDATES = {  # each assumed input of experiments/cases/harrison1985.toml changed alone
-    "as checked in": {},
-    "starting torque 120 % (140 % assumed)": _torque(1.2),
-    "starting torque 200 %": _torque(2.0),
-    "loop mass 39 kg/m (the paper's other figure), EA = c^2 m": {
-        "belt.mass": 39.0, "belt.parameters.EA": _H_C ** 2 * 39.0},
-    "resistance from the 900 kW figure (243 kN), torque with it": {
-        "carry.resistance": 0.5 * 900e3 / 3.7, "return.resistance": 0.5 * 900e3 / 3.7,
-        **_torque(1.4, _H_RUN * 900e3 / 3.7 / 151000.0)},
-    "resistance 2:1 carry:return (even split assumed)": {
-        "carry.resistance": 151000.0 * 2 / 3, "return.resistance": 151000.0 / 3},
-    "drive inertia 5 t (20 t assumed)": {"drive.inertia": 5000.0},
-    "drive inertia 60 t": {"drive.inertia": 60000.0},
-    "take-up at 60 m (30 m assumed: one 30 m element)": {"takeup.position": 60.0},
-    "take-up at 90 m": {"takeup.position": 90.0},
-    "belt damping eta/EA = 0.1 s (none assumed)": {"belt.parameters.eta": 0.1 * _H_C ** 2 * 79.0},
-}
+    def torque(flat: float, scale: float = 1.0) -> dict:  # the flat part at flat x the running torque
+        T = running * scale
+        return {"drive.torque_curve": [[0.0, flat * T], [curve[1][0], flat * T], [curve[2][0], T],
+                                       [curve[3][0], 0.0]]}
+    flat = curve[0][1] / running
+    power = 900e3 / V  # N: the paper's "about 900 kW" as a belt force
+    return {
+        "as checked in": {},
+        f"starting torque 120 % ({flat * 100:.0f} % assumed)": torque(1.2),
+        "starting torque 200 %": torque(2.0),
+        "loop mass 39 kg/m (the paper's other figure), EA = c^2 m": {
+            "belt.mass": 39.0, "belt.parameters.EA": EA / m * 39.0},
+        f"resistance from the 900 kW figure ({power / 1e3:.0f} kN), torque with it": {
+            "carry.resistance": power / 2, "return.resistance": power / 2, **torque(flat, power / total)},
+        "resistance 2:1 carry:return (even split assumed)": {
+            "carry.resistance": total * 2 / 3, "return.resistance": total / 3},
+        f"drive inertia 5 t ({cfg.drives[0].inertia / 1e3:g} t assumed)": {"drive.inertia": 5000.0},
+        "drive inertia 60 t": {"drive.inertia": 60000.0},
+        f"take-up at 60 m ({cfg.takeup.position:g} m assumed: one 30 m element)": {"takeup.position": 60.0},
+        "take-up at 90 m": {"takeup.position": 90.0},
+        "belt damping eta/EA = 0.1 s (none assumed)": {"belt.parameters.eta": 0.1 * EA},
+    }
 
 
 def case(name: str, changes: dict | None = None) -> config.Config:
@@ -162,7 +166,8 @@ def _run(cfg):
     with warnings.catch_warnings(record=True) as caught:
         warnings.simplefilter("always")
         ds = run.simulate(cfg, progress=False)
-    said = dict.fromkeys(str(w.message).split(";")[0] for w in caught)  # in order, once each
+    said = dict.fromkeys(str(w.message).split(";")[0] for w in caught  # in order, once each: the
+                         if w.category is UserWarning)  # model's own warnings, not a library's
     ds.attrs["caveats"] = "; ".join(said)
     return ds
 

@@ -94,11 +94,11 @@ def test_a_profile_the_config_cannot_take_stops_before_any_run(capsys, tmp_path)
     # the embedded DT1307 has no drive.jerk, which s-curve needs: found before the linear runs
     assert main(["compare", "--profiles", "linear,s-curve", "--out", str(tmp_path / "c")]) == 2
     err = capsys.readouterr().err
-    assert err.count("\n") == 1 and "drive.jerk" in err and "(with --profiles s-curve)" in err
+    assert err.count("\n") == 1 and "drive.jerk" in err and "(with profile 's-curve')" in err
     assert not list(tmp_path.iterdir())
 
 
-@pytest.mark.parametrize("laws, says", [("voigt,voigt", "names 'voigt' twice"), ("", "list of: law names")])
+@pytest.mark.parametrize("laws, says", [("voigt,voigt", "names 'voigt' twice"), ("", "at least one name")])
 def test_a_law_twice_or_none_is_one_line_before_any_run(capsys, tmp_path, laws, says):
     assert main(["compare", "--laws", laws, "--out", str(tmp_path / "c")]) == 2
     err = capsys.readouterr().err

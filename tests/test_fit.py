@@ -143,3 +143,12 @@ def test_the_shipped_example_gives_back_the_law_that_made_it():
     for name, true in (("EA", 2e8), ("EA1", 1e8), ("eta1", 5e7)):
         k = r.names.index(name)
         assert abs(r.values[k] - true) < 2 * r.sigma[k], name
+
+
+def test_fewer_data_than_parameters_identify_nothing_beyond_the_data(tmp_path):
+    # three points cannot fix prony's five parameters: at least two directions are unseen
+    t = np.array([0.1, 1.0, 10.0])
+    path = write(tmp_path / "r.csv", "t,G", [t, 1e8 + 5e7 * np.exp(-t / 2.0)])
+    with pytest.warns(UserWarning, match="not identified"):
+        r = fit.fit("prony", path)
+    assert len(r.unidentified()) >= 2

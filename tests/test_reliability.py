@@ -159,7 +159,7 @@ def test_keep_partial_marks_the_result(tmp_path, write_config, capsys):
     from experiments import figures
 
     fig = figures.unit_histories(ds, *figures.PAPER["fig4_tension"])
-    assert fig._suptitle.get_text().startswith("PARTIAL RUN, failed at t = ")
+    assert fig._suptitle.get_text().startswith("PARTIAL RUN, failed after t = ")
 
 
 def test_an_output_interval_off_the_step_is_warned_about_and_rounded():

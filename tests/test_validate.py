@@ -63,7 +63,7 @@ def test_bad_choice_is_one_line(tmp_path, capsys):
 
 
 @pytest.mark.parametrize("name,options", [("lodewijks1996", validate.CANDIDATES),
-                                          ("harrison1985", validate.HARRISON_CANDIDATES)])
+                                          ("harrison1985", validate.harrison_candidates())])
 def test_every_candidate_is_a_valid_config(name, options):
     # `validate --candidates` runs them all (minutes); each must at least load (the indentation
     # candidate's [belt.cover] once did not)
@@ -88,6 +88,6 @@ def test_a_run_that_goes_slack_says_so_beside_its_rows(quick):
     assert "slack belt: negative tension first at t = 32" in ds.attrs["caveats"]
     assert float(ds.tension.min()) < 0  # the run's own tension says it too
     df, _ = quick
-    assert "caveat" in df and (df.caveat == df.caveat.iloc[0]).all()
+    assert df.caveat.str.startswith("drive slip at drive 0").all()  # the reference start: T1/T2 > 3
     text = validate.markdown(df.assign(caveat="slack belt: negative tension first at t = 1 s"))
     assert "Warnings of the runs" in text and "slack belt" in text
