@@ -2,6 +2,7 @@
 
 import subprocess
 import sys
+from importlib import resources
 
 import pytest
 
@@ -206,6 +207,12 @@ def test_a_key_a_flag_made_wrong_names_the_flag_too(tmp_path, capsys):
     assert main(["run", "--elements", "20", "--out", str(tmp_path / "x.nc")]) == 2
     err = capsys.readouterr().err
     assert err.count("\n") == 1 and "takeup.position = 50.0" in err and "(with --elements 20)" in err
+    bad = tmp_path / "bad.toml"  # an error of the file's own is not blamed on a flag beside it
+    bad.write_text(resources.files("experiments.configs").joinpath("dt1307.toml").read_text()
+                   .replace('law = "voigt"', 'law = "voigtt"'))
+    assert main(["run", str(bad), "--t-end", "1", "--out", str(tmp_path / "x.nc")]) == 2
+    err = capsys.readouterr().err
+    assert "belt.law = 'voigtt'" in err and "(with" not in err
 
 
 def test_an_implausible_din_friction_is_warned_about_and_accepted():
