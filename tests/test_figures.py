@@ -142,3 +142,10 @@ def test_figure_files_carry_their_provenance(tmp_path, one_run):
     with Image.open(png) as im:
         assert im.info["Software"].startswith(f"beltlab {__version__}") and "Comment" in im.info
     assert f"beltlab {__version__}".encode() in pdf.read_bytes()
+
+
+def test_pdfs_embed_truetype_not_type3_fonts(one_run, tmp_path):
+    # journals refuse Type 3 fonts, matplotlib's default in a PDF
+    path = figures.save(figures.unit_histories(one_run, *figures.PAPER["fig4_tension"]), tmp_path / "f.pdf")
+    data = path.read_bytes()
+    assert b"/FontFile2" in data and b"/Subtype /Type3" not in data
