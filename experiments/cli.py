@@ -181,6 +181,19 @@ def _terminated(signum, frame):
     raise KeyboardInterrupt
 
 
+def _stdout_gone() -> bool:
+    """Whether the reader of stdout has closed it (asked of the descriptor: the failed write has
+    dropped what was buffered, so flushing again would not tell)."""
+    import select
+
+    try:
+        poll = select.poll()
+        poll.register(sys.stdout.fileno(), select.POLLOUT)
+        return any(events & (select.POLLERR | select.POLLHUP) for _, events in poll.poll(0))
+    except (OSError, ValueError, AttributeError):
+        return False
+
+
 def main(argv: list[str] | None = None) -> int:
     import signal
 
@@ -204,12 +217,10 @@ def main(argv: list[str] | None = None) -> int:
     except BrokenPipeError:  # `beltlab ... | head`: the reader has gone; end quietly, as a shell would
         import os
 
-        try:
-            sys.stdout.flush()
-        except BrokenPipeError:  # it is stdout's pipe that broke, not another (a Dask connection)
-            os.dup2(os.open(os.devnull, os.O_WRONLY), sys.stdout.fileno())
-            return 141
-        raise
+        if not _stdout_gone():  # another pipe broke (a Dask connection, say): that is an error
+            raise
+        os.dup2(os.open(os.devnull, os.O_WRONLY), sys.stdout.fileno())
+        return 141
     except KeyboardInterrupt:
         if previous is not None:  # a second signal must not cut the clean-up short
             signal.signal(signal.SIGTERM, signal.SIG_IGN)

@@ -150,10 +150,14 @@ _FLAGGED = ("dt", "t_end", "elements", "simulation.output_interval")  # _overrid
 
 def _loads(path, overrides: dict) -> bool:
     """Whether the config loads with these overrides (then a flag left out made it wrong)."""
+    import warnings
+
     from experiments import config
 
     try:
-        config.load(path, overrides)
+        with warnings.catch_warnings():  # a config only asked about: its warnings are not the run's
+            warnings.simplefilter("ignore")
+            config.load(path, overrides)
     except ConfigError:
         return False
     return True

@@ -131,7 +131,7 @@ def fit(law_name: str, path: str | Path) -> Fit:
     # others with their σ, where inverting JᵀJ would fail or make every σ inf.
     _, S, Vt = np.linalg.svd(J)  # full Vᵀ: fewer data than parameters leave directions unseen
     S = np.concatenate([S, np.zeros(len(names) - len(S))])
-    seen = S > RCOND * S[0] if S[0] > 0 else np.zeros(len(S), bool)
+    seen = S > RCOND * S[0] if S.size and S[0] > 0 else np.zeros(len(S), bool)
     cov = (Vt[seen].T / S[seen] ** 2) @ Vt[seen] * s2
     blind = (np.abs(Vt[~seen]) > 1e-3).any(axis=0) if (~seen).any() else np.zeros(len(names), bool)
     cov[blind, :] = cov[:, blind] = np.inf

@@ -103,7 +103,7 @@ def writable(folder: str | Path, key: str = "out", value: str | None = None) -> 
             here = here.parent
     except OSError as e:  # a folder above that may not be looked into
         raise ConfigError(ARGUMENTS, key, str(value or folder),
-                          f"cannot be written: {e.strerror or e}") from None
+                          f"cannot be written: {e.filename or here}: {e.strerror or e}") from None
     if not here.is_dir():
         raise ConfigError(ARGUMENTS, key, str(value or folder),
                           f"cannot be written: {here} is a file, not a folder")

@@ -114,10 +114,14 @@ def harrison_candidates() -> dict[str, dict]:
     """Each assumed input of ``experiments/cases/harrison1985.toml`` changed alone, and the
     paper's other loop mass and power, all from the case's own values."""
     cfg = case("harrison1985")
-    curve = [list(p) for p in cfg.drive.torque_curve]  # flat, flat, the running torque, 0
-    running, V = curve[2][1], cfg.drive.speed
-    EA, m = cfg.law_object.values["EA"], cfg.belt.mass
+    curve = [list(p) for p in cfg.drive.torque_curve]
+    if len(curve) != 4:
+        raise ValueError("harrison1985.toml: the candidates expect its torque curve's four points "
+                         "(flat from rest, its end, the running point, no torque)")
+    V, EA, m = cfg.drive.speed, cfg.law_object.values["EA"], cfg.belt.mass
     total = cfg.carry.resistance + cfg.return_.resistance  # T1 - T2
+    running = total * cfg.drive.pulley_radius / cfg.drive.gear_ratio  # N m at the motor
+    eta, l = cfg.law_object.values.get("eta", 0.0), 2 * cfg.conveyor.length / cfg.conveyor.elements
 
     def torque(flat: float, scale: float = 1.0) -> dict:  # the flat part at flat x the running torque
         T = running * scale
@@ -137,9 +141,10 @@ def harrison_candidates() -> dict[str, dict]:
             "carry.resistance": total * 2 / 3, "return.resistance": total / 3},
         f"drive inertia 5 t ({cfg.drives[0].inertia / 1e3:g} t assumed)": {"drive.inertia": 5000.0},
         "drive inertia 60 t": {"drive.inertia": 60000.0},
-        f"take-up at 60 m ({cfg.takeup.position:g} m assumed: one 30 m element)": {"takeup.position": 60.0},
+        f"take-up at 60 m ({cfg.takeup.position:g} m assumed: one {l:g} m element)":
+            {"takeup.position": 60.0},
         "take-up at 90 m": {"takeup.position": 90.0},
-        "belt damping eta/EA = 0.1 s (none assumed)": {"belt.parameters.eta": 0.1 * EA},
+        f"belt damping eta/EA = 0.1 s ({eta / EA:g} s assumed)": {"belt.parameters.eta": 0.1 * EA},
     }
 
 

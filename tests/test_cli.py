@@ -173,3 +173,15 @@ def test_a_streamed_file_that_cannot_fit_on_the_disk_is_refused(tmp_path, write_
     assert main(["run", str(write_config(t_end=2.0)), "--stream", "--out", str(out)]) == 2
     one_line_error(capsys, "simulation.t_end", "GiB free")
     assert not list(tmp_path.glob("o.nc*")) and not list(tmp_path.glob(".o.nc*"))
+
+
+def test_a_reader_that_has_gone_ends_the_command_quietly():
+    # `beltlab equations burgers | head -c0`: the pipe is closed before the text is written
+    import subprocess
+    import sys
+
+    p = subprocess.Popen([sys.executable, "-m", "experiments.cli", "equations", "burgers"],
+                         stdout=subprocess.PIPE, stderr=subprocess.PIPE)
+    p.stdout.close()
+    err = p.stderr.read().decode()
+    assert p.wait() == 141 and "Traceback" not in err, err
