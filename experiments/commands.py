@@ -141,7 +141,7 @@ def _load(path, overrides: dict, settings: dict | None = None):
         given = {k: v for k, v in overrides.items() if k in _FLAGGED and v is not None}
         if given and _loads(path, {k: v for k, v in overrides.items() if k not in given}):
             shown = ", ".join(f"{FLAGS[k.split('.')[-1]]} {v:g}" for k, v in given.items())
-            raise ConfigError(e.source, e.key, e.value, f"{e.allowed} (with {shown})") from None
+            raise e.noted(f"with {shown}") from None
         raise
 
 

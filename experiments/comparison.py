@@ -139,8 +139,7 @@ def compare(path, laws, integrators_, profiles=None, overrides=None, progress=No
                 except ConfigError as e:
                     if profile is None:
                         raise
-                    raise ConfigError(e.source, e.key, e.value, f"{e.allowed} (with profile {profile!r})") \
-                        from None
+                    raise e.noted(f"with profile {profile!r}") from None
     from tqdm import tqdm
 
     with tqdm(total=total, unit="run", desc="compare", leave=False,

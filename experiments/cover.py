@@ -23,7 +23,6 @@ from __future__ import annotations
 
 import difflib
 import math
-from collections.abc import Mapping
 
 from derive.indentation import Cover, spectrum
 from derive.laws import LAWS, ParameterError, make_law
@@ -38,9 +37,9 @@ def _number(v) -> bool:
     return isinstance(v, (int, float)) and not isinstance(v, bool) and math.isfinite(v)
 
 
-def parse_cover(table: Mapping, source: str, prefix: str = "belt.cover") -> Cover:
+def parse_cover(table: dict, source: str, prefix: str = "belt.cover") -> Cover:
     """Validate a cover table (``prefix`` names its keys in errors) into a :class:`Cover`."""
-    if not isinstance(table, Mapping):
+    if not isinstance(table, dict):
         raise ConfigError(source, f"[{prefix}]", table, "must be a table")
     for key, value in table.items():
         if key not in KEYS:
@@ -53,7 +52,7 @@ def parse_cover(table: Mapping, source: str, prefix: str = "belt.cover") -> Cove
     if not isinstance(name, str) or name not in LAWS:
         raise ConfigError(source, f"{prefix}.law", name, "must be one of " + ", ".join(map(repr, LAWS)))
     params = table.get("parameters", MISSING)
-    if params is MISSING or not isinstance(params, Mapping) or not params:
+    if params is MISSING or not isinstance(params, dict) or not params:
         raise ConfigError(source, f"{prefix}.parameters", params,
                           f"required: a table of the {name!r} law's moduli (Pa) and viscosities (Pa s)")
     try:

@@ -13,6 +13,10 @@ class ConfigError(BeltlabError):
         shown = "(missing)" if value is MISSING else repr(value)
         super().__init__(f"{source}: {key} = {shown}: {allowed}")
 
+    def noted(self, note: str) -> "ConfigError":
+        """The same error with ``note`` on what is allowed (what else made the value wrong)."""
+        return type(self)(self.source, self.key, self.value, f"{self.allowed} ({note})")
+
     def __reduce__(self):  # rebuilt from its parts (a Dask worker's error reaches the client whole)
         return type(self), (self.source, self.key, None if self.value is MISSING else self.value,
                             self.allowed)

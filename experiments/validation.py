@@ -306,8 +306,9 @@ SHOWN = {"lodewijks": {"peak drive-entry strain": "deviation", "peak take-up tra
          "harrison": {"stress-wave period": "value", "take-up period": "value", "carriage travel": "value"}}
 NOTES = {"lodewijks": "Strain and travel: deviation from Table 8.7; period: the measured period "
                       f"(published {POST_START_PERIOD} s, read from a figure).",
-         "harrison": "Measured: stress-wave period 7.3 ± 0.4 s, take-up period 23.0-26.7 s, carriage "
-                     "travel about 2 m; the validation's bands are ±10 % on the two periods."}
+         "harrison": "Measured: " + ", ".join(f"{p.quantity} {p.source.split('(')[-1].rstrip(')')}"
+                                              + ("" if p.band is None else f" (band ±{p.band:.0%})")
+                                              for p in HARRISON) + "."}
 
 
 def candidates(options: dict[str, dict], progress=None, study: str = "lodewijks") -> pd.DataFrame:
