@@ -21,6 +21,8 @@ from scipy.sparse.csgraph import reverse_cuthill_mckee
 def ordering(pattern: sps.spmatrix) -> tuple[np.ndarray, int, int]:
     """(order, lo, hi): the RCM permutation of a square pattern and its band half-widths."""
     P = sps.csr_matrix(pattern, dtype=float)
+    if P.shape[0] == 0:  # (every node held: the element loop's band is empty)
+        return np.zeros(0, dtype=np.int64), 0, 0
     P = (abs(P) + abs(P.T)).tocsr()
     order = reverse_cuthill_mckee(P, symmetric_mode=True).astype(np.int64)
     Q = sps.csr_matrix(pattern)[order][:, order].tocoo()

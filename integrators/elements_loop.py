@@ -1,8 +1,9 @@
 """The element loop's compiled code: strains, the assembled tangent and the stepping loop.
 
-``_elem`` is the law's element evaluator: ``elements.element_loop`` binds it (a copy of these
-functions with their own globals, or a generated module in the user cache that imports the
-helpers from here), so that numba inlines the law's kernels.
+``_elem`` is the law's element evaluator and ``_SIZE``, ``_WIDTH`` its element's sizes:
+``elements.element_loop`` binds them (a copy of these functions with their own globals, or a
+generated module in the user cache that imports the helpers from here), so that numba inlines
+the law's kernels.
 """
 
 from __future__ import annotations
@@ -10,6 +11,7 @@ from __future__ import annotations
 import numba
 import numpy as np
 
+from integrators.condense import _cbound, _condense_element, _crefactor, _csolve_kept, _csolve_saving
 from integrators.terms import (  # noqa: F401  (the names a generated loop module imports from here)
     REFRESH,
     _correct,
@@ -18,11 +20,8 @@ from integrators.terms import (  # noqa: F401  (the names a generated loop modul
     _first_bad,
     _kept_bound,
     _predict,
-    _refactor,
     _small,
     _smooth,
-    _solve_kept,
-    _solve_kept_saving,
     _source_force,
     _undo,
     _update,
@@ -33,60 +32,125 @@ def _elem(e, r, l, p, fe, Ke, Ce, tangents):  # replaced per law in the loops' g
     raise NotImplementedError
 
 
+# An element's coordinates, DOFs and node DOFs (the rest condensed), constants of each loop (set in
+# its globals as _elem is), so that LLVM unrolls the loops over them: 2-3× faster strains, forces
+# and condensed solves than with array shapes.
+_SIZE = _WIDTH = _WN = 0
+
+
 @numba.njit(inline="always")
-def _strains(e, edofs, eloc, eps0, y, w, eps, rate):
-    for j in range(eloc.shape[1]):
-        eps[j] = eps0[e, j]
-        rate[j] = 0.0
-        for c in range(edofs.shape[1]):
+def _bound(nu0, lu, jb, slope, lo, hi, wn, width, z, src, rank1):
+    """A bound on |T⁻¹| of the kept tangent: ``terms._kept_bound`` over the whole band, or
+    ``condense._cbound`` when internal coordinates are condensed out of it."""
+    if wn == width:
+        return _kept_bound(nu0, lu, jb, slope, lo, hi, z, src, rank1)
+    return _cbound(nu0, slope, z, src, rank1)
+
+
+def _strains(e, edofs, eloc, eid, eps0, y, w, eps, rate):
+    k = eid[e]
+    for j in range(_SIZE):  # sums in registers: eps may alias y for LLVM, so += on it goes through memory
+        s, u = eps0[e, j], 0.0
+        for c in range(_WIDTH):
             q = edofs[e, c]
             if q >= 0:
-                eps[j] += eloc[e, j, c] * y[q]
-                rate[j] += eloc[e, j, c] * w[q]
+                s += eloc[k, j, c] * y[q]
+                u += eloc[k, j, c] * w[q]
+        eps[j], rate[j] = s, u
 
 
-def _assemble(jb, mass, ca, cv, nb, lo, edofs, eloc, eps0, y, w, l, params):
-    """The effective tangent ca·M + Eᵀ·(∂f/∂ε + cv·∂f/∂ε̇)·E over the free DOFs, in band storage."""
-    size, width = eloc.shape[1], edofs.shape[1]
+def _assemble(jb, mass, ca, cv, nn, lo, edofs, eloc, eid, eps0, y, w, l, params, inv, G, cpl):
+    """The effective tangent ca·M + Eᵀ·(∂f/∂ε + cv·∂f/∂ε̇)·E over the free DOFs: the nodes'
+    band (``jb``, nn rows), each element's internal coordinates condensed into it (``condense``:
+    D⁻¹, G and C per element); False for a singular internal block."""
+    size, width, wn = _SIZE, _WIDTH, _WN
+    m = width - wn
     eps, rate, fe = np.zeros(size), np.zeros(size), np.zeros(size)
     Ke, Ce = np.zeros((size, size)), np.zeros((size, size))
+    loc = np.zeros((width, width))
     jb[:, :] = 0.0
-    for i in range(nb):
+    for i in range(nn):
         jb[i, lo] = ca * mass[i]
     for e in range(edofs.shape[0]):
-        _strains(e, edofs, eloc, eps0, y, w, eps, rate)
+        _strains(e, edofs, eloc, eid, eps0, y, w, eps, rate)
         _elem(eps, rate, l, params, fe, Ke, Ce, True)
+        k = eid[e]
         for ci in range(width):
-            i = edofs[e, ci]
-            if i < 0 or i >= nb:
-                continue
             for cj in range(width):
-                j = edofs[e, cj]
-                if j < 0 or j >= nb:
-                    continue
                 s = 0.0
                 for p in range(size):
-                    if eloc[e, p, ci] == 0.0:
+                    if eloc[k, p, ci] == 0.0:
                         continue
                     for q in range(size):
-                        s += eloc[e, p, ci] * (Ke[p, q] + cv * Ce[p, q]) * eloc[e, q, cj]
-                jb[i, lo + j - i] += s
+                        s += eloc[k, p, ci] * (Ke[p, q] + cv * Ce[p, q]) * eloc[k, q, cj]
+                loc[ci, cj] = s
+        if m > 0 and not _condense_element(e, loc, wn, m, inv, G, cpl):
+            return False
+        for ci in range(wn):
+            i = edofs[e, ci]
+            if i < 0 or i >= nn:
+                continue
+            for cj in range(wn):
+                j = edofs[e, cj]
+                if 0 <= j < nn:
+                    jb[i, lo + j - i] += loc[ci, cj]
+    return True
+
+
+def _residual(n, nb, x, v, a, d, y, w, mass, external, g, r, edofs, eloc, eid, eps0, l, params, has_curve,
+              speeds, curves, v_eps, cv, ca, nu_v, nu_a, al_v, al_a, b, slope, force, eps, rate, fe, Ke, Ce):
+    """The stage's residual -(M·a* - external - g + Eᵀ·f + resistance) at the iterate d into b,
+    the resistance's tangent into slope and its force into force."""
+    for i in range(n):
+        y[i] = x[i] + d[i]
+        w[i] = cv * d[i] + nu_v * v[i] + nu_a * a[i]
+    for i in range(nb):
+        b[i] = -(mass[i] * (ca * d[i] + al_v * v[i] + al_a * a[i]) - external[i] - g[i])
+    for e in range(edofs.shape[0]):
+        _strains(e, edofs, eloc, eid, eps0, y, w, eps, rate)
+        _elem(eps, rate, l, params, fe, Ke, Ce, False)
+        kl = eid[e]
+        for c in range(_WIDTH):
+            i = edofs[e, c]
+            if i < 0 or i >= nb:
+                continue
+            s = 0.0
+            for j in range(_SIZE):
+                s += eloc[kl, j, c] * fe[j]
+            b[i] -= s
+    for i in range(nb):  # running resistance, as in compiled._advance
+        slope[i] = 0.0
+        if r[i] != 0.0 or has_curve[i]:
+            R, dc = r[i], 0.0
+            if has_curve[i]:
+                c_, dc = _curve(speeds, curves, i, abs(w[i]))
+                R += c_
+            F, slope[i], _ = _smooth(w[i], R, dc, v_eps, cv)
+            b[i] -= F
+            force[i] = F
 
 
 def _advance_elements(steps, x, v, a, tab, dt, mass, external, load, fric, v_eps, vdofs, vg, vr,
                       speeds, has_curve, curves, hold, beyond, dkind, dsrc, drows, dstat, rank1, dpar,
-                      nb, xp, vp, ap, edofs, eloc, eps0, l, params, constant, jb, lo, hi, lu, flags, z,
-                      bound, rtol, atol, max_iter, keep_steps):
+                      nb, xp, vp, ap, edofs, eloc, eid, eps0, l, params, constant, jb, lo, hi, lu, flags, z,
+                      bound, rtol, atol, max_iter, keep_steps, nn, inv, G, cpl, nu0, kslope):
     """Advance (x, v, a), in the permuted order, in place; returns as ``compiled._advance``.
     ``lu`` (kept factors), ``flags`` ([kept, tangent assembled, the factors' age in steps]),
     ``z``, ``bound`` (terms._kept_bound of the kept factors) and ``jb`` (the assembled tangent)
-    carry from call to call."""
+    carry from call to call.  The free nodes are the first ``nn`` DOFs, each element's internal
+    coordinates (its last ``_WIDTH - _WN`` slots) are condensed out of the solve (``condense``;
+    ``inv``, ``G`` and ``cpl`` carry with the tangent), and ``nu0`` bounds the inverse tangent
+    without the resistance when it is constant (else inf).  ``kslope``, the resistance's tangent in
+    the kept factors, carries too: for a linear law without a drive force the residual after a
+    correction with them is kslope·Δ less the change of the resistance (the element forces'
+    change is the rest of the kept tangent times Δ), so Newton evaluates only the resistance
+    again, as the linear loop does."""
     _, cv, ca, nu_v, nu_a, al_v, al_a, p_v, p_a = tab[0], tab[1], tab[2], tab[3], tab[4], tab[5], \
         tab[6], tab[7], tab[8]
     q_x, q_v, q_a, q_ap, A_d, A_v, A_a, beta, gamma = tab[9], tab[10], tab[11], tab[12], tab[13], \
         tab[14], tab[15], tab[16], tab[17]
     n = x.shape[0]
-    size, width = eloc.shape[1], edofs.shape[1]
+    size, width, wn = _SIZE, _WIDTH, _WN
     d = np.zeros(n)
     y = np.zeros(n)
     w = np.zeros(n)
@@ -98,6 +162,9 @@ def _advance_elements(steps, x, v, a, tab, dt, mass, external, load, fric, v_eps
     saved = np.empty(nb)
     eps, rate, fe = np.zeros(size), np.zeros(size), np.zeros(size)
     Ke, Ce = np.zeros((size, size)), np.zeros((size, size))
+    t = np.zeros(max(1, width - wn))
+    force = np.zeros(nb)  # the resistance at the last iterate
+    again = constant and dkind == 0
     kept, fresh = flags[0] != 0, False
     assembled = flags[1] != 0
     age = flags[2]  # refreshed after ``keep_steps``, as the reference
@@ -117,57 +184,56 @@ def _advance_elements(steps, x, v, a, tab, dt, mass, external, load, fric, v_eps
             kept = False
         for it in range(1, max_iter + 1):
             tol = rtol * scale + atol  # for the correction of the iterate d (as the reference)
-            for i in range(n):
-                y[i] = x[i] + d[i]
-                w[i] = cv * d[i] + nu_v * v[i] + nu_a * a[i]
-            for i in range(nb):  # -(M·a* - external - g), the element forces added below
-                b[i] = -(mass[i] * (ca * d[i] + al_v * v[i] + al_a * a[i]) - external[i] - g[i])
-            for e in range(edofs.shape[0]):
-                _strains(e, edofs, eloc, eps0, y, w, eps, rate)
-                _elem(eps, rate, l, params, fe, Ke, Ce, False)
-                for c in range(width):
-                    i = edofs[e, c]
-                    if i < 0 or i >= nb:
-                        continue
-                    s = 0.0
-                    for j in range(size):
-                        s += eloc[e, j, c] * fe[j]
-                    b[i] -= s
-            for i in range(nb):  # running resistance, as in compiled._advance
-                slope[i] = 0.0
-                if r[i] != 0.0 or has_curve[i]:
-                    R, dc = r[i], 0.0
-                    if has_curve[i]:
-                        c_, dc = _curve(speeds, curves, i, abs(w[i]))
-                        R += c_
-                    F, slope[i], _ = _smooth(w[i], R, dc, v_eps, cv)
-                    b[i] -= F
+            if again and it > 1:  # b holds the last correction Δ
+                for i in range(nb):
+                    w[i] = cv * d[i] + nu_v * v[i] + nu_a * a[i]
+                    b[i] *= kslope[i]
+                    slope[i] = 0.0
+                    if r[i] != 0.0 or has_curve[i]:
+                        R, dc = r[i], 0.0
+                        if has_curve[i]:
+                            c_, dc = _curve(speeds, curves, i, abs(w[i]))
+                            R += c_
+                        F, slope[i], _ = _smooth(w[i], R, dc, v_eps, cv)
+                        b[i] -= F - force[i]
+                        force[i] = F
+            else:
+                _residual(n, nb, x, v, a, d, y, w, mass, external, g, r, edofs, eloc, eid, eps0, l, params,
+                          has_curve, speeds, curves, v_eps, cv, ca, nu_v, nu_a, al_v, al_a, b, slope, force,
+                          eps, rate, fe, Ke, Ce)
             if dkind != 0:
                 _drive_forces(dkind, dsrc, drows, dstat, dpar[k], y[dsrc], w[dsrc], cv, b, slope, col)
             if not kept:
                 if not (constant and assembled):
-                    _assemble(jb, mass, ca, cv, nb, lo, edofs, eloc, eps0, y, w, l, params)
+                    if not _assemble(jb, mass, ca, cv, nn, lo, edofs, eloc, eid, eps0, y, w, l, params, inv,
+                                     G, cpl):
+                        return 3, k, worst, 0
                     assembled = True
-                if not _refactor(lu, jb, slope, lo, hi, col, z, rank1):
+                if not _crefactor(lu, jb, slope, lo, hi, nn, wn, width, edofs, inv, G, cpl, t, col, z, rank1):
                     return 3, k, worst, 0
+                kslope[:] = slope
                 kept, fresh, age = True, True, 0
-                nu = _kept_bound(np.inf, lu, jb, slope, lo, hi, z, dsrc, rank1)
+                nu = _bound(nu0, lu, jb, slope, lo, hi, wn, width, z, dsrc, rank1)
             elif _small(b, nu, tol):  # its correction is within tol, proved without it (compiled.py)
                 converged = True
                 worst = max(worst, it - 1)
                 break
-            size_ = _solve_kept_saving(lu, lo, hi, b, saved, not fresh, z, dsrc, rank1)
+            # (the first correction cannot refresh the factors: nothing to save for it)
+            size_ = _csolve_saving(lu, lo, hi, nn, wn, width, edofs, inv, G, cpl, b, t, saved,
+                                   not fresh and it > 1, z, dsrc, rank1)
             refreshed = size_ > tol and size_ > REFRESH * last and not fresh
             if refreshed:
-                if not constant:
-                    _assemble(jb, mass, ca, cv, nb, lo, edofs, eloc, eps0, y, w, l, params)
-                if not _refactor(lu, jb, slope, lo, hi, col, z, rank1):
+                if not constant and not _assemble(jb, mass, ca, cv, nn, lo, edofs, eloc, eid, eps0, y, w, l,
+                                                  params, inv, G, cpl):
                     return 3, k, worst, 0
+                if not _crefactor(lu, jb, slope, lo, hi, nn, wn, width, edofs, inv, G, cpl, t, col, z, rank1):
+                    return 3, k, worst, 0
+                kslope[:] = slope
                 age = 0
-                nu = _kept_bound(np.inf, lu, jb, slope, lo, hi, z, dsrc, rank1)
+                nu = _bound(nu0, lu, jb, slope, lo, hi, wn, width, z, dsrc, rank1)
                 for i in range(nb):
                     b[i] = saved[i]
-                _solve_kept(lu, lo, hi, b, z, dsrc, rank1)
+                _csolve_kept(lu, lo, hi, nn, wn, width, edofs, inv, G, cpl, b, t, z, dsrc, rank1)
             fresh = False
             size_, scale = _correct(nb, d, b)
             if not np.isfinite(size_):

@@ -99,11 +99,17 @@ def test_a_nonlinear_law_under_a_drive_force(method, mode):
     agree(fast, ref)
 
 
-def test_the_loop_picks_the_linear_form_first():
-    st = integrators.create("wilson", ring(law("zener")), 1e-3)
+def test_the_loop_picks_the_linear_form_for_one_coordinate_per_element():
+    """The linear loop for voigt; the element loop, which condenses internal coordinates, for
+    a linear law with them and for a nonlinear law."""
+    st = integrators.create("wilson", ring(law("voigt")), 1e-3)
     assert type(compiled_loop(st)).__name__ == "Compiled"
-    st = integrators.create("wilson", ring(law("voigt-sag")), 1e-3)
-    assert isinstance(compiled_loop(st), CompiledElements)
+    for name in ("zener", "voigt-sag"):
+        st = integrators.create("wilson", ring(law(name)), 1e-3)
+        loop = compiled_loop(st)
+        massive = np.count_nonzero(st.system.mass.diagonal()[st.free] > 0)  # the nodes and the take-up
+        assert isinstance(loop, CompiledElements)
+        assert loop.nn == massive and len(st.free) - loop.nn == st.system.n  # one per element, condensed
 
 
 SAG = ('law = "voigt"', 'law = "voigt-sag"')
@@ -139,14 +145,16 @@ def test_a_user_law_run_compiled_equals_python():
 
 @pytest.mark.parametrize("method", ["wilson", "newmark"])
 @pytest.mark.parametrize("make", [curve_ring, ring])
-def test_chunks_and_a_restored_state_do_not_change_the_arithmetic(method, make):
-    """The element loop carries its kept factors, tangent, flags and the bound on their
-    inverse between samples and into checkpoints: one chunk, thirty chunks, or a loop rebuilt
-    from the saved solver state give the same bits."""
+@pytest.mark.parametrize("name", ["voigt-sag", "zener"])
+def test_chunks_and_a_restored_state_do_not_change_the_arithmetic(method, make, name):
+    """The element loop carries its kept factors, tangent, condensed blocks, flags, the
+    resistance's tangent in the factors and the bound on their inverse between samples and into
+    checkpoints: one chunk, thirty chunks, or a loop rebuilt from the saved solver state give
+    the same bits (a nonlinear law, and a linear one that evaluates only the resistance again)."""
     from dataclasses import replace
 
     def start():
-        r = make(law("voigt-sag"), driven=False)
+        r = make(law(name), driven=False)
         st = integrators.create(method, r, 1e-3)
         return st, st.init(0.0, np.zeros(r.n_dof), np.zeros(r.n_dof))
 
@@ -176,10 +184,10 @@ def test_the_loops_of_a_generated_and_a_user_law_are_files_in_the_user_cache(tmp
     monkeypatch.setattr(elements, "_ELEMENTS", {})
     generated = tuple(getattr(voigt_sag, k) for k in ("forces", "stiffness", "damping"))
     user = ring(law("user")).element_form()["kernels"]
-    for kernels, size, n_params in ((generated, 2, 5), (user, 1, 3)):
-        text = elements.loop_module_source(kernels, size, n_params)
-        assert text == elements.loop_module_source(kernels, size, n_params)
-        loop = elements.element_loop(kernels, size, n_params)
+    for kernels, size, n_params, width in ((generated, 2, 5, 3), (user, 1, 3, 2)):
+        text = elements.loop_module_source(kernels, size, n_params, width, 2)
+        assert text == elements.loop_module_source(kernels, size, n_params, width, 2)
+        loop = elements.element_loop(kernels, size, n_params, width, 2)
         path = tmp_path / "loops" / f"{loop.py_func.__module__}.py"
         assert path.read_text() == text
     sag = next((tmp_path / "loops").glob("*voigt_sag*.py"))

@@ -1,0 +1,164 @@
+"""The element loop's solve with each element's internal coordinates condensed out.
+
+An internal coordinate (a dashpot's or an arm's, massless and belonging to one element) couples
+only to its own element's DOFs, so its rows of the stage tangent T are a block per element.
+Ordered nodes first, then each element's internal coordinates:
+
+    T = [[A, B],      A: the nodes' band, B and C the per-element couplings, D block-diagonal
+         [C, D]]      (one m×m block per element),
+
+and T·x = b is solved by x_N = S⁻¹·(b_N − B·D⁻¹·b_I), x_I = D⁻¹·(b_I − C·x_N), with the Schur
+complement S = A − B·D⁻¹·C, whose band is the nodes' (that of a law without internal
+coordinates: no fill, since each block couples the nodes of one element only).  The work per
+element is then a few products of m-vectors instead of rows of a band m + 1 times as wide.
+Per element the loop keeps D⁻¹ (``inv``), G = B·D⁻¹ and C (``cpl``), from the element's
+tangent when the band is assembled (``elements_loop._assemble``).
+"""
+
+from __future__ import annotations
+
+import math
+
+import numba
+
+from integrators import banded
+
+
+@numba.njit(inline="always")
+def _invert(loc, wn, m, out):
+    """D⁻¹ of the internal block loc[wn:, wn:] (m×m) into out, by Gauss–Jordan without pivoting
+    (D is an element's positive definite block); False for a zero pivot."""
+    for i in range(m):
+        for j in range(m):
+            out[i, j] = 1.0 if i == j else 0.0
+    for k in range(m):  # work on a copy in loc's block: it is rebuilt per element
+        piv = loc[wn + k, wn + k]
+        if piv == 0.0:
+            return False
+        inv = 1.0 / piv
+        for j in range(m):
+            loc[wn + k, wn + j] *= inv
+            out[k, j] *= inv
+        for i in range(m):
+            if i != k:
+                f = loc[wn + i, wn + k]
+                if f != 0.0:
+                    for j in range(m):
+                        loc[wn + i, wn + j] -= f * loc[wn + k, wn + j]
+                        out[i, j] -= f * out[k, j]
+    return True
+
+
+@numba.njit(inline="always")
+def _condense_element(e, loc, wn, m, inv, G, cpl):
+    """An element's D⁻¹, G = B·D⁻¹ and C from its local tangent ``loc`` (width²), and its Schur
+    contribution A − G·C written into loc[:wn, :wn]; False for a singular block."""
+    for j in range(m):
+        for c in range(wn):
+            cpl[e, j, c] = loc[wn + j, c]
+    if not _invert(loc, wn, m, inv[e]):
+        return False
+    for c in range(wn):
+        for j in range(m):
+            s = 0.0
+            for k in range(m):
+                s += loc[c, wn + k] * inv[e, k, j]
+            G[e, c, j] = s
+    for c in range(wn):
+        for c2 in range(wn):
+            s = 0.0
+            for j in range(m):
+                s += G[e, c, j] * cpl[e, j, c2]
+            loc[c, c2] -= s
+    return True
+
+
+@numba.njit(inline="always")
+def _csolve(lu, lo, hi, nn, wn, width, edofs, inv, G, cpl, b, t):
+    """b ← T⁻¹·b with the node band's factors ``lu`` (nn rows) and the elements' blocks; b over
+    the free DOFs, nodes first; an element's first ``wn`` of ``width`` slots are its nodes (both
+    constants of the loop, so that its loops unroll).  ``t`` is m scratch values."""
+    m = width - wn
+    if m == 0:
+        banded.solve(lu, lo, hi, b)
+        return
+    for e in range(edofs.shape[0]):  # b_N - G·b_I
+        for c in range(wn):
+            i = edofs[e, c]
+            if 0 <= i < nn:
+                s = 0.0
+                for j in range(m):
+                    s += G[e, c, j] * b[edofs[e, wn + j]]
+                b[i] -= s
+    banded.solve(lu, lo, hi, b[:nn])
+    for e in range(edofs.shape[0]):  # D⁻¹·(b_I - C·x_N)
+        for j in range(m):
+            s = b[edofs[e, wn + j]]
+            for c in range(wn):
+                i = edofs[e, c]
+                if 0 <= i < nn:
+                    s -= cpl[e, j, c] * b[i]
+            t[j] = s
+        for j in range(m):
+            s = 0.0
+            for k in range(m):
+                s += inv[e, j, k] * t[k]
+            b[edofs[e, wn + j]] = s
+
+
+@numba.njit(inline="always")
+def _csolve_kept(lu, lo, hi, nn, wn, width, edofs, inv, G, cpl, b, t, z, src, rank1):
+    """``_csolve`` with the kept tangent B + col·e_srcᵀ (Sherman–Morrison, z = B⁻¹·col), as
+    ``terms._solve_kept``."""
+    _csolve(lu, lo, hi, nn, wn, width, edofs, inv, G, cpl, b, t)
+    if rank1:
+        f = b[src] / (1.0 + z[src])
+        for i in range(b.shape[0]):
+            b[i] -= f * z[i]
+
+
+@numba.njit(inline="always")
+def _csolve_saving(lu, lo, hi, nn, wn, width, edofs, inv, G, cpl, b, t, saved, keep, z, src, rank1):
+    """``_csolve_kept``, the right-hand side into ``saved`` and the largest |correction|
+    returned when ``keep`` (else 0), as ``terms._solve_kept_saving``."""
+    if width == wn and not rank1:  # nothing condensed: the band's fused sweeps
+        return banded.solve_saving(lu, lo, hi, b, saved, keep)
+    if keep:
+        saved[:] = b
+    _csolve_kept(lu, lo, hi, nn, wn, width, edofs, inv, G, cpl, b, t, z, src, rank1)
+    size = 0.0
+    if keep:
+        for i in range(b.shape[0]):
+            size = max(size, abs(b[i]))
+    return size
+
+
+@numba.njit(inline="always")
+def _cbound(nu0, slope, z, src, rank1):
+    """``terms._kept_bound`` where only a bound nu0 on the tangent without the resistance is
+    known (inf: none), so that T⁻¹ is bounded by the Neumann series alone, or not at all."""
+    big = 0.0
+    for i in range(slope.shape[0]):
+        big = max(big, abs(slope[i]))
+    if not (math.isfinite(nu0) and nu0 * big <= 0.5):
+        return math.inf
+    nu = nu0 / (1.0 - nu0 * big)
+    if rank1:
+        big = 0.0
+        for i in range(z.shape[0]):
+            big = max(big, abs(z[i]))
+        nu *= 1.0 + big / abs(1.0 + z[src])
+    return nu
+
+
+@numba.njit(inline="always")
+def _crefactor(lu, jb, slope, lo, hi, nn, wn, width, edofs, inv, G, cpl, t, col, z, rank1):
+    """``terms._refactor`` for the condensed tangent: the node band's factors with the
+    resistance's slope, and z = B⁻¹·col for a drive's column."""
+    if banded.factorise_shifted(lu, jb, slope, lo, hi) >= 0:
+        return False
+    if rank1:
+        for i in range(z.shape[0]):
+            z[i] = col[i]
+        _csolve(lu, lo, hi, nn, wn, width, edofs, inv, G, cpl, z, t)
+    return True
