@@ -97,7 +97,7 @@ def _assemble(jb, mass, ca, cv, nn, lo, edofs, eloc, eid, eps0, y, w, l, params,
     return True
 
 
-def _residual(n, nb, x, v, a, d, y, w, mass, external, g, r, edofs, eloc, eid, eps0, l, params, has_curve,
+def _residual(n, nb, nn, x, v, a, d, y, w, mass, external, g, r, edofs, eloc, eid, eps0, l, params, has_curve,
               speeds, curves, v_eps, cv, ca, nu_v, nu_a, al_v, al_a, b, slope, force, eps, rate, fe, Ke, Ce):
     """The stage's residual -(M·a* - external - g + Eᵀ·f + resistance) at the iterate d into b,
     the resistance's tangent into slope and its force into force."""
@@ -118,7 +118,15 @@ def _residual(n, nb, x, v, a, d, y, w, mass, external, g, r, edofs, eloc, eid, e
             for j in range(_SIZE):
                 s += eloc[kl, j, c] * fe[j]
             b[i] -= s
-    for i in range(nb):  # running resistance, as in compiled._advance
+    _resistance(nn, w, r, has_curve, speeds, curves, v_eps, cv, b, slope, force, False)
+
+
+@numba.njit(cache=True)
+def _resistance(nn, w, r, has_curve, speeds, curves, v_eps, cv, b, slope, force, change):
+    """The running resistance of the first nn rows (the others, condensed, have none), as in
+    compiled._advance: b less it at the velocities w (with ``change``, less its change since
+    ``force``), its tangent into slope and its value into force."""
+    for i in range(nn):
         slope[i] = 0.0
         if r[i] != 0.0 or has_curve[i]:
             R, dc = r[i], 0.0
@@ -126,7 +134,7 @@ def _residual(n, nb, x, v, a, d, y, w, mass, external, g, r, edofs, eloc, eid, e
                 c_, dc = _curve(speeds, curves, i, abs(w[i]))
                 R += c_
             F, slope[i], _ = _smooth(w[i], R, dc, v_eps, cv)
-            b[i] -= F
+            b[i] -= F - force[i] if change else F
             force[i] = F
 
 
@@ -185,22 +193,15 @@ def _advance_elements(steps, x, v, a, tab, dt, mass, external, load, fric, v_eps
         for it in range(1, max_iter + 1):
             tol = rtol * scale + atol  # for the correction of the iterate d (as the reference)
             if again and it > 1:  # b holds the last correction Δ
-                for i in range(nb):
+                for i in range(nn):
                     w[i] = cv * d[i] + nu_v * v[i] + nu_a * a[i]
                     b[i] *= kslope[i]
-                    slope[i] = 0.0
-                    if r[i] != 0.0 or has_curve[i]:
-                        R, dc = r[i], 0.0
-                        if has_curve[i]:
-                            c_, dc = _curve(speeds, curves, i, abs(w[i]))
-                            R += c_
-                        F, slope[i], _ = _smooth(w[i], R, dc, v_eps, cv)
-                        b[i] -= F - force[i]
-                        force[i] = F
+                b[nn:] = 0.0
+                _resistance(nn, w, r, has_curve, speeds, curves, v_eps, cv, b, slope, force, True)
             else:
-                _residual(n, nb, x, v, a, d, y, w, mass, external, g, r, edofs, eloc, eid, eps0, l, params,
-                          has_curve, speeds, curves, v_eps, cv, ca, nu_v, nu_a, al_v, al_a, b, slope, force,
-                          eps, rate, fe, Ke, Ce)
+                _residual(n, nb, nn, x, v, a, d, y, w, mass, external, g, r, edofs, eloc, eid, eps0, l,
+                          params, has_curve, speeds, curves, v_eps, cv, ca, nu_v, nu_a, al_v, al_a, b, slope,
+                          force, eps, rate, fe, Ke, Ce)
             if dkind != 0:
                 _drive_forces(dkind, dsrc, drows, dstat, dpar[k], y[dsrc], w[dsrc], cv, b, slope, col)
             if not kept:

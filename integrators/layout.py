@@ -35,7 +35,7 @@ def internal_dofs(form, free: np.ndarray) -> np.ndarray:
     the same number (the laws' internal coordinates)."""
     E = sps.csr_matrix(form.E)
     el = E.tocoo()
-    pairs = np.unique((el.row // form.size) * E.shape[1] + el.col)
+    pairs = np.unique((el.row.astype(np.int64) // form.size) * E.shape[1] + el.col)
     owner, dof = np.divmod(pairs, E.shape[1])
     count = np.bincount(dof, minlength=E.shape[1])
     ok = np.zeros(E.shape[1], dtype=bool)
@@ -67,7 +67,7 @@ def layout(form, free: np.ndarray, fixed: np.ndarray) -> Layout:
     p = np.concatenate([nodes[order], inner, fixed]).astype(np.int64)
     nn, nb = len(nodes), len(free)
     Q = E[:, p].tocoo()
-    el, j = np.divmod(Q.row, size)
+    el, j = np.divmod(Q.row.astype(np.int64), size)  # (int64: the keys below pass 2³¹ at 30 000 elements)
     is_inner = (Q.col >= nn) & (Q.col < nb)
     pairs, slot = np.unique((el * 2 + is_inner) * len(p) + Q.col, return_inverse=True)
     owner, group = np.divmod(pairs // len(p), 2)

@@ -193,3 +193,26 @@ def test_the_loops_of_a_generated_and_a_user_law_are_files_in_the_user_cache(tmp
     sag = next((tmp_path / "loops").glob("*voigt_sag*.py"))
     assert "from derive.generated.voigt_sag import" in sag.read_text()
     assert len(list((tmp_path / "loops").glob("loop_lambdified_*.py"))) == 1
+
+
+def test_the_layout_of_a_long_ring_condenses_every_element():
+    """The element loop's layout at 30 000 elements (its sort keys pass 2³¹): every element's two
+    node slots hold nodes (or the held drive), its last slot its own internal coordinate, each
+    internal coordinate in exactly one element, and the element's rows of E select them."""
+    from integrators import layout
+
+    n = 30000
+    r = ring(law("maxwell"), n=n, takeup=None)
+    st = integrators.create("wilson", r, 1e-3)
+    f = ElementForm(**r.element_form())
+    lay = layout.layout(f, st.free, st.fixed)
+    assert (lay.nn, lay.nb, lay.wn, lay.edofs.shape) == (n - 1, 2 * n - 1, 2, (n, 3))
+    nodes, inner = lay.edofs[:, :2], lay.edofs[:, 2]
+    assert np.all((nodes >= 0) & ((nodes < lay.nn) | (nodes >= lay.nb)))
+    assert np.array_equal(np.sort(inner), np.arange(lay.nn, lay.nb))
+    original = lay.perm[lay.edofs]  # back in the ring's numbering: element e joins e and e+1
+    assert np.array_equal(np.sort(original[:, :2], axis=1),
+                          np.sort(np.c_[np.arange(n), (np.arange(n) + 1) % n], axis=1))
+    E = lay.eloc[lay.eid]  # δ = x_{e+1} - x_e over the node slots, the coordinate itself below
+    assert np.allclose(E[:, 0, :2].sum(axis=1), 0.0) and np.allclose(abs(E[:, 0, :2]), 1.0)
+    assert np.allclose(E[:, 1], [0.0, 0.0, 1.0])
