@@ -29,14 +29,21 @@ class Layout:
     eid: np.ndarray
 
 
+def _pairs(E: sps.spmatrix, group: np.ndarray, groups: int) -> tuple[np.ndarray, np.ndarray]:
+    """The distinct (group, column) pairs of E's entries, with ``group`` per entry, sorted by group
+    then column (a sparse incidence matrix sums them: a sort of int64 keys is 5-10× slower)."""
+    Q = E.tocoo()
+    inc = sps.csr_matrix((np.ones(Q.nnz), (group, Q.col)), shape=(groups, E.shape[1]))
+    inc.sum_duplicates()
+    return np.repeat(np.arange(groups, dtype=np.int64), np.diff(inc.indptr)), inc.indices.astype(np.int64)
+
+
 def internal_dofs(form, free: np.ndarray) -> np.ndarray:
     """The free DOFs the solve condenses out (see ``condense``): massless, of one element only,
     without resistance or a drive on them, grouped by element; none unless every element has
     the same number (the laws' internal coordinates)."""
     E = sps.csr_matrix(form.E)
-    el = E.tocoo()
-    pairs = np.unique((el.row.astype(np.int64) // form.size) * E.shape[1] + el.col)
-    owner, dof = np.divmod(pairs, E.shape[1])
+    owner, dof = _pairs(E, E.tocoo().row // form.size, E.shape[0] // form.size)
     count = np.bincount(dof, minlength=E.shape[1])
     ok = np.zeros(E.shape[1], dtype=bool)
     ok[free] = True
@@ -69,42 +76,44 @@ def layout(form, free: np.ndarray, fixed: np.ndarray) -> Layout:
     Q = E[:, p].tocoo()
     el, j = np.divmod(Q.row.astype(np.int64), size)  # (int64: the keys below pass 2³¹ at 30 000 elements)
     is_inner = (Q.col >= nn) & (Q.col < nb)
-    pairs, slot = np.unique((el * 2 + is_inner) * len(p) + Q.col, return_inverse=True)
-    owner, group = np.divmod(pairs // len(p), 2)
-    key = owner * 2 + group
+    key, col = _pairs(Q, el * 2 + is_inner, 2 * n_el)
+    slot = np.searchsorted(key * len(p) + col, (el * 2 + is_inner) * len(p) + Q.col)  # each entry's pair
+    owner, group = np.divmod(key, 2)
     first = np.searchsorted(key, np.arange(2 * n_el))
-    pos = np.arange(len(pairs)) - first[key]  # a DOF's place among its element's nodes or internals
+    pos = np.arange(len(key)) - first[key]  # a DOF's place among its element's nodes or internals
     wn = int(pos[group == 0].max()) + 1
     pos = np.where(group == 1, wn + pos, pos)
     width = int(pos.max()) + 1
     edofs = np.full((n_el, width), -1, dtype=np.int64)
-    edofs[owner, pos] = pairs % len(p)
+    edofs[owner, pos] = col
     eloc = np.zeros((n_el, size, width))
     np.add.at(eloc, (el, j, pos[slot]), Q.data)
-    rows, eid = np.unique(eloc.reshape(n_el, -1), axis=0, return_inverse=True)
-    return Layout(p, nn, nb, lo, hi, wn, edofs, rows.reshape(-1, size, width),
-                  eid.reshape(-1).astype(np.int64))
+    flat, seen = eloc.reshape(n_el, -1), {}  # a dict of the rows' bytes: np.unique(axis=0) is 10× slower
+    eid = np.fromiter((seen.setdefault(row.tobytes(), len(seen)) for row in flat), np.int64, n_el)
+    first = np.unique(eid, return_index=True)[1]  # eid numbers the rows as they first come
+    return Layout(p, nn, nb, lo, hi, wn, edofs, flat[first].reshape(-1, size, width), eid)
 
 
 def constant_bound(form, cv: float, ca: float, free: np.ndarray) -> float:
     """A bound on the largest row sum of |A⁻¹| for a law with constant tangents, A = ca·M +
     Eᵀ·(∂f/∂ε + cv·∂f/∂ε̇)·E over the free DOFs (the stage tangent without the resistance),
-    as ``terms._inverse_bound`` bounds it: y = ⟨A⟩⁻¹·1 > 0 makes the comparison matrix ⟨A⟩ an
-    M-matrix, and then |A⁻¹| <= ⟨A⟩⁻¹ (Ostrowski).  inf when not, or for other laws."""
-    from scipy.sparse.linalg import splu
-
+    as ``terms._inverse_bound`` bounds it: when the comparison matrix ⟨A⟩ factorises with
+    positive pivots it is an M-matrix, |A⁻¹| <= ⟨A⟩⁻¹ (Ostrowski), and ⟨A⟩⁻¹·1 bounds the row
+    sums.  inf when not, or for other laws."""
     if not form.constant_tangents or len(free) == 0:
         return np.inf
     args = (*np.zeros(2 * form.size), form.length, *form.params)
     block = (np.reshape(form.kernels[1](*args), (form.size, form.size))
              + cv * np.reshape(form.kernels[2](*args), (form.size, form.size))).astype(float)
     E = sps.csr_matrix(form.E)
-    A = (E.T @ sps.kron(sps.identity(E.shape[0] // form.size), block) @ E + ca * sps.diags(form.mass)).tocsc()
+    A = (E.T @ sps.kron(sps.identity(E.shape[0] // form.size), block) @ E + ca * sps.diags(form.mass)).tocsr()
     A = A[free][:, free]
     diag = abs(A.diagonal())
-    comparison = sps.diags(diag) - (abs(A) - sps.diags(diag))
-    try:
-        y = splu(comparison.tocsc()).solve(np.ones(len(free)))
-    except RuntimeError:  # singular
+    comparison = (sps.diags(diag) - (abs(A) - sps.diags(diag))).tocsr()
+    order, lo, hi = banded.ordering(comparison)
+    band = banded.to_band(comparison[order][:, order], lo, hi)
+    if banded.factorise(band, lo, hi) >= 0 or not np.all(band[:, lo] > 0):  # (it holds the pivots' inverses)
         return np.inf
-    return float(np.max(y)) * (1 + 1e-9) if np.all(y > 0) and np.all(np.isfinite(y)) else np.inf
+    y = np.ones(len(free))
+    banded.solve(band, lo, hi, y)
+    return float(np.max(y)) * (1 + 1e-9) if np.all(np.isfinite(y)) else np.inf
