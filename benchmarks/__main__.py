@@ -339,10 +339,10 @@ def loop_setup(n: int, case: str, law: Law | None = None) -> float:
 
 
 def every_law(sizes, budget) -> list[dict]:
-    """Each law with tanh resistance (wilson): compiled (the linear loop for the linear laws,
-    the element loop for the others) against its Python reference, medians; element-steps
-    (n a step, whatever internal coordinates the law adds), as many a measurement as in the
-    methods' rows."""
+    """Each law with tanh resistance (wilson): compiled (the linear loop for voigt, the element
+    loop, which condenses internal coordinates, for the others) against its Python reference,
+    medians; element-steps (n a step, whatever internal coordinates the law adds), as many a
+    measurement as in the methods' rows."""
     out = []
     for n in sizes:
         steps = int(max(50, budget // n))
