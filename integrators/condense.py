@@ -17,11 +17,10 @@ tangent when the band is assembled (``elements_loop._assemble``).
 
 from __future__ import annotations
 
-import math
-
 import numba
 
 from integrators import banded
+from integrators.terms import _largest, _rank_one
 
 
 @numba.njit(inline="always")
@@ -108,13 +107,9 @@ def _csolve(lu, lo, hi, nn, wn, width, edofs, inv, G, cpl, b, t):
 
 @numba.njit(inline="always")
 def _csolve_kept(lu, lo, hi, nn, wn, width, edofs, inv, G, cpl, b, t, z, src, rank1):
-    """``_csolve`` with the kept tangent B + col·e_srcᵀ (Sherman–Morrison, z = B⁻¹·col), as
-    ``terms._solve_kept``."""
+    """``_csolve`` with the kept tangent B + col·e_srcᵀ, as ``terms._solve_kept``."""
     _csolve(lu, lo, hi, nn, wn, width, edofs, inv, G, cpl, b, t)
-    if rank1:
-        f = b[src] / (1.0 + z[src])
-        for i in range(b.shape[0]):
-            b[i] -= f * z[i]
+    _rank_one(b, z, src, rank1)
 
 
 @numba.njit(inline="always")
@@ -126,29 +121,7 @@ def _csolve_saving(lu, lo, hi, nn, wn, width, edofs, inv, G, cpl, b, t, saved, k
     if keep:
         saved[:] = b
     _csolve_kept(lu, lo, hi, nn, wn, width, edofs, inv, G, cpl, b, t, z, src, rank1)
-    size = 0.0
-    if keep:
-        for i in range(b.shape[0]):
-            size = max(size, abs(b[i]))
-    return size
-
-
-@numba.njit(inline="always")
-def _cbound(nu0, slope, z, src, rank1):
-    """``terms._kept_bound`` where only a bound nu0 on the tangent without the resistance is
-    known (inf: none), so that T⁻¹ is bounded by the Neumann series alone, or not at all."""
-    big = 0.0
-    for i in range(slope.shape[0]):
-        big = max(big, abs(slope[i]))
-    if not (math.isfinite(nu0) and nu0 * big <= 0.5):
-        return math.inf
-    nu = nu0 / (1.0 - nu0 * big)
-    if rank1:
-        big = 0.0
-        for i in range(z.shape[0]):
-            big = max(big, abs(z[i]))
-        nu *= 1.0 + big / abs(1.0 + z[src])
-    return nu
+    return _largest(b) if keep else 0.0
 
 
 @numba.njit(inline="always")

@@ -8,10 +8,12 @@ the law's kernels.
 
 from __future__ import annotations
 
+import math
+
 import numba
 import numpy as np
 
-from integrators.condense import _cbound, _condense_element, _crefactor, _csolve_kept, _csolve_saving
+from integrators.condense import _condense_element, _crefactor, _csolve_kept, _csolve_saving
 from integrators.terms import (  # noqa: F401  (the names a generated loop module imports from here)
     REFRESH,
     _correct,
@@ -19,12 +21,14 @@ from integrators.terms import (  # noqa: F401  (the names a generated loop modul
     _drive_forces,
     _first_bad,
     _kept_bound,
+    _neumann,
     _predict,
     _small,
     _smooth,
     _source_force,
     _undo,
     _update,
+    _with_column,
 )
 
 
@@ -40,11 +44,12 @@ _SIZE = _WIDTH = _WN = 0
 
 @numba.njit(inline="always")
 def _bound(nu0, lu, jb, slope, lo, hi, wn, width, z, src, rank1):
-    """A bound on |T⁻¹| of the kept tangent: ``terms._kept_bound`` over the whole band, or
-    ``condense._cbound`` when internal coordinates are condensed out of it."""
+    """A bound on |T⁻¹| of the kept tangent: ``terms._kept_bound`` over the whole band, or, with
+    internal coordinates condensed out of it, the Neumann series alone (inf where it fails)."""
     if wn == width:
         return _kept_bound(nu0, lu, jb, slope, lo, hi, z, src, rank1)
-    return _cbound(nu0, slope, z, src, rank1)
+    nu = _neumann(nu0, slope)
+    return math.inf if nu < 0.0 else _with_column(nu, z, src, rank1)
 
 
 def _strains(e, edofs, eloc, eid, eps0, y, w, eps, rate):

@@ -219,18 +219,32 @@ def _inverse_bound(lu, base, slope, lo, hi):
 @numba.njit(cache=True)
 def _kept_bound(nu0, lu, base, slope, lo, hi, z, src, rank1):
     """A bound on the largest row sum of |T⁻¹|, T the kept tangent B + col·e_srcᵀ (factors of
-    B = A + diag(slope) in lu, z = B⁻¹·col), from nu0, A's (``_inverse_bound``):
-    ||B⁻¹|| <= nu0/(1 - nu0·max|slope|) (a Neumann series) while nu0·max|slope| <= 1/2, else
-    B's own (always, for nu0 = inf: the element loop, whose A changes with the state);
-    T⁻¹ = B⁻¹ - z·(e_srcᵀB⁻¹)/(1 + z_src).  A residual G has a correction of at most max|G|
-    times it, and the loops stop on that (see ``newton.Newton``)."""
+    B = A + diag(slope) in lu, z = B⁻¹·col), from nu0, A's (``_inverse_bound``), by
+    ``_neumann`` while it applies, else B's own (always, for nu0 = inf: the element loop,
+    whose A changes with the state); ``_with_column`` adds the column.  A residual G has a
+    correction of at most max|G| times it, and the loops stop on that (see ``newton.Newton``)."""
+    nu = _neumann(nu0, slope)
+    if nu < 0.0:
+        nu = _inverse_bound(lu, base, slope, lo, hi)
+    return _with_column(nu, z, src, rank1)
+
+
+@numba.njit(inline="always")
+def _neumann(nu0, slope):
+    """||(A + diag(slope))⁻¹|| <= nu0/(1 - nu0·max|slope|) (a Neumann series) while
+    nu0·max|slope| <= 1/2, nu0 bounding ||A⁻¹||; -1 when that does not hold."""
     big = 0.0
     for i in range(slope.shape[0]):
         big = max(big, abs(slope[i]))
     if math.isfinite(nu0) and nu0 * big <= 0.5:
-        nu = nu0 / (1.0 - nu0 * big)
-    else:
-        nu = _inverse_bound(lu, base, slope, lo, hi)
+        return nu0 / (1.0 - nu0 * big)
+    return -1.0
+
+
+@numba.njit(inline="always")
+def _with_column(nu, z, src, rank1):
+    """The bound nu on ||B⁻¹|| made one on ||T⁻¹||, T = B + col·e_srcᵀ and z = B⁻¹·col:
+    T⁻¹ = B⁻¹ - z·(e_srcᵀB⁻¹)/(1 + z_src)."""
     if rank1:
         big = 0.0
         for i in range(z.shape[0]):
@@ -285,10 +299,24 @@ def _correct(nb, d, b):
 def _solve_kept(lu, lo, hi, b, z, src, rank1):
     """Solve with the kept tangent B + col·e_srcᵀ (Sherman–Morrison with z = B⁻¹·col)."""
     banded.solve(lu, lo, hi, b)
+    _rank_one(b, z, src, rank1)
+
+
+@numba.njit(inline="always")
+def _rank_one(b, z, src, rank1):
+    """b = B⁻¹·r made T⁻¹·r, T = B + col·e_srcᵀ and z = B⁻¹·col (Sherman–Morrison)."""
     if rank1:
         f = b[src] / (1.0 + z[src])
         for i in range(b.shape[0]):
             b[i] -= f * z[i]
+
+
+@numba.njit(inline="always")
+def _largest(b):
+    size = 0.0
+    for i in range(b.shape[0]):
+        size = max(size, abs(b[i]))
+    return size
 
 
 @numba.njit(inline="always")
@@ -300,11 +328,7 @@ def _solve_kept_saving(lu, lo, hi, b, saved, keep, z, src, rank1):
     if keep:
         saved[:] = b
     _solve_kept(lu, lo, hi, b, z, src, rank1)
-    size = 0.0
-    if keep:
-        for i in range(b.shape[0]):
-            size = max(size, abs(b[i]))
-    return size
+    return _largest(b) if keep else 0.0
 
 
 @numba.njit(inline="always")
