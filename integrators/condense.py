@@ -11,8 +11,10 @@ and T·x = b is solved by x_N = S⁻¹·(b_N − B·D⁻¹·b_I), x_I = D⁻¹·
 complement S = A − B·D⁻¹·C, whose band is the nodes' (that of a law without internal
 coordinates: no fill, since each block couples the nodes of one element only).  The work per
 element is then a few products of m-vectors instead of rows of a band m + 1 times as wide.
-Per element the loop keeps D⁻¹ (``inv``), G = B·D⁻¹ and C (``cpl``), from the element's
-tangent when the band is assembled (``elements_loop._assemble``).
+The loop keeps D⁻¹ (``inv``), G = B·D⁻¹ and C (``cpl``), from the element's tangent when the
+band is assembled (``elements_loop._assemble``), as blocks ``bid[e]``: one an element, or for a
+law with constant tangents one for each element pattern (``layout.Layout.eid``): identical
+elements share their blocks, which then stay in the cache instead of being read per element.
 """
 
 from __future__ import annotations
@@ -21,6 +23,13 @@ import numba
 
 from integrators import banded
 from integrators.terms import _largest, _rank_one
+
+
+@numba.njit(inline="always")
+def _inner(nn, e, m, j):
+    """Element e's internal coordinate j: ``layout`` numbers them after the nn free nodes, element
+    by element, so that the loops read no DOF numbers for them."""
+    return nn + e * m + j
 
 
 @numba.njit(inline="always")
@@ -73,59 +82,63 @@ def _condense_element(e, loc, wn, m, inv, G, cpl):
 
 
 @numba.njit(inline="always")
-def _csolve(lu, lo, hi, nn, wn, width, edofs, inv, G, cpl, b, t):
+def _csolve(lu, lo, hi, nn, wn, width, edofs, blocks, b, t):
     """b ← T⁻¹·b with the node band's factors ``lu`` (nn rows) and the elements' blocks; b over
     the free DOFs, nodes first; an element's first ``wn`` of ``width`` slots are its nodes (both
-    constants of the loop, so that its loops unroll).  ``t`` is m scratch values."""
+    constants of the loop, so that its loops unroll), the only ones ``edofs`` need hold.
+    ``blocks`` is (bid, D⁻¹, G, C); ``t`` is m scratch values."""
     m = width - wn
+    bid, inv, G, cpl = blocks
     if m == 0:
         banded.solve(lu, lo, hi, b)
         return
     for e in range(edofs.shape[0]):  # b_N - G·b_I
+        k = bid[e]
         for c in range(wn):
             i = edofs[e, c]
             if 0 <= i < nn:
                 s = 0.0
                 for j in range(m):
-                    s += G[e, c, j] * b[edofs[e, wn + j]]
+                    s += G[k, c, j] * b[_inner(nn, e, m, j)]
                 b[i] -= s
     banded.solve(lu, lo, hi, b[:nn])
     for e in range(edofs.shape[0]):  # D⁻¹·(b_I - C·x_N)
+        q = bid[e]
         for j in range(m):
-            s = b[edofs[e, wn + j]]
+            s = b[_inner(nn, e, m, j)]
             for c in range(wn):
                 i = edofs[e, c]
                 if 0 <= i < nn:
-                    s -= cpl[e, j, c] * b[i]
+                    s -= cpl[q, j, c] * b[i]
             t[j] = s
         for j in range(m):
             s = 0.0
             for k in range(m):
-                s += inv[e, j, k] * t[k]
-            b[edofs[e, wn + j]] = s
+                s += inv[q, j, k] * t[k]
+            b[_inner(nn, e, m, j)] = s
 
 
 @numba.njit(inline="always")
-def _csolve_kept(lu, lo, hi, nn, wn, width, edofs, inv, G, cpl, b, t, z, src, rank1):
+def _csolve_kept(lu, lo, hi, nn, wn, width, edofs, blocks, b, t, z, src, rank1):
     """``_csolve`` with the kept tangent B + col·e_srcᵀ, as ``terms._solve_kept``."""
-    _csolve(lu, lo, hi, nn, wn, width, edofs, inv, G, cpl, b, t)
+    _csolve(lu, lo, hi, nn, wn, width, edofs, blocks, b, t)
     _rank_one(b, z, src, rank1)
 
 
 @numba.njit(inline="always")
-def _csolve_saving(lu, lo, hi, nn, wn, width, edofs, inv, G, cpl, b, t, saved, keep, z, src, rank1):
+def _csolve_saving(lu, lo, hi, nn, wn, width, edofs, blocks, b, t, saved, keep, z, src, rank1):
     """``_csolve_kept``, the right-hand side into ``saved`` and the largest |correction|
     returned when ``keep`` (else 0), as ``terms._solve_kept_saving``."""
     if width == wn and not rank1:  # nothing condensed: the band's fused sweeps
         return banded.solve_saving(lu, lo, hi, b, saved, keep)
     if keep:
         saved[:] = b
-    _csolve_kept(lu, lo, hi, nn, wn, width, edofs, inv, G, cpl, b, t, z, src, rank1)
+    _csolve_kept(lu, lo, hi, nn, wn, width, edofs, blocks, b, t, z, src, rank1)
     return _largest(b) if keep else 0.0
 
 
 @numba.njit(inline="always")
-def _crefactor(lu, jb, slope, lo, hi, nn, wn, width, edofs, inv, G, cpl, t, col, z, rank1):
+def _crefactor(lu, jb, slope, lo, hi, nn, wn, width, edofs, blocks, t, col, z, rank1):
     """``terms._refactor`` for the condensed tangent: the node band's factors with the
     resistance's slope, and z = B⁻¹·col for a drive's column."""
     if banded.factorise_shifted(lu, jb, slope, lo, hi) >= 0:
@@ -133,5 +146,5 @@ def _crefactor(lu, jb, slope, lo, hi, nn, wn, width, edofs, inv, G, cpl, t, col,
     if rank1:
         for i in range(z.shape[0]):
             z[i] = col[i]
-        _csolve(lu, lo, hi, nn, wn, width, edofs, inv, G, cpl, z, t)
+        _csolve(lu, lo, hi, nn, wn, width, edofs, blocks, z, t)
     return True

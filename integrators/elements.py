@@ -85,7 +85,7 @@ def element_kernel(kernels, size: int, n_params: int):
 # so a non-finite state is still caught.
 FASTMATH = ("afn", "arcp", "contract")  # written out in this order: the loop text stays the same
 HELPERS = ("np", "REFRESH", "_bound", "_condense_element", "_correct", "_crefactor", "_csolve_kept",
-           "_csolve_saving", "_drive_forces", "_first_bad", "_predict", "_resistance", "_small",
+           "_csolve_saving", "_drive_forces", "_first_bad", "_inner", "_predict", "_resistance", "_small",
            "_source_force", "_undo", "_update")
 LAW_PARTS = ("_strains", "_assemble", "_residual", "_advance_elements")  # copied into each law's loop
 
@@ -269,12 +269,16 @@ class CompiledElements:
         lay = layout.layout(f, free, stepper.fixed)
         p, nn, nb, wn = self.perm, self.nn, self.nb, self.wn = lay.perm, lay.nn, lay.nb, lay.wn
         self.lo, self.hi = lay.lo, lay.hi
-        self.edofs, self.eloc, self.eid = lay.edofs, lay.eloc, lay.eid
-        n_el, width = self.edofs.shape
+        n_el, width = lay.edofs.shape
         m = width - wn
+        # (the condensed DOFs' numbers follow from the element's: only its nodes' are read)
+        self.edofs, self.eloc, self.eid = np.ascontiguousarray(lay.edofs[:, :wn]), lay.eloc, lay.eid
         where = np.empty_like(p)
         where[p] = np.arange(len(p))
-        self.inv, self.G, self.cpl = np.zeros((n_el, m, m)), np.zeros((n_el, wn, m)), np.zeros((n_el, m, wn))
+        # constant tangents: identical elements share their condensed blocks (condense)
+        self.bid = self.eid if f.constant_tangents else np.arange(n_el, dtype=np.int64)
+        k = int(self.bid.max()) + 1 if n_el else 0
+        self.inv, self.G, self.cpl = np.zeros((k, m, m)), np.zeros((k, wn, m)), np.zeros((k, m, wn))
         self.eps0 = np.ascontiguousarray(np.asarray(f.eps0, dtype=float).reshape(n_el, f.size))
         self.mass, self.external, self.load, self.friction = (
             np.ascontiguousarray(np.asarray(a, dtype=float)[p])
@@ -323,7 +327,7 @@ class CompiledElements:
             bool(f.constant_tangents),
             self.jb, self.lo, self.hi, self.kept, self.flags, self.z, self.bound,
             nt.rtol, nt.atol, nt.max_iter, np.iinfo(np.int64).max if st.system.linear else nt.KEEP,
-            self.nn, self.inv, self.G, self.cpl, self.nu0, self.kslope)
+            self.nn, self.bid, self.inv, self.G, self.cpl, self.nu0, self.kslope)
         return chunk_state(self, s, steps, times, (x, v, a), status, where, iters, dof)
 
 

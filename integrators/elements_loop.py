@@ -13,7 +13,7 @@ import math
 import numba
 import numpy as np
 
-from integrators.condense import _condense_element, _crefactor, _csolve_kept, _csolve_saving
+from integrators.condense import _condense_element, _crefactor, _csolve_kept, _csolve_saving, _inner
 from integrators.terms import (  # noqa: F401  (the names a generated loop module imports from here)
     REFRESH,
     _correct,
@@ -52,8 +52,20 @@ def _bound(nu0, lu, jb, slope, lo, hi, wn, width, z, src, rank1):
     return math.inf if nu < 0.0 else _with_column(nu, z, src, rank1)
 
 
-def _strains(e, edofs, eloc, eid, eps0, y, w, eps, rate):
+def _strains(e, nn, edofs, eloc, eid, eps0, y, w, eps, rate):
     k = eid[e]
+    if _WIDTH > _WN:  # condensed, so E is layout.split: coordinate j >= 1 is internal slot j - 1
+        s, u = eps0[e, 0], 0.0
+        for c in range(_WN):
+            q = edofs[e, c]
+            if q >= 0:
+                s += eloc[k, 0, c] * y[q]
+                u += eloc[k, 0, c] * w[q]
+        eps[0], rate[0] = s, u
+        for j in range(1, _SIZE):
+            q = _inner(nn, e, _SIZE - 1, j - 1)
+            eps[j], rate[j] = eps0[e, j] + y[q], w[q]
+        return
     for j in range(_SIZE):  # sums in registers: eps may alias y for LLVM, so += on it goes through memory
         s, u = eps0[e, j], 0.0
         for c in range(_WIDTH):
@@ -64,10 +76,11 @@ def _strains(e, edofs, eloc, eid, eps0, y, w, eps, rate):
         eps[j], rate[j] = s, u
 
 
-def _assemble(jb, mass, ca, cv, nn, lo, edofs, eloc, eid, eps0, y, w, l, params, inv, G, cpl):
+def _assemble(jb, mass, ca, cv, nn, lo, edofs, eloc, eid, eps0, y, w, l, params, blocks):
     """The effective tangent ca·M + Eᵀ·(∂f/∂ε + cv·∂f/∂ε̇)·E over the free DOFs: the nodes'
     band (``jb``, nn rows), each element's internal coordinates condensed into it (``condense``:
-    D⁻¹, G and C per element); False for a singular internal block."""
+    ``blocks`` is (bid, D⁻¹, G, C)); False for a singular internal block."""
+    bid, inv, G, cpl = blocks
     size, width, wn = _SIZE, _WIDTH, _WN
     m = width - wn
     eps, rate, fe = np.zeros(size), np.zeros(size), np.zeros(size)
@@ -77,7 +90,7 @@ def _assemble(jb, mass, ca, cv, nn, lo, edofs, eloc, eid, eps0, y, w, l, params,
     for i in range(nn):
         jb[i, lo] = ca * mass[i]
     for e in range(edofs.shape[0]):
-        _strains(e, edofs, eloc, eid, eps0, y, w, eps, rate)
+        _strains(e, nn, edofs, eloc, eid, eps0, y, w, eps, rate)
         _elem(eps, rate, l, params, fe, Ke, Ce, True)
         k = eid[e]
         for ci in range(width):
@@ -89,7 +102,7 @@ def _assemble(jb, mass, ca, cv, nn, lo, edofs, eloc, eid, eps0, y, w, l, params,
                     for q in range(size):
                         s += eloc[k, p, ci] * (Ke[p, q] + cv * Ce[p, q]) * eloc[k, q, cj]
                 loc[ci, cj] = s
-        if m > 0 and not _condense_element(e, loc, wn, m, inv, G, cpl):
+        if m > 0 and not _condense_element(bid[e], loc, wn, m, inv, G, cpl):
             return False
         for ci in range(wn):
             i = edofs[e, ci]
@@ -109,12 +122,21 @@ def _residual(n, nb, nn, x, v, a, d, y, w, mass, external, g, r, edofs, eloc, ei
     for i in range(n):
         y[i] = x[i] + d[i]
         w[i] = cv * d[i] + nu_v * v[i] + nu_a * a[i]
-    for i in range(nb):
+    split = _WIDTH > _WN  # the internal rows have no mass or load (layout): the forces write them
+    for i in range(nn if split else nb):
         b[i] = -(mass[i] * (ca * d[i] + al_v * v[i] + al_a * a[i]) - external[i] - g[i])
     for e in range(edofs.shape[0]):
-        _strains(e, edofs, eloc, eid, eps0, y, w, eps, rate)
+        _strains(e, nn, edofs, eloc, eid, eps0, y, w, eps, rate)
         _elem(eps, rate, l, params, fe, Ke, Ce, False)
         kl = eid[e]
+        if split:
+            for c in range(_WN):
+                i = edofs[e, c]
+                if 0 <= i < nb:
+                    b[i] -= eloc[kl, 0, c] * fe[0]
+            for j in range(1, _SIZE):
+                b[_inner(nn, e, _SIZE - 1, j - 1)] = -fe[j]
+            continue
         for c in range(_WIDTH):
             i = edofs[e, c]
             if i < 0 or i >= nb:
@@ -146,7 +168,7 @@ def _resistance(nn, w, r, has_curve, speeds, curves, v_eps, cv, b, slope, force,
 def _advance_elements(steps, x, v, a, tab, dt, mass, external, load, fric, v_eps, vdofs, vg, vr,
                       speeds, has_curve, curves, hold, beyond, dkind, dsrc, drows, dstat, rank1, dpar,
                       nb, xp, vp, ap, edofs, eloc, eid, eps0, l, params, constant, jb, lo, hi, lu, flags, z,
-                      bound, rtol, atol, max_iter, keep_steps, nn, inv, G, cpl, nu0, kslope):
+                      bound, rtol, atol, max_iter, keep_steps, nn, bid, inv, G, cpl, nu0, kslope):
     """Advance (x, v, a), in the permuted order, in place; returns as ``compiled._advance``.
     ``lu`` (kept factors), ``flags`` ([kept, tangent assembled, the factors' age in steps]),
     ``z``, ``bound`` (terms._kept_bound of the kept factors) and ``jb`` (the assembled tangent)
@@ -176,6 +198,7 @@ def _advance_elements(steps, x, v, a, tab, dt, mass, external, load, fric, v_eps
     eps, rate, fe = np.zeros(size), np.zeros(size), np.zeros(size)
     Ke, Ce = np.zeros((size, size)), np.zeros((size, size))
     t = np.zeros(max(1, width - wn))
+    blocks = (bid, inv, G, cpl)
     force = np.zeros(nb)  # the resistance at the last iterate
     again = constant and dkind == 0
     kept, fresh = flags[0] != 0, False
@@ -211,11 +234,11 @@ def _advance_elements(steps, x, v, a, tab, dt, mass, external, load, fric, v_eps
                 _drive_forces(dkind, dsrc, drows, dstat, dpar[k], y[dsrc], w[dsrc], cv, b, slope, col)
             if not kept:
                 if not (constant and assembled):
-                    if not _assemble(jb, mass, ca, cv, nn, lo, edofs, eloc, eid, eps0, y, w, l, params, inv,
-                                     G, cpl):
+                    if not _assemble(jb, mass, ca, cv, nn, lo, edofs, eloc, eid, eps0, y, w, l, params,
+                                     blocks):
                         return 3, k, worst, 0
                     assembled = True
-                if not _crefactor(lu, jb, slope, lo, hi, nn, wn, width, edofs, inv, G, cpl, t, col, z, rank1):
+                if not _crefactor(lu, jb, slope, lo, hi, nn, wn, width, edofs, blocks, t, col, z, rank1):
                     return 3, k, worst, 0
                 kslope[:] = slope
                 kept, fresh, age = True, True, 0
@@ -225,21 +248,21 @@ def _advance_elements(steps, x, v, a, tab, dt, mass, external, load, fric, v_eps
                 worst = max(worst, it - 1)
                 break
             # (the first correction cannot refresh the factors: nothing to save for it)
-            size_ = _csolve_saving(lu, lo, hi, nn, wn, width, edofs, inv, G, cpl, b, t, saved,
+            size_ = _csolve_saving(lu, lo, hi, nn, wn, width, edofs, blocks, b, t, saved,
                                    not fresh and it > 1, z, dsrc, rank1)
             refreshed = size_ > tol and size_ > REFRESH * last and not fresh
             if refreshed:
                 if not constant and not _assemble(jb, mass, ca, cv, nn, lo, edofs, eloc, eid, eps0, y, w, l,
-                                                  params, inv, G, cpl):
+                                                  params, blocks):
                     return 3, k, worst, 0
-                if not _crefactor(lu, jb, slope, lo, hi, nn, wn, width, edofs, inv, G, cpl, t, col, z, rank1):
+                if not _crefactor(lu, jb, slope, lo, hi, nn, wn, width, edofs, blocks, t, col, z, rank1):
                     return 3, k, worst, 0
                 kslope[:] = slope
                 age = 0
                 nu = _bound(nu0, lu, jb, slope, lo, hi, wn, width, z, dsrc, rank1)
                 for i in range(nb):
                     b[i] = saved[i]
-                _csolve_kept(lu, lo, hi, nn, wn, width, edofs, inv, G, cpl, b, t, z, dsrc, rank1)
+                _csolve_kept(lu, lo, hi, nn, wn, width, edofs, blocks, b, t, z, dsrc, rank1)
             fresh = False
             size_, scale = _correct(nb, d, b)
             if not np.isfinite(size_):

@@ -16,7 +16,8 @@ class Layout:
     """``perm``: the free nodes in band order, then the condensed DOFs grouped by element, then the
     prescribed ones; ``nn`` free nodes of ``nb`` free DOFs, the nodes' band (``lo``, ``hi``).
     ``edofs`` (element × slot, -1 pads) are each element's DOFs in that order, its ``wn`` node
-    slots first; ``eloc[eid[e]]`` its rows of E over them (a few distinct ones on a ring)."""
+    slots first (the internal ones after them are nn + e·m + j, m to an element);
+    ``eloc[eid[e]]`` its rows of E over them (a few distinct ones on a ring)."""
 
     perm: np.ndarray
     nn: int
@@ -40,14 +41,16 @@ def _pairs(E: sps.spmatrix, group: np.ndarray, groups: int) -> tuple[np.ndarray,
 
 def internal_dofs(form, free: np.ndarray) -> np.ndarray:
     """The free DOFs the solve condenses out (see ``condense``): massless, of one element only,
-    without resistance or a drive on them, grouped by element; none unless every element has
-    the same number (the laws' internal coordinates)."""
+    without a load, resistance or a drive on them, grouped by element; none unless every
+    element has the same number (the laws' internal coordinates).  (Their rows of the residual
+    are then the element forces alone: ``elements_loop._residual`` writes them so.)"""
     E = sps.csr_matrix(form.E)
     owner, dof = _pairs(E, E.tocoo().row // form.size, E.shape[0] // form.size)
     count = np.bincount(dof, minlength=E.shape[1])
     ok = np.zeros(E.shape[1], dtype=bool)
     ok[free] = True
     ok &= (count == 1) & (np.asarray(form.mass) == 0.0) & (np.asarray(form.friction) == 0.0)
+    ok &= (np.asarray(form.load) == 0.0) & (np.asarray(form.external) == 0.0)
     ok[np.asarray(form.varying_dofs, dtype=np.int64)] = False
     if form.curves is not None:
         ok[np.any(np.asarray(form.curves) != 0.0, axis=1)] = False
@@ -60,14 +63,26 @@ def internal_dofs(form, free: np.ndarray) -> np.ndarray:
     return dof[inner].astype(np.int64)  # pairs are sorted by element: grouped
 
 
-def layout(form, free: np.ndarray, fixed: np.ndarray) -> Layout:
-    """The element loop's layout of ``form`` (an ``elements.ElementForm``)."""
+def split(eloc: np.ndarray, wn: int) -> bool:
+    """Whether each element's coordinate 0 is over its node slots alone and its coordinate j >= 1
+    is its internal slot wn + j - 1 itself (the rings' E: ``derive.assembly.strain_operator``),
+    which ``elements_loop`` computes without the products by E's other, zero, entries."""
+    size, width = eloc.shape[1:]
+    inner = np.zeros((size, width))
+    inner[1:, wn:] = np.eye(size - 1, width - wn)
+    return width - wn == size - 1 and np.array_equal(eloc[:, 1:], np.broadcast_to(
+        inner[1:], eloc[:, 1:].shape)) and not eloc[:, 0, wn:].any()
+
+
+def layout(form, free: np.ndarray, fixed: np.ndarray, condense: bool = True) -> Layout:
+    """The element loop's layout of ``form`` (an ``elements.ElementForm``), its internal
+    coordinates condensed when ``condense`` and their strain operator is ``split``."""
     E = sps.csr_matrix(form.E)
     size = form.size
     n_el = E.shape[0] // size
     blocks = sps.kron(sps.identity(n_el), np.ones((size, size)))
     structure = (abs(E).T @ blocks @ abs(E)).tocsr()
-    inner = internal_dofs(form, free)
+    inner = internal_dofs(form, free) if condense else np.zeros(0, dtype=np.int64)
     nodes = free[~np.isin(free, inner)]
     pattern = structure[nodes][:, nodes] + sps.identity(len(nodes))  # the nodes' (and Schur's) band
     order, lo, hi = banded.ordering(pattern)
@@ -91,7 +106,12 @@ def layout(form, free: np.ndarray, fixed: np.ndarray) -> Layout:
     flat, seen = eloc.reshape(n_el, -1), {}  # a dict of the rows' bytes: np.unique(axis=0) is 10× slower
     eid = np.fromiter((seen.setdefault(row.tobytes(), len(seen)) for row in flat), np.int64, n_el)
     first = np.unique(eid, return_index=True)[1]  # eid numbers the rows as they first come
-    return Layout(p, nn, nb, lo, hi, wn, edofs, flat[first].reshape(-1, size, width), eid)
+    eloc = flat[first].reshape(-1, size, width)
+    m = width - wn  # internal DOFs element by element (condense._inner), E split: no law has others
+    inner_dofs = nn + np.arange(n_el * m).reshape(n_el, m)
+    if m and not (split(eloc, wn) and np.array_equal(edofs[:, wn:], inner_dofs)):
+        return layout(form, free, fixed, condense=False)  # its internal coordinates stay in the band
+    return Layout(p, nn, nb, lo, hi, wn, edofs, eloc, eid)
 
 
 def constant_bound(form, cv: float, ca: float, free: np.ndarray) -> float:

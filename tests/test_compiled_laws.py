@@ -216,3 +216,20 @@ def test_the_layout_of_a_long_ring_condenses_every_element():
     E = lay.eloc[lay.eid]  # δ = x_{e+1} - x_e over the node slots, the coordinate itself below
     assert np.allclose(E[:, 0, :2].sum(axis=1), 0.0) and np.allclose(abs(E[:, 0, :2]), 1.0)
     assert np.allclose(E[:, 1], [0.0, 0.0, 1.0])
+
+
+def test_a_strain_operator_that_is_not_split_keeps_its_internal_coordinates_in_the_band():
+    """The condensed loops read an internal coordinate as its strain itself (``layout.split``);
+    an E that scales it (or mixes it with the nodes) is laid out with every DOF in the band."""
+    from integrators import layout
+
+    n = 40
+    r = ring(law("maxwell"), n=n, takeup=None)
+    st = integrators.create("wilson", r, 1e-3)
+    form = r.element_form()
+    lay = layout.layout(ElementForm(**form), st.free, st.fixed)
+    assert lay.edofs.shape[1] - lay.wn == 1 and layout.split(lay.eloc, lay.wn)
+    E = form["E"].tolil()
+    E[3, n + 1] = 2.0  # element 1's internal coordinate, doubled
+    plain = layout.layout(ElementForm(**{**form, "E": E.tocsr()}), st.free, st.fixed)
+    assert plain.edofs.shape[1] == plain.wn and plain.nn == plain.nb == len(st.free)
