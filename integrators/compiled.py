@@ -59,6 +59,7 @@ from integrators.terms import (
     _first_bad,
     _inverse_bound,
     _kept_bound,
+    _not_finite,
     _predict,
     _refactor,
     _residual,
@@ -245,12 +246,12 @@ def _advance(steps, x, v, a, tab, dt, mass, Kb, Cb, kp, ki, kx, cp, ci, cx, f0, 
             else:
                 _down_penta(nb, x, v, a, mass, c0, Kb, Cb, lw, nu_v, nu_a, al_v, al_a, b)
             if not smooth:
-                total = _up_update(hi, nb, dg, up, b, x, v, a, dt, A_d, A_v, A_a, beta, gamma)
+                bad = _up_update(hi, nb, dg, up, b, x, v, a, dt, A_d, A_v, A_a, beta, gamma)
             else:
                 saturated = _up_saturated(hi, nb, dg, up, b, v, a, cv, nu_v, nu_a, r, has_curve, sgn, v_eps,
                                           beyond)
                 if saturated:
-                    total = _update_all(nb, b, x, v, a, dt, A_d, A_v, A_a, beta, gamma)
+                    bad = _update_all(nb, b, x, v, a, dt, A_d, A_v, A_a, beta, gamma)
             for j in range(n - nb):
                 for q in range(kp[j], kp[j + 1]):
                     c0[ki[q]] = f0[ki[q]] - g[ki[q]] + (r[ki[q]] + hold[ki[q]]) * sgn[ki[q]]
@@ -275,7 +276,7 @@ def _advance(steps, x, v, a, tab, dt, mass, Kb, Cb, kp, ki, kx, cp, ci, cx, f0, 
                     b[i] = carry
                 else:
                     banded.forward_row(lu0, lo, b, i)
-            total = 0.0
+            bad = False
             carry = 0.0
             for i in range(nb - 1, -1, -1):
                 if tri:
@@ -285,7 +286,7 @@ def _advance(steps, x, v, a, tab, dt, mass, Kb, Cb, kp, ki, kx, cp, ci, cx, f0, 
                     banded.back_row(lu0, lo, hi, b, i)
                 if not smooth:
                     _update(i, b[i], x, v, a, dt, A_d, A_v, A_a, beta, gamma)
-                    total += a[i]
+                    bad |= _not_finite(a[i])
                 elif (r[i] != 0.0 or has_curve[i]) and not _constant(cv * b[i] + wp[lo + i], sgn[i], v_eps,
                                                                        beyond[i]):
                     saturated = False  # b is not used: Newton follows (see rows._up_saturated)
@@ -293,7 +294,7 @@ def _advance(steps, x, v, a, tab, dt, mass, Kb, Cb, kp, ki, kx, cp, ci, cx, f0, 
             if smooth and saturated:
                 for i in range(nb):
                     _update(i, b[i], x, v, a, dt, A_d, A_v, A_a, beta, gamma)
-                    total += a[i]
+                    bad |= _not_finite(a[i])
             worst = max(worst, 1)
         predicted = predicted and not (direct and (saturated or not smooth))
         if smooth and direct and saturated and age >= keep_steps:
@@ -374,7 +375,7 @@ def _advance(steps, x, v, a, tab, dt, mass, Kb, Cb, kp, ki, kx, cp, ci, cx, f0, 
             if not converged:
                 return 1, k, worst, 0
             saturated = not curved  # then try the direct solve next step, with these signs
-            total, scale = _newton_update(nb, lo, saturated, d, b, wp, cv, r, hold, has_curve, sgn, c0, f0, g,
+            bad, scale = _newton_update(nb, lo, saturated, d, b, wp, cv, r, hold, has_curve, sgn, c0, f0, g,
                                           x, v, a, dt, A_d, A_v, A_a, beta, gamma, p_v, p_a)
             predicted = True  # d holds the next stage's prediction
         for j in range(n - nb):
@@ -385,7 +386,7 @@ def _advance(steps, x, v, a, tab, dt, mass, Kb, Cb, kp, ki, kx, cp, ci, cx, f0, 
             for q in range(cp[j], cp[j + 1]):
                 bor[ci[q]] = 0.0
         age += 1
-        if not np.isfinite(total):
+        if bad:
             return 2, k, worst, _first_bad(a)
     flags[0], flags[1], flags[2] = kept, saturated, age
     return 0, steps, worst, 0

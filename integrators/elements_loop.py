@@ -22,6 +22,7 @@ from integrators.terms import (  # noqa: F401  (the names a generated loop modul
     _first_bad,
     _kept_bound,
     _neumann,
+    _not_finite,
     _predict,
     _small,
     _smooth,
@@ -224,12 +225,13 @@ def _advance_elements(steps, x, v, a, tab, dt, mass, external, load, fric, v_eps
                 for i in range(nn):
                     w[i] = cv * d[i] + nu_v * v[i] + nu_a * a[i]
                     b[i] *= kslope[i]
-                b[nn:] = 0.0
+                rows = nn  # the condensed rows are 0 (no resistance there): set only for a solve
                 _resistance(nn, w, r, has_curve, speeds, curves, v_eps, cv, b, slope, force, True)
             else:
                 _residual(n, nb, nn, x, v, a, d, y, w, mass, external, g, r, edofs, eloc, eid, eps0, l,
                           params, has_curve, speeds, curves, v_eps, cv, ca, nu_v, nu_a, al_v, al_a, b, slope,
                           force, eps, rate, fe, Ke, Ce)
+                rows = nb
             if dkind != 0:
                 _drive_forces(dkind, dsrc, drows, dstat, dpar[k], y[dsrc], w[dsrc], cv, b, slope, col)
             if not kept:
@@ -243,10 +245,11 @@ def _advance_elements(steps, x, v, a, tab, dt, mass, external, load, fric, v_eps
                 kslope[:] = slope
                 kept, fresh, age = True, True, 0
                 nu = _bound(nu0, lu, jb, slope, lo, hi, wn, width, z, dsrc, rank1)
-            elif _small(b, nu, tol):  # its correction is within tol, proved without it (compiled.py)
+            elif _small(b[:rows], nu, tol):  # its correction is within tol, proved without it (compiled.py)
                 converged = True
                 worst = max(worst, it - 1)
                 break
+            b[rows:] = 0.0
             # (the first correction cannot refresh the factors: nothing to save for it)
             size_ = _csolve_saving(lu, lo, hi, nn, wn, width, edofs, blocks, b, t, saved,
                                    not fresh and it > 1, z, dsrc, rank1)
@@ -275,15 +278,15 @@ def _advance_elements(steps, x, v, a, tab, dt, mass, external, load, fric, v_eps
             last = size_
         if not converged:
             return 1, k, worst, 0
-        total = 0.0
+        bad = False
         for i in range(nb):
             _update(i, d[i], x, v, a, dt, A_d, A_v, A_a, beta, gamma)
-            total += a[i]
+            bad |= _not_finite(a[i])
         for j in range(n - nb):
             i = nb + j
             x[i], v[i], a[i] = xp[k, j], vp[k, j], ap[k, j]
         age += 1
-        if not np.isfinite(total):
+        if bad:
             return 2, k, worst, _first_bad(a)
     flags[0], flags[1], flags[2], bound[0] = kept, assembled, age, nu
     return 0, steps, worst, 0

@@ -9,6 +9,7 @@ import numba
 from integrators.terms import (
     _constant,
     _curve,
+    _not_finite,
     _residual,
     _smooth,
     _update,
@@ -93,15 +94,16 @@ def _up_row(h, i, dg, up, b, c1, c2):
 
 @numba.njit(cache=True)
 def _up_update(h, nb, dg, up, b, x, v, a, dt, A_d, A_v, A_a, beta, gamma):
-    """The back substitution (h = 1 or 2) fused with the update; the sum of the new accelerations."""
-    total = 0.0
+    """The back substitution (h = 1 or 2) fused with the update; whether a new acceleration is not
+    finite."""
+    bad = False
     c1, c2 = 0.0, 0.0
     for i in range(nb - 1, -1, -1):
         bi = _up_row(h, i, dg, up, b, c1, c2)
         c1, c2 = bi, c1
         _update(i, bi, x, v, a, dt, A_d, A_v, A_a, beta, gamma)
-        total += a[i]
-    return total
+        bad |= _not_finite(a[i])
+    return bad
 
 
 @numba.njit(cache=True)
@@ -122,12 +124,13 @@ def _up_saturated(h, nb, dg, up, b, v, a, cv, nu_v, nu_a, r, has_curve, sgn, v_e
 
 @numba.njit(cache=True)
 def _update_all(nb, d, x, v, a, dt, A_d, A_v, A_a, beta, gamma):
-    """The update of every free DOF from its stage increment d; the sum of the new accelerations."""
-    total = 0.0
+    """The update of every free DOF from its stage increment d; whether a new acceleration is not
+    finite."""
+    bad = False
     for i in range(nb):
         _update(i, d[i], x, v, a, dt, A_d, A_v, A_a, beta, gamma)
-        total += a[i]
-    return total
+        bad |= _not_finite(a[i])
+    return bad
 
 
 @numba.njit(cache=True)
@@ -211,19 +214,19 @@ def _newton_update(nb, lo, saturated, d, b, wp, cv, r, hold, has_curve, sgn, c0,
                    A_a, beta, gamma, p_v, p_a):
     """The update after a converged Newton stage; when every resistance was constant, their
     signs (and ``c0``, see ``_down_tri``) for a direct step next; and the next stage's
-    prediction into d (``terms._predict``, fused: a pass less).  (The sum of the new accelerations,
-    the largest |d| predicted.)"""
-    total = 0.0
+    prediction into d (``terms._predict``, fused: a pass less).  (Whether a new acceleration is not
+    finite, the largest |d| predicted.)"""
+    bad = False
     scale = 0.0
     for i in range(nb):
         if saturated and (r[i] != 0.0 or has_curve[i]):
             sgn[i] = 1.0 if cv * b[i] + wp[lo + i] > 0 else -1.0
             c0[i] = f0[i] - g[i] + (r[i] + hold[i]) * sgn[i]
         _update(i, d[i], x, v, a, dt, A_d, A_v, A_a, beta, gamma)
-        total += a[i]
+        bad |= _not_finite(a[i])
         d[i] = p_v * v[i] + p_a * a[i]
         scale = max(scale, abs(d[i]))
-    return total, scale
+    return bad, scale
 
 
 @numba.njit(cache=True)

@@ -80,6 +80,13 @@ def _smooth(w, R, dc, v_eps, cv):
 
 
 @numba.njit(inline="always")
+def _not_finite(u):
+    """u is NaN or ±inf: ORed over an update pass (their sum instead is a chain of adds, 3-4
+    cycles a DOF, and keeps LLVM from vectorising the pass)."""
+    return not abs(u) < math.inf
+
+
+@numba.njit(inline="always")
 def _first_bad(y):
     for i in range(y.shape[0]):
         if not np.isfinite(y[i]):
