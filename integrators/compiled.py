@@ -36,6 +36,7 @@ import scipy.sparse as sps
 from integrators import banded
 from integrators.base import Integrator, IntegratorError, State
 from integrators.inputs import ChunkInputs
+from integrators.passes import _correct, _first_bad, _not_finite, _predict, _small, _undo, _update
 from integrators.rows import (
     _all_constant,
     _correct_bounded,
@@ -54,20 +55,13 @@ from integrators.terms import (
     REFRESH,
     NodeTerms,
     _constant,
-    _correct,
     _drive_forces,
-    _first_bad,
     _inverse_bound,
     _kept_bound,
-    _not_finite,
-    _predict,
     _refactor,
     _residual,
-    _small,
     _solve_kept,
     _solve_kept_saving,
-    _undo,
-    _update,
     chunk_state,
     curve_tables,
     drive_terms,

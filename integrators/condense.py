@@ -22,7 +22,8 @@ from __future__ import annotations
 import numba
 
 from integrators import banded
-from integrators.terms import _largest, _rank_one
+from integrators.passes import _largest
+from integrators.terms import _rank_one
 
 
 @numba.njit(inline="always")

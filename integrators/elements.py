@@ -161,8 +161,8 @@ def loop_module_source(kernels, size: int, n_params: int, width: int, wn: int) -
         return None
     lines, files = found
     here = Path(__file__).resolve().parent
-    sources = [*files, *(here / f for f in ("elements.py", "elements_loop.py", "terms.py", "banded.py",
-                                            "condense.py"))]
+    sources = [*files, *(here / f for f in ("elements.py", "elements_loop.py", "terms.py", "passes.py",
+                                            "banded.py", "condense.py"))]
     digest = hashlib.sha256(b"".join(p.read_bytes() for p in sources)).hexdigest()[:16]
     jit = {"_strains": "numba.njit(inline='always')"}
     parts = [f"{inspect.getsource(getattr(elements_loop, name))}\n"

@@ -14,21 +14,23 @@ import numba
 import numpy as np
 
 from integrators.condense import _condense_element, _crefactor, _csolve_kept, _csolve_saving, _inner
-from integrators.terms import (  # noqa: F401  (the names a generated loop module imports from here)
-    REFRESH,
+from integrators.passes import (  # noqa: F401  (with terms': the names a generated loop module imports from here)
     _correct,
-    _curve,
-    _drive_forces,
     _first_bad,
-    _kept_bound,
-    _neumann,
     _not_finite,
     _predict,
     _small,
-    _smooth,
-    _source_force,
     _undo,
     _update,
+)
+from integrators.terms import (  # noqa: F401
+    REFRESH,
+    _curve,
+    _drive_forces,
+    _kept_bound,
+    _neumann,
+    _smooth,
+    _source_force,
     _with_column,
 )
 

@@ -6,14 +6,8 @@ from __future__ import annotations
 
 import numba
 
-from integrators.terms import (
-    _constant,
-    _curve,
-    _not_finite,
-    _residual,
-    _smooth,
-    _update,
-)
+from integrators.passes import _not_finite, _update
+from integrators.terms import _constant, _curve, _residual, _smooth
 
 # The direct step of the linear loop (one solve from d = 0) for the two narrow bands that most
 # systems give (tridiagonal: a ring with its drive prescribed; half-width 2: an endless ring, a

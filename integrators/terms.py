@@ -15,6 +15,7 @@ import numpy as np
 from integrators import banded
 from integrators.base import IntegratorError, State, describe
 from integrators.newton import Newton
+from integrators.passes import _largest
 
 
 @dataclass(frozen=True, kw_only=True)
@@ -77,21 +78,6 @@ def _smooth(w, R, dc, v_eps, cv):
     if dc != 0.0:
         s += cv * dc * abs(th)
     return R * th, s, k
-
-
-@numba.njit(inline="always")
-def _not_finite(u):
-    """u is NaN or ±inf: ORed over an update pass (their sum instead is a chain of adds, 3-4
-    cycles a DOF, and keeps LLVM from vectorising the pass)."""
-    return not abs(u) < math.inf
-
-
-@numba.njit(inline="always")
-def _first_bad(y):
-    for i in range(y.shape[0]):
-        if not np.isfinite(y[i]):
-            return i
-    return 0
 
 
 @numba.njit(inline="always")
@@ -260,48 +246,6 @@ def _with_column(nu, z, src, rank1):
     return nu
 
 
-@numba.njit(cache=True)
-def _small(b, bound, tol):
-    """bound·max|b| <= tol, with 0 < bound < inf that of ``_kept_bound``: the correction of the
-    residual -b is within tol (False for a NaN in b)."""
-    if not (bound > 0.0 and math.isfinite(bound)):
-        return False
-    for i in range(b.shape[0]):
-        if not bound * abs(b[i]) <= tol:
-            return False
-    return True
-
-
-@numba.njit(cache=True)
-def _predict(nb, d, v, a, p_v, p_a):
-    """The predicted stage increment; its largest |d|."""
-    scale = 0.0
-    for i in range(nb):
-        d[i] = p_v * v[i] + p_a * a[i]
-        scale = max(scale, abs(d[i]))
-    return scale
-
-
-@numba.njit(cache=True)
-def _undo(nb, d, b):
-    """d -= b, and b = 0: the iterate before a correction that was within the tolerance."""
-    for i in range(nb):
-        d[i] -= b[i]
-        b[i] = 0.0
-
-
-@numba.njit(cache=True)
-def _correct(nb, d, b):
-    """d += b; (the largest |b|, the largest |d|)."""
-    size = 0.0
-    scale = 0.0
-    for i in range(nb):
-        d[i] += b[i]
-        size = max(size, abs(b[i]))
-        scale = max(scale, abs(d[i]))
-    return size, scale
-
-
 @numba.njit(inline="always")
 def _solve_kept(lu, lo, hi, b, z, src, rank1):
     """Solve with the kept tangent B + col·e_srcᵀ (Sherman–Morrison with z = B⁻¹·col)."""
@@ -316,14 +260,6 @@ def _rank_one(b, z, src, rank1):
         f = b[src] / (1.0 + z[src])
         for i in range(b.shape[0]):
             b[i] -= f * z[i]
-
-
-@numba.njit(inline="always")
-def _largest(b):
-    size = 0.0
-    for i in range(b.shape[0]):
-        size = max(size, abs(b[i]))
-    return size
 
 
 @numba.njit(inline="always")
@@ -347,14 +283,6 @@ def _residual(i, mass, Kb, Cb, f0, g, bor, yp, wp, ad):
     for j in range(Kb.shape[1]):
         G += Kb[i, j] * yp[i + j] + Cb[i, j] * wp[i + j]
     return G
-
-
-@numba.njit(inline="always")
-def _update(i, d, x, v, a, dt, A_d, A_v, A_a, beta, gamma):
-    a1 = A_d * d + A_v * v[i] + A_a * a[i]
-    x[i] += dt * v[i] + dt * dt * ((0.5 - beta) * a[i] + beta * a1)
-    v[i] += dt * ((1 - gamma) * a[i] + gamma * a1)
-    a[i] = a1
 
 
 def chunk_state(loop, s: State, steps: int, times, xva, status, where, iters, dof) -> State:

@@ -1,0 +1,96 @@
+"""The loops' passes over the DOF vectors, shared by the compiled loops: the prediction, the
+correction and the update of a stage, their largest magnitudes and their checks."""
+
+from __future__ import annotations
+
+import math
+
+import numba
+import numpy as np
+
+
+@numba.njit(inline="always")
+def _not_finite(u):
+    """u is NaN or ±inf: ORed over an update pass (their sum instead is a chain of adds, 3-4
+    cycles a DOF, and keeps LLVM from vectorising the pass)."""
+    return not abs(u) < math.inf
+
+
+@numba.njit(inline="always")
+def _first_bad(y):
+    for i in range(y.shape[0]):
+        if not np.isfinite(y[i]):
+            return i
+    return 0
+
+
+@numba.njit(cache=True)
+def _small(b, bound, tol):
+    """bound·max|b| <= tol, with 0 < bound < inf that of ``terms._kept_bound``: the correction of the
+    residual -b is within tol (False for a NaN in b)."""
+    if not (bound > 0.0 and math.isfinite(bound)):
+        return False
+    for i in range(b.shape[0]):
+        if not bound * abs(b[i]) <= tol:
+            return False
+    return True
+
+
+# |x| of a double, as its bits with the sign masked: as int64 these order as the magnitudes (NaN
+# above inf).  LLVM vectorises a max of them; a float max it cannot without fast-math's no-NaN,
+# and that one also drops a NaN.  2x on the passes below.
+_MAGNITUDE = np.int64(0x7FFFFFFFFFFFFFFF)
+
+
+@numba.njit(inline="always")
+def _as_float(bits):
+    out = np.empty(1, dtype=np.int64)
+    out[0] = bits
+    return out.view(np.float64)[0]
+
+
+@numba.njit(inline="always")
+def _largest(b):
+    """max|b| (NaN for a NaN), see _MAGNITUDE."""
+    bits = b.view(np.int64)
+    size = np.int64(0)
+    for i in range(bits.shape[0]):
+        size = max(size, bits[i] & _MAGNITUDE)
+    return _as_float(size)
+
+
+@numba.njit(cache=True)
+def _predict(nb, d, v, a, p_v, p_a):
+    """The predicted stage increment; its largest |d|."""
+    for i in range(nb):
+        d[i] = p_v * v[i] + p_a * a[i]
+    return _largest(d[:nb])
+
+
+@numba.njit(cache=True)
+def _undo(nb, d, b):
+    """d -= b, and b = 0: the iterate before a correction that was within the tolerance."""
+    for i in range(nb):
+        d[i] -= b[i]
+        b[i] = 0.0
+
+
+@numba.njit(cache=True)
+def _correct(nb, d, b):
+    """d += b; (the largest |b|, the largest |d|: NaN for a NaN)."""
+    for i in range(nb):
+        d[i] += b[i]
+    bb, dd = b.view(np.int64), d.view(np.int64)
+    size = scale = np.int64(0)
+    for i in range(nb):
+        size = max(size, bb[i] & _MAGNITUDE)
+        scale = max(scale, dd[i] & _MAGNITUDE)
+    return _as_float(size), _as_float(scale)
+
+
+@numba.njit(inline="always")
+def _update(i, d, x, v, a, dt, A_d, A_v, A_a, beta, gamma):
+    a1 = A_d * d + A_v * v[i] + A_a * a[i]
+    x[i] += dt * v[i] + dt * dt * ((0.5 - beta) * a[i] + beta * a1)
+    v[i] += dt * ((1 - gamma) * a[i] + gamma * a1)
+    a[i] = a1
