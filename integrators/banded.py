@@ -18,6 +18,17 @@ import scipy.sparse as sps
 from scipy.sparse.csgraph import reverse_cuthill_mckee
 
 
+def submatrix(A: sps.spmatrix, keep: np.ndarray) -> sps.csr_matrix:
+    """A[keep][:, keep] for distinct indices ``keep``, by renumbering its entries (scipy's fancy
+    indexing of both axes is several times slower on the rings' matrices)."""
+    Q = sps.coo_matrix(A)
+    where = np.full(Q.shape[0], -1, dtype=np.int64)
+    where[np.asarray(keep, dtype=np.int64)] = np.arange(len(keep))
+    r, c = where[Q.row], where[Q.col]
+    ok = (r >= 0) & (c >= 0)
+    return sps.csr_matrix((Q.data[ok], (r[ok], c[ok])), shape=(len(keep), len(keep)))
+
+
 def ordering(pattern: sps.spmatrix) -> tuple[np.ndarray, int, int]:
     """(order, lo, hi): the RCM permutation of a square pattern and its band half-widths."""
     P = sps.csr_matrix(pattern, dtype=float)
@@ -25,7 +36,7 @@ def ordering(pattern: sps.spmatrix) -> tuple[np.ndarray, int, int]:
         return np.zeros(0, dtype=np.int64), 0, 0
     P = (abs(P) + abs(P.T)).tocsr()
     order = reverse_cuthill_mckee(P, symmetric_mode=True).astype(np.int64)
-    Q = sps.csr_matrix(pattern)[order][:, order].tocoo()
+    Q = submatrix(pattern, order).tocoo()
     off = Q.col - Q.row
     return order, int(max(0, -off.min(initial=0))), int(max(0, off.max(initial=0)))
 

@@ -102,16 +102,16 @@ class Compiled:
         self.table = np.array(tab, dtype=float)
         free, f = stepper.free, form
         J = (f.K + tab.cv * f.C + tab.ca * sps.diags(f.mass)).tocsr()
-        pattern = (abs(f.K) + abs(f.C)).tocsr()[free][:, free] + sps.identity(len(free))
+        pattern = banded.submatrix(abs(f.K) + abs(f.C), free) + sps.identity(len(free))
         order, self.lo, self.hi = banded.ordering(pattern)
         self.perm = np.concatenate([free[order], stepper.fixed]).astype(np.int64)
         self.nb = len(free)
-        self.base = banded.to_band(J[self.perm][:, self.perm][: self.nb, : self.nb], self.lo, self.hi)
+        self.base = banded.to_band(banded.submatrix(J, self.perm[: self.nb]), self.lo, self.hi)
         self.lu = self.base.copy()
         if banded.factorise(self.lu, self.lo, self.hi) >= 0:
             raise IntegratorError(f"{stepper.name}: singular effective matrix")
         # K and C as bands over the free DOFs, and the few columns of the prescribed ones apart
-        Kp, Cp = (A.tocsr()[self.perm][:, self.perm] for A in (f.K, f.C))
+        Kp, Cp = (banded.submatrix(A, self.perm) for A in (f.K, f.C))
         nb = self.nb
         self.bands = tuple(banded.to_band(A[:nb, :nb], self.lo, self.hi) for A in (Kp, Cp))
         self.border = tuple(np.asarray(arr, dtype=dt) for A in (Kp, Cp) for B in [A[:nb, nb:].tocsc()]

@@ -63,6 +63,22 @@ def internal_dofs(form, free: np.ndarray) -> np.ndarray:
     return dof[inner].astype(np.int64)  # pairs are sorted by element: grouped
 
 
+def _patterns(rows: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """(eid, first): each row's number among the distinct rows, numbered as they first come, and
+    each distinct row's first index.  Rows are told apart by a random projection, which equal rows
+    share exactly; the result is checked, and a dict of the rows' bytes decides if it fails
+    (np.unique(axis=0) is 10× slower than that, the projection 10× faster)."""
+    key = rows @ np.random.default_rng(0).uniform(1.0, 2.0, rows.shape[1])
+    _, first, eid = np.unique(key, return_index=True, return_inverse=True)
+    if not np.array_equal(rows, rows[first][eid]):
+        seen = {}
+        eid = np.fromiter((seen.setdefault(row.tobytes(), len(seen)) for row in rows), np.int64, len(rows))
+        first = np.unique(eid, return_index=True)[1]
+        return eid, first
+    rank = np.argsort(np.argsort(first))  # renumbered in order of first appearance
+    return rank[eid].astype(np.int64), np.sort(first)
+
+
 def split(eloc: np.ndarray, wn: int) -> bool:
     """Whether each element's coordinate 0 is over its node slots alone and its coordinate j >= 1
     is its internal slot wn + j - 1 itself (the rings' E: ``derive.assembly.strain_operator``),
@@ -84,7 +100,7 @@ def layout(form, free: np.ndarray, fixed: np.ndarray, condense: bool = True) -> 
     structure = (abs(E).T @ blocks @ abs(E)).tocsr()
     inner = internal_dofs(form, free) if condense else np.zeros(0, dtype=np.int64)
     nodes = free[~np.isin(free, inner)]
-    pattern = structure[nodes][:, nodes] + sps.identity(len(nodes))  # the nodes' (and Schur's) band
+    pattern = banded.submatrix(structure, nodes) + sps.identity(len(nodes))  # the nodes' (and Schur's) band
     order, lo, hi = banded.ordering(pattern)
     p = np.concatenate([nodes[order], inner, fixed]).astype(np.int64)
     nn, nb = len(nodes), len(free)
@@ -103,9 +119,8 @@ def layout(form, free: np.ndarray, fixed: np.ndarray, condense: bool = True) -> 
     edofs[owner, pos] = col
     eloc = np.zeros((n_el, size, width))
     np.add.at(eloc, (el, j, pos[slot]), Q.data)
-    flat, seen = eloc.reshape(n_el, -1), {}  # a dict of the rows' bytes: np.unique(axis=0) is 10× slower
-    eid = np.fromiter((seen.setdefault(row.tobytes(), len(seen)) for row in flat), np.int64, n_el)
-    first = np.unique(eid, return_index=True)[1]  # eid numbers the rows as they first come
+    flat = eloc.reshape(n_el, -1)
+    eid, first = _patterns(flat)
     eloc = flat[first].reshape(-1, size, width)
     m = width - wn  # internal DOFs element by element (condense._inner), E split: no law has others
     inner_dofs = nn + np.arange(n_el * m).reshape(n_el, m)
@@ -127,11 +142,11 @@ def constant_bound(form, cv: float, ca: float, free: np.ndarray) -> float:
              + cv * np.reshape(form.kernels[2](*args), (form.size, form.size))).astype(float)
     E = sps.csr_matrix(form.E)
     A = (E.T @ sps.kron(sps.identity(E.shape[0] // form.size), block) @ E + ca * sps.diags(form.mass)).tocsr()
-    A = A[free][:, free]
+    A = banded.submatrix(A, free)
     diag = abs(A.diagonal())
     comparison = (sps.diags(diag) - (abs(A) - sps.diags(diag))).tocsr()
     order, lo, hi = banded.ordering(comparison)
-    band = banded.to_band(comparison[order][:, order], lo, hi)
+    band = banded.to_band(banded.submatrix(comparison, order), lo, hi)
     if banded.factorise(band, lo, hi) >= 0 or not np.all(band[:, lo] > 0):  # (it holds the pivots' inverses)
         return np.inf
     y = np.ones(len(free))
