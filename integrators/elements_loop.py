@@ -175,8 +175,9 @@ def _advance_elements(steps, x, v, a, tab, dt, mass, external, load, fric, v_eps
     """Advance (x, v, a), in the permuted order, in place; returns as ``compiled._advance``.
     ``lu`` (kept factors), ``flags`` ([kept, tangent assembled, the factors' age in steps]),
     ``z``, ``bound`` (terms._kept_bound of the kept factors) and ``jb`` (the assembled tangent)
-    carry from call to call.  The free nodes are the first ``nn`` DOFs, each element's internal
-    coordinates (its last ``_WIDTH - _WN`` slots) are condensed out of the solve (``condense``;
+    carry from call to call.  The free nodes are the first ``nn`` DOFs (``edofs`` holds each
+    element's), each element's internal coordinates (its last ``_WIDTH - _WN`` slots, numbered
+    ``condense._inner``) are condensed out of the solve (``condense``; its blocks ``bid``,
     ``inv``, ``G`` and ``cpl`` carry with the tangent), and ``nu0`` bounds the inverse tangent
     without the resistance when it is constant (else inf).  ``kslope``, the resistance's tangent in
     the kept factors, carries too: for a linear law without a drive force the residual after a

@@ -176,7 +176,7 @@ _HALF_TANH2 = 0.3849001794597505
 
 @numba.njit(cache=True)
 def _correct_bounded(nb, d, b, slope, kslope, r, v_eps, cv):
-    """``terms._correct`` (d += b; the largest |b| and |d|) with, in the same pass, a bound on
+    """``passes._correct`` (d += b; the largest |b| and |d|) with, in the same pass, a bound on
     the largest |residual| after the correction b, solved with the linear rows' matrix +
     diag(kslope), when the resistance is r·tanh(v*/v_eps) with no speed curves: per row
     |slope - kslope|·|b| (slope: the tangent before b) plus the tanh's Taylor remainder
@@ -208,7 +208,7 @@ def _newton_update(nb, lo, saturated, d, b, wp, cv, r, hold, has_curve, sgn, c0,
                    A_a, beta, gamma, p_v, p_a):
     """The update after a converged Newton stage; when every resistance was constant, their
     signs (and ``c0``, see ``_down_tri``) for a direct step next; and the next stage's
-    prediction into d (``terms._predict``, fused: a pass less).  (Whether a new acceleration is not
+    prediction into d (``passes._predict``, fused: a pass less).  (Whether a new acceleration is not
     finite, the largest |d| predicted.)"""
     bad = False
     scale = 0.0
