@@ -28,11 +28,12 @@ def load(path: str | Path | None = None, overrides: dict | None = None) -> Confi
 
 
 def simulate(cfg: Config, out: str | Path | None = None, stream: bool | None = None,
-             progress: bool | None = False) -> xr.Dataset:
+             progress: bool | None = False, compress: bool = False) -> xr.Dataset:
     """Run ``cfg``; always a Dataset.  With ``out`` the run is also written there (netCDF,
     atomically); its node and element fields stream to the file while it runs when ``stream``
     is True, or when None and they exceed ``run.STREAM_ABOVE`` (the same rule as `beltlab run`),
-    and the Dataset is then the file opened lazily (close it when done)."""
+    and the Dataset is then the file opened lazily (close it when done).  ``compress`` compresses
+    the file's floats (zlib level 1)."""
     from experiments import run
 
     big = run.field_bytes(cfg) > run.STREAM_ABOVE
@@ -42,10 +43,12 @@ def simulate(cfg: Config, out: str | Path | None = None, stream: bool | None = N
         if big:
             raise BeltlabError(f"the node and element fields take {run.field_bytes(cfg) / 2**30:.1f} GiB: "
                                "give out=PATH so that they stream to a file")
+        if compress:
+            raise BeltlabError("compress=True needs out=PATH: it compresses that file")
         return run.simulate(cfg, progress=progress)
     from experiments import output
 
-    return run.simulate_to(cfg, output.target(out), stream, progress)
+    return run.simulate_to(cfg, output.target(out), stream, progress, compress)
 
 
 def compare(cfg: Config | None = None, laws=("voigt", "maxwell", "nordell4"),

@@ -107,10 +107,11 @@ def cmd_run(args) -> int:
               f"Python steps are about 10x slower), {est['memory'] / 2**30:.3g} GiB of memory", flush=True)
     if streaming:
         print(f"streaming to {out} ({run.field_bytes(cfg) / 2**30:.1f} GiB of node and element fields)")
-        ds = run.simulate_to(cfg, out, stream=True)
+        ds = run.simulate_to(cfg, out, stream=True, compress=args.compress)
     else:
-        ds = run.simulate_to(cfg, out, stream=False, checkpoint=ckpt, checkpoint_every=args.checkpoint_every,
-                             resume=args.resume, keep_partial=args.keep_partial)
+        ds = run.simulate_to(cfg, out, stream=False, compress=args.compress, checkpoint=ckpt,
+                             checkpoint_every=args.checkpoint_every, resume=args.resume,
+                             keep_partial=args.keep_partial)
     if ckpt is not None and ckpt.exists():
         ckpt.unlink()
     partial = bool(ds.attrs.get("partial"))

@@ -27,9 +27,9 @@ __all__ = ["atomic_path", "open_dataset", "write_netcdf", "write_text", "CREATED
            "provenance", "TIME_UNITS"]
 
 CREATED = "date_created"  # the one attribute that differs between identical runs
-# of every float variable, byte-shuffled (netCDF4's default with zlib): level 1 against 4 wrote
-# 97 MB of a start's fields in 1.37 s against 2.18 s, 32 MB of a linear run's in 0.79 s against
-# 0.84 s, the files 1.6-1.8 % larger
+# asked for (compress=True): every float variable, byte-shuffled, zlib level 1.  Not the default:
+# a linear 10 000-node run's 33 MB of fields took 0.62 s so against 0.05 s plain, for a file 37 %
+# smaller; level 4 was slower still (97 MB of a start's fields in 2.18 s against 1.37 s)
 COMPRESSION = {"zlib": True, "complevel": 1, "shuffle": True}
 
 
@@ -184,8 +184,8 @@ def variable(dims, data, units: str, long_name: str, **attrs) -> xr.Variable:
     return xr.Variable(dims, data, {"units": units, "long_name": long_name, **attrs})
 
 
-def to_file(ds: xr.Dataset, path: str | Path, mode: str = "w") -> None:
-    """Write (or with mode "a", add) variables, floats compressed, time in CF units.
+def to_file(ds: xr.Dataset, path: str | Path, mode: str = "w", compress: bool = False) -> None:
+    """Write (or with mode "a", add) variables, time in CF units; floats compressed if asked.
 
     Through the netCDF4 store with a plain lock: ``to_netcdf`` would ask dask for its scheduler
     to choose a lock, and importing dask.distributed costs every run a quarter of a second.
@@ -193,7 +193,7 @@ def to_file(ds: xr.Dataset, path: str | Path, mode: str = "w") -> None:
     import threading
 
     ds = to_disk(ds)
-    encoding = {name: COMPRESSION for name in ds.data_vars if ds[name].dtype.kind == "f"}
+    encoding = {name: COMPRESSION for name in ds.data_vars if compress and ds[name].dtype.kind == "f"}
     store = xr.backends.NetCDF4DataStore.open(str(path), mode=mode, format="NETCDF4", lock=threading.Lock())
     try:
         ds.dump_to_store(store, encoding=encoding)
@@ -201,9 +201,9 @@ def to_file(ds: xr.Dataset, path: str | Path, mode: str = "w") -> None:
         store.close()
 
 
-def write_netcdf(ds: xr.Dataset, path: str | Path) -> Path:
+def write_netcdf(ds: xr.Dataset, path: str | Path, compress: bool = False) -> Path:
     ds = ds.copy()
     stamp(ds)
     with atomic_path(path) as tmp:
-        to_file(ds, tmp)
+        to_file(ds, tmp, compress=compress)
     return Path(path)

@@ -36,7 +36,7 @@ class Stream:
     sample while the run goes, so that memory holds one sample of them, not the run; the rest
     of the dataset is added at the end."""
 
-    def __init__(self, path, conv: Conveyor, n_samples: int):
+    def __init__(self, path, conv: Conveyor, n_samples: int, compress: bool = False):
         import netCDF4
 
         self.nc = netCDF4.Dataset(path, "w", format="NETCDF4")
@@ -51,9 +51,11 @@ class Stream:
             for dim, size in zip(obs.dims[1:], shape[1:], strict=True):
                 if dim not in self.nc.dimensions:
                     self.nc.createDimension(dim, size)
-            # uncompressed: zlib took 16 ms a sample of a 30 000-node ring (a fifth of the overland
-            # run) for 40 % off the file
-            var = self.nc.createVariable(obs.name, obs.dtype, obs.dims, chunksizes=(1, *shape[1:]))
+            # compressed only if asked: zlib took 16 ms a sample of a 30 000-node ring (a fifth of
+            # the overland run) for 40 % off the file
+            zlib = compress and np.dtype(obs.dtype).kind == "f"
+            var = self.nc.createVariable(obs.name, obs.dtype, obs.dims, chunksizes=(1, *shape[1:]),
+                                         zlib=zlib, complevel=1, shuffle=zlib)
             var.set_var_chunk_cache(size=2 * np.dtype(obs.dtype).itemsize * int(np.prod(shape[1:])))
             var.setncatts(obs.cf_attrs())  # a sample fills a chunk once: no need to cache more
             self.vars[obs.name] = var
@@ -108,19 +110,20 @@ class Recorder:
 
 def simulate(cfg: Config, progress: bool | None = None, checkpoint: str | Path | None = None,
              checkpoint_every: float | None = None, resume: bool = False,
-             keep_partial: bool = False, stream_to: str | Path | None = None) -> xr.Dataset:
+             keep_partial: bool = False, stream_to: str | Path | None = None,
+             compress: bool = False) -> xr.Dataset:
     """Run a config.  With ``checkpoint`` a restart file is written every
     ``checkpoint_every`` s of simulated time; ``resume`` continues from it.
     ``keep_partial`` returns the samples before a failure, marked partial.
     ``stream_to`` writes the run to that netCDF file while it goes (atomically: the
     file appears when the run is done) and returns the dataset opened lazily from it:
-    close it when done."""
+    close it when done; ``compress`` compresses its floats (zlib level 1)."""
     check_resources(cfg, streamed=stream_to is not None, path=stream_to)
     if stream_to is not None:
         if checkpoint is not None or keep_partial:
             raise BeltlabError("a streamed run takes no checkpoint and keeps no partial result")
         with atomic_path(stream_to) as tmp:
-            _streamed(cfg, progress, tmp)
+            _streamed(cfg, progress, tmp, compress)
         return open_dataset(stream_to)
     return _simulate(cfg, progress, checkpoint, checkpoint_every, resume, keep_partial)
 
@@ -140,35 +143,38 @@ def streams(cfg: Config, stream: bool | None = None, keeps_state: bool = False) 
 
 
 def simulate_to(cfg: Config, out: str | Path, stream: bool | None = None, progress: bool | None = None,
-                **keep) -> xr.Dataset:
+                compress: bool = False, **keep) -> xr.Dataset:
     """Run ``cfg`` into the netCDF file ``out`` (atomically) under the run policy of
     :func:`streams`; ``keep`` are simulate's checkpoint and partial-result options.  Returns the
-    dataset: for a streamed run, the file opened lazily (close it when done)."""
+    dataset: for a streamed run, the file opened lazily (close it when done).  ``compress``
+    compresses the file's floats (zlib level 1, byte-shuffled): a third smaller, ten times the
+    writing time."""
     keeps = keep.get("checkpoint") is not None or bool(keep.get("keep_partial"))
     if streams(cfg, stream, keeps):
-        return simulate(cfg, progress, stream_to=out)
+        return simulate(cfg, progress, stream_to=out, compress=compress)
     ds = simulate(cfg, progress, **keep)
     from experiments.output import write_netcdf
 
-    write_netcdf(ds, out)
+    write_netcdf(ds, out, compress)
     return ds
 
 
-def _streamed(cfg: Config, progress, path) -> None:
+def _streamed(cfg: Config, progress, path, compress: bool) -> None:
     """The fields (``observables.fields()``) stream to ``path`` during the run; the small variables,
     the attributes and the checks (computed from the file, one variable at a time) are added after it."""
-    ds = _simulate(cfg, progress, None, None, False, False, stream_to=path)
+    ds = _simulate(cfg, progress, None, None, False, False, stream_to=path, compress=compress)
     stamp(ds)
-    to_file(ds, path, mode="a")
+    to_file(ds, path, mode="a", compress=compress)
     with open_dataset(path) as full:
         before = set(full.data_vars)
         checks.apply(full, cfg)
         full = full.merge(summary.summary_dataset(full))
         added = full[[v for v in full.data_vars if v not in before]].load()
-    to_file(added, path, mode="a")
+    to_file(added, path, mode="a", compress=compress)
 
 
-def _simulate(cfg, progress, checkpoint, checkpoint_every, resume, keep_partial, stream_to=None):
+def _simulate(cfg, progress, checkpoint, checkpoint_every, resume, keep_partial, stream_to=None,
+              compress=False):
     conv = build(cfg)
     sim = cfg.simulation
     stepper = integrators.create(sim.integrator, conv.ring, sim.dt, **cfg.integrator_options)
@@ -178,7 +184,8 @@ def _simulate(cfg, progress, checkpoint, checkpoint_every, resume, keep_partial,
     if (accel := cfg.drive.target_acceleration()) is not None:
         checks.light_takeup(conv, accel)
     n_steps, stride, n_samples = sampling(sim, warn=True)
-    rec = Recorder(conv, n_samples, None if stream_to is None else Stream(stream_to, conv, n_samples))
+    stream = None if stream_to is None else Stream(stream_to, conv, n_samples, compress)
+    rec = Recorder(conv, n_samples, stream)
     try:
         ds = _steps(cfg, conv, stepper, rec, (n_steps, stride), progress, checkpoint, checkpoint_every,
                     resume, keep_partial)

@@ -15,7 +15,7 @@ CF_TIME = {"units": "seconds since 2000-01-01 00:00:00", "calendar": "proleptic_
 
 @pytest.fixture(scope="module")
 def written(tmp_path_factory):
-    """An in-memory run, the same run written by write_netcdf, and streamed."""
+    """An in-memory run, the same run written by write_netcdf, and streamed, each plain and compressed."""
     from tests.conftest import small_config
 
     tmp = tmp_path_factory.mktemp("cf")
@@ -23,11 +23,16 @@ def written(tmp_path_factory):
     cfg = config.load(tmp / "case.toml")
     ds = run.simulate(cfg, progress=False)
     write_netcdf(ds, tmp / "run.nc")
+    write_netcdf(ds, tmp / "zrun.nc", compress=True)
     run.simulate(cfg, progress=False, stream_to=tmp / "stream.nc").close()
+    run.simulate(cfg, progress=False, stream_to=tmp / "zstream.nc", compress=True).close()
     return ds, tmp / "run.nc", tmp / "stream.nc"
 
 
-@pytest.mark.parametrize("which", ["run.nc", "stream.nc"])
+FILES = ["run.nc", "stream.nc", "zrun.nc", "zstream.nc"]
+
+
+@pytest.mark.parametrize("which", FILES)
 def test_the_file_has_cf_time_and_the_reader_gives_the_seconds_back(written, which):
     ds, path = written[0], written[1].parent / which
     assert ds.time.attrs["units"] == "s" and "calendar" not in ds.time.attrs  # in memory: seconds
@@ -52,6 +57,18 @@ def test_the_file_has_cf_time_and_the_reader_gives_the_seconds_back(written, whi
         assert back.time.dtype == np.float64 and np.array_equal(back.time.values, ds.time.values)
         assert back.time.attrs == ds.time.attrs  # as the run had it in memory
         assert np.array_equal(back.tension.values, ds.tension.values)
+
+
+@pytest.mark.parametrize("which", FILES)
+def test_floats_are_compressed_when_asked_and_read_back_the_same(written, which):
+    ds, path = written[0], written[1].parent / which
+    with xr.open_dataset(path, decode_times=False) as raw:
+        for name in ("tension", "velocity", "drive_force"):
+            assert bool(raw[name].encoding.get("zlib")) == which.startswith("z"), name
+        assert not raw.slack.encoding.get("zlib")  # integers stay plain
+    with open_dataset(path) as back:
+        for name, var in ds.data_vars.items():
+            assert np.array_equal(back[name].values, var.values, equal_nan=var.dtype.kind == "f"), name
 
 
 def test_writing_leaves_the_dataset_in_memory_unchanged(written, tmp_path):

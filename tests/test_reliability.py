@@ -38,7 +38,7 @@ import sys, numpy as np, xarray as xr
 from experiments.output import write_netcdf
 ds = xr.Dataset({"x": (("a", "b"), np.random.default_rng(0).normal(size=(3000, 3000)))})
 print("ready", flush=True)
-write_netcdf(ds, sys.argv[1])
+write_netcdf(ds, sys.argv[1], compress=True)
 """
 
 
@@ -48,7 +48,7 @@ def test_kill_during_write_leaves_old_file_untouched(tmp_path, sig):
     target.write_bytes(b"older")
     p = subprocess.Popen([sys.executable, "-c", WRITER, str(target)], stdout=subprocess.PIPE, text=True)
     assert p.stdout.readline().strip() == "ready"
-    time.sleep(0.3)  # inside the write: 72 MB of compressed doubles
+    time.sleep(0.3)  # inside the write: 72 MB of doubles, compressed to make it last
     p.send_signal(sig)
     p.wait(timeout=30)
     assert target.read_bytes() == b"older" or open_dataset(target).x.shape == (3000, 3000)

@@ -92,8 +92,9 @@ def test_a_streamed_run_stores_the_same_summary(tmp_path, write_config):
     path = write_config(t_end=6.0)
     a, b = tmp_path / "a.nc", tmp_path / "b.nc"
     assert main(["run", str(path), "--out", str(a)]) == 0
-    assert main(["run", str(path), "--out", str(b), "--stream"]) == 0
+    assert main(["run", str(path), "--out", str(b), "--stream", "--compress"]) == 0
     da, db = open_dataset(a), open_dataset(b)
+    assert not da.tension.encoding.get("zlib") and db.tension.encoding["zlib"]  # --compress reaches the file
     for name in summary.NAMES:
         if name in da:
             np.testing.assert_array_equal(da[name].values, db[name].values, err_msg=name)
