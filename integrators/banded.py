@@ -18,15 +18,26 @@ import scipy.sparse as sps
 from scipy.sparse.csgraph import reverse_cuthill_mckee
 
 
+def renumbering(keep: np.ndarray, n: int) -> np.ndarray:
+    """Each of n indices' place in ``keep`` (distinct), or -1 where it is not kept."""
+    where = np.full(n, -1, dtype=np.int64)
+    where[np.asarray(keep, dtype=np.int64)] = np.arange(len(keep))
+    return where
+
+
+def entries(A: sps.spmatrix, where: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """(rows, columns, values) of A's entries with both ends kept, renumbered by ``where``."""
+    Q = sps.coo_matrix(A)
+    r, c = where[Q.row], where[Q.col]
+    ok = (r >= 0) & (c >= 0)
+    return r[ok], c[ok], Q.data[ok]
+
+
 def submatrix(A: sps.spmatrix, keep: np.ndarray) -> sps.csr_matrix:
     """A[keep][:, keep] for distinct indices ``keep``, by renumbering its entries (scipy's fancy
     indexing of both axes is several times slower on the rings' matrices)."""
-    Q = sps.coo_matrix(A)
-    where = np.full(Q.shape[0], -1, dtype=np.int64)
-    where[np.asarray(keep, dtype=np.int64)] = np.arange(len(keep))
-    r, c = where[Q.row], where[Q.col]
-    ok = (r >= 0) & (c >= 0)
-    return sps.csr_matrix((Q.data[ok], (r[ok], c[ok])), shape=(len(keep), len(keep)))
+    r, c, d = entries(A, renumbering(keep, A.shape[0]))
+    return sps.csr_matrix((d, (r, c)), shape=(len(keep), len(keep)))
 
 
 def ordering(pattern: sps.spmatrix) -> tuple[np.ndarray, int, int]:
@@ -36,19 +47,25 @@ def ordering(pattern: sps.spmatrix) -> tuple[np.ndarray, int, int]:
         return np.zeros(0, dtype=np.int64), 0, 0
     P = (abs(P) + abs(P.T)).tocsr()
     order = reverse_cuthill_mckee(P, symmetric_mode=True).astype(np.int64)
-    Q = submatrix(pattern, order).tocoo()
-    off = Q.col - Q.row
+    r, c, _ = entries(pattern, renumbering(order, len(order)))
+    off = c - r
     return order, int(max(0, -off.min(initial=0))), int(max(0, off.max(initial=0)))
 
 
 def to_band(A: sps.spmatrix, lo: int, hi: int) -> np.ndarray:
     """A (already in band order) in band storage; entries outside the matrix stay 0."""
     Q = sps.coo_matrix(A)
-    if Q.nnz and (np.max(Q.row - Q.col) > lo or np.max(Q.col - Q.row) > hi):
+    return band(Q.row, Q.col, Q.data, A.shape[0], lo, hi)
+
+
+def band(rows, cols, values, n: int, lo: int, hi: int) -> np.ndarray:
+    """The n×n matrix of these entries (repeats summed) in band storage."""
+    rows, cols = np.asarray(rows, dtype=np.int64), np.asarray(cols, dtype=np.int64)
+    if len(rows) and (np.max(rows - cols) > lo or np.max(cols - rows) > hi):
         raise ValueError(f"matrix wider than the band ({lo}, {hi})")
-    ab = np.zeros((A.shape[0], lo + hi + 1))
-    np.add.at(ab, (Q.row, lo + Q.col - Q.row), Q.data)
-    return ab
+    w = lo + hi + 1
+    flat = np.bincount(rows * w + lo + cols - rows, weights=values, minlength=n * w)
+    return flat.reshape(n, w)
 
 
 @numba.njit(cache=True)

@@ -101,26 +101,32 @@ class Compiled:
         tab = stepper.table()
         self.table = np.array(tab, dtype=float)
         free, f = stepper.free, form
-        J = (f.K + tab.cv * f.C + tab.ca * sps.diags(f.mass)).tocsr()
-        pattern = banded.submatrix(abs(f.K) + abs(f.C), free) + sps.identity(len(free))
-        order, self.lo, self.hi = banded.ordering(pattern)
-        self.perm = np.concatenate([free[order], stepper.fixed]).astype(np.int64)
-        self.nb = len(free)
-        self.base = banded.to_band(banded.submatrix(J, self.perm[: self.nb]), self.lo, self.hi)
+        K, C = sps.coo_matrix(f.K), sps.coo_matrix(f.C)
+        nb, n = len(free), K.shape[0]
+        # the free DOFs' pattern (explicit zeros left out), with its diagonal
+        r, c, d = (np.concatenate(e) for e in zip(*(banded.entries(A, banded.renumbering(free, n))
+                                                    for A in (K, C)), strict=True))
+        diag = np.arange(nb)
+        r, c = np.concatenate([r[d != 0], diag]), np.concatenate([c[d != 0], diag])
+        order, self.lo, self.hi = banded.ordering(sps.csr_matrix((np.ones(len(r)), (r, c)), shape=(nb, nb)))
+        self.perm = p = np.concatenate([free[order], stepper.fixed]).astype(np.int64)
+        self.nb, where = nb, banded.renumbering(p, n)
+        # K and C as bands over the free DOFs, and the few columns of the prescribed ones apart
+        bands, border = [], []
+        for A in (K, C):
+            r, c, d = banded.entries(A, where)
+            inner, rim = (r < nb) & (c < nb), (r < nb) & (c >= nb)
+            bands.append(banded.band(r[inner], c[inner], d[inner], nb, self.lo, self.hi))
+            B = sps.csc_matrix((d[rim], (r[rim], c[rim] - nb)), shape=(nb, n - nb))
+            border += [B.indptr.astype(np.int64), B.indices.astype(np.int64), B.data.astype(float)]
+        self.bands, self.border = tuple(bands), tuple(border)
+        self.mass, self.f0, self.load, self.friction = (np.ascontiguousarray(a[p], dtype=float)
+                                                        for a in (f.mass, f.f0, f.load, f.friction))
+        self.base = bands[0] + tab.cv * bands[1]  # K + cv·C + ca·M, entry by entry as a sparse sum
+        self.base[:, self.lo] += tab.ca * self.mass[:nb]
         self.lu = self.base.copy()
         if banded.factorise(self.lu, self.lo, self.hi) >= 0:
             raise IntegratorError(f"{stepper.name}: singular effective matrix")
-        # K and C as bands over the free DOFs, and the few columns of the prescribed ones apart
-        Kp, Cp = (banded.submatrix(A, self.perm) for A in (f.K, f.C))
-        nb = self.nb
-        self.bands = tuple(banded.to_band(A[:nb, :nb], self.lo, self.hi) for A in (Kp, Cp))
-        self.border = tuple(np.asarray(arr, dtype=dt) for A in (Kp, Cp) for B in [A[:nb, nb:].tocsc()]
-                            for arr, dt in ((B.indptr, np.int64), (B.indices, np.int64), (B.data, float)))
-        p = self.perm
-        self.mass, self.f0, self.load, self.friction = (np.ascontiguousarray(a[p], dtype=float)
-                                                        for a in (f.mass, f.f0, f.load, f.friction))
-        where = np.empty_like(p)
-        where[p] = np.arange(len(p))
         self.varying = where[np.asarray(f.varying_dofs, dtype=np.int64)]
         self.curve = curve_tables(self.nb, f, p)
         self.drive = drive_terms(self.nb, f.drive, where)

@@ -80,6 +80,22 @@ def test_banded_solve_against_dense(lo):
     assert np.allclose(x, np.linalg.solve(A, b), rtol=1e-12, atol=1e-12)
 
 
+def test_band_storage_sums_repeated_entries_and_refuses_a_wider_matrix():
+    rng = np.random.default_rng(7)
+    n, lo, hi = 12, 2, 1
+    r = rng.integers(0, n, 200)
+    c = np.clip(r + rng.integers(-lo, hi + 1, 200), 0, n - 1)
+    v = rng.normal(size=200)
+    dense = np.zeros((n, n))
+    np.add.at(dense, (r, c), v)
+    ab = banded.band(r, c, v, n, lo, hi)
+    for i in range(n):
+        for j in range(max(0, i - lo), min(n, i + hi + 1)):
+            assert np.isclose(ab[i, lo + j - i], dense[i, j], rtol=1e-14, atol=1e-14)
+    with pytest.raises(ValueError, match="wider than the band"):
+        banded.band([3], [5], [1.0], n, lo, hi)
+
+
 def test_reverse_cuthill_mckee_bands_a_cyclic_ring():
     """An endless ring has a corner entry in the natural order; RCM makes it a band of half-width 2."""
     n = 50
