@@ -292,7 +292,7 @@ class CompiledElements:
         self.jb = np.zeros((nn, bands))  # the assembled (condensed) tangent, kept for constant tangents
         self.kept, self.flags, self.z = np.zeros((nn, bands)), np.zeros(3, dtype=np.int64), np.zeros(nb)
         self.kslope = np.zeros(nb)  # the resistance's tangent in the kept factors
-        self.nu0 = layout.constant_bound(f, self.table[1], self.table[2], free)
+        self.nu0 = layout.constant_bound(f, self.table[1], self.table[2], lay)
         self.bound = np.zeros(1)  # bounds ||(kept tangent)⁻¹||∞ (terms._kept_bound); 0: not known
 
     def solver_state(self) -> dict[str, np.ndarray]:

@@ -96,15 +96,17 @@ def layout(form, free: np.ndarray, fixed: np.ndarray, condense: bool = True) -> 
     E = sps.csr_matrix(form.E)
     size = form.size
     n_el = E.shape[0] // size
-    blocks = sps.kron(sps.identity(n_el), np.ones((size, size)))
-    structure = (abs(E).T @ blocks @ abs(E)).tocsr()
     inner = internal_dofs(form, free) if condense else np.zeros(0, dtype=np.int64)
     nodes = free[~np.isin(free, inner)]
-    pattern = banded.submatrix(structure, nodes) + sps.identity(len(nodes))  # the nodes' (and Schur's) band
-    order, lo, hi = banded.ordering(pattern)
+    Q = E.tocoo()
+    # the nodes' (and Schur's) band: nodes of one element meet, through its tangent or its condensed DOFs
+    c = banded.renumbering(nodes, E.shape[1])[Q.col]
+    at = c >= 0
+    touch = sps.csr_matrix((np.ones(at.sum()), ((Q.row // size)[at], c[at])), shape=(n_el, len(nodes)))
+    order, lo, hi = banded.ordering(touch.T @ touch + sps.identity(len(nodes)))
     p = np.concatenate([nodes[order], inner, fixed]).astype(np.int64)
     nn, nb = len(nodes), len(free)
-    Q = E[:, p].tocoo()
+    Q = sps.coo_matrix((Q.data, (Q.row, banded.renumbering(p, len(p))[Q.col])), shape=Q.shape)
     el, j = np.divmod(Q.row.astype(np.int64), size)  # (int64: the keys below pass 2³¹ at 30 000 elements)
     is_inner = (Q.col >= nn) & (Q.col < nb)
     key, col = _pairs(Q, el * 2 + is_inner, 2 * n_el)
@@ -129,26 +131,62 @@ def layout(form, free: np.ndarray, fixed: np.ndarray, condense: bool = True) -> 
     return Layout(p, nn, nb, lo, hi, wn, edofs, eloc, eid)
 
 
-def constant_bound(form, cv: float, ca: float, free: np.ndarray) -> float:
+def constant_bound(form, cv: float, ca: float, lay: Layout) -> float:
     """A bound on the largest row sum of |A⁻¹| for a law with constant tangents, A = ca·M +
     Eᵀ·(∂f/∂ε + cv·∂f/∂ε̇)·E over the free DOFs (the stage tangent without the resistance),
     as ``terms._inverse_bound`` bounds it: when the comparison matrix ⟨A⟩ factorises with
     positive pivots it is an M-matrix, |A⁻¹| <= ⟨A⟩⁻¹ (Ostrowski), and ⟨A⟩⁻¹·1 bounds the row
-    sums.  inf when not, or for other laws."""
-    if not form.constant_tangents or len(free) == 0:
+    sums.  inf when not, or for other laws.  In ``lay``'s order ⟨A⟩ is banded over its nodes;
+    the condensed DOFs, one m×m block D an element, are eliminated first: a Z-matrix is an
+    M-matrix when D and the Schur complement ⟨A⟩nn − ⟨A⟩ni·D⁻¹·⟨A⟩in are."""
+    nn, nb, lo, hi, wn = lay.nn, lay.nb, lay.lo, lay.hi, lay.wn
+    if not form.constant_tangents or nb == 0:
         return np.inf
     args = (*np.zeros(2 * form.size), form.length, *form.params)
     block = (np.reshape(form.kernels[1](*args), (form.size, form.size))
              + cv * np.reshape(form.kernels[2](*args), (form.size, form.size))).astype(float)
-    E = sps.csr_matrix(form.E)
-    A = (E.T @ sps.kron(sps.identity(E.shape[0] // form.size), block) @ E + ca * sps.diags(form.mass)).tocsr()
-    A = banded.submatrix(A, free)
-    diag = abs(A.diagonal())
-    comparison = (sps.diags(diag) - (abs(A) - sps.diags(diag))).tocsr()
-    order, lo, hi = banded.ordering(comparison)
-    band = banded.to_band(banded.submatrix(comparison, order), lo, hi)
-    if banded.factorise(band, lo, hi) >= 0 or not np.all(band[:, lo] > 0):  # (it holds the pivots' inverses)
+    local = np.einsum("kia,ij,kjb->kab", lay.eloc, block, lay.eloc)  # Eᵀ·block·E of each element pattern
+    nodes = np.where(lay.edofs[:, :wn] < nn, lay.edofs[:, :wn], -1)  # -1: a pad or a prescribed DOF
+    shape = (len(nodes), wn, wn)
+    rows, cols = (np.broadcast_to(a, shape).ravel() for a in (nodes[:, :, None], nodes[:, None, :]))
+    ok = (rows >= 0) & (cols >= 0)
+    diag = np.arange(nn)
+    mass = ca * np.asarray(form.mass, dtype=float)[lay.perm[:nn]]
+    S = banded.band(np.concatenate([rows[ok], diag]), np.concatenate([cols[ok], diag]),
+                    np.concatenate([local[lay.eid, :wn, :wn].ravel()[ok], mass]), nn, lo, hi)
+    S = -abs(S)  # ⟨A⟩ over the nodes: the comparison matrix of the assembled band
+    S[:, lo] *= -1
+    rhs = np.ones(nn)
+    if nb > nn:  # each pattern's condensed block of ⟨A⟩: its pivots, inverse and Schur term
+        D = -abs(local[:, wn:, wn:])
+        idx = np.arange(D.shape[1])
+        D[:, idx, idx] *= -1
+        if not _positive_pivots(D):
+            return np.inf
+        inv = np.linalg.inv(D)
+        B, Bt = abs(local[:, :wn, wn:]), abs(local[:, wn:, :wn])  # -⟨A⟩ni and -⟨A⟩in
+        schur = (B @ inv @ Bt)[lay.eid].ravel()
+        S -= banded.band(rows[ok], cols[ok], schur[ok], nn, lo, hi)
+        add = (B @ inv.sum(axis=2)[:, :, None])[lay.eid, :, 0].ravel()  # -⟨A⟩ni·D⁻¹·1, element by element
+        at = nodes.ravel() >= 0
+        rhs += np.bincount(nodes.ravel()[at], weights=add[at], minlength=nn)
+    if banded.factorise(S, lo, hi) >= 0 or not np.all(S[:, lo] > 0):  # (it holds the pivots' inverses)
         return np.inf
-    y = np.ones(len(free))
-    banded.solve(band, lo, hi, y)
+    banded.solve(S, lo, hi, rhs)
+    y = rhs
+    if nb > nn:  # y_i = D⁻¹·(1 - ⟨A⟩in·y_n) = D⁻¹·(1 + |Bᵀ|·y_n)
+        yn = np.where(nodes >= 0, rhs[nodes], 0.0)
+        y = np.concatenate([rhs, np.einsum("eij,ej->ei", inv[lay.eid], 1.0 + np.einsum(
+            "eij,ej->ei", Bt[lay.eid], yn)).ravel()])
     return float(np.max(y)) * (1 + 1e-9) if np.all(np.isfinite(y)) else np.inf
+
+
+def _positive_pivots(D: np.ndarray) -> bool:
+    """Whether every block of D (k × m × m) factorises, unpivoted, with positive pivots."""
+    U = D.copy()
+    for j in range(D.shape[1]):
+        piv = U[:, j, j]
+        if not np.all(piv > 0):
+            return False
+        U[:, j + 1:, j + 1:] -= U[:, j + 1:, j, None] * U[:, None, j, j + 1:] / piv[:, None, None]
+    return True

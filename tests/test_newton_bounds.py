@@ -1,6 +1,8 @@
 """The proofs with which the compiled loop stops Newton without the last solve, against dense
 linear algebra and the tanh itself; and the reference's stopping rule they reproduce."""
 
+import itertools
+
 import numpy as np
 import pytest
 import scipy.sparse as sps
@@ -118,3 +120,51 @@ def test_newton_stops_before_a_correction_within_the_tolerance_and_refreshes_old
     for _ in range(Newton.KEEP):
         nt.solve(residual, jacobian, np.array([2.0001]), np.arange(1), np.zeros(1), False)
     assert len(made) == 2  # once at the start, once KEEP steps later
+
+
+def _dense_bound(f, cv, ca, free):
+    """max(⟨A⟩⁻¹·1) of the whole stage tangent, dense, if ⟨A⟩ is an M-matrix (a Z-matrix with a
+    nonnegative inverse); inf if not."""
+    args = (*np.zeros(2 * f.size), f.length, *f.params)
+    block = np.reshape(f.kernels[1](*args), (f.size, f.size)) + cv * np.reshape(f.kernels[2](*args),
+                                                                              (f.size, f.size))
+    E = sps.csr_matrix(f.E).toarray()
+    A = E.T @ np.kron(np.eye(E.shape[0] // f.size), block) @ E + ca * np.diag(f.mass)
+    A = A[np.ix_(free, free)]
+    cmp = -np.abs(A) + 2 * np.diag(np.abs(np.diag(A)))
+    inv = np.linalg.inv(cmp)
+    return np.max(inv.sum(axis=1)) if np.all(inv >= -1e-12 * np.abs(inv).max()) else np.inf
+
+
+@pytest.mark.parametrize("law", ["maxwell", "burgers", "prony"])
+@pytest.mark.parametrize("takeup", [None, 7])
+@pytest.mark.parametrize("condense", [True, False])
+def test_the_constant_tangents_bound_is_the_dense_comparison_matrix_s(law, takeup, condense):
+    """layout.constant_bound works by blocks (the condensed DOFs eliminated first) in band order;
+    the dense ⟨A⟩ over every free DOF gives the same bound, and the same verdict."""
+    from derive.assembly import Ring
+    from integrators import create, layout
+    from integrators.elements import ElementForm
+    from rheology import make_law
+
+    params = {"maxwell": {"EA": 2e8, "eta": 2e8},
+              "burgers": {"EA1": 2e8, "eta1": 2e9, "EA2": 1e8, "eta2": 5e7},
+              "prony": {"EA_inf": 1.5e8, "EA": [3e7, 2e7, 1e7], "eta": [3e6, 2e7, 1e8]}}[law]
+    n = 16
+    r = Ring(law=make_law(law, params), element_length=10.0, node_mass=np.full(n, 2000.0), pretension=1e5,
+             takeup_node=takeup, takeup_mass=2e4 if takeup else 0.0, prescribed=np.array([0]),
+             motion=lambda t: (np.atleast_1d(0.0), np.atleast_1d(0.0), np.atleast_1d(0.0)))
+    verdicts = set()
+    for method, dt in itertools.product(("wilson", "newmark"), (1e-3, 1e-1)):  # Δt = 0.1 s: no M-matrix
+        st = create(method, r, dt)
+        f, tab = ElementForm(**r.element_form()), st.table()
+        lay = layout.layout(f, st.free, st.fixed, condense=condense)
+        assert (lay.nb > lay.nn) == condense
+        expected = _dense_bound(f, tab[1], tab[2], st.free)
+        got = layout.constant_bound(f, tab[1], tab[2], lay)
+        verdicts.add(bool(np.isinf(expected)))
+        if np.isinf(expected):
+            assert np.isinf(got)
+        else:
+            assert got == pytest.approx(expected, rel=1e-12) and got >= expected
+    assert verdicts == {True, False}  # both branches seen
