@@ -298,22 +298,25 @@ class CompiledElements:
     def solver_state(self) -> dict[str, np.ndarray]:
         return {"compiled_kept": self.kept, "compiled_flags": self.flags, "compiled_z": self.z,
                 "compiled_jb": self.jb, "compiled_bound": self.bound, "compiled_inv": self.inv,
-                "compiled_G": self.G, "compiled_cpl": self.cpl, "compiled_kslope": self.kslope}
+                "compiled_G": self.G, "compiled_cpl": self.cpl, "compiled_kslope": self.kslope,
+                "compiled_bid": self.bid}
 
     def restore_solver_state(self, saved) -> None:
-        blocks = {"compiled_inv": self.inv, "compiled_G": self.G, "compiled_cpl": self.cpl,
+        """The state of ``solver_state``; a checkpoint of another layout is left out (the tangent
+        is then assembled and factorised afresh)."""
+        arrays = {"compiled_kept": self.kept, "compiled_z": self.z, "compiled_jb": self.jb,
                   "compiled_kslope": self.kslope}
-        if "compiled_jb" in saved and saved["compiled_kept"].shape == self.kept.shape \
-                and all(k in saved and saved[k].shape == a.shape for k, a in blocks.items() if a.size):
-            # (else a checkpoint of another layout or an older one: assembled and factorised afresh)
-            self.kept[:], self.z[:], self.jb[:] = (saved[k] for k in
-                                                   ("compiled_kept", "compiled_z", "compiled_jb"))
-            for k, a in blocks.items():
-                if a.size:
-                    a[:] = saved[k]
-            flags = saved["compiled_flags"]
-            self.flags[:], self.bound[:] = 0, saved["compiled_bound"] if "compiled_bound" in saved else 0.0
-            self.flags[: len(flags)] = flags  # (older checkpoints: no age, the factors count as new)
+        blocks = {k: a for k, a in (("compiled_inv", self.inv), ("compiled_G", self.G),
+                                    ("compiled_cpl", self.cpl)) if a.size}
+        got = {k: saved[k] if k in saved and saved[k].shape == a.shape else None for k, a in arrays.items()}
+        got |= {k: _saved_blocks(saved, k, a, self.bid) for k, a in blocks.items()}
+        if any(v is None for v in got.values()):
+            return
+        for k, v in got.items():
+            (arrays | blocks)[k][:] = v
+        flags = saved["compiled_flags"]
+        self.flags[:], self.bound[:] = 0, saved["compiled_bound"] if "compiled_bound" in saved else 0.0
+        self.flags[: len(flags)] = flags  # (older checkpoints: no age, the factors count as new)
 
     def advance(self, s: State, steps: int) -> State:
         st, f, p = self.stepper, self.form, self.perm
@@ -332,3 +335,15 @@ class CompiledElements:
 
 
 __all__ = ["CompiledElements", "ElementForm", "element_kernel", "element_loop"]
+
+
+def _saved_blocks(saved, key: str, a: np.ndarray, bid: np.ndarray):
+    """saved[key] as the condensed blocks ``a`` (element e's is a[bid[e]]), or None."""
+    if key not in saved:
+        return None
+    s = saved[key]
+    if "compiled_bid" in saved:
+        return s if np.array_equal(saved["compiled_bid"], bid) and s.shape == a.shape else None
+    if len(s) == len(bid) != len(a):  # an older checkpoint: a block an element, equal within a pattern
+        s = s[np.unique(bid, return_index=True)[1]]
+    return s if s.shape == a.shape else None

@@ -44,9 +44,12 @@ _MAGNITUDE = np.int64(0x7FFFFFFFFFFFFFFF)
 
 @numba.njit(inline="always")
 def _as_float(bits):
-    out = np.empty(1, dtype=np.int64)
-    out[0] = bits
-    return out.view(np.float64)[0]
+    """The double of non-negative bits, by arithmetic (exact: the significand fits in 53 bits),
+    not through a one-element array, which is an allocation a call."""
+    if bits >= np.int64(0x7FF0000000000000):
+        return math.inf if bits == np.int64(0x7FF0000000000000) else math.nan
+    e, m = bits >> 52, bits & np.int64(0xFFFFFFFFFFFFF)
+    return math.ldexp(float(m), -1074) if e == 0 else math.ldexp(float(m | np.int64(1 << 52)), int(e) - 1075)
 
 
 @numba.njit(inline="always")

@@ -4,6 +4,8 @@ its own: LLVM compiled these loops several times slower inside one large functio
 
 from __future__ import annotations
 
+import math
+
 import numba
 
 from integrators.passes import _not_finite, _update
@@ -181,7 +183,7 @@ def _correct_bounded(nb, d, b, slope, kslope, r, v_eps, cv):
     diag(kslope), when the resistance is r·tanh(v*/v_eps) with no speed curves: per row
     |slope - kslope|·|b| (slope: the tangent before b) plus the tanh's Taylor remainder
     |r|·max|tanh''|/2·(cv·b/v_eps)²."""
-    size, scale, worst = 0.0, 0.0, 0.0
+    size, scale, worst, nan = 0.0, 0.0, 0.0, False
     c = cv / v_eps
     for i in range(nb):
         bi = b[i]
@@ -190,7 +192,8 @@ def _correct_bounded(nb, d, b, slope, kslope, r, v_eps, cv):
         scale = max(scale, abs(d[i]))
         du = c * bi
         worst = max(worst, abs(slope[i] - kslope[i]) * abs(bi) + _HALF_TANH2 * abs(r[i]) * du * du)
-    return size, scale, worst
+        nan |= bi != bi  # (max drops a NaN)
+    return (math.nan, math.nan, math.nan) if nan else (size, scale, worst)
 
 
 @numba.njit(cache=True)

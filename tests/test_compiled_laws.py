@@ -172,6 +172,16 @@ def test_chunks_and_a_restored_state_do_not_change_the_arithmetic(method, make, 
     resumed = integrators.integrate(st2, replace(half), 300, 10, lambda k, s: None, False)
     assert st2.path == "compiled"
     np.testing.assert_array_equal(resumed.x, one.x)
+    # a checkpoint of the release before the shared blocks: one an element, no element-to-block map
+    old = {k: v for k, v in saved.items() if k != "compiled_bid"}
+    bid = saved["compiled_bid"]
+    if len(old["compiled_inv"]) < len(bid):
+        old |= {k: old[k][bid] for k in ("compiled_inv", "compiled_G", "compiled_cpl")}
+    st3, _ = start()
+    st3.t0 = st.t0
+    st3.restore_solver_state(old)
+    np.testing.assert_array_equal(integrators.integrate(st3, replace(half), 300, 10, lambda k, s: None,
+                                                        False).x, one.x)
 
 
 def test_the_loops_of_a_generated_and_a_user_law_are_files_in_the_user_cache(tmp_path, monkeypatch):

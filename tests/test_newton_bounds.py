@@ -101,6 +101,34 @@ def test_the_next_residual_bound_covers_the_tanh():
         assert bound < 10 * np.max(actual) + 1e-300  # a bound, not a wild one
 
 
+@pytest.mark.parametrize("at", [0, 5, 11])
+def test_the_largest_magnitudes_see_a_nan_wherever_it_is(at):
+    """The passes' maxima (bit patterns, and the bounded correction's float max) give NaN for
+    a NaN in b at any place, so the loop's finiteness test after a correction sees it."""
+    from integrators.passes import _correct
+
+    n = 12
+    b, d = np.linspace(-1, 1, n), np.ones(n)
+    b[at] = np.nan
+    assert np.isnan(_correct(n, d.copy(), b)[0])
+    z = np.zeros(n)
+    assert all(np.isnan(_correct_bounded(n, d.copy(), b, z, z, z, 0.01, 100.0)))
+
+
+def test_the_magnitudes_bits_read_back_as_the_doubles():
+    """passes._as_float, by arithmetic, against numpy's reinterpretation of the same bits."""
+    from integrators.passes import _largest
+
+    tiny = np.nextafter(0.0, 1.0)
+    values = np.array([0.0, tiny, 3 * tiny, 2.2250738585072014e-308, 2.225073858507201e-308, 1e-300, 0.1,
+                       1.0, 1.5, 3.0, 1e300, np.finfo(float).max, np.inf])
+    for v in values:
+        for sign in (1.0, -1.0):
+            got = _largest(np.array([0.0, sign * v, 0.5 * v]))
+            assert got == v and (got != 0.0 or np.signbit(got) == np.signbit(0.0)), v
+    assert np.isnan(_largest(np.array([1.0, np.nan]))) and _largest(np.zeros(0)) == 0.0
+
+
 def test_newton_stops_before_a_correction_within_the_tolerance_and_refreshes_old_factors():
     """y³ + y = 10: the returned iterate's own correction is within tol (it is not applied),
     and the factors are made again once they are ``KEEP`` steps old."""
