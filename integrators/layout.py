@@ -175,7 +175,7 @@ def constant_bound(form, cv: float, ca: float, lay: Layout) -> float:
     banded.solve(S, lo, hi, rhs)
     y = rhs
     if nb > nn:  # y_i = D⁻¹·(1 - ⟨A⟩in·y_n) = D⁻¹·(1 + |Bᵀ|·y_n)
-        yn = np.where(nodes >= 0, rhs[nodes], 0.0)
+        yn = np.append(rhs, 0.0)[nodes]  # (-1: 0)
         y = np.concatenate([rhs, np.einsum("eij,ej->ei", inv[lay.eid], 1.0 + np.einsum(
             "eij,ej->ei", Bt[lay.eid], yn)).ravel()])
     return float(np.max(y)) * (1 + 1e-9) if np.all(np.isfinite(y)) else np.inf
