@@ -20,10 +20,11 @@ elements share their blocks, which then stay in the cache instead of being read 
 from __future__ import annotations
 
 import numba
+import numpy as np
 
 from integrators import banded
 from integrators.passes import _largest
-from integrators.terms import _rank_one
+from integrators.terms import _inverse_bound, _rank_one, _with_column
 
 
 @numba.njit(inline="always")
@@ -149,3 +150,45 @@ def _crefactor(lu, jb, slope, lo, hi, nn, wn, width, edofs, blocks, t, col, z, r
             z[i] = col[i]
         _csolve(lu, lo, hi, nn, wn, width, edofs, blocks, z, t)
     return True
+
+
+@numba.njit(inline="always")
+def _cbound(lu, jb, slope, lo, hi, nn, wn, width, edofs, blocks, z, src, rank1, cb):
+    """The constants of ``_cproved`` for the kept tangent T into cb: [1 (known), ν ≥ ||S⁻¹||∞
+    (``terms._inverse_bound``, S = jb + diag(slope)), g = the largest row sum of |G| over the
+    nodes, h1 = max ||D⁻¹||∞, h2 = max ||D⁻¹·C||∞, the drive column's factor (``_with_column``)].
+    T⁻¹·b solves x_N = S⁻¹·(b_N − G·b_I), x_I = D⁻¹·b_I − D⁻¹·C·x_N, so
+    |x_N| <= ν·(|b_N| + g·|b_I|) and |x_I| <= h1·|b_I| + h2·|x_N| (max norms)."""
+    m = width - wn
+    bid, inv, G, cpl = blocks
+    rows = np.zeros(nn)
+    h1 = h2 = 0.0
+    for e in range(edofs.shape[0]):
+        q = bid[e]
+        for j in range(m):
+            s1 = s2 = 0.0
+            for k in range(m):
+                s1 += abs(inv[q, j, k])
+            for c in range(wn):
+                i = edofs[e, c]
+                if 0 <= i < nn:
+                    u = 0.0
+                    for k in range(m):
+                        u += inv[q, j, k] * cpl[q, k, c]
+                    s2 += abs(u)
+                    rows[i] += abs(G[q, c, j])
+            h1, h2 = max(h1, s1), max(h2, s2)
+    cb[0], cb[1] = 1.0, _inverse_bound(lu, jb, slope, lo, hi) if nn else 0.0
+    cb[2], cb[3], cb[4] = np.max(rows) if nn else 0.0, h1, h2
+    cb[5] = _with_column(1.0, z, src, rank1)
+
+
+@numba.njit(inline="always")
+def _cproved(b, rows, nn, cb, tol):
+    """The correction T⁻¹·b of the residual -b (its first ``rows``, the others 0) is within tol,
+    proved by the bound of ``_cbound`` (False while that is not known, and for a NaN in b)."""
+    if cb[0] == 0.0:
+        return False
+    bn, bi = _largest(b[:nn]), _largest(b[nn:rows]) if rows > nn else 0.0
+    xn = cb[1] * (bn + cb[2] * bi)
+    return max(xn, cb[3] * bi + cb[4] * xn) * cb[5] <= tol

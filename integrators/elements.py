@@ -84,9 +84,9 @@ def element_kernel(kernels, size: int, n_params: int):
 # fused multiply-adds: a few ulps, 1.1-1.6× on voigt-sag.  No assumptions about NaN or infinity,
 # so a non-finite state is still caught.
 FASTMATH = ("afn", "arcp", "contract")  # written out in this order: the loop text stays the same
-HELPERS = ("np", "REFRESH", "_bound", "_condense_element", "_correct", "_crefactor", "_csolve_kept",
-           "_csolve_saving", "_drive_forces", "_first_bad", "_inner", "_not_finite", "_predict",
-           "_resistance", "_small", "_source_force", "_undo", "_update")
+HELPERS = ("np", "REFRESH", "_bound", "_condense_element", "_correct", "_cproved", "_crefactor",
+           "_csolve_kept", "_csolve_saving", "_drive_forces", "_first_bad", "_inner", "_not_finite",
+           "_predict", "_resistance", "_small", "_source_force", "_undo", "_update")
 LAW_PARTS = ("_strains", "_assemble", "_residual", "_advance_elements")  # copied into each law's loop
 
 
@@ -293,7 +293,8 @@ class CompiledElements:
         self.kept, self.flags, self.z = np.zeros((nn, bands)), np.zeros(3, dtype=np.int64), np.zeros(nb)
         self.kslope = np.zeros(nb)  # the resistance's tangent in the kept factors
         self.nu0 = layout.constant_bound(f, self.table[1], self.table[2], lay)
-        self.bound = np.zeros(1)  # bounds ||(kept tangent)⁻¹||∞ (terms._kept_bound); 0: not known
+        # bounds ||(kept tangent)⁻¹||∞ (terms._kept_bound; 0: not known), then condense._cbound's
+        self.bound = np.zeros(7)
 
     def solver_state(self) -> dict[str, np.ndarray]:
         return {"compiled_kept": self.kept, "compiled_flags": self.flags, "compiled_z": self.z,
@@ -315,7 +316,9 @@ class CompiledElements:
         for k, v in got.items():
             (arrays | blocks)[k][:] = v
         flags = saved["compiled_flags"]
-        self.flags[:], self.bound[:] = 0, saved["compiled_bound"] if "compiled_bound" in saved else 0.0
+        self.flags[:], self.bound[:] = 0, 0.0
+        if "compiled_bound" in saved:  # (older checkpoints: the first alone; cb[0] = 0, not known)
+            self.bound[: len(saved["compiled_bound"])] = saved["compiled_bound"]
         self.flags[: len(flags)] = flags  # (older checkpoints: no age, the factors count as new)
 
     def advance(self, s: State, steps: int) -> State:

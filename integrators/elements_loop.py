@@ -13,7 +13,15 @@ import math
 import numba
 import numpy as np
 
-from integrators.condense import _condense_element, _crefactor, _csolve_kept, _csolve_saving, _inner
+from integrators.condense import (
+    _cbound,
+    _condense_element,
+    _cproved,
+    _crefactor,
+    _csolve_kept,
+    _csolve_saving,
+    _inner,
+)
 from integrators.passes import (  # noqa: F401  (with terms': the names a generated loop module imports from here)
     _correct,
     _first_bad,
@@ -46,13 +54,18 @@ _SIZE = _WIDTH = _WN = 0
 
 
 @numba.njit(inline="always")
-def _bound(nu0, lu, jb, slope, lo, hi, wn, width, z, src, rank1):
+def _bound(nu0, lu, jb, slope, lo, hi, wn, width, z, src, rank1, nn, edofs, blocks, cb):
     """A bound on |T⁻¹| of the kept tangent: ``terms._kept_bound`` over the whole band, or, with
-    internal coordinates condensed out of it, the Neumann series alone (inf where it fails)."""
+    internal coordinates condensed out of it, the Neumann series alone (inf where it fails: then
+    ``condense._cbound``'s constants into cb, 0 in cb[0] else)."""
+    cb[0] = 0.0
     if wn == width:
         return _kept_bound(nu0, lu, jb, slope, lo, hi, z, src, rank1)
     nu = _neumann(nu0, slope)
-    return math.inf if nu < 0.0 else _with_column(nu, z, src, rank1)
+    if nu >= 0.0:
+        return _with_column(nu, z, src, rank1)
+    _cbound(lu, jb, slope, lo, hi, nn, wn, width, edofs, blocks, z, src, rank1, cb)
+    return math.inf
 
 
 def _strains(e, nn, edofs, eloc, eid, eps0, y, w, eps, rate):
@@ -208,7 +221,7 @@ def _advance_elements(steps, x, v, a, tab, dt, mass, external, load, fric, v_eps
     kept, fresh = flags[0] != 0, False
     assembled = flags[1] != 0
     age = flags[2]  # refreshed after ``keep_steps``, as the reference
-    nu = bound[0]
+    nu, cb = bound[0], bound[1:]  # cb: condense._cbound's, carried with the kept factors
     worst = 0
     for k in range(steps):
         for j in range(vdofs.shape[0]):
@@ -247,8 +260,9 @@ def _advance_elements(steps, x, v, a, tab, dt, mass, external, load, fric, v_eps
                     return 3, k, worst, 0
                 kslope[:] = slope
                 kept, fresh, age = True, True, 0
-                nu = _bound(nu0, lu, jb, slope, lo, hi, wn, width, z, dsrc, rank1)
-            elif _small(b[:rows], nu, tol):  # its correction is within tol, proved without it (compiled.py)
+                nu = _bound(nu0, lu, jb, slope, lo, hi, wn, width, z, dsrc, rank1, nn, edofs, blocks, cb)
+            elif _small(b[:rows], nu, tol) or _cproved(b, rows, nn, cb, tol):
+                # its correction is within tol, proved without it (compiled.py)
                 converged = True
                 worst = max(worst, it - 1)
                 break
@@ -265,7 +279,7 @@ def _advance_elements(steps, x, v, a, tab, dt, mass, external, load, fric, v_eps
                     return 3, k, worst, 0
                 kslope[:] = slope
                 age = 0
-                nu = _bound(nu0, lu, jb, slope, lo, hi, wn, width, z, dsrc, rank1)
+                nu = _bound(nu0, lu, jb, slope, lo, hi, wn, width, z, dsrc, rank1, nn, edofs, blocks, cb)
                 for i in range(nb):
                     b[i] = saved[i]
                 _csolve_kept(lu, lo, hi, nn, wn, width, edofs, blocks, b, t, z, dsrc, rank1)

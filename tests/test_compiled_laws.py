@@ -243,3 +243,35 @@ def test_a_strain_operator_that_is_not_split_keeps_its_internal_coordinates_in_t
     E[3, n + 1] = 2.0  # element 1's internal coordinate, doubled
     plain = layout.layout(ElementForm(**{**form, "E": E.tocsr()}), st.free, st.fixed)
     assert plain.edofs.shape[1] == plain.wn and plain.nn == plain.nb == len(st.free)
+
+
+@pytest.mark.parametrize("driven", [True, False])
+def test_the_condensed_bound_holds_for_the_solve_it_skips(driven):
+    """condense._cbound's constants bound the condensed solve's correction: whenever
+    ``_cproved`` says a correction is within tol, the solve gives one within it; and the proof is
+    not vacuous (it holds at ten times the correction for most residuals)."""
+    from integrators.condense import _cproved, _csolve_kept
+
+    r = ring(law("voigt-sag"), driven=driven)
+    st = integrators.create("wilson", r, 1e-3)
+    loop = compiled_loop(st)
+    s = st.init(0.0, np.zeros(r.n_dof), np.zeros(r.n_dof))
+    for _ in range(3):
+        s = loop.advance(s, 50)
+    cb = loop.bound[1:]
+    assert cb[0] == 1.0 and np.all(np.isfinite(cb)) and cb[1] > 0  # known after the steps' factorisations
+    blocks = (loop.bid, loop.inv, loop.G, loop.cpl)
+    rng = np.random.default_rng(1)
+    nn, nb, proved = loop.nn, loop.nb, 0
+    m = loop.inv.shape[1]
+    for _ in range(200):
+        b = rng.normal(size=nb) * np.where(np.arange(nb) < nn, 1.0, 10.0 ** rng.uniform(-3, 3))
+        x = b.copy()
+        _csolve_kept(loop.kept, loop.lo, loop.hi, nn, loop.wn, loop.wn + m, loop.edofs, blocks, x,
+                     np.zeros(m), loop.z, loop.drive[1], loop.drive[-1])
+        size = np.max(np.abs(x))
+        for tol in size * np.array([0.5, 0.999, 1.5, 3.0, 10.0]):
+            if _cproved(b, nb, nn, cb, tol):
+                assert size <= tol
+        proved += _cproved(b, nb, nn, cb, 10 * size)
+    assert proved >= 150
