@@ -19,6 +19,8 @@ elements share their blocks, which then stay in the cache instead of being read 
 
 from __future__ import annotations
 
+import math
+
 import numba
 import numpy as np
 
@@ -178,9 +180,13 @@ def _cbound(lu, jb, slope, lo, hi, nn, wn, width, edofs, blocks, z, src, rank1, 
                     s2 += abs(u)
                     rows[i] += abs(G[q, c, j])
             h1, h2 = max(h1, s1), max(h2, s2)
-    cb[0], cb[1] = 1.0, _inverse_bound(lu, jb, slope, lo, hi) if nn else 0.0
+    cb[1] = _inverse_bound(lu, jb, slope, lo, hi) if nn else 0.0
     cb[2], cb[3], cb[4] = np.max(rows) if nn else 0.0, h1, h2
     cb[5] = _with_column(1.0, z, src, rank1)
+    known = True  # (max drops a NaN of a block: known only if every constant is finite)
+    for j in range(1, 6):
+        known = known and math.isfinite(cb[j])
+    cb[0] = 1.0 if known else 0.0
 
 
 @numba.njit(inline="always")
@@ -191,4 +197,4 @@ def _cproved(b, rows, nn, cb, tol):
         return False
     bn, bi = _largest(b[:nn]), _largest(b[nn:rows]) if rows > nn else 0.0
     xn = cb[1] * (bn + cb[2] * bi)
-    return max(xn, cb[3] * bi + cb[4] * xn) * cb[5] <= tol
+    return xn * cb[5] <= tol and (cb[3] * bi + cb[4] * xn) * cb[5] <= tol  # (False for NaN)

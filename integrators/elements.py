@@ -298,7 +298,8 @@ class CompiledElements:
 
     def solver_state(self) -> dict[str, np.ndarray]:
         return {"compiled_kept": self.kept, "compiled_flags": self.flags, "compiled_z": self.z,
-                "compiled_jb": self.jb, "compiled_bound": self.bound, "compiled_inv": self.inv,
+                "compiled_jb": self.jb, "compiled_bound": self.bound[:1], "compiled_cbound": self.bound[1:],
+                "compiled_inv": self.inv,
                 "compiled_G": self.G, "compiled_cpl": self.cpl, "compiled_kslope": self.kslope,
                 "compiled_bid": self.bid}
 
@@ -317,9 +318,13 @@ class CompiledElements:
             (arrays | blocks)[k][:] = v
         flags = saved["compiled_flags"]
         self.flags[:], self.bound[:] = 0, 0.0
-        if "compiled_bound" in saved:  # (older checkpoints: the first alone; cb[0] = 0, not known)
-            self.bound[: len(saved["compiled_bound"])] = saved["compiled_bound"]
         self.flags[: len(flags)] = flags  # (older checkpoints: no age, the factors count as new)
+        if "compiled_bound" in saved:
+            self.bound[0] = saved["compiled_bound"][0]
+        if "compiled_cbound" in saved and len(saved["compiled_cbound"]) == len(self.bound) - 1:
+            self.bound[1:] = saved["compiled_cbound"]
+        elif self.inv.size:  # an older checkpoint, without the condensed bound: factorised afresh
+            self.flags[0] = 0
 
     def advance(self, s: State, steps: int) -> State:
         st, f, p = self.stepper, self.form, self.perm

@@ -187,7 +187,8 @@ def _advance_elements(steps, x, v, a, tab, dt, mass, external, load, fric, v_eps
                       bound, rtol, atol, max_iter, keep_steps, nn, bid, inv, G, cpl, nu0, kslope):
     """Advance (x, v, a), in the permuted order, in place; returns as ``compiled._advance``.
     ``lu`` (kept factors), ``flags`` ([kept, tangent assembled, the factors' age in steps]),
-    ``z``, ``bound`` (terms._kept_bound of the kept factors) and ``jb`` (the assembled tangent)
+    ``z``, ``bound`` (terms._kept_bound of the kept factors, then condense._cbound's constants)
+    and ``jb`` (the assembled tangent)
     carry from call to call.  The free nodes are the first ``nn`` DOFs (``edofs`` holds each
     element's), each element's internal coordinates (its last ``_WIDTH - _WN`` slots, numbered
     ``condense._inner``) are condensed out of the solve (``condense``; its blocks ``bid``,

@@ -92,6 +92,8 @@ def test_band_storage_sums_repeated_entries_and_refuses_a_wider_matrix():
     for i in range(n):
         for j in range(max(0, i - lo), min(n, i + hi + 1)):
             assert np.isclose(ab[i, lo + j - i], dense[i, j], rtol=1e-14, atol=1e-14)
+    for i in range(n):  # the slots outside the matrix stay 0 (the sweeps read them)
+        assert not any(ab[i, lo + j - i] for j in range(i - lo, i + hi + 1) if not 0 <= j < n)
     with pytest.raises(ValueError, match="wider than the band"):
         banded.band([3], [5], [1.0], n, lo, hi)
 

@@ -182,6 +182,13 @@ def test_chunks_and_a_restored_state_do_not_change_the_arithmetic(method, make, 
     st3.restore_solver_state(old)
     np.testing.assert_array_equal(integrators.integrate(st3, replace(half), 300, 10, lambda k, s: None,
                                                         False).x, one.x)
+    # older still, without the condensed bound's constants: factorised afresh, so the same steps
+    # to Newton's tolerance (other factors, other iterates within it: 2-6e-8 after 150 steps)
+    st4, _ = start()
+    st4.t0 = st.t0
+    st4.restore_solver_state({k: v for k, v in old.items() if k != "compiled_cbound"})
+    x4 = integrators.integrate(st4, replace(half), 300, 10, lambda k, s: None, False).x
+    assert np.max(np.abs(x4 - one.x)) <= 1e-6 * np.max(np.abs(one.x))
 
 
 def test_the_loops_of_a_generated_and_a_user_law_are_files_in_the_user_cache(tmp_path, monkeypatch):
@@ -247,10 +254,11 @@ def test_a_strain_operator_that_is_not_split_keeps_its_internal_coordinates_in_t
 
 @pytest.mark.parametrize("driven", [True, False])
 def test_the_condensed_bound_holds_for_the_solve_it_skips(driven):
-    """condense._cbound's constants bound the condensed solve's correction: whenever
-    ``_cproved`` says a correction is within tol, the solve gives one within it; and the proof is
-    not vacuous (it holds at ten times the correction for most residuals)."""
-    from integrators.condense import _cproved, _csolve_kept
+    """condense._cbound's constants bound the correction T⁻¹·b of the kept tangent T (dense,
+    from the loop's blocks: T = [[S + G·C, G·D], [C, D]], S the node band with the resistance's
+    tangent): whenever ``_cproved`` says it is within tol, it is; the proof is not vacuous (it
+    holds at ten times the correction for most residuals), and it fails for a NaN."""
+    from integrators.condense import _cproved
 
     r = ring(law("voigt-sag"), driven=driven)
     st = integrators.create("wilson", r, 1e-3)
@@ -260,18 +268,31 @@ def test_the_condensed_bound_holds_for_the_solve_it_skips(driven):
         s = loop.advance(s, 50)
     cb = loop.bound[1:]
     assert cb[0] == 1.0 and np.all(np.isfinite(cb)) and cb[1] > 0  # known after the steps' factorisations
-    blocks = (loop.bid, loop.inv, loop.G, loop.cpl)
+    nn, nb, lo, m = loop.nn, loop.nb, loop.lo, loop.inv.shape[1]
+    T = np.zeros((nb, nb))
+    for i in range(nn):
+        for k in range(loop.jb.shape[1]):
+            if 0 <= i + k - lo < nn:
+                T[i, i + k - lo] = loop.jb[i, k]
+        T[i, i] += loop.kslope[i]
+    for e, q in enumerate(loop.bid):
+        inner = nn + e * m + np.arange(m)
+        nodes = [(c, i) for c, i in enumerate(loop.edofs[e]) if 0 <= i < nn]
+        T[np.ix_(inner, inner)] = np.linalg.inv(loop.inv[q])
+        for c, i in nodes:
+            T[i, inner] = loop.G[q, c] @ T[np.ix_(inner, inner)]
+            T[inner, i] = loop.cpl[q, :, c]
+            for c2, i2 in nodes:
+                T[i, i2] += loop.G[q, c] @ loop.cpl[q, :, c2]
     rng = np.random.default_rng(1)
-    nn, nb, proved = loop.nn, loop.nb, 0
-    m = loop.inv.shape[1]
+    proved = 0
     for _ in range(200):
         b = rng.normal(size=nb) * np.where(np.arange(nb) < nn, 1.0, 10.0 ** rng.uniform(-3, 3))
-        x = b.copy()
-        _csolve_kept(loop.kept, loop.lo, loop.hi, nn, loop.wn, loop.wn + m, loop.edofs, blocks, x,
-                     np.zeros(m), loop.z, loop.drive[1], loop.drive[-1])
-        size = np.max(np.abs(x))
+        size = np.max(np.abs(np.linalg.solve(T, b)))
         for tol in size * np.array([0.5, 0.999, 1.5, 3.0, 10.0]):
             if _cproved(b, nb, nn, cb, tol):
                 assert size <= tol
         proved += _cproved(b, nb, nn, cb, 10 * size)
     assert proved >= 150
+    b[nn] = np.nan
+    assert not _cproved(b, nb, nn, cb, 1e300)

@@ -116,7 +116,8 @@ def test_the_largest_magnitudes_see_a_nan_wherever_it_is(at):
 
 
 def test_the_magnitudes_bits_read_back_as_the_doubles():
-    """passes._as_float, by arithmetic, against numpy's reinterpretation of the same bits."""
+    """passes._as_float, by arithmetic: the largest magnitude read back from its bits is the
+    double it was, subnormal, normal, the largest and inf."""
     from integrators.passes import _largest
 
     tiny = np.nextafter(0.0, 1.0)
@@ -194,5 +195,5 @@ def test_the_constant_tangents_bound_is_the_dense_comparison_matrix_s(law, takeu
         if np.isinf(expected):
             assert np.isinf(got)
         else:
-            assert got == pytest.approx(expected, rel=1e-12) and got >= expected
+            assert got == pytest.approx(expected, rel=2e-9, abs=0) and got >= expected  # (its 1e-9 margin)
     assert verdicts == {True, False}  # both branches seen
