@@ -252,20 +252,26 @@ def test_a_strain_operator_that_is_not_split_keeps_its_internal_coordinates_in_t
     assert plain.edofs.shape[1] == plain.wn and plain.nn == plain.nb == len(st.free)
 
 
-@pytest.mark.parametrize("driven", [True, False])
-def test_the_condensed_bound_holds_for_the_solve_it_skips(driven):
+def _sag_two_drive():
+    text = dt1307("two-drive").replace('law = "voigt"', 'law = "voigt-sag"').replace(
+        "eta = 2.0e8 ", "eta = 2.0e8\nw = 1800.0\na = 1.2\neta_s = 1.0e6 ")
+    return run.build(config.loads(text, overrides={"elements": 60})).ring
+
+
+@pytest.mark.parametrize("case", ["driven", "free", "two-drive"])
+def test_the_condensed_bound_holds_for_the_solve_it_skips(case):
     """condense._cbound's constants bound the correction T⁻¹·b of the kept tangent T (dense,
     from the loop's blocks: T = [[S + G·C, G·D], [C, D]], S the node band with the resistance's
     tangent): whenever ``_cproved`` says it is within tol, it is; the proof is not vacuous (it
     holds at ten times the correction for most residuals), and it fails for a NaN."""
     from integrators.condense import _cproved
 
-    r = ring(law("voigt-sag"), driven=driven)
+    r = _sag_two_drive() if case == "two-drive" else ring(law("voigt-sag"), driven=case == "driven")
     st = integrators.create("wilson", r, 1e-3)
     loop = compiled_loop(st)
     s = st.init(0.0, np.zeros(r.n_dof), np.zeros(r.n_dof))
-    for _ in range(3):
-        s = loop.advance(s, 50)
+    for _ in range(5 if case == "two-drive" else 3):  # (the drives couple from about 1 s)
+        s = loop.advance(s, 250 if case == "two-drive" else 50)
     cb = loop.bound[1:]
     assert cb[0] == 1.0 and np.all(np.isfinite(cb)) and cb[1] > 0  # known after the steps' factorisations
     nn, nb, lo, m = loop.nn, loop.nb, loop.lo, loop.inv.shape[1]
@@ -284,6 +290,10 @@ def test_the_condensed_bound_holds_for_the_solve_it_skips(driven):
             T[inner, i] = loop.cpl[q, :, c]
             for c2, i2 in nodes:
                 T[i, i2] += loop.G[q, c] @ loop.cpl[q, :, c2]
+    if loop.drive[-1]:  # the kept tangent B + col·e_srcᵀ, with z = B⁻¹·col (the drives' coupling)
+        src = loop.drive[1]
+        T[:, src] += T @ loop.z
+    assert bool(loop.drive[-1]) == (case == "two-drive") == (cb[5] > 1.0)  # the column's factor
     rng = np.random.default_rng(1)
     proved = 0
     for _ in range(200):
