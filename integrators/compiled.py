@@ -101,20 +101,22 @@ class Compiled:
         tab = stepper.table()
         self.table = np.array(tab, dtype=float)
         free, f = stepper.free, form
-        K, C = sps.coo_matrix(f.K), sps.coo_matrix(f.C)
-        nb, n = len(free), K.shape[0]
+        nb, n = len(free), f.K.shape[0]
+        # K's and C's entries numbered free DOFs first, then the prescribed ones
+        first = banded.renumbering(np.concatenate([free, stepper.fixed]), n)
+        KC = [banded.entries(A, first) for A in (f.K, f.C)]
         # the free DOFs' pattern (explicit zeros left out), with its diagonal
-        r, c, d = (np.concatenate(e) for e in zip(*(banded.entries(A, banded.renumbering(free, n))
-                                                    for A in (K, C)), strict=True))
-        diag = np.arange(nb)
-        r, c = np.concatenate([r[d != 0], diag]), np.concatenate([c[d != 0], diag])
+        r, c, d = (np.concatenate([e[i] for e in KC]) for i in range(3))
+        keep, diag = (r < nb) & (c < nb) & (d != 0), np.arange(nb)
+        r, c = np.concatenate([r[keep], diag]), np.concatenate([c[keep], diag])
         order, self.lo, self.hi = banded.ordering(sps.csr_matrix((np.ones(len(r)), (r, c)), shape=(nb, nb)))
         self.perm = p = np.concatenate([free[order], stepper.fixed]).astype(np.int64)
         self.nb, where = nb, banded.renumbering(p, n)
         # K and C as bands over the free DOFs, and the few columns of the prescribed ones apart
         bands, border = [], []
-        for A in (K, C):
-            r, c, d = banded.entries(A, where)
+        band_order = np.concatenate([banded.renumbering(order, nb), np.arange(nb, n)])
+        for r, c, d in KC:
+            r, c = band_order[r], band_order[c]
             inner, rim = (r < nb) & (c < nb), (r < nb) & (c >= nb)
             bands.append(banded.band(r[inner], c[inner], d[inner], nb, self.lo, self.hi))
             B = sps.csc_matrix((d[rim], (r[rim], c[rim] - nb)), shape=(nb, n - nb))
