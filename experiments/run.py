@@ -16,7 +16,7 @@ from experiments import __version__, checks, observables, summary
 from experiments.config import Config
 from experiments.conveyor import Conveyor, build
 from experiments.errors import BeltlabError
-from experiments.output import atomic_path, open_dataset, stamp, to_file
+from experiments.output import COMPRESSION, atomic_path, open_dataset, stamp, to_file
 from experiments.output import variable as _var
 from experiments.resources import (  # noqa: F401  (run.field_bytes, run.STREAM_ABOVE: the run layer's)
     DOF_STEPS_PER_S,
@@ -53,9 +53,8 @@ class Stream:
                     self.nc.createDimension(dim, size)
             # compressed only if asked: zlib took 16 ms a sample of a 30 000-node ring (a fifth of
             # the overland run) for 40 % off the file
-            zlib = compress and np.dtype(obs.dtype).kind == "f"
-            var = self.nc.createVariable(obs.name, obs.dtype, obs.dims, chunksizes=(1, *shape[1:]),
-                                         zlib=zlib, complevel=1, shuffle=zlib)
+            packed = COMPRESSION if compress and np.dtype(obs.dtype).kind == "f" else {}
+            var = self.nc.createVariable(obs.name, obs.dtype, obs.dims, chunksizes=(1, *shape[1:]), **packed)
             var.set_var_chunk_cache(size=2 * np.dtype(obs.dtype).itemsize * int(np.prod(shape[1:])))
             var.setncatts(obs.cf_attrs())  # a sample fills a chunk once: no need to cache more
             self.vars[obs.name] = var
@@ -147,7 +146,7 @@ def simulate_to(cfg: Config, out: str | Path, stream: bool | None = None, progre
     """Run ``cfg`` into the netCDF file ``out`` (atomically) under the run policy of
     :func:`streams`; ``keep`` are simulate's checkpoint and partial-result options.  Returns the
     dataset: for a streamed run, the file opened lazily (close it when done).  ``compress``
-    compresses the file's floats (zlib level 1, byte-shuffled): a third smaller, ten times the
+    compresses the file's floats (``output.COMPRESSION``): a third smaller, twelve times the
     writing time."""
     keeps = keep.get("checkpoint") is not None or bool(keep.get("keep_partial"))
     if streams(cfg, stream, keeps):

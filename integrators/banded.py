@@ -33,13 +33,6 @@ def entries(A: sps.spmatrix, where: np.ndarray) -> tuple[np.ndarray, np.ndarray,
     return r[ok], c[ok], Q.data[ok]
 
 
-def submatrix(A: sps.spmatrix, keep: np.ndarray) -> sps.csr_matrix:
-    """A[keep][:, keep] for distinct indices ``keep``, by renumbering its entries (scipy's fancy
-    indexing of both axes is several times slower on the rings' matrices)."""
-    r, c, d = entries(A, renumbering(keep, A.shape[0]))
-    return sps.csr_matrix((d, (r, c)), shape=(len(keep), len(keep)))
-
-
 def ordering(pattern: sps.spmatrix) -> tuple[np.ndarray, int, int]:
     """(order, lo, hi): the RCM permutation of a square pattern and its band half-widths."""
     P = sps.csr_matrix(pattern, dtype=float)
