@@ -325,10 +325,10 @@ def profile(n=30000, steps=300) -> dict:
     return out
 
 
-def loop_setup(n: int, case: str, law: Law | None = None) -> float:
+def loop_setup(n: int, case: str, law: Law | None = None, method: str = "wilson") -> float:
     """Seconds to make the compiled loop of a ring (its form, ordering, bands and factors),
     once a run: the median of REPEAT, after one that compiles."""
-    st = integrators.create("wilson", ring(n, case, law), 1e-3)
+    st = integrators.create(method, ring(n, case, law), 1e-3)
     integrators.driver.compiled_loop(st)
     walls = []
     for _ in range(REPEAT):
@@ -336,6 +336,13 @@ def loop_setup(n: int, case: str, law: Law | None = None) -> float:
         integrators.driver.compiled_loop(st)
         walls.append(time.perf_counter() - t0)
     return float(np.median(walls))
+
+
+def net_of_setup(n: int, steps: int, rate_with: float, setup: float) -> float:
+    """The DOF-steps/s of the steps alone: the timed run's seconds (``rate`` makes its loop in
+    each) less the loop's set-up."""
+    net = n * steps / rate_with - setup
+    return n * steps / net if net > 0 else float("nan")
 
 
 def every_law(sizes, budget) -> list[dict]:
@@ -350,8 +357,7 @@ def every_law(sizes, budget) -> list[dict]:
             fast = rate(n, "tanh", "wilson", True, steps, law=make())
             ref = rate(n, "tanh", "wilson", False, max(20, steps // 20), law=make())
             setup = loop_setup(n, "tanh", make())
-            net = n * steps / fast - setup  # the timed run's seconds less the loop's set-up
-            steps_only = n * steps / net if net > 0 else float("nan")
+            steps_only = net_of_setup(n, steps, fast, setup)
             out.append({"law": name, "n": n, "compiled": fast, "reference": ref, "ratio": fast / ref,
                         "setup_s": setup, "compiled_steps": steps_only})
     return out
@@ -480,6 +486,8 @@ def main(argv=None):
         for m in METHODS:
             for case in ("linear", "tanh"):
                 row[f"{m}_{case}"] = rate(n, case, m, True, steps)
+            row[f"{m}_linear_steps"] = net_of_setup(n, steps, row[f"{m}_linear"],
+                                                    loop_setup(n, "linear", method=m))
         small = max(20, steps // 20)  # the Python paths are slow: fewer steps
         row["sag_compiled"] = rate(n, "sag", "wilson", True, max(50, steps // 4))
         row["sag_reference"] = rate(n, "sag", "wilson", False, small)
@@ -496,10 +504,14 @@ def main(argv=None):
               f"{row['reference_linear']:9.3g} "
               f"{row['table1_dense']:9.3g} {row['bdf_fd']:8.3g} {row['ratio_dense']:7.0f} "
               f"{row['ratio_bdf_fd']:7.0f} {row['ratio_reference']:6.0f}")
-    lin = min(r[f"{m}_linear"] for r in rows if r["n"] >= 1000 for m in METHODS)
-    non = min(r[f"{m}_tanh"] for r in rows if r["n"] >= 1000 for m in METHODS)
-    print(f"targets (n >= 1000, slowest method): linear {lin:.3g} of 1e8 ({lin / 1e8:.2f}), "
-          f"tanh {non:.3g} of 2e7 ({non / 2e7:.2f})")
+    lin, alone, non = (min(r[f"{m}_{key}"] for r in rows if r["n"] >= 1000 for m in METHODS)
+                       for key in ("linear", "linear_steps", "tanh"))
+    print(f"targets (n >= 1000, slowest method): the linear step {alone:.3g} of 1e8 ({alone / 1e8:.2f}) "
+          f"net of the loop's set-up, {lin:.3g} ({lin / 1e8:.2f}) with it; tanh {non:.3g} of 2e7 "
+          f"({non / 2e7:.2f})")
+    for r in rows:
+        print(f"linear step net of the set-up, n = {r['n']:6d}: "
+              + ", ".join(f"{m} {r[f'{m}_linear_steps']:.3g}" for m in METHODS))
     results = {"machine": platform.platform(), "repeat": REPEAT, "rows": rows}
     results["laws"] = law_rows = every_law(sizes[1:] if args.quick else sizes[1:], budget)
     for r in law_rows:
