@@ -136,7 +136,27 @@ def solve_saving(ab, lo, hi, b, saved, keep):
     with the neighbours carried in registers, not through memory."""
     n = ab.shape[0]
     size = 0.0
-    if lo == 1 and hi == 1:  # ab[0, 0] and ab[n-1, 2] are outside the matrix: 0
+    forward(ab, lo, hi, b, saved, keep)
+    if (lo == 1 and hi == 1) or (lo == 2 and hi == 2):
+        c1, c2 = 0.0, 0.0  # b[i+1], b[i+2]
+        for i in range(n - 1, -1, -1):
+            s = back_narrow(ab, lo, b, i, c1, c2)
+            b[i] = s
+            c1, c2 = s, c1
+            size = max(size, abs(s))
+    else:
+        for i in range(n - 1, -1, -1):
+            back_row(ab, lo, hi, b, i)
+            size = max(size, abs(b[i]))
+    return size if keep else 0.0
+
+
+@numba.njit(inline="always")
+def forward(ab, lo, hi, b, saved, keep):
+    """The forward sweep, and when ``keep`` the right-hand side into ``saved``; the narrow bands
+    (lo = 1 or 2, with hi = lo) carry the earlier rows in registers."""
+    n = ab.shape[0]
+    if lo == 1 and hi == 1:  # ab[0, 0] is outside the matrix: 0
         carry = 0.0
         for i in range(n):
             bi = b[i]
@@ -144,11 +164,6 @@ def solve_saving(ab, lo, hi, b, saved, keep):
                 saved[i] = bi
             carry = bi - ab[i, 0] * carry
             b[i] = carry
-        carry = 0.0
-        for i in range(n - 1, -1, -1):
-            carry = (b[i] - ab[i, 2] * carry) * ab[i, 1]
-            b[i] = carry
-            size = max(size, abs(carry))
     elif lo == 2 and hi == 2:  # half-width 2 (an endless ring, a take-up): two neighbours
         c1, c2 = 0.0, 0.0  # b[i-1], b[i-2]
         for i in range(n):
@@ -159,21 +174,20 @@ def solve_saving(ab, lo, hi, b, saved, keep):
             s -= ab[i, 1] * c1
             b[i] = s
             c1, c2 = s, c1
-        c1, c2 = 0.0, 0.0  # b[i+1], b[i+2]
-        for i in range(n - 1, -1, -1):
-            s = b[i]
-            s -= ab[i, 3] * c1
-            s -= ab[i, 4] * c2
-            s *= ab[i, 2]
-            b[i] = s
-            c1, c2 = s, c1
-            size = max(size, abs(s))
     else:
         if keep:
             saved[:] = b
         for i in range(n):
             forward_row(ab, lo, b, i)
-        for i in range(n - 1, -1, -1):
-            back_row(ab, lo, hi, b, i)
-            size = max(size, abs(b[i]))
-    return size if keep else 0.0
+
+
+@numba.njit(inline="always")
+def back_narrow(ab, lo, b, i, c1, c2):
+    """Row i of the back substitution of a narrow band (lo = hi = 1 or 2), with the next rows'
+    solution c1 = b[i+1] and c2 = b[i+2] (0 past the end, where the band's entries are 0 too)."""
+    if lo == 1:
+        return (b[i] - ab[i, 2] * c1) * ab[i, 1]
+    s = b[i]
+    s -= ab[i, 3] * c1
+    s -= ab[i, 4] * c2
+    return s * ab[i, 2]

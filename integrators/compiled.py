@@ -1,28 +1,20 @@
 """The fixed-step methods compiled: whole steps run in numba, without returning to Python.
 
-For systems that can be written in the explicit form of ``LinearForm``
-(constant M, C, K plus smoothed Coulomb friction on some DOFs), every
-one-step method of the registry reduces to a table of scalar coefficients
-(``Table``), and one compiled loop runs them all.  The Python step over the same
+For systems in the explicit form of ``LinearForm`` (constant M, C, K plus smoothed Coulomb
+friction on some DOFs), every one-step method of the registry reduces to a table of scalar
+coefficients (``Table``), and one compiled loop runs them all.  The Python step over the same
 table (``integrators.table``) is the reference; the tests hold the two to 1e-10.
 
-Solve: the effective matrix is factorised once (banded, see ``banded``).  With
-friction its diagonal changes with the velocity: modified Newton keeps the factors of an
-earlier tangent, across iterations and steps, and refreshes them when a correction shrinks
-by less than ``REFRESH`` or they are ``KEEP`` steps old, the reference's rule.  The
-kept factors and the friction state live on the ``Compiled`` object, so that
-the chunks between samples do not change the arithmetic, and go into
-checkpoints.  After the first iteration of a stage only the resistance is
-evaluated again: the linear rows' part of the residual follows from the solve
-with the kept factors, whose tangent (``kslope``) is kept with them.  Newton stops, as the
-reference, at the first iterate whose correction is within the tolerance, proved without
-the solve when it can: a bound on |T⁻¹| (``terms._kept_bound``) times the residual, or
-times a bound on the residual from the tanh's Taylor remainder (``rows._correct_bounded``).
-
-The passes over the rows are small compiled functions of their own
-(``terms``), the tridiagonal and half-width-2 bands with the neighbours in
-registers: inside one large function LLVM compiled some of these loops several
-times slower.
+Solve: the effective matrix is factorised once (banded, see ``banded``).  With friction its
+diagonal changes with the velocity: modified Newton keeps the factors of an earlier tangent
+(``kslope`` its resistance part), across iterations and steps, refreshed by the reference's
+rule (``REFRESH``, ``KEEP``); they live on the ``Compiled`` object, so that the chunks between
+samples do not change the arithmetic, and go into checkpoints.  Later iterations of a stage
+evaluate only the resistance again.  Newton stops, as the reference, at the first iterate whose
+correction is within the tolerance, proved without the solve when it can: a bound on |T⁻¹|
+(``terms._kept_bound``) times the residual, or times a bound on the residual from the tanh's
+Taylor remainder (``rows._correct_bounded``).  The passes over the rows are small compiled
+functions of their own (``rows``): inside one large function LLVM compiled some several times slower.
 """
 
 from __future__ import annotations
@@ -43,6 +35,7 @@ from integrators.rows import (
     _down_penta,
     _down_tri,
     _newton_update,
+    _solve_correct_ahead,
     _stage_rows,
     _stage_rows_again,
     _stage_rows_narrow,
@@ -164,27 +157,29 @@ class Compiled:
         st, f, p = self.stepper, self.form, self.perm
         times, vg, vr, dpar, xp, vp, ap = self.inputs(s, steps)
         x, v, a = s.x[p], s.v[p], s.a[p]
+        ahead = tuple(np.empty_like(x) for _ in range(4))  # the state ahead (see rows._solve_correct_ahead)
         nt = st.newton  # the one Newton's tolerances
-        status, where, iters, dof = _advance(
+        status, where, iters, dof, flipped = _advance(
             steps, x, v, a, self.table, st.dt, self.mass, *self.bands, *self.border, self.f0, self.load,
             self.friction, f.v_eps, self.varying, vg, vr, *self.curve, *self.drive, dpar, self.nb, xp, vp, ap,
             self.base, self.lu, self.lo, self.hi, self.smooth, self.kept, self.flags, self.sgn, self.z,
-            self.kslope, self.nu0, nt.rtol, nt.atol, nt.max_iter, nt.KEEP)
-        return chunk_state(self, s, steps, times, (x, v, a), status, where, iters, dof)
+            self.kslope, self.nu0, nt.rtol, nt.atol, nt.max_iter, nt.KEEP, *ahead)
+        xva = ahead[:3] if flipped else (x, v, a)
+        return chunk_state(self, s, steps, times, xva, status, where, iters, dof)
 
 
 @numba.njit(cache=True)
 def _advance(steps, x, v, a, tab, dt, mass, Kb, Cb, kp, ki, kx, cp, ci, cx, f0, load, fric, v_eps,
              vdofs, vg, vr, speeds, has_curve, curves, hold, beyond, dkind, dsrc, drows, dstat, rank1, dpar,
              nb, xp, vp, ap, base, lu0, lo, hi, smooth, lu, flags, sgn, z, kslope, nu0, rtol, atol, max_iter,
-             keep_steps):
-    """Advance (x, v, a), in the permuted order, in place.  Free DOFs are the first ``nb``.
-    ``lu`` (kept factors), ``flags`` ([kept, saturated, their age]), ``sgn`` (friction signs), ``z``
-    (the kept rank-one column of a drive) and ``kslope`` (the resistance's tangent in the kept
-    factors) carry from call to call.  Returns (status, step, largest iteration count, DOF):
-    status 0 ok, 1 no Newton convergence, 2 non-finite, 3 singular matrix.  Without friction
-    one solve from d = 0 is exact, fused with the residual (forward sweep) and the update
-    (back sweep): one pass each way."""
+             keep_steps, xn, vn, an, dn):
+    """Advance (x, v, a), in the permuted order; free DOFs are the first ``nb``.  ``lu`` (kept
+    factors), ``flags`` ([kept, saturated, their age]), ``sgn`` (friction signs), ``z`` (the kept
+    rank-one column of a drive) and ``kslope`` (the resistance's tangent in the kept factors)
+    carry from call to call.  Returns (status, step, largest iteration count, DOF, flipped):
+    status 0 ok, 1 no Newton convergence, 2 non-finite, 3 singular matrix; the state is in
+    (xn, vn, an) if flipped, else in (x, v, a).  Without friction one solve from d = 0 is exact,
+    fused with the residual (forward sweep) and the update (back sweep): one pass each way."""
     _, cv, ca, nu_v, nu_a, al_v, al_a, p_v, p_a = tab[0], tab[1], tab[2], tab[3], tab[4], tab[5], \
         tab[6], tab[7], tab[8]
     q_x, q_v, q_a, q_ap, A_d, A_v, A_a, beta, gamma = tab[9], tab[10], tab[11], tab[12], tab[13], \
@@ -219,6 +214,7 @@ def _advance(steps, x, v, a, tab, dt, mass, Kb, Cb, kp, ki, kx, cp, ci, cx, f0, 
     for i in range(nb):
         c0[i] = f0[i] - g[i] + (r[i] + hold[i]) * sgn[i]
     taylor = dkind == 0 and not any_curve  # the residual after a correction has a cheap bound
+    flipped, bad_ahead, scale_ahead = False, False, 0.0  # (updates made ahead swap the arrays)
     predicted, scale = False, 0.0  # whether d holds this stage's prediction (and its largest |d|)
     worst = 0
     for k in range(steps):
@@ -325,13 +321,13 @@ def _advance(steps, x, v, a, tab, dt, mass, Kb, Cb, kp, ki, kx, cp, ci, cx, f0, 
                     _drive_forces(dkind, dsrc, drows, dstat, dpar[k], yp[lo + dsrc], wp[lo + dsrc], cv, b,
                                   slope, col)
                     curved = True
-                refreshed = False
+                refreshed = fused = False
                 if curved:
                     # Modified Newton, as the reference: the factors are kept across iterations
                     # and steps, and refreshed from the current tangent when contraction is slow.
                     if not kept:
                         if not _refactor(lu, base, slope, lo, hi, col, z, rank1):
-                            return 3, k, worst, 0
+                            return 3, k, worst, 0, flipped
                         kslope[:] = slope
                         nu = _kept_bound(nu0, lu, base, slope, lo, hi, z, dsrc, rank1)
                         kept, fresh, age = True, True, 0
@@ -340,10 +336,16 @@ def _advance(steps, x, v, a, tab, dt, mass, Kb, Cb, kp, ki, kx, cp, ci, cx, f0, 
                         converged = True
                         worst = max(worst, it - 1)
                         break
-                    size = _solve_kept_saving(lu, lo, hi, b, saved, not fresh and it > 1, z, dsrc, rank1)
+                    if it == 1 and taylor and narrow and not rank1:  # one pass each way, the update ahead
+                        size, after, residual, bad_ahead, scale_ahead = _solve_correct_ahead(
+                            hi, nb, lu, b, d, slope, kslope, r, v_eps, cv, x, v, a, xn, vn, an, dn, dt, A_d,
+                            A_v, A_a, beta, gamma, p_v, p_a)
+                        fused = True
+                    else:
+                        size = _solve_kept_saving(lu, lo, hi, b, saved, not fresh and it > 1, z, dsrc, rank1)
                     if size > tol and size > REFRESH * last and not fresh:
                         if not _refactor(lu, base, slope, lo, hi, col, z, rank1):
-                            return 3, k, worst, 0
+                            return 3, k, worst, 0, flipped
                         kslope[:] = slope
                         nu = _kept_bound(nu0, lu, base, slope, lo, hi, z, dsrc, rank1)
                         age = 0
@@ -355,15 +357,15 @@ def _advance(steps, x, v, a, tab, dt, mass, Kb, Cb, kp, ki, kx, cp, ci, cx, f0, 
                 else:
                     banded.solve(lu0, lo, hi, b)
                     used_kept = False
-                if taylor and used_kept:  # and a bound on the next residual (Taylor)
+                if taylor and used_kept and not fused:  # and a bound on the next residual (Taylor)
                     size, after, residual = _correct_bounded(nb, d, b, slope, kslope, r, v_eps, cv)
-                else:
+                elif not fused:  # (fused: corrected, and the residual bounded, in the solve's back sweep)
                     (size, after), residual = _correct(nb, d, b), np.inf
                 if not np.isfinite(size):
-                    return 2, k, worst, _first_bad(b)
+                    return 2, k, worst, _first_bad(b), flipped
                 if not refreshed and size <= tol:  # the reference stops before this correction
                     _undo(nb, d, b)
-                    converged = True
+                    converged, fused = True, False
                     worst = max(worst, it - 1)
                     break
                 scale = after  # (the reference tests this correction at one iteration more)
@@ -375,10 +377,14 @@ def _advance(steps, x, v, a, tab, dt, mass, Kb, Cb, kp, ki, kx, cp, ci, cx, f0, 
                     break
                 last = size
             if not converged:
-                return 1, k, worst, 0
+                return 1, k, worst, 0, flipped
             saturated = not curved  # then try the direct solve next step, with these signs
-            bad, scale = _newton_update(nb, lo, saturated, d, b, wp, cv, r, hold, has_curve, sgn, c0, f0, g,
-                                          x, v, a, dt, A_d, A_v, A_a, beta, gamma, p_v, p_a)
+            if fused:  # the update made ahead: its arrays are the state now
+                x, v, a, d, xn, vn, an, dn = xn, vn, an, dn, x, v, a, d
+                flipped, bad, scale = not flipped, bad_ahead, scale_ahead
+            else:
+                bad, scale = _newton_update(nb, lo, saturated, d, b, wp, cv, r, hold, has_curve, sgn, c0, f0,
+                                              g, x, v, a, dt, A_d, A_v, A_a, beta, gamma, p_v, p_a)
             predicted = True  # d holds the next stage's prediction
         for j in range(n - nb):
             i = nb + j
@@ -389,6 +395,6 @@ def _advance(steps, x, v, a, tab, dt, mass, Kb, Cb, kp, ki, kx, cp, ci, cx, f0, 
                 bor[ci[q]] = 0.0
         age += 1
         if bad:
-            return 2, k, worst, _first_bad(a)
+            return 2, k, worst, _first_bad(a), flipped
     flags[0], flags[1], flags[2] = kept, saturated, age
-    return 0, steps, worst, 0
+    return 0, steps, worst, 0, flipped

@@ -93,7 +93,12 @@ def _correct(nb, d, b):
 
 @numba.njit(inline="always")
 def _update(i, d, x, v, a, dt, A_d, A_v, A_a, beta, gamma):
-    a1 = A_d * d + A_v * v[i] + A_a * a[i]
-    x[i] += dt * v[i] + dt * dt * ((0.5 - beta) * a[i] + beta * a1)
-    v[i] += dt * ((1 - gamma) * a[i] + gamma * a1)
-    a[i] = a1
+    x[i], v[i], a[i] = _stepped(d, x[i], v[i], a[i], dt, A_d, A_v, A_a, beta, gamma)
+
+
+@numba.njit(inline="always")
+def _stepped(d, x, v, a, dt, A_d, A_v, A_a, beta, gamma):
+    """The Newmark-form update of one DOF from its stage increment d: (x, v, a) after the step."""
+    a1 = A_d * d + A_v * v + A_a * a
+    x1 = x + (dt * v + dt * dt * ((0.5 - beta) * a + beta * a1))
+    return x1, v + dt * ((1 - gamma) * a + gamma * a1), a1

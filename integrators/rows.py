@@ -8,7 +8,8 @@ import math
 
 import numba
 
-from integrators.passes import _not_finite, _update
+from integrators import banded
+from integrators.passes import _not_finite, _stepped, _update
 from integrators.terms import _constant, _curve, _residual, _smooth
 
 # The direct step of the linear loop (one solve from d = 0) for the two narrow bands that most
@@ -194,6 +195,41 @@ def _correct_bounded(nb, d, b, slope, kslope, r, v_eps, cv):
         worst = max(worst, abs(slope[i] - kslope[i]) * abs(bi) + _HALF_TANH2 * abs(r[i]) * du * du)
         nan |= bi != bi  # (max drops a NaN)
     return (math.nan, math.nan, math.nan) if nan else (size, scale, worst)
+
+
+@numba.njit(cache=True)
+def _solve_correct_ahead(h, nb, lu, b, d, slope, kslope, r, v_eps, cv, x, v, a, xn, vn, an, dn, dt, A_d, A_v,
+                         A_a, beta, gamma, p_v, p_a):
+    """The first correction of a Newton stage with the kept factors ``lu`` of a narrow band
+    (h = 1 or 2) in one pass each way: the solve, fused in its back sweep with
+    ``_correct_bounded`` and, ahead of the decision it feeds, with ``_newton_update`` into
+    xn, vn, an and dn, the state and prediction if d converged with b (its arithmetic, so the
+    two paths are the same to the bit).  (size, scale, worst as ``_correct_bounded``; whether an
+    acceleration ahead is not finite; the largest |prediction| ahead.)"""
+    banded.forward(lu, h, h, b, b, False)
+    size, scale, worst, nan, bad, ahead = 0.0, 0.0, 0.0, False, False, 0.0
+    c = cv / v_eps
+    c1, c2 = 0.0, 0.0
+    for i in range(nb - 1, -1, -1):
+        bi = banded.back_narrow(lu, h, b, i, c1, c2)
+        c1, c2 = bi, c1
+        b[i] = bi
+        di = d[i] + bi
+        d[i] = di
+        size = max(size, abs(bi))
+        scale = max(scale, abs(di))
+        du = c * bi
+        worst = max(worst, abs(slope[i] - kslope[i]) * abs(bi) + _HALF_TANH2 * abs(r[i]) * du * du)
+        nan |= bi != bi  # (max drops a NaN)
+        x1, v1, a1 = _stepped(di, x[i], v[i], a[i], dt, A_d, A_v, A_a, beta, gamma)
+        xn[i], vn[i], an[i] = x1, v1, a1
+        bad |= _not_finite(a1)
+        e = p_v * v1 + p_a * a1
+        dn[i] = e
+        ahead = max(ahead, abs(e))
+    if nan:
+        return math.nan, math.nan, math.nan, bad, ahead
+    return size, scale, worst, bad, ahead
 
 
 @numba.njit(cache=True)

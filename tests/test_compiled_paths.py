@@ -1,7 +1,8 @@
 """The compiled loop's narrow-band paths and its Newton against the Python reference: the direct
 step and the first Newton rows with the neighbours in registers (tridiagonal: a prescribed drive;
-half-width 2: a free drive or a take-up), the later Newton iterations that evaluate only the
-resistance, the tanh, and a checkpoint from before the kept tangent was saved."""
+half-width 2: a free drive or a take-up), the first correction fused with the update made
+ahead, the later Newton iterations that evaluate only the resistance, the tanh, and a
+checkpoint from before the kept tangent was saved."""
 
 import numpy as np
 import pytest
@@ -220,3 +221,53 @@ def test_inputs_evaluated_ahead_are_each_chunks_own(mode):
     once = ChunkInputs(loop)
     once(s, 100)
     assert len(once.block[0]) == 100  # a run of one chunk evaluates that chunk alone
+
+
+@pytest.mark.parametrize("h", [1, 2])
+def test_the_first_correction_fused_with_the_update_ahead_is_the_separate_passes(h):
+    """``rows._solve_correct_ahead`` (the solve, its correction with the Taylor bound and the
+    update made ahead into other arrays, in one pass each way) gives the bits of the solve,
+    ``_correct_bounded`` and ``_newton_update`` one after another, and leaves x, v and a alone;
+    a NaN in the residual comes out as a NaN size."""
+    from integrators.rows import _correct_bounded, _newton_update, _solve_correct_ahead
+
+    n, rng = 500, np.random.default_rng(7)
+    ab = rng.normal(0.0, 0.3, (n, 2 * h + 1))
+    ab[:, h] = 4.0
+    lu = ab.copy()
+    banded.factorise(lu, h, h)
+    x, v, a, d, b = (rng.normal(0.0, s, n) for s in (1.0, 0.01, 0.1, 1e-4, 1e-3))
+    slope, kslope, r = rng.uniform(0, 1e6, n), rng.uniform(0, 1e6, n), rng.uniform(0, 300, n)
+    coef = (1e-3, 1.4e6, -2.1e3, -0.4, 1 / 6, 0.5, 1.4e-3, 9.8e-7)  # dt, A_d, A_v, A_a, beta, gamma, p_v, p_a
+    x1, v1, a1, d1, b1 = (y.copy() for y in (x, v, a, d, b))
+    banded.solve(lu, h, h, b1)
+    corrected = _correct_bounded(n, d1, b1, slope, kslope, r, 0.01, 700.0)
+    zeros = np.zeros(n)
+    bad, scale = _newton_update(n, h, False, d1, b1, np.zeros(n + 2 * h), 700.0, r, zeros, zeros.astype(bool),
+                                zeros, zeros.copy(), zeros, zeros, x1, v1, a1, *coef)
+    xn, vn, an, dn = (np.full(n, np.nan) for _ in range(4))
+    x0, v0, a0 = x.copy(), v.copy(), a.copy()
+    out = _solve_correct_ahead(h, n, lu, b, d, slope, kslope, r, 0.01, 700.0, x, v, a, xn, vn, an, dn, *coef)
+    assert out == (*corrected, bad, scale)
+    for p, q in ((b, b1), (xn, x1), (vn, v1), (an, a1), (dn, d1), (x, x0), (v, v0), (a, a0)):
+        np.testing.assert_array_equal(p, q)
+    b[n // 2] = np.nan
+    assert np.isnan(_solve_correct_ahead(h, n, lu, b, d, slope, kslope, r, 0.01, 700.0, x, v, a, xn, vn, an,
+                                         dn, *coef)[0])
+
+
+@pytest.mark.parametrize("driven", [True, False])
+def test_updates_made_ahead_carry_across_chunks(driven):
+    """From rest in the smooth zone of the tanh every step's Newton takes the fused first
+    correction, whose update swaps the state's arrays: chunks of one step, of seven and one
+    chunk give the same bits, and stay with the reference."""
+    def run(every, compiled):
+        r = ring(Voigt(EA=2e8, eta=2e6), driven=driven, takeup=None)
+        st = integrators.create("wilson", r, 1e-3)
+        s = st.init(0.0, np.zeros(r.n_dof), np.zeros(r.n_dof))
+        return integrators.integrate(st, s, 210, every, lambda k, s: None, False, compiled=compiled)
+    one, sevens, singles, ref = run(210, True), run(7, True), run(1, True), run(210, False)
+    for s in (sevens, singles):
+        for p, q in ((s.x, one.x), (s.v, one.v), (s.a, one.a)):
+            np.testing.assert_array_equal(p, q)
+    assert np.max(np.abs(one.x - ref.x)) <= 1e-8 * np.max(np.abs(ref.x))
