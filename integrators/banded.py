@@ -162,7 +162,7 @@ def forward(ab, lo, hi, b, saved, keep):
             bi = b[i]
             if keep:
                 saved[i] = bi
-            carry = bi - ab[i, 0] * carry
+            carry = forward_narrow(ab, 1, i, bi, carry, 0.0)
             b[i] = carry
     elif lo == 2 and hi == 2:  # half-width 2 (an endless ring, a take-up): two neighbours
         c1, c2 = 0.0, 0.0  # b[i-1], b[i-2]
@@ -170,8 +170,7 @@ def forward(ab, lo, hi, b, saved, keep):
             s = b[i]
             if keep:
                 saved[i] = s
-            s -= ab[i, 0] * c2
-            s -= ab[i, 1] * c1
+            s = forward_narrow(ab, 2, i, s, c1, c2)
             b[i] = s
             c1, c2 = s, c1
     else:
@@ -179,6 +178,18 @@ def forward(ab, lo, hi, b, saved, keep):
             saved[:] = b
         for i in range(n):
             forward_row(ab, lo, b, i)
+
+
+@numba.njit(inline="always")
+def forward_narrow(ab, lo, i, s, c1, c2):
+    """Row i of the forward sweep of a narrow band (lo = hi = 1 or 2) on its right-hand side s,
+    with the earlier rows' c1 = b[i-1] and c2 = b[i-2] (0 before the start, where the band's
+    entries are 0 too)."""
+    if lo == 1:
+        return s - ab[i, 0] * c1
+    s -= ab[i, 0] * c2
+    s -= ab[i, 1] * c1
+    return s
 
 
 @numba.njit(inline="always")

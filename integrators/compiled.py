@@ -14,7 +14,8 @@ evaluate only the resistance again.  Newton stops, as the reference, at the firs
 correction is within the tolerance, proved without the solve when it can: a bound on |T⁻¹|
 (``terms._kept_bound``) times the residual, or times a bound on the residual from the tanh's
 Taylor remainder (``rows._correct_bounded``).  The passes over the rows are small compiled
-functions of their own (``rows``): inside one large function LLVM compiled some several times slower.
+functions of their own (``rows``): inside one large function LLVM compiled some of them several
+times slower.
 """
 
 from __future__ import annotations
@@ -27,32 +28,28 @@ import scipy.sparse as sps
 
 from integrators import banded
 from integrators.base import Integrator, IntegratorError, State
+from integrators.direct import _direct_wide, _down_penta, _down_tri, _up_saturated, _up_update, _update_all
 from integrators.inputs import ChunkInputs
-from integrators.passes import _correct, _first_bad, _not_finite, _predict, _small, _undo, _update
+from integrators.passes import _correct, _first_bad, _predict, _small, _undo
 from integrators.rows import (
     _all_constant,
     _correct_bounded,
-    _down_penta,
-    _down_tri,
+    _linear_narrow,
     _newton_update,
+    _resistance_swept,
     _solve_correct_ahead,
     _stage_rows,
     _stage_rows_again,
     _stage_rows_narrow,
-    _up_saturated,
-    _up_update,
-    _update_all,
 )
 from integrators.table import Table  # noqa: F401  (the methods' coefficients, re-exported)
 from integrators.terms import (
     REFRESH,
     NodeTerms,
-    _constant,
     _drive_forces,
     _inverse_bound,
     _kept_bound,
     _refactor,
-    _residual,
     _solve_kept,
     _solve_kept_saving,
     chunk_state,
@@ -230,7 +227,7 @@ def _advance(steps, x, v, a, tab, dt, mass, Kb, Cb, kp, ki, kx, cp, ci, cx, f0, 
                 bor[ci[q]] += cx[q] * (cv * d[i] + nu_v * v[i] + nu_a * a[i])
         direct = not smooth or (saturated and dkind == 0)
         if direct and narrow:
-            # the two narrow bands in registers (see rows._down_tri): the same solve, leaner
+            # the two narrow bands in registers (see direct._down_tri): the same solve, leaner
             for j in range(vdofs.shape[0]):
                 q = vdofs[j]
                 c0[q] = f0[q] - g[q] + (r[q] + hold[q]) * sgn[q]
@@ -246,6 +243,7 @@ def _advance(steps, x, v, a, tab, dt, mass, Kb, Cb, kp, ki, kx, cp, ci, cx, f0, 
             if not smooth:
                 bad = _up_update(hi, nb, dg, up, b, x, v, a, dt, A_d, A_v, A_a, beta, gamma)
             else:
+                # (the update made ahead in this back sweep, as in Newton's, ran 3x slower: its own pass)
                 saturated = _up_saturated(hi, nb, dg, up, b, v, a, cv, nu_v, nu_a, r, has_curve, sgn, v_eps,
                                           beyond)
                 if saturated:
@@ -257,42 +255,10 @@ def _advance(steps, x, v, a, tab, dt, mass, Kb, Cb, kp, ki, kx, cp, ci, cx, f0, 
                     c0[ci[q]] = f0[ci[q]] - g[ci[q]] + (r[ci[q]] + hold[ci[q]]) * sgn[ci[q]]
             worst = max(worst, 1)
         elif direct:
-            # One solve from d = 0 is exact without friction, and with friction that stays
-            # saturated (a constant ±r): the residual is fused with the forward sweep, the back
-            # sweep with the update (or, with friction, with the check that it stayed saturated).
-            # Tridiagonal sweeps carry the neighbour in a register, not through memory: the chain
-            # is then one multiply-add per row.  (Band entries outside the matrix are 0.)
-            for i in range(nb):
-                yp[lo + i] = x[i]
-                wp[lo + i] = nu_v * v[i] + nu_a * a[i]
-            carry = 0.0
-            for i in range(nb):
-                b[i] = -_residual(i, mass, Kb, Cb, f0, g, bor, yp, wp, al_v * v[i] + al_a * a[i]) \
-                    - (r[i] + hold[i]) * sgn[i]
-                if tri:
-                    carry = b[i] - lu0[i, 0] * carry
-                    b[i] = carry
-                else:
-                    banded.forward_row(lu0, lo, b, i)
-            bad = False
-            carry = 0.0
-            for i in range(nb - 1, -1, -1):
-                if tri:
-                    carry = (b[i] - lu0[i, 2] * carry) * lu0[i, 1]
-                    b[i] = carry
-                else:
-                    banded.back_row(lu0, lo, hi, b, i)
-                if not smooth:
-                    _update(i, b[i], x, v, a, dt, A_d, A_v, A_a, beta, gamma)
-                    bad |= _not_finite(a[i])
-                elif (r[i] != 0.0 or has_curve[i]) and not _constant(cv * b[i] + wp[lo + i], sgn[i], v_eps,
-                                                                       beyond[i]):
-                    saturated = False  # b is not used: Newton follows (see rows._up_saturated)
-                    break
-            if smooth and saturated:
-                for i in range(nb):
-                    _update(i, b[i], x, v, a, dt, A_d, A_v, A_a, beta, gamma)
-                    bad |= _not_finite(a[i])
+            stays, bad = _direct_wide(nb, lo, hi, x, v, a, mass, Kb, Cb, f0, g, bor, yp, wp, lu0, r, hold,
+                                      sgn, has_curve, smooth, v_eps, beyond, cv, nu_v, nu_a, al_v, al_a, b,
+                                      dt, A_d, A_v, A_a, beta, gamma)
+            saturated = stays if smooth else saturated
             worst = max(worst, 1)
         predicted = predicted and not (direct and (saturated or not smooth))
         if smooth and direct and saturated and age >= keep_steps:
@@ -305,7 +271,14 @@ def _advance(steps, x, v, a, tab, dt, mass, Kb, Cb, kp, ki, kx, cp, ci, cx, f0, 
             converged, last = False, np.inf
             for it in range(1, max_iter + 1):
                 tol = rtol * scale + atol  # for the correction of the iterate d (as the reference)
-                if it == 1 and narrow and dkind == 0:
+                swept = small = False  # swept: the kept factors' forward sweep made in the resistance's pass
+                if it == 1 and narrow and kept and taylor:
+                    _linear_narrow(hi, nb, lo, x, v, a, d, mass, Kb, Cb, f0, g, bor, wp, cv, ca, nu_v, nu_a,
+                                   al_v, al_a, b)
+                    curved, small = _resistance_swept(hi, nb, lo, lu, wp, r, v_eps, cv, b, slope, force,
+                                                      saved, nu, tol)
+                    swept = True
+                elif it == 1 and narrow and dkind == 0:
                     curved = _stage_rows_narrow(hi, nb, lo, x, v, a, d, mass, Kb, Cb, f0, g, bor, wp, r,
                                                 has_curve, any_curve, speeds, curves, beyond, v_eps, cv, ca,
                                                 nu_v, nu_a, al_v, al_a, b, slope, force)
@@ -331,15 +304,15 @@ def _advance(steps, x, v, a, tab, dt, mass, Kb, Cb, kp, ki, kx, cp, ci, cx, f0, 
                         kslope[:] = slope
                         nu = _kept_bound(nu0, lu, base, slope, lo, hi, z, dsrc, rank1)
                         kept, fresh, age = True, True, 0
-                    elif _small(b, nu, tol):  # its correction is within tol, proved without it
+                    elif small if swept else _small(b, nu, tol):  # its correction is within tol, proved
                         b[:] = 0.0
                         converged = True
                         worst = max(worst, it - 1)
                         break
                     if it == 1 and taylor and narrow and not rank1:  # one pass each way, the update ahead
                         size, after, residual, bad_ahead, scale_ahead = _solve_correct_ahead(
-                            hi, nb, lu, b, d, slope, kslope, r, v_eps, cv, x, v, a, xn, vn, an, dn, dt, A_d,
-                            A_v, A_a, beta, gamma, p_v, p_a)
+                            hi, nb, lu, swept, b, d, slope, kslope, r, v_eps, cv, x, v, a, xn, vn, an, dn, dt,
+                            A_d, A_v, A_a, beta, gamma, p_v, p_a)
                         fused = True
                     else:
                         size = _solve_kept_saving(lu, lo, hi, b, saved, not fresh and it > 1, z, dsrc, rank1)
@@ -355,6 +328,8 @@ def _advance(steps, x, v, a, tab, dt, mass, Kb, Cb, kp, ki, kx, cp, ci, cx, f0, 
                     fresh = False
                     used_kept = True
                 else:
+                    if swept:  # the residual, without the kept factors' sweep
+                        b[:] = saved
                     banded.solve(lu0, lo, hi, b)
                     used_kept = False
                 if taylor and used_kept and not fused:  # and a bound on the next residual (Taylor)

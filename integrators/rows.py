@@ -1,6 +1,7 @@
-"""The compiled linear loop's passes over the rows: the direct step of the narrow bands, the
-stage residual rows, the Newton update and its later iterations (each pass a small function of
-its own: LLVM compiled these loops several times slower inside one large function)."""
+"""The compiled linear loop's passes over the rows in a Newton stage: the stage residual rows,
+the resistance, the first correction fused with the update, the Newton update and the later
+iterations (each pass a small function of its own: LLVM compiled these loops several times
+slower inside one large function; the direct step's passes are in ``direct``)."""
 
 from __future__ import annotations
 
@@ -11,123 +12,6 @@ import numba
 from integrators import banded
 from integrators.passes import _not_finite, _stepped, _update
 from integrators.terms import _constant, _curve, _residual, _smooth
-
-# The direct step of the linear loop (one solve from d = 0) for the two narrow bands that most
-# systems give (tridiagonal: a ring with its drive prescribed; half-width 2: an endless ring, a
-# take-up), with the neighbours carried in registers: the residual rows, fused with the forward
-# sweep, read x, v and a once and no padded copies of them; the factors are read as separate
-# columns (``lw``, ``dg``, ``up``), each sweep only its own.  ``c0`` is f0 - g + the saturated
-# resistance (r + held curve)·sign + (the prescribed DOFs' terms), kept by the loop.
-# (Band entries outside the matrix are 0, so the registers past the ends may hold 0.)
-
-
-@numba.njit(cache=True)
-def _down_tri(nb, x, v, a, mass, c0, Kb, Cb, lw, nu_v, nu_a, al_v, al_a, b):
-    """b = L⁻¹·(-(residual rows)) for a tridiagonal band."""
-    xm, wm, carry = 0.0, 0.0, 0.0
-    x0 = x[0]
-    w0 = nu_v * v[0] + nu_a * a[0]
-    ad0 = al_v * v[0] + al_a * a[0]
-    for i in range(nb):
-        x1, w1, ad1 = 0.0, 0.0, 0.0
-        if i + 1 < nb:
-            x1 = x[i + 1]
-            w1 = nu_v * v[i + 1] + nu_a * a[i + 1]
-            ad1 = al_v * v[i + 1] + al_a * a[i + 1]
-        G = mass[i] * ad0 + c0[i]
-        G += Kb[i, 0] * xm + Cb[i, 0] * wm
-        G += Kb[i, 1] * x0 + Cb[i, 1] * w0
-        G += Kb[i, 2] * x1 + Cb[i, 2] * w1
-        carry = -G - lw[i, 0] * carry
-        b[i] = carry
-        xm, wm, x0, w0, ad0 = x0, w0, x1, w1, ad1
-
-
-@numba.njit(cache=True)
-def _down_penta(nb, x, v, a, mass, c0, Kb, Cb, lw, nu_v, nu_a, al_v, al_a, b):
-    """As ``_down_tri`` for a band of half-width 2."""
-    xm2, wm2, xm1, wm1, bm2, bm1 = 0.0, 0.0, 0.0, 0.0, 0.0, 0.0
-    x0, w0, ad0, x1, w1, ad1 = 0.0, 0.0, 0.0, 0.0, 0.0, 0.0
-    if nb > 0:
-        x0 = x[0]
-        w0 = nu_v * v[0] + nu_a * a[0]
-        ad0 = al_v * v[0] + al_a * a[0]
-    if nb > 1:
-        x1 = x[1]
-        w1 = nu_v * v[1] + nu_a * a[1]
-        ad1 = al_v * v[1] + al_a * a[1]
-    for i in range(nb):
-        x2, w2, ad2 = 0.0, 0.0, 0.0
-        if i + 2 < nb:
-            x2 = x[i + 2]
-            w2 = nu_v * v[i + 2] + nu_a * a[i + 2]
-            ad2 = al_v * v[i + 2] + al_a * a[i + 2]
-        G = mass[i] * ad0 + c0[i]
-        G += Kb[i, 0] * xm2 + Cb[i, 0] * wm2
-        G += Kb[i, 1] * xm1 + Cb[i, 1] * wm1
-        G += Kb[i, 2] * x0 + Cb[i, 2] * w0
-        G += Kb[i, 3] * x1 + Cb[i, 3] * w1
-        G += Kb[i, 4] * x2 + Cb[i, 4] * w2
-        s = -G
-        s -= lw[i, 0] * bm2
-        s -= lw[i, 1] * bm1
-        b[i] = s
-        bm2, bm1 = bm1, s
-        xm2, wm2, xm1, wm1, x0, w0, ad0, x1, w1, ad1 = xm1, wm1, x0, w0, x1, w1, ad1, x2, w2, ad2
-
-
-@numba.njit(inline="always")
-def _up_row(h, i, dg, up, b, c1, c2):
-    """Row i of the back substitution with the next rows' values c1, c2 (h = 1 or 2)."""
-    s = b[i] - up[i, 0] * c1
-    if h == 2:
-        s -= up[i, 1] * c2
-    return s * dg[i]
-
-
-
-# Each sweep is a small function of its own, called once a step: in one function with the other
-# loops of a step, LLVM compiles these loops several times slower.
-
-@numba.njit(cache=True)
-def _up_update(h, nb, dg, up, b, x, v, a, dt, A_d, A_v, A_a, beta, gamma):
-    """The back substitution (h = 1 or 2) fused with the update; whether a new acceleration is not
-    finite."""
-    bad = False
-    c1, c2 = 0.0, 0.0
-    for i in range(nb - 1, -1, -1):
-        bi = _up_row(h, i, dg, up, b, c1, c2)
-        c1, c2 = bi, c1
-        _update(i, bi, x, v, a, dt, A_d, A_v, A_a, beta, gamma)
-        bad |= _not_finite(a[i])
-    return bad
-
-
-@numba.njit(cache=True)
-def _up_saturated(h, nb, dg, up, b, v, a, cv, nu_v, nu_a, r, has_curve, sgn, v_eps, beyond):
-    """The back substitution (h = 1 or 2) into b, and whether every resistance stays constant
-    at the new velocities, on the side of its sign (if not, it stops there: b is not used).
-    (The early return, not a flag carried through the loop: with the flag it ran 8x slower.)"""
-    c1, c2 = 0.0, 0.0
-    for i in range(nb - 1, -1, -1):
-        bi = _up_row(h, i, dg, up, b, c1, c2)
-        c1, c2 = bi, c1
-        b[i] = bi
-        if (r[i] != 0.0 or has_curve[i]) and not _constant(cv * bi + (nu_v * v[i] + nu_a * a[i]), sgn[i],
-                                                           v_eps, beyond[i]):
-            return False
-    return True
-
-
-@numba.njit(cache=True)
-def _update_all(nb, d, x, v, a, dt, A_d, A_v, A_a, beta, gamma):
-    """The update of every free DOF from its stage increment d; whether a new acceleration is not
-    finite."""
-    bad = False
-    for i in range(nb):
-        _update(i, d[i], x, v, a, dt, A_d, A_v, A_a, beta, gamma)
-        bad |= _not_finite(a[i])
-    return bad
 
 
 @numba.njit(cache=True)
@@ -173,6 +57,31 @@ def _resistance(nb, lo, wp, r, has_curve, any_curve, speeds, curves, beyond, v_e
     return curved > 0
 
 
+@numba.njit(cache=True)
+def _resistance_swept(h, nb, lo, lu, wp, r, v_eps, cv, b, slope, force, saved, bound, tol):
+    """``_resistance`` without speed curves fused with the forward sweep of the kept factors
+    ``lu`` of a narrow band (h = 1 or 2), the residual kept in ``saved``: (whether some
+    resistance is on its smooth part, ``passes._small`` of the residual: its correction is within
+    tol, proved without it).  (As passes of their own, the tanh and the sweep's chain cost a
+    third more.)"""
+    small, c1, c2 = bound > 0.0 and math.isfinite(bound), 0.0, 0.0
+    curved = 0
+    for i in range(nb):
+        s, bi = 0.0, b[i]
+        if r[i] != 0.0:
+            F, s, k = _smooth(wp[lo + i], r[i], 0.0, v_eps, cv)
+            curved += k
+            bi -= F
+            force[i] = F
+        slope[i] = s
+        saved[i] = bi
+        small = small and bound * abs(bi) <= tol
+        bi = banded.forward_narrow(lu, h, i, bi, c1, c2)
+        b[i] = bi
+        c1, c2 = bi, c1
+    return curved > 0, small
+
+
 # half the largest |tanh''|, 4/(3·sqrt 3)/2: the Taylor remainder of the resistance's tanh
 _HALF_TANH2 = 0.3849001794597505
 
@@ -198,15 +107,17 @@ def _correct_bounded(nb, d, b, slope, kslope, r, v_eps, cv):
 
 
 @numba.njit(cache=True)
-def _solve_correct_ahead(h, nb, lu, b, d, slope, kslope, r, v_eps, cv, x, v, a, xn, vn, an, dn, dt, A_d, A_v,
-                         A_a, beta, gamma, p_v, p_a):
+def _solve_correct_ahead(h, nb, lu, swept, b, d, slope, kslope, r, v_eps, cv, x, v, a, xn, vn, an, dn, dt,
+                         A_d, A_v, A_a, beta, gamma, p_v, p_a):
     """The first correction of a Newton stage with the kept factors ``lu`` of a narrow band
     (h = 1 or 2) in one pass each way: the solve, fused in its back sweep with
     ``_correct_bounded`` and, ahead of the decision it feeds, with ``_newton_update`` into
     xn, vn, an and dn, the state and prediction if d converged with b (its arithmetic, so the
-    two paths are the same to the bit).  (size, scale, worst as ``_correct_bounded``; whether an
-    acceleration ahead is not finite; the largest |prediction| ahead.)"""
-    banded.forward(lu, h, h, b, b, False)
+    two paths are the same to the bit); ``swept``: b has been through the forward sweep already
+    (``_resistance_swept``).  (size, scale, worst as ``_correct_bounded``; whether an acceleration
+    ahead is not finite; the largest |prediction| ahead.)"""
+    if not swept:
+        banded.forward(lu, h, h, b, b, False)
     size, scale, worst, nan, bad, ahead = 0.0, 0.0, 0.0, False, False, 0.0
     c = cv / v_eps
     c1, c2 = 0.0, 0.0
@@ -246,7 +157,7 @@ def _all_constant(nb, lo, wp, b, cv, r, has_curve, v_eps, beyond):
 def _newton_update(nb, lo, saturated, d, b, wp, cv, r, hold, has_curve, sgn, c0, f0, g, x, v, a, dt, A_d, A_v,
                    A_a, beta, gamma, p_v, p_a):
     """The update after a converged Newton stage; when every resistance was constant, their
-    signs (and ``c0``, see ``_down_tri``) for a direct step next; and the next stage's
+    signs (and ``c0``, see ``direct._down_tri``) for a direct step next; and the next stage's
     prediction into d (``passes._predict``, fused: a pass less).  (Whether a new acceleration is not
     finite, the largest |d| predicted.)"""
     bad = False
@@ -296,12 +207,18 @@ def _stage_rows_narrow(h, nb, lo, x, v, a, d, mass, Kb, Cb, f0, g, bor, wp, r, h
                        curves, beyond, v_eps, cv, ca, nu_v, nu_a, al_v, al_a, b, slope, force):
     """``_stage_rows`` (the same arithmetic) for the bands of half-width h = 1 or 2, with x*
     and v* of the neighbours in registers; wp is written, yp is not."""
+    _linear_narrow(h, nb, lo, x, v, a, d, mass, Kb, Cb, f0, g, bor, wp, cv, ca, nu_v, nu_a, al_v, al_a, b)
+    return _resistance(nb, lo, wp, r, has_curve, any_curve, speeds, curves, beyond, v_eps, cv, b, slope,
+                       force)
+
+
+@numba.njit(inline="always")
+def _linear_narrow(h, nb, lo, x, v, a, d, mass, Kb, Cb, f0, g, bor, wp, cv, ca, nu_v, nu_a, al_v, al_a, b):
+    """The linear rows of ``_stage_rows_narrow``: b = -(their residual), wp = v*."""
     if h == 1:
         _linear_tri(nb, lo, x, v, a, d, mass, Kb, Cb, f0, g, bor, wp, cv, ca, nu_v, nu_a, al_v, al_a, b)
     else:
         _linear_penta(nb, lo, x, v, a, d, mass, Kb, Cb, f0, g, bor, wp, cv, ca, nu_v, nu_a, al_v, al_a, b)
-    return _resistance(nb, lo, wp, r, has_curve, any_curve, speeds, curves, beyond, v_eps, cv, b, slope,
-                       force)
 
 
 @numba.njit(cache=True)

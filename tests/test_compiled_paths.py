@@ -247,27 +247,66 @@ def test_the_first_correction_fused_with_the_update_ahead_is_the_separate_passes
                                 zeros, zeros.copy(), zeros, zeros, x1, v1, a1, *coef)
     xn, vn, an, dn = (np.full(n, np.nan) for _ in range(4))
     x0, v0, a0 = x.copy(), v.copy(), a.copy()
-    out = _solve_correct_ahead(h, n, lu, b, d, slope, kslope, r, 0.01, 700.0, x, v, a, xn, vn, an, dn, *coef)
+    ahead = (x, v, a, xn, vn, an, dn, *coef)
+    rhs, d_in = b.copy(), d.copy()
+    out = _solve_correct_ahead(h, n, lu, False, b, d, slope, kslope, r, 0.01, 700.0, *ahead)
     assert out == (*corrected, bad, scale)
     for p, q in ((b, b1), (xn, x1), (vn, v1), (an, a1), (dn, d1), (x, x0), (v, v0), (a, a0)):
         np.testing.assert_array_equal(p, q)
+    banded.forward(lu, h, h, rhs, rhs, False)  # swept: the forward sweep made before (rows._resistance_swept)
+    assert _solve_correct_ahead(h, n, lu, True, rhs, d_in, slope, kslope, r, 0.01, 700.0, *ahead) == out
+    np.testing.assert_array_equal(rhs, b1)
     b[n // 2] = np.nan
-    assert np.isnan(_solve_correct_ahead(h, n, lu, b, d, slope, kslope, r, 0.01, 700.0, x, v, a, xn, vn, an,
-                                         dn, *coef)[0])
+    assert np.isnan(_solve_correct_ahead(h, n, lu, False, b, d, slope, kslope, r, 0.01, 700.0, *ahead)[0])
 
 
+@pytest.mark.parametrize("speed", [0.0, 2.0])
 @pytest.mark.parametrize("driven", [True, False])
-def test_updates_made_ahead_carry_across_chunks(driven):
+def test_updates_made_ahead_carry_across_chunks(driven, speed):
     """From rest in the smooth zone of the tanh every step's Newton takes the fused first
-    correction, whose update swaps the state's arrays: chunks of one step, of seven and one
-    chunk give the same bits, and stay with the reference."""
+    correction, and running saturated every step is the direct one; both make the update ahead,
+    which swaps the state's arrays: chunks of one step, of seven and one chunk give the same
+    bits, and stay with the reference."""
     def run(every, compiled):
         r = ring(Voigt(EA=2e8, eta=2e6), driven=driven, takeup=None)
         st = integrators.create("wilson", r, 1e-3)
-        s = st.init(0.0, np.zeros(r.n_dof), np.zeros(r.n_dof))
+        s = st.init(0.0, np.zeros(r.n_dof), np.r_[np.full(r.n, speed), np.zeros(r.n_dof - r.n)])
         return integrators.integrate(st, s, 210, every, lambda k, s: None, False, compiled=compiled)
     one, sevens, singles, ref = run(210, True), run(7, True), run(1, True), run(210, False)
     for s in (sevens, singles):
         for p, q in ((s.x, one.x), (s.v, one.v), (s.a, one.a)):
             np.testing.assert_array_equal(p, q)
     assert np.max(np.abs(one.x - ref.x)) <= 1e-8 * np.max(np.abs(ref.x))
+
+
+@pytest.mark.parametrize("h", [1, 2])
+def test_the_resistance_with_the_forward_sweep_is_the_separate_passes(h):
+    """``rows._resistance_swept`` gives the bits of ``_resistance``, ``passes._small`` and the
+    forward sweep one after another, the residual in ``saved``; some rows on the tanh's smooth
+    part, some saturated, some without resistance; and a bound that proves it."""
+    from integrators.passes import _small
+    from integrators.rows import _resistance, _resistance_swept
+
+    n, rng = 400, np.random.default_rng(11)
+    ab = rng.normal(0.0, 0.3, (n, 2 * h + 1))
+    ab[:, h] = 4.0
+    lu = ab.copy()
+    banded.factorise(lu, h, h)
+    wp = np.concatenate([np.zeros(h), rng.normal(0.0, 0.05, n), np.zeros(h)])
+    r = rng.uniform(0, 300, n)
+    r[::9] = 0.0
+    b0 = rng.normal(0.0, 1.0, n)
+    for bound, tol in ((1e-6, 1e-9), (1e-12, 1e-9), (np.inf, 1.0)):
+        b1, s1, f1, b2, s2, f2, saved = (np.zeros(n) for _ in range(7))
+        b1[:], b2[:] = b0, b0
+        curved = _resistance(n, h, wp, r, np.zeros(n, bool), False, np.zeros(1), np.zeros((n, 1)), np.ones(n),
+                             0.01, 700.0, b1, s1, f1)
+        small = _small(b1, bound, tol)
+        raw = b1.copy()
+        banded.forward(lu, h, h, b1, b1, False)
+        swept = _resistance_swept(h, n, h, lu, wp, r, 0.01, 700.0, b2, s2, f2, saved, bound, tol)
+        assert swept == (curved, small)
+        for p, q in ((b2, b1), (s2, s1), (f2, f1), (saved, raw)):
+            np.testing.assert_array_equal(p, q)
+    assert curved and not small and _small(raw, 1e-12, 1e-9)
+

@@ -1,0 +1,158 @@
+"""The direct step of the compiled linear loop: one solve from d = 0, exact without friction
+and with friction that stays saturated (a constant ±r), the residual rows fused with the
+forward sweep and the back sweep with the update (or with the check that the friction stayed
+saturated)."""
+
+from __future__ import annotations
+
+import numba
+
+from integrators import banded
+from integrators.passes import _not_finite, _update
+from integrators.terms import _constant, _residual
+
+# The direct step of the linear loop (one solve from d = 0) for the two narrow bands that most
+# systems give (tridiagonal: a ring with its drive prescribed; half-width 2: an endless ring, a
+# take-up), with the neighbours carried in registers: the residual rows, fused with the forward
+# sweep, read x, v and a once and no padded copies of them; the factors are read as separate
+# columns (``lw``, ``dg``, ``up``), each sweep only its own.  ``c0`` is f0 - g + the saturated
+# resistance (r + held curve)·sign + (the prescribed DOFs' terms), kept by the loop.
+# (Band entries outside the matrix are 0, so the registers past the ends may hold 0.)
+
+
+@numba.njit(cache=True)
+def _down_tri(nb, x, v, a, mass, c0, Kb, Cb, lw, nu_v, nu_a, al_v, al_a, b):
+    """b = L⁻¹·(-(residual rows)) for a tridiagonal band."""
+    xm, wm, carry = 0.0, 0.0, 0.0
+    x0 = x[0]
+    w0 = nu_v * v[0] + nu_a * a[0]
+    ad0 = al_v * v[0] + al_a * a[0]
+    for i in range(nb):
+        x1, w1, ad1 = 0.0, 0.0, 0.0
+        if i + 1 < nb:
+            x1 = x[i + 1]
+            w1 = nu_v * v[i + 1] + nu_a * a[i + 1]
+            ad1 = al_v * v[i + 1] + al_a * a[i + 1]
+        G = mass[i] * ad0 + c0[i]
+        G += Kb[i, 0] * xm + Cb[i, 0] * wm
+        G += Kb[i, 1] * x0 + Cb[i, 1] * w0
+        G += Kb[i, 2] * x1 + Cb[i, 2] * w1
+        carry = -G - lw[i, 0] * carry
+        b[i] = carry
+        xm, wm, x0, w0, ad0 = x0, w0, x1, w1, ad1
+
+
+@numba.njit(cache=True)
+def _down_penta(nb, x, v, a, mass, c0, Kb, Cb, lw, nu_v, nu_a, al_v, al_a, b):
+    """As ``_down_tri`` for a band of half-width 2."""
+    xm2, wm2, xm1, wm1, bm2, bm1 = 0.0, 0.0, 0.0, 0.0, 0.0, 0.0
+    x0, w0, ad0, x1, w1, ad1 = 0.0, 0.0, 0.0, 0.0, 0.0, 0.0
+    if nb > 0:
+        x0 = x[0]
+        w0 = nu_v * v[0] + nu_a * a[0]
+        ad0 = al_v * v[0] + al_a * a[0]
+    if nb > 1:
+        x1 = x[1]
+        w1 = nu_v * v[1] + nu_a * a[1]
+        ad1 = al_v * v[1] + al_a * a[1]
+    for i in range(nb):
+        x2, w2, ad2 = 0.0, 0.0, 0.0
+        if i + 2 < nb:
+            x2 = x[i + 2]
+            w2 = nu_v * v[i + 2] + nu_a * a[i + 2]
+            ad2 = al_v * v[i + 2] + al_a * a[i + 2]
+        G = mass[i] * ad0 + c0[i]
+        G += Kb[i, 0] * xm2 + Cb[i, 0] * wm2
+        G += Kb[i, 1] * xm1 + Cb[i, 1] * wm1
+        G += Kb[i, 2] * x0 + Cb[i, 2] * w0
+        G += Kb[i, 3] * x1 + Cb[i, 3] * w1
+        G += Kb[i, 4] * x2 + Cb[i, 4] * w2
+        s = -G
+        s -= lw[i, 0] * bm2
+        s -= lw[i, 1] * bm1
+        b[i] = s
+        bm2, bm1 = bm1, s
+        xm2, wm2, xm1, wm1, x0, w0, ad0, x1, w1, ad1 = xm1, wm1, x0, w0, x1, w1, ad1, x2, w2, ad2
+
+
+@numba.njit(inline="always")
+def _up_row(h, i, dg, up, b, c1, c2):
+    """Row i of the back substitution with the next rows' values c1, c2 (h = 1 or 2)."""
+    s = b[i] - up[i, 0] * c1
+    if h == 2:
+        s -= up[i, 1] * c2
+    return s * dg[i]
+
+
+
+# Each sweep is a small function of its own, called once a step: in one function with the other
+# loops of a step, LLVM compiles these loops several times slower.
+
+@numba.njit(cache=True)
+def _up_update(h, nb, dg, up, b, x, v, a, dt, A_d, A_v, A_a, beta, gamma):
+    """The back substitution (h = 1 or 2) fused with the update; whether a new acceleration is not
+    finite."""
+    bad = False
+    c1, c2 = 0.0, 0.0
+    for i in range(nb - 1, -1, -1):
+        bi = _up_row(h, i, dg, up, b, c1, c2)
+        c1, c2 = bi, c1
+        _update(i, bi, x, v, a, dt, A_d, A_v, A_a, beta, gamma)
+        bad |= _not_finite(a[i])
+    return bad
+
+
+@numba.njit(cache=True)
+def _up_saturated(h, nb, dg, up, b, v, a, cv, nu_v, nu_a, r, has_curve, sgn, v_eps, beyond):
+    """The back substitution (h = 1 or 2) into b, and whether every resistance stays constant
+    at the new velocities, on the side of its sign (if not, it stops there: b is not used).
+    (The early return, not a flag carried through the loop: with the flag it ran 8x slower.)"""
+    c1, c2 = 0.0, 0.0
+    for i in range(nb - 1, -1, -1):
+        bi = _up_row(h, i, dg, up, b, c1, c2)
+        c1, c2 = bi, c1
+        b[i] = bi
+        if (r[i] != 0.0 or has_curve[i]) and not _constant(cv * bi + (nu_v * v[i] + nu_a * a[i]), sgn[i],
+                                                           v_eps, beyond[i]):
+            return False
+    return True
+
+
+@numba.njit(cache=True)
+def _update_all(nb, d, x, v, a, dt, A_d, A_v, A_a, beta, gamma):
+    """The update of every free DOF from its stage increment d; whether a new acceleration is not
+    finite."""
+    bad = False
+    for i in range(nb):
+        _update(i, d[i], x, v, a, dt, A_d, A_v, A_a, beta, gamma)
+        bad |= _not_finite(a[i])
+    return bad
+
+
+@numba.njit(cache=True)
+def _direct_wide(nb, lo, hi, x, v, a, mass, Kb, Cb, f0, g, bor, yp, wp, lu0, r, hold, sgn, has_curve, smooth,
+                 v_eps, beyond, cv, nu_v, nu_a, al_v, al_a, b, dt, A_d, A_v, A_a, beta, gamma):
+    """The direct step of a wider band: one solve from d = 0 with the factors ``lu0``, exact
+    without friction and with friction that stays saturated (a constant ±r), the residual fused
+    with the forward sweep and the back sweep with the update (or, with friction, with the check
+    that it stayed saturated).  (Whether it stayed saturated, whether a new acceleration is not
+    finite.)"""
+    for i in range(nb):
+        yp[lo + i] = x[i]
+        wp[lo + i] = nu_v * v[i] + nu_a * a[i]
+    for i in range(nb):
+        b[i] = -_residual(i, mass, Kb, Cb, f0, g, bor, yp, wp, al_v * v[i] + al_a * a[i]) \
+            - (r[i] + hold[i]) * sgn[i]
+        banded.forward_row(lu0, lo, b, i)
+    bad = False
+    for i in range(nb - 1, -1, -1):
+        banded.back_row(lu0, lo, hi, b, i)
+        if not smooth:
+            _update(i, b[i], x, v, a, dt, A_d, A_v, A_a, beta, gamma)
+            bad |= _not_finite(a[i])
+        elif (r[i] != 0.0 or has_curve[i]) and not _constant(cv * b[i] + wp[lo + i], sgn[i], v_eps,
+                                                               beyond[i]):
+            return False, False  # b is not used: Newton follows (see _up_saturated)
+    if smooth:
+        bad = _update_all(nb, b, x, v, a, dt, A_d, A_v, A_a, beta, gamma)
+    return True, bad
