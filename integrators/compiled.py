@@ -13,7 +13,7 @@ samples do not change the arithmetic, and go into checkpoints.  Later iterations
 evaluate only the resistance again.  Newton stops, as the reference, at the first iterate whose
 correction is within the tolerance, proved without the solve when it can: a bound on |T⁻¹|
 (``terms._kept_bound``) times the residual, or times a bound on the residual from the tanh's
-Taylor remainder (``rows._correct_bounded``).  The passes over the rows are small compiled
+Taylor remainder (``passes._correct_bounded``).  The passes over the rows are small compiled
 functions of their own (``rows``): inside one large function LLVM compiled some of them several
 times slower.
 """
@@ -30,10 +30,9 @@ from integrators import banded
 from integrators.base import Integrator, IntegratorError, State
 from integrators.direct import _direct_wide, _down_penta, _down_tri, _up_saturated, _up_update, _update_all
 from integrators.inputs import ChunkInputs
-from integrators.passes import _correct, _first_bad, _predict, _small, _undo
+from integrators.passes import _correct, _correct_bounded, _first_bad, _predict, _small, _undo
 from integrators.rows import (
     _all_constant,
-    _correct_bounded,
     _linear_narrow,
     _newton_update,
     _resistance_swept,

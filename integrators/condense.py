@@ -195,6 +195,21 @@ def _cproved(b, rows, nn, cb, tol):
     proved by the bound of ``_cbound`` (False while that is not known, and for a NaN in b)."""
     if cb[0] == 0.0:
         return False
-    bn, bi = _largest(b[:nn]), _largest(b[nn:rows]) if rows > nn else 0.0
+    return _cproved_max(_largest(b[:nn]), _largest(b[nn:rows]) if rows > nn else 0.0, cb, tol)
+
+
+@numba.njit(inline="always")
+def _cproved_max(bn, bi, cb, tol):
+    """``_cproved`` from the largest |b| over the nodes (bn) and over the condensed rows (bi),
+    with cb known."""
     xn = cb[1] * (bn + cb[2] * bi)
     return xn * cb[5] <= tol and (cb[3] * bi + cb[4] * xn) * cb[5] <= tol  # (False for NaN)
+
+
+@numba.njit(inline="always")
+def _bound_proved(g, nu, cb, tol):
+    """The correction of a residual of at most g (max norm, on the nodes alone) is within tol:
+    by nu, a bound on |T⁻¹|, when it is finite, else by ``_cbound``'s constants when known."""
+    if 0.0 < nu < math.inf:
+        return nu * g <= tol
+    return cb[0] != 0.0 and _cproved_max(g, 0.0, cb, tol)

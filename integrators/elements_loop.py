@@ -14,6 +14,7 @@ import numba
 import numpy as np
 
 from integrators.condense import (
+    _bound_proved,
     _cbound,
     _condense_element,
     _cproved,
@@ -24,6 +25,7 @@ from integrators.condense import (
 )
 from integrators.passes import (  # noqa: F401  (with terms': the names a generated loop module imports from here)
     _correct,
+    _correct_rows,
     _first_bad,
     _not_finite,
     _predict,
@@ -219,6 +221,9 @@ def _advance_elements(steps, x, v, a, tab, dt, mass, external, load, fric, v_eps
     blocks = (bid, inv, G, cpl)
     force = np.zeros(nb)  # the resistance at the last iterate
     again = constant and dkind == 0
+    taylor = again  # and no speed curves: the residual after a correction has a cheap bound
+    for i in range(has_curve.shape[0]):
+        taylor = taylor and not has_curve[i]
     kept, fresh = flags[0] != 0, False
     assembled = flags[1] != 0
     age = flags[2]  # refreshed after ``keep_steps``, as the reference
@@ -285,13 +290,20 @@ def _advance_elements(steps, x, v, a, tab, dt, mass, external, load, fric, v_eps
                     b[i] = saved[i]
                 _csolve_kept(lu, lo, hi, nn, wn, width, edofs, blocks, b, t, z, dsrc, rank1)
             fresh = False
-            size_, scale = _correct(nb, d, b)
+            if taylor and it == 1:  # and a bound on the next residual (passes._correct_bounded)
+                size_, scale, residual = _correct_rows(nb, nn, d, b, slope, kslope, r, v_eps, cv)
+            else:
+                (size_, scale), residual = _correct(nb, d, b), np.inf
             if not np.isfinite(size_):
                 return 2, k, worst, _first_bad(b)
             if not refreshed and size_ <= tol:  # the reference stops before this correction
                 _undo(nb, d, b)
                 converged = True
                 worst = max(worst, it - 1)
+                break
+            if it < max_iter and _bound_proved(residual, nu, cb, rtol * scale + atol):
+                converged = True  # the next correction is within tol, proved without it (as compiled.py)
+                worst = max(worst, it)
                 break
             last = size_
         if not converged:

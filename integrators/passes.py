@@ -102,3 +102,39 @@ def _stepped(d, x, v, a, dt, A_d, A_v, A_a, beta, gamma):
     a1 = A_d * d + A_v * v + A_a * a
     x1 = x + (dt * v + dt * dt * ((0.5 - beta) * a + beta * a1))
     return x1, v + dt * ((1 - gamma) * a + gamma * a1), a1
+
+
+# half the largest |tanh''|, 4/(3·sqrt 3)/2: the Taylor remainder of the resistance's tanh
+_HALF_TANH2 = 0.3849001794597505
+
+
+@numba.njit(cache=True)
+def _correct_bounded(nb, d, b, slope, kslope, r, v_eps, cv):
+    """``_correct`` (d += b; the largest |b| and |d|) with, in the same pass, a bound on
+    the largest |residual| after the correction b, solved with the linear rows' matrix +
+    diag(kslope), when the resistance is r·tanh(v*/v_eps) with no speed curves: per row
+    |slope - kslope|·|b| (slope: the tangent before b) plus the tanh's Taylor remainder
+    |r|·max|tanh''|/2·(cv·b/v_eps)²."""
+    size, scale, worst, nan = 0.0, 0.0, 0.0, False
+    c = cv / v_eps
+    for i in range(nb):
+        bi = b[i]
+        d[i] += bi
+        size = max(size, abs(bi))
+        scale = max(scale, abs(d[i]))
+        du = c * bi
+        worst = max(worst, abs(slope[i] - kslope[i]) * abs(bi) + _HALF_TANH2 * abs(r[i]) * du * du)
+        nan |= bi != bi  # (max drops a NaN)
+    return (math.nan, math.nan, math.nan) if nan else (size, scale, worst)
+
+
+@numba.njit(cache=True)
+def _correct_rows(nb, nn, d, b, slope, kslope, r, v_eps, cv):
+    """``_correct`` over nb rows with ``_correct_bounded``'s bound on the next residual over the
+    first nn, the only rows with a resistance: (the largest |b|, the largest |d|, the bound; NaN
+    for a NaN in b)."""
+    size, scale, worst = _correct_bounded(nn, d, b, slope, kslope, r, v_eps, cv)
+    rest, ahead = _correct(nb - nn, d[nn:], b[nn:])
+    if size != size or rest != rest:
+        return math.nan, math.nan, math.nan
+    return max(size, rest), max(scale, ahead), worst

@@ -10,7 +10,7 @@ import math
 import numba
 
 from integrators import banded
-from integrators.passes import _not_finite, _stepped, _update
+from integrators.passes import _HALF_TANH2, _not_finite, _stepped, _update
 from integrators.terms import _constant, _curve, _residual, _smooth
 
 
@@ -80,30 +80,6 @@ def _resistance_swept(h, nb, lo, lu, wp, r, v_eps, cv, b, slope, force, saved, b
         b[i] = bi
         c1, c2 = bi, c1
     return curved > 0, small
-
-
-# half the largest |tanh''|, 4/(3·sqrt 3)/2: the Taylor remainder of the resistance's tanh
-_HALF_TANH2 = 0.3849001794597505
-
-
-@numba.njit(cache=True)
-def _correct_bounded(nb, d, b, slope, kslope, r, v_eps, cv):
-    """``passes._correct`` (d += b; the largest |b| and |d|) with, in the same pass, a bound on
-    the largest |residual| after the correction b, solved with the linear rows' matrix +
-    diag(kslope), when the resistance is r·tanh(v*/v_eps) with no speed curves: per row
-    |slope - kslope|·|b| (slope: the tangent before b) plus the tanh's Taylor remainder
-    |r|·max|tanh''|/2·(cv·b/v_eps)²."""
-    size, scale, worst, nan = 0.0, 0.0, 0.0, False
-    c = cv / v_eps
-    for i in range(nb):
-        bi = b[i]
-        d[i] += bi
-        size = max(size, abs(bi))
-        scale = max(scale, abs(d[i]))
-        du = c * bi
-        worst = max(worst, abs(slope[i] - kslope[i]) * abs(bi) + _HALF_TANH2 * abs(r[i]) * du * du)
-        nan |= bi != bi  # (max drops a NaN)
-    return (math.nan, math.nan, math.nan) if nan else (size, scale, worst)
 
 
 @numba.njit(cache=True)

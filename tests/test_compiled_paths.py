@@ -229,7 +229,8 @@ def test_the_first_correction_fused_with_the_update_ahead_is_the_separate_passes
     update made ahead into other arrays, in one pass each way) gives the bits of the solve,
     ``_correct_bounded`` and ``_newton_update`` one after another, and leaves x, v and a alone;
     a NaN in the residual comes out as a NaN size."""
-    from integrators.rows import _correct_bounded, _newton_update, _solve_correct_ahead
+    from integrators.passes import _correct_bounded
+    from integrators.rows import _newton_update, _solve_correct_ahead
 
     n, rng = 500, np.random.default_rng(7)
     ab = rng.normal(0.0, 0.3, (n, 2 * h + 1))

@@ -9,7 +9,7 @@ import scipy.sparse as sps
 
 from integrators import banded
 from integrators.newton import Newton
-from integrators.rows import _correct_bounded
+from integrators.passes import _correct_bounded
 from integrators.terms import SATURATED, _inverse_bound, _kept_bound
 
 
@@ -99,6 +99,33 @@ def test_the_next_residual_bound_covers_the_tanh():
         assert np.array_equal(d, 1.0 + b) and size == np.max(np.abs(b)) and scale == np.max(np.abs(d))
         assert np.max(actual) <= bound * (1 + 1e-9)
         assert bound < 10 * np.max(actual) + 1e-300  # a bound, not a wild one
+
+
+def test_the_element_loops_stop_after_a_correction_is_the_bound_of_its_nodes_rows():
+    """The element loop's stop after its first correction: ``passes._correct_rows`` is
+    ``_correct`` over every row with ``_correct_bounded``'s bound over the node rows alone, and
+    ``condense._bound_proved`` is nu·g <= tol for a finite nu, else ``_cproved`` of a residual of
+    max g on the nodes and 0 on the condensed rows (False while its constants are unknown)."""
+    from integrators.condense import _bound_proved, _cproved
+    from integrators.passes import _correct, _correct_rows
+
+    rng = np.random.default_rng(9)
+    nb, nn = 400, 100
+    d, b = rng.normal(0, 1, nb), rng.normal(0, 1e-4, nb)
+    slope, kslope, r = rng.uniform(0, 1e6, nb), rng.uniform(0, 1e6, nb), rng.uniform(0, 300, nb)
+    d1, d2 = d.copy(), d.copy()
+    got = _correct_rows(nb, nn, d1, b, slope, kslope, r, 0.01, 700.0)
+    size, scale = _correct(nb, d2, b)
+    bound = _correct_bounded(nn, d.copy(), b, slope, kslope, r, 0.01, 700.0)[2]
+    assert got == (size, scale, bound) and np.array_equal(d1, d2)
+    b[nb - 1] = np.nan  # a NaN on a condensed row
+    assert all(np.isnan(_correct_rows(nb, nn, d.copy(), b, slope, kslope, r, 0.01, 700.0)))
+    cb = np.array([1.0, 2e-9, 3.0, 1e-9, 0.5, 1.2])
+    for g, tol in ((1e-3, 1e-12), (1e-3, 1e-11), (np.nan, 1.0)):
+        assert _bound_proved(g, 5e-9, cb, tol) == (5e-9 * g <= tol)
+        residual = np.r_[np.full(nn, g), np.zeros(nb - nn)]
+        assert _bound_proved(g, np.inf, cb, tol) == _cproved(residual, nb, nn, cb, tol)
+        assert not _bound_proved(g, np.inf, np.zeros(6), tol)
 
 
 @pytest.mark.parametrize("at", [0, 5, 11])
