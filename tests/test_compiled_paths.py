@@ -265,9 +265,9 @@ def test_the_first_correction_fused_with_the_update_ahead_is_the_separate_passes
 @pytest.mark.parametrize("driven", [True, False])
 def test_updates_made_ahead_carry_across_chunks(driven, speed):
     """From rest in the smooth zone of the tanh every step's Newton takes the fused first
-    correction, and running saturated every step is the direct one; both make the update ahead,
-    which swaps the state's arrays: chunks of one step, of seven and one chunk give the same
-    bits, and stay with the reference."""
+    correction, whose update made ahead swaps the state's arrays; running saturated, the steps
+    are direct (their update in place) after a first Newton stage: chunks of one step, of seven
+    and one chunk give the same bits, and stay with the reference."""
     def run(every, compiled):
         r = ring(Voigt(EA=2e8, eta=2e6), driven=driven, takeup=None)
         st = integrators.create("wilson", r, 1e-3)
