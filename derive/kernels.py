@@ -28,8 +28,9 @@ class Kernels:
         return 1 + len(self.law.internal)
 
 
-def lambdified(law: type[Law]) -> Kernels:
-    """Kernels straight from sympy: the reference the generated code is checked against."""
+def lambdified(law: type[Law], printer=None) -> Kernels:
+    """Kernels straight from sympy: the reference the generated code is checked against, printed
+    by sympy's own NumPyPrinter unless ``printer`` (``load`` gives the generated modules')."""
     import sympy as sp
 
     from derive.codegen import arguments, kernel_expressions
@@ -41,7 +42,7 @@ def lambdified(law: type[Law]) -> Kernels:
     funcs = {}
     for name, _ in KERNELS:
         e = exprs[name]
-        funcs[name] = sp.lambdify(args, e[0] if name in SCALAR else e, "numpy")
+        funcs[name] = sp.lambdify(args, e[0] if name in SCALAR else e, "numpy", printer=printer)
     return Kernels(law, "lambdify", eq.linear, **funcs)
 
 
@@ -59,4 +60,6 @@ def load(law: type[Law]) -> Kernels:
     if mod is not None:
         warnings.warn(f"derive/generated/{module_name(law)}.py is stale; using lambdify "
                       "(run `beltlab derive`)", stacklevel=2)
-    return lambdified(law)
+    from derive.codegen import KernelPrinter
+
+    return lambdified(law, KernelPrinter)
