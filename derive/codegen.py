@@ -44,18 +44,20 @@ $body    return $result
 
 
 class KernelPrinter(NumPyPrinter):
-    """NumPyPrinter with x**(p/2), p >= 3 odd, as x**k·sqrt(x): numba compiles a fractional power
-    into a call to libm's pow, about 20 ns, some 20 times this.  (Integer powers x**k, and the
-    x**(-1.0) of a lone reciprocal, LLVM makes products and divisions itself.  Other negative
-    powers are left as they are: their pow gives inf at 0 where a division would raise.)"""
+    """NumPyPrinter with x**(-k) as 1/x**k and x**(p/2) as x**k·sqrt(x), for the loops numba
+    compiles: there a power with a float exponent (``l**(-2.0)`` is NumPyPrinter's ``l**(-2)``)
+    is a call to libm's pow, about 20 ns, 20-50 times these (x**(-1.0) and x**k, k > 0, LLVM
+    makes products itself)."""
 
     def _print_Pow(self, expr, rational=False):
         e = expr.exp
-        if e.is_Rational and e.q == 2 and e.p > 2:
+        if e.is_Rational and (e.q == 1 and e.p < -1 or e.q == 2 and abs(e.p) > 2):
             base = self.parenthesize(expr.base, PRECEDENCE["Pow"])  # a sum or product bracketed
-            k = e.p // 2
-            power = f"{base}**{k}" if k > 1 else base
-            return f"({power}*{self._module_format(self._module + '.sqrt')}({self._print(expr.base)}))"
+            k = abs(e.p) // e.q  # x**(p/2) = x**k·sqrt(x), k = (p - 1)/2 for odd p
+            text = f"{base}**{k}" if k > 1 else base
+            if e.q == 2:
+                text += f"*{self._module_format(self._module + '.sqrt')}({self._print(expr.base)})"
+            return f"({text})" if e.p > 0 else f"(1/({text}))"
         return super()._print_Pow(expr, rational)
 
 

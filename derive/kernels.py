@@ -28,14 +28,9 @@ class Kernels:
         return 1 + len(self.law.internal)
 
 
-# The settings lambdify gives the printer it makes itself (a printer passed in keeps its own)
-LAMBDIFY = {"fully_qualified_modules": False, "inline": True, "allow_unknown_functions": True}
-
-
 def lambdified(law: type[Law], printer=None) -> Kernels:
     """Kernels straight from sympy: the reference the generated code is checked against, printed
-    by sympy's own NumPyPrinter unless ``printer``, a printer class (``load`` gives the generated
-    modules')."""
+    by sympy's own NumPyPrinter unless ``printer`` (``load`` gives the generated modules')."""
     import sympy as sp
 
     from derive.codegen import arguments, kernel_expressions
@@ -47,8 +42,7 @@ def lambdified(law: type[Law], printer=None) -> Kernels:
     funcs = {}
     for name, _ in KERNELS:
         e = exprs[name]
-        funcs[name] = sp.lambdify(args, e[0] if name in SCALAR else e, "numpy",
-                                  printer=None if printer is None else printer(dict(LAMBDIFY)))
+        funcs[name] = sp.lambdify(args, e[0] if name in SCALAR else e, "numpy", printer=printer)
     return Kernels(law, "lambdify", eq.linear, **funcs)
 
 

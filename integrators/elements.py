@@ -80,10 +80,9 @@ def element_kernel(kernels, size: int, n_params: int):
     return elem
 
 
-# Approximate functions, reciprocals (1/x for the printed kernels' x**-1.0) and fused
-# multiply-adds: a few ulps, 1.1-1.6× on voigt-sag (measured when its kernels still printed
-# x**1.5, which the printer now makes x·√x).  No assumptions about NaN or infinity, so a
-# non-finite state is still caught.
+# Approximate functions (x**1.5 as x·√x, 1/x for x**-1.0 in the printed kernels), reciprocals and
+# fused multiply-adds: a few ulps, 1.1-1.6× on voigt-sag.  No assumptions about NaN or infinity,
+# so a non-finite state is still caught.
 FASTMATH = ("afn", "arcp", "contract")  # written out in this order: the loop text stays the same
 HELPERS = ("np", "REFRESH", "_bound", "_bound_proved", "_condense_element", "_correct", "_correct_rows",
            "_cproved", "_crefactor", "_csolve_kept", "_csolve_saving", "_drive_forces", "_first_bad",

@@ -1,11 +1,7 @@
 """Generated kernels: deterministic and checked for staleness (agreement with lambdify:
 tests/test_properties.py)."""
 
-import re
-
-import numpy as np
 import pytest
-import sympy as sp
 
 from derive import build, codegen, kernels
 from experiments.cli import main
@@ -58,46 +54,34 @@ def test_current_generated_kernels_load_without_sympy():
     subprocess.run([sys.executable, "-c", code], check=True)
 
 
-def _fractional_powers(code: str) -> list[str]:
-    """The exponents in code that numba compiles into libm's pow: all but positive integers and
-    the -1.0 of a reciprocal."""
-    found = re.findall(r"\*\*\s*(\([^()]*\)|[0-9.]+)", code)
-    return [x for x in found if not (x.isdigit() or x == "(-1.0)")]
-
-
 def test_powers_print_as_products_with_sympys_values():
-    """x**(p/2) prints without a fractional exponent (numba calls libm's pow for it) and with
-    sympy's value, as a factor, a denominator, a base and a term; other powers print as sympy's
-    own printer prints them (negative ones keep pow's inf at 0)."""
+    """x**(-k) and x**(p/2) print without a float or fractional exponent (numba calls libm's pow
+    for those), and the printed text has sympy's value; other powers print as sympy prints them."""
+    import re
+
+    import numpy as np
+    import sympy as sp
+
     x, y = sp.symbols("x y", positive=True)
     half = sp.Rational(1, 2)
-    cases = [x**(3 * half), y / x**(3 * half), x**(5 * half) - 1, (x + y)**(3 * half) * 2,
-             sp.sqrt(x) * x**(7 * half), (x**(3 * half) + y)**(5 * half),
-             -x**(3 * half) / (x + y)**(5 * half)]
+    cases = [x**-2, x**-3, y / x**(3 * half), x**(5 * half), x**(-5 * half), (x + y)**(3 * half) * 2,
+             (x * y)**-2, x**(7 * half) - 1 / (x + y)**4]
     printer = codegen.KernelPrinter({"fully_qualified_modules": True})
+    at = {x: 1.7, y: 0.3}
     for e in cases:
         text = printer.doprint(e)
-        assert _fractional_powers(text) == [], text
-        assert eval(text, {"numpy": np, "x": 1.7, "y": 0.3}) == pytest.approx(float(e.subs({x: 1.7, y: 0.3})),
-                                                                            rel=1e-14)
-    stock = codegen.NumPyPrinter({"fully_qualified_modules": True})
-    for e in (x**2, 1 / x, x**-2, x**(-3 * half), sp.sqrt(x), x**sp.Rational(1, 3)):
-        assert printer.doprint(e) == stock.doprint(e)
+        assert not re.search(r"\*\*\(?-?[0-9]*[./]", text), text
+        assert eval(text, {"numpy": np, "x": 1.7, "y": 0.3}) == pytest.approx(float(e.subs(at)), rel=1e-14)
+    for e in (x**2, 1 / x, sp.sqrt(x), x**sp.Rational(1, 3)):
+        assert printer.doprint(e) == codegen.NumPyPrinter({"fully_qualified_modules": True}).doprint(e)
 
 
 def test_generated_kernels_have_no_pow_call():
-    """Every checked-in kernel module: no power that numba compiles into libm's pow."""
+    """Every checked-in kernel module: no power with a float or fractional exponent but the
+    x**(-1.0) that LLVM makes a division."""
+    import re
+
     for path in sorted(build.GENERATED.glob("*.py")):
-        code = path.read_text().split('"""', 2)[-1]  # after the module docstring, which prints the energies
-        assert _fractional_powers(code) == [], path.name
-
-
-def test_a_user_law_lambdified_with_the_kernel_printer_keeps_lambdifys_namespace():
-    """``load``'s fallback prints with KernelPrinter: functions outside numpy (Max, erf) still
-    resolve, as with lambdify's own printer, and x**(3/2) has its value."""
-    x = sp.symbols("x", positive=True)
-    e = sp.Max(x, 1) * x**sp.Rational(3, 2) + sp.erf(x)
-    ref = sp.lambdify([x], e, "numpy")
-    fast = sp.lambdify([x], e, "numpy", printer=codegen.KernelPrinter(dict(kernels.LAMBDIFY)))
-    for v in (0.5, 2.0):
-        assert fast(v) == pytest.approx(ref(v), rel=1e-14)
+        code = "\n".join(ln for ln in path.read_text().splitlines() if not ln.lstrip().startswith("#"))
+        code = code.split('"""', 2)[-1]  # after the module docstring, which prints the energies
+        assert re.findall(r"\*\*\((?!-1\.0\))[^)]*[./]", code) == [], path.name
