@@ -10,7 +10,6 @@ from string import Template
 
 import sympy as sp
 from sympy.printing.numpy import NumPyPrinter
-from sympy.printing.precedence import PRECEDENCE
 
 from derive.kernel_spec import KERNELS, SCALAR, source_hash
 from derive.symbolic import ElementEquations, element_equations
@@ -42,25 +41,6 @@ def $name($arguments):
 $body    return $result
 ''')
 
-
-class KernelPrinter(NumPyPrinter):
-    """NumPyPrinter with x**(-k) as 1/x**k and x**(p/2) as x**k·sqrt(x), for the loops numba
-    compiles: there a power with a float exponent (``l**(-2.0)`` is NumPyPrinter's ``l**(-2)``)
-    is a call to libm's pow, about 20 ns, 20-50 times these (x**(-1.0) and x**k, k > 0, LLVM
-    makes products itself)."""
-
-    def _print_Pow(self, expr, rational=False):
-        e = expr.exp
-        if e.is_Rational and (e.q == 1 and e.p < -1 or e.q == 2 and abs(e.p) > 2):
-            base = self.parenthesize(expr.base, PRECEDENCE["Pow"])  # a sum or product bracketed
-            k = abs(e.p) // e.q  # x**(p/2) = x**k·sqrt(x), k = (p - 1)/2 for odd p
-            text = f"{base}**{k}" if k > 1 else base
-            if e.q == 2:
-                text += f"*{self._module_format(self._module + '.sqrt')}({self._print(expr.base)})"
-            return f"({text})" if e.p > 0 else f"(1/({text}))"
-        return super()._print_Pow(expr, rational)
-
-
 def arguments(law: type[Law], eq: ElementEquations | None = None) -> tuple[sp.Symbol, ...]:
     s = (eq or element_equations(law)).symbols
     return (s.delta, s.delta_dot, *s.q, *s.q_dot, s.l, *(getattr(s, p.name) for p in law.parameters))
@@ -77,7 +57,7 @@ def kernel_expressions(eq: ElementEquations) -> dict[str, tuple[sp.Expr, ...]]:
 
 
 def _function(name: str, doc: str, args: str, exprs: tuple[sp.Expr, ...]) -> str:
-    printer = KernelPrinter({"fully_qualified_modules": True})
+    printer = NumPyPrinter({"fully_qualified_modules": True})
     subs, reduced = sp.cse(list(exprs), symbols=sp.numbered_symbols("_x"), order="canonical")
     body = "".join(f"    {sym} = {printer.doprint(val)}\n" for sym, val in subs)
     printed = [printer.doprint(e) for e in reduced]

@@ -28,9 +28,8 @@ class Kernels:
         return 1 + len(self.law.internal)
 
 
-def lambdified(law: type[Law], printer=None) -> Kernels:
-    """Kernels straight from sympy: the reference the generated code is checked against, printed
-    by sympy's own NumPyPrinter unless ``printer`` (``load`` gives the generated modules')."""
+def lambdified(law: type[Law]) -> Kernels:
+    """Kernels straight from sympy: the reference the generated code is checked against."""
     import sympy as sp
 
     from derive.codegen import arguments, kernel_expressions
@@ -42,7 +41,7 @@ def lambdified(law: type[Law], printer=None) -> Kernels:
     funcs = {}
     for name, _ in KERNELS:
         e = exprs[name]
-        funcs[name] = sp.lambdify(args, e[0] if name in SCALAR else e, "numpy", printer=printer)
+        funcs[name] = sp.lambdify(args, e[0] if name in SCALAR else e, "numpy")
     return Kernels(law, "lambdify", eq.linear, **funcs)
 
 
@@ -60,6 +59,4 @@ def load(law: type[Law]) -> Kernels:
     if mod is not None:
         warnings.warn(f"derive/generated/{module_name(law)}.py is stale; using lambdify "
                       "(run `beltlab derive`)", stacklevel=2)
-    from derive.codegen import KernelPrinter
-
-    return lambdified(law, KernelPrinter)
+    return lambdified(law)

@@ -52,36 +52,3 @@ def test_current_generated_kernels_load_without_sympy():
     code = ("import sys; from derive.kernels import load; from rheology import Voigt; "
             "assert load(Voigt).source == 'generated'; assert 'sympy' not in sys.modules")
     subprocess.run([sys.executable, "-c", code], check=True)
-
-
-def test_powers_print_as_products_with_sympys_values():
-    """x**(-k) and x**(p/2) print without a float or fractional exponent (numba calls libm's pow
-    for those), and the printed text has sympy's value; other powers print as sympy prints them."""
-    import re
-
-    import numpy as np
-    import sympy as sp
-
-    x, y = sp.symbols("x y", positive=True)
-    half = sp.Rational(1, 2)
-    cases = [x**-2, x**-3, y / x**(3 * half), x**(5 * half), x**(-5 * half), (x + y)**(3 * half) * 2,
-             (x * y)**-2, x**(7 * half) - 1 / (x + y)**4]
-    printer = codegen.KernelPrinter({"fully_qualified_modules": True})
-    at = {x: 1.7, y: 0.3}
-    for e in cases:
-        text = printer.doprint(e)
-        assert not re.search(r"\*\*\(?-?[0-9]*[./]", text), text
-        assert eval(text, {"numpy": np, "x": 1.7, "y": 0.3}) == pytest.approx(float(e.subs(at)), rel=1e-14)
-    for e in (x**2, 1 / x, sp.sqrt(x), x**sp.Rational(1, 3)):
-        assert printer.doprint(e) == codegen.NumPyPrinter({"fully_qualified_modules": True}).doprint(e)
-
-
-def test_generated_kernels_have_no_pow_call():
-    """Every checked-in kernel module: no power with a float or fractional exponent but the
-    x**(-1.0) that LLVM makes a division."""
-    import re
-
-    for path in sorted(build.GENERATED.glob("*.py")):
-        code = "\n".join(ln for ln in path.read_text().splitlines() if not ln.lstrip().startswith("#"))
-        code = code.split('"""', 2)[-1]  # after the module docstring, which prints the energies
-        assert re.findall(r"\*\*\((?!-1\.0\))[^)]*[./]", code) == [], path.name

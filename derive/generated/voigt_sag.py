@@ -10,7 +10,7 @@ import numpy  # noqa: F401  (used by printed functions such as numpy.tanh)
 
 LAW = "voigt-sag"
 ENERGY_HASH = "3505e5d704341ce2"
-SOURCE_HASH = "67e464e60669d464"  # of the law's source files: while it matches, no sympy is needed to trust this
+SOURCE_HASH = "5633013869892389"  # of the law's source files: while it matches, no sympy is needed to trust this
 ARGUMENTS = ('delta', 'delta_dot', 'q', 'q_dot', 'l', 'EA', 'eta', 'w', 'a', 'eta_s')
 INTERNAL = ('q',)
 LINEAR = False
@@ -21,13 +21,13 @@ def forces(delta, delta_dot, q, q_dot, l, EA, eta, w, a, eta_s):
     _x0 = l**(-1.0)
     _x1 = EA*(delta + q) + eta*(delta_dot + q_dot)
     _x2 = numpy.sqrt(q)
-    return (_x0*_x1, (1/12)*_x0*(12*_x2*(_x1 + eta_s*q_dot) - numpy.sqrt(6)*a*(l*numpy.sqrt(l))*w)/_x2,)
+    return (_x0*_x1, (1/12)*_x0*(12*_x2*(_x1 + eta_s*q_dot) - numpy.sqrt(6)*a*l**(3/2)*w)/_x2,)
 
 
 def stiffness(delta, delta_dot, q, q_dot, l, EA, eta, w, a, eta_s):
     """df/d(delta, q), row-major."""
     _x0 = EA/l
-    return (_x0, _x0, _x0, _x0 + (1/24)*numpy.sqrt(6)*a*numpy.sqrt(l)*w/(q*numpy.sqrt(q)),)
+    return (_x0, _x0, _x0, _x0 + (1/24)*numpy.sqrt(6)*a*numpy.sqrt(l)*w/q**(3/2),)
 
 
 def damping(delta, delta_dot, q, q_dot, l, EA, eta, w, a, eta_s):
