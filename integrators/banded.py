@@ -7,7 +7,8 @@ a narrow band too, so one banded factorisation serves every system and no
 Sherman–Morrison correction is needed.  No pivoting: the effective matrices
 K + c_v·C + c_a·M of these methods are symmetric positive definite.
 
-Storage: row-major, ``ab[i, lo + j - i] = A[i, j]`` for -lo <= j - i <= hi.
+Storage: row-major, ``ab[i, lo + j - i] = A[i, j]`` for -lo <= j - i <= hi.  The factors
+are A = L·D·U in it: L and U with unit diagonals, below and above the diagonal, and D⁻¹ on it.
 """
 
 from __future__ import annotations
@@ -16,6 +17,15 @@ import numba
 import numpy as np
 import scipy.sparse as sps
 from scipy.sparse.csgraph import reverse_cuthill_mckee
+
+# The factors' format in a checkpoint's solver state: kept factors of another (the upper factor
+# not scaled by D⁻¹, before this key) are factorised afresh on resume.
+FACTORS = {"compiled_factors": np.array("LDU")}
+
+
+def factors_current(saved) -> bool:
+    """Whether a checkpoint's kept factors are in this format."""
+    return "compiled_factors" in saved and str(saved["compiled_factors"]) == "LDU"
 
 
 def renumbering(keep: np.ndarray, n: int) -> np.ndarray:
@@ -63,8 +73,9 @@ def band(rows, cols, values, n: int, lo: int, hi: int) -> np.ndarray:
 
 @numba.njit(cache=True)
 def factorise(ab, lo, hi):
-    """LU in place: the unit lower factor below the diagonal, the upper above it, and the
-    inverse pivots on it (a multiply is cheaper than a divide in the sweeps).
+    """A = L·D·U in place: the unit lower factor below the diagonal, the unit upper above it
+    and the inverse pivots D⁻¹ on it (a multiply is cheaper than a divide in the sweeps, and
+    with D⁻¹·U stored the back sweep's chain from row to row is a multiply and a subtraction).
     Returns -1, or the row of a zero pivot."""
     return factorise_shifted(ab, ab, np.zeros(ab.shape[0]), lo, hi)
 
@@ -79,11 +90,11 @@ def factorise_shifted(lu, ab, shift, lo, hi):
             f = ab[k, 0] * inv  # ab[0, 0] is outside the matrix: 0
             piv = ab[k, 1] + shift[k] - f * upper
             upper = ab[k, 2]
-            lu[k, 0], lu[k, 2] = f, upper
+            lu[k, 0] = f
             if piv == 0.0:
                 return k
             inv = 1.0 / piv
-            lu[k, 1] = inv
+            lu[k, 1], lu[k, 2] = inv, upper * inv
         return -1
     for i in range(n):
         for j in range(ab.shape[1]):
@@ -101,6 +112,8 @@ def factorise_shifted(lu, ab, shift, lo, hi):
             if f != 0.0:
                 for j in range(k + 1, min(n, k + hi + 1)):
                     lu[i, lo + j - i] -= f * lu[k, lo + j - k]
+        for j in range(k + 1, min(n, k + hi + 1)):  # row k's upper factor, now that it is used
+            lu[k, lo + j - k] *= inv
     return -1
 
 
@@ -115,11 +128,11 @@ def forward_row(ab, lo, b, i):
 
 @numba.njit(inline="always")
 def back_row(ab, lo, hi, b, i):
-    """Row i of the back substitution (rows after i done)."""
-    s = b[i]
-    for j in range(i + 1, min(ab.shape[0], i + hi + 1)):
+    """Row i of the back substitution (rows after i done), the nearest row last."""
+    s = b[i] * ab[i, lo]
+    for j in range(min(ab.shape[0], i + hi + 1) - 1, i, -1):
         s -= ab[i, lo + j - i] * b[j]
-    b[i] = s * ab[i, lo]
+    b[i] = s
 
 
 @numba.njit(cache=True)
@@ -197,8 +210,7 @@ def back_narrow(ab, lo, b, i, c1, c2):
     """Row i of the back substitution of a narrow band (lo = hi = 1 or 2), with the next rows'
     solution c1 = b[i+1] and c2 = b[i+2] (0 past the end, where the band's entries are 0 too)."""
     if lo == 1:
-        return (b[i] - ab[i, 2] * c1) * ab[i, 1]
-    s = b[i]
-    s -= ab[i, 3] * c1
+        return b[i] * ab[i, 1] - ab[i, 2] * c1
+    s = b[i] * ab[i, 2]
     s -= ab[i, 4] * c2
-    return s * ab[i, 2]
+    return s - ab[i, 3] * c1

@@ -133,7 +133,7 @@ class Compiled:
 
     def solver_state(self) -> dict[str, np.ndarray]:
         return {"compiled_kept": self.kept, "compiled_flags": self.flags, "compiled_sgn": self.sgn,
-                "compiled_z": self.z, "compiled_kslope": self.kslope}
+                "compiled_z": self.z, "compiled_kslope": self.kslope, **banded.FACTORS}
 
     def restore_solver_state(self, saved) -> None:
         if "compiled_kept" in saved and saved["compiled_kept"].shape == self.kept.shape:
@@ -146,6 +146,8 @@ class Compiled:
             if "compiled_kslope" in saved:
                 self.kslope[:] = saved["compiled_kslope"]
             else:  # an older checkpoint: the kept factors' tangent is unknown, so factorise afresh
+                self.flags[0] = 0
+            if not banded.factors_current(saved):
                 self.flags[0] = 0
 
     def advance(self, s: State, steps: int) -> State:

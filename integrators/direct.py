@@ -77,11 +77,12 @@ def _down_penta(nb, x, v, a, mass, c0, Kb, Cb, lw, nu_v, nu_a, al_v, al_a, b):
 
 @numba.njit(inline="always")
 def _up_row(h, i, dg, up, b, c1, c2):
-    """Row i of the back substitution with the next rows' values c1, c2 (h = 1 or 2)."""
-    s = b[i] - up[i, 0] * c1
+    """Row i of the back substitution with the next rows' values c1, c2 (h = 1 or 2), as
+    ``banded.back_narrow``."""
+    s = b[i] * dg[i]
     if h == 2:
         s -= up[i, 1] * c2
-    return s * dg[i]
+    return s - up[i, 0] * c1
 
 
 

@@ -23,7 +23,7 @@ import numba
 import numpy as np
 import scipy.sparse as sps
 
-from integrators import elements_loop, layout
+from integrators import banded, elements_loop, layout
 from integrators.base import Integrator, State
 from integrators.inputs import ChunkInputs
 from integrators.terms import NodeTerms, chunk_state, curve_tables, drive_terms
@@ -301,7 +301,7 @@ class CompiledElements:
                 "compiled_jb": self.jb, "compiled_bound": self.bound[:1], "compiled_cbound": self.bound[1:],
                 "compiled_inv": self.inv,
                 "compiled_G": self.G, "compiled_cpl": self.cpl, "compiled_kslope": self.kslope,
-                "compiled_bid": self.bid}
+                "compiled_bid": self.bid, **banded.FACTORS}
 
     def restore_solver_state(self, saved) -> None:
         """The state of ``solver_state``; a checkpoint of another layout is left out (the tangent
@@ -324,6 +324,8 @@ class CompiledElements:
         if "compiled_cbound" in saved and len(saved["compiled_cbound"]) == len(self.bound) - 1:
             self.bound[1:] = saved["compiled_cbound"]
         elif self.inv.size:  # an older checkpoint, without the condensed bound: factorised afresh
+            self.flags[0] = 0
+        if not banded.factors_current(saved):
             self.flags[0] = 0
 
     def advance(self, s: State, steps: int) -> State:

@@ -189,6 +189,13 @@ def test_chunks_and_a_restored_state_do_not_change_the_arithmetic(method, make, 
     st4.restore_solver_state({k: v for k, v in old.items() if k != "compiled_cbound"})
     x4 = integrators.integrate(st4, replace(half), 300, 10, lambda k, s: None, False).x
     assert np.max(np.abs(x4 - one.x)) <= 1e-6 * np.max(np.abs(one.x))
+    # kept factors of a release before their L·D·U format (banded.FACTORS): factorised afresh
+    st5, _ = start()
+    st5.t0 = st.t0
+    st5.restore_solver_state({k: v for k, v in saved.items() if k != "compiled_factors"})
+    assert integrators.driver.compiled_loop(st5).flags[0] == 0
+    x5 = integrators.integrate(st5, replace(half), 300, 10, lambda k, s: None, False).x
+    assert np.max(np.abs(x5 - one.x)) <= 1e-6 * np.max(np.abs(one.x))
 
 
 def test_the_loops_of_a_generated_and_a_user_law_are_files_in_the_user_cache(tmp_path, monkeypatch):

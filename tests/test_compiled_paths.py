@@ -100,9 +100,11 @@ def test_the_wide_bands_match_the_reference(name, law):
     assert np.max(np.abs(fast.x - ref.x)) <= 1e-10 * np.max(np.abs(ref.x))
 
 
-def test_a_checkpoint_without_the_kept_tangent_factorises_afresh():
-    """A solver state saved before ``compiled_kslope`` existed: the kept factors' tangent is
-    unknown, so the loop refactorises, and stays with the reference.  The two then iterate
+@pytest.mark.parametrize("left_out", ["compiled_kslope", "compiled_factors"])
+def test_a_checkpoint_without_the_kept_tangent_factorises_afresh(left_out):
+    """A solver state saved before ``compiled_kslope`` existed (the kept factors' tangent is
+    unknown) or before the factors' L·D·U format (``banded.FACTORS``: kept factors of the old
+    one would solve wrongly): the loop refactorises, and stays with the reference.  The two then iterate
     from different factors, each stopping within the Newton tolerance of the stage, which
     Wilson-θ's extrapolation (6/(θ³Δt²) on the stage displacement) magnifies in the
     accelerations: hence the tight tolerance."""
@@ -111,7 +113,7 @@ def test_a_checkpoint_without_the_kept_tangent_factorises_afresh():
     s0 = st.init(0.0, np.zeros(r.n_dof), np.zeros(r.n_dof))
     a = Compiled(st, LinearForm(**r.linear_form()))
     mid = a.advance(s0, 100)
-    saved = {k: v.copy() for k, v in a.solver_state().items() if k != "compiled_kslope"}
+    saved = {k: v.copy() for k, v in a.solver_state().items() if k != left_out}
     b = Compiled(st, LinearForm(**r.linear_form()))
     b.restore_solver_state(saved)
     assert b.flags[0] == 0
