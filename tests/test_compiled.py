@@ -80,24 +80,29 @@ def test_banded_solve_against_dense(lo):
     assert np.allclose(x, np.linalg.solve(A, b), rtol=1e-12, atol=1e-12)
 
 
-@pytest.mark.parametrize("lo", [1, 2, 3])
-def test_factors_are_unit_lower_inverse_pivots_and_unit_upper(lo):
+@pytest.mark.parametrize("lo, hi", [(1, 1), (2, 2), (3, 3), (1, 2), (2, 1)])
+def test_factors_are_unit_lower_inverse_pivots_and_unit_upper(lo, hi):
     """The stored factors are A = L·D·U as ``banded`` documents (L, U with unit diagonals, D⁻¹
-    on the diagonal): multiplied out they give A back."""
-    rng = np.random.default_rng(10 + lo)
+    on the diagonal): multiplied out they give A back, and A + diag(shift) for
+    ``factorise_shifted`` into other storage."""
+    rng = np.random.default_rng(10 + 4 * lo + hi)
     n = 40
-    A = sps.diags([rng.uniform(-1, 1, n - abs(k)) for k in range(-lo, lo + 1)], range(-lo, lo + 1)).toarray()
+    A = sps.diags([rng.uniform(-1, 1, n - abs(k)) for k in range(-lo, hi + 1)], range(-lo, hi + 1)).toarray()
     A += np.diag(np.abs(A).sum(1) + 1)
-    ab = banded.to_band(sps.csr_matrix(A), lo, lo)
-    assert banded.factorise(ab, lo, lo) == -1
-    L, D, U = np.eye(n), np.zeros((n, n)), np.eye(n)
-    for i in range(n):
-        D[i, i] = 1.0 / ab[i, lo]
-        for j in range(max(0, i - lo), i):
-            L[i, j] = ab[i, lo + j - i]
-        for j in range(i + 1, min(n, i + lo + 1)):
-            U[i, j] = ab[i, lo + j - i]
-    np.testing.assert_allclose(L @ D @ U, A, rtol=1e-13, atol=1e-13)
+    shift = rng.uniform(0, 1, n)
+    ab = banded.to_band(sps.csr_matrix(A), lo, hi)
+    lu = np.empty_like(ab)
+    assert banded.factorise_shifted(lu, ab, shift, lo, hi) == -1
+    assert banded.factorise(ab, lo, hi) == -1
+    for f, M in ((ab, A), (lu, A + np.diag(shift))):
+        L, D, U = np.eye(n), np.zeros((n, n)), np.eye(n)
+        for i in range(n):
+            D[i, i] = 1.0 / f[i, lo]
+            for j in range(max(0, i - lo), i):
+                L[i, j] = f[i, lo + j - i]
+            for j in range(i + 1, min(n, i + hi + 1)):
+                U[i, j] = f[i, lo + j - i]
+        np.testing.assert_allclose(L @ D @ U, M, rtol=1e-13, atol=1e-13)
 
 
 def test_band_storage_sums_repeated_entries_and_refuses_a_wider_matrix():

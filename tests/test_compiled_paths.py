@@ -112,14 +112,14 @@ def test_a_checkpoint_without_the_kept_tangent_factorises_afresh(left_out):
     st = integrators.create("wilson", r, 1e-3, newton_rtol=1e-15, newton_atol=1e-17)
     s0 = st.init(0.0, np.zeros(r.n_dof), np.zeros(r.n_dof))
     a = Compiled(st, LinearForm(**r.linear_form()))
-    mid = a.advance(s0, 100)
+    mid = a.advance(s0, 90)  # (not at 100: the factors' age, 20 steps, would refresh them anyway)
     saved = {k: v.copy() for k, v in a.solver_state().items() if k != left_out}
     b = Compiled(st, LinearForm(**r.linear_form()))
     b.restore_solver_state(saved)
     assert b.flags[0] == 0
     end = b.advance(mid, 100)
     ref = s0
-    for _ in range(200):
+    for _ in range(190):
         ref = st.step(ref)
     assert np.max(np.abs(end.x - ref.x)) <= 1e-10 * np.max(np.abs(ref.x))
     # with the tangent saved, the restored loop repeats the same bits
