@@ -15,7 +15,6 @@ condensed out of the solve (``condense``), so that the band is the nodes' (``lay
 
 from __future__ import annotations
 
-import types
 from collections.abc import Callable
 from dataclasses import dataclass
 
@@ -67,17 +66,62 @@ def _elem_source(size: int, n_params: int) -> str:
     return "\n".join(lines) + "\n"
 
 
+def _forces_lines(size: int, n_params: int, width: int, wn: int) -> list[str]:
+    """The lines that stand for ``elements_loop._FORCES`` in ``_residual``: element e's forces
+    from the iterate (y, w) as a tuple ``fe``, its strains summed in registers.  Written into
+    the loop, not called: an inlined function that takes arrays costs their reference counts
+    per element (prony's residual 2.5× slower), and arrays for the forces cost reloads, since
+    every store to the residual might alias them for LLVM.  With internal coordinates
+    (``width > wn``) E is ``layout.split``: the first coordinate from the nodes, coordinate
+    j >= 1 internal slot j - 1 (``condense._inner``)."""
+    lines = [f"i{c} = edofs[e, {c}]" for c in range(wn)]
+    rows = 1 if width > wn else size
+    for j in range(rows):
+        lines += [f"s{j} = eps0[e, {j}]", f"u{j} = 0.0"]
+        for c in range(wn):
+            lines += [f"if i{c} >= 0:", f"    s{j} += eloc[kl, {j}, {c}] * y[i{c}]",
+                      f"    u{j} += eloc[kl, {j}, {c}] * w[i{c}]"]
+    if rows < size:
+        lines.append(f"q = nn + e * {size - 1}")
+        for j in range(1, size):
+            lines += [f"s{j} = eps0[e, {j}] + y[q + {j - 1}]", f"u{j} = w[q + {j - 1}]"]
+    args = ", ".join(["s0", "u0", *(f"s{j}" for j in range(1, size)), *(f"u{j}" for j in range(1, size)), "l",
+                      *(f"params[{j}]" for j in range(n_params))])
+    # (float: a kernel may return a literal 0, and the tuple is indexed in loops)
+    return [*lines, f"t = _f({args})", "fe = (" + "".join(f"float(t[{j}]), " for j in range(size)) + ")"]
+
+
+def loop_parts_source(size: int, n_params: int, width: int, wn: int, jit: str) -> str:
+    """The source of the loop functions (``LAW_PARTS``) for a law's element of ``size``
+    coordinates over ``width`` DOFs, the first ``wn`` of nodes, its forces written into the
+    residual (``_forces_lines``), each compiled by the decorator ``jit``."""
+    import inspect
+
+    out = []
+    for name in LAW_PARTS:
+        text = inspect.getsource(getattr(elements_loop, name))
+        if name == "_residual":
+            head, _, tail = text.partition(elements_loop._FORCES + "\n")
+            indent = head[head.rindex("\n") + 1:]
+            text = head[: len(head) - len(indent)] + "".join(
+                f"{indent}{line}\n" for line in _forces_lines(size, n_params, width, wn)) + tail
+        deco = "numba.njit(inline='always')" if name == "_strains" else jit
+        out.append(f"{text}\n{name} = {deco}({name})\n")
+    return "\n".join(out)
+
+
 def element_kernel(kernels, size: int, n_params: int):
     """A compiled ``elem(eps, rate, l, p, fe, Ke, Ce, tangents)`` that writes an element's
-    forces (and, when asked, its tangent blocks) from the law's kernels."""
+    forces (and, when asked, its tangent blocks) from the law's kernels, and the forces
+    kernel compiled to inline (``_forces_lines`` calls it)."""
     key = (*kernels, size, n_params)
     if key in _ELEMENTS:
         return _ELEMENTS[key]
     fz, kz, cz = (numba.njit(inline="always")(k) for k in kernels)  # inlined: no call per element
     namespace = {"_f": fz, "_k": kz, "_c": cz}
     exec(_elem_source(size, n_params), namespace)
-    _ELEMENTS[key] = elem = numba.njit(inline="always")(namespace["_elem"])  # no array refcounts per call
-    return elem
+    _ELEMENTS[key] = made = numba.njit(inline="always")(namespace["_elem"]), fz  # no array refcounts per call
+    return made
 
 
 # Approximate functions (x**1.5 as x·√x, 1/x for x**-1.0 in the printed kernels), reciprocals and
@@ -153,7 +197,6 @@ def loop_module_source(kernels, size: int, n_params: int, width: int, wn: int) -
     kernels cannot be written out).  Its header carries a digest of what it is made from (the
     kernels' module and these loops), so that a change anywhere gives a new file."""
     import hashlib
-    import inspect
     from pathlib import Path
 
     found = _kernel_lines(kernels)
@@ -164,10 +207,6 @@ def loop_module_source(kernels, size: int, n_params: int, width: int, wn: int) -
     sources = [*files, *(here / f for f in ("elements.py", "elements_loop.py", "terms.py", "passes.py",
                                             "banded.py", "condense.py"))]
     digest = hashlib.sha256(b"".join(p.read_bytes() for p in sources)).hexdigest()[:16]
-    jit = {"_strains": "numba.njit(inline='always')"}
-    parts = [f"{inspect.getsource(getattr(elements_loop, name))}\n"
-             f"{name} = {jit.get(name, f'numba.njit(cache=True, fastmath=set({FASTMATH!r}))')}({name})\n"
-             for name in LAW_PARTS]
     return "\n".join([
         f"# Generated by integrators.elements ({size} coordinates, {n_params} parameters, {width} DOFs, "
         f"{wn} of nodes); do not edit.",
@@ -182,7 +221,7 @@ def loop_module_source(kernels, size: int, n_params: int, width: int, wn: int) -
         _elem_source(size, n_params),
         "_elem = numba.njit(inline='always')(_elem)",
         "",
-        *parts])
+        loop_parts_source(size, n_params, width, wn, f"numba.njit(cache=True, fastmath=set({FASTMATH!r}))")])
 
 
 def cache_dir():
@@ -246,12 +285,11 @@ def element_loop(kernels, size: int, n_params: int, width: int, wn: int):
     if key not in _ELEMENTS:
         loop = _cached_loop(kernels, size, n_params, width, wn)
         if loop is None:
-            scope = {**vars(elements_loop), "_elem": element_kernel(kernels, size, n_params),
+            elem, forces = element_kernel(kernels, size, n_params)
+            scope = {**vars(elements_loop), "_elem": elem, "_f": forces,
                      "_SIZE": size, "_WIDTH": width, "_WN": wn}
-            for name in LAW_PARTS:
-                fn = types.FunctionType(getattr(elements_loop, name).__code__, scope, name)
-                scope[name] = numba.njit(fn, inline="always") if name == "_strains" else \
-                    numba.njit(fn, fastmath=set(FASTMATH))
+            jit = f"numba.njit(fastmath=set({FASTMATH!r}))"
+            exec(loop_parts_source(size, n_params, width, wn, jit), scope)
             loop = scope["_advance_elements"]
         _ELEMENTS[key] = loop
     return _ELEMENTS[key]

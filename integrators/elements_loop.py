@@ -49,6 +49,14 @@ def _elem(e, r, l, p, fe, Ke, Ce, tangents):  # replaced per law in the loops' g
     raise NotImplementedError
 
 
+# The line of _residual that each law's loop replaces with its element's forces (elements._forces_lines).
+_FORCES = "fe = _forces(e, nn, edofs, eloc, kl, eps0, y, w, l, params)"
+
+
+def _forces(e, nn, edofs, eloc, k, eps0, y, w, l, p):
+    raise NotImplementedError
+
+
 # An element's coordinates, DOFs and node DOFs (the rest condensed), constants of each loop (set in
 # its globals as _elem is), so that LLVM unrolls the loops over them: 2-3× faster strains, forces
 # and condensed solves than with array shapes.
@@ -134,7 +142,7 @@ def _assemble(jb, mass, ca, cv, nn, lo, edofs, eloc, eid, eps0, y, w, l, params,
 
 
 def _residual(n, nb, nn, x, v, a, d, y, w, mass, external, g, r, edofs, eloc, eid, eps0, l, params, has_curve,
-              speeds, curves, v_eps, cv, ca, nu_v, nu_a, al_v, al_a, b, slope, force, eps, rate, fe, Ke, Ce):
+              speeds, curves, v_eps, cv, ca, nu_v, nu_a, al_v, al_a, b, slope, force):
     """The stage's residual -(M·a* - external - g + Eᵀ·f + resistance) at the iterate d into b,
     the resistance's tangent into slope and its force into force."""
     for i in range(n):
@@ -144,9 +152,8 @@ def _residual(n, nb, nn, x, v, a, d, y, w, mass, external, g, r, edofs, eloc, ei
     for i in range(nn if split else nb):
         b[i] = -(mass[i] * (ca * d[i] + al_v * v[i] + al_a * a[i]) - external[i] - g[i])
     for e in range(edofs.shape[0]):
-        _strains(e, nn, edofs, eloc, eid, eps0, y, w, eps, rate)
-        _elem(eps, rate, l, params, fe, Ke, Ce, False)
         kl = eid[e]
+        fe = _forces(e, nn, edofs, eloc, kl, eps0, y, w, l, params)
         if split:
             for c in range(_WN):
                 i = edofs[e, c]
@@ -205,7 +212,7 @@ def _advance_elements(steps, x, v, a, tab, dt, mass, external, load, fric, v_eps
     q_x, q_v, q_a, q_ap, A_d, A_v, A_a, beta, gamma = tab[9], tab[10], tab[11], tab[12], tab[13], \
         tab[14], tab[15], tab[16], tab[17]
     n = x.shape[0]
-    size, width, wn = _SIZE, _WIDTH, _WN
+    width, wn = _WIDTH, _WN
     d = np.zeros(n)
     y = np.zeros(n)
     w = np.zeros(n)
@@ -215,8 +222,6 @@ def _advance_elements(steps, x, v, a, tab, dt, mass, external, load, fric, v_eps
     r = fric.copy()
     b = np.empty(nb)
     saved = np.empty(nb)
-    eps, rate, fe = np.zeros(size), np.zeros(size), np.zeros(size)
-    Ke, Ce = np.zeros((size, size)), np.zeros((size, size))
     t = np.zeros(max(1, width - wn))
     blocks = (bid, inv, G, cpl)
     force = np.zeros(nb)  # the resistance at the last iterate
@@ -252,7 +257,7 @@ def _advance_elements(steps, x, v, a, tab, dt, mass, external, load, fric, v_eps
             else:
                 _residual(n, nb, nn, x, v, a, d, y, w, mass, external, g, r, edofs, eloc, eid, eps0, l,
                           params, has_curve, speeds, curves, v_eps, cv, ca, nu_v, nu_a, al_v, al_a, b, slope,
-                          force, eps, rate, fe, Ke, Ce)
+                          force)
                 rows = nb
             if dkind != 0:
                 _drive_forces(dkind, dsrc, drows, dstat, dpar[k], y[dsrc], w[dsrc], cv, b, slope, col)

@@ -219,6 +219,22 @@ def test_the_loops_of_a_generated_and_a_user_law_are_files_in_the_user_cache(tmp
     assert len(list((tmp_path / "loops").glob("loop_lambdified_*.py"))) == 1
 
 
+@pytest.mark.parametrize("name", ["prony", "user"])
+def test_a_loop_compiled_in_memory_matches_the_reference(tmp_path, monkeypatch, name):
+    """Where the user cache cannot be written (here a file stands in its place), the loop is
+    compiled in memory from the same text, the law's element forces written into its residual:
+    it matches the reference, for a law with internal coordinates and for a user law."""
+    from integrators import elements
+
+    (tmp_path / "cache").write_text("")
+    monkeypatch.setenv("BELTLAB_CACHE", str(tmp_path / "cache"))
+    monkeypatch.setattr(elements, "_ELEMENTS", {})
+    ref, fast = elements_and_reference("wilson", ring(law(name), driven=True))
+    assert not any(k[0] == "loop" and getattr(v, "py_func", v).__module__.startswith("loop_")
+                   for k, v in elements._ELEMENTS.items())
+    agree(fast, ref)
+
+
 def test_the_layout_of_a_long_ring_condenses_every_element():
     """The element loop's layout at 30 000 elements (its sort keys pass 2³¹): every element's two
     node slots hold nodes (or the held drive), its last slot its own internal coordinate, each
