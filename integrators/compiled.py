@@ -51,6 +51,7 @@ from integrators.terms import (
     _refactor,
     _solve_kept,
     _solve_kept_saving,
+    chunk_start,
     chunk_state,
     curve_tables,
     drive_terms,
@@ -154,7 +155,7 @@ class Compiled:
         """``steps`` steps on from ``s``."""
         st, f, p = self.stepper, self.form, self.perm
         times, vg, vr, dpar, xp, vp, ap = self.inputs(s, steps)
-        x, v, a = s.x[p], s.v[p], s.a[p]
+        x, v, a = chunk_start(s, p)
         ahead = tuple(np.empty_like(x) for _ in range(4))  # the state ahead (see rows._solve_correct_ahead)
         nt = st.newton  # the one Newton's tolerances
         status, where, iters, dof, flipped = _advance(

@@ -25,7 +25,7 @@ import scipy.sparse as sps
 from integrators import banded, elements_loop, layout
 from integrators.base import Integrator, State
 from integrators.inputs import ChunkInputs
-from integrators.terms import NodeTerms, chunk_state, curve_tables, drive_terms
+from integrators.terms import NodeTerms, chunk_start, chunk_state, curve_tables, drive_terms
 
 
 @dataclass(frozen=True, kw_only=True)
@@ -369,7 +369,7 @@ class CompiledElements:
     def advance(self, s: State, steps: int) -> State:
         st, f, p = self.stepper, self.form, self.perm
         times, vg, vr, dpar, xp, vp, ap = self.inputs(s, steps)
-        x, v, a = s.x[p], s.v[p], s.a[p]
+        x, v, a = chunk_start(s, p)
         nt = st.newton  # the one Newton's tolerances
         status, where, iters, dof = self.loop(
             steps, x, v, a, self.table, st.dt, self.mass, self.external, self.load, self.friction,

@@ -285,6 +285,12 @@ def _residual(i, mass, Kb, Cb, f0, g, bor, yp, wp, ad):
     return G
 
 
+def chunk_start(s: State, p: np.ndarray):
+    """The state's (x, v, a) in the loop's order p, as the float64 arrays the loops are compiled
+    for (copies: a loop advances them in place)."""
+    return tuple(np.asarray(y, dtype=float)[p] for y in (s.x, s.v, s.a))
+
+
 def chunk_state(loop, s: State, steps: int, times, xva, status, where, iters, dof) -> State:
     """The state after a compiled chunk, back in the system's DOF order, or the loop's failure
     as an IntegratorError naming the step, the time and the DOF."""

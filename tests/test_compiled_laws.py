@@ -329,3 +329,24 @@ def test_the_condensed_bound_holds_for_the_solve_it_skips(case):
     assert proved >= 150
     b[nn] = np.nan
     assert not _cproved(b, nb, nn, cb, 1e300)
+
+
+@pytest.mark.parametrize("name", ["voigt", "maxwell"])
+def test_a_float32_state_runs_as_its_float64_values(name):
+    """A hand-built State of float32 arrays runs in the compiled loops (the linear one and the
+    element one) as the same values in float64: the same bits, since the cast is exact."""
+    from integrators.base import State
+
+    r = ring(law(name), driven=True)
+    st = integrators.create("wilson", r, 1e-3)
+    rng = np.random.default_rng(3)
+    x, v = (rng.normal(0.0, s, r.n_dof).astype(np.float32) for s in (1e-4, 1e-3))
+    s0 = st.init(0.0, x.astype(float), v.astype(float))
+    narrow = State(s0.t, s0.x.astype(np.float32), v, s0.a.astype(np.float32))
+    wide = State(s0.t, narrow.x.astype(float), narrow.v.astype(float), narrow.a.astype(float))
+    runs = [integrators.integrate(st, s, 50, 50, lambda k, s: None, False, compiled=True)
+            for s in (narrow, wide)]
+    assert st.path == "compiled"
+    for p, q in zip((runs[0].x, runs[0].v, runs[0].a), (runs[1].x, runs[1].v, runs[1].a), strict=True):
+        assert p.dtype == np.float64
+        np.testing.assert_array_equal(p, q)
