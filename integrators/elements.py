@@ -49,31 +49,18 @@ class ElementForm(NodeTerms):
     constant_tangents: bool
 
 
-_ELEMENTS: dict = {}  # compiled element evaluators, by kernels
+_ELEMENTS: dict = {}  # compiled loops, by kernels and sizes
 
 
-def _elem_source(size: int, n_params: int) -> str:
-    """The element evaluator of a law with ``size`` coordinates and ``n_params`` parameters,
-    calling its kernels ``_f``, ``_k`` and ``_c`` (the arity is the law's: numba has no
-    generic call)."""
-    args = ", ".join(["e[0]", "r[0]", *(f"e[{j}]" for j in range(1, size)),
-                      *(f"r[{j}]" for j in range(1, size)), "l", *(f"p[{j}]" for j in range(n_params))])
-    lines = ["def _elem(e, r, l, p, fe, Ke, Ce, tangents):", f"    t = _f({args})"]
-    lines += [f"    fe[{j}] = t[{j}]" for j in range(size)]
-    lines += ["    if tangents:", f"        k = _k({args})", f"        c = _c({args})"]
-    lines += [f"        Ke[{a}, {b}] = k[{a * size + b}]\n        Ce[{a}, {b}] = c[{a * size + b}]"
-              for a in range(size) for b in range(size)]
-    return "\n".join(lines) + "\n"
-
-
-def _forces_lines(size: int, n_params: int, width: int, wn: int) -> list[str]:
-    """The lines that stand for ``elements_loop._FORCES`` in ``_residual``: element e's forces
-    from the iterate (y, w) as a tuple ``fe``, its strains summed in registers.  Written into
-    the loop, not called: an inlined function that takes arrays costs their reference counts
-    per element (prony's residual 2.5× slower), and arrays for the forces cost reloads, since
-    every store to the residual might alias them for LLVM.  With internal coordinates
-    (``width > wn``) E is ``layout.split``: the first coordinate from the nodes, coordinate
-    j >= 1 internal slot j - 1 (``condense._inner``)."""
+def _law_lines(size: int, n_params: int, width: int, wn: int, tangent: bool) -> list[str]:
+    """The lines that stand for ``elements_loop._FORCES`` in ``_residual`` (the element's forces
+    as a tuple ``fe``) or, with ``tangent``, for ``_TANGENT`` in ``_assemble`` (``kt``: the
+    size² entries of ∂f/∂ε + cv·∂f/∂ε̇), from the iterate (y, w), its strains summed in
+    registers.  Written into the loops, not called: an inlined function that takes arrays
+    costs their reference counts per element (prony's residual 2.5× slower), and arrays for
+    the forces cost reloads, since every store to the residual might alias them for LLVM.
+    With internal coordinates (``width > wn``) E is ``layout.split``: the first coordinate from
+    the nodes, coordinate j >= 1 internal slot j - 1 (``condense._inner``)."""
     lines = [f"i{c} = edofs[e, {c}]" for c in range(wn)]
     rows = 1 if width > wn else size
     for j in range(rows):
@@ -87,8 +74,11 @@ def _forces_lines(size: int, n_params: int, width: int, wn: int) -> list[str]:
             lines += [f"s{j} = eps0[e, {j}] + y[q + {j - 1}]", f"u{j} = w[q + {j - 1}]"]
     args = ", ".join(["s0", "u0", *(f"s{j}" for j in range(1, size)), *(f"u{j}" for j in range(1, size)), "l",
                       *(f"params[{j}]" for j in range(n_params))])
-    # (float: a kernel may return a literal 0, and the tuple is indexed in loops)
-    return [*lines, f"t = _f({args})", "fe = (" + "".join(f"float(t[{j}]), " for j in range(size)) + ")"]
+    # (float: a kernel may return a literal 0, and the tuples are indexed in loops)
+    if not tangent:
+        return [*lines, f"t = _f({args})", "fe = (" + "".join(f"float(t[{j}]), " for j in range(size)) + ")"]
+    return [*lines, f"tk = _k({args})", f"tc = _c({args})",
+            "kt = (" + "".join(f"float(tk[{j}]) + cv * float(tc[{j}]), " for j in range(size * size)) + ")"]
 
 
 def loop_parts_source(size: int, n_params: int, width: int, wn: int, jit: str) -> str:
@@ -100,28 +90,14 @@ def loop_parts_source(size: int, n_params: int, width: int, wn: int, jit: str) -
     out = []
     for name in LAW_PARTS:
         text = inspect.getsource(getattr(elements_loop, name))
-        if name == "_residual":
-            head, _, tail = text.partition(elements_loop._FORCES + "\n")
-            indent = head[head.rindex("\n") + 1:]
-            text = head[: len(head) - len(indent)] + "".join(
-                f"{indent}{line}\n" for line in _forces_lines(size, n_params, width, wn)) + tail
-        deco = "numba.njit(inline='always')" if name == "_strains" else jit
-        out.append(f"{text}\n{name} = {deco}({name})\n")
+        for mark, tangent in ((elements_loop._FORCES, False), (elements_loop._TANGENT, True)):
+            head, found, tail = text.partition(mark + "\n")
+            if found:
+                indent = head[head.rindex("\n") + 1:]
+                text = head[: len(head) - len(indent)] + "".join(
+                    f"{indent}{line}\n" for line in _law_lines(size, n_params, width, wn, tangent)) + tail
+        out.append(f"{text}\n{name} = {jit}({name})\n")
     return "\n".join(out)
-
-
-def element_kernel(kernels, size: int, n_params: int):
-    """A compiled ``elem(eps, rate, l, p, fe, Ke, Ce, tangents)`` that writes an element's
-    forces (and, when asked, its tangent blocks) from the law's kernels, and the forces
-    kernel compiled to inline (``_forces_lines`` calls it)."""
-    key = (*kernels, size, n_params)
-    if key in _ELEMENTS:
-        return _ELEMENTS[key]
-    fz, kz, cz = (numba.njit(inline="always")(k) for k in kernels)  # inlined: no call per element
-    namespace = {"_f": fz, "_k": kz, "_c": cz}
-    exec(_elem_source(size, n_params), namespace)
-    _ELEMENTS[key] = made = numba.njit(inline="always")(namespace["_elem"]), fz  # no array refcounts per call
-    return made
 
 
 # Approximate functions (x**1.5 as x·√x, 1/x for x**-1.0 in the printed kernels), reciprocals and
@@ -131,7 +107,7 @@ FASTMATH = ("afn", "arcp", "contract")  # written out in this order: the loop te
 HELPERS = ("np", "REFRESH", "_bound", "_bound_proved", "_condense_element", "_correct", "_correct_rows",
            "_cproved", "_crefactor", "_csolve_kept", "_csolve_saving", "_drive_forces", "_first_bad",
            "_inner", "_not_finite", "_predict", "_resistance", "_small", "_source_force", "_undo", "_update")
-LAW_PARTS = ("_strains", "_assemble", "_residual", "_advance_elements")  # copied into each law's loop
+LAW_PARTS = ("_assemble", "_residual", "_advance_elements")  # copied into each law's loop
 
 
 def _importable(kernels) -> str | None:
@@ -218,9 +194,6 @@ def loop_module_source(kernels, size: int, n_params: int, width: int, wn: int) -
         f"_SIZE, _WIDTH, _WN = {size}, {width}, {wn}",
         "_f, _k, _c = (numba.njit(inline='always')(k) for k in (_kf, _kk, _kc))",
         "",
-        _elem_source(size, n_params),
-        "_elem = numba.njit(inline='always')(_elem)",
-        "",
         loop_parts_source(size, n_params, width, wn, f"numba.njit(cache=True, fastmath=set({FASTMATH!r}))")])
 
 
@@ -275,7 +248,7 @@ def _cached_loop(kernels, size: int, n_params: int, width: int, wn: int):
 
 def element_loop(kernels, size: int, n_params: int, width: int, wn: int):
     """``_advance_elements`` compiled for one law over elements of ``width`` DOFs (the first
-    ``wn`` of nodes, the others condensed), its element evaluator and sizes bound as globals so
+    ``wn`` of nodes, the others condensed), its element lines and sizes written into its text so
     that numba inlines the kernels and unrolls the loops over an element (a compiled function
     passed as an argument would cost a call of about 100 ns per element).  The loop is a module
     in the user cache, which numba caches: it imports generated kernels from their module and
@@ -285,8 +258,9 @@ def element_loop(kernels, size: int, n_params: int, width: int, wn: int):
     if key not in _ELEMENTS:
         loop = _cached_loop(kernels, size, n_params, width, wn)
         if loop is None:
-            elem, forces = element_kernel(kernels, size, n_params)
-            scope = {**vars(elements_loop), "_elem": elem, "_f": forces,
+            # the kernels inlined: no call per element
+            scope = {**vars(elements_loop), **{k: numba.njit(inline="always")(f) for k, f in
+                                               zip(("_f", "_k", "_c"), kernels, strict=True)},
                      "_SIZE": size, "_WIDTH": width, "_WN": wn}
             jit = f"numba.njit(fastmath=set({FASTMATH!r}))"
             exec(loop_parts_source(size, n_params, width, wn, jit), scope)
@@ -382,7 +356,7 @@ class CompiledElements:
         return chunk_state(self, s, steps, times, (x, v, a), status, where, iters, dof)
 
 
-__all__ = ["CompiledElements", "ElementForm", "element_kernel", "element_loop"]
+__all__ = ["CompiledElements", "ElementForm", "element_loop"]
 
 
 def _saved_blocks(saved, key: str, a: np.ndarray, bid: np.ndarray):

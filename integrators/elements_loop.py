@@ -1,9 +1,9 @@
-"""The element loop's compiled code: strains, the assembled tangent and the stepping loop.
+"""The element loop's compiled code: the residual, the assembled tangent and the stepping loop.
 
-``_elem`` is the law's element evaluator and ``_SIZE``, ``_WIDTH`` its element's sizes:
-``elements.element_loop`` binds them (a copy of these functions with their own globals, or a
-generated module in the user cache that imports the helpers from here), so that numba inlines
-the law's kernels.
+Each law's loop is these functions' text with the law's element lines in place of ``_FORCES``
+and ``_TANGENT`` and its element's sizes as ``_SIZE``, ``_WIDTH`` and ``_WN``
+(``elements.loop_parts_source``: a generated module in the user cache that imports the helpers
+from here, or the same text compiled in memory), so that numba inlines the law's kernels.
 """
 
 from __future__ import annotations
@@ -44,22 +44,23 @@ from integrators.terms import (  # noqa: F401
     _with_column,
 )
 
-
-def _elem(e, r, l, p, fe, Ke, Ce, tangents):  # replaced per law in the loops' globals
-    raise NotImplementedError
-
-
-# The line of _residual that each law's loop replaces with its element's forces (elements._forces_lines).
+# The lines that each law's loop replaces with its element's forces and with its tangent
+# ∂f/∂ε + cv·∂f/∂ε̇ (row-major), as tuples (``elements._law_lines``).
 _FORCES = "fe = _forces(e, nn, edofs, eloc, kl, eps0, y, w, l, params)"
+_TANGENT = "kt = _tangent(e, nn, edofs, eloc, kl, eps0, y, w, l, params, cv)"
 
 
 def _forces(e, nn, edofs, eloc, k, eps0, y, w, l, p):
     raise NotImplementedError
 
 
+def _tangent(e, nn, edofs, eloc, k, eps0, y, w, l, p, cv):
+    raise NotImplementedError
+
+
 # An element's coordinates, DOFs and node DOFs (the rest condensed), constants of each loop (set in
-# its globals as _elem is), so that LLVM unrolls the loops over them: 2-3× faster strains, forces
-# and condensed solves than with array shapes.
+# its text), so that LLVM unrolls the loops over them: 2-3× faster forces and condensed solves
+# than with array shapes.
 _SIZE = _WIDTH = _WN = 0
 
 
@@ -78,30 +79,6 @@ def _bound(nu0, lu, jb, slope, lo, hi, wn, width, z, src, rank1, nn, edofs, bloc
     return math.inf
 
 
-def _strains(e, nn, edofs, eloc, eid, eps0, y, w, eps, rate):
-    k = eid[e]
-    if _WIDTH > _WN:  # condensed, so E is layout.split: coordinate j >= 1 is internal slot j - 1
-        s, u = eps0[e, 0], 0.0
-        for c in range(_WN):
-            q = edofs[e, c]
-            if q >= 0:
-                s += eloc[k, 0, c] * y[q]
-                u += eloc[k, 0, c] * w[q]
-        eps[0], rate[0] = s, u
-        for j in range(1, _SIZE):
-            q = _inner(nn, e, _SIZE - 1, j - 1)
-            eps[j], rate[j] = eps0[e, j] + y[q], w[q]
-        return
-    for j in range(_SIZE):  # sums in registers: eps may alias y for LLVM, so += on it goes through memory
-        s, u = eps0[e, j], 0.0
-        for c in range(_WIDTH):
-            q = edofs[e, c]
-            if q >= 0:
-                s += eloc[k, j, c] * y[q]
-                u += eloc[k, j, c] * w[q]
-        eps[j], rate[j] = s, u
-
-
 def _assemble(jb, mass, ca, cv, nn, lo, edofs, eloc, eid, eps0, y, w, l, params, blocks):
     """The effective tangent ca·M + Eᵀ·(∂f/∂ε + cv·∂f/∂ε̇)·E over the free DOFs: the nodes'
     band (``jb``, nn rows), each element's internal coordinates condensed into it (``condense``:
@@ -109,24 +86,21 @@ def _assemble(jb, mass, ca, cv, nn, lo, edofs, eloc, eid, eps0, y, w, l, params,
     bid, inv, G, cpl = blocks
     size, width, wn = _SIZE, _WIDTH, _WN
     m = width - wn
-    eps, rate, fe = np.zeros(size), np.zeros(size), np.zeros(size)
-    Ke, Ce = np.zeros((size, size)), np.zeros((size, size))
     loc = np.zeros((width, width))
     jb[:, :] = 0.0
     for i in range(nn):
         jb[i, lo] = ca * mass[i]
     for e in range(edofs.shape[0]):
-        _strains(e, nn, edofs, eloc, eid, eps0, y, w, eps, rate)
-        _elem(eps, rate, l, params, fe, Ke, Ce, True)
-        k = eid[e]
+        kl = eid[e]
+        kt = _tangent(e, nn, edofs, eloc, kl, eps0, y, w, l, params, cv)
         for ci in range(width):
             for cj in range(width):
                 s = 0.0
                 for p in range(size):
-                    if eloc[k, p, ci] == 0.0:
+                    if eloc[kl, p, ci] == 0.0:
                         continue
                     for q in range(size):
-                        s += eloc[k, p, ci] * (Ke[p, q] + cv * Ce[p, q]) * eloc[k, q, cj]
+                        s += eloc[kl, p, ci] * kt[p * size + q] * eloc[kl, q, cj]
                 loc[ci, cj] = s
         if m > 0 and not _condense_element(bid[e], loc, wn, m, inv, G, cpl):
             return False
