@@ -22,9 +22,11 @@ from integrators.condense import (
     _csolve_kept,
     _csolve_saving,
     _inner,
+    _within_proved,
 )
 from integrators.passes import (  # noqa: F401  (with terms': the names a generated loop module imports from here)
     _correct,
+    _correct_ahead,
     _correct_rows,
     _first_bad,
     _not_finite,
@@ -116,9 +118,10 @@ def _assemble(jb, mass, ca, cv, nn, lo, edofs, eloc, eid, eps0, y, w, l, params,
 
 
 def _residual(n, nb, nn, x, v, a, d, y, w, mass, external, g, r, edofs, eloc, eid, eps0, l, params, has_curve,
-              speeds, curves, v_eps, cv, ca, nu_v, nu_a, al_v, al_a, b, slope, force):
+              speeds, curves, v_eps, cv, ca, nu_v, nu_a, al_v, al_a, b, slope, force, resist):
     """The stage's residual -(M·a* - external - g + Eᵀ·f + resistance) at the iterate d into b,
-    the resistance's tangent into slope and its force into force."""
+    with ``resist`` the resistance's tangent into slope and its force into force, else the
+    resistance taken as ``force`` (``passes._correct_ahead``'s first-order value)."""
     for i in range(n):
         y[i] = x[i] + d[i]
         w[i] = cv * d[i] + nu_v * v[i] + nu_a * a[i]
@@ -144,7 +147,11 @@ def _residual(n, nb, nn, x, v, a, d, y, w, mass, external, g, r, edofs, eloc, ei
             for j in range(_SIZE):
                 s += eloc[kl, j, c] * fe[j]
             b[i] -= s
-    _resistance(nn, w, r, has_curve, speeds, curves, v_eps, cv, b, slope, force, False)
+    if resist:
+        _resistance(nn, w, r, has_curve, speeds, curves, v_eps, cv, b, slope, force, False)
+    else:
+        for i in range(nn):
+            b[i] -= force[i]
 
 
 @numba.njit(cache=True)
@@ -201,8 +208,14 @@ def _advance_elements(steps, x, v, a, tab, dt, mass, external, load, fric, v_eps
     force = np.zeros(nb)  # the resistance at the last iterate
     again = constant and dkind == 0
     taylor = again  # and no speed curves: the residual after a correction has a cheap bound
+    smooth = True  # no speed curves
     for i in range(has_curve.shape[0]):
-        taylor = taylor and not has_curve[i]
+        smooth = smooth and not has_curve[i]
+    taylor = taylor and smooth
+    # tangents that change: after a correction, the stop proved from the residual with the
+    # resistance to first order, within its Taylor remainder rem, before the tanh is evaluated
+    estimate = not constant and dkind == 0 and smooth
+    rem = 0.0
     kept, fresh = flags[0] != 0, False
     assembled = flags[1] != 0
     age = flags[2]  # refreshed after ``keep_steps``, as the reference
@@ -229,12 +242,19 @@ def _advance_elements(steps, x, v, a, tab, dt, mass, external, load, fric, v_eps
                 rows = nn  # the condensed rows are 0 (no resistance there): set only for a solve
                 _resistance(nn, w, r, has_curve, speeds, curves, v_eps, cv, b, slope, force, True)
             else:
+                resist = not (estimate and it > 1)
                 _residual(n, nb, nn, x, v, a, d, y, w, mass, external, g, r, edofs, eloc, eid, eps0, l,
                           params, has_curve, speeds, curves, v_eps, cv, ca, nu_v, nu_a, al_v, al_a, b, slope,
-                          force)
+                          force, resist)
                 rows = nb
             if dkind != 0:
                 _drive_forces(dkind, dsrc, drows, dstat, dpar[k], y[dsrc], w[dsrc], cv, b, slope, col)
+            if estimate and it > 1:  # (the factors are kept: made at the first iteration at the latest)
+                if _within_proved(b, rows, nn, rem, nu, cb, tol):
+                    converged = True
+                    worst = max(worst, it - 1)
+                    break
+                _resistance(nn, w, r, has_curve, speeds, curves, v_eps, cv, b, slope, force, True)
             if not kept:
                 if not (constant and assembled):
                     if not _assemble(jb, mass, ca, cv, nn, lo, edofs, eloc, eid, eps0, y, w, l, params,
@@ -271,6 +291,9 @@ def _advance_elements(steps, x, v, a, tab, dt, mass, external, load, fric, v_eps
             fresh = False
             if taylor and it == 1:  # and a bound on the next residual (passes._correct_bounded)
                 size_, scale, residual = _correct_rows(nb, nn, d, b, slope, kslope, r, v_eps, cv)
+            elif estimate:
+                size_, scale, rem = _correct_ahead(nb, nn, d, b, slope, force, r, v_eps, cv)
+                residual = np.inf
             else:
                 (size_, scale), residual = _correct(nb, d, b), np.inf
             if not np.isfinite(size_):

@@ -101,6 +101,77 @@ def test_the_next_residual_bound_covers_the_tanh():
         assert bound < 10 * np.max(actual) + 1e-300  # a bound, not a wild one
 
 
+def test_the_first_order_resistance_after_a_correction_is_within_its_bound():
+    """``passes._correct_ahead``: after the correction b the resistance r·tanh(v/v_eps) is
+    taken as F + slope·b on the node rows; its true value differs by at most the bound it
+    returns (saturated rows included), and the correction itself is ``_correct``'s."""
+    from integrators.passes import _correct, _correct_ahead
+
+    rng = np.random.default_rng(11)
+    nn, nb, cv, v_eps = 3000, 3500, 2000.0, 0.01
+    w = rng.normal(0, 0.05, nn)
+    w[:100] = rng.choice([-1, 1], 100) * SATURATED * v_eps * rng.uniform(1.0, 2.0, 100)
+    r = rng.uniform(-10, 50, nn)
+    r[::7] = 0.0
+
+    def F(u):
+        return r * np.where(np.abs(u) < SATURATED, np.tanh(u), np.sign(u))
+    u0 = w / v_eps
+    slope = np.where(np.abs(u0) < SATURATED, cv * r / v_eps / np.cosh(u0) ** 2, 0.0)
+    for spread in (1e-8, 1e-6, 1e-5):
+        b, d = rng.normal(0, spread, nb), rng.normal(0, 1, nb)
+        force, d1 = F(u0), d.copy()
+        size, scale, bound = _correct_ahead(nb, nn, d1, b, slope, force, r, v_eps, cv)
+        assert (size, scale) == _correct(nb, d.copy(), b) and np.array_equal(d1, d + b)
+        actual = np.abs(F(u0 + cv * b[:nn] / v_eps) - force)
+        assert np.max(actual) <= bound * (1 + 1e-9) + 1e-300
+        assert bound < 10 * np.max(actual)  # a bound, not a wild one
+    b[nb - 1] = np.nan
+    assert all(np.isnan(_correct_ahead(nb, nn, d.copy(), b, slope, F(u0), r, v_eps, cv)))
+
+
+def test_a_stop_proved_within_a_margin_is_the_bound_of_the_widened_residual():
+    """``condense._within_proved``: the correction of a residual within rem of -b on the node
+    rows is within tol by nu·max(|b_N| + rem, |b_I|), or, where nu is not finite, by
+    ``_cproved`` of that widened residual; never while the constants are unknown, nor for a NaN."""
+    from integrators.condense import _cproved, _within_proved
+
+    rng = np.random.default_rng(12)
+    nn, nb = 50, 80
+    cb = np.array([1.0, 2e-9, 3.0, 1e-9, 0.5, 1.2])
+    for rem, tol in itertools.product((0.0, 1e-4, 1e-2), (1e-12, 1e-11, 1e-10)):
+        b = rng.normal(0, 1e-3, nb)
+        big = max(np.max(np.abs(b[:nn])) + rem, np.max(np.abs(b[nn:])))
+        assert _within_proved(b, nb, nn, rem, 5e-9, cb, tol) == (5e-9 * big <= tol)
+        widened = np.r_[np.full(nn, np.max(np.abs(b[:nn])) + rem), b[nn:]]
+        assert _within_proved(b, nb, nn, rem, np.inf, cb, tol) == _cproved(widened, nb, nn, cb, tol)
+        assert not _within_proved(b, nb, nn, rem, np.inf, np.zeros(6), tol)
+    b[3] = np.nan
+    assert not _within_proved(b, nb, nn, 0.0, 5e-9, cb, 1.0)
+    assert not _within_proved(b, nb, nn, 0.0, np.inf, cb, 1.0)
+
+
+@pytest.mark.parametrize("name", ["voigt-sag", "user"])
+def test_a_nonlinear_law_takes_the_references_newton_iterations_step_by_step(name):
+    """The element loop of a law whose tangents change proves its stop from the residual with
+    the resistance to first order: every step takes the reference's number of Newton
+    iterations, and the states agree."""
+    import integrators
+    from tests.test_compiled_laws import law, ring
+
+    r = ring(law(name), driven=True)
+    st = integrators.create("wilson", r, 1e-3)
+    loop = integrators.driver.compiled_loop(st)
+    ref = fast = st.init(0.0, np.zeros(r.n_dof), np.zeros(r.n_dof))
+    counts = []
+    for _ in range(120):
+        ref, fast = st.step(ref), loop.advance(fast, 1)
+        counts.append((ref.iterations, fast.iterations))
+    assert all(p == q for p, q in counts), counts
+    assert {p for p, _ in counts} >= {1}  # (the resistance's stage takes a correction)
+    assert np.max(np.abs(fast.x - ref.x)) <= 1e-10 * np.max(np.abs(ref.x))
+
+
 def test_the_element_loops_stop_after_a_correction_is_the_bound_of_its_nodes_rows():
     """The element loop's stop after its first correction: ``passes._correct_rows`` is
     ``_correct`` over every row with ``_correct_bounded``'s bound over the node rows alone, and
