@@ -303,7 +303,8 @@ def chunk_state(loop, s: State, steps: int, times, xva, status, where, iters, do
         what = {1: "Newton did not converge", 2: "non-finite state", 3: "singular effective matrix"}
         raise IntegratorError(f"{st.name} (compiled): {what[status]} at step {k} "
                               f"(t = {st.t0 + k * st.dt:.6g} s), {describe(st.system, int(p[dof]))}")
-    return State(float(times[-1]), *out, iterations=int(iters), k=s.k + steps)
+    t = float(times[-1]) if steps else s.t  # (no steps: the state as it was)
+    return State(t, *out, iterations=int(iters), k=s.k + steps)
 
 
 def curve_tables(nb: int, f: NodeTerms, p: np.ndarray):

@@ -350,3 +350,17 @@ def test_a_float32_state_runs_as_its_float64_values(name):
     for p, q in zip((runs[0].x, runs[0].v, runs[0].a), (runs[1].x, runs[1].v, runs[1].a), strict=True):
         assert p.dtype == np.float64
         np.testing.assert_array_equal(p, q)
+
+
+@pytest.mark.parametrize("name", ["voigt", "maxwell"])
+def test_no_steps_leave_the_state_as_it_was(name):
+    """``advance(s, 0)`` of either compiled loop gives back the state's time, step count and
+    values (it failed on the empty chunk's last time)."""
+    r = ring(law(name), driven=True)
+    st = integrators.create("wilson", r, 1e-3)
+    loop = integrators.driver.compiled_loop(st)
+    s = loop.advance(st.init(0.0, np.zeros(r.n_dof), np.zeros(r.n_dof)), 7)
+    same = loop.advance(s, 0)
+    assert (same.t, same.k) == (s.t, s.k)
+    for p, q in ((same.x, s.x), (same.v, s.v), (same.a, s.a)):
+        np.testing.assert_array_equal(p, q)
