@@ -84,7 +84,7 @@ def _law_lines(size: int, n_params: int, width: int, wn: int, tangent: bool) -> 
 def loop_parts_source(size: int, n_params: int, width: int, wn: int, jit: str) -> str:
     """The source of the loop functions (``LAW_PARTS``) for a law's element of ``size``
     coordinates over ``width`` DOFs, the first ``wn`` of nodes, its forces written into the
-    residual (``_forces_lines``), each compiled by the decorator ``jit``."""
+    residual (``_law_lines``), each compiled by the decorator ``jit``."""
     import inspect
 
     out = []
@@ -170,7 +170,7 @@ def _kernel_lines(kernels) -> tuple[list[str], list] | None:
 def loop_module_source(kernels, size: int, n_params: int, width: int, wn: int) -> str | None:
     """The text of a module holding ``_advance_elements`` for these kernels and an element of
     ``size`` coordinates over ``width`` DOFs, the first ``wn`` its nodes: the loop's own source
-    with the law's evaluator and these sizes, so that numba can cache it in a file (None when the
+    with the law's element lines and sizes, so that numba can cache it in a file (None when the
     kernels cannot be written out).  Its header carries a digest of what it is made from (the
     kernels' module and these loops), so that a change anywhere gives a new file."""
     import hashlib

@@ -158,17 +158,18 @@ def _residual(n, nb, nn, x, v, a, d, y, w, mass, external, g, r, edofs, eloc, ei
 def _resistance(nn, w, r, has_curve, speeds, curves, v_eps, cv, b, slope, force, change):
     """The running resistance of the first nn rows (the others, condensed, have none), as in
     compiled._advance: b less it at the velocities w (with ``change``, less its change since
-    ``force``), its tangent into slope and its value into force."""
+    ``force``), its tangent into slope and its value into force (0 on a row without one: a
+    resistance switched off, a released brake, leaves no old value there)."""
     for i in range(nn):
-        slope[i] = 0.0
+        slope[i], F = 0.0, 0.0
         if r[i] != 0.0 or has_curve[i]:
             R, dc = r[i], 0.0
             if has_curve[i]:
                 c_, dc = _curve(speeds, curves, i, abs(w[i]))
                 R += c_
             F, slope[i], _ = _smooth(w[i], R, dc, v_eps, cv)
-            b[i] -= F - force[i] if change else F
-            force[i] = F
+        b[i] -= F - force[i] if change else F
+        force[i] = F
 
 
 def _advance_elements(steps, x, v, a, tab, dt, mass, external, load, fric, v_eps, vdofs, vg, vr,

@@ -364,3 +364,21 @@ def test_no_steps_leave_the_state_as_it_was(name):
     assert (same.t, same.k) == (s.t, s.k)
     for p, q in ((same.x, s.x), (same.v, s.v), (same.a, s.a)):
         np.testing.assert_array_equal(p, q)
+
+
+@pytest.mark.parametrize("name", ["voigt-sag", "maxwell"])
+def test_a_brake_released_where_no_resistance_is_left_matches_the_reference(name):
+    """A free pulley with no running resistance of its own under a brake that is released at
+    0.05 s: its row's resistance becomes exactly 0 within a chunk, and no value of it may be left
+    in the loop (the first-order resistance of a law whose tangents change once kept one)."""
+    from derive.assembly import NodalFriction
+
+    r = ring(law(name), driven=False)
+    nf = r.node_force
+    resistance = nf.resistance.copy()
+    resistance[0] = 0.0
+    def varying(t):  # the pulley's force, and the brake until 0.05 s
+        return np.array([3e3 * min(t, 0.1) * 10]), np.array([500.0 * (t < 0.05)])
+    r.node_force = NodalFriction(nf.load, resistance, nf.v_eps, np.array([0]), varying)
+    ref, fast = elements_and_reference("wilson", r)
+    agree(fast, ref)
