@@ -104,7 +104,7 @@ def loop_parts_source(size: int, n_params: int, width: int, wn: int, jit: str) -
 # fused multiply-adds: a few ulps, 1.1-1.6× on voigt-sag.  No assumptions about NaN or infinity,
 # so a non-finite state is still caught.
 FASTMATH = ("afn", "arcp", "contract")  # written out in this order: the loop text stays the same
-HELPERS = ("np", "REFRESH", "_bound", "_bound_proved", "_condense_element", "_correct", "_correct_ahead",
+HELPERS = ("np", "REFRESH", "_bound", "_bound_proved", "_condense_element", "_correct",
            "_correct_rows", "_cproved", "_crefactor", "_csolve_kept", "_csolve_saving", "_drive_forces",
            "_first_bad", "_inner", "_not_finite", "_predict", "_resistance", "_small", "_source_force",
            "_undo", "_update", "_within_proved")

@@ -26,7 +26,6 @@ from integrators.condense import (
 )
 from integrators.passes import (  # noqa: F401  (with terms': the names a generated loop module imports from here)
     _correct,
-    _correct_ahead,
     _correct_rows,
     _first_bad,
     _not_finite,
@@ -121,7 +120,7 @@ def _residual(n, nb, nn, x, v, a, d, y, w, mass, external, g, r, edofs, eloc, ei
               speeds, curves, v_eps, cv, ca, nu_v, nu_a, al_v, al_a, b, slope, force, resist):
     """The stage's residual -(M·a* - external - g + Eᵀ·f + resistance) at the iterate d into b,
     with ``resist`` the resistance's tangent into slope and its force into force, else the
-    resistance taken as ``force`` (``passes._correct_ahead``'s first-order value)."""
+    resistance taken as ``force`` (its first-order value after a correction)."""
     for i in range(n):
         y[i] = x[i] + d[i]
         w[i] = cv * d[i] + nu_v * v[i] + nu_a * a[i]
@@ -292,8 +291,11 @@ def _advance_elements(steps, x, v, a, tab, dt, mass, external, load, fric, v_eps
             fresh = False
             if taylor and it == 1:  # and a bound on the next residual (passes._correct_bounded)
                 size_, scale, residual = _correct_rows(nb, nn, d, b, slope, kslope, r, v_eps, cv)
-            elif estimate:
-                size_, scale, rem = _correct_ahead(nb, nn, d, b, slope, force, r, v_eps, cv)
+            elif estimate:  # the resistance to first order, force + slope·b, within rem: the Taylor
+                # remainder alone, the slope being the one solved with
+                size_, scale, rem = _correct_rows(nb, nn, d, b, slope, slope, r, v_eps, cv)
+                for i in range(nn):
+                    force[i] += slope[i] * b[i]
                 residual = np.inf
             else:
                 (size_, scale), residual = _correct(nb, d, b), np.inf

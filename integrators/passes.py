@@ -129,30 +129,6 @@ def _correct_bounded(nb, d, b, slope, kslope, r, v_eps, cv):
 
 
 @numba.njit(cache=True)
-def _correct_ahead(nb, nn, d, b, slope, force, r, v_eps, cv):
-    """``_correct`` (d += b; the largest |b| and |d|) with, over the first nn rows (those with a
-    resistance r·tanh(v*/v_eps), no speed curves), that resistance at the corrected iterate to
-    first order, force += slope·b, and a bound on the error of that: its Taylor remainder
-    |r|·max|tanh''|/2·(cv·b/v_eps)², the largest over the rows (NaN for a NaN in b).  So the next
-    residual needs no tanh to prove the stop (``condense._within_proved``)."""
-    size, scale, worst, nan = 0.0, 0.0, 0.0, False
-    c = cv / v_eps
-    for i in range(nn):
-        bi = b[i]
-        d[i] += bi
-        size = max(size, abs(bi))
-        scale = max(scale, abs(d[i]))
-        force[i] += slope[i] * bi
-        du = c * bi
-        worst = max(worst, _HALF_TANH2 * abs(r[i]) * du * du)
-        nan |= bi != bi  # (max drops a NaN)
-    rest, ahead = _correct(nb - nn, d[nn:], b[nn:])
-    if nan or rest != rest:
-        return math.nan, math.nan, math.nan
-    return max(size, rest), max(scale, ahead), worst
-
-
-@numba.njit(cache=True)
 def _correct_rows(nb, nn, d, b, slope, kslope, r, v_eps, cv):
     """``_correct`` over nb rows with ``_correct_bounded``'s bound on the next residual over the
     first nn, the only rows with a resistance: (the largest |b|, the largest |d|, the bound; NaN

@@ -79,7 +79,9 @@ def test_the_kept_bound_covers_a_resistance_tangent_and_a_drive_column():
 
 def test_the_next_residual_bound_covers_the_tanh():
     """After a correction b solved with the tangent kslope, the residual of r·tanh(v/v_eps) is
-    kslope·b - (F(v + cv·b) - F(v)) on each row: the bound covers it, saturated rows included."""
+    kslope·b - (F(v + cv·b) - F(v)) on each row: the bound covers it, saturated rows included.
+    With kslope = slope it bounds the error of the first-order resistance F(v) + slope·b, with
+    which the element loop proves the stop of a law whose tangents change."""
     rng = np.random.default_rng(5)
     n, lo, cv, v_eps = 4000, 2, 2000.0, 0.01
     w = np.r_[np.zeros(lo), rng.normal(0, 0.05, n)]
@@ -99,35 +101,6 @@ def test_the_next_residual_bound_covers_the_tanh():
         assert np.array_equal(d, 1.0 + b) and size == np.max(np.abs(b)) and scale == np.max(np.abs(d))
         assert np.max(actual) <= bound * (1 + 1e-9)
         assert bound < 10 * np.max(actual) + 1e-300  # a bound, not a wild one
-
-
-def test_the_first_order_resistance_after_a_correction_is_within_its_bound():
-    """``passes._correct_ahead``: after the correction b the resistance r·tanh(v/v_eps) is
-    taken as F + slope·b on the node rows; its true value differs by at most the bound it
-    returns (saturated rows included), and the correction itself is ``_correct``'s."""
-    from integrators.passes import _correct, _correct_ahead
-
-    rng = np.random.default_rng(11)
-    nn, nb, cv, v_eps = 3000, 3500, 2000.0, 0.01
-    w = rng.normal(0, 0.05, nn)
-    w[:100] = rng.choice([-1, 1], 100) * SATURATED * v_eps * rng.uniform(1.0, 2.0, 100)
-    r = rng.uniform(-10, 50, nn)
-    r[::7] = 0.0
-
-    def F(u):
-        return r * np.where(np.abs(u) < SATURATED, np.tanh(u), np.sign(u))
-    u0 = w / v_eps
-    slope = np.where(np.abs(u0) < SATURATED, cv * r / v_eps / np.cosh(u0) ** 2, 0.0)
-    for spread in (1e-8, 1e-6, 1e-5):
-        b, d = rng.normal(0, spread, nb), rng.normal(0, 1, nb)
-        force, d1 = F(u0), d.copy()
-        size, scale, bound = _correct_ahead(nb, nn, d1, b, slope, force, r, v_eps, cv)
-        assert (size, scale) == _correct(nb, d.copy(), b) and np.array_equal(d1, d + b)
-        actual = np.abs(F(u0 + cv * b[:nn] / v_eps) - force)
-        assert np.max(actual) <= bound * (1 + 1e-9) + 1e-300
-        assert bound < 10 * np.max(actual)  # a bound, not a wild one
-    b[nb - 1] = np.nan
-    assert all(np.isnan(_correct_ahead(nb, nn, d.copy(), b, slope, F(u0), r, v_eps, cv)))
 
 
 def test_a_stop_proved_within_a_margin_is_the_bound_of_the_widened_residual():
