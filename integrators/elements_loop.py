@@ -292,7 +292,7 @@ def _advance_elements(steps, x, v, a, tab, dt, mass, external, load, fric, v_eps
             if taylor and it == 1:  # and a bound on the next residual (passes._correct_bounded)
                 size_, scale, residual = _correct_rows(nb, nn, d, b, slope, kslope, r, v_eps, cv)
             elif estimate:  # the resistance to first order, force + slope·b, within rem: the Taylor
-                # remainder alone, the slope being the one solved with
+                # remainder alone (kslope = slope: F expanded at this iterate, whatever factors solved b)
                 size_, scale, rem = _correct_rows(nb, nn, d, b, slope, slope, r, v_eps, cv)
                 for i in range(nn):
                     force[i] += slope[i] * b[i]
