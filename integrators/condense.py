@@ -209,19 +209,15 @@ def _cproved_max(bn, bi, cb, tol):
 @numba.njit(inline="always")
 def _within_proved(b, rows, nn, rem, nu, cb, tol):
     """The correction of a residual within rem of -b on the node rows (b's first ``rows``, the
-    others 0) is within tol: by nu, a bound on |T⁻¹|, when it is finite, else by ``_cbound``'s
-    constants when known (False for a NaN in b)."""
-    bn = _largest(b[:nn]) + rem
-    bi = _largest(b[nn:rows]) if rows > nn else 0.0
-    if 0.0 < nu < math.inf:
-        return nu * bn <= tol and nu * bi <= tol
-    return cb[0] != 0.0 and _cproved_max(bn, bi, cb, tol)
+    others 0) is within tol, by ``_bound_proved`` (False for a NaN in b)."""
+    return _bound_proved(_largest(b[:nn]) + rem, nu, cb, tol, _largest(b[nn:rows]) if rows > nn else 0.0)
 
 
 @numba.njit(inline="always")
-def _bound_proved(g, nu, cb, tol):
-    """The correction of a residual of at most g (max norm, on the nodes alone) is within tol:
-    by nu, a bound on |T⁻¹|, when it is finite, else by ``_cbound``'s constants when known."""
+def _bound_proved(g, nu, cb, tol, gi=0.0):
+    """The correction of a residual of at most g on the nodes and gi on the condensed rows (max
+    norms) is within tol: by nu, a bound on |T⁻¹|, when it is finite, else by ``_cbound``'s
+    constants when known."""
     if 0.0 < nu < math.inf:
-        return nu * g <= tol
-    return cb[0] != 0.0 and _cproved_max(g, 0.0, cb, tol)
+        return nu * g <= tol and nu * gi <= tol
+    return cb[0] != 0.0 and _cproved_max(g, gi, cb, tol)

@@ -84,7 +84,7 @@ def _law_lines(size: int, n_params: int, width: int, wn: int, tangent: bool) -> 
 def loop_parts_source(size: int, n_params: int, width: int, wn: int, jit: str) -> str:
     """The source of the loop functions (``LAW_PARTS``) for a law's element of ``size``
     coordinates over ``width`` DOFs, the first ``wn`` of nodes, its forces written into the
-    residual (``_law_lines``), each compiled by the decorator ``jit``."""
+    residual and its tangent into the assembly (``_law_lines``), each compiled by ``jit``."""
     import inspect
 
     out = []
