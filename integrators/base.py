@@ -224,14 +224,14 @@ class Integrator:
 
     def solver_state(self) -> dict[str, np.ndarray]:
         """The matrix behind the kept factorisation (and the compiled loop's kept state), so a
-        resumed run repeats the same arithmetic."""
+        resumed run repeats the same arithmetic: copies, which further steps leave as they are."""
         out = {} if self.loop is None else self.loop.solver_state()
-        if self.newton.lu is None:
-            return out
-        J = self.newton.J
-        return {**out, "J_data": J.data, "J_indices": J.indices, "J_indptr": J.indptr,
-                "J_shape": np.array(J.shape), "J_fresh": np.array(self.newton.fresh),
-                "J_age": np.array(self.newton.age)}
+        if self.newton.lu is not None:
+            J = self.newton.J
+            out |= {"J_data": J.data, "J_indices": J.indices, "J_indptr": J.indptr,
+                    "J_shape": np.array(J.shape), "J_fresh": np.array(self.newton.fresh),
+                    "J_age": np.array(self.newton.age)}
+        return {k: np.array(v, copy=True) for k, v in out.items()}
 
     def restore_solver_state(self, saved) -> None:
         self.restored = saved

@@ -382,3 +382,25 @@ def test_a_brake_released_where_no_resistance_is_left_matches_the_reference(name
     r.node_force = NodalFriction(nf.load, resistance, nf.v_eps, np.array([0]), varying)
     ref, fast = elements_and_reference("wilson", r)
     agree(fast, ref)
+
+
+@pytest.mark.parametrize("name, compiled", [("voigt", True), ("maxwell", True), ("voigt-sag", False)])
+def test_the_solver_state_is_a_snapshot_that_later_steps_leave_alone(name, compiled):
+    """The solver state taken at a checkpoint holds its arrays as they were there: the steps
+    after it, in the same run, refresh the factors and age the kept tangent but not the saved
+    copy (the linear and element loops, and the Python path's sparse Jacobian)."""
+    r = ring(law(name), driven=False)
+    st = integrators.create("wilson", r, 1e-3)
+    taken = []
+
+    def checkpoint(s):
+        saved = st.solver_state()
+        taken.append((saved, {k: v.copy() for k, v in saved.items()}))
+
+    integrators.integrate(st, st.init(0.0, np.zeros(r.n_dof), np.zeros(r.n_dof)), 100, 10,
+                          lambda k, s: None, False, checkpoint=checkpoint, checkpoint_every=40,
+                          compiled=compiled)
+    (saved, before), *_ = taken
+    assert any(not np.array_equal(v, before[k]) for k, v in st.solver_state().items())  # it moved on
+    for k, v in saved.items():  # and the snapshot kept its values
+        np.testing.assert_array_equal(v, before[k], err_msg=k)
