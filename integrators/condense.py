@@ -85,6 +85,12 @@ def _condense_element(e, loc, wn, m, inv, G, cpl):
     return True
 
 
+# The lines that each law's loop replaces with these sweeps written out for its element's sizes
+# (``sweep_lines``), so that an element's values stay in registers.
+_ELIMINATE = "_eliminate(nn, m, wn, edofs, bid, G, b)"
+_RECOVER = "_recover(nn, m, wn, edofs, bid, inv, cpl, b, t)"
+
+
 @numba.njit(inline="always")
 def _csolve(lu, lo, hi, nn, wn, width, edofs, blocks, b, t):
     """b ← T⁻¹·b with the node band's factors ``lu`` (nn rows) and the elements' blocks; b over
@@ -96,7 +102,15 @@ def _csolve(lu, lo, hi, nn, wn, width, edofs, blocks, b, t):
     if m == 0:
         banded.solve(lu, lo, hi, b)
         return
-    for e in range(edofs.shape[0]):  # b_N - G·b_I
+    _eliminate(nn, m, wn, edofs, bid, G, b)
+    banded.solve(lu, lo, hi, b[:nn])
+    _recover(nn, m, wn, edofs, bid, inv, cpl, b, t)
+
+
+@numba.njit(inline="always")
+def _eliminate(nn, m, wn, edofs, bid, G, b):
+    """b_N -= G·b_I, element by element."""
+    for e in range(edofs.shape[0]):
         k = bid[e]
         for c in range(wn):
             i = edofs[e, c]
@@ -105,21 +119,49 @@ def _csolve(lu, lo, hi, nn, wn, width, edofs, blocks, b, t):
                 for j in range(m):
                     s += G[k, c, j] * b[_inner(nn, e, m, j)]
                 b[i] -= s
-    banded.solve(lu, lo, hi, b[:nn])
-    for e in range(edofs.shape[0]):  # D⁻¹·(b_I - C·x_N)
-        q = bid[e]
+
+
+@numba.njit(inline="always")
+def _recover(nn, m, wn, edofs, bid, inv, cpl, b, t):
+    """b_I = D⁻¹·(b_I - C·x_N), element by element, x_N in b_N."""
+    for e in range(edofs.shape[0]):
+        k = bid[e]
         for j in range(m):
             s = b[_inner(nn, e, m, j)]
             for c in range(wn):
                 i = edofs[e, c]
                 if 0 <= i < nn:
-                    s -= cpl[q, j, c] * b[i]
+                    s -= cpl[k, j, c] * b[i]
             t[j] = s
         for j in range(m):
             s = 0.0
-            for k in range(m):
-                s += inv[q, j, k] * t[k]
+            for i in range(m):
+                s += inv[k, j, i] * t[i]
             b[_inner(nn, e, m, j)] = s
+
+
+def sweep_lines(m: int, wn: int, recover: bool) -> list[str]:
+    """The lines that stand for ``_ELIMINATE`` or, with ``recover``, ``_RECOVER`` in a law's
+    copy of ``_csolve``, for m internal coordinates and wn node slots an element: the generic
+    loops' operations in their order (each sum from 0.0, which fastmath's contraction keeps, as
+    the loops' does), with the element's values in scalars where the loops keep them in memory
+    (``t``, and b reloaded after every store): for prony's three arms, the condensed solve
+    alone, 16 against 20-31 ns an element."""
+    if m == 0:  # (``_csolve`` has returned by then)
+        return ["pass"]
+    lines = ["for e in range(edofs.shape[0]):", "    k = bid[e]", f"    base = nn + {m} * e"]
+    if not recover:
+        lines += [f"    b{j} = b[base + {j}]" for j in range(m)]
+        for c in range(wn):
+            terms = "".join(f" + G[k, {c}, {j}] * b{j}" for j in range(m))
+            lines += [f"    i = edofs[e, {c}]", "    if 0 <= i < nn:", f"        b[i] -= 0.0{terms}"]
+        return lines
+    lines += [f"    t{j} = b[base + {j}]" for j in range(m)]
+    for c in range(wn):
+        lines += [f"    i = edofs[e, {c}]", "    if 0 <= i < nn:", "        x = b[i]",
+                  *(f"        t{j} -= cpl[k, {j}, {c}] * x" for j in range(m))]
+    return lines + [f"    b[base + {j}] = 0.0" + "".join(f" + inv[k, {j}, {i}] * t{i}" for i in range(m))
+                    for j in range(m)]
 
 
 @numba.njit(inline="always")

@@ -22,7 +22,7 @@ import numba
 import numpy as np
 import scipy.sparse as sps
 
-from integrators import banded, elements_loop, layout
+from integrators import banded, condense, elements_loop, layout
 from integrators.base import Integrator, State
 from integrators.inputs import ChunkInputs
 from integrators.terms import NodeTerms, chunk_start, chunk_state, curve_tables, drive_terms
@@ -82,21 +82,30 @@ def _law_lines(size: int, n_params: int, width: int, wn: int, tangent: bool) -> 
 
 
 def loop_parts_source(size: int, n_params: int, width: int, wn: int, jit: str) -> str:
-    """The source of the loop functions (``LAW_PARTS``) for a law's element of ``size``
-    coordinates over ``width`` DOFs, the first ``wn`` of nodes, its forces written into the
-    residual and its tangent into the assembly (``_law_lines``), each compiled by ``jit``."""
+    """The source of the loop functions (``LAW_PARTS``, each compiled by ``jit``) for a law's
+    element of ``size`` coordinates over ``width`` DOFs, the first ``wn`` of nodes: its forces
+    written into the residual and its tangent into the assembly (``_law_lines``), and the
+    condensed solve (``SOLVE_PARTS``, inlined as in ``condense``) with its sweeps written out
+    (``condense.sweep_lines``)."""
     import inspect
 
-    out = []
-    for name in LAW_PARTS:
-        text = inspect.getsource(getattr(elements_loop, name))
-        for mark, tangent in ((elements_loop._FORCES, False), (elements_loop._TANGENT, True)):
+    marks = {elements_loop._FORCES: _law_lines(size, n_params, width, wn, False),
+             elements_loop._TANGENT: _law_lines(size, n_params, width, wn, True),
+             condense._ELIMINATE: condense.sweep_lines(width - wn, wn, False),
+             condense._RECOVER: condense.sweep_lines(width - wn, wn, True)}
+    out, left = [], set(marks)
+    for name in (*SOLVE_PARTS, *LAW_PARTS):
+        fn = getattr(elements_loop, name)
+        text = inspect.getsource(getattr(fn, "py_func", fn))
+        for mark, lines in marks.items():
             head, found, tail = text.partition(mark + "\n")
             if found:
+                left.discard(mark)
                 indent = head[head.rindex("\n") + 1:]
-                text = head[: len(head) - len(indent)] + "".join(
-                    f"{indent}{line}\n" for line in _law_lines(size, n_params, width, wn, tangent)) + tail
-        out.append(f"{text}\n{name} = {jit}({name})\n")
+                text = head[: len(head) - len(indent)] + "".join(f"{indent}{line}\n" for line in lines) + tail
+        out.append(text if name in SOLVE_PARTS else f"{text}\n{name} = {jit}({name})\n")
+    if left:  # (a template edited so that a marker no longer matches would keep its stand-in call)
+        raise RuntimeError(f"loop text: marker lines not found: {sorted(left)}")
     return "\n".join(out)
 
 
@@ -105,10 +114,11 @@ def loop_parts_source(size: int, n_params: int, width: int, wn: int, jit: str) -
 # so a non-finite state is still caught.
 FASTMATH = ("afn", "arcp", "contract")  # written out in this order: the loop text stays the same
 HELPERS = ("np", "REFRESH", "_bound", "_bound_proved", "_condense_element", "_correct",
-           "_correct_rows", "_cproved", "_crefactor", "_csolve_kept", "_csolve_saving", "_drive_forces",
-           "_first_bad", "_inner", "_not_finite", "_predict", "_resistance", "_small", "_source_force",
-           "_undo", "_update", "_within_proved")
+           "_correct_rows", "_cproved", "_drive_forces", "_first_bad", "_inner", "_largest", "_not_finite",
+           "_predict", "_rank_one", "_resistance", "_small", "_undo", "_update",
+           "_within_proved", "banded")
 LAW_PARTS = ("_assemble", "_residual", "_advance_elements")  # copied into each law's loop
+SOLVE_PARTS = ("_csolve", "_csolve_kept", "_csolve_saving", "_crefactor")  # and these, from condense
 
 
 def _importable(kernels) -> str | None:

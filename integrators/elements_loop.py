@@ -1,7 +1,8 @@
 """The element loop's compiled code: the residual, the assembled tangent and the stepping loop.
 
-Each law's loop is these functions' text with the law's element lines in place of ``_FORCES``
-and ``_TANGENT`` and its element's sizes as ``_SIZE``, ``_WIDTH`` and ``_WN``
+Each law's loop is these functions' text and the condensed solve's (``elements.SOLVE_PARTS``),
+with the law's element lines in place of ``_FORCES`` and ``_TANGENT``, the solve's sweeps
+written out (``condense.sweep_lines``) and its element's sizes as ``_SIZE``, ``_WIDTH`` and ``_WN``
 (``elements.loop_parts_source``: a generated module in the user cache that imports the helpers
 from here, or the same text compiled in memory), so that numba inlines the law's kernels.
 """
@@ -13,21 +14,24 @@ import math
 import numba
 import numpy as np
 
-from integrators.condense import (
+from integrators import banded  # noqa: F401  (and the solve's: the names a generated loop module imports from here)
+from integrators.condense import (  # noqa: F401
     _bound_proved,
     _cbound,
     _condense_element,
     _cproved,
     _crefactor,
+    _csolve,
     _csolve_kept,
     _csolve_saving,
     _inner,
     _within_proved,
 )
-from integrators.passes import (  # noqa: F401  (with terms': the names a generated loop module imports from here)
+from integrators.passes import (  # noqa: F401  (with terms')
     _correct,
     _correct_rows,
     _first_bad,
+    _largest,
     _not_finite,
     _predict,
     _small,
@@ -40,8 +44,8 @@ from integrators.terms import (  # noqa: F401
     _drive_forces,
     _kept_bound,
     _neumann,
+    _rank_one,
     _smooth,
-    _source_force,
     _with_column,
 )
 

@@ -258,6 +258,62 @@ def test_the_layout_of_a_long_ring_condenses_every_element():
     assert np.allclose(E[:, 1], [0.0, 0.0, 1.0])
 
 
+@pytest.mark.parametrize("m, wn", [(0, 2), (1, 2), (2, 2), (3, 2), (2, 3), (1, 1)])
+def test_the_written_out_condensed_solve_is_the_generic_one(m, wn):
+    """A law's loop solves with ``condense._csolve`` whose sweeps are written out for its
+    element's sizes (``condense.sweep_lines``): on a chain of random blocks, shared and not, with
+    a prescribed node and padded slots, compiled with the loops' fastmath, it gives the generic
+    loops' solution bit for bit, and that solves T·x = b."""
+    import numba
+
+    from integrators import banded, condense, elements, elements_loop
+
+    rng = np.random.default_rng(10 * m + wn)
+    n_el = 40
+    nn, nb = n_el - 1, n_el - 1 + m * n_el  # node 0 prescribed: its slots hold nb (not a free row)
+    node = np.r_[nb, np.arange(nn)]
+    edofs = np.full((n_el, wn), -1, dtype=np.int64)  # slots past an element's two nodes: pads
+    edofs[:, :2] = np.c_[node, np.roll(node, -1)][:, :wn]
+    bid = rng.integers(0, 3, n_el)
+    D = rng.uniform(-1, 1, (3, m, m)) + 4 * np.eye(m)
+    B, C = rng.uniform(-1, 1, (3, wn, m)), rng.uniform(-1, 1, (3, m, wn))
+    C[:, :, 2:] = np.nan  # a pad's coupling is never read
+    inv = np.linalg.inv(D)
+    G = B @ inv
+    A = np.zeros((nb, nb))  # T over the free DOFs: a node band and each element's blocks
+    A[:nn, :nn] = 6 * np.eye(nn) - np.eye(nn, k=1) - np.eye(nn, k=-1)
+    S = A[:nn, :nn].copy()
+    for e in range(n_el):
+        k, rows, inner = bid[e], edofs[e], nn + m * e + np.arange(m)
+        ok = (rows >= 0) & (rows < nn)
+        A[np.ix_(inner, inner)] = D[k]
+        A[np.ix_(rows[ok], inner)] = B[k][ok]
+        A[np.ix_(inner, rows[ok])] = C[k][:, ok]
+        S[np.ix_(rows[ok], rows[ok])] -= (G[k] @ C[k][:, ok])[ok]
+    lu = np.zeros((nn, 3))
+    for i in range(nn):
+        for j in (-1, 0, 1):
+            if 0 <= i + j < nn:
+                lu[i, 1 + j] = S[i, i + j]
+    assert banded.factorise(lu, 1, 1) < 0
+    scope = dict(vars(elements_loop))
+    exec(elements.loop_parts_source(1 + m, 0, wn + m, wn, "numba.njit"), scope)
+    b = rng.normal(size=nb)
+
+    def in_a_loop(solve):  # inlined into a caller compiled with the loops' fastmath, as in a loop
+        def run(lu, edofs, blocks, b, t):
+            solve(lu, 1, 1, nn, wn, wn + m, edofs, blocks, b, t)
+
+        return numba.njit(fastmath=set(elements.FASTMATH))(run)
+
+    x = {}
+    for name, solve in (("written out", scope["_csolve"]), ("generic", condense._csolve)):
+        x[name] = b.copy()
+        in_a_loop(solve)(lu, edofs, (bid, inv, G, C), x[name], np.zeros(m))
+    np.testing.assert_array_equal(x["written out"], x["generic"])
+    np.testing.assert_allclose(A @ x["generic"], b, atol=1e-12)
+
+
 def test_a_strain_operator_that_is_not_split_keeps_its_internal_coordinates_in_the_band():
     """The condensed loops read an internal coordinate as its strain itself (``layout.split``);
     an E that scales it (or mixes it with the nodes) is laid out with every DOF in the band."""
