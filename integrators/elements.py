@@ -315,14 +315,15 @@ class CompiledElements:
         self.jb = np.zeros((nn, bands))  # the assembled (condensed) tangent, kept for constant tangents
         self.kept, self.flags, self.z = np.zeros((nn, bands)), np.zeros(3, dtype=np.int64), np.zeros(nb)
         self.kslope = np.zeros(nb)  # the resistance's tangent in the kept factors
-        self.nu0 = layout.constant_bound(f, self.table[1], self.table[2], lay)
-        # bounds ||(kept tangent)⁻¹||∞ (terms._kept_bound; 0: not known), then condense._cbound's
-        self.bound = np.zeros(7)
+        self.nu0, self.nu0n = layout.constant_bound(f, self.table[1], self.table[2], lay)
+        # bounds ||(kept tangent)⁻¹||∞ (terms._kept_bound; 0: not known), condense._cbound's, and
+        # the first over the nodes' columns (elements_loop._bound)
+        self.bound = np.zeros(8)
 
     def solver_state(self) -> dict[str, np.ndarray]:
         return {"compiled_kept": self.kept, "compiled_flags": self.flags, "compiled_z": self.z,
-                "compiled_jb": self.jb, "compiled_bound": self.bound[:1], "compiled_cbound": self.bound[1:],
-                "compiled_inv": self.inv,
+                "compiled_jb": self.jb, "compiled_bound": self.bound[[0, 7]],
+                "compiled_cbound": self.bound[1:7], "compiled_inv": self.inv,
                 "compiled_G": self.G, "compiled_cpl": self.cpl, "compiled_kslope": self.kslope,
                 "compiled_bid": self.bid, **banded.FACTORS}
 
@@ -342,10 +343,10 @@ class CompiledElements:
         flags = saved["compiled_flags"]
         self.flags[:], self.bound[:] = 0, 0.0
         self.flags[: len(flags)] = flags  # (older checkpoints: no age, the factors count as new)
-        if "compiled_bound" in saved:
-            self.bound[0] = saved["compiled_bound"][0]
-        if "compiled_cbound" in saved and len(saved["compiled_cbound"]) == len(self.bound) - 1:
-            self.bound[1:] = saved["compiled_cbound"]
+        if "compiled_bound" in saved:  # (an older checkpoint's one bound is one over every column too)
+            self.bound[[0, 7]] = saved["compiled_bound"][[0, -1]]
+        if "compiled_cbound" in saved and len(saved["compiled_cbound"]) == 6:
+            self.bound[1:7] = saved["compiled_cbound"]
         elif self.inv.size:  # an older checkpoint, without the condensed bound: factorised afresh
             self.flags[0] = 0
         if not banded.factors_current(saved):
@@ -363,7 +364,7 @@ class CompiledElements:
             bool(f.constant_tangents),
             self.jb, self.lo, self.hi, self.kept, self.flags, self.z, self.bound,
             nt.rtol, nt.atol, nt.max_iter, np.iinfo(np.int64).max if st.system.linear else nt.KEEP,
-            self.nn, self.bid, self.inv, self.G, self.cpl, self.nu0, self.kslope)
+            self.nn, self.bid, self.inv, self.G, self.cpl, self.nu0, self.nu0n, self.kslope)
         return chunk_state(self, s, steps, times, (x, v, a), status, where, iters, dof)
 
 

@@ -70,18 +70,22 @@ _SIZE = _WIDTH = _WN = 0
 
 
 @numba.njit(inline="always")
-def _bound(nu0, lu, jb, slope, lo, hi, wn, width, z, src, rank1, nn, edofs, blocks, cb):
-    """A bound on |T⁻¹| of the kept tangent: ``terms._kept_bound`` over the whole band, or, with
+def _bound(nu0, nu0n, lu, jb, slope, lo, hi, wn, width, z, src, rank1, nn, edofs, blocks, cb):
+    """Bounds on |T⁻¹| of the kept tangent, over every column and over the nodes' (from nu0 and
+    nu0n, ``layout.constant_bound``'s): ``terms._kept_bound`` over the whole band, or, with
     internal coordinates condensed out of it, the Neumann series alone (inf where it fails: then
-    ``condense._cbound``'s constants into cb, 0 in cb[0] else)."""
+    ``condense._cbound``'s constants into cb, 0 in cb[0] else).  The resistance's slope is on
+    the nodes' rows alone, so the series holds for the nodes' columns as for all of them."""
     cb[0] = 0.0
     if wn == width:
-        return _kept_bound(nu0, lu, jb, slope, lo, hi, z, src, rank1)
-    nu = _neumann(nu0, slope)
+        nu = _kept_bound(nu0, lu, jb, slope, lo, hi, z, src, rank1)
+        return nu, nu
+    nu, nun = _neumann(nu0, slope), _neumann(nu0n, slope)
+    nun = _with_column(nun, z, src, rank1) if nun >= 0.0 else math.inf
     if nu >= 0.0:
-        return _with_column(nu, z, src, rank1)
+        return _with_column(nu, z, src, rank1), nun
     _cbound(lu, jb, slope, lo, hi, nn, wn, width, edofs, blocks, z, src, rank1, cb)
-    return math.inf
+    return math.inf, nun
 
 
 def _assemble(jb, mass, ca, cv, nn, lo, edofs, eloc, eid, eps0, y, w, l, params, blocks):
@@ -178,20 +182,21 @@ def _resistance(nn, w, r, has_curve, speeds, curves, v_eps, cv, b, slope, force,
 def _advance_elements(steps, x, v, a, tab, dt, mass, external, load, fric, v_eps, vdofs, vg, vr,
                       speeds, has_curve, curves, hold, beyond, dkind, dsrc, drows, dstat, rank1, dpar,
                       nb, xp, vp, ap, edofs, eloc, eid, eps0, l, params, constant, jb, lo, hi, lu, flags, z,
-                      bound, rtol, atol, max_iter, keep_steps, nn, bid, inv, G, cpl, nu0, kslope):
+                      bound, rtol, atol, max_iter, keep_steps, nn, bid, inv, G, cpl, nu0, nu0n, kslope):
     """Advance (x, v, a), in the permuted order, in place; returns as ``compiled._advance``.
     ``lu`` (kept factors), ``flags`` ([kept, tangent assembled, the factors' age in steps]),
-    ``z``, ``bound`` (terms._kept_bound of the kept factors, then condense._cbound's constants)
-    and ``jb`` (the assembled tangent)
+    ``z``, ``bound`` (terms._kept_bound of the kept factors, condense._cbound's constants, and
+    the first's over the nodes' columns: ``_bound``) and ``jb`` (the assembled tangent)
     carry from call to call.  The free nodes are the first ``nn`` DOFs (``edofs`` holds each
     element's), each element's internal coordinates (its last ``_WIDTH - _WN`` slots, numbered
     ``condense._inner``) are condensed out of the solve (``condense``; its blocks ``bid``,
     ``inv``, ``G`` and ``cpl`` carry with the tangent), and ``nu0`` bounds the inverse tangent
-    without the resistance when it is constant (else inf).  ``kslope``, the resistance's tangent in
-    the kept factors, carries too: for a linear law without a drive force the residual after a
-    correction with them is kslope·Δ less the change of the resistance (the element forces'
-    change is the rest of the kept tangent times Δ), so Newton evaluates only the resistance
-    again, as the linear loop does."""
+    without the resistance when it is constant (else inf), ``nu0n`` its nodes' columns.
+    ``kslope``, the resistance's tangent in the kept factors, carries too: for a linear law
+    without a drive force the residual after a correction with them is kslope·Δ less the change
+    of the resistance (the element forces' change is the rest of the kept tangent times Δ), on
+    the node rows alone, so Newton evaluates only the resistance again, as the linear loop does,
+    and bounds its correction with ``nun``."""
     _, cv, ca, nu_v, nu_a, al_v, al_a, p_v, p_a = tab[0], tab[1], tab[2], tab[3], tab[4], tab[5], \
         tab[6], tab[7], tab[8]
     q_x, q_v, q_a, q_ap, A_d, A_v, A_a, beta, gamma = tab[9], tab[10], tab[11], tab[12], tab[13], \
@@ -223,7 +228,8 @@ def _advance_elements(steps, x, v, a, tab, dt, mass, external, load, fric, v_eps
     kept, fresh = flags[0] != 0, False
     assembled = flags[1] != 0
     age = flags[2]  # refreshed after ``keep_steps``, as the reference
-    nu, cb = bound[0], bound[1:]  # cb: condense._cbound's, carried with the kept factors
+    # cb: condense._cbound's, carried with the kept factors; nun: nu for a residual on the node rows alone
+    nu, cb, nun = bound[0], bound[1:7], bound[7]
     worst = 0
     for k in range(steps):
         for j in range(vdofs.shape[0]):
@@ -269,8 +275,9 @@ def _advance_elements(steps, x, v, a, tab, dt, mass, external, load, fric, v_eps
                     return 3, k, worst, 0
                 kslope[:] = slope
                 kept, fresh, age = True, True, 0
-                nu = _bound(nu0, lu, jb, slope, lo, hi, wn, width, z, dsrc, rank1, nn, edofs, blocks, cb)
-            elif _small(b[:rows], nu, tol) or _cproved(b, rows, nn, cb, tol):
+                nu, nun = _bound(nu0, nu0n, lu, jb, slope, lo, hi, wn, width, z, dsrc, rank1, nn, edofs,
+                                 blocks, cb)
+            elif _small(b[:rows], nun if rows == nn else nu, tol) or _cproved(b, rows, nn, cb, tol):
                 # its correction is within tol, proved without it (compiled.py)
                 converged = True
                 worst = max(worst, it - 1)
@@ -288,7 +295,8 @@ def _advance_elements(steps, x, v, a, tab, dt, mass, external, load, fric, v_eps
                     return 3, k, worst, 0
                 kslope[:] = slope
                 age = 0
-                nu = _bound(nu0, lu, jb, slope, lo, hi, wn, width, z, dsrc, rank1, nn, edofs, blocks, cb)
+                nu, nun = _bound(nu0, nu0n, lu, jb, slope, lo, hi, wn, width, z, dsrc, rank1, nn, edofs,
+                                 blocks, cb)
                 for i in range(nb):
                     b[i] = saved[i]
                 _csolve_kept(lu, lo, hi, nn, wn, width, edofs, blocks, b, t, z, dsrc, rank1)
@@ -310,7 +318,7 @@ def _advance_elements(steps, x, v, a, tab, dt, mass, external, load, fric, v_eps
                 converged = True
                 worst = max(worst, it - 1)
                 break
-            if it < max_iter and _bound_proved(residual, nu, cb, rtol * scale + atol):
+            if it < max_iter and _bound_proved(residual, nun, cb, rtol * scale + atol):  # (node rows)
                 converged = True  # the next correction is within tol, proved without it (as compiled.py)
                 worst = max(worst, it)
                 break
@@ -327,6 +335,6 @@ def _advance_elements(steps, x, v, a, tab, dt, mass, external, load, fric, v_eps
         age += 1
         if bad:
             return 2, k, worst, _first_bad(a)
-    flags[0], flags[1], flags[2], bound[0] = kept, assembled, age, nu
+    flags[0], flags[1], flags[2], bound[0], bound[7] = kept, assembled, age, nu, nun
     return 0, steps, worst, 0
 

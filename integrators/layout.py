@@ -131,17 +131,20 @@ def layout(form, free: np.ndarray, fixed: np.ndarray, condense: bool = True) -> 
     return Layout(p, nn, nb, lo, hi, wn, edofs, eloc, eid)
 
 
-def constant_bound(form, cv: float, ca: float, lay: Layout) -> float:
-    """A bound on the largest row sum of |A⁻¹| for a law with constant tangents, A = ca·M +
+def constant_bound(form, cv: float, ca: float, lay: Layout) -> tuple[float, float]:
+    """Bounds on the largest row sum of |A⁻¹| for a law with constant tangents, A = ca·M +
     Eᵀ·(∂f/∂ε + cv·∂f/∂ε̇)·E over the free DOFs (the stage tangent without the resistance),
     as ``terms._inverse_bound`` bounds it: when the comparison matrix ⟨A⟩ factorises with
     positive pivots it is an M-matrix, |A⁻¹| <= ⟨A⟩⁻¹ (Ostrowski), and ⟨A⟩⁻¹·1 bounds the row
-    sums.  inf when not, or for other laws.  In ``lay``'s order ⟨A⟩ is banded over its nodes;
+    sums.  (over every column, over the nodes' columns alone): the second, ⟨A⟩⁻¹·1 with the
+    condensed DOFs' ones left out, bounds the correction of a residual that is 0 on their rows,
+    as after a correction of a linear law (where the first is their compliance, prony's 10× the
+    nodes').  inf when not, or for other laws.  In ``lay``'s order ⟨A⟩ is banded over its nodes;
     the condensed DOFs, one m×m block D an element, are eliminated first: a Z-matrix is an
     M-matrix when D and the Schur complement ⟨A⟩nn − ⟨A⟩ni·D⁻¹·⟨A⟩in are."""
     nn, nb, lo, hi, wn = lay.nn, lay.nb, lay.lo, lay.hi, lay.wn
     if not form.constant_tangents or nb == 0:
-        return np.inf
+        return np.inf, np.inf
     args = (*np.zeros(2 * form.size), form.length, *form.params)
     block = (np.reshape(form.kernels[1](*args), (form.size, form.size))
              + cv * np.reshape(form.kernels[2](*args), (form.size, form.size))).astype(float)
@@ -162,7 +165,7 @@ def constant_bound(form, cv: float, ca: float, lay: Layout) -> float:
         idx = np.arange(D.shape[1])
         D[:, idx, idx] *= -1
         if not _positive_pivots(D):
-            return np.inf
+            return np.inf, np.inf
         inv = np.linalg.inv(D)
         B, Bt = abs(local[:, :wn, wn:]), abs(local[:, wn:, :wn])  # -⟨A⟩ni and -⟨A⟩in
         schur = (B @ inv @ Bt)[lay.eid].ravel()
@@ -171,14 +174,17 @@ def constant_bound(form, cv: float, ca: float, lay: Layout) -> float:
         at = nodes.ravel() >= 0
         rhs += np.bincount(nodes.ravel()[at], weights=add[at], minlength=nn)
     if banded.factorise(S, lo, hi) >= 0 or not np.all(S[:, lo] > 0):  # (it holds the pivots' inverses)
-        return np.inf
-    banded.solve(S, lo, hi, rhs)
-    y = rhs
-    if nb > nn:  # y_i = D⁻¹·(1 - ⟨A⟩in·y_n) = D⁻¹·(1 + |Bᵀ|·y_n)
-        yn = np.append(rhs, 0.0)[nodes]  # (-1: 0)
-        y = np.concatenate([rhs, np.einsum("eij,ej->ei", inv[lay.eid], 1.0 + np.einsum(
-            "eij,ej->ei", Bt[lay.eid], yn)).ravel()])
-    return float(np.max(y)) * (1 + 1e-9) if np.all(np.isfinite(y)) else np.inf
+        return np.inf, np.inf
+    out = []
+    for rn, ri in ((rhs, 1.0), (np.ones(nn), 0.0)):  # ⟨A⟩⁻¹·1, then with the condensed rows' 1 as 0
+        banded.solve(S, lo, hi, rn)
+        y = rn
+        if nb > nn:  # y_i = D⁻¹·(ri - ⟨A⟩in·y_n) = D⁻¹·(ri + |Bᵀ|·y_n)
+            yn = np.append(rn, 0.0)[nodes]  # (-1: 0)
+            y = np.concatenate([rn, np.einsum("eij,ej->ei", inv[lay.eid], ri + np.einsum(
+                "eij,ej->ei", Bt[lay.eid], yn)).ravel()])
+        out.append(float(np.max(y)) * (1 + 1e-9) if np.all(np.isfinite(y)) else np.inf)
+    return out[0], out[1]
 
 
 def _positive_pivots(D: np.ndarray) -> bool:

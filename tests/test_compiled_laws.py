@@ -351,7 +351,7 @@ def test_the_condensed_bound_holds_for_the_solve_it_skips(case):
     s = st.init(0.0, np.zeros(r.n_dof), np.zeros(r.n_dof))
     for _ in range(5 if case == "two-drive" else 3):  # (the drives couple from about 1 s)
         s = loop.advance(s, 250 if case == "two-drive" else 50)
-    cb = loop.bound[1:]
+    cb = loop.bound[1:7]
     assert cb[0] == 1.0 and np.all(np.isfinite(cb)) and cb[1] > 0  # known after the steps' factorisations
     nn, nb, lo, m = loop.nn, loop.nb, loop.lo, loop.inv.shape[1]
     T = np.zeros((nb, nb))

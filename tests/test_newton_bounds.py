@@ -222,9 +222,9 @@ def test_newton_stops_before_a_correction_within_the_tolerance_and_refreshes_old
     assert len(made) == 2  # once at the start, once KEEP steps later
 
 
-def _dense_bound(f, cv, ca, free):
+def _dense_bound(f, cv, ca, free, columns=None):
     """max(⟨A⟩⁻¹·1) of the whole stage tangent, dense, if ⟨A⟩ is an M-matrix (a Z-matrix with a
-    nonnegative inverse); inf if not."""
+    nonnegative inverse), its row sums over ``columns`` (free DOFs) only if given; inf if not."""
     args = (*np.zeros(2 * f.size), f.length, *f.params)
     block = np.reshape(f.kernels[1](*args), (f.size, f.size)) + cv * np.reshape(f.kernels[2](*args),
                                                                               (f.size, f.size))
@@ -233,6 +233,13 @@ def _dense_bound(f, cv, ca, free):
     A = A[np.ix_(free, free)]
     cmp = -np.abs(A) + 2 * np.diag(np.abs(np.diag(A)))
     inv = np.linalg.inv(cmp)
+    if columns is not None:
+        where = {d: i for i, d in enumerate(free)}
+        ok = np.all(inv >= -1e-12 * np.abs(inv).max())
+        inv = inv[:, [where[d] for d in columns]]
+        assert np.all(np.abs(np.linalg.inv(A))[:, [where[d] for d in columns]].sum(axis=1)
+                      <= inv.sum(axis=1) * (1 + 1e-9)) or not ok  # Ostrowski: |A⁻¹| <= ⟨A⟩⁻¹
+        return np.max(inv.sum(axis=1)) if ok else np.inf
     return np.max(inv.sum(axis=1)) if np.all(inv >= -1e-12 * np.abs(inv).max()) else np.inf
 
 
@@ -241,7 +248,9 @@ def _dense_bound(f, cv, ca, free):
 @pytest.mark.parametrize("condense", [True, False])
 def test_the_constant_tangents_bound_is_the_dense_comparison_matrix_s(law, takeup, condense):
     """layout.constant_bound works by blocks (the condensed DOFs eliminated first) in band order;
-    the dense ⟨A⟩ over every free DOF gives the same bound, and the same verdict."""
+    the dense ⟨A⟩ over every free DOF gives the same bounds, over every column and over the
+    nodes' columns alone (the second bounds |A⁻¹| there too, and is the smaller: for prony,
+    condensed, by more than 5×), and the same verdict."""
     from derive.assembly import Ring
     from integrators import create, layout
     from integrators.elements import ElementForm
@@ -261,10 +270,15 @@ def test_the_constant_tangents_bound_is_the_dense_comparison_matrix_s(law, takeu
         lay = layout.layout(f, st.free, st.fixed, condense=condense)
         assert (lay.nb > lay.nn) == condense
         expected = _dense_bound(f, tab[1], tab[2], st.free)
-        got = layout.constant_bound(f, tab[1], tab[2], lay)
+        nodes = _dense_bound(f, tab[1], tab[2], st.free, columns=lay.perm[:lay.nn])
+        got, got_nodes = layout.constant_bound(f, tab[1], tab[2], lay)
         verdicts.add(bool(np.isinf(expected)))
         if np.isinf(expected):
-            assert np.isinf(got)
+            assert np.isinf(got) and np.isinf(got_nodes)
         else:
             assert got == pytest.approx(expected, rel=2e-9, abs=0) and got >= expected  # (its 1e-9 margin)
+            assert got_nodes == pytest.approx(nodes, rel=2e-9, abs=0) and got_nodes >= nodes
+            assert got_nodes <= got
+            if law == "prony" and condense and dt == 1e-3:
+                assert got_nodes < got / 5
     assert verdicts == {True, False}  # both branches seen
