@@ -1,4 +1,4 @@
-"""`python -m benchmarks [--quick] [--json benchmarks/results.json] [--plot F] [--overland T]`
+"""`python -m benchmarks [--quick] [--laws] [--json benchmarks/results.json] [--plot F] [--overland T]`
 
 DOF-steps per second of the fixed-step methods on a ring (n elements, drive prescribed), for
 n ∈ {100, 1 000, 10 000, 30 000}, each method, and three cases: ``linear`` (Kelvin–Voigt, no
@@ -469,9 +469,17 @@ def main(argv=None):
     p.add_argument("--plot", help="write a log-log plot of time per step against n here (PNG)")
     p.add_argument("--overland", type=float, default=120.0, metavar="T",
                    help="simulated seconds of the overland case (default 120; 0 skips it)")
+    p.add_argument("--laws", action="store_true",
+                   help="only the laws compiled against their references, n = 1 000 ... 30 000")
     args = p.parse_args(argv)
     sizes = SIZES[:2] if args.quick else SIZES
     budget = 1e6 if args.quick else 1e7  # DOF-steps per measurement
+    if args.laws:
+        results = {"machine": platform.platform(), "repeat": REPEAT, "laws": every_law(SIZES[1:], 1e7)}
+        report_laws(results["laws"])
+        if args.json:
+            write_json(args.json, results)
+        return
     print(f"machine: {platform.machine()} {platform.processor()}, python {platform.python_version()}, "
           "one core")
     if not table1_agrees():
@@ -513,15 +521,8 @@ def main(argv=None):
         print(f"linear step net of the set-up, n = {r['n']:6d}: "
               + ", ".join(f"{m} {r[f'{m}_linear_steps']:.3g}" for m in METHODS))
     results = {"machine": platform.platform(), "repeat": REPEAT, "rows": rows}
-    results["laws"] = law_rows = every_law(sizes[1:] if args.quick else sizes[1:], budget)
-    for r in law_rows:
-        print(f"{r['law']:>10} n = {r['n']:6d}: compiled {r['compiled']:.3g}, reference {r['reference']:.3g} "
-              f"element-steps/s, {r['ratio']:.1f}× (tanh resistance, wilson); the loop made in "
-              f"{r['setup_s'] * 1e3:.0f} ms, the steps net of that {r['compiled_steps']:.3g}")
-    for key, what in (("compiled", "with the set-up"), ("compiled_steps", "the steps alone")):
-        slowest = {name: min(r[key] for r in law_rows if r["law"] == name) for name in LAWS}
-        print(f"target 2e7 for every law (slowest n, {what}): "
-              + ", ".join(f"{k} {v / 2e7:.2f}" for k, v in slowest.items()))
+    results["laws"] = law_rows = every_law(sizes[1:], budget)
+    report_laws(law_rows)
     results["speed_curve"] = curve = curve_rows(sizes[1:], budget)
     for r in curve:
         print(f"speed-dependent resistance n = {r['n']:6d}: compiled {r['compiled']:.3g}, reference "
@@ -562,8 +563,25 @@ def main(argv=None):
     if args.plot:
         scaling_plot(rows, args.plot)
     if args.json:
-        with open(args.json, "w") as f:
-            json.dump(results, f, indent=1, default=float)
+        write_json(args.json, results)
+
+
+def report_laws(law_rows):
+    for r in law_rows:
+        print(f"{r['law']:>10} n = {r['n']:6d}: compiled {r['compiled']:.3g}, reference {r['reference']:.3g} "
+              f"element-steps/s, {r['ratio']:.1f}× (tanh resistance, wilson); the loop made in "
+              f"{r['setup_s'] * 1e3:.0f} ms, the steps net of that {r['compiled_steps']:.3g}")
+    for key, what in (("compiled", "with the set-up"), ("compiled_steps", "the steps alone")):
+        slowest = {name: min(r[key] for r in law_rows if r["law"] == name) for name in LAWS}
+        print(f"target 2e7 for every law (slowest n, {what}): "
+              + ", ".join(f"{k} {v / 2e7:.2f}" for k, v in slowest.items()))
+
+
+def write_json(path, results):
+    """The results into ``path`` whole or not at all (a temporary file beside it, renamed)."""
+    tmp = Path(f"{path}.part")
+    tmp.write_text(json.dumps(results, indent=1, default=float))
+    tmp.replace(path)
 
 
 if __name__ == "__main__":
