@@ -75,7 +75,8 @@ def _bound(nu0, nu0n, lu, jb, slope, lo, hi, wn, width, z, src, rank1, nn, edofs
     nu0n, ``layout.constant_bound``'s): ``terms._kept_bound`` over the whole band, or, with
     internal coordinates condensed out of it, the Neumann series alone (inf where it fails: then
     ``condense._cbound``'s constants into cb, 0 in cb[0] else).  The resistance's slope is on
-    the nodes' rows alone, so the series holds for the nodes' columns as for all of them."""
+    the nodes' rows alone, so the series holds for the nodes' columns as for all of them (a
+    drive's may sit on a condensed row: the loop uses the second bound only without one)."""
     cb[0] = 0.0
     if wn == width:
         nu = _kept_bound(nu0, lu, jb, slope, lo, hi, z, src, rank1)
