@@ -244,7 +244,7 @@ def startup(repeat: int = 5) -> dict:
     after one run that fills the cache; as installed here, and with dask hidden as in an install
     without the ``parallel`` extra (xarray then does not import dask.array), alternating."""
     hide = ("import sys; sys.modules['dask'] = None\n"
-            "from experiments.cli import main; sys.exit(main(sys.argv[1:]))")
+            "from experiments.cli import entry; entry()")
     walls = {"installed": [], "without_dask": []}
     with tempfile.TemporaryDirectory() as tmp:
         args = ["run", "--t-end", "0.1", "--force", "--out", str(Path(tmp) / "s.nc")]

@@ -238,12 +238,23 @@ def entry() -> None:
     """The `beltlab` command: main's exit code.  After an interrupt (temporary files already
     removed) the process ends at once, so that nothing left pending in the interpreter's
     shutdown can turn exit code 130 into death by a signal."""
+    import gc
     import os
 
     # as `python -m experiments.cli` does: a user's module:Class law next to the config is importable
     if "" not in sys.path and os.getcwd() not in sys.path:
         sys.path.insert(0, os.getcwd())
+    # The imports every command makes leave ~1e5 long-lived objects (numpy, pandas, xarray, numba)
+    # and no garbage: collections during them, and the interpreter's at exit, would only walk them
+    # (a quarter of a short run's wall time).  Frozen, they are skipped; the collector is back on
+    # for the command itself.
+    gc.disable()
+    from experiments import run  # noqa: F401
+
+    gc.freeze()
+    gc.enable()
     code = main()
+    gc.freeze()
     if code == 130:
         sys.stderr.flush()
         os._exit(130)

@@ -185,3 +185,36 @@ def test_a_reader_that_has_gone_ends_the_command_quietly():
     p.stdout.close()
     err = p.stderr.read().decode()
     assert p.wait() == 141 and "Traceback" not in err, err
+
+
+def test_the_command_runs_with_the_collector_on(monkeypatch):
+    """`entry` freezes what start-up built, but garbage cycles made by the command itself are
+    still collected: a long run must not grow by its own cycles."""
+    import gc
+    import weakref
+
+    from experiments import cli
+
+    class Node:
+        pass
+
+    seen = {}
+
+    def command():
+        a, b = Node(), Node()
+        a.other, b.other = b, a  # a cycle: only the collector frees it
+        gone = weakref.ref(a)
+        del a, b
+        junk = [[i] for i in range(100000)]  # allocations enough for the collector to run
+        seen.update(enabled=gc.isenabled(), frozen=gc.get_freeze_count(), freed=gone() is None)
+        return len(junk) - 100000
+
+    monkeypatch.setattr(cli, "main", command)
+    monkeypatch.setattr(sys, "argv", ["beltlab"])
+    try:
+        with pytest.raises(SystemExit) as e:
+            cli.entry()
+    finally:
+        gc.unfreeze()
+    assert e.value.code == 0 and seen == {"enabled": True, "frozen": seen["frozen"], "freed": True}
+    assert seen["frozen"] > 0
