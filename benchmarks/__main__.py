@@ -1,9 +1,9 @@
 """`python -m benchmarks [--quick] [--laws] [--json benchmarks/results.json] [--plot F] [--overland T]`
 
 DOF-steps per second of the fixed-step methods on a ring (n elements, drive prescribed), for
-n ∈ {100, 1 000, 10 000, 30 000}, each method, and three cases: ``linear`` (Kelvin–Voigt, no
-resistance), ``tanh`` (plus smoothed Coulomb running resistance: Newton) and ``sag`` (the
-nonlinear Voigt-sag law: Newton on its compiled element kernels, and its Python reference).
+n ∈ {100, 1 000, 10 000, 30 000}, each method, and two cases: ``linear`` (Kelvin–Voigt, no
+resistance) and ``tanh`` (plus smoothed Coulomb running resistance: Newton).  The nonlinear
+Voigt-sag law is among the laws below.
 A step is counted whole: right-hand side, solve, update and output sampling every 100 steps;
 a DOF-step is an element-step (n per step), whatever internal coordinates the law adds.
 Every rate is the median of ``REPEAT`` timed runs.
@@ -486,7 +486,7 @@ def main(argv=None):
         raise SystemExit("the dense Table-1 program does not reproduce the toolkit's Wilson-θ steps")
     rows = []
     head = " ".join(f"{m + ' ' + c:>18}" for m in METHODS for c in ("lin", "tanh"))
-    print(f"{'n':>6} {head} {'sag':>9} {'sag (ref)':>10} {'ref lin':>9} {'dense T1':>9} {'BDF-FD':>8}"
+    print(f"{'n':>6} {head} {'ref lin':>9} {'dense T1':>9} {'BDF-FD':>8}"
           f" {'×dense':>7} {'×BDF-FD':>7} {'×ref':>6}   (DOF-steps/s)")
     for n in sizes:
         steps = int(max(50, budget // n))
@@ -497,8 +497,6 @@ def main(argv=None):
             row[f"{m}_linear_steps"] = net_of_setup(n, steps, row[f"{m}_linear"],
                                                     loop_setup(n, "linear", method=m))
         small = max(20, steps // 20)  # the Python paths are slow: fewer steps
-        row["sag_compiled"] = rate(n, "sag", "wilson", True, max(50, steps // 4))
-        row["sag_reference"] = rate(n, "sag", "wilson", False, small)
         row["reference_linear"] = rate(n, "linear", "wilson", False, small)
         row["reference_tanh"] = rate(n, "tanh", "wilson", False, small)
         row["table1_dense"] = table1_dense(n, max(5, min(steps, 2000000 // n**2)))[0] if n <= 2000 else np.nan
@@ -508,8 +506,7 @@ def main(argv=None):
         row["ratio_reference"] = row["wilson_linear"] / row["reference_linear"]
         rows.append(row)
         cells = " ".join(f"{row[f'{m}_{c}']:18.3g}" for m in METHODS for c in ("linear", "tanh"))
-        print(f"{n:6d} {cells} {row['sag_compiled']:9.3g} {row['sag_reference']:10.3g} "
-              f"{row['reference_linear']:9.3g} "
+        print(f"{n:6d} {cells} {row['reference_linear']:9.3g} "
               f"{row['table1_dense']:9.3g} {row['bdf_fd']:8.3g} {row['ratio_dense']:7.0f} "
               f"{row['ratio_bdf_fd']:7.0f} {row['ratio_reference']:6.0f}")
     lin, alone, non = (min(r[f"{m}_{key}"] for r in rows if r["n"] >= 1000 for m in METHODS)
