@@ -29,8 +29,10 @@ step.  Quote the ratios: absolute times vary.
 from __future__ import annotations
 
 import argparse
+import datetime
 import json
 import platform
+import shlex
 import subprocess
 import sys
 import tempfile
@@ -475,7 +477,7 @@ def main(argv=None):
     sizes = SIZES[:2] if args.quick else SIZES
     budget = 1e6 if args.quick else 1e7  # DOF-steps per measurement
     if args.laws:
-        results = {"machine": platform.platform(), "repeat": REPEAT, "laws": every_law(SIZES[1:], 1e7)}
+        results = {**header(), "laws": every_law(SIZES[1:], 1e7)}
         report_laws(results["laws"])
         if args.json:
             write_json(args.json, results)
@@ -517,7 +519,7 @@ def main(argv=None):
     for r in rows:
         print(f"linear step net of the set-up, n = {r['n']:6d}: "
               + ", ".join(f"{m} {r[f'{m}_linear_steps']:.3g}" for m in METHODS))
-    results = {"machine": platform.platform(), "repeat": REPEAT, "rows": rows}
+    results = {**header(), "rows": rows}
     results["laws"] = law_rows = every_law(sizes[1:], budget)
     report_laws(law_rows)
     results["speed_curve"] = curve = curve_rows(sizes[1:], budget)
@@ -572,6 +574,17 @@ def report_laws(law_rows):
         slowest = {name: min(r[key] for r in law_rows if r["law"] == name) for name in LAWS}
         print(f"target 2e7 for every law (slowest n, {what}): "
               + ", ".join(f"{k} {v / 2e7:.2f}" for k, v in slowest.items()))
+
+
+def header() -> dict:
+    """What a results file says of its run: the machine, the repeats, the date and the code
+    (beltlab's version and commit, the packages), as a dataset's provenance does."""
+    from experiments import output
+
+    started = datetime.datetime.now(datetime.UTC).isoformat(timespec="seconds")
+    command = shlex.join(["python", "-m", "benchmarks", *sys.argv[1:]])
+    return {"machine": platform.platform(), "repeat": REPEAT, "started": started,
+            **output.provenance(), "command_line": command}
 
 
 def write_json(path, results):
