@@ -474,11 +474,11 @@ def main(argv=None):
     p.add_argument("--laws", action="store_true",
                    help="only the laws compiled against their references, n = 1 000 ... 30 000")
     args = p.parse_args(argv)
-    head = header()  # the code as it was when the run began
+    began = header()  # the code as it was when the run began
     sizes = SIZES[:2] if args.quick else SIZES
     budget = 1e6 if args.quick else 1e7  # DOF-steps per measurement
     if args.laws:
-        results = {**head, "laws": every_law(SIZES[1:], 1e7)}
+        results = {**began, "laws": every_law(SIZES[1:], 1e7)}
         report_laws(results["laws"])
         if args.json:
             write_json(args.json, results)
@@ -520,7 +520,7 @@ def main(argv=None):
     for r in rows:
         print(f"linear step net of the set-up, n = {r['n']:6d}: "
               + ", ".join(f"{m} {r[f'{m}_linear_steps']:.3g}" for m in METHODS))
-    results = {**head, "rows": rows}
+    results = {**began, "rows": rows}
     results["laws"] = law_rows = every_law(sizes[1:], budget)
     report_laws(law_rows)
     results["speed_curve"] = curve = curve_rows(sizes[1:], budget)
