@@ -474,7 +474,7 @@ def main(argv=None):
     p.add_argument("--laws", action="store_true",
                    help="only the laws compiled against their references, n = 1 000 ... 30 000")
     args = p.parse_args(argv)
-    began = header()  # the code as it was when the run began
+    began = header(sys.argv[1:] if argv is None else argv)  # the code as it was when the run began
     sizes = SIZES[:2] if args.quick else SIZES
     budget = 1e6 if args.quick else 1e7  # DOF-steps per measurement
     if args.laws:
@@ -577,13 +577,13 @@ def report_laws(law_rows):
               + ", ".join(f"{k} {v / 2e7:.2f}" for k, v in slowest.items()))
 
 
-def header() -> dict:
+def header(argv: list[str]) -> dict:
     """What a results file says of its run: the machine, the repeats, the date and the code
     (beltlab's version and commit, the packages), as a dataset's provenance does."""
     from experiments import output
 
     started = datetime.datetime.now(datetime.UTC).isoformat(timespec="seconds")
-    command = shlex.join(["python", "-m", "benchmarks", *sys.argv[1:]])
+    command = shlex.join(["python", "-m", "benchmarks", *argv])
     return {"machine": platform.platform(), "repeat": REPEAT, "started": started,
             **output.provenance(), "command_line": command}
 

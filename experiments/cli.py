@@ -245,16 +245,22 @@ def entry() -> None:
     if "" not in sys.path and os.getcwd() not in sys.path:
         sys.path.insert(0, os.getcwd())
     # The imports every command makes leave ~1e5 long-lived objects (numpy, pandas, xarray, numba)
-    # and no garbage: collections during them, and the interpreter's at exit, would only walk them
-    # (a quarter of a short run's wall time).  Frozen, they are skipped; the collector is back on
-    # for the command itself.
+    # and little garbage: collections during them, and the interpreter's at exit, would only walk
+    # them (a quarter of a short run's wall time).  Frozen, they are skipped; a cycle the imports
+    # left is kept for the process's life.  The command runs with the collector on; what it leaves
+    # in cycles at the end is not finalised at exit, so every file and client it opens is closed
+    # by its own `with` or `finally`.
     gc.disable()
-    from experiments import run  # noqa: F401
-
-    gc.freeze()
-    gc.enable()
-    code = main()
-    gc.freeze()
+    try:
+        from experiments import run  # noqa: F401
+    except KeyboardInterrupt:  # before main's handler: end as it would
+        print("beltlab: interrupted", file=sys.stderr)
+        code = 130
+    else:
+        gc.freeze()
+        gc.enable()
+        code = main()
+        gc.freeze()
     if code == 130:
         sys.stderr.flush()
         os._exit(130)

@@ -211,10 +211,42 @@ def test_the_command_runs_with_the_collector_on(monkeypatch):
 
     monkeypatch.setattr(cli, "main", command)
     monkeypatch.setattr(sys, "argv", ["beltlab"])
+    monkeypatch.setattr(sys, "path", list(sys.path))  # entry may add the working directory
+    try:
+        with pytest.raises(SystemExit) as e:
+            cli.entry()
+    finally:  # the rest of the session as it was, whatever entry did
+        gc.unfreeze()
+        gc.enable()
+    assert e.value.code == 0 and seen == {"enabled": True, "frozen": seen["frozen"], "freed": True}
+    assert seen["frozen"] > 0
+
+
+def test_an_interrupt_during_the_imports_ends_as_an_interrupted_command(monkeypatch, capsys):
+    """Ctrl-C before `main` has set up its handler still gives its one line and exit code 130."""
+    import gc
+    import importlib.abc
+    import os
+
+    import experiments
+    from experiments import cli
+
+    class Interrupted(importlib.abc.MetaPathFinder):
+        def find_spec(self, name, path, target=None):
+            if name == "experiments.run":
+                raise KeyboardInterrupt
+
+    def leave(code):
+        raise SystemExit(code)
+
+    monkeypatch.delitem(sys.modules, "experiments.run")
+    monkeypatch.delattr(experiments, "run")
+    monkeypatch.setattr(sys, "meta_path", [Interrupted(), *sys.meta_path])
+    monkeypatch.setattr(os, "_exit", leave)
+    monkeypatch.setattr(sys, "path", list(sys.path))
     try:
         with pytest.raises(SystemExit) as e:
             cli.entry()
     finally:
-        gc.unfreeze()
-    assert e.value.code == 0 and seen == {"enabled": True, "frozen": seen["frozen"], "freed": True}
-    assert seen["frozen"] > 0
+        gc.enable()
+    assert e.value.code == 130 and capsys.readouterr().err.strip() == "beltlab: interrupted"
