@@ -205,9 +205,9 @@ def test_the_command_runs_with_the_collector_on(monkeypatch):
         a.other, b.other = b, a  # a cycle: only the collector frees it
         gone = weakref.ref(a)
         del a, b
-        junk = [[i] for i in range(100000)]  # allocations enough for the collector to run
+        _junk = [[i] for i in range(100000)]  # allocations enough for the collector to run
         seen.update(enabled=gc.isenabled(), frozen=gc.get_freeze_count(), freed=gone() is None)
-        return len(junk) - 100000
+        return 0
 
     monkeypatch.setattr(cli, "main", command)
     monkeypatch.setattr(sys, "argv", ["beltlab"])
@@ -218,8 +218,7 @@ def test_the_command_runs_with_the_collector_on(monkeypatch):
     finally:  # the rest of the session as it was, whatever entry did
         gc.unfreeze()
         gc.enable()
-    assert e.value.code == 0 and seen == {"enabled": True, "frozen": seen["frozen"], "freed": True}
-    assert seen["frozen"] > 0
+    assert e.value.code == 0 and seen["enabled"] and seen["freed"] and seen["frozen"] > 0
 
 
 def test_an_interrupt_during_the_imports_ends_as_an_interrupted_command(monkeypatch, capsys):
