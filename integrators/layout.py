@@ -176,7 +176,8 @@ def constant_bound(form, cv: float, ca: float, lay: Layout) -> tuple[float, floa
     if banded.factorise(S, lo, hi) >= 0 or not np.all(S[:, lo] > 0):  # (it holds the pivots' inverses)
         return np.inf, np.inf
     out = []
-    for rn, ri in ((rhs, 1.0), (np.ones(nn), 0.0)):  # ⟨A⟩⁻¹·1, then with the condensed rows' 1 as 0
+    cases = ((rhs, 1.0), (np.ones(nn), 0.0)) if nb > nn else ((rhs, 1.0),)  # (no condensed rows: one)
+    for rn, ri in cases:  # ⟨A⟩⁻¹·1, then with the condensed rows' 1 as 0
         banded.solve(S, lo, hi, rn)
         y = rn
         if nb > nn:  # y_i = D⁻¹·(ri - ⟨A⟩in·y_n) = D⁻¹·(ri + |Bᵀ|·y_n)
@@ -184,7 +185,7 @@ def constant_bound(form, cv: float, ca: float, lay: Layout) -> tuple[float, floa
             y = np.concatenate([rn, np.einsum("eij,ej->ei", inv[lay.eid], ri + np.einsum(
                 "eij,ej->ei", Bt[lay.eid], yn)).ravel()])
         out.append(float(np.max(y)) * (1 + 1e-9) if np.all(np.isfinite(y)) else np.inf)
-    return out[0], out[1]
+    return out[0], out[-1]
 
 
 def _positive_pivots(D: np.ndarray) -> bool:
