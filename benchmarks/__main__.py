@@ -45,10 +45,10 @@ import numpy as np
 import scipy.linalg as sla
 from scipy.integrate import solve_ivp
 
-import integrators
-from derive.assembly import NodalFriction, Ring
-from integrators.terms import _tanh
-from rheology import Law, Parameter, Voigt, VoigtSag, make_law
+from beltlab import integrators
+from beltlab.derive.assembly import NodalFriction, Ring
+from beltlab.integrators.terms import _tanh
+from beltlab.rheology import Law, Parameter, Voigt, VoigtSag, make_law
 
 METHODS = ("wilson", "newmark", "hht", "generalized-alpha")
 SIZES = (100, 1000, 10000, 30000)
@@ -188,7 +188,7 @@ def scipy_fd(n, t_end=0.1):
 def bdf_vs_fixed(t_end=25.0, elements=1000):
     """Wall time of bdf and wilson on the DT1307 default, each at the coarsest setting whose
     tight-side peak is within 0.1 % of a fine Wilson-θ reference (dt = 1 ms)."""
-    from experiments import config, run
+    from beltlab.experiments import config, run
 
     def peak(over):
         cfg = config.load(None, {"elements": elements, "t_end": t_end, **over})
@@ -217,11 +217,11 @@ def overland(t_end: float) -> dict:
     one)."""
     import os
 
-    cfg = resources.files("experiments.configs").joinpath("overland.toml")
+    cfg = resources.files("beltlab.experiments.configs").joinpath("overland.toml")
     one = {k: os.environ.get(k, "1") for k in ("OPENBLAS_NUM_THREADS", "OMP_NUM_THREADS", "MKL_NUM_THREADS")}
     with tempfile.TemporaryDirectory() as tmp:
         out = Path(tmp) / "o.nc"
-        cmd = ["/usr/bin/time", "-v", sys.executable, "-m", "experiments.cli", "run", str(cfg),
+        cmd = ["/usr/bin/time", "-v", sys.executable, "-m", "beltlab.experiments.cli", "run", str(cfg),
                "--t-end", str(t_end), "--out", str(out)]
         t0 = time.perf_counter()
         p = subprocess.run(cmd, capture_output=True, text=True, env={**os.environ, **one})
@@ -246,11 +246,11 @@ def startup(repeat: int = 5) -> dict:
     after one run that fills the cache; as installed here, and with dask hidden as in an install
     without the ``parallel`` extra (xarray then does not import dask.array), alternating."""
     hide = ("import sys; sys.modules['dask'] = None\n"
-            "from experiments.cli import entry; entry()")
+            "from beltlab.experiments.cli import entry; entry()")
     walls = {"installed": [], "without_dask": []}
     with tempfile.TemporaryDirectory() as tmp:
         args = ["run", "--t-end", "0.1", "--force", "--out", str(Path(tmp) / "s.nc")]
-        cmds = {"installed": [sys.executable, "-m", "experiments.cli", *args],
+        cmds = {"installed": [sys.executable, "-m", "beltlab.experiments.cli", *args],
                 "without_dask": [sys.executable, "-c", hide, *args]}
         subprocess.run(cmds["installed"], capture_output=True, check=True)
         for _ in range(repeat):
@@ -269,7 +269,7 @@ def linear_run(elements: int = 10000, steps: int = 10000) -> dict:
     steps with their sampling, checks, summary and writing."""
     import os
 
-    text = resources.files("experiments.configs").joinpath("dt1307.toml").read_text()
+    text = resources.files("beltlab.experiments.configs").joinpath("dt1307.toml").read_text()
     text = "\n".join("resistance = 0.0" if ln.startswith("friction = 0.025") else ln
                      for ln in text.splitlines())  # both strands' DIN friction
     one = {k: os.environ.get(k, "1") for k in ("OPENBLAS_NUM_THREADS", "OMP_NUM_THREADS", "MKL_NUM_THREADS")}
@@ -278,7 +278,8 @@ def linear_run(elements: int = 10000, steps: int = 10000) -> dict:
         cfg = Path(tmp) / "linear.toml"
         cfg.write_text(text)
         for n_steps in (100, steps, 100, steps):  # the first pair warms numba's cache
-            cmd = [sys.executable, "-m", "experiments.cli", "run", str(cfg), "--elements", str(elements),
+            cmd = [sys.executable, "-m", "beltlab.experiments.cli", "run", str(cfg),
+                   "--elements", str(elements),
                    "--dt", "0.001", "--t-end", f"{n_steps / 1000:g}", "--output-interval", "0.1",
                    "--out", str(Path(tmp) / "l.nc"), "--force"]
             times = []
@@ -306,7 +307,7 @@ def profile(n=30000, steps=300) -> dict:
     """ns per DOF of the parts of a compiled step (numba code is opaque to py-spy, so the parts
     are timed alone): the whole linear and tanh steps, the banded solve, a banded
     factorisation and a tanh per DOF."""
-    from integrators import banded
+    from beltlab.integrators import banded
 
     out = {case: 1e9 / rate(n, case, "wilson", True, steps) for case in ("linear", "tanh")}
     ab = np.zeros((n, 3))
@@ -378,7 +379,7 @@ def curve_rows(sizes, budget) -> list[dict]:
 def dt1307_drive(mode: str) -> str:
     """The DT1307 config text with a drive kind: PI (250 kN limit), torque curve, coupling, or
     the two-drive PI example."""
-    configs = resources.files("experiments.configs")
+    configs = resources.files("beltlab.experiments.configs")
     if mode == "two-drive":
         return configs.joinpath("two-drive.toml").read_text()
     text = configs.joinpath("dt1307.toml").read_text()
@@ -400,7 +401,7 @@ def drive_runs(t_end: float, elements: int = 200, repeat: int = 2 * REPEAT + 1) 
     VM's drifting speed moves least."""
     import warnings
 
-    from experiments import config, run
+    from beltlab.experiments import config, run
 
     out = []
     for mode in ("pi", "torque", "coupling", "two-drive"):
@@ -444,7 +445,7 @@ def cold_compile() -> tuple[float, float]:
 
 def scaling_plot(rows, path):
     """Time per step against n, log-log, with an O(n) guide."""
-    from experiments.figures import COLUMN, STYLE, plt, save
+    from beltlab.experiments.figures import COLUMN, STYLE, plt, save
 
     n = np.array([r["n"] for r in rows], dtype=float)
     with plt.rc_context(STYLE):
@@ -580,7 +581,7 @@ def report_laws(law_rows):
 def header(argv: list[str]) -> dict:
     """What a results file says of its run: the machine, the repeats, the date and the code
     (beltlab's version and commit, the packages), as a dataset's provenance does."""
-    from experiments import output
+    from beltlab.experiments import output
 
     started = datetime.datetime.now(datetime.UTC).isoformat(timespec="seconds")
     command = shlex.join(["python", "-m", "benchmarks", *argv])

@@ -19,8 +19,8 @@ from dataclasses import dataclass, field
 import numpy as np
 import scipy.sparse as sps
 
-from derive.kernels import Kernels, load
-from rheology import Law
+from beltlab.derive.kernels import Kernels, load
+from beltlab.rheology import Law
 
 NodeForce = Callable[[float, np.ndarray], tuple[np.ndarray, np.ndarray]]
 Motion = Callable[[float], tuple[np.ndarray, np.ndarray, np.ndarray]]

@@ -4,11 +4,11 @@ from __future__ import annotations
 
 from pathlib import Path
 
-from derive._io import write_text
-from derive.codegen import generate
-from derive.docs import equations_markdown
-from derive.kernel_spec import module_name
-from rheology import LAWS
+from beltlab.derive.atomic import write_text
+from beltlab.derive.codegen import generate
+from beltlab.derive.docs import equations_markdown
+from beltlab.derive.kernel_spec import module_name
+from beltlab.rheology import LAWS
 
 PACKAGE = Path(__file__).resolve().parent
 GENERATED = PACKAGE / "generated"

@@ -7,10 +7,10 @@ import re
 
 import sympy as sp
 
-from derive.material import material_functions, s_, state_symbols
-from derive.paper import TYPOS
-from derive.symbolic import element_equations, ring_equations
-from rheology import LAWS, Law
+from beltlab.derive.material import material_functions, s_, state_symbols
+from beltlab.derive.paper import TYPOS
+from beltlab.derive.symbolic import element_equations, ring_equations
+from beltlab.rheology import LAWS, Law
 
 
 def _rename(expr: sp.Expr, eqs, names: dict[int, str]) -> sp.Expr:

@@ -56,7 +56,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from rheology import Law
+from beltlab.rheology import Law
 
 
 @dataclass(frozen=True)
@@ -128,7 +128,7 @@ def spectrum(law: Law) -> Spectrum:
 def _spectrum(cls: type[Law], values: tuple) -> Spectrum:
     from scipy.linalg import eigh
 
-    from derive.kernels import load
+    from beltlab.derive.kernels import load
 
     k = load(cls)
     if not k.linear:

@@ -10,8 +10,8 @@ import hashlib
 import inspect
 from pathlib import Path
 
-from rheology import Law
-from rheology import law as _law_module
+from beltlab.rheology import Law
+from beltlab.rheology import law as _law_module
 
 KERNELS = (
     ("forces", "f = dU/d(delta, q) + dD/d(delta_dot, q_dot): (tension N, internal residuals...)."),

@@ -7,8 +7,8 @@ import warnings
 from collections.abc import Callable
 from dataclasses import dataclass
 
-from derive.kernel_spec import KERNELS, SCALAR, module_name, source_hash
-from rheology import Law, energy_hash
+from beltlab.derive.kernel_spec import KERNELS, SCALAR, module_name, source_hash
+from beltlab.rheology import Law, energy_hash
 
 
 @dataclass(frozen=True)
@@ -32,8 +32,8 @@ def lambdified(law: type[Law]) -> Kernels:
     """Kernels straight from sympy: the reference the generated code is checked against."""
     import sympy as sp
 
-    from derive.codegen import arguments, kernel_expressions
-    from derive.symbolic import element_equations
+    from beltlab.derive.codegen import arguments, kernel_expressions
+    from beltlab.derive.symbolic import element_equations
 
     eq = element_equations(law)
     args = arguments(law, eq)
@@ -49,7 +49,7 @@ def load(law: type[Law]) -> Kernels:
     """The generated kernels of ``law``; a law with no current generated module
     (a user's own, or one edited since `beltlab derive`) falls back to lambdify."""
     try:
-        mod = importlib.import_module(f"derive.generated.{module_name(law)}")
+        mod = importlib.import_module(f"beltlab.derive.generated.{module_name(law)}")
     except ImportError:
         mod = None
     # The source digest answers without sympy; after an edit the energies decide.

@@ -13,8 +13,8 @@ from dataclasses import dataclass
 
 import sympy as sp
 
-from derive.symbolic import element_equations
-from rheology import Law
+from beltlab.derive.symbolic import element_equations
+from beltlab.rheology import Law
 
 s_, t_, w_ = sp.symbols("s t omega", positive=True)
 

@@ -7,7 +7,7 @@ from dataclasses import dataclass
 
 import sympy as sp
 
-from rheology import Law
+from beltlab.rheology import Law
 
 
 class DerivationError(ValueError):

@@ -1,9 +1,9 @@
 """Conveyor configs, scenarios, runs → xarray.Dataset → netCDF, figures, and the `beltlab` CLI.
 
-The Python front door (``experiments.api``)::
+The Python front door (``beltlab.experiments.api``, also reached as ``import beltlab``)::
 
-    from experiments import load, simulate, compare, sweep, fit, optimize_start, validate
-    from experiments import open_dataset   # a beltlab netCDF file, time in float seconds
+    from beltlab.experiments import load, simulate, compare, sweep, fit, optimize_start, validate
+    from beltlab.experiments import open_dataset   # a beltlab netCDF file, time in float seconds
 """
 
 from importlib.metadata import PackageNotFoundError, version
@@ -17,14 +17,14 @@ _API = ("load", "simulate", "compare", "sweep", "fit", "optimize_start", "valida
 
 
 def __getattr__(name):
-    # on first use, so that `import experiments` (and the CLI's start-up) stays light; the study
+    # on first use, so that `import beltlab.experiments` (and the CLI's start-up) stays light; the study
     # modules have other names (comparison, sweeps, fitting, validation), so these never clash
     if name in _API:
-        from experiments import api
+        from beltlab.experiments import api
 
         return getattr(api, name)
     if name == "open_dataset":
-        from experiments import output
+        from beltlab.experiments import output
 
         return output.open_dataset
-    raise AttributeError(f"module 'experiments' has no attribute {name!r}")
+    raise AttributeError(f"module 'beltlab.experiments' has no attribute {name!r}")

@@ -1,6 +1,6 @@
 """The Python front door: objects in, ``xarray.Dataset`` out.
 
-    from experiments import load, simulate, compare, sweep, fit, optimize_start, validate
+    from beltlab.experiments import load, simulate, compare, sweep, fit, optimize_start, validate
 
 Each function takes a config object (``load()`` gives the embedded DT1307; ``cfg.replace({...})``
 changes it, revalidated) and returns a Dataset; the command line calls the same functions.
@@ -13,9 +13,9 @@ from pathlib import Path
 
 import xarray as xr
 
-from experiments import config as _config
-from experiments.errors import BeltlabError
-from experiments.settings import Config
+from beltlab.experiments import config as _config
+from beltlab.experiments.errors import BeltlabError
+from beltlab.experiments.settings import Config
 
 __all__ = ["load", "simulate", "compare", "sweep", "fit", "optimize_start", "validate", "Config"]
 
@@ -34,7 +34,7 @@ def simulate(cfg: Config, out: str | Path | None = None, stream: bool | None = N
     is True, or when None and they exceed ``run.STREAM_ABOVE`` (the same rule as `beltlab run`),
     and the Dataset is then the file opened lazily (close it when done).  ``compress`` compresses
     the file's floats (zlib level 1)."""
-    from experiments import run
+    from beltlab.experiments import run
 
     big = run.field_bytes(cfg) > run.STREAM_ABOVE
     if out is None:
@@ -46,7 +46,7 @@ def simulate(cfg: Config, out: str | Path | None = None, stream: bool | None = N
         if compress:
             raise BeltlabError("compress=True needs out=PATH: it compresses that file")
         return run.simulate(cfg, progress=progress)
-    from experiments import output
+    from beltlab.experiments import output
 
     return run.simulate_to(cfg, output.target(out), stream, progress, compress)
 
@@ -55,7 +55,7 @@ def compare(cfg: Config | None = None, laws=("voigt", "maxwell", "nordell4"),
             integrators=("wilson", "newmark", "bdf"), profiles=None,
             progress: bool | None = False) -> xr.Dataset:
     """Every law × integrator (× start profile) on one conveyor (laws by the equivalent-law rule)."""
-    from experiments import comparison as _compare
+    from beltlab.experiments import comparison as _compare
 
     return _compare.compare(cfg if cfg is not None else load(), laws, integrators, profiles or None,
                             progress=progress)
@@ -65,8 +65,8 @@ def sweep(cfg: Config | None, parameters: dict[str, list], outdir: str | Path, w
           address: str | None = None, batch: int = 4) -> xr.Dataset:
     """A grid of runs over dotted keys (``{"belt.parameters.eta": [1e8, 2e8]}``) on Dask, written
     to ``outdir/runs`` (resumable) and combined into ``outdir/sweep.nc``, which is returned."""
-    from experiments import output
-    from experiments import sweeps as _sweep
+    from beltlab.experiments import output
+    from beltlab.experiments import sweeps as _sweep
 
     base = cfg if cfg is not None else load()
     points = [dict(zip(parameters, combo, strict=True)) for combo in itertools.product(*parameters.values())]
@@ -85,7 +85,7 @@ def fit(law: str, data):
     ``f,E1,E2``), or a pandas DataFrame with those columns.  Returns the fit's Dataset."""
     import tempfile
 
-    from experiments import fitting as _fit
+    from beltlab.experiments import fitting as _fit
 
     if hasattr(data, "to_csv"):
         with tempfile.TemporaryDirectory() as tmp:
@@ -99,7 +99,7 @@ def optimize_start(cfg: Config | None, max_start: float, points: int = 4,
                    progress: bool | None = False) -> xr.Dataset:
     """Start profiles and times up to ``max_start`` ranked by peak tension (best first), as a
     Dataset over ``candidate``; the config's own start and the reduction are its attributes."""
-    from experiments import optimize
+    from beltlab.experiments import optimize
 
     r = optimize.optimize(cfg if cfg is not None else load(), max_start, points=points, progress=progress)
     return optimize.dataset(r)
@@ -107,7 +107,7 @@ def optimize_start(cfg: Config | None, max_start: float, points: int = 4,
 
 def validate(choices: dict | None = None, quick: bool = False) -> xr.Dataset:
     """The published cases against beltlab, as the table's Dataset (``beltlab validate``)."""
-    from experiments import validation as _validate
+    from beltlab.experiments import validation as _validate
 
     df, _ = _validate.validate(choices, quick=quick)
     return _validate.to_dataset(df, choices)

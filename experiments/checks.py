@@ -16,9 +16,9 @@ import warnings
 import numpy as np
 import xarray as xr
 
-from experiments.output import sample_blocks
-from experiments.output import variable as _var
-from experiments.settings import Config
+from beltlab.experiments.output import sample_blocks
+from beltlab.experiments.output import variable as _var
+from beltlab.experiments.settings import Config
 
 
 def _first(flag: np.ndarray) -> int:

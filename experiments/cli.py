@@ -6,20 +6,20 @@ import argparse
 import sys
 import warnings
 
-from experiments.commands import (
+from beltlab.experiments.commands import (
     DEFAULT_OUT,
     DESCRIPTION,
-    _conveyor_args,
-    _number,
     cmd_crosscheck,
     cmd_derive,
     cmd_equations,
     cmd_figures,
     cmd_reproduce,
     cmd_run,
+    conveyor_args,
+    number_type,
 )
-from experiments.errors import BeltlabError, ConfigError, on_command_line
-from experiments.study_commands import (
+from beltlab.experiments.errors import BeltlabError, ConfigError, on_command_line
+from beltlab.experiments.study_commands import (
     cmd_compare,
     cmd_fit,
     cmd_optimize_start,
@@ -41,16 +41,16 @@ class _Help(argparse.HelpFormatter):
 
 
 def parser() -> argparse.ArgumentParser:
-    import integrators
-    from derive.laws import LAWS
-    from experiments import __version__
+    from beltlab import integrators
+    from beltlab.derive.laws import LAWS
+    from beltlab.experiments import __version__
 
     p = argparse.ArgumentParser(prog="beltlab", description=DESCRIPTION, formatter_class=_Help)
     p.add_argument("--version", action="version", version=f"beltlab {__version__}")
     sub = p.add_subparsers(dest="command", required=True, metavar="COMMAND")
 
     r = sub.add_parser("run", help="run one config and write a netCDF dataset")
-    _conveyor_args(r)
+    conveyor_args(r)
     r.add_argument("--law", help="belt law by the equivalent-law rule: " + ", ".join(LAWS)
                    + ", or module:Class (default: the config's [belt] law)")
     r.add_argument("--integrator", help="one of " + ", ".join(integrators.REGISTRY)
@@ -59,7 +59,7 @@ def parser() -> argparse.ArgumentParser:
                    help="an integrator option, e.g. --set beta=0.3 (repeatable)")
     r.add_argument("--out", help="output file (.nc); default beltlab-out/<conveyor>.nc")
     r.add_argument("--force", action="store_true", help="overwrite an existing output file")
-    r.add_argument("--checkpoint-every", type=_number(float), metavar="S",
+    r.add_argument("--checkpoint-every", type=number_type(float), metavar="S",
                    help="write OUT.nc.ckpt (the --out file name + .ckpt) every S seconds of simulated time "
                         "(fixed-step integrators)")
     r.add_argument("--resume", action="store_true", help="continue from OUT.nc.ckpt")
@@ -84,8 +84,8 @@ def parser() -> argparse.ArgumentParser:
 
     c = sub.add_parser("crosscheck", help="every integrator on one problem: orders, agreement, energy")
     c.add_argument("config", nargs="?", help="TOML config (default: the embedded DT1307, coarsened)")
-    c.add_argument("--elements", type=_number(int), default=80, help="loop elements")
-    c.add_argument("--t-end", type=_number(float), default=20.0, help="end time, s")
+    c.add_argument("--elements", type=number_type(int), default=80, help="loop elements")
+    c.add_argument("--t-end", type=number_type(float), default=20.0, help="end time, s")
     c.add_argument("--out", default=str(DEFAULT_OUT / "crosscheck"), help="output folder")
     c.add_argument("--force", action="store_true", help="overwrite earlier outputs")
     c.set_defaults(func=cmd_crosscheck)
@@ -103,7 +103,7 @@ def parser() -> argparse.ArgumentParser:
     v.set_defaults(func=cmd_validate)
 
     m = sub.add_parser("compare", help="law x integrator (x profile) matrix on one conveyor")
-    _conveyor_args(m)
+    conveyor_args(m)
     m.add_argument("--laws", help="comma-separated laws (default voigt,maxwell,nordell4)")
     m.add_argument("--integrators", help="comma-separated integrators (default wilson,newmark,bdf)")
     m.add_argument("--profiles", help="comma-separated start profiles to sweep (default: the config's)")
@@ -123,14 +123,14 @@ def parser() -> argparse.ArgumentParser:
     sw = sub.add_parser("sweep", help="many runs on a Dask cluster (resumable), combined")
     sw.add_argument("sweep", metavar="SWEEP.toml")
     sw.add_argument("--scheduler", help="address of a running Dask scheduler (default: a LocalCluster)")
-    sw.add_argument("--workers", type=_number(int), default=2, help="LocalCluster workers")
+    sw.add_argument("--workers", type=number_type(int), default=2, help="LocalCluster workers")
     sw.add_argument("--out", default=str(DEFAULT_OUT / "sweep"), help="output folder")
     sw.set_defaults(func=cmd_sweep)
 
     op = sub.add_parser("optimize-start", help="the start profile with the lowest peak tension")
-    _conveyor_args(op)
-    op.add_argument("--start-time", type=_number(float), required=True, help="longest start allowed, s")
-    op.add_argument("--points", type=_number(int), default=4, help="start times tried per profile")
+    conveyor_args(op)
+    op.add_argument("--start-time", type=number_type(float), required=True, help="longest start allowed, s")
+    op.add_argument("--points", type=number_type(int), default=4, help="start times tried per profile")
     op.add_argument("--out", default=str(DEFAULT_OUT / "optimize"), help="output folder")
     op.add_argument("--force", action="store_true", help="overwrite an earlier optimize.csv")
     op.set_defaults(func=cmd_optimize_start)
@@ -200,7 +200,7 @@ def _stdout_gone() -> bool:
 def main(argv: list[str] | None = None) -> int:
     import signal
 
-    from experiments import output
+    from beltlab.experiments import output
 
     argv = sys.argv[1:] if argv is None else list(argv)
     args = parser().parse_args(argv)
@@ -252,7 +252,7 @@ def entry() -> None:
     # by its own `with` or `finally`.
     gc.disable()
     try:
-        from experiments import run  # noqa: F401
+        from beltlab.experiments import run  # noqa: F401
     except KeyboardInterrupt:  # before main's handler: end as it would
         print("beltlab: interrupted", file=sys.stderr)
         code = 130

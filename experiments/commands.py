@@ -8,14 +8,14 @@ import sys
 import time
 from pathlib import Path
 
-from experiments.errors import FLAGS, ConfigError
+from beltlab.experiments.errors import FLAGS, ConfigError
 
 DEFAULT_OUT = Path("beltlab-out")
 DESCRIPTION = ("Longitudinal dynamics of belt conveyors: viscoelastic belt laws from energies, "
                "pluggable integrators, xarray outputs.")
 
 
-def _number(kind):
+def number_type(kind):
     """Parse a number of ``kind``; its range is for the config validation to judge."""
     def parse(text):
         try:
@@ -39,54 +39,55 @@ def _settings(items: list[str] | None) -> dict:
     return out
 
 
-def _fresh(paths, force: bool) -> None:
+def refuse_overwrite(paths, force: bool) -> None:
     """Never overwrite silently: an existing output needs --force."""
     for p in paths:
         if Path(p).exists() and not force:
             raise ConfigError("command line", "--out", str(p), "exists; pass --force to overwrite")
 
 
-def _out_dir(path: str) -> Path:
+def out_dir(path: str) -> Path:
     """An --out folder: never empty (an empty --out would silently mean the current folder)."""
     if not str(path).strip():
         raise ConfigError("command line", "--out", path, "must be a folder name, not empty")
-    from experiments import output
+    from beltlab.experiments import output
 
     return output.writable(path)
 
 
 def _out_file(path: str | None, force: bool, default: Path) -> Path:
-    from experiments import output
+    from beltlab.experiments import output
 
     out = output.target(default if path is None else path)
-    _fresh([out], force)
+    refuse_overwrite([out], force)
     return out
 
 
-def _conveyor_args(p: argparse.ArgumentParser) -> None:
+def conveyor_args(p: argparse.ArgumentParser) -> None:
     """CONFIG and the overrides every conveyor command takes."""
     p.add_argument("config", nargs="?", help="TOML config (default: the embedded DT1307)")
-    p.add_argument("--dt", type=_number(float), help="time step, s (default: the config's [simulation] dt)")
-    p.add_argument("--t-end", type=_number(float), help="end time, s (default: the config's t_end)")
-    p.add_argument("--elements", type=_number(int),
+    p.add_argument("--dt", type=number_type(float),
+                   help="time step, s (default: the config's [simulation] dt)")
+    p.add_argument("--t-end", type=number_type(float), help="end time, s (default: the config's t_end)")
+    p.add_argument("--elements", type=number_type(int),
                    help="number of loop elements, even (default: the config's [conveyor] elements)")
-    p.add_argument("--output-interval", type=_number(float), metavar="S",
+    p.add_argument("--output-interval", type=number_type(float), metavar="S",
                    help="time between saved samples, s (overrides [simulation] output_interval)")
 
 
-def _overrides(args) -> dict:
+def flag_overrides(args) -> dict:
     return {"dt": args.dt, "t_end": args.t_end, "elements": args.elements,
             "simulation.output_interval": args.output_interval}
 
 
 def cmd_run(args) -> int:
-    from experiments import resources, run, summary
+    from beltlab.experiments import resources, run, summary
 
     settings = _settings(args.set)
-    overrides = {**_overrides(args), "law": args.law, "integrator": args.integrator, "set": settings}
-    cfg = _load(args.config, overrides, settings)
+    overrides = {**flag_overrides(args), "law": args.law, "integrator": args.integrator, "set": settings}
+    cfg = load_scenario(args.config, overrides, settings)
     if args.case is not None:
-        from experiments.settings import load_case
+        from beltlab.experiments.settings import load_case
 
         cfg = load_case(cfg, f"{args.case} {'stop' if cfg.drive['mode'] == 'coast' else 'start'}")
     stem = "-".join(cfg.conveyor["name"].lower().split())  # no spaces in a default file name
@@ -125,9 +126,9 @@ def cmd_run(args) -> int:
     return 0
 
 
-def _load(path, overrides: dict, settings: dict | None = None):
+def load_scenario(path, overrides: dict, settings: dict | None = None):
     """config.load, with a bad --set or --output-interval blamed on the command line."""
-    from experiments import config
+    from beltlab.experiments import config
 
     try:
         return config.load(path, overrides)
@@ -146,14 +147,14 @@ def _load(path, overrides: dict, settings: dict | None = None):
         raise
 
 
-_FLAGGED = ("dt", "t_end", "elements", "simulation.output_interval")  # _overrides' numeric flags
+_FLAGGED = ("dt", "t_end", "elements", "simulation.output_interval")  # flag_overrides' numeric flags
 
 
 def _loads(path, overrides: dict) -> bool:
     """Whether the config loads with these overrides (then a flag left out made it wrong)."""
     import warnings
 
-    from experiments import config
+    from beltlab.experiments import config
 
     try:
         with warnings.catch_warnings():  # a config only asked about: its warnings are not the run's
@@ -165,11 +166,11 @@ def _loads(path, overrides: dict) -> bool:
 
 
 def cmd_reproduce(args) -> int:
-    from experiments import config, figures, output, run, summary
+    from beltlab.experiments import config, figures, output, run, summary
 
     start = time.perf_counter()
-    outdir = _out_dir(args.out)
-    _fresh([outdir / "dt1307.nc", outdir / "summary.csv"]
+    outdir = out_dir(args.out)
+    refuse_overwrite([outdir / "dt1307.nc", outdir / "summary.csv"]
            + ([] if args.no_compare else [outdir / "compare" / "compare.nc"]), args.force)
     cfg = config.load(None)
     ds = run.simulate(cfg, progress=None)
@@ -179,7 +180,7 @@ def cmd_reproduce(args) -> int:
     print(summary.format_summary(ds))
     print("  paper (Gao 2014): peak 467.85 kN, steady 378.61 kN")
     if not args.no_compare:
-        from experiments import comparison as compare
+        from beltlab.experiments import comparison as compare
 
         laws, ints = ("voigt", "maxwell", "nordell4"), ("wilson", "newmark", "bdf")
         print(f"comparing laws {', '.join(laws)} x integrators {', '.join(ints)} ...", flush=True)
@@ -197,12 +198,12 @@ def cmd_reproduce(args) -> int:
 
 
 def cmd_crosscheck(args) -> int:
-    from experiments import config, crosscheck, figures, output
+    from beltlab.experiments import config, crosscheck, figures, output
 
     overrides = {"elements": args.elements, "t_end": args.t_end}
     cfg = config.load(args.config, overrides)
-    outdir = _out_dir(args.out)
-    _fresh([outdir / "crosscheck.nc"], args.force)
+    outdir = out_dir(args.out)
+    refuse_overwrite([outdir / "crosscheck.nc"], args.force)
     cc = crosscheck.crosscheck(cfg)
     print(crosscheck.report(cc))
     for f in [output.write_netcdf(cc, outdir / "crosscheck.nc"), *figures.crosscheck_figures(cc, outdir)]:
@@ -211,14 +212,14 @@ def cmd_crosscheck(args) -> int:
 
 
 def cmd_figures(args) -> int:
-    from experiments import figures, output
+    from beltlab.experiments import figures, output
 
     ds = output.open_dataset(args.file)
     if "tension" not in ds:
         raise ConfigError("command line", "FILE", args.file, "has no tension variable: not a beltlab run "
                           "or compare file")
-    outdir = _out_dir(args.out)
-    _fresh([outdir / "space_time_tension.png"], args.force)
+    outdir = out_dir(args.out)
+    refuse_overwrite([outdir / "space_time_tension.png"], args.force)
     if "law" in ds.dims:
         files = figures.comparison_figures(ds, outdir)
     else:
@@ -232,7 +233,7 @@ def _derived(progress: bool | None = None) -> dict:
     """build.outputs(), law by law with a progress bar (a terminal only)."""
     from tqdm import tqdm
 
-    from derive import build
+    from beltlab.derive import build
 
     files = {}
     for law in tqdm(list(build.LAWS.values()), unit="law", desc="derive", leave=False, disable=progress):
@@ -242,8 +243,8 @@ def _derived(progress: bool | None = None) -> dict:
 
 
 def cmd_derive(args) -> int:
-    from derive import build
-    from derive._io import write_text
+    from beltlab.derive import build
+    from beltlab.derive.atomic import write_text
 
     files = _derived(None)
     if args.check:
@@ -266,9 +267,9 @@ def cmd_derive(args) -> int:
 
 
 def cmd_equations(args) -> int:
-    from derive.docs import describe
-    from derive.laws import get_law
-    from experiments.schema import known_law
+    from beltlab.derive.docs import describe
+    from beltlab.derive.laws import get_law
+    from beltlab.experiments.schema import known_law
 
     if (why := known_law(args.law)) is not None:  # a registered name, module:Class or an entry point
         raise ConfigError("command line", "LAW", args.law, why)

@@ -10,12 +10,12 @@ from __future__ import annotations
 import numpy as np
 import xarray as xr
 
-import integrators
-from derive.laws import LAWS
-from experiments import config, observables, run, summary
-from experiments.errors import ARGUMENTS, ConfigError
-from experiments.schema import PROFILES, known_integrator, known_law
-from experiments.summary import COLUMNS, frame, table  # noqa: F401  (the tables' columns)
+from beltlab import integrators
+from beltlab.derive.laws import LAWS
+from beltlab.experiments import config, observables, run, summary
+from beltlab.experiments.errors import ARGUMENTS, ConfigError
+from beltlab.experiments.schema import PROFILES, known_integrator, known_law
+from beltlab.experiments.summary import COLUMNS, frame, table  # noqa: F401  (the tables' columns)
 
 
 def run_vars() -> tuple[str, ...]:

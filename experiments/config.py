@@ -8,10 +8,10 @@ from __future__ import annotations
 
 from pathlib import Path
 
-from experiments.equivalent import convert
-from experiments.errors import ARGUMENTS, ConfigError
-from experiments.schema import PROFILES, known_law, parse_toml, read
-from experiments.settings import FLAGS, UNITS, Config, Scenario, Strand, replace, set_key, validate
+from beltlab.experiments.equivalent import convert
+from beltlab.experiments.errors import ARGUMENTS, ConfigError
+from beltlab.experiments.schema import PROFILES, known_law, parse_toml, read
+from beltlab.experiments.settings import FLAGS, UNITS, Config, Scenario, Strand, replace, set_key, validate
 
 __all__ = ["Config", "Scenario", "Strand", "PROFILES", "UNITS", "load", "loads", "replace", "validate"]
 DEFAULT_NAME = "dt1307"

@@ -4,10 +4,10 @@ from __future__ import annotations
 
 import warnings
 
-from experiments.drive_kinds import DRIVE, Drive, DriveUnit, PlacedUnit
-from experiments.errors import MISSING, ConfigError
-from experiments.schema import tables
-from experiments.sections import parse
+from beltlab.experiments.drive_kinds import DRIVE, Drive, DriveUnit, PlacedUnit
+from beltlab.experiments.errors import MISSING, ConfigError
+from beltlab.experiments.schema import tables
+from beltlab.experiments.sections import parse
 
 
 def drives(raw: dict, source: str, L: float, n: int) -> tuple[Drive, tuple]:

@@ -14,9 +14,9 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from derive.assembly import NodalFriction, Ring
-from experiments import drives, running
-from experiments.settings import Config, Strand
+from beltlab.derive.assembly import NodalFriction, Ring
+from beltlab.experiments import drives, running
+from beltlab.experiments.settings import Config, Strand
 
 
 def units(n: int) -> dict[str, tuple[int, int]]:

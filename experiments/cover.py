@@ -24,9 +24,9 @@ from __future__ import annotations
 import difflib
 import math
 
-from derive.indentation import Cover, spectrum
-from derive.laws import LAWS, ParameterError, make_law
-from experiments.errors import MISSING, ConfigError
+from beltlab.derive.indentation import Cover, spectrum
+from beltlab.derive.laws import LAWS, ParameterError, make_law
+from beltlab.experiments.errors import MISSING, ConfigError
 
 KEYS = ("law", "parameters", "thickness", "C1", "C2", "T_ref", "temperature")
 WLF = ("C1", "C2", "T_ref")

@@ -20,8 +20,8 @@ import numpy as np
 import scipy.sparse as sps
 import xarray as xr
 
-import integrators
-from experiments import config, energy, run
+from beltlab import integrators
+from beltlab.experiments import config, energy, run
 
 FIXED = ("wilson", "newmark", "newmark-linear", "hht", "generalized-alpha")
 ADAPTIVE = ("bdf", "radau", "lsoda")

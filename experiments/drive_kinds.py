@@ -22,11 +22,11 @@ from typing import Any, ClassVar, Literal
 import numpy as np
 from pydantic import model_validator
 
-from experiments import drives, profiles
-from experiments.errors import MISSING
-from experiments.schema import PROFILES, boolean, choice, fraction, number, time_series
-from experiments.schema import torque_curve as motor_curve
-from experiments.sections import (
+from beltlab.experiments import drives, profiles
+from beltlab.experiments.errors import MISSING
+from beltlab.experiments.schema import PROFILES, boolean, choice, fraction, number, time_series
+from beltlab.experiments.schema import torque_curve as motor_curve
+from beltlab.experiments.sections import (
     Kinds,
     NonNegative,
     Number,

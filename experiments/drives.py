@@ -27,8 +27,8 @@ import warnings
 import numpy as np
 import scipy.sparse as sps
 
-from experiments import profiles
-from experiments.errors import BeltlabError
+from beltlab.experiments import profiles
+from beltlab.experiments.errors import BeltlabError
 
 
 def belt_force_curve(drive: dict):

@@ -10,7 +10,7 @@ import numpy as np
 import xarray as xr
 from scipy.integrate import cumulative_trapezoid
 
-from derive.assembly import NodalFriction
+from beltlab.derive.assembly import NodalFriction
 
 
 def budget(ds: xr.Dataset) -> xr.Dataset:

@@ -21,11 +21,11 @@ import dataclasses
 
 import numpy as np
 
-from derive.laws import LAWS, Voigt, get_law
-from experiments.conveyor import build
-from experiments.errors import ARGUMENTS, ConfigError
-from experiments.schema import known_law
-from experiments.settings import frozen, replace
+from beltlab.derive.laws import LAWS, Voigt, get_law
+from beltlab.experiments.conveyor import build
+from beltlab.experiments.errors import ARGUMENTS, ConfigError
+from beltlab.experiments.schema import known_law
+from beltlab.experiments.settings import frozen, replace
 
 
 def first_frequency(cfg) -> float:
@@ -44,7 +44,7 @@ def first_frequency(cfg) -> float:
 def complex_modulus(law, values: dict, omega: float) -> complex:
     import sympy as sp  # here: sympy costs every run's start-up ~0.2 s, and only --law needs it
 
-    from derive.material import modulus, s_
+    from beltlab.derive.material import modulus, s_
 
     E = modulus(law)
     syms = {str(x): x for x in E.free_symbols}

@@ -19,10 +19,10 @@ import numpy as np
 import scipy.optimize as so
 import sympy as sp
 
-from derive.laws import get_law
-from derive.material import material_functions, s_, state_symbols, t_
-from experiments.errors import ARGUMENTS, ConfigError
-from experiments.schema import known_law
+from beltlab.derive.laws import get_law
+from beltlab.derive.material import material_functions, s_, state_symbols, t_
+from beltlab.experiments.errors import ARGUMENTS, ConfigError
+from beltlab.experiments.schema import known_law
 
 
 @dataclass
@@ -204,7 +204,7 @@ def dataset(r: Fit):
 
 
 def figure(r: Fit):
-    from experiments.figures import COLUMN, STYLE, legend_below, plt
+    from beltlab.experiments.figures import COLUMN, STYLE, legend_below, plt
 
     with plt.rc_context(STYLE):
         fig, ax = plt.subplots(figsize=COLUMN, layout="constrained")

@@ -6,8 +6,8 @@ from __future__ import annotations
 import pandas as pd
 import xarray as xr
 
-from experiments import run, summary
-from experiments.settings import CASES, Config, load_case
+from beltlab.experiments import run, summary
+from beltlab.experiments.settings import CASES, Config, load_case
 
 COLUMNS = {"peak_tension": ("peak tension", 1e-3, "kN"), "min_tension": ("lowest tension", 1e-3, "kN"),
            "max_takeup_travel": ("take-up travel", 1.0, "m"), "min_slip_margin": ("slip margin", 1.0, "1"),

@@ -207,7 +207,7 @@ def attribute_unit(key: str, law=None) -> str | None:
     if key in ATTRIBUTE_UNITS:
         return ATTRIBUTE_UNITS[key]
     if key.startswith("law_"):
-        from derive.laws import LAWS
+        from beltlab.derive.laws import LAWS
 
         laws = [law] if law is not None else LAWS.values()
         return {p.name: p.unit for one in laws for p in one.parameters}.get(key[4:])

@@ -11,8 +11,8 @@ import warnings
 
 import numpy as np
 
-from experiments import config, run, summary
-from experiments.errors import ARGUMENTS, ConfigError
+from beltlab.experiments import config, run, summary
+from beltlab.experiments.errors import ARGUMENTS, ConfigError
 
 CANDIDATES = ("linear", "harrison", "nordell", "parabolic", "s-curve")
 JERK_FACTORS = (1.25, 2.0, 4.0)

@@ -20,8 +20,8 @@ from pathlib import Path
 
 import xarray as xr
 
-from derive._io import atomic_path, write_text
-from experiments.errors import ARGUMENTS, ConfigError
+from beltlab.derive.atomic import atomic_path, write_text
+from beltlab.experiments.errors import ARGUMENTS, ConfigError
 
 __all__ = ["atomic_path", "open_dataset", "write_netcdf", "write_text", "CREATED", "COMPRESSION",
            "provenance", "TIME_UNITS"]
@@ -156,7 +156,7 @@ def package_versions() -> str:
 
 def provenance() -> dict[str, str]:
     """beltlab_version, git_commit (from a checkout), package_versions and the command line."""
-    from experiments import __version__
+    from beltlab.experiments import __version__
 
     out = {"beltlab_version": __version__, "package_versions": package_versions(),
            "python_version": sys.version.split()[0], "command_line": command_line()}

@@ -25,10 +25,10 @@ from pathlib import Path
 import numpy as np
 import xarray as xr
 
-from derive.indentation import Cover, solve, spectrum
-from experiments.cover import parse_cover
-from experiments.errors import MISSING, ConfigError
-from experiments.schema import parse_toml, read
+from beltlab.derive.indentation import Cover, solve, spectrum
+from beltlab.experiments.cover import parse_cover
+from beltlab.experiments.errors import MISSING, ConfigError
+from beltlab.experiments.schema import parse_toml, read
 
 DEFAULT = "covers.toml"
 DEFAULT_LAWS = ("zener", "prony", "burgers")
@@ -223,7 +223,7 @@ def figures(ds: xr.Dataset, outdir: str | Path) -> list[Path]:
     import matplotlib.pyplot as plt
     import matplotlib.ticker
 
-    from experiments.figures import COLUMN, DASHES, GREYS, STYLE, save_both
+    from beltlab.experiments.figures import COLUMN, DASHES, GREYS, STYLE, save_both
 
     outdir = Path(outdir)
     laws = list(ds.law.values)

@@ -7,9 +7,9 @@ import math
 import warnings
 from pathlib import Path
 
-from experiments import observables
-from experiments.errors import ARGUMENTS, ConfigError
-from experiments.settings import Config
+from beltlab.experiments import observables
+from beltlab.experiments.errors import ARGUMENTS, ConfigError
+from beltlab.experiments.settings import Config
 
 
 def sampling(sim, warn: bool = False) -> tuple[int, int, int]:

@@ -11,14 +11,14 @@ from pathlib import Path
 import numpy as np
 import xarray as xr
 
-import integrators
-from experiments import __version__, checks, observables, summary
-from experiments.config import Config
-from experiments.conveyor import Conveyor, build
-from experiments.errors import BeltlabError
-from experiments.output import COMPRESSION, atomic_path, open_dataset, stamp, to_file
-from experiments.output import variable as _var
-from experiments.resources import (  # noqa: F401  (run.field_bytes, run.STREAM_ABOVE: the run layer's)
+from beltlab import integrators
+from beltlab.experiments import __version__, checks, observables, summary
+from beltlab.experiments.config import Config
+from beltlab.experiments.conveyor import Conveyor, build
+from beltlab.experiments.errors import BeltlabError
+from beltlab.experiments.output import COMPRESSION, atomic_path, open_dataset, stamp, to_file
+from beltlab.experiments.output import variable as _var
+from beltlab.experiments.resources import (  # noqa: F401  (run.field_bytes, run.STREAM_ABOVE: the run layer's)
     DOF_STEPS_PER_S,
     STREAM_ABOVE,
     available_memory,
@@ -152,7 +152,7 @@ def simulate_to(cfg: Config, out: str | Path, stream: bool | None = None, progre
     if streams(cfg, stream, keeps):
         return simulate(cfg, progress, stream_to=out, compress=compress)
     ds = simulate(cfg, progress, **keep)
-    from experiments.output import write_netcdf
+    from beltlab.experiments.output import write_netcdf
 
     write_netcdf(ds, out, compress)
     return ds

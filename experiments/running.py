@@ -11,8 +11,8 @@ from __future__ import annotations
 
 import numpy as np
 
-from experiments.errors import ConfigError
-from experiments.settings import Config, Strand
+from beltlab.experiments.errors import ConfigError
+from beltlab.experiments.settings import Config, Strand
 
 GRID_POINTS = 61  # on [0, 1.5 V]; plus each curve's own points and the breakaway's
 
@@ -42,7 +42,7 @@ def element_table(cfg: Config, strand: Strand, name: str, weight_per_m: np.ndarr
         return np.tile(np.interp(speeds, v, R) / n, (n, 1))
     if strand.model != "indentation":
         return None
-    from derive.indentation import resistance
+    from beltlab.derive.indentation import resistance
 
     a = strand.idler_spacing
     cover, width = cfg.cover, cfg.belt.width

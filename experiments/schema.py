@@ -11,9 +11,9 @@ import tomllib
 from importlib import resources
 from pathlib import Path
 
-import integrators
-from derive.laws import LAWS, get_law
-from experiments.errors import ConfigError
+from beltlab import integrators
+from beltlab.derive.laws import LAWS, get_law
+from beltlab.experiments.errors import ConfigError
 
 PROFILES = ("linear", "harrison", "nordell", "parabolic", "s-curve", "piecewise")
 DEFAULT_NAME = "dt1307"
@@ -163,7 +163,8 @@ def read(path: str | Path | None, embedded: str) -> tuple[str, str]:
     """(source, text) of a TOML file, or of the packaged ``experiments/configs/<embedded>`` when
     ``path`` is None."""
     if path is None:
-        return f"<embedded {embedded}>", resources.files("experiments.configs").joinpath(embedded).read_text()
+        configs = resources.files("beltlab.experiments.configs")
+        return f"<embedded {embedded}>", configs.joinpath(embedded).read_text()
     try:
         return str(path), Path(path).read_text(encoding="utf-8")
     except OSError as e:

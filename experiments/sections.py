@@ -32,8 +32,8 @@ from pydantic import (
 )
 from pydantic_core import PydanticCustomError
 
-from experiments.errors import MISSING, ConfigError
-from experiments.schema import (
+from beltlab.experiments.errors import MISSING, ConfigError
+from beltlab.experiments.schema import (
     boolean,
     even_elements,
     known_integrator,
@@ -270,6 +270,12 @@ class Kinds:
     def register(self, name: str, cls) -> None:
         """Add a kind (at any time): configs may name it from then on."""
         self.classes[name] = cls
+        self._build()
+
+    def restore(self, classes: dict) -> None:
+        """The kinds as ``classes`` lists them, and no others (a registration undone)."""
+        self.classes.clear()
+        self.classes.update(classes)
         self._build()
 
     def chosen(self, data: dict):

@@ -15,15 +15,15 @@ from collections.abc import Mapping
 from dataclasses import dataclass
 from typing import Any
 
-import integrators
-from derive.laws import ParameterError, get_law, make_law
-from experiments import sections, takeups
-from experiments.config_drives import drives as _drives
-from experiments.drive_kinds import DRIVE, CoastDrive, Drive, DriveUnit
-from experiments.errors import ARGUMENTS, MISSING, ConfigError
-from experiments.schema import known_integrator, tables
-from experiments.sections import frozen, parse, suggest, thaw
-from experiments.strands import Carry, Return, Strand
+from beltlab import integrators
+from beltlab.derive.laws import ParameterError, get_law, make_law
+from beltlab.experiments import sections, takeups
+from beltlab.experiments.config_drives import drives as _drives
+from beltlab.experiments.drive_kinds import DRIVE, CoastDrive, Drive, DriveUnit
+from beltlab.experiments.errors import ARGUMENTS, MISSING, ConfigError
+from beltlab.experiments.schema import known_integrator, tables
+from beltlab.experiments.sections import frozen, parse, suggest, thaw
+from beltlab.experiments.strands import Carry, Return, Strand
 
 __all__ = ["Scenario", "Config", "Strand", "UNITS", "replace", "validate", "set_key"]
 
@@ -122,7 +122,7 @@ def _cover(belt: sections.Belt, strands, source: str):
     wanted = [s_ for s_ in strands if s_.model == "indentation"]
     cover = None
     if belt.cover is not None:
-        from experiments.cover import parse_cover
+        from beltlab.experiments.cover import parse_cover
 
         cover = parse_cover(sections.thaw(belt.cover), source)
     elif wanted:

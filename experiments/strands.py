@@ -12,9 +12,9 @@ from typing import Any, ClassVar
 
 from pydantic import model_validator
 
-from experiments.errors import MISSING
-from experiments.schema import choice, elevation_points, speed_curve, tables
-from experiments.sections import (
+from beltlab.experiments.errors import MISSING
+from beltlab.experiments.schema import choice, elevation_points, speed_curve, tables
+from beltlab.experiments.sections import (
     LoadSection,
     NonNegative,
     NonNegativeOr,

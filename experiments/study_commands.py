@@ -5,8 +5,8 @@ from __future__ import annotations
 
 from pathlib import Path
 
-from experiments.commands import _fresh, _load, _out_dir, _overrides
-from experiments.errors import ARGUMENTS, ConfigError
+from beltlab.experiments.commands import flag_overrides, load_scenario, out_dir, refuse_overwrite
+from beltlab.experiments.errors import ARGUMENTS, ConfigError
 
 
 def _choices(items: list[str] | None) -> dict:
@@ -27,13 +27,13 @@ def _choices(items: list[str] | None) -> dict:
 
 
 def cmd_validate(args) -> int:
-    from experiments import output, validation_figures
-    from experiments import validation as validate
+    from beltlab.experiments import output, validation_figures
+    from beltlab.experiments import validation as validate
 
-    outdir = _out_dir(args.out)
+    outdir = out_dir(args.out)
     choices = _choices(args.choice)
     if args.candidates:
-        _fresh([outdir / "candidates.md"], args.force)
+        refuse_overwrite([outdir / "candidates.md"], args.force)
         parts, files = [], []
         for study, options, title in (
                 ("lodewijks", validate.CANDIDATES, "Lodewijks (1996): candidate modelling choices"),
@@ -49,7 +49,7 @@ def cmd_validate(args) -> int:
         files.insert(0, output.write_text(outdir / "candidates.md", text))
         print("\n".join(f"wrote {f}" for f in files))
         return 0
-    _fresh([outdir / "validation.md", outdir / "validation.nc"], args.force)
+    refuse_overwrite([outdir / "validation.md", outdir / "validation.nc"], args.force)
     try:  # a bad choice is the command line's: found before any run
         for name in ("lodewijks1996",) if args.quick else ("lodewijks1996", "harrison1985"):
             validate.case(name, choices)
@@ -70,11 +70,11 @@ def cmd_validate(args) -> int:
 
 
 def cmd_cases(args) -> int:
-    from experiments import load_cases, output
+    from beltlab.experiments import load_cases, output
 
-    outdir = _out_dir(args.out)
-    _fresh([outdir / "cases.nc"], args.force)
-    ds = load_cases.cases(_load(args.config, _overrides(args)),
+    outdir = out_dir(args.out)
+    refuse_overwrite([outdir / "cases.nc"], args.force)
+    ds = load_cases.cases(load_scenario(args.config, flag_overrides(args)),
                           progress=lambda c: print(f"done: {c}", flush=True))
     text = load_cases.markdown(ds)
     print(text)
@@ -85,20 +85,20 @@ def cmd_cases(args) -> int:
 
 
 def cmd_compare(args) -> int:
-    from experiments import comparison as compare
-    from experiments import figures, output
+    from beltlab.experiments import comparison as compare
+    from beltlab.experiments import figures, output
 
     if args.cases:
         return cmd_cases(args)
     laws = compare.parse_list("--laws", args.laws, compare.known_law, ("voigt", "maxwell", "nordell4"))
     ints = compare.parse_list("--integrators", args.integrators, compare.KNOWN_INTEGRATORS,
                               ("wilson", "newmark", "bdf"))
-    from experiments.config import PROFILES
+    from beltlab.experiments.config import PROFILES
     profiles = compare.parse_list("--profiles", args.profiles, PROFILES, ()) or None
-    overrides = _overrides(args)
-    outdir = _out_dir(args.out)
-    _fresh([outdir / "compare.nc"], args.force)
-    _load(args.config, overrides)  # a bad flag is an error before the first run
+    overrides = flag_overrides(args)
+    outdir = out_dir(args.out)
+    refuse_overwrite([outdir / "compare.nc"], args.force)
+    load_scenario(args.config, overrides)  # a bad flag is an error before the first run
     ds = compare.compare(args.config, laws, ints, profiles, overrides)
     files = [output.write_netcdf(ds, outdir / "compare.nc"),
              output.write_text(outdir / "summary.csv", compare.csv(ds)),
@@ -110,11 +110,11 @@ def cmd_compare(args) -> int:
 
 
 def cmd_sweep(args) -> int:
-    from experiments import output
-    from experiments import sweeps as sweep
+    from beltlab.experiments import output
+    from beltlab.experiments import sweeps as sweep
 
     spec = sweep.load(args.sweep)
-    outdir = _out_dir(args.out)
+    outdir = out_dir(args.out)
     ds = sweep.execute(spec, outdir, args.scheduler, args.workers)
     target = output.write_netcdf(ds, outdir / "sweep.nc")
     print(f"{len(spec['points'])} runs combined")
@@ -133,21 +133,21 @@ def cmd_sweep(args) -> int:
 
 
 def cmd_optimize_start(args) -> int:
-    from experiments import optimize, output
+    from beltlab.experiments import optimize, output
 
-    _fresh([_out_dir(args.out) / "optimize.csv"], args.force)
-    r = optimize.optimize(args.config, args.start_time, _overrides(args), args.points)
+    refuse_overwrite([out_dir(args.out) / "optimize.csv"], args.force)
+    r = optimize.optimize(args.config, args.start_time, flag_overrides(args), args.points)
     print(optimize.report(r))
     print(f"wrote {output.write_text(Path(args.out) / 'optimize.csv', optimize.csv(r))}")
     return 0
 
 
 def cmd_fit(args) -> int:
-    from experiments import figures, output
-    from experiments import fitting as fit
+    from beltlab.experiments import figures, output
+    from beltlab.experiments import fitting as fit
 
-    outdir = _out_dir(args.out)
-    _fresh([outdir / f"fit_{args.law}.nc", outdir / f"fit_{args.law}.png"], args.force)
+    outdir = out_dir(args.out)
+    refuse_overwrite([outdir / f"fit_{args.law}.nc", outdir / f"fit_{args.law}.png"], args.force)
     r = fit.fit(args.law, args.data)
     print(fit.report(r))
     print("for a config:\n" + fit.toml(r), end="")
@@ -158,12 +158,12 @@ def cmd_fit(args) -> int:
 
 
 def cmd_resistance(args) -> int:
-    from experiments import output, resistance
+    from beltlab.experiments import output, resistance
 
     spec = resistance.load(args.config)
     laws = resistance.parse_laws(args.laws, spec)
-    outdir = _out_dir(args.out)
-    _fresh([outdir / "resistance.nc", outdir / "resistance.csv"], args.force)
+    outdir = out_dir(args.out)
+    refuse_overwrite([outdir / "resistance.nc", outdir / "resistance.csv"], args.force)
     ds = resistance.compute(spec, laws)
     files = [output.write_netcdf(ds, outdir / "resistance.nc"),
              output.write_text(outdir / "resistance.csv", resistance.csv(ds)),

@@ -36,10 +36,10 @@ import numpy as np
 import xarray as xr
 from pydantic import model_validator
 
-from experiments import config
-from experiments.errors import MISSING, BeltlabError, ConfigError
-from experiments.schema import choice, table, text
-from experiments.sections import Problem, Section, checked, validated
+from beltlab.experiments import config
+from beltlab.experiments.errors import MISSING, BeltlabError, ConfigError
+from beltlab.experiments.schema import choice, table, text
+from beltlab.experiments.sections import Problem, Section, checked, validated
 
 
 def _whole(least: int):
@@ -192,7 +192,7 @@ def run_batch(base, fixed, points, outdir) -> list[str]:
     """One Dask task: the runs of a batch, each written atomically, skipping finished ones."""
     import warnings
 
-    from experiments import output, run
+    from beltlab.experiments import output, run
 
     done = []
     for p in points:
@@ -253,7 +253,7 @@ def execute(spec: dict, outdir: Path, address: str | None = None, workers: int =
 
 
 def combine(spec: dict, runs: Path) -> xr.Dataset:
-    from experiments import output, summary
+    from beltlab.experiments import output, summary
 
     rows = []
     for p in spec["points"]:

@@ -18,8 +18,9 @@ import numpy as np
 import pandas as pd
 import xarray as xr
 
-from experiments import config, measures, run
+from beltlab.experiments import config, measures, run
 
+CASES = resources.files("beltlab.experiments.cases")  # the cases' configs, shipped with the package
 LODEWIJKS_SOURCE = "Lodewijks (1996), Table 8.7"
 FIGURE_SOURCE = "Lodewijks (1996), Figs. 8.41-8.42 (read from a figure)"
 HARRISON_SOURCE = "Harrison (1983, 1985), measured"
@@ -71,10 +72,10 @@ def _indentation(breakaway: float) -> dict:
     drag rising over ``breakaway`` m/s, the rest of the published strand total at speed."""
     import tomllib
 
-    from derive.indentation import resistance
-    from experiments.cover import parse_cover
+    from beltlab.derive.indentation import resistance
+    from beltlab.experiments.cover import parse_cover
 
-    table = tomllib.loads(resources.files("experiments.configs").joinpath("covers.toml").read_text())
+    table = tomllib.loads(resources.files("beltlab.experiments.configs").joinpath("covers.toml").read_text())
     cover_table = table["cover"]["zener"]
     cover, g, D = parse_cover(cover_table, "covers.toml"), 9.81, 0.133
     out = {"belt.cover": cover_table, "belt.width": 1.2}
@@ -150,7 +151,7 @@ def harrison_candidates() -> dict[str, dict]:
 
 def case(name: str, changes: dict | None = None) -> config.Config:
     """A published case's config (``experiments/cases/<name>.toml``), with ``changes``."""
-    text = resources.files("experiments.cases").joinpath(f"{name}.toml").read_text()
+    text = CASES.joinpath(f"{name}.toml").read_text()
     cfg = config.loads(text, f"<case {name}>")
     return config.replace(cfg, changes) if changes else cfg
 
@@ -216,7 +217,7 @@ def lodewijks(choices: dict | None = None, profiles: tuple[str, ...] | None = No
 
 def _static_stiffness(cfg) -> float:
     """EA of a law without one named so: its static (relaxed) stiffness from E(s → 0)."""
-    from derive.material import modulus, s_
+    from beltlab.derive.material import modulus, s_
 
     law = cfg.law_object
     return float(modulus(type(law)).subs(s_, 1e-9).subs(
@@ -295,7 +296,7 @@ def to_dataset(df: pd.DataFrame, choices: dict | None = None) -> xr.Dataset:
                     comment="published and beltlab values are in the units of the row's `units` coordinate",
                     **{f"config_{name}": path.read_text()  # each case's config ("Lodewijks 1996")
                        for name in sorted({c.lower().replace(" ", "") for c in df.case})
-                       if (path := resources.files("experiments.cases").joinpath(f"{name}.toml")).is_file()})
+                       if (path := CASES.joinpath(f"{name}.toml")).is_file()})
     return ds
 
 

@@ -5,8 +5,8 @@ Nothing here knows about belts or conveyors.
 
 # (numba_cache clears a stale cache of the loops on import, before any loop is called; the
 # methods register themselves)
-from integrators import newmark, numba_cache, scipy_ivp, wilson  # noqa: F401
-from integrators.base import (
+from beltlab.integrators import newmark, numba_cache, scipy_ivp, wilson  # noqa: F401
+from beltlab.integrators.base import (
     REGISTRY,
     Integrator,
     IntegratorError,
@@ -18,7 +18,7 @@ from integrators.base import (
     get,
     register,
 )
-from integrators.driver import integrate
+from beltlab.integrators.driver import integrate
 
 __all__ = [
     "REGISTRY",

@@ -12,7 +12,7 @@ import numpy as np
 import scipy.sparse as sps
 import scipy.sparse.linalg as spla
 
-from integrators.newton import Newton, NotConverged
+from beltlab.integrators.newton import Newton, NotConverged
 
 
 class System(Protocol):

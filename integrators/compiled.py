@@ -12,8 +12,8 @@ rule (``REFRESH``, ``KEEP``); they live on the ``Compiled`` object, so that the 
 samples do not change the arithmetic, and go into checkpoints.  Later iterations of a stage
 evaluate only the resistance again.  Newton stops, as the reference, at the first iterate whose
 correction is within the tolerance, proved without the solve when it can: a bound on |T⁻¹|
-(``terms._kept_bound``) times the residual, or times a bound on the residual from the tanh's
-Taylor remainder (``passes._correct_bounded``).  The passes over the rows are small compiled
+(``terms.kept_bound``) times the residual, or times a bound on the residual from the tanh's
+Taylor remainder (``passes.correct_bounded``).  The passes over the rows are small compiled
 functions of their own (``rows``): inside one large function LLVM compiled some of them several
 times slower.
 """
@@ -26,35 +26,35 @@ import numba
 import numpy as np
 import scipy.sparse as sps
 
-from integrators import banded
-from integrators.base import Integrator, IntegratorError, State
-from integrators.direct import _direct_wide, _down_penta, _down_tri, _up_saturated, _up_update, _update_all
-from integrators.inputs import ChunkInputs
-from integrators.passes import _correct, _correct_bounded, _first_bad, _predict, _small, _undo
-from integrators.rows import (
-    _all_constant,
-    _linear_narrow,
-    _newton_update,
-    _resistance_swept,
-    _solve_correct_ahead,
-    _stage_rows,
-    _stage_rows_again,
-    _stage_rows_narrow,
+from beltlab.integrators import banded
+from beltlab.integrators.base import Integrator, IntegratorError, State
+from beltlab.integrators.direct import direct_wide, down_penta, down_tri, up_saturated, up_update, update_all
+from beltlab.integrators.inputs import ChunkInputs
+from beltlab.integrators.passes import correct, correct_bounded, first_bad, predict, undo, within_tol
+from beltlab.integrators.rows import (
+    all_constant,
+    linear_narrow,
+    newton_update,
+    resistance_swept,
+    solve_correct_ahead,
+    stage_rows,
+    stage_rows_again,
+    stage_rows_narrow,
 )
-from integrators.table import Table  # noqa: F401  (the methods' coefficients, re-exported)
-from integrators.terms import (
+from beltlab.integrators.table import Table  # noqa: F401  (the methods' coefficients, re-exported)
+from beltlab.integrators.terms import (
     REFRESH,
     NodeTerms,
-    _drive_forces,
-    _inverse_bound,
-    _kept_bound,
-    _refactor,
-    _solve_kept,
-    _solve_kept_saving,
+    add_drive_forces,
     chunk_start,
     chunk_state,
     curve_tables,
     drive_terms,
+    inverse_bound,
+    kept_bound,
+    refactor,
+    solve_kept,
+    solve_kept_saving,
 )
 
 
@@ -130,7 +130,7 @@ class Compiled:
         self.kept, self.flags, self.sgn = self.lu.copy(), np.zeros(3, dtype=np.int64), np.zeros(nb)
         self.z = np.zeros(nb)
         self.kslope = np.zeros(nb)  # the resistance's tangent in the kept factors
-        self.nu0 = _inverse_bound(self.lu, self.base, np.zeros(nb), self.lo, self.hi)  # ||base⁻¹||∞ at most
+        self.nu0 = inverse_bound(self.lu, self.base, np.zeros(nb), self.lo, self.hi)  # ||base⁻¹||∞ at most
 
     def solver_state(self) -> dict[str, np.ndarray]:
         return {"compiled_kept": self.kept, "compiled_flags": self.flags, "compiled_sgn": self.sgn,
@@ -156,7 +156,7 @@ class Compiled:
         st, f, p = self.stepper, self.form, self.perm
         times, vg, vr, dpar, xp, vp, ap = self.inputs(s, steps)
         x, v, a = chunk_start(s, p)
-        ahead = tuple(np.empty_like(x) for _ in range(4))  # the state ahead (see rows._solve_correct_ahead)
+        ahead = tuple(np.empty_like(x) for _ in range(4))  # the state ahead (see rows.solve_correct_ahead)
         nt = st.newton  # the one Newton's tolerances
         status, where, iters, dof, flipped = _advance(
             steps, x, v, a, self.table, st.dt, self.mass, *self.bands, *self.border, self.f0, self.load,
@@ -197,7 +197,7 @@ def _advance(steps, x, v, a, tab, dt, mass, Kb, Cb, kp, ki, kx, cp, ci, cx, f0, 
     saved = np.empty(nb)  # the residual, for a re-solve with refreshed factors
     kept, fresh = flags[0] != 0, False  # lu holds factors of an earlier tangent; factorised just now
     age = flags[2]  # steps since they were made: refreshed after ``keep_steps``, as the reference
-    nu = _kept_bound(nu0, lu, base, kslope, lo, hi, z, dsrc, rank1)  # ||their tangent's inverse||∞ at most
+    nu = kept_bound(nu0, lu, base, kslope, lo, hi, z, dsrc, rank1)  # ||their tangent's inverse||∞ at most
     saturated = flags[1] != 0  # the last step's friction was all saturated (signs in sgn)
     any_curve = False  # loop-invariant: the rows' tests cost nothing without speed curves
     for i in range(nb):
@@ -229,7 +229,7 @@ def _advance(steps, x, v, a, tab, dt, mass, Kb, Cb, kp, ki, kx, cp, ci, cx, f0, 
                 bor[ci[q]] += cx[q] * (cv * d[i] + nu_v * v[i] + nu_a * a[i])
         direct = not smooth or (saturated and dkind == 0)
         if direct and narrow:
-            # the two narrow bands in registers (see direct._down_tri): the same solve, leaner
+            # the two narrow bands in registers (see direct.down_tri): the same solve, leaner
             for j in range(vdofs.shape[0]):
                 q = vdofs[j]
                 c0[q] = f0[q] - g[q] + (r[q] + hold[q]) * sgn[q]
@@ -239,17 +239,17 @@ def _advance(steps, x, v, a, tab, dt, mass, Kb, Cb, kp, ki, kx, cp, ci, cx, f0, 
                 for q in range(cp[j], cp[j + 1]):
                     c0[ci[q]] = f0[ci[q]] - g[ci[q]] + (r[ci[q]] + hold[ci[q]]) * sgn[ci[q]] + bor[ci[q]]
             if tri:
-                _down_tri(nb, x, v, a, mass, c0, Kb, Cb, lw, nu_v, nu_a, al_v, al_a, b)
+                down_tri(nb, x, v, a, mass, c0, Kb, Cb, lw, nu_v, nu_a, al_v, al_a, b)
             else:
-                _down_penta(nb, x, v, a, mass, c0, Kb, Cb, lw, nu_v, nu_a, al_v, al_a, b)
+                down_penta(nb, x, v, a, mass, c0, Kb, Cb, lw, nu_v, nu_a, al_v, al_a, b)
             if not smooth:
-                bad = _up_update(hi, nb, dg, up, b, x, v, a, dt, A_d, A_v, A_a, beta, gamma)
+                bad = up_update(hi, nb, dg, up, b, x, v, a, dt, A_d, A_v, A_a, beta, gamma)
             else:
                 # (the update made ahead in this back sweep, as in Newton's, ran 3x slower: its own pass)
-                saturated = _up_saturated(hi, nb, dg, up, b, v, a, cv, nu_v, nu_a, r, has_curve, sgn, v_eps,
+                saturated = up_saturated(hi, nb, dg, up, b, v, a, cv, nu_v, nu_a, r, has_curve, sgn, v_eps,
                                           beyond)
                 if saturated:
-                    bad = _update_all(nb, b, x, v, a, dt, A_d, A_v, A_a, beta, gamma)
+                    bad = update_all(nb, b, x, v, a, dt, A_d, A_v, A_a, beta, gamma)
             for j in range(n - nb):
                 for q in range(kp[j], kp[j + 1]):
                     c0[ki[q]] = f0[ki[q]] - g[ki[q]] + (r[ki[q]] + hold[ki[q]]) * sgn[ki[q]]
@@ -257,7 +257,7 @@ def _advance(steps, x, v, a, tab, dt, mass, Kb, Cb, kp, ki, kx, cp, ci, cx, f0, 
                     c0[ci[q]] = f0[ci[q]] - g[ci[q]] + (r[ci[q]] + hold[ci[q]]) * sgn[ci[q]]
             worst = max(worst, 1)
         elif direct:
-            stays, bad = _direct_wide(nb, lo, hi, x, v, a, mass, Kb, Cb, f0, g, bor, yp, wp, lu0, r, hold,
+            stays, bad = direct_wide(nb, lo, hi, x, v, a, mass, Kb, Cb, f0, g, bor, yp, wp, lu0, r, hold,
                                       sgn, has_curve, smooth, v_eps, beyond, cv, nu_v, nu_a, al_v, al_a, b,
                                       dt, A_d, A_v, A_a, beta, gamma)
             saturated = stays if smooth else saturated
@@ -269,31 +269,31 @@ def _advance(steps, x, v, a, tab, dt, mass, Kb, Cb, kp, ki, kx, cp, ci, cx, f0, 
         if smooth and not (direct and saturated):  # Newton (its passes: small functions, see rows)
             kept = kept and age < keep_steps
             if not predicted:
-                scale = _predict(nb, d, v, a, p_v, p_a)
+                scale = predict(nb, d, v, a, p_v, p_a)
             converged, last = False, np.inf
             for it in range(1, max_iter + 1):
                 tol = rtol * scale + atol  # for the correction of the iterate d (as the reference)
                 swept = small = False  # swept: the kept factors' forward sweep made in the resistance's pass
                 if it == 1 and narrow and kept and taylor:
-                    _linear_narrow(hi, nb, lo, x, v, a, d, mass, Kb, Cb, f0, g, bor, wp, cv, ca, nu_v, nu_a,
+                    linear_narrow(hi, nb, lo, x, v, a, d, mass, Kb, Cb, f0, g, bor, wp, cv, ca, nu_v, nu_a,
                                    al_v, al_a, b)
-                    curved, small = _resistance_swept(hi, nb, lo, lu, wp, r, v_eps, cv, b, slope, force,
+                    curved, small = resistance_swept(hi, nb, lo, lu, wp, r, v_eps, cv, b, slope, force,
                                                       saved, nu, tol)
                     swept = True
                 elif it == 1 and narrow and dkind == 0:
-                    curved = _stage_rows_narrow(hi, nb, lo, x, v, a, d, mass, Kb, Cb, f0, g, bor, wp, r,
+                    curved = stage_rows_narrow(hi, nb, lo, x, v, a, d, mass, Kb, Cb, f0, g, bor, wp, r,
                                                 has_curve, any_curve, speeds, curves, beyond, v_eps, cv, ca,
                                                 nu_v, nu_a, al_v, al_a, b, slope, force)
                 elif it == 1 or dkind != 0:
-                    curved = _stage_rows(nb, lo, x, v, a, d, mass, Kb, Cb, f0, g, bor, yp, wp, r, has_curve,
+                    curved = stage_rows(nb, lo, x, v, a, d, mass, Kb, Cb, f0, g, bor, yp, wp, r, has_curve,
                                          any_curve, speeds, curves, beyond, v_eps, cv, ca, nu_v, nu_a, al_v,
                                          al_a, b, slope, force)
                 else:  # the resistance alone: the linear rows' part of the residual follows from the solve
-                    curved = _stage_rows_again(nb, lo, v, a, d, wp, r, has_curve, any_curve, speeds, curves,
+                    curved = stage_rows_again(nb, lo, v, a, d, wp, r, has_curve, any_curve, speeds, curves,
                                                beyond, v_eps, cv, nu_v, nu_a, kslope if used_kept else zero,
                                                b, slope, force)
                 if dkind != 0:  # the drive's forces and their tangent (the source's column)
-                    _drive_forces(dkind, dsrc, drows, dstat, dpar[k], yp[lo + dsrc], wp[lo + dsrc], cv, b,
+                    add_drive_forces(dkind, dsrc, drows, dstat, dpar[k], yp[lo + dsrc], wp[lo + dsrc], cv, b,
                                   slope, col)
                     curved = True
                 refreshed = fused = False
@@ -301,31 +301,31 @@ def _advance(steps, x, v, a, tab, dt, mass, Kb, Cb, kp, ki, kx, cp, ci, cx, f0, 
                     # Modified Newton, as the reference: the factors are kept across iterations
                     # and steps, and refreshed from the current tangent when contraction is slow.
                     if not kept:
-                        if not _refactor(lu, base, slope, lo, hi, col, z, rank1):
+                        if not refactor(lu, base, slope, lo, hi, col, z, rank1):
                             return 3, k, worst, 0, flipped
                         kslope[:] = slope
-                        nu = _kept_bound(nu0, lu, base, slope, lo, hi, z, dsrc, rank1)
+                        nu = kept_bound(nu0, lu, base, slope, lo, hi, z, dsrc, rank1)
                         kept, fresh, age = True, True, 0
-                    elif small if swept else _small(b, nu, tol):  # its correction is within tol, proved
+                    elif small if swept else within_tol(b, nu, tol):  # its correction is within tol, proved
                         b[:] = 0.0
                         converged = True
                         worst = max(worst, it - 1)
                         break
                     if it == 1 and taylor and narrow and not rank1:  # one pass each way, the update ahead
-                        size, after, residual, bad_ahead, scale_ahead = _solve_correct_ahead(
+                        size, after, residual, bad_ahead, scale_ahead = solve_correct_ahead(
                             hi, nb, lu, swept, b, d, slope, kslope, r, v_eps, cv, x, v, a, xn, vn, an, dn, dt,
                             A_d, A_v, A_a, beta, gamma, p_v, p_a)
                         fused = True
                     else:
-                        size = _solve_kept_saving(lu, lo, hi, b, saved, not fresh and it > 1, z, dsrc, rank1)
+                        size = solve_kept_saving(lu, lo, hi, b, saved, not fresh and it > 1, z, dsrc, rank1)
                     if size > tol and size > REFRESH * last and not fresh:
-                        if not _refactor(lu, base, slope, lo, hi, col, z, rank1):
+                        if not refactor(lu, base, slope, lo, hi, col, z, rank1):
                             return 3, k, worst, 0, flipped
                         kslope[:] = slope
-                        nu = _kept_bound(nu0, lu, base, slope, lo, hi, z, dsrc, rank1)
+                        nu = kept_bound(nu0, lu, base, slope, lo, hi, z, dsrc, rank1)
                         age = 0
                         b[:] = saved
-                        _solve_kept(lu, lo, hi, b, z, dsrc, rank1)
+                        solve_kept(lu, lo, hi, b, z, dsrc, rank1)
                         refreshed = True
                     fresh = False
                     used_kept = True
@@ -335,19 +335,19 @@ def _advance(steps, x, v, a, tab, dt, mass, Kb, Cb, kp, ki, kx, cp, ci, cx, f0, 
                     banded.solve(lu0, lo, hi, b)
                     used_kept = False
                 if taylor and used_kept and not fused:  # and a bound on the next residual (Taylor)
-                    size, after, residual = _correct_bounded(nb, d, b, slope, kslope, r, v_eps, cv)
+                    size, after, residual = correct_bounded(nb, d, b, slope, kslope, r, v_eps, cv)
                 elif not fused:  # (fused: corrected, and the residual bounded, in the solve's back sweep)
-                    (size, after), residual = _correct(nb, d, b), np.inf
+                    (size, after), residual = correct(nb, d, b), np.inf
                 if not np.isfinite(size):
-                    return 2, k, worst, _first_bad(b), flipped
+                    return 2, k, worst, first_bad(b), flipped
                 if not refreshed and size <= tol:  # the reference stops before this correction
-                    _undo(nb, d, b)
+                    undo(nb, d, b)
                     converged, fused = True, False
                     worst = max(worst, it - 1)
                     break
                 scale = after  # (the reference tests this correction at one iteration more)
                 if it < max_iter and not curved:  # all friction constant: exact if it still is
-                    converged = _all_constant(nb, lo, wp, b, cv, r, has_curve, v_eps, beyond)
+                    converged = all_constant(nb, lo, wp, b, cv, r, has_curve, v_eps, beyond)
                 if converged or (it < max_iter and nu > 0.0 and nu * residual <= rtol * scale + atol):
                     converged = True  # exact, or the next correction is within tol (proved without it)
                     worst = max(worst, it)
@@ -360,7 +360,7 @@ def _advance(steps, x, v, a, tab, dt, mass, Kb, Cb, kp, ki, kx, cp, ci, cx, f0, 
                 x, v, a, d, xn, vn, an, dn = xn, vn, an, dn, x, v, a, d
                 flipped, bad, scale = not flipped, bad_ahead, scale_ahead
             else:
-                bad, scale = _newton_update(nb, lo, saturated, d, b, wp, cv, r, hold, has_curve, sgn, c0, f0,
+                bad, scale = newton_update(nb, lo, saturated, d, b, wp, cv, r, hold, has_curve, sgn, c0, f0,
                                               g, x, v, a, dt, A_d, A_v, A_a, beta, gamma, p_v, p_a)
             predicted = True  # d holds the next stage's prediction
         for j in range(n - nb):
@@ -372,6 +372,6 @@ def _advance(steps, x, v, a, tab, dt, mass, Kb, Cb, kp, ki, kx, cp, ci, cx, f0, 
                 bor[ci[q]] = 0.0
         age += 1
         if bad:
-            return 2, k, worst, _first_bad(a), flipped
+            return 2, k, worst, first_bad(a), flipped
     flags[0], flags[1], flags[2] = kept, saturated, age
     return 0, steps, worst, 0, flipped

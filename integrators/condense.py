@@ -24,13 +24,13 @@ import math
 import numba
 import numpy as np
 
-from integrators import banded
-from integrators.passes import _largest
-from integrators.terms import _inverse_bound, _rank_one, _with_column
+from beltlab.integrators import banded
+from beltlab.integrators.passes import largest_abs
+from beltlab.integrators.terms import inverse_bound, rank_one, with_column
 
 
 @numba.njit(inline="always")
-def _inner(nn, e, m, j):
+def inner_index(nn, e, m, j):
     """Element e's internal coordinate j: ``layout`` numbers them after the nn free nodes, element
     by element, so that the loops read no DOF numbers for them."""
     return nn + e * m + j
@@ -62,7 +62,7 @@ def _invert(loc, wn, m, out):
 
 
 @numba.njit(inline="always")
-def _condense_element(e, loc, wn, m, inv, G, cpl):
+def condense_element(e, loc, wn, m, inv, G, cpl):
     """An element's D⁻¹, G = B·D⁻¹ and C from its local tangent ``loc`` (width²), and its Schur
     contribution A − G·C written into loc[:wn, :wn]; False for a singular block."""
     for j in range(m):
@@ -92,7 +92,7 @@ _RECOVER = "_recover(nn, m, wn, edofs, bid, inv, cpl, b, t)"
 
 
 @numba.njit(inline="always")
-def _csolve(lu, lo, hi, nn, wn, width, edofs, blocks, b, t):
+def csolve(lu, lo, hi, nn, wn, width, edofs, blocks, b, t):
     """b ← T⁻¹·b with the node band's factors ``lu`` (nn rows) and the elements' blocks; b over
     the free DOFs, nodes first; an element's first ``wn`` of ``width`` slots are its nodes (both
     constants of the loop, so that its loops unroll), the only ones ``edofs`` need hold.
@@ -117,7 +117,7 @@ def _eliminate(nn, m, wn, edofs, bid, G, b):
             if 0 <= i < nn:
                 s = 0.0
                 for j in range(m):
-                    s += G[k, c, j] * b[_inner(nn, e, m, j)]
+                    s += G[k, c, j] * b[inner_index(nn, e, m, j)]
                 b[i] -= s
 
 
@@ -127,7 +127,7 @@ def _recover(nn, m, wn, edofs, bid, inv, cpl, b, t):
     for e in range(edofs.shape[0]):
         k = bid[e]
         for j in range(m):
-            s = b[_inner(nn, e, m, j)]
+            s = b[inner_index(nn, e, m, j)]
             for c in range(wn):
                 i = edofs[e, c]
                 if 0 <= i < nn:
@@ -137,17 +137,17 @@ def _recover(nn, m, wn, edofs, bid, inv, cpl, b, t):
             s = 0.0
             for i in range(m):
                 s += inv[k, j, i] * t[i]
-            b[_inner(nn, e, m, j)] = s
+            b[inner_index(nn, e, m, j)] = s
 
 
 def sweep_lines(m: int, wn: int, recover: bool) -> list[str]:
     """The lines that stand for ``_ELIMINATE`` or, with ``recover``, ``_RECOVER`` in a law's
-    copy of ``_csolve``, for m internal coordinates and wn node slots an element: the generic
+    copy of ``csolve``, for m internal coordinates and wn node slots an element: the generic
     loops' operations in their order (each sum from 0.0, which fastmath's contraction keeps, as
     the loops' does), with the element's values in scalars where the loops keep them in memory
     (``t``, and b reloaded after every store): for prony's three arms, the condensed solve
     alone, 16 against 20-31 ns an element."""
-    if m == 0:  # (``_csolve`` has returned by then)
+    if m == 0:  # (``csolve`` has returned by then)
         return ["pass"]
     lines = ["for e in range(edofs.shape[0]):", "    k = bid[e]", f"    base = nn + {m} * e"]
     if not recover:
@@ -165,26 +165,26 @@ def sweep_lines(m: int, wn: int, recover: bool) -> list[str]:
 
 
 @numba.njit(inline="always")
-def _csolve_kept(lu, lo, hi, nn, wn, width, edofs, blocks, b, t, z, src, rank1):
-    """``_csolve`` with the kept tangent B + col·e_srcᵀ, as ``terms._solve_kept``."""
-    _csolve(lu, lo, hi, nn, wn, width, edofs, blocks, b, t)
-    _rank_one(b, z, src, rank1)
+def csolve_kept(lu, lo, hi, nn, wn, width, edofs, blocks, b, t, z, src, rank1):
+    """``csolve`` with the kept tangent B + col·e_srcᵀ, as ``terms._solve_kept``."""
+    csolve(lu, lo, hi, nn, wn, width, edofs, blocks, b, t)
+    rank_one(b, z, src, rank1)
 
 
 @numba.njit(inline="always")
-def _csolve_saving(lu, lo, hi, nn, wn, width, edofs, blocks, b, t, saved, keep, z, src, rank1):
-    """``_csolve_kept``, the right-hand side into ``saved`` and the largest |correction|
+def csolve_saving(lu, lo, hi, nn, wn, width, edofs, blocks, b, t, saved, keep, z, src, rank1):
+    """``csolve_kept``, the right-hand side into ``saved`` and the largest |correction|
     returned when ``keep`` (else 0), as ``terms._solve_kept_saving``."""
     if width == wn and not rank1:  # nothing condensed: the band's fused sweeps
         return banded.solve_saving(lu, lo, hi, b, saved, keep)
     if keep:
         saved[:] = b
-    _csolve_kept(lu, lo, hi, nn, wn, width, edofs, blocks, b, t, z, src, rank1)
-    return _largest(b) if keep else 0.0
+    csolve_kept(lu, lo, hi, nn, wn, width, edofs, blocks, b, t, z, src, rank1)
+    return largest_abs(b) if keep else 0.0
 
 
 @numba.njit(inline="always")
-def _crefactor(lu, jb, slope, lo, hi, nn, wn, width, edofs, blocks, t, col, z, rank1):
+def crefactor(lu, jb, slope, lo, hi, nn, wn, width, edofs, blocks, t, col, z, rank1):
     """``terms._refactor`` for the condensed tangent: the node band's factors with the
     resistance's slope, and z = B⁻¹·col for a drive's column."""
     if banded.factorise_shifted(lu, jb, slope, lo, hi) >= 0:
@@ -192,15 +192,15 @@ def _crefactor(lu, jb, slope, lo, hi, nn, wn, width, edofs, blocks, t, col, z, r
     if rank1:
         for i in range(z.shape[0]):
             z[i] = col[i]
-        _csolve(lu, lo, hi, nn, wn, width, edofs, blocks, z, t)
+        csolve(lu, lo, hi, nn, wn, width, edofs, blocks, z, t)
     return True
 
 
 @numba.njit(inline="always")
-def _cbound(lu, jb, slope, lo, hi, nn, wn, width, edofs, blocks, z, src, rank1, cb):
-    """The constants of ``_cproved`` for the kept tangent T into cb: [1 (known), ν ≥ ||S⁻¹||∞
-    (``terms._inverse_bound``, S = jb + diag(slope)), g = the largest row sum of |G| over the
-    nodes, h1 = max ||D⁻¹||∞, h2 = max ||D⁻¹·C||∞, the drive column's factor (``_with_column``)].
+def cbound(lu, jb, slope, lo, hi, nn, wn, width, edofs, blocks, z, src, rank1, cb):
+    """The constants of ``cproved`` for the kept tangent T into cb: [1 (known), ν ≥ ||S⁻¹||∞
+    (``terms.inverse_bound``, S = jb + diag(slope)), g = the largest row sum of |G| over the
+    nodes, h1 = max ||D⁻¹||∞, h2 = max ||D⁻¹·C||∞, the drive column's factor (``with_column``)].
     T⁻¹·b solves x_N = S⁻¹·(b_N − G·b_I), x_I = D⁻¹·b_I − D⁻¹·C·x_N, so
     |x_N| <= ν·(|b_N| + g·|b_I|) and |x_I| <= h1·|b_I| + h2·|x_N| (max norms)."""
     m = width - wn
@@ -222,9 +222,9 @@ def _cbound(lu, jb, slope, lo, hi, nn, wn, width, edofs, blocks, z, src, rank1, 
                     s2 += abs(u)
                     rows[i] += abs(G[q, c, j])
             h1, h2 = max(h1, s1), max(h2, s2)
-    cb[1] = _inverse_bound(lu, jb, slope, lo, hi) if nn else 0.0
+    cb[1] = inverse_bound(lu, jb, slope, lo, hi) if nn else 0.0
     cb[2], cb[3], cb[4] = np.max(rows) if nn else 0.0, h1, h2
-    cb[5] = _with_column(1.0, z, src, rank1)
+    cb[5] = with_column(1.0, z, src, rank1)
     known = True  # (max drops a NaN of a block: known only if every constant is finite)
     for j in range(1, 6):
         known = known and math.isfinite(cb[j])
@@ -232,33 +232,33 @@ def _cbound(lu, jb, slope, lo, hi, nn, wn, width, edofs, blocks, z, src, rank1, 
 
 
 @numba.njit(inline="always")
-def _cproved(b, rows, nn, cb, tol):
+def cproved(b, rows, nn, cb, tol):
     """The correction T⁻¹·b of the residual -b (its first ``rows``, the others 0) is within tol,
-    proved by the bound of ``_cbound`` (False while that is not known, and for a NaN in b)."""
+    proved by the bound of ``cbound`` (False while that is not known, and for a NaN in b)."""
     if cb[0] == 0.0:
         return False
-    return _cproved_max(_largest(b[:nn]), _largest(b[nn:rows]) if rows > nn else 0.0, cb, tol)
+    return _cproved_max(largest_abs(b[:nn]), largest_abs(b[nn:rows]) if rows > nn else 0.0, cb, tol)
 
 
 @numba.njit(inline="always")
 def _cproved_max(bn, bi, cb, tol):
-    """``_cproved`` from the largest |b| over the nodes (bn) and over the condensed rows (bi),
+    """``cproved`` from the largest |b| over the nodes (bn) and over the condensed rows (bi),
     with cb known."""
     xn = cb[1] * (bn + cb[2] * bi)
     return xn * cb[5] <= tol and (cb[3] * bi + cb[4] * xn) * cb[5] <= tol  # (False for NaN)
 
 
 @numba.njit(inline="always")
-def _within_proved(b, rows, nn, rem, nu, cb, tol):
+def within_proved(b, rows, nn, rem, nu, cb, tol):
     """The correction of a residual within rem of -b on the node rows (b's first ``rows``, the
-    others 0) is within tol, by ``_bound_proved`` (False for a NaN in b)."""
-    return _bound_proved(_largest(b[:nn]) + rem, nu, cb, tol, _largest(b[nn:rows]) if rows > nn else 0.0)
+    others 0) is within tol, by ``bound_proved`` (False for a NaN in b)."""
+    return bound_proved(largest_abs(b[:nn]) + rem, nu, cb, tol, largest_abs(b[nn:rows]) if rows > nn else 0.0)
 
 
 @numba.njit(inline="always")
-def _bound_proved(g, nu, cb, tol, gi=0.0):
+def bound_proved(g, nu, cb, tol, gi=0.0):
     """The correction of a residual of at most g on the nodes and gi on the condensed rows (max
-    norms) is within tol: by nu, a bound on |T⁻¹|, when it is finite, else by ``_cbound``'s
+    norms) is within tol: by nu, a bound on |T⁻¹|, when it is finite, else by ``cbound``'s
     constants when known."""
     if 0.0 < nu < math.inf:
         return nu * g <= tol and nu * gi <= tol

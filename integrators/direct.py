@@ -7,9 +7,9 @@ from __future__ import annotations
 
 import numba
 
-from integrators import banded
-from integrators.passes import _not_finite, _update
-from integrators.terms import _constant, _residual
+from beltlab.integrators import banded
+from beltlab.integrators.passes import not_finite, update_row
+from beltlab.integrators.terms import residual_row, saturated_constant
 
 # The direct step of the linear loop (one solve from d = 0) for the two narrow bands that most
 # systems give (tridiagonal: a ring with its drive prescribed; half-width 2: an endless ring, a
@@ -21,7 +21,7 @@ from integrators.terms import _constant, _residual
 
 
 @numba.njit(cache=True)
-def _down_tri(nb, x, v, a, mass, c0, Kb, Cb, lw, nu_v, nu_a, al_v, al_a, b):
+def down_tri(nb, x, v, a, mass, c0, Kb, Cb, lw, nu_v, nu_a, al_v, al_a, b):
     """b = L⁻¹·(-(residual rows)) for a tridiagonal band."""
     xm, wm, carry = 0.0, 0.0, 0.0
     x0 = x[0]
@@ -43,8 +43,8 @@ def _down_tri(nb, x, v, a, mass, c0, Kb, Cb, lw, nu_v, nu_a, al_v, al_a, b):
 
 
 @numba.njit(cache=True)
-def _down_penta(nb, x, v, a, mass, c0, Kb, Cb, lw, nu_v, nu_a, al_v, al_a, b):
-    """As ``_down_tri`` for a band of half-width 2."""
+def down_penta(nb, x, v, a, mass, c0, Kb, Cb, lw, nu_v, nu_a, al_v, al_a, b):
+    """As ``down_tri`` for a band of half-width 2."""
     xm2, wm2, xm1, wm1, bm2, bm1 = 0.0, 0.0, 0.0, 0.0, 0.0, 0.0
     x0, w0, ad0, x1, w1, ad1 = 0.0, 0.0, 0.0, 0.0, 0.0, 0.0
     if nb > 0:
@@ -90,7 +90,7 @@ def _up_row(h, i, dg, up, b, c1, c2):
 # loops of a step, LLVM compiles these loops several times slower.
 
 @numba.njit(cache=True)
-def _up_update(h, nb, dg, up, b, x, v, a, dt, A_d, A_v, A_a, beta, gamma):
+def up_update(h, nb, dg, up, b, x, v, a, dt, A_d, A_v, A_a, beta, gamma):
     """The back substitution (h = 1 or 2) fused with the update; whether a new acceleration is not
     finite."""
     bad = False
@@ -98,13 +98,13 @@ def _up_update(h, nb, dg, up, b, x, v, a, dt, A_d, A_v, A_a, beta, gamma):
     for i in range(nb - 1, -1, -1):
         bi = _up_row(h, i, dg, up, b, c1, c2)
         c1, c2 = bi, c1
-        _update(i, bi, x, v, a, dt, A_d, A_v, A_a, beta, gamma)
-        bad |= _not_finite(a[i])
+        update_row(i, bi, x, v, a, dt, A_d, A_v, A_a, beta, gamma)
+        bad |= not_finite(a[i])
     return bad
 
 
 @numba.njit(cache=True)
-def _up_saturated(h, nb, dg, up, b, v, a, cv, nu_v, nu_a, r, has_curve, sgn, v_eps, beyond):
+def up_saturated(h, nb, dg, up, b, v, a, cv, nu_v, nu_a, r, has_curve, sgn, v_eps, beyond):
     """The back substitution (h = 1 or 2) into b, and whether every resistance stays constant
     at the new velocities, on the side of its sign (if not, it stops there: b is not used).
     (The early return, not a flag carried through the loop: with the flag it ran 8x slower.)"""
@@ -113,25 +113,25 @@ def _up_saturated(h, nb, dg, up, b, v, a, cv, nu_v, nu_a, r, has_curve, sgn, v_e
         bi = _up_row(h, i, dg, up, b, c1, c2)
         c1, c2 = bi, c1
         b[i] = bi
-        if (r[i] != 0.0 or has_curve[i]) and not _constant(cv * bi + (nu_v * v[i] + nu_a * a[i]), sgn[i],
-                                                           v_eps, beyond[i]):
+        if (r[i] != 0.0 or has_curve[i]) and not saturated_constant(cv * bi + (nu_v * v[i] + nu_a * a[i]),
+                                                                    sgn[i], v_eps, beyond[i]):
             return False
     return True
 
 
 @numba.njit(cache=True)
-def _update_all(nb, d, x, v, a, dt, A_d, A_v, A_a, beta, gamma):
+def update_all(nb, d, x, v, a, dt, A_d, A_v, A_a, beta, gamma):
     """The update of every free DOF from its stage increment d; whether a new acceleration is not
     finite."""
     bad = False
     for i in range(nb):
-        _update(i, d[i], x, v, a, dt, A_d, A_v, A_a, beta, gamma)
-        bad |= _not_finite(a[i])
+        update_row(i, d[i], x, v, a, dt, A_d, A_v, A_a, beta, gamma)
+        bad |= not_finite(a[i])
     return bad
 
 
 @numba.njit(cache=True)
-def _direct_wide(nb, lo, hi, x, v, a, mass, Kb, Cb, f0, g, bor, yp, wp, lu0, r, hold, sgn, has_curve, smooth,
+def direct_wide(nb, lo, hi, x, v, a, mass, Kb, Cb, f0, g, bor, yp, wp, lu0, r, hold, sgn, has_curve, smooth,
                  v_eps, beyond, cv, nu_v, nu_a, al_v, al_a, b, dt, A_d, A_v, A_a, beta, gamma):
     """The direct step of a wider band: one solve from d = 0 with the factors ``lu0``, exact
     without friction and with friction that stays saturated (a constant ±r), the residual fused
@@ -142,18 +142,18 @@ def _direct_wide(nb, lo, hi, x, v, a, mass, Kb, Cb, f0, g, bor, yp, wp, lu0, r, 
         yp[lo + i] = x[i]
         wp[lo + i] = nu_v * v[i] + nu_a * a[i]
     for i in range(nb):
-        b[i] = -_residual(i, mass, Kb, Cb, f0, g, bor, yp, wp, al_v * v[i] + al_a * a[i]) \
+        b[i] = -residual_row(i, mass, Kb, Cb, f0, g, bor, yp, wp, al_v * v[i] + al_a * a[i]) \
             - (r[i] + hold[i]) * sgn[i]
         banded.forward_row(lu0, lo, b, i)
     bad = False
     for i in range(nb - 1, -1, -1):
         banded.back_row(lu0, lo, hi, b, i)
         if not smooth:
-            _update(i, b[i], x, v, a, dt, A_d, A_v, A_a, beta, gamma)
-            bad |= _not_finite(a[i])
-        elif (r[i] != 0.0 or has_curve[i]) and not _constant(cv * b[i] + wp[lo + i], sgn[i], v_eps,
+            update_row(i, b[i], x, v, a, dt, A_d, A_v, A_a, beta, gamma)
+            bad |= not_finite(a[i])
+        elif (r[i] != 0.0 or has_curve[i]) and not saturated_constant(cv * b[i] + wp[lo + i], sgn[i], v_eps,
                                                                beyond[i]):
-            return False, False  # b is not used: Newton follows (see _up_saturated)
+            return False, False  # b is not used: Newton follows (see up_saturated)
     if smooth:
-        bad = _update_all(nb, b, x, v, a, dt, A_d, A_v, A_a, beta, gamma)
+        bad = update_all(nb, b, x, v, a, dt, A_d, A_v, A_a, beta, gamma)
     return True, bad

@@ -7,7 +7,7 @@ from dataclasses import replace
 
 import numpy as np
 
-from integrators.base import Integrator, IntegratorError, State, describe
+from beltlab.integrators.base import Integrator, IntegratorError, State, describe
 
 
 def compiled_loop(stepper: Integrator):
@@ -24,11 +24,11 @@ def compiled_loop(stepper: Integrator):
     form = getattr(system, "linear_form", lambda: None)() if elements is None or elements["size"] == 1 \
         else None
     if form is not None:
-        from integrators.compiled import Compiled, LinearForm
+        from beltlab.integrators.compiled import Compiled, LinearForm
 
         loop = Compiled(stepper, LinearForm(**form))
     elif elements is not None:
-        from integrators.elements import CompiledElements, ElementForm
+        from beltlab.integrators.elements import CompiledElements, ElementForm
 
         loop = CompiledElements(stepper, ElementForm(**elements))
     else:

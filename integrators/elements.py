@@ -22,10 +22,10 @@ import numba
 import numpy as np
 import scipy.sparse as sps
 
-from integrators import banded, condense, elements_loop, layout
-from integrators.base import Integrator, State
-from integrators.inputs import ChunkInputs
-from integrators.terms import NodeTerms, chunk_start, chunk_state, curve_tables, drive_terms
+from beltlab.integrators import banded, condense, elements_loop, layout
+from beltlab.integrators.base import Integrator, State
+from beltlab.integrators.inputs import ChunkInputs
+from beltlab.integrators.terms import NodeTerms, chunk_start, chunk_state, curve_tables, drive_terms
 
 
 @dataclass(frozen=True, kw_only=True)
@@ -113,12 +113,13 @@ def loop_parts_source(size: int, n_params: int, width: int, wn: int, jit: str) -
 # fused multiply-adds: a few ulps, 1.1-1.6× on voigt-sag.  No assumptions about NaN or infinity,
 # so a non-finite state is still caught.
 FASTMATH = ("afn", "arcp", "contract")  # written out in this order: the loop text stays the same
-HELPERS = ("np", "REFRESH", "_bound", "_bound_proved", "_condense_element", "_correct",
-           "_correct_rows", "_cproved", "_drive_forces", "_first_bad", "_inner", "_largest", "_not_finite",
-           "_predict", "_rank_one", "_resistance", "_small", "_undo", "_update",
-           "_within_proved", "banded")
+HELPERS = ("np", "REFRESH", "_bound", "bound_proved", "condense_element", "correct",
+           "correct_rows", "cproved", "add_drive_forces", "first_bad", "inner_index", "largest_abs",
+           "not_finite",
+           "predict", "rank_one", "_resistance", "within_tol", "undo", "update_row",
+           "within_proved", "banded")
 LAW_PARTS = ("_assemble", "_residual", "_advance_elements")  # copied into each law's loop
-SOLVE_PARTS = ("_csolve", "_csolve_kept", "_csolve_saving", "_crefactor")  # and these, from condense
+SOLVE_PARTS = ("csolve", "csolve_kept", "csolve_saving", "crefactor")  # and these, from condense
 
 
 def _importable(kernels) -> str | None:
@@ -200,7 +201,7 @@ def loop_module_source(kernels, size: int, n_params: int, width: int, wn: int) -
         f"# sources digest: {digest}",
         "import numba",
         *lines,
-        f"from integrators.elements_loop import {', '.join(HELPERS)}",
+        f"from beltlab.integrators.elements_loop import {', '.join(HELPERS)}",
         "",
         f"_SIZE, _WIDTH, _WN = {size}, {width}, {wn}",
         "_f, _k, _c = (numba.njit(inline='always')(k) for k in (_kf, _kk, _kc))",

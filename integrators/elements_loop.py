@@ -14,39 +14,39 @@ import math
 import numba
 import numpy as np
 
-from integrators import banded  # noqa: F401  (and the solve's: the names a generated loop module imports from here)
-from integrators.condense import (  # noqa: F401
-    _bound_proved,
-    _cbound,
-    _condense_element,
-    _cproved,
-    _crefactor,
-    _csolve,
-    _csolve_kept,
-    _csolve_saving,
-    _inner,
-    _within_proved,
+from beltlab.integrators import banded  # noqa: F401  (and the solve's: the names a generated loop module imports from here)
+from beltlab.integrators.condense import (  # noqa: F401
+    bound_proved,
+    cbound,
+    condense_element,
+    cproved,
+    crefactor,
+    csolve,
+    csolve_kept,
+    csolve_saving,
+    inner_index,
+    within_proved,
 )
-from integrators.passes import (  # noqa: F401  (with terms')
-    _correct,
-    _correct_rows,
-    _first_bad,
-    _largest,
-    _not_finite,
-    _predict,
-    _small,
-    _undo,
-    _update,
+from beltlab.integrators.passes import (  # noqa: F401  (with terms')
+    correct,
+    correct_rows,
+    first_bad,
+    largest_abs,
+    not_finite,
+    predict,
+    undo,
+    update_row,
+    within_tol,
 )
-from integrators.terms import (  # noqa: F401
+from beltlab.integrators.terms import (  # noqa: F401
     REFRESH,
-    _curve,
-    _drive_forces,
-    _kept_bound,
-    _neumann,
-    _rank_one,
-    _smooth,
-    _with_column,
+    add_drive_forces,
+    curve_at,
+    kept_bound,
+    neumann,
+    rank_one,
+    smooth_tanh,
+    with_column,
 )
 
 # The lines that each law's loop replaces with its element's forces and with its tangent
@@ -72,20 +72,20 @@ _SIZE = _WIDTH = _WN = 0
 @numba.njit(inline="always")
 def _bound(nu0, nu0n, lu, jb, slope, lo, hi, wn, width, z, src, rank1, nn, edofs, blocks, cb):
     """Bounds on |T⁻¹| of the kept tangent, over every column and over the nodes' (from nu0 and
-    nu0n, ``layout.constant_bound``'s): ``terms._kept_bound`` over the whole band, or, with
+    nu0n, ``layout.constant_bound``'s): ``terms.kept_bound`` over the whole band, or, with
     internal coordinates condensed out of it, the Neumann series alone (inf where it fails: then
-    ``condense._cbound``'s constants into cb, 0 in cb[0] else).  The resistance's slope is on
+    ``condense.cbound``'s constants into cb, 0 in cb[0] else).  The resistance's slope is on
     the nodes' rows alone, so the series holds for the nodes' columns as for all of them (a
     drive's may sit on a condensed row: the loop uses the second bound only without one)."""
     cb[0] = 0.0
     if wn == width:
-        nu = _kept_bound(nu0, lu, jb, slope, lo, hi, z, src, rank1)
+        nu = kept_bound(nu0, lu, jb, slope, lo, hi, z, src, rank1)
         return nu, nu
-    nu, nun = _neumann(nu0, slope), _neumann(nu0n, slope)
-    nun = _with_column(nun, z, src, rank1) if nun >= 0.0 else math.inf
+    nu, nun = neumann(nu0, slope), neumann(nu0n, slope)
+    nun = with_column(nun, z, src, rank1) if nun >= 0.0 else math.inf
     if nu >= 0.0:
-        return _with_column(nu, z, src, rank1), nun
-    _cbound(lu, jb, slope, lo, hi, nn, wn, width, edofs, blocks, z, src, rank1, cb)
+        return with_column(nu, z, src, rank1), nun
+    cbound(lu, jb, slope, lo, hi, nn, wn, width, edofs, blocks, z, src, rank1, cb)
     return math.inf, nun
 
 
@@ -112,7 +112,7 @@ def _assemble(jb, mass, ca, cv, nn, lo, edofs, eloc, eid, eps0, y, w, l, params,
                     for q in range(size):
                         s += eloc[kl, p, ci] * kt[p * size + q] * eloc[kl, q, cj]
                 loc[ci, cj] = s
-        if m > 0 and not _condense_element(bid[e], loc, wn, m, inv, G, cpl):
+        if m > 0 and not condense_element(bid[e], loc, wn, m, inv, G, cpl):
             return False
         for ci in range(wn):
             i = edofs[e, ci]
@@ -145,7 +145,7 @@ def _residual(n, nb, nn, x, v, a, d, y, w, mass, external, g, r, edofs, eloc, ei
                 if 0 <= i < nb:
                     b[i] -= eloc[kl, 0, c] * fe[0]
             for j in range(1, _SIZE):
-                b[_inner(nn, e, _SIZE - 1, j - 1)] = -fe[j]
+                b[inner_index(nn, e, _SIZE - 1, j - 1)] = -fe[j]
             continue
         for c in range(_WIDTH):
             i = edofs[e, c]
@@ -173,9 +173,9 @@ def _resistance(nn, w, r, has_curve, speeds, curves, v_eps, cv, b, slope, force,
         if r[i] != 0.0 or has_curve[i]:
             R, dc = r[i], 0.0
             if has_curve[i]:
-                c_, dc = _curve(speeds, curves, i, abs(w[i]))
+                c_, dc = curve_at(speeds, curves, i, abs(w[i]))
                 R += c_
-            F, slope[i], _ = _smooth(w[i], R, dc, v_eps, cv)
+            F, slope[i], _ = smooth_tanh(w[i], R, dc, v_eps, cv)
         b[i] -= F - force[i] if change else F
         force[i] = F
 
@@ -186,11 +186,11 @@ def _advance_elements(steps, x, v, a, tab, dt, mass, external, load, fric, v_eps
                       bound, rtol, atol, max_iter, keep_steps, nn, bid, inv, G, cpl, nu0, nu0n, kslope):
     """Advance (x, v, a), in the permuted order, in place; returns as ``compiled._advance``.
     ``lu`` (kept factors), ``flags`` ([kept, tangent assembled, the factors' age in steps]),
-    ``z``, ``bound`` (terms._kept_bound of the kept factors, condense._cbound's constants, and
+    ``z``, ``bound`` (terms.kept_bound of the kept factors, condense.cbound's constants, and
     the first's over the nodes' columns: ``_bound``) and ``jb`` (the assembled tangent)
     carry from call to call.  The free nodes are the first ``nn`` DOFs (``edofs`` holds each
     element's), each element's internal coordinates (its last ``_WIDTH - _WN`` slots, numbered
-    ``condense._inner``) are condensed out of the solve (``condense``; its blocks ``bid``,
+    ``condense.inner_index``) are condensed out of the solve (``condense``; its blocks ``bid``,
     ``inv``, ``G`` and ``cpl`` carry with the tangent), and ``nu0`` bounds the inverse tangent
     without the resistance when it is constant (else inf), ``nu0n`` its nodes' columns.
     ``kslope``, the resistance's tangent in the kept factors, carries too: for a linear law
@@ -229,7 +229,7 @@ def _advance_elements(steps, x, v, a, tab, dt, mass, external, load, fric, v_eps
     kept, fresh = flags[0] != 0, False
     assembled = flags[1] != 0
     age = flags[2]  # refreshed after ``keep_steps``, as the reference
-    # cb: condense._cbound's, carried with the kept factors; nun: nu for a residual on the node rows alone
+    # cb: condense.cbound's, carried with the kept factors; nun: nu for a residual on the node rows alone
     nu, cb, nun = bound[0], bound[1:7], bound[7]
     worst = 0
     for k in range(steps):
@@ -239,7 +239,7 @@ def _advance_elements(steps, x, v, a, tab, dt, mass, external, load, fric, v_eps
         for j in range(n - nb):
             i = nb + j
             d[i] = q_x * (xp[k, j] - x[i]) + q_v * v[i] + q_a * a[i] + q_ap * ap[k, j]
-        scale = _predict(nb, d, v, a, p_v, p_a)
+        scale = predict(nb, d, v, a, p_v, p_a)
         converged = False
         last = np.inf
         if age >= keep_steps:
@@ -259,9 +259,9 @@ def _advance_elements(steps, x, v, a, tab, dt, mass, external, load, fric, v_eps
                           force, resist)
                 rows = nb
             if dkind != 0:
-                _drive_forces(dkind, dsrc, drows, dstat, dpar[k], y[dsrc], w[dsrc], cv, b, slope, col)
+                add_drive_forces(dkind, dsrc, drows, dstat, dpar[k], y[dsrc], w[dsrc], cv, b, slope, col)
             if estimate and it > 1:  # (the factors are kept: made at the first iteration at the latest)
-                if _within_proved(b, rows, nn, rem, nu, cb, tol):
+                if within_proved(b, rows, nn, rem, nu, cb, tol):
                     converged = True
                     worst = max(worst, it - 1)
                     break
@@ -272,27 +272,27 @@ def _advance_elements(steps, x, v, a, tab, dt, mass, external, load, fric, v_eps
                                      blocks):
                         return 3, k, worst, 0
                     assembled = True
-                if not _crefactor(lu, jb, slope, lo, hi, nn, wn, width, edofs, blocks, t, col, z, rank1):
+                if not crefactor(lu, jb, slope, lo, hi, nn, wn, width, edofs, blocks, t, col, z, rank1):
                     return 3, k, worst, 0
                 kslope[:] = slope
                 kept, fresh, age = True, True, 0
                 nu, nun = _bound(nu0, nu0n, lu, jb, slope, lo, hi, wn, width, z, dsrc, rank1, nn, edofs,
                                  blocks, cb)
-            elif _small(b[:rows], nun if rows == nn else nu, tol) or _cproved(b, rows, nn, cb, tol):
+            elif within_tol(b[:rows], nun if rows == nn else nu, tol) or cproved(b, rows, nn, cb, tol):
                 # its correction is within tol, proved without it (compiled.py)
                 converged = True
                 worst = max(worst, it - 1)
                 break
             b[rows:] = 0.0
             # (the first correction cannot refresh the factors: nothing to save for it)
-            size_ = _csolve_saving(lu, lo, hi, nn, wn, width, edofs, blocks, b, t, saved,
+            size_ = csolve_saving(lu, lo, hi, nn, wn, width, edofs, blocks, b, t, saved,
                                    not fresh and it > 1, z, dsrc, rank1)
             refreshed = size_ > tol and size_ > REFRESH * last and not fresh
             if refreshed:
                 if not constant and not _assemble(jb, mass, ca, cv, nn, lo, edofs, eloc, eid, eps0, y, w, l,
                                                   params, blocks):
                     return 3, k, worst, 0
-                if not _crefactor(lu, jb, slope, lo, hi, nn, wn, width, edofs, blocks, t, col, z, rank1):
+                if not crefactor(lu, jb, slope, lo, hi, nn, wn, width, edofs, blocks, t, col, z, rank1):
                     return 3, k, worst, 0
                 kslope[:] = slope
                 age = 0
@@ -300,26 +300,26 @@ def _advance_elements(steps, x, v, a, tab, dt, mass, external, load, fric, v_eps
                                  blocks, cb)
                 for i in range(nb):
                     b[i] = saved[i]
-                _csolve_kept(lu, lo, hi, nn, wn, width, edofs, blocks, b, t, z, dsrc, rank1)
+                csolve_kept(lu, lo, hi, nn, wn, width, edofs, blocks, b, t, z, dsrc, rank1)
             fresh = False
             if taylor and it == 1:  # and a bound on the next residual (passes._correct_bounded)
-                size_, scale, residual = _correct_rows(nb, nn, d, b, slope, kslope, r, v_eps, cv)
+                size_, scale, residual = correct_rows(nb, nn, d, b, slope, kslope, r, v_eps, cv)
             elif estimate:  # the resistance to first order, force + slope·b, within rem: the Taylor
                 # remainder alone (kslope = slope: F expanded at this iterate, whatever factors solved b)
-                size_, scale, rem = _correct_rows(nb, nn, d, b, slope, slope, r, v_eps, cv)
+                size_, scale, rem = correct_rows(nb, nn, d, b, slope, slope, r, v_eps, cv)
                 for i in range(nn):
                     force[i] += slope[i] * b[i]
                 residual = np.inf
             else:
-                (size_, scale), residual = _correct(nb, d, b), np.inf
+                (size_, scale), residual = correct(nb, d, b), np.inf
             if not np.isfinite(size_):
-                return 2, k, worst, _first_bad(b)
+                return 2, k, worst, first_bad(b)
             if not refreshed and size_ <= tol:  # the reference stops before this correction
-                _undo(nb, d, b)
+                undo(nb, d, b)
                 converged = True
                 worst = max(worst, it - 1)
                 break
-            if it < max_iter and _bound_proved(residual, nun, cb, rtol * scale + atol):  # (node rows)
+            if it < max_iter and bound_proved(residual, nun, cb, rtol * scale + atol):  # (node rows)
                 converged = True  # the next correction is within tol, proved without it (as compiled.py)
                 worst = max(worst, it)
                 break
@@ -328,14 +328,14 @@ def _advance_elements(steps, x, v, a, tab, dt, mass, external, load, fric, v_eps
             return 1, k, worst, 0
         bad = False
         for i in range(nb):
-            _update(i, d[i], x, v, a, dt, A_d, A_v, A_a, beta, gamma)
-            bad |= _not_finite(a[i])
+            update_row(i, d[i], x, v, a, dt, A_d, A_v, A_a, beta, gamma)
+            bad |= not_finite(a[i])
         for j in range(n - nb):
             i = nb + j
             x[i], v[i], a[i] = xp[k, j], vp[k, j], ap[k, j]
         age += 1
         if bad:
-            return 2, k, worst, _first_bad(a)
+            return 2, k, worst, first_bad(a)
     flags[0], flags[1], flags[2], bound[0], bound[7] = kept, assembled, age, nu, nun
     return 0, steps, worst, 0
 

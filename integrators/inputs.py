@@ -6,7 +6,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from integrators.base import State
+from beltlab.integrators.base import State
 
 AHEAD = 16  # chunks evaluated at once, at most
 AHEAD_BYTES = 1 << 22  # and at most this much of them held

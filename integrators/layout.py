@@ -8,7 +8,7 @@ from dataclasses import dataclass
 import numpy as np
 import scipy.sparse as sps
 
-from integrators import banded
+from beltlab.integrators import banded
 
 
 @dataclass(frozen=True)

@@ -10,8 +10,8 @@ trapezoidal rule on their first-order equations).
 
 from __future__ import annotations
 
-from integrators.base import TINY, Integrator, register
-from integrators.table import Table, TableMethod
+from beltlab.integrators.base import TINY, Integrator, register
+from beltlab.integrators.table import Table, TableMethod
 
 
 class GeneralizedAlphaFamily(TableMethod):

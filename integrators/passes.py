@@ -10,14 +10,14 @@ import numpy as np
 
 
 @numba.njit(inline="always")
-def _not_finite(u):
+def not_finite(u):
     """u is NaN or ±inf: ORed over an update pass (their sum instead is a chain of adds, 3-4
     cycles a DOF, and keeps LLVM from vectorising the pass)."""
     return not abs(u) < math.inf
 
 
 @numba.njit(inline="always")
-def _first_bad(y):
+def first_bad(y):
     for i in range(y.shape[0]):
         if not np.isfinite(y[i]):
             return i
@@ -25,7 +25,7 @@ def _first_bad(y):
 
 
 @numba.njit(cache=True)
-def _small(b, bound, tol):
+def within_tol(b, bound, tol):
     """bound·max|b| <= tol, with 0 < bound < inf that of ``terms._kept_bound``: the correction of the
     residual -b is within tol (False for a NaN in b)."""
     if not (bound > 0.0 and math.isfinite(bound)):
@@ -53,7 +53,7 @@ def _as_float(bits):
 
 
 @numba.njit(inline="always")
-def _largest(b):
+def largest_abs(b):
     """max|b| (NaN for a NaN), see _MAGNITUDE."""
     bits = b.view(np.int64)
     size = np.int64(0)
@@ -63,15 +63,15 @@ def _largest(b):
 
 
 @numba.njit(cache=True)
-def _predict(nb, d, v, a, p_v, p_a):
+def predict(nb, d, v, a, p_v, p_a):
     """The predicted stage increment; its largest |d|."""
     for i in range(nb):
         d[i] = p_v * v[i] + p_a * a[i]
-    return _largest(d[:nb])
+    return largest_abs(d[:nb])
 
 
 @numba.njit(cache=True)
-def _undo(nb, d, b):
+def undo(nb, d, b):
     """d -= b, and b = 0: the iterate before a correction that was within the tolerance."""
     for i in range(nb):
         d[i] -= b[i]
@@ -79,7 +79,7 @@ def _undo(nb, d, b):
 
 
 @numba.njit(cache=True)
-def _correct(nb, d, b):
+def correct(nb, d, b):
     """d += b; (the largest |b|, the largest |d|: NaN for a NaN)."""
     for i in range(nb):
         d[i] += b[i]
@@ -92,12 +92,12 @@ def _correct(nb, d, b):
 
 
 @numba.njit(inline="always")
-def _update(i, d, x, v, a, dt, A_d, A_v, A_a, beta, gamma):
-    x[i], v[i], a[i] = _stepped(d, x[i], v[i], a[i], dt, A_d, A_v, A_a, beta, gamma)
+def update_row(i, d, x, v, a, dt, A_d, A_v, A_a, beta, gamma):
+    x[i], v[i], a[i] = stepped(d, x[i], v[i], a[i], dt, A_d, A_v, A_a, beta, gamma)
 
 
 @numba.njit(inline="always")
-def _stepped(d, x, v, a, dt, A_d, A_v, A_a, beta, gamma):
+def stepped(d, x, v, a, dt, A_d, A_v, A_a, beta, gamma):
     """The Newmark-form update of one DOF from its stage increment d: (x, v, a) after the step."""
     a1 = A_d * d + A_v * v + A_a * a
     x1 = x + (dt * v + dt * dt * ((0.5 - beta) * a + beta * a1))
@@ -105,12 +105,12 @@ def _stepped(d, x, v, a, dt, A_d, A_v, A_a, beta, gamma):
 
 
 # half the largest |tanh''|, 4/(3·sqrt 3)/2: the Taylor remainder of the resistance's tanh
-_HALF_TANH2 = 0.3849001794597505
+HALF_TANH2 = 0.3849001794597505
 
 
 @numba.njit(cache=True)
-def _correct_bounded(nb, d, b, slope, kslope, r, v_eps, cv):
-    """``_correct`` (d += b; the largest |b| and |d|) with, in the same pass, a bound on
+def correct_bounded(nb, d, b, slope, kslope, r, v_eps, cv):
+    """``correct`` (d += b; the largest |b| and |d|) with, in the same pass, a bound on
     the largest |residual| after the correction b, solved with the linear rows' matrix +
     diag(kslope), when the resistance is r·tanh(v*/v_eps) with no speed curves: per row
     |slope - kslope|·|b| (slope: the tangent before b) plus the tanh's Taylor remainder
@@ -123,18 +123,18 @@ def _correct_bounded(nb, d, b, slope, kslope, r, v_eps, cv):
         size = max(size, abs(bi))
         scale = max(scale, abs(d[i]))
         du = c * bi
-        worst = max(worst, abs(slope[i] - kslope[i]) * abs(bi) + _HALF_TANH2 * abs(r[i]) * du * du)
+        worst = max(worst, abs(slope[i] - kslope[i]) * abs(bi) + HALF_TANH2 * abs(r[i]) * du * du)
         nan |= bi != bi  # (max drops a NaN)
     return (math.nan, math.nan, math.nan) if nan else (size, scale, worst)
 
 
 @numba.njit(cache=True)
-def _correct_rows(nb, nn, d, b, slope, kslope, r, v_eps, cv):
-    """``_correct`` over nb rows with ``_correct_bounded``'s bound on the next residual over the
+def correct_rows(nb, nn, d, b, slope, kslope, r, v_eps, cv):
+    """``correct`` over nb rows with ``correct_bounded``'s bound on the next residual over the
     first nn, the only rows with a resistance: (the largest |b|, the largest |d|, the bound; NaN
     for a NaN in b)."""
-    size, scale, worst = _correct_bounded(nn, d, b, slope, kslope, r, v_eps, cv)
-    rest, ahead = _correct(nb - nn, d[nn:], b[nn:])
+    size, scale, worst = correct_bounded(nn, d, b, slope, kslope, r, v_eps, cv)
+    rest, ahead = correct(nb - nn, d[nn:], b[nn:])
     if size != size or rest != rest:
         return math.nan, math.nan, math.nan
     return max(size, rest), max(scale, ahead), worst

@@ -9,13 +9,13 @@ import math
 
 import numba
 
-from integrators import banded
-from integrators.passes import _HALF_TANH2, _not_finite, _stepped, _update
-from integrators.terms import _constant, _curve, _residual, _smooth
+from beltlab.integrators import banded
+from beltlab.integrators.passes import HALF_TANH2, not_finite, stepped, update_row
+from beltlab.integrators.terms import curve_at, residual_row, saturated_constant, smooth_tanh
 
 
 @numba.njit(cache=True)
-def _stage_rows(nb, lo, x, v, a, d, mass, Kb, Cb, f0, g, bor, yp, wp, r, has_curve, any_curve, speeds, curves,
+def stage_rows(nb, lo, x, v, a, d, mass, Kb, Cb, f0, g, bor, yp, wp, r, has_curve, any_curve, speeds, curves,
                 beyond, v_eps, cv, ca, nu_v, nu_a, al_v, al_a, b, slope, force):
     """A Newton iteration's rows at the stage increment d: b = -(residual), the resistance's
     tangent in ``slope`` and its force in ``force`` (on its rows), x* and v* in ``yp`` and
@@ -25,7 +25,7 @@ def _stage_rows(nb, lo, x, v, a, d, mass, Kb, Cb, f0, g, bor, yp, wp, r, has_cur
         yp[lo + i] = x[i] + d[i]
         wp[lo + i] = cv * d[i] + nu_v * v[i] + nu_a * a[i]
     for i in range(nb):
-        b[i] = -_residual(i, mass, Kb, Cb, f0, g, bor, yp, wp, ca * d[i] + al_v * v[i] + al_a * a[i])
+        b[i] = -residual_row(i, mass, Kb, Cb, f0, g, bor, yp, wp, ca * d[i] + al_v * v[i] + al_a * a[i])
     return _resistance(nb, lo, wp, r, has_curve, any_curve, speeds, curves, beyond, v_eps, cv, b, slope,
                        force)
 
@@ -45,11 +45,11 @@ def _resistance(nb, lo, wp, r, has_curve, any_curve, speeds, curves, beyond, v_e
             w = wp[lo + i]
             R, dc = r[i], 0.0
             if any_curve and has_curve[i]:
-                c, dc = _curve(speeds, curves, i, abs(w))
+                c, dc = curve_at(speeds, curves, i, abs(w))
                 R += c
                 if abs(w) < beyond[i]:  # the curve may change: not the constant shortcut
                     curved += 1
-            F, s, k = _smooth(w, R, dc, v_eps, cv)
+            F, s, k = smooth_tanh(w, R, dc, v_eps, cv)
             curved += k
             b[i] -= F
             force[i] = F
@@ -58,7 +58,7 @@ def _resistance(nb, lo, wp, r, has_curve, any_curve, speeds, curves, beyond, v_e
 
 
 @numba.njit(cache=True)
-def _resistance_swept(h, nb, lo, lu, wp, r, v_eps, cv, b, slope, force, saved, bound, tol):
+def resistance_swept(h, nb, lo, lu, wp, r, v_eps, cv, b, slope, force, saved, bound, tol):
     """``_resistance`` without speed curves fused with the forward sweep of the kept factors
     ``lu`` of a narrow band (h = 1 or 2), the residual kept in ``saved``: (whether some
     resistance is on its smooth part, ``passes._small`` of the residual: its correction is within
@@ -69,7 +69,7 @@ def _resistance_swept(h, nb, lo, lu, wp, r, v_eps, cv, b, slope, force, saved, b
     for i in range(nb):
         s, bi = 0.0, b[i]
         if r[i] != 0.0:
-            F, s, k = _smooth(wp[lo + i], r[i], 0.0, v_eps, cv)
+            F, s, k = smooth_tanh(wp[lo + i], r[i], 0.0, v_eps, cv)
             curved += k
             bi -= F
             force[i] = F
@@ -83,14 +83,14 @@ def _resistance_swept(h, nb, lo, lu, wp, r, v_eps, cv, b, slope, force, saved, b
 
 
 @numba.njit(cache=True)
-def _solve_correct_ahead(h, nb, lu, swept, b, d, slope, kslope, r, v_eps, cv, x, v, a, xn, vn, an, dn, dt,
+def solve_correct_ahead(h, nb, lu, swept, b, d, slope, kslope, r, v_eps, cv, x, v, a, xn, vn, an, dn, dt,
                          A_d, A_v, A_a, beta, gamma, p_v, p_a):
     """The first correction of a Newton stage with the kept factors ``lu`` of a narrow band
     (h = 1 or 2) in one pass each way: the solve, fused in its back sweep with
-    ``_correct_bounded`` and, ahead of the decision it feeds, with ``_newton_update`` into
+    ``_correct_bounded`` and, ahead of the decision it feeds, with ``newton_update`` into
     xn, vn, an and dn, the state and prediction if d converged with b (its arithmetic, so the
     two paths are the same to the bit); ``swept``: b has been through the forward sweep already
-    (``_resistance_swept``).  (size, scale, worst as ``_correct_bounded``; whether an acceleration
+    (``resistance_swept``).  (size, scale, worst as ``_correct_bounded``; whether an acceleration
     ahead is not finite; the largest |prediction| ahead.)"""
     if not swept:
         banded.forward(lu, h, h, b, b, False)
@@ -106,11 +106,11 @@ def _solve_correct_ahead(h, nb, lu, swept, b, d, slope, kslope, r, v_eps, cv, x,
         size = max(size, abs(bi))
         scale = max(scale, abs(di))
         du = c * bi
-        worst = max(worst, abs(slope[i] - kslope[i]) * abs(bi) + _HALF_TANH2 * abs(r[i]) * du * du)
+        worst = max(worst, abs(slope[i] - kslope[i]) * abs(bi) + HALF_TANH2 * abs(r[i]) * du * du)
         nan |= bi != bi  # (max drops a NaN)
-        x1, v1, a1 = _stepped(di, x[i], v[i], a[i], dt, A_d, A_v, A_a, beta, gamma)
+        x1, v1, a1 = stepped(di, x[i], v[i], a[i], dt, A_d, A_v, A_a, beta, gamma)
         xn[i], vn[i], an[i] = x1, v1, a1
-        bad |= _not_finite(a1)
+        bad |= not_finite(a1)
         e = p_v * v1 + p_a * a1
         dn[i] = e
         ahead = max(ahead, abs(e))
@@ -120,17 +120,17 @@ def _solve_correct_ahead(h, nb, lu, swept, b, d, slope, kslope, r, v_eps, cv, x,
 
 
 @numba.njit(cache=True)
-def _all_constant(nb, lo, wp, b, cv, r, has_curve, v_eps, beyond):
+def all_constant(nb, lo, wp, b, cv, r, has_curve, v_eps, beyond):
     """Every resistance stays constant at the velocities after the correction b."""
     for i in range(nb):
-        if (r[i] != 0.0 or has_curve[i]) and not _constant(
+        if (r[i] != 0.0 or has_curve[i]) and not saturated_constant(
                 wp[lo + i] + cv * b[i], 1.0 if wp[lo + i] > 0 else -1.0, v_eps, beyond[i]):
             return False
     return True
 
 
 @numba.njit(cache=True)
-def _newton_update(nb, lo, saturated, d, b, wp, cv, r, hold, has_curve, sgn, c0, f0, g, x, v, a, dt, A_d, A_v,
+def newton_update(nb, lo, saturated, d, b, wp, cv, r, hold, has_curve, sgn, c0, f0, g, x, v, a, dt, A_d, A_v,
                    A_a, beta, gamma, p_v, p_a):
     """The update after a converged Newton stage; when every resistance was constant, their
     signs (and ``c0``, see ``direct._down_tri``) for a direct step next; and the next stage's
@@ -142,17 +142,17 @@ def _newton_update(nb, lo, saturated, d, b, wp, cv, r, hold, has_curve, sgn, c0,
         if saturated and (r[i] != 0.0 or has_curve[i]):
             sgn[i] = 1.0 if cv * b[i] + wp[lo + i] > 0 else -1.0
             c0[i] = f0[i] - g[i] + (r[i] + hold[i]) * sgn[i]
-        _update(i, d[i], x, v, a, dt, A_d, A_v, A_a, beta, gamma)
-        bad |= _not_finite(a[i])
+        update_row(i, d[i], x, v, a, dt, A_d, A_v, A_a, beta, gamma)
+        bad |= not_finite(a[i])
         d[i] = p_v * v[i] + p_a * a[i]
         scale = max(scale, abs(d[i]))
     return bad, scale
 
 
 @numba.njit(cache=True)
-def _stage_rows_again(nb, lo, v, a, d, wp, r, has_curve, any_curve, speeds, curves, beyond, v_eps, cv, nu_v,
+def stage_rows_again(nb, lo, v, a, d, wp, r, has_curve, any_curve, speeds, curves, beyond, v_eps, cv, nu_v,
                       nu_a, kslope, b, slope, force):
-    """``_stage_rows`` after a correction b (already added to d) that solved J·b = -G with
+    """``stage_rows`` after a correction b (already added to d) that solved J·b = -G with
     J = (the linear rows' matrix) + diag(kslope): the residual's linear part is then known, and
     only the resistance is evaluated again, -G' = kslope·b - (F(v*') - F(v*)).  (It leaves out
     the solve's own residual, roundoff, where the whole residual would carry the roundoff of
@@ -166,11 +166,11 @@ def _stage_rows_again(nb, lo, v, a, d, wp, r, has_curve, any_curve, speeds, curv
         if r[i] != 0.0 or (any_curve and has_curve[i]):
             R, dc = r[i], 0.0
             if any_curve and has_curve[i]:
-                c, dc = _curve(speeds, curves, i, abs(w))
+                c, dc = curve_at(speeds, curves, i, abs(w))
                 R += c
                 if abs(w) < beyond[i]:  # the curve may change: not the constant shortcut
                     curved = True
-            F, slope[i], k = _smooth(w, R, dc, v_eps, cv)
+            F, slope[i], k = smooth_tanh(w, R, dc, v_eps, cv)
             curved = curved or k > 0
             bi -= F - force[i]
             force[i] = F
@@ -179,18 +179,18 @@ def _stage_rows_again(nb, lo, v, a, d, wp, r, has_curve, any_curve, speeds, curv
 
 
 @numba.njit(cache=True)
-def _stage_rows_narrow(h, nb, lo, x, v, a, d, mass, Kb, Cb, f0, g, bor, wp, r, has_curve, any_curve, speeds,
+def stage_rows_narrow(h, nb, lo, x, v, a, d, mass, Kb, Cb, f0, g, bor, wp, r, has_curve, any_curve, speeds,
                        curves, beyond, v_eps, cv, ca, nu_v, nu_a, al_v, al_a, b, slope, force):
-    """``_stage_rows`` (the same arithmetic) for the bands of half-width h = 1 or 2, with x*
+    """``stage_rows`` (the same arithmetic) for the bands of half-width h = 1 or 2, with x*
     and v* of the neighbours in registers; wp is written, yp is not."""
-    _linear_narrow(h, nb, lo, x, v, a, d, mass, Kb, Cb, f0, g, bor, wp, cv, ca, nu_v, nu_a, al_v, al_a, b)
+    linear_narrow(h, nb, lo, x, v, a, d, mass, Kb, Cb, f0, g, bor, wp, cv, ca, nu_v, nu_a, al_v, al_a, b)
     return _resistance(nb, lo, wp, r, has_curve, any_curve, speeds, curves, beyond, v_eps, cv, b, slope,
                        force)
 
 
 @numba.njit(inline="always")
-def _linear_narrow(h, nb, lo, x, v, a, d, mass, Kb, Cb, f0, g, bor, wp, cv, ca, nu_v, nu_a, al_v, al_a, b):
-    """The linear rows of ``_stage_rows_narrow``: b = -(their residual), wp = v*."""
+def linear_narrow(h, nb, lo, x, v, a, d, mass, Kb, Cb, f0, g, bor, wp, cv, ca, nu_v, nu_a, al_v, al_a, b):
+    """The linear rows of ``stage_rows_narrow``: b = -(their residual), wp = v*."""
     if h == 1:
         _linear_tri(nb, lo, x, v, a, d, mass, Kb, Cb, f0, g, bor, wp, cv, ca, nu_v, nu_a, al_v, al_a, b)
     else:

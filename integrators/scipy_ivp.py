@@ -12,7 +12,7 @@ import numpy as np
 import scipy.sparse as sps
 import scipy.sparse.linalg as spla
 
-from integrators.base import INF, TINY, Integrator, IntegratorError, State, register
+from beltlab.integrators.base import INF, TINY, Integrator, IntegratorError, State, register
 
 
 class ScipyIVP(Integrator):

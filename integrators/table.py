@@ -9,7 +9,7 @@ from __future__ import annotations
 
 from typing import NamedTuple
 
-from integrators.base import Integrator, State
+from beltlab.integrators.base import Integrator, State
 
 
 class Table(NamedTuple):

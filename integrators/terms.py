@@ -12,10 +12,10 @@ from dataclasses import dataclass, field
 import numba
 import numpy as np
 
-from integrators import banded
-from integrators.base import IntegratorError, State, describe
-from integrators.newton import Newton
-from integrators.passes import _largest
+from beltlab.integrators import banded
+from beltlab.integrators.base import IntegratorError, State, describe
+from beltlab.integrators.newton import Newton
+from beltlab.integrators.passes import largest_abs
 
 
 @dataclass(frozen=True, kw_only=True)
@@ -65,7 +65,7 @@ def _tanh(u):
 
 
 @numba.njit(inline="always")
-def _smooth(w, R, dc, v_eps, cv):
+def smooth_tanh(w, R, dc, v_eps, cv):
     """The resistance R·tanh(w/v_eps) at the velocity w, with dc = dR/d|w|: (its force, its
     tangent times cv, 1 on the tanh's smooth part, else 0).  (Scalars only: an inlined function
     that takes arrays costs their reference counts in every row, three times the pass.)"""
@@ -88,14 +88,14 @@ def _stays_saturated(u, sign):
 
 
 @numba.njit(inline="always")
-def _constant(w, sign, v_eps, beyond):
+def saturated_constant(w, sign, v_eps, beyond):
     """The resistance at velocity w is constant: saturated on the side of ``sign`` and, with a
     speed curve, at or beyond its last speed ``beyond`` (where the curve is held)."""
     return _stays_saturated(w / v_eps, sign) and abs(w) >= beyond
 
 
 @numba.njit(cache=True)
-def _curve(speeds, curves, i, u):
+def curve_at(speeds, curves, i, u):
     """(c_i(u), dc_i/du) at u = |v| >= 0: linear between the speeds, held beyond the last
     (``NodalFriction.curve``)."""
     K = speeds.shape[0]
@@ -157,7 +157,7 @@ def _source_force(kind, j, xs, vs, st, par, m):
 
 
 @numba.njit(inline="always")
-def _drive_forces(dkind, dsrc, drows, dstat, par, xs, vs, cv, b, slope, col):
+def add_drive_forces(dkind, dsrc, drows, dstat, par, xs, vs, cv, b, slope, col):
     """Add the drives' forces of one source DOF to the residual ``b`` and their tangent to the
     diagonal ``slope`` (at the source) or the kept column ``col`` (elsewhere)."""
     for j in range(drows.shape[0]):
@@ -171,7 +171,7 @@ def _drive_forces(dkind, dsrc, drows, dstat, par, xs, vs, cv, b, slope, col):
 
 
 @numba.njit(inline="always")
-def _refactor(lu, base, slope, lo, hi, col, z, rank1):
+def refactor(lu, base, slope, lo, hi, col, z, rank1):
     """Factors of base + diag(slope), and for a drive coupling its source into other rows the
     kept rank-one column z = (those factors)⁻¹·col.  False for a zero pivot."""
     if banded.factorise_shifted(lu, base, slope, lo, hi) >= 0:
@@ -184,7 +184,7 @@ def _refactor(lu, base, slope, lo, hi, col, z, rank1):
 
 
 @numba.njit(cache=True)
-def _inverse_bound(lu, base, slope, lo, hi):
+def inverse_bound(lu, base, slope, lo, hi):
     """A bound on the largest row sum of |A⁻¹|, A = base + diag(slope) (band), factors in ``lu``.  When the
     comparison matrix ⟨A⟩ (|diagonal|, -|off-diagonal|) factorises with positive pivots it
     is an M-matrix and |A⁻¹| <= ⟨A⟩⁻¹ (Ostrowski), so ⟨A⟩⁻¹·1 bounds the row sums (exactly,
@@ -210,20 +210,20 @@ def _inverse_bound(lu, base, slope, lo, hi):
 
 
 @numba.njit(cache=True)
-def _kept_bound(nu0, lu, base, slope, lo, hi, z, src, rank1):
+def kept_bound(nu0, lu, base, slope, lo, hi, z, src, rank1):
     """A bound on the largest row sum of |T⁻¹|, T the kept tangent B + col·e_srcᵀ (factors of
-    B = A + diag(slope) in lu, z = B⁻¹·col), from nu0, A's (``_inverse_bound``), by
-    ``_neumann`` while it applies, else B's own (always, for nu0 = inf: the element loop,
-    whose A changes with the state); ``_with_column`` adds the column.  A residual G has a
+    B = A + diag(slope) in lu, z = B⁻¹·col), from nu0, A's (``inverse_bound``), by
+    ``neumann`` while it applies, else B's own (always, for nu0 = inf: the element loop,
+    whose A changes with the state); ``with_column`` adds the column.  A residual G has a
     correction of at most max|G| times it, and the loops stop on that (see ``newton.Newton``)."""
-    nu = _neumann(nu0, slope)
+    nu = neumann(nu0, slope)
     if nu < 0.0:
-        nu = _inverse_bound(lu, base, slope, lo, hi)
-    return _with_column(nu, z, src, rank1)
+        nu = inverse_bound(lu, base, slope, lo, hi)
+    return with_column(nu, z, src, rank1)
 
 
 @numba.njit(inline="always")
-def _neumann(nu0, slope):
+def neumann(nu0, slope):
     """||(A + diag(slope))⁻¹|| <= nu0/(1 - nu0·max|slope|) (a Neumann series) while
     nu0·max|slope| <= 1/2, nu0 bounding ||A⁻¹||; -1 when that does not hold."""
     big = 0.0
@@ -235,7 +235,7 @@ def _neumann(nu0, slope):
 
 
 @numba.njit(inline="always")
-def _with_column(nu, z, src, rank1):
+def with_column(nu, z, src, rank1):
     """The bound nu on ||B⁻¹|| made one on ||T⁻¹||, T = B + col·e_srcᵀ and z = B⁻¹·col:
     T⁻¹ = B⁻¹ - z·(e_srcᵀB⁻¹)/(1 + z_src)."""
     if rank1:
@@ -247,14 +247,14 @@ def _with_column(nu, z, src, rank1):
 
 
 @numba.njit(inline="always")
-def _solve_kept(lu, lo, hi, b, z, src, rank1):
+def solve_kept(lu, lo, hi, b, z, src, rank1):
     """Solve with the kept tangent B + col·e_srcᵀ (Sherman–Morrison with z = B⁻¹·col)."""
     banded.solve(lu, lo, hi, b)
-    _rank_one(b, z, src, rank1)
+    rank_one(b, z, src, rank1)
 
 
 @numba.njit(inline="always")
-def _rank_one(b, z, src, rank1):
+def rank_one(b, z, src, rank1):
     """b = B⁻¹·r made T⁻¹·r, T = B + col·e_srcᵀ and z = B⁻¹·col (Sherman–Morrison)."""
     if rank1:
         f = b[src] / (1.0 + z[src])
@@ -263,19 +263,19 @@ def _rank_one(b, z, src, rank1):
 
 
 @numba.njit(inline="always")
-def _solve_kept_saving(lu, lo, hi, b, saved, keep, z, src, rank1):
-    """``_solve_kept``, the right-hand side into ``saved`` when ``keep``; the largest
+def solve_kept_saving(lu, lo, hi, b, saved, keep, z, src, rank1):
+    """``solve_kept``, the right-hand side into ``saved`` when ``keep``; the largest
     |correction| when ``keep``, else 0 (see ``banded.solve_saving``)."""
     if not rank1:
         return banded.solve_saving(lu, lo, hi, b, saved, keep)
     if keep:
         saved[:] = b
-    _solve_kept(lu, lo, hi, b, z, src, rank1)
-    return _largest(b) if keep else 0.0
+    solve_kept(lu, lo, hi, b, z, src, rank1)
+    return largest_abs(b) if keep else 0.0
 
 
 @numba.njit(inline="always")
-def _residual(i, mass, Kb, Cb, f0, g, bor, yp, wp, ad):
+def residual_row(i, mass, Kb, Cb, f0, g, bor, yp, wp, ad):
     """Row i of M·a* + K·x* + C·v* + f0 - g, with ad = a* at i.  yp and wp hold x* and v* of
     the free DOFs padded by lo zeros in front, so that the band needs no bounds; ``bor`` holds
     the terms of the prescribed DOFs."""

@@ -4,8 +4,8 @@ from __future__ import annotations
 
 import warnings
 
-from integrators.base import INF, Integrator, register
-from integrators.table import Table, TableMethod
+from beltlab.integrators.base import INF, Integrator, register
+from beltlab.integrators.table import Table, TableMethod
 
 STABLE_THETA = 1.37
 

@@ -3,9 +3,9 @@
 Nothing here knows about conveyors or time stepping.
 """
 
-from rheology.belts import SteelCordBelt
-from rheology.law import Law, LawSymbols, Parameter, ParameterError, energy_hash
-from rheology.laws import (
+from beltlab.rheology.belts import SteelCordBelt
+from beltlab.rheology.law import Law, LawSymbols, Parameter, ParameterError, energy_hash
+from beltlab.rheology.laws import (
     LAWS,
     Burgers,
     Maxwell,

@@ -10,7 +10,7 @@ from __future__ import annotations
 import importlib
 from importlib.metadata import entry_points
 
-from rheology.law import Law, Parameter, ParameterError
+from beltlab.rheology.law import Law, Parameter, ParameterError
 
 
 def _stiffness(name, what="stiffness per unit strain"):

@@ -57,6 +57,26 @@ DEFAULTS = dict(length=500.0, elements=20, eta=1.0e6, load=60.0, carry_res="fric
                 output_interval=0.1)
 
 
+@pytest.fixture(autouse=True)
+def registries_restored():
+    """Every registry as it was before the test: a test that registers (or removes) a law, an
+    integrator, an observable, a drive kind or a take-up kind leaves nothing behind."""
+    from beltlab import integrators
+    from beltlab.experiments import drive_kinds, observables, takeups
+    from beltlab.rheology import LAWS
+
+    plain = [(registry, dict(registry)) for registry in (LAWS, integrators.REGISTRY, observables.SAMPLED)]
+    unions = [(kinds, dict(kinds.classes)) for kinds in (drive_kinds.DRIVE, takeups.TAKEUP)]
+    yield
+    for registry, saved in plain:
+        if registry != saved:
+            registry.clear()
+            registry.update(saved)
+    for kinds, saved in unions:
+        if kinds.classes != saved:
+            kinds.restore(saved)
+
+
 def small_config(**changes) -> str:
     return SMALL.format(**{**DEFAULTS, **changes})
 

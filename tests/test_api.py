@@ -6,10 +6,10 @@ import numpy as np
 import pytest
 import scipy.linalg as sla
 
-from experiments import api, config, equivalent, load, simulate
-from experiments.errors import ConfigError
-from experiments.output import open_dataset
-from rheology import LAWS, Voigt, register_law
+from beltlab.experiments import api, config, equivalent, load, simulate
+from beltlab.experiments.errors import ConfigError
+from beltlab.experiments.output import open_dataset
+from beltlab.rheology import Voigt, register_law
 
 SHORT = {"t_end": 20.0, "elements": 50}
 
@@ -43,7 +43,7 @@ def test_a_sweep_over_a_law_parameter_writes_sweep_nc(tmp_path):
 
 
 def test_a_user_law_file_runs_from_a_config_and_equals_voigt(tmp_path, monkeypatch):
-    (tmp_path / "mylaw.py").write_text("from rheology import Voigt\n\n\nclass MyVoigt(Voigt):\n"
+    (tmp_path / "mylaw.py").write_text("from beltlab.rheology import Voigt\n\n\nclass MyVoigt(Voigt):\n"
                                        '    """A user\'s Kelvin-Voigt."""\n')
     monkeypatch.syspath_prepend(str(tmp_path))
     mine = load(overrides={**SHORT, "belt.law": "mylaw:MyVoigt"})
@@ -59,11 +59,8 @@ def test_a_law_registered_after_import_is_known():
         name = "late-voigt"
         title = "a Voigt registered late"
 
-    try:
-        cfg = load(overrides={**SHORT, "belt.law": "late-voigt"})
-        assert cfg.law_object.name == "late-voigt"
-    finally:
-        LAWS.pop("late-voigt")
+    cfg = load(overrides={**SHORT, "belt.law": "late-voigt"})
+    assert cfg.law_object.name == "late-voigt"
 
 
 def test_first_frequency_sparse_equals_the_dense_eigenproblem():
@@ -77,7 +74,7 @@ def test_first_frequency_sparse_equals_the_dense_eigenproblem():
 
 def test_a_user_law_takes_its_base_rule_or_gets_one_line():
     """A subclass of a built-in law takes that law's rule; a law of its own gets a one-line error."""
-    from rheology import Law, Parameter
+    from beltlab.rheology import Law, Parameter
 
     @register_law
     class Spring(Voigt):
@@ -94,15 +91,11 @@ def test_a_user_law_takes_its_base_rule_or_gets_one_line():
         def energies(s):
             return s.EA * s.delta**2 / (2 * s.l), 0 * s.delta_dot
 
-    try:
-        same = load(overrides={**SHORT, "law": "spring-voigt"})
-        assert dict(same.law_object.values) == dict(load(overrides=SHORT).law_object.values)
-        with pytest.raises(ConfigError) as e:
-            load(overrides={**SHORT, "law": "elastic-only"})
-        assert "no equivalence rule" in str(e.value) and "\n" not in str(e.value)
-    finally:
-        LAWS.pop("spring-voigt")
-        LAWS.pop("elastic-only")
+    same = load(overrides={**SHORT, "law": "spring-voigt"})
+    assert dict(same.law_object.values) == dict(load(overrides=SHORT).law_object.values)
+    with pytest.raises(ConfigError) as e:
+        load(overrides={**SHORT, "law": "elastic-only"})
+    assert "no equivalence rule" in str(e.value) and "\n" not in str(e.value)
 
 
 def test_simulate_to_a_file_streamed_or_not_gives_the_same_dataset(tmp_path):

@@ -2,9 +2,9 @@
 
 import numpy as np
 import pytest
+from conftest import small_config
 
-from experiments import config, run
-from tests.conftest import small_config
+from beltlab.experiments import config, run
 
 
 def test_slip_is_flagged_on_a_case_built_to_slip():

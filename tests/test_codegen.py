@@ -3,14 +3,26 @@ tests/test_properties.py)."""
 
 import pytest
 
-from derive import build, codegen, kernels
-from experiments.cli import main
-from rheology import LAWS
+from beltlab.derive import build, kernels
+from beltlab.experiments.cli import main
+from beltlab.rheology import LAWS
 
 
-@pytest.mark.parametrize("name", sorted(LAWS))
-def test_generation_is_deterministic(name):
-    assert codegen.generate(LAWS[name]) == codegen.generate(LAWS[name])
+@pytest.mark.parametrize("seed", ["0", "4242"])
+def test_generation_does_not_depend_on_the_hash_seed(seed):
+    """Another interpreter, with another string-hash seed (sympy's set and dict orders follow it),
+    prints the same text as the checked-in files."""
+    import os
+    import subprocess
+    import sys
+
+    code = ("from beltlab.derive import build, codegen; from beltlab.derive.kernel_spec import module_name; "
+            "from beltlab.rheology import LAWS\n"
+            "for name in ('zener', 'burgers'):\n"
+            "    law = LAWS[name]\n"
+            "    path = build.GENERATED / f'{module_name(law)}.py'\n"
+            "    assert codegen.generate(law) == path.read_text('utf-8'), name")
+    subprocess.run([sys.executable, "-c", code], check=True, env={**os.environ, "PYTHONHASHSEED": seed})
 
 
 def test_checked_in_code_is_current():
@@ -49,6 +61,7 @@ def test_current_generated_kernels_load_without_sympy():
     import subprocess
     import sys
 
-    code = ("import sys; from derive.kernels import load; from rheology import Voigt; "
+    code = ("import sys; from beltlab.derive.kernels import load; from beltlab.rheology import Voigt; "
             "assert load(Voigt).source == 'generated'; assert 'sympy' not in sys.modules")
     subprocess.run([sys.executable, "-c", code], check=True)
+

@@ -4,13 +4,13 @@ import numpy as np
 import pytest
 from PIL import Image
 
-from experiments.cli import main
-from experiments.output import open_dataset
+from beltlab.experiments.cli import main
+from beltlab.experiments.output import open_dataset
 
 
 @pytest.fixture(scope="module")
 def compared(tmp_path_factory):
-    from tests.conftest import small_config
+    from conftest import small_config
     out = tmp_path_factory.mktemp("compare")
     cfg = out / "small.toml"
     cfg.write_text(small_config(t_end=8.0))

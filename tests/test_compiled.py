@@ -4,12 +4,12 @@ import numpy as np
 import pytest
 import scipy.sparse as sps
 
-import integrators
-from derive.assembly import NodalFriction, Ring
-from experiments import config, run
-from integrators import banded
-from integrators.compiled import Compiled, LinearForm
-from rheology import Maxwell, Nordell4, Voigt
+from beltlab import integrators
+from beltlab.derive.assembly import NodalFriction, Ring
+from beltlab.experiments import config, run
+from beltlab.integrators import banded
+from beltlab.integrators.compiled import Compiled, LinearForm
+from beltlab.rheology import Maxwell, Nordell4, Voigt
 
 FIXED_STEP = ("wilson", "newmark", "newmark-linear", "hht", "generalized-alpha")
 
@@ -54,7 +54,7 @@ def test_compiled_matches_reference(name, law, case):
 
 
 def test_no_linear_form_for_a_nonlinear_law():
-    from rheology import VoigtSag
+    from beltlab.rheology import VoigtSag
 
     r = Ring(law=VoigtSag(EA=2e8, eta=2e6, w=500.0, a=1.2, eta_s=1e6), element_length=10.0,
              node_mass=np.full(8, 2000.0), pretension=1e5)
@@ -162,7 +162,7 @@ def test_a_brake_switching_on_under_a_reversing_belt(name):
 def test_chunks_do_not_change_the_arithmetic(name):
     """The kept factors and friction state carry between samples: one chunk or thirty give the
     same bits, and at the default Newton tolerance both stay with the reference."""
-    from rheology import Zener
+    from beltlab.rheology import Zener
 
     def run(every, compiled):
         r = ring(Zener(EA=2e8, EA1=1e8, eta1=5e7))
@@ -230,8 +230,8 @@ def close(a, b, tol):
 
 
 def test_a_run_with_speed_curves_compiled_equals_python():
-    from tests.conftest import small_config
-    from tests.test_running import CURVE, RETURN_CURVE
+    from conftest import small_config
+    from test_running import CURVE, RETURN_CURVE
 
     text = small_config(eta=2.0e7, t_end=12.0, carry_res=CURVE, return_res=RETURN_CURVE)
     close(*whole_run(text), 1e-8)
@@ -244,7 +244,7 @@ def dt1307(mode: str, hard: bool = False) -> str:
     PI limits at a few kN (saturated within a few seconds), the coupling's motor at speed in 3 s."""
     from importlib import resources
 
-    configs = resources.files("experiments.configs")
+    configs = resources.files("beltlab.experiments.configs")
     if mode == "two-drive":
         text = configs.joinpath("two-drive.toml").read_text()
         return text.replace("max_force = 2.5e5", "max_force = 1.2e4").replace(
@@ -295,7 +295,7 @@ def test_drive_explicit_forms_equal_the_callables(mode):
     """Forces and tangents of each explicit form, evaluated as the compiled loop does, against
     the Python controller over the whole range: standstill to overspeed, before and after the
     tail drive's delay, into and out of the limits, every segment of the torque curve."""
-    from integrators.terms import KINDS, _source_force
+    from beltlab.integrators.terms import KINDS, _source_force
 
     r = run.build(config.loads(dt1307(mode, hard=True), overrides={"elements": 120})).ring
     form = r.linear_form()["drive"]

@@ -3,13 +3,13 @@
 
 import numpy as np
 import pytest
+from test_compiled import FIXED_STEP, close, curve_ring, dt1307, ring, whole_run
 
-import integrators
-from experiments import config, run
-from integrators.driver import compiled_loop
-from integrators.elements import CompiledElements, ElementForm
-from rheology import Law, Parameter, make_law
-from tests.test_compiled import FIXED_STEP, close, curve_ring, dt1307, ring, whole_run
+from beltlab import integrators
+from beltlab.experiments import config, run
+from beltlab.integrators.driver import compiled_loop
+from beltlab.integrators.elements import CompiledElements, ElementForm
+from beltlab.rheology import Law, Parameter, make_law
 
 LAWS = {
     "voigt": {"EA": 2e8, "eta": 2e6},
@@ -118,7 +118,7 @@ SAG = ('law = "voigt"', 'law = "voigt-sag"')
 def test_a_voigt_sag_run_compiled_equals_python():
     from importlib import resources
 
-    text = resources.files("experiments.configs").joinpath("dt1307.toml").read_text().replace(*SAG)
+    text = resources.files("beltlab.experiments.configs").joinpath("dt1307.toml").read_text().replace(*SAG)
     text = text.replace("eta = 2.0e8 ", "eta = 2.0e8\nw = 1800.0\na = 1.2\neta_s = 1.0e6 ")
     fast, ref = whole_run(text, elements=80, t_end=15.0)
     close(fast, ref, 1e-9)
@@ -129,18 +129,15 @@ def test_a_user_law_run_compiled_equals_python():
     """The law of docs/user-law.md, registered for the run: its lambdified kernels compiled."""
     from importlib import resources
 
-    from rheology import LAWS, register_law
+    from beltlab.rheology import register_law
 
     register_law(HardeningVoigt)
-    try:
-        text = resources.files("experiments.configs").joinpath("dt1307.toml").read_text()
-        text = text.replace('law = "voigt"', f'law = "{HardeningVoigt.name}"').replace(
-            "EA = 2.016e8", "EA = 2.016e8\neps_h = 0.05")
-        fast, ref = whole_run(text, elements=80, t_end=15.0)
-        close(fast, ref, 1e-9)
-        assert fast.attrs["kernels"] == "lambdify"
-    finally:
-        LAWS.pop(HardeningVoigt.name, None)
+    text = resources.files("beltlab.experiments.configs").joinpath("dt1307.toml").read_text()
+    text = text.replace('law = "voigt"', f'law = "{HardeningVoigt.name}"').replace(
+        "EA = 2.016e8", "EA = 2.016e8\neps_h = 0.05")
+    fast, ref = whole_run(text, elements=80, t_end=15.0)
+    close(fast, ref, 1e-9)
+    assert fast.attrs["kernels"] == "lambdify"
 
 
 @pytest.mark.parametrize("method", ["wilson", "newmark"])
@@ -201,8 +198,8 @@ def test_chunks_and_a_restored_state_do_not_change_the_arithmetic(method, make, 
 def test_the_loops_of_a_generated_and_a_user_law_are_files_in_the_user_cache(tmp_path, monkeypatch):
     """Each law's loop is a module in the user cache (so numba caches it), its text the same
     every time: the generated kernels imported, a user's lambdified kernels as source."""
-    from derive.generated import voigt_sag
-    from integrators import elements
+    from beltlab.derive.generated import voigt_sag
+    from beltlab.integrators import elements
 
     monkeypatch.setenv("BELTLAB_CACHE", str(tmp_path))
     monkeypatch.setattr(elements, "_ELEMENTS", {})
@@ -215,7 +212,7 @@ def test_the_loops_of_a_generated_and_a_user_law_are_files_in_the_user_cache(tmp
         path = tmp_path / "loops" / f"{loop.py_func.__module__}.py"
         assert path.read_text() == text
     sag = next((tmp_path / "loops").glob("*voigt_sag*.py"))
-    assert "from derive.generated.voigt_sag import" in sag.read_text()
+    assert "from beltlab.derive.generated.voigt_sag import" in sag.read_text()
     assert len(list((tmp_path / "loops").glob("loop_lambdified_*.py"))) == 1
 
 
@@ -224,7 +221,7 @@ def test_a_loop_compiled_in_memory_matches_the_reference(tmp_path, monkeypatch, 
     """Where the user cache cannot be written (here a file stands in its place), the loop is
     compiled in memory from the same text, the law's element forces written into its residual:
     it matches the reference, for a law with internal coordinates and for a user law."""
-    from integrators import elements
+    from beltlab.integrators import elements
 
     (tmp_path / "cache").write_text("")
     monkeypatch.setenv("BELTLAB_CACHE", str(tmp_path / "cache"))
@@ -239,7 +236,7 @@ def test_the_layout_of_a_long_ring_condenses_every_element():
     """The element loop's layout at 30 000 elements (its sort keys pass 2³¹): every element's two
     node slots hold nodes (or the held drive), its last slot its own internal coordinate, each
     internal coordinate in exactly one element, and the element's rows of E select them."""
-    from integrators import layout
+    from beltlab.integrators import layout
 
     n = 30000
     r = ring(law("maxwell"), n=n, takeup=None)
@@ -260,13 +257,13 @@ def test_the_layout_of_a_long_ring_condenses_every_element():
 
 @pytest.mark.parametrize("m, wn", [(0, 2), (1, 2), (2, 2), (3, 2), (2, 3), (1, 1)])
 def test_the_written_out_condensed_solve_is_the_generic_one(m, wn):
-    """A law's loop solves with ``condense._csolve`` whose sweeps are written out for its
+    """A law's loop solves with ``condense.csolve`` whose sweeps are written out for its
     element's sizes (``condense.sweep_lines``): on a chain of random blocks, shared and not, with
     a prescribed node and padded slots, compiled with the loops' fastmath, it gives the generic
     loops' solution bit for bit, and that solves T·x = b."""
     import numba
 
-    from integrators import banded, condense, elements, elements_loop
+    from beltlab.integrators import banded, condense, elements, elements_loop
 
     rng = np.random.default_rng(10 * m + wn)
     n_el = 40
@@ -307,7 +304,7 @@ def test_the_written_out_condensed_solve_is_the_generic_one(m, wn):
         return numba.njit(fastmath=set(elements.FASTMATH))(run)
 
     x = {}
-    for name, solve in (("written out", scope["_csolve"]), ("generic", condense._csolve)):
+    for name, solve in (("written out", scope["csolve"]), ("generic", condense.csolve)):
         x[name] = b.copy()
         in_a_loop(solve)(lu, edofs, (bid, inv, G, C), x[name], np.zeros(m))
     np.testing.assert_array_equal(x["written out"], x["generic"])
@@ -317,7 +314,7 @@ def test_the_written_out_condensed_solve_is_the_generic_one(m, wn):
 def test_a_strain_operator_that_is_not_split_keeps_its_internal_coordinates_in_the_band():
     """The condensed loops read an internal coordinate as its strain itself (``layout.split``);
     an E that scales it (or mixes it with the nodes) is laid out with every DOF in the band."""
-    from integrators import layout
+    from beltlab.integrators import layout
 
     n = 40
     r = ring(law("maxwell"), n=n, takeup=None)
@@ -339,11 +336,11 @@ def _sag_two_drive():
 
 @pytest.mark.parametrize("case", ["driven", "free", "two-drive"])
 def test_the_condensed_bound_holds_for_the_solve_it_skips(case):
-    """condense._cbound's constants bound the correction T⁻¹·b of the kept tangent T (dense,
+    """condense.cbound's constants bound the correction T⁻¹·b of the kept tangent T (dense,
     from the loop's blocks: T = [[S + G·C, G·D], [C, D]], S the node band with the resistance's
-    tangent): whenever ``_cproved`` says it is within tol, it is; the proof is not vacuous (it
+    tangent): whenever ``cproved`` says it is within tol, it is; the proof is not vacuous (it
     holds at ten times the correction for most residuals), and it fails for a NaN."""
-    from integrators.condense import _cproved
+    from beltlab.integrators.condense import cproved
 
     r = _sag_two_drive() if case == "two-drive" else ring(law("voigt-sag"), driven=case == "driven")
     st = integrators.create("wilson", r, 1e-3)
@@ -379,19 +376,19 @@ def test_the_condensed_bound_holds_for_the_solve_it_skips(case):
         b = rng.normal(size=nb) * np.where(np.arange(nb) < nn, 1.0, 10.0 ** rng.uniform(-3, 3))
         size = np.max(np.abs(np.linalg.solve(T, b)))
         for tol in size * np.array([0.5, 0.999, 1.5, 3.0, 10.0]):
-            if _cproved(b, nb, nn, cb, tol):
+            if cproved(b, nb, nn, cb, tol):
                 assert size <= tol
-        proved += _cproved(b, nb, nn, cb, 10 * size)
+        proved += cproved(b, nb, nn, cb, 10 * size)
     assert proved >= 150
     b[nn] = np.nan
-    assert not _cproved(b, nb, nn, cb, 1e300)
+    assert not cproved(b, nb, nn, cb, 1e300)
 
 
 @pytest.mark.parametrize("name", ["voigt", "maxwell"])
 def test_a_float32_state_runs_as_its_float64_values(name):
     """A hand-built State of float32 arrays runs in the compiled loops (the linear one and the
     element one) as the same values in float64: the same bits, since the cast is exact."""
-    from integrators.base import State
+    from beltlab.integrators.base import State
 
     r = ring(law(name), driven=True)
     st = integrators.create("wilson", r, 1e-3)
@@ -427,7 +424,7 @@ def test_a_brake_released_where_no_resistance_is_left_matches_the_reference(name
     """A free pulley with no running resistance of its own under a brake that is released at
     0.05 s: its row's resistance becomes exactly 0 within a chunk, and no value of it may be left
     in the loop (the first-order resistance of a law whose tangents change once kept one)."""
-    from derive.assembly import NodalFriction
+    from beltlab.derive.assembly import NodalFriction
 
     r = ring(law(name), driven=False)
     nf = r.node_force

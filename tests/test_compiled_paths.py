@@ -6,15 +6,15 @@ checkpoint from before the kept tangent was saved."""
 
 import numpy as np
 import pytest
+from test_compiled import FIXED_STEP, both, ring
 
-import integrators
-from derive.assembly import NodalFriction, Ring
-from integrators import banded
-from integrators.compiled import Compiled, LinearForm
-from integrators.rows import _stage_rows, _stage_rows_narrow
-from integrators.terms import _tanh
-from rheology import Voigt, Zener, make_law
-from tests.test_compiled import FIXED_STEP, both, ring
+from beltlab import integrators
+from beltlab.derive.assembly import NodalFriction, Ring
+from beltlab.integrators import banded
+from beltlab.integrators.compiled import Compiled, LinearForm
+from beltlab.integrators.rows import stage_rows, stage_rows_narrow
+from beltlab.integrators.terms import _tanh
+from beltlab.rheology import Voigt, Zener, make_law
 
 
 def test_tanh_is_numpys_to_4e_16():
@@ -72,12 +72,12 @@ def test_the_narrow_rows_are_the_general_rows():
         x, v, a, d = (rng.normal(0, s, len(c.perm)) for s in (1.0, 0.01, 0.1, 1e-4))
         T = c.table
         out = []
-        for f in (_stage_rows, _stage_rows_narrow):
+        for f in (stage_rows, stage_rows_narrow):
             b, slope, force, wp = np.zeros(nb), np.zeros(nb), np.zeros(nb), np.zeros(nb + 2 * lo)
             common = (x, v, a, d, c.mass, *c.bands, c.f0, c.load, np.zeros(nb))
             tail = (c.friction, c.curve[1], False, c.curve[0], c.curve[2], c.curve[4], 0.01, T[1], T[2],
                     T[3], T[4], T[5], T[6], b, slope, force)
-            if f is _stage_rows:
+            if f is stage_rows:
                 curved = f(nb, lo, *common, np.zeros(nb + 2 * lo), wp, *tail)
             else:
                 curved = f(c.hi, nb, lo, *common, wp, *tail)
@@ -169,7 +169,7 @@ def test_a_friction_ring_with_nodes_in_the_smooth_zone_and_others_saturated():
 def test_functions_of_time_at_a_chunks_times_one_call_or_one_a_time_alike():
     """A varying load, called time by time or, when it says it can (``vectorized``), once for a
     chunk's times, gives the same rows; a wrong shape is a one-line error, not a scrambled input."""
-    from integrators.inputs import _at_times, _rows
+    from beltlab.integrators.inputs import _at_times, _rows
 
     times = np.linspace(0.0, 0.3, 7)
 
@@ -198,10 +198,10 @@ def test_inputs_evaluated_ahead_are_each_chunks_own(mode):
     fluid coupling (drive parameters)."""
     from importlib import resources
 
-    from experiments import config, run
-    from integrators.inputs import ChunkInputs, chunk_inputs
+    from beltlab.experiments import config, run
+    from beltlab.integrators.inputs import ChunkInputs, chunk_inputs
 
-    text = resources.files("experiments.configs").joinpath("dt1307.toml").read_text()
+    text = resources.files("beltlab.experiments.configs").joinpath("dt1307.toml").read_text()
     if mode == "coupling":
         text = text.replace('mode = "velocity"',
                             'mode = "coupling"\nnominal_force = 2.0e5\nslip = 0.03\nstart_factor = 1.6')
@@ -227,12 +227,12 @@ def test_inputs_evaluated_ahead_are_each_chunks_own(mode):
 
 @pytest.mark.parametrize("h", [1, 2])
 def test_the_first_correction_fused_with_the_update_ahead_is_the_separate_passes(h):
-    """``rows._solve_correct_ahead`` (the solve, its correction with the Taylor bound and the
+    """``rows.solve_correct_ahead`` (the solve, its correction with the Taylor bound and the
     update made ahead into other arrays, in one pass each way) gives the bits of the solve,
-    ``_correct_bounded`` and ``_newton_update`` one after another, and leaves x, v and a alone;
+    ``correct_bounded`` and ``newton_update`` one after another, and leaves x, v and a alone;
     a NaN in the residual comes out as a NaN size."""
-    from integrators.passes import _correct_bounded
-    from integrators.rows import _newton_update, _solve_correct_ahead
+    from beltlab.integrators.passes import correct_bounded
+    from beltlab.integrators.rows import newton_update, solve_correct_ahead
 
     n, rng = 500, np.random.default_rng(7)
     ab = rng.normal(0.0, 0.3, (n, 2 * h + 1))
@@ -244,23 +244,23 @@ def test_the_first_correction_fused_with_the_update_ahead_is_the_separate_passes
     coef = (1e-3, 1.4e6, -2.1e3, -0.4, 1 / 6, 0.5, 1.4e-3, 9.8e-7)  # dt, A_d, A_v, A_a, beta, gamma, p_v, p_a
     x1, v1, a1, d1, b1 = (y.copy() for y in (x, v, a, d, b))
     banded.solve(lu, h, h, b1)
-    corrected = _correct_bounded(n, d1, b1, slope, kslope, r, 0.01, 700.0)
+    corrected = correct_bounded(n, d1, b1, slope, kslope, r, 0.01, 700.0)
     zeros = np.zeros(n)
-    bad, scale = _newton_update(n, h, False, d1, b1, np.zeros(n + 2 * h), 700.0, r, zeros, zeros.astype(bool),
+    bad, scale = newton_update(n, h, False, d1, b1, np.zeros(n + 2 * h), 700.0, r, zeros, zeros.astype(bool),
                                 zeros, zeros.copy(), zeros, zeros, x1, v1, a1, *coef)
     xn, vn, an, dn = (np.full(n, np.nan) for _ in range(4))
     x0, v0, a0 = x.copy(), v.copy(), a.copy()
     ahead = (x, v, a, xn, vn, an, dn, *coef)
     rhs, d_in = b.copy(), d.copy()
-    out = _solve_correct_ahead(h, n, lu, False, b, d, slope, kslope, r, 0.01, 700.0, *ahead)
+    out = solve_correct_ahead(h, n, lu, False, b, d, slope, kslope, r, 0.01, 700.0, *ahead)
     assert out == (*corrected, bad, scale)
     for p, q in ((b, b1), (xn, x1), (vn, v1), (an, a1), (dn, d1), (x, x0), (v, v0), (a, a0)):
         np.testing.assert_array_equal(p, q)
-    banded.forward(lu, h, h, rhs, rhs, False)  # swept: the forward sweep made before (rows._resistance_swept)
-    assert _solve_correct_ahead(h, n, lu, True, rhs, d_in, slope, kslope, r, 0.01, 700.0, *ahead) == out
+    banded.forward(lu, h, h, rhs, rhs, False)  # swept: the forward sweep made before (rows.resistance_swept)
+    assert solve_correct_ahead(h, n, lu, True, rhs, d_in, slope, kslope, r, 0.01, 700.0, *ahead) == out
     np.testing.assert_array_equal(rhs, b1)
     b[n // 2] = np.nan
-    assert np.isnan(_solve_correct_ahead(h, n, lu, False, b, d, slope, kslope, r, 0.01, 700.0, *ahead)[0])
+    assert np.isnan(solve_correct_ahead(h, n, lu, False, b, d, slope, kslope, r, 0.01, 700.0, *ahead)[0])
 
 
 @pytest.mark.parametrize("speed", [0.0, 2.0])
@@ -284,11 +284,11 @@ def test_updates_made_ahead_carry_across_chunks(driven, speed):
 
 @pytest.mark.parametrize("h", [1, 2])
 def test_the_resistance_with_the_forward_sweep_is_the_separate_passes(h):
-    """``rows._resistance_swept`` gives the bits of ``_resistance``, ``passes._small`` and the
+    """``rows.resistance_swept`` gives the bits of ``_resistance``, ``passes.within_tol`` and the
     forward sweep one after another, the residual in ``saved``; some rows on the tanh's smooth
     part, some saturated, some without resistance; and a bound that proves it."""
-    from integrators.passes import _small
-    from integrators.rows import _resistance, _resistance_swept
+    from beltlab.integrators.passes import within_tol
+    from beltlab.integrators.rows import _resistance, resistance_swept
 
     n, rng = 400, np.random.default_rng(11)
     ab = rng.normal(0.0, 0.3, (n, 2 * h + 1))
@@ -304,12 +304,12 @@ def test_the_resistance_with_the_forward_sweep_is_the_separate_passes(h):
         b1[:], b2[:] = b0, b0
         curved = _resistance(n, h, wp, r, np.zeros(n, bool), False, np.zeros(1), np.zeros((n, 1)), np.ones(n),
                              0.01, 700.0, b1, s1, f1)
-        small = _small(b1, bound, tol)
+        small = within_tol(b1, bound, tol)
         raw = b1.copy()
         banded.forward(lu, h, h, b1, b1, False)
-        swept = _resistance_swept(h, n, h, lu, wp, r, 0.01, 700.0, b2, s2, f2, saved, bound, tol)
+        swept = resistance_swept(h, n, h, lu, wp, r, 0.01, 700.0, b2, s2, f2, saved, bound, tol)
         assert swept == (curved, small)
         for p, q in ((b2, b1), (s2, s1), (f2, f1), (saved, raw)):
             np.testing.assert_array_equal(p, q)
-    assert curved and not small and _small(raw, 1e-12, 1e-9)
+    assert curved and not small and within_tol(raw, 1e-12, 1e-9)
 

@@ -5,11 +5,11 @@ import sys
 from importlib import resources
 
 import pytest
+from conftest import small_config
 
-from experiments import config
-from experiments.cli import main
-from experiments.errors import ConfigError
-from tests.conftest import small_config
+from beltlab.experiments import config
+from beltlab.experiments.cli import main
+from beltlab.experiments.errors import ConfigError
 
 BASE = small_config()
 
@@ -108,7 +108,7 @@ def test_cli_process_exit_code(tmp_path):
     """The installed console entry point, as a user runs it: one line, exit 2, no traceback."""
     path = tmp_path / "bad.toml"
     path.write_text(BASE.replace("mass = 40.0", "mass = -40.0"))
-    p = subprocess.run([sys.executable, "-m", "experiments.cli", "run", str(path), "--out",
+    p = subprocess.run([sys.executable, "-m", "beltlab.experiments.cli", "run", str(path), "--out",
                         str(tmp_path / "o.nc")], capture_output=True, text=True)
     assert p.returncode == 2
     assert p.stderr.strip().count("\n") == 0 and "belt.mass = -40.0" in p.stderr
@@ -208,7 +208,7 @@ def test_a_key_a_flag_made_wrong_names_the_flag_too(tmp_path, capsys):
     err = capsys.readouterr().err
     assert err.count("\n") == 1 and "takeup.position = 50.0" in err and "(with --elements 20)" in err
     bad = tmp_path / "bad.toml"  # an error of the file's own is not blamed on a flag beside it
-    bad.write_text(resources.files("experiments.configs").joinpath("dt1307.toml").read_text()
+    bad.write_text(resources.files("beltlab.experiments.configs").joinpath("dt1307.toml").read_text()
                    .replace('law = "voigt"', 'law = "voigtt"'))
     assert main(["run", str(bad), "--t-end", "1", "--out", str(tmp_path / "x.nc")]) == 2
     err = capsys.readouterr().err
@@ -216,7 +216,7 @@ def test_a_key_a_flag_made_wrong_names_the_flag_too(tmp_path, capsys):
 
 
 def test_an_implausible_din_friction_is_warned_about_and_accepted():
-    from tests.conftest import small_config
+    from conftest import small_config
 
     with pytest.warns(UserWarning, match=r"carry.friction = 2: outside 0.005-0.08"):
         cfg = config.loads(small_config(carry_res="friction = 2.0"))

@@ -2,11 +2,11 @@
 
 import numpy as np
 import pytest
+from conftest import small_config
 
-from experiments import config, crosscheck
-from experiments.cli import main
-from experiments.output import open_dataset
-from tests.conftest import small_config
+from beltlab.experiments import config, crosscheck
+from beltlab.experiments.cli import main
+from beltlab.experiments.output import open_dataset
 
 
 @pytest.fixture(scope="module")

@@ -6,12 +6,12 @@ import dataclasses
 
 import numpy as np
 import pytest
+from conftest import small_config
 from scipy.integrate import solve_ivp
 from scipy.optimize import brentq
 
-from experiments import config, energy, profiles, run
-from experiments.conveyor import build
-from tests.conftest import small_config
+from beltlab.experiments import config, energy, profiles, run
+from beltlab.experiments.conveyor import build
 
 V = 4.0
 
@@ -146,7 +146,7 @@ def test_controlled_stop_ramps_down_in_the_stop_time_and_holds():
 
 
 def test_a_controlled_stop_is_written_by_the_cli(tmp_path, capsys):
-    from experiments.cli import main
+    from beltlab.experiments.cli import main
 
     path = tmp_path / "stop.toml"
     path.write_text(controlled_stop(12.0, 14.0).text)
@@ -178,7 +178,7 @@ def test_too_weak_drives_are_warned_about():
 def test_two_drive_example_runs():
     from pathlib import Path
 
-    from experiments import summary
+    from beltlab.experiments import summary
     path = Path(__file__).parents[1] / "experiments" / "configs" / "two-drive.toml"
     cfg = config.load(path, {"t_end": 3.0, "elements": 100})
     assert [u.node for u in cfg.drives] == [0, 50] and cfg.drive.mode == "controlled"
@@ -213,7 +213,7 @@ def test_a_controller_asked_for_its_force_alone_gives_the_same_force(drive):
     alone (a holdback too), or switched off and summed with a holdback."""
     from importlib import resources
 
-    configs = resources.files("experiments.configs")
+    configs = resources.files("beltlab.experiments.configs")
     dt1307 = configs.joinpath("dt1307.toml").read_text()
     unprofiled = "\n".join(ln for ln in dt1307.splitlines() if not ln.startswith(("start_time", "profile")))
     text = {
@@ -251,7 +251,7 @@ def test_a_holdback_is_inert_on_a_start_that_never_runs_back(mode):
     # where the clutch's force fell just forwards of rest) runs, and equals the start without it.
     from importlib import resources
 
-    dt1307 = resources.files("experiments.configs").joinpath("dt1307.toml").read_text()
+    dt1307 = resources.files("beltlab.experiments.configs").joinpath("dt1307.toml").read_text()
     drive = {"controlled": 'mode = "controlled"\nkp = 1.0e6\nki = 5.0e5', "coupling": COUPLING}[mode]
     t_end = 15.0 if mode == "controlled" else 40.0  # the coupling breaks away later
     runs = [run.simulate(config.loads(dt1307.replace('mode = "velocity"', drive + held),

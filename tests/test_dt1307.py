@@ -4,9 +4,9 @@ import numpy as np
 import pytest
 from PIL import Image
 
-from experiments import config, run, summary
-from experiments.cli import main
-from experiments.output import open_dataset
+from beltlab.experiments import config, run, summary
+from beltlab.experiments.cli import main
+from beltlab.experiments.output import open_dataset
 
 PAPER_STEADY, PAPER_PEAK = 378.61e3, 467.85e3
 FILES = ["dt1307.nc", "fig4_tension.png", "fig5_speed.png", "fig6_acceleration.png",

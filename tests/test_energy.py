@@ -1,6 +1,6 @@
 """Energy balance on the ring: drive work = ΔE + belt dissipation + resistance work."""
 
-from experiments import config, energy, run
+from beltlab.experiments import config, energy, run
 
 
 def test_energy_balance_small_ring(write_config):

@@ -4,12 +4,12 @@ figure, one y-range across law panels, the drive unit labelled alike in every fi
 import numpy as np
 import pytest
 import xarray as xr
+from conftest import small_config
 
-from experiments import comparison as compare
-from experiments import config, figures, run
-from experiments import fitting as fit
-from experiments.figures import plt
-from tests.conftest import small_config
+from beltlab.experiments import comparison as compare
+from beltlab.experiments import config, figures, run
+from beltlab.experiments import fitting as fit
+from beltlab.experiments.figures import plt
 
 
 @pytest.fixture(scope="module")
@@ -137,7 +137,7 @@ def test_every_figure_is_written_as_png_and_pdf(tmp_path, one_run, compared):
 def test_figure_files_carry_their_provenance(tmp_path, one_run):
     from PIL import Image
 
-    from experiments import __version__
+    from beltlab.experiments import __version__
     png, pdf = figures.save_both(figures.space_time(one_run), tmp_path / "st")
     with Image.open(png) as im:
         assert im.info["Software"].startswith(f"beltlab {__version__}") and "Comment" in im.info

@@ -3,9 +3,9 @@
 import numpy as np
 import pytest
 
-from experiments import fitting as fit
-from experiments.cli import main
-from experiments.output import open_dataset
+from beltlab.experiments import fitting as fit
+from beltlab.experiments.cli import main
+from beltlab.experiments.output import open_dataset
 
 
 def write(path, header, columns):

@@ -4,12 +4,12 @@ import functools
 
 import numpy as np
 import pytest
+from systems import Oscillator
 
-import integrators
-from derive.assembly import Ring
-from integrators import OptionError, create, integrate
-from rheology import Maxwell
-from tests.systems import Oscillator
+from beltlab import integrators
+from beltlab.derive.assembly import Ring
+from beltlab.integrators import OptionError, create, integrate
+from beltlab.rheology import Maxwell
 
 FIXED = ["wilson", "newmark", "newmark-linear", "hht", "generalized-alpha"]
 ADAPTIVE = ["bdf", "radau", "lsoda"]
@@ -115,8 +115,8 @@ def test_every_integrator_runs_the_default_for_every_law(name, law):
     """The embedded DT1307, coarsened and short, so that the whole matrix stays fast."""
     import warnings
 
-    from experiments import config, run
-    from experiments.errors import BeltlabError
+    from beltlab.experiments import config, run
+    from beltlab.experiments.errors import BeltlabError
     cfg = config.load(None, {"law": law, "integrator": name, "elements": 100, "t_end": 1.0})
     with warnings.catch_warnings():
         warnings.simplefilter("ignore")  # Maxwell and Burgers warn that they creep
@@ -128,6 +128,6 @@ def test_every_integrator_runs_the_default_for_every_law(name, law):
         ds = run.simulate(cfg, progress=False)
     assert ds.attrs["law"] == law and ds.attrs["integrator"] == name
     assert np.isfinite(ds.tension).all() and np.isfinite(ds.drive_force).all()
-    from experiments import profiles
+    from beltlab.experiments import profiles
     v_drive = profiles.make(cfg.drive)(ds.time.values)[1]
     np.testing.assert_allclose(ds.velocity.isel(node=0), v_drive, rtol=1e-12, atol=1e-12)

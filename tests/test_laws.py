@@ -4,15 +4,15 @@ import numpy as np
 import pytest
 import sympy as sp
 
-import integrators
-from derive.assembly import Ring
-from derive.material import material_functions, s_, t_, w_
-from derive.symbolic import DerivationError, element_equations
-from experiments import config, equivalent, run
-from experiments.cli import main
-from experiments.errors import ConfigError, on_command_line
-from experiments.output import open_dataset
-from rheology import LAWS, Law, Maxwell, Parameter, ParameterError, make_law
+from beltlab import integrators
+from beltlab.derive.assembly import Ring
+from beltlab.derive.material import material_functions, s_, t_, w_
+from beltlab.derive.symbolic import DerivationError, element_equations
+from beltlab.experiments import config, equivalent, run
+from beltlab.experiments.cli import main
+from beltlab.experiments.errors import ConfigError, on_command_line
+from beltlab.experiments.output import open_dataset
+from beltlab.rheology import LAWS, Law, Maxwell, Parameter, ParameterError, make_law
 
 
 def sym(law, name):
@@ -154,20 +154,17 @@ def test_user_law_example_in_docs_runs():
     text = (Path(__file__).parents[1] / "docs" / "user-law.md").read_text()
     code = text.split("```python\n", 1)[1].split("```", 1)[0]
     namespace = {}
-    try:
-        exec(compile(code, "docs/user-law.md", "exec"), namespace)
-        ds = namespace["ds"]
-        assert ds.attrs["law"] == "hardening-voigt" and ds.attrs["kernels"] == "lambdify"
-        assert np.isfinite(ds.tension).all() and ds.newton_iterations.max() > 1
-    finally:
-        LAWS.pop("hardening-voigt", None)
+    exec(compile(code, "docs/user-law.md", "exec"), namespace)
+    ds = namespace["ds"]
+    assert ds.attrs["law"] == "hardening-voigt" and ds.attrs["kernels"] == "lambdify"
+    assert np.isfinite(ds.tension).all() and ds.newton_iterations.max() > 1
 
 
 @pytest.mark.parametrize("T", [3e3, 2e4, 1e5, 4e5])
 def test_voigt_sag_static_modulus_is_ernst(T):
     """At rest under tension T the condensed element stiffness equals Ernst's modulus / l."""
-    from derive.assembly import prestrain
-    from derive.kernels import load
+    from beltlab.derive.assembly import prestrain
+    from beltlab.derive.kernels import load
     law = make_law("voigt-sag", {"EA": 2e8, "eta": 1e6, "w": 1800.0, "a": 1.2, "eta_s": 1e5})
     k, l = load(type(law)), 25.0
     p = tuple(law.values.values())

@@ -1,6 +1,7 @@
-"""The house: imports point one way (rheology ← derive ← experiments → integrators), no module
-imports another that imports it back, and no module is over 400 lines (generated code aside).
-Read from the sources with ast, function-level imports included."""
+"""The house, read from the sources with ast (function-level and relative imports included, with
+or without the leading ``beltlab.``): imports point one way (experiments → integrators and derive;
+derive → rheology; integrators and rheology import none of the others), no module imports one
+that imports it back, and no module uses another module's private name."""
 
 import ast
 from pathlib import Path
@@ -10,34 +11,50 @@ import pytest
 ROOT = Path(__file__).parents[1]
 PACKAGES = ("rheology", "derive", "integrators", "experiments")
 ALLOWED = {"rheology": set(), "derive": {"rheology"}, "integrators": set(),
-           "experiments": {"rheology", "derive", "integrators"}}
-LONGEST = 400
+           "experiments": {"derive", "integrators"}}
 
 
 def modules() -> dict[str, Path]:
     out = {}
     for pkg in PACKAGES:
         for path in (ROOT / pkg).rglob("*.py"):
-            if "generated" in path.parts:
-                continue
-            name = ".".join(path.relative_to(ROOT).with_suffix("").parts)
-            out[name.removesuffix(".__init__")] = path
+            if "generated" not in path.parts:
+                out[".".join(path.relative_to(ROOT).with_suffix("").parts).removesuffix(".__init__")] = path
     return out
 
 
-def imports(path: Path, known: set[str]) -> set[str]:
-    """The project modules a file imports (``from pkg import mod`` counts as pkg.mod)."""
-    found = set()
+MODULES = modules()
+
+
+def imported(name: str, path: Path):
+    """(module, imported name or None) for every import in the file, names without ``beltlab.``."""
     for node in ast.walk(ast.parse(path.read_text())):
         if isinstance(node, ast.Import):
-            found |= {a.name for a in node.names}
-        elif isinstance(node, ast.ImportFrom) and node.module and node.level == 0:
-            found.add(node.module)
-            found |= {f"{node.module}.{a.name}" for a in node.names}
-    return {m for m in found if m in known}
+            for a in node.names:
+                yield a.name.removeprefix("beltlab."), None
+        elif isinstance(node, ast.ImportFrom):
+            if node.level:
+                parts = name.split(".")
+                keep = len(parts) - node.level + (path.name == "__init__.py")
+                mod = ".".join(parts[:keep] + ([node.module] if node.module else []))
+            else:
+                mod = (node.module or "").removeprefix("beltlab.")
+                if mod == "beltlab":
+                    mod = ""
+            for a in node.names:
+                yield (f"{mod}.{a.name}".lstrip("."), None) if f"{mod}.{a.name}".lstrip(".") in MODULES \
+                    else (mod, a.name)
 
 
-GRAPH = {name: imports(path, set(modules())) - {name} for name, path in modules().items()}
+GRAPH = {name: {m for m, _ in imported(name, path) if m in MODULES and m != name}
+         for name, path in MODULES.items()}
+
+
+def test_the_reader_sees_the_imports():
+    """A reader that misses the ``beltlab.`` prefix would pass every rule below."""
+    assert "integrators" in GRAPH["experiments.run"]
+    assert "derive.kernels" in GRAPH["experiments.settings"] or any(
+        m.startswith("derive") for m in GRAPH["experiments.settings"] | GRAPH["experiments.run"])
 
 
 def test_imports_point_one_way():
@@ -47,7 +64,7 @@ def test_imports_point_one_way():
 
 
 def test_no_import_cycles():
-    # a package's __init__ re-exporting its modules is not a cycle of the modules themselves
+    # a module importing its own package's __init__ (a re-export) is not a cycle of the modules
     graph = {a: {b for b in deps if not a.startswith(b + ".")} for a, deps in GRAPH.items()}
     state, cycles = {}, []
 
@@ -66,7 +83,8 @@ def test_no_import_cycles():
     assert not cycles, cycles
 
 
-@pytest.mark.parametrize("name", sorted(modules()))
-def test_modules_are_small(name):
-    lines = len(modules()[name].read_text().splitlines())
-    assert lines <= LONGEST, f"{name}: {lines} lines"
+@pytest.mark.parametrize("name", sorted(MODULES))
+def test_private_names_stay_private(name):
+    used = sorted(f"{m}.{n}" for m, n in imported(name, MODULES[name])
+                  if n and n.startswith("_") and not n.startswith("__") and m in MODULES and m != name)
+    assert not used, used

@@ -4,11 +4,11 @@ set of tolerances for the Python steps and the compiled loops."""
 import numpy as np
 import pytest
 import scipy.sparse as sps
+from test_compiled import FIXED_STEP, ring
 
-import integrators
-from integrators.newton import Newton, NotConverged
-from rheology import VoigtSag
-from tests.test_compiled import FIXED_STEP, ring
+from beltlab import integrators
+from beltlab.integrators.newton import Newton, NotConverged
+from beltlab.rheology import VoigtSag
 
 
 def test_kept_factors_reach_the_root_and_refresh_when_contraction_is_slow():
@@ -50,7 +50,7 @@ def test_the_compiled_loop_stops_at_the_reference_iteration_limit(max_iter, sag)
     """newton_max_iter counts the iteration that tests the last correction: where the reference
     runs out, the compiled loops (which may prove that test without the solve) run out too, at
     the same step: the linear loop (voigt) and the element loop (voigt-sag)."""
-    from rheology import Voigt
+    from beltlab.rheology import Voigt
 
     r = ring(VoigtSag(EA=2e8, eta=2e6, w=500.0, a=1.2, eta_s=1e6) if sag else Voigt(EA=2e8, eta=2e6),
              driven=False)

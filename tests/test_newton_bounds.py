@@ -7,10 +7,10 @@ import numpy as np
 import pytest
 import scipy.sparse as sps
 
-from integrators import banded
-from integrators.newton import Newton
-from integrators.passes import _correct_bounded
-from integrators.terms import SATURATED, _inverse_bound, _kept_bound
+from beltlab.integrators import banded
+from beltlab.integrators.newton import Newton
+from beltlab.integrators.passes import correct_bounded
+from beltlab.integrators.terms import SATURATED, inverse_bound, kept_bound
 
 
 def chain(n, rng, takeup=False):
@@ -50,7 +50,7 @@ def inf_norm_of_inverse(T):
 def test_the_inverse_bound_holds_and_is_exact_for_a_chain(takeup):
     rng = np.random.default_rng(3)
     T, ab, lu, lo, hi = band(chain(60, rng, takeup))
-    nu, exact = _inverse_bound(lu, ab, np.zeros(len(T)), lo, hi), inf_norm_of_inverse(T)
+    nu, exact = inverse_bound(lu, ab, np.zeros(len(T)), lo, hi), inf_norm_of_inverse(T)
     assert nu >= exact * (1 - 1e-12)
     if not takeup:  # an M-matrix: ⟨A⟩ = A, the bound is the norm
         assert nu == pytest.approx(exact, rel=1e-10)
@@ -61,7 +61,7 @@ def test_the_inverse_bound_holds_and_is_exact_for_a_chain(takeup):
 def test_the_kept_bound_covers_a_resistance_tangent_and_a_drive_column():
     rng = np.random.default_rng(4)
     T, ab, lu0, lo, hi = band(chain(50, rng))
-    nu0 = _inverse_bound(lu0, ab, np.zeros(len(T)), lo, hi)
+    nu0 = inverse_bound(lu0, ab, np.zeros(len(T)), lo, hi)
     for scale in (1e5, 1e9):  # the Neumann series, then the tangent's own bound
         slope = rng.uniform(0, scale, len(T))
         col, src = np.zeros(len(T)), 7
@@ -73,7 +73,7 @@ def test_the_kept_bound_covers_a_resistance_tangent_and_a_drive_column():
         B = T + np.diag(slope)
         Tk = B + np.outer(col, np.eye(len(T))[src])
         for rank1, M in ((False, B), (True, Tk)):
-            nu = _kept_bound(nu0, lu, ab, slope, lo, hi, z, src, rank1)
+            nu = kept_bound(nu0, lu, ab, slope, lo, hi, z, src, rank1)
             assert nu >= inf_norm_of_inverse(M) * (1 - 1e-12)
 
 
@@ -97,17 +97,17 @@ def test_the_next_residual_bound_covers_the_tanh():
     for kslope in (slope, slope * rng.uniform(0, 2, n)):
         actual = np.abs(kslope * b - (F(u0 + cv * b / v_eps) - F(u0)))
         d = np.ones(n)
-        size, scale, bound = _correct_bounded(n, d, b, slope, kslope, r, v_eps, cv)
+        size, scale, bound = correct_bounded(n, d, b, slope, kslope, r, v_eps, cv)
         assert np.array_equal(d, 1.0 + b) and size == np.max(np.abs(b)) and scale == np.max(np.abs(d))
         assert np.max(actual) <= bound * (1 + 1e-9)
         assert bound < 10 * np.max(actual) + 1e-300  # a bound, not a wild one
 
 
 def test_a_stop_proved_within_a_margin_is_the_bound_of_the_widened_residual():
-    """``condense._within_proved``: the correction of a residual within rem of -b on the node
+    """``condense.within_proved``: the correction of a residual within rem of -b on the node
     rows is within tol by nu·max(|b_N| + rem, |b_I|), or, where nu is not finite, by
-    ``_cproved`` of that widened residual; never while the constants are unknown, nor for a NaN."""
-    from integrators.condense import _cproved, _within_proved
+    ``cproved`` of that widened residual; never while the constants are unknown, nor for a NaN."""
+    from beltlab.integrators.condense import cproved, within_proved
 
     rng = np.random.default_rng(12)
     nn, nb = 50, 80
@@ -115,13 +115,13 @@ def test_a_stop_proved_within_a_margin_is_the_bound_of_the_widened_residual():
     for rem, tol in itertools.product((0.0, 1e-4, 1e-2), (1e-12, 1e-11, 1e-10)):
         b = rng.normal(0, 1e-3, nb)
         big = max(np.max(np.abs(b[:nn])) + rem, np.max(np.abs(b[nn:])))
-        assert _within_proved(b, nb, nn, rem, 5e-9, cb, tol) == (5e-9 * big <= tol)
+        assert within_proved(b, nb, nn, rem, 5e-9, cb, tol) == (5e-9 * big <= tol)
         widened = np.r_[np.full(nn, np.max(np.abs(b[:nn])) + rem), b[nn:]]
-        assert _within_proved(b, nb, nn, rem, np.inf, cb, tol) == _cproved(widened, nb, nn, cb, tol)
-        assert not _within_proved(b, nb, nn, rem, np.inf, np.zeros(6), tol)
+        assert within_proved(b, nb, nn, rem, np.inf, cb, tol) == cproved(widened, nb, nn, cb, tol)
+        assert not within_proved(b, nb, nn, rem, np.inf, np.zeros(6), tol)
     b[3] = np.nan
-    assert not _within_proved(b, nb, nn, 0.0, 5e-9, cb, 1.0)
-    assert not _within_proved(b, nb, nn, 0.0, np.inf, cb, 1.0)
+    assert not within_proved(b, nb, nn, 0.0, 5e-9, cb, 1.0)
+    assert not within_proved(b, nb, nn, 0.0, np.inf, cb, 1.0)
 
 
 @pytest.mark.parametrize("name", ["voigt-sag", "user"])
@@ -129,8 +129,9 @@ def test_a_nonlinear_law_takes_the_references_newton_iterations_step_by_step(nam
     """The element loop of a law whose tangents change proves its stop from the residual with
     the resistance to first order: every step takes the reference's number of Newton
     iterations, and the states agree."""
-    import integrators
-    from tests.test_compiled_laws import law, ring
+    from test_compiled_laws import law, ring
+
+    from beltlab import integrators
 
     r = ring(law(name), driven=True)
     st = integrators.create("wilson", r, 1e-3)
@@ -146,59 +147,59 @@ def test_a_nonlinear_law_takes_the_references_newton_iterations_step_by_step(nam
 
 
 def test_the_element_loops_stop_after_a_correction_is_the_bound_of_its_nodes_rows():
-    """The element loop's stop after its first correction: ``passes._correct_rows`` is
-    ``_correct`` over every row with ``_correct_bounded``'s bound over the node rows alone, and
-    ``condense._bound_proved`` is nu·g <= tol for a finite nu, else ``_cproved`` of a residual of
+    """The element loop's stop after its first correction: ``passes.correct_rows`` is
+    ``correct`` over every row with ``correct_bounded``'s bound over the node rows alone, and
+    ``condense.bound_proved`` is nu·g <= tol for a finite nu, else ``cproved`` of a residual of
     max g on the nodes and 0 on the condensed rows (False while its constants are unknown)."""
-    from integrators.condense import _bound_proved, _cproved
-    from integrators.passes import _correct, _correct_rows
+    from beltlab.integrators.condense import bound_proved, cproved
+    from beltlab.integrators.passes import correct, correct_rows
 
     rng = np.random.default_rng(9)
     nb, nn = 400, 100
     d, b = rng.normal(0, 1, nb), rng.normal(0, 1e-4, nb)
     slope, kslope, r = rng.uniform(0, 1e6, nb), rng.uniform(0, 1e6, nb), rng.uniform(0, 300, nb)
     d1, d2 = d.copy(), d.copy()
-    got = _correct_rows(nb, nn, d1, b, slope, kslope, r, 0.01, 700.0)
-    size, scale = _correct(nb, d2, b)
-    bound = _correct_bounded(nn, d.copy(), b, slope, kslope, r, 0.01, 700.0)[2]
+    got = correct_rows(nb, nn, d1, b, slope, kslope, r, 0.01, 700.0)
+    size, scale = correct(nb, d2, b)
+    bound = correct_bounded(nn, d.copy(), b, slope, kslope, r, 0.01, 700.0)[2]
     assert got == (size, scale, bound) and np.array_equal(d1, d2)
     b[nb - 1] = np.nan  # a NaN on a condensed row
-    assert all(np.isnan(_correct_rows(nb, nn, d.copy(), b, slope, kslope, r, 0.01, 700.0)))
+    assert all(np.isnan(correct_rows(nb, nn, d.copy(), b, slope, kslope, r, 0.01, 700.0)))
     cb = np.array([1.0, 2e-9, 3.0, 1e-9, 0.5, 1.2])
     for g, tol in ((1e-3, 1e-12), (1e-3, 1e-11), (np.nan, 1.0)):
-        assert _bound_proved(g, 5e-9, cb, tol) == (5e-9 * g <= tol)
+        assert bound_proved(g, 5e-9, cb, tol) == (5e-9 * g <= tol)
         residual = np.r_[np.full(nn, g), np.zeros(nb - nn)]
-        assert _bound_proved(g, np.inf, cb, tol) == _cproved(residual, nb, nn, cb, tol)
-        assert not _bound_proved(g, np.inf, np.zeros(6), tol)
+        assert bound_proved(g, np.inf, cb, tol) == cproved(residual, nb, nn, cb, tol)
+        assert not bound_proved(g, np.inf, np.zeros(6), tol)
 
 
 @pytest.mark.parametrize("at", [0, 5, 11])
 def test_the_largest_magnitudes_see_a_nan_wherever_it_is(at):
     """The passes' maxima (bit patterns, and the bounded correction's float max) give NaN for
     a NaN in b at any place, so the loop's finiteness test after a correction sees it."""
-    from integrators.passes import _correct
+    from beltlab.integrators.passes import correct
 
     n = 12
     b, d = np.linspace(-1, 1, n), np.ones(n)
     b[at] = np.nan
-    assert np.isnan(_correct(n, d.copy(), b)[0])
+    assert np.isnan(correct(n, d.copy(), b)[0])
     z = np.zeros(n)
-    assert all(np.isnan(_correct_bounded(n, d.copy(), b, z, z, z, 0.01, 100.0)))
+    assert all(np.isnan(correct_bounded(n, d.copy(), b, z, z, z, 0.01, 100.0)))
 
 
 def test_the_magnitudes_bits_read_back_as_the_doubles():
     """passes._as_float, by arithmetic: the largest magnitude read back from its bits is the
     double it was, subnormal, normal, the largest and inf."""
-    from integrators.passes import _largest
+    from beltlab.integrators.passes import largest_abs
 
     tiny = np.nextafter(0.0, 1.0)
     values = np.array([0.0, tiny, 3 * tiny, 2.2250738585072014e-308, 2.225073858507201e-308, 1e-300, 0.1,
                        1.0, 1.5, 3.0, 1e300, np.finfo(float).max, np.inf])
     for v in values:
         for sign in (1.0, -1.0):
-            got = _largest(np.array([0.0, sign * v, 0.5 * v]))
+            got = largest_abs(np.array([0.0, sign * v, 0.5 * v]))
             assert got == v and (got != 0.0 or np.signbit(got) == np.signbit(0.0)), v
-    assert np.isnan(_largest(np.array([1.0, np.nan]))) and _largest(np.zeros(0)) == 0.0
+    assert np.isnan(largest_abs(np.array([1.0, np.nan]))) and largest_abs(np.zeros(0)) == 0.0
 
 
 def test_newton_stops_before_a_correction_within_the_tolerance_and_refreshes_old_factors():
@@ -251,10 +252,10 @@ def test_the_constant_tangents_bound_is_the_dense_comparison_matrix_s(law, takeu
     the dense ⟨A⟩ over every free DOF gives the same bounds, over every column and over the
     nodes' columns alone (the second bounds |A⁻¹| there too, and is the smaller: for prony,
     condensed, by more than 5×), and the same verdict."""
-    from derive.assembly import Ring
-    from integrators import create, layout
-    from integrators.elements import ElementForm
-    from rheology import make_law
+    from beltlab.derive.assembly import Ring
+    from beltlab.integrators import create, layout
+    from beltlab.integrators.elements import ElementForm
+    from beltlab.rheology import make_law
 
     params = {"maxwell": {"EA": 2e8, "eta": 2e8},
               "burgers": {"EA1": 2e8, "eta1": 2e9, "EA2": 1e8, "eta2": 5e7},

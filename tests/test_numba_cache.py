@@ -1,7 +1,7 @@
 """The compiled loops' cache follows their sources: numba alone keys a function by its own file,
 and would keep running an inlined helper's old code after an edit of the helper's file."""
 
-from integrators.numba_cache import refresh
+from beltlab.integrators.numba_cache import refresh
 
 
 def test_a_changed_source_clears_the_cache_and_an_unchanged_one_keeps_it(tmp_path):

@@ -3,8 +3,8 @@
 import numpy as np
 import pytest
 
-from experiments import comparison, config, observables, resources, run
-from experiments.output import open_dataset
+from beltlab.experiments import comparison, config, observables, resources, run
+from beltlab.experiments.output import open_dataset
 
 
 @pytest.fixture
@@ -21,9 +21,7 @@ def registered():
                                   lambda p: p.ring.node_mass * p.v[: p.n])]
     for obs in new:
         observables.register(obs)
-    yield new
-    for obs in new:
-        observables.unregister(obs.name)
+    return new  # (conftest's registries_restored removes them after the test)
 
 
 def test_a_registered_observable_appears_in_memory_and_streamed(cfg, tmp_path, registered):

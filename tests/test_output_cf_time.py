@@ -6,8 +6,8 @@ import numpy as np
 import pytest
 import xarray as xr
 
-from experiments import config, run
-from experiments.output import TIME_UNITS, open_dataset, write_netcdf
+from beltlab.experiments import config, run
+from beltlab.experiments.output import TIME_UNITS, open_dataset, write_netcdf
 
 CF_TIME = {"units": "seconds since 2000-01-01 00:00:00", "calendar": "proleptic_gregorian",
            "standard_name": "time", "axis": "T"}
@@ -16,7 +16,7 @@ CF_TIME = {"units": "seconds since 2000-01-01 00:00:00", "calendar": "proleptic_
 @pytest.fixture(scope="module")
 def written(tmp_path_factory):
     """An in-memory run, the same run written by write_netcdf, and streamed, each plain and compressed."""
-    from tests.conftest import small_config
+    from conftest import small_config
 
     tmp = tmp_path_factory.mktemp("cf")
     (tmp / "case.toml").write_text(small_config(t_end=3.0, output_interval=0.1))

@@ -15,8 +15,8 @@ p+1, as in eq. (8)).  The typos this test corrects:
 
 import sympy as sp
 
-from derive.symbolic import ring_equations
-from rheology import Voigt
+from beltlab.derive.symbolic import ring_equations
+from beltlab.rheology import Voigt
 
 N = 6
 

@@ -1,13 +1,13 @@
 """Property tests over random laws, parameters and small rings (hypothesis profiles in conftest)."""
 
 import numpy as np
+from conftest import small_config
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from derive import kernels
-from experiments import config, energy, run
-from rheology import LAWS
-from tests.conftest import small_config
+from beltlab.derive import kernels
+from beltlab.experiments import config, energy, run
+from beltlab.rheology import LAWS
 
 
 @given(name=st.sampled_from(sorted(LAWS)), seed=st.integers(0, 2**32 - 1),

@@ -2,11 +2,11 @@
 
 import numpy as np
 import pytest
+from conftest import small_config
+from test_config import test_bad_config
 
-from derive.assembly import NodalFriction
-from experiments import config, energy, run
-from tests.conftest import small_config
-from tests.test_config import test_bad_config
+from beltlab.derive.assembly import NodalFriction
+from beltlab.experiments import config, energy, run
 
 CURVE = "resistance_curve = [[0, 0], [1, 800.0], [4, 1500.0], [6, 1600.0]]"
 RETURN_CURVE = "resistance_curve = [[0, 200.0], [4, 300.0]]"  # starts above 0: a Coulomb step
@@ -174,8 +174,8 @@ def test_indentation_config_runs_and_its_drive_force_balances_the_cover_resistan
     # tables are read-only there) and runs.  At steady speed on a level belt the drive force is
     # the sum of the resistances (momentum): the return strand's total, and per carry roll the
     # cover's rolling resistance under the weight of belt and load, from derive.indentation.
-    from derive.indentation import resistance
-    from experiments.cover import parse_cover
+    from beltlab.derive.indentation import resistance
+    from beltlab.experiments.cover import parse_cover
 
     text = small_config(t_end=40.0, carry_res="", return_res="resistance = 300.0", eta=5.0e7)
     text = text.replace("load = 60.0", INDENT.split("[carry]\nidlers = 20.0\n")[1])

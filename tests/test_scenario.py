@@ -4,12 +4,12 @@ from typing import ClassVar, Literal
 
 import numpy as np
 import pytest
+from conftest import small_config
 
-from experiments import config, drive_kinds, takeups
-from experiments.api import simulate
-from experiments.errors import ConfigError
-from experiments.sections import PositiveOr
-from tests.conftest import small_config
+from beltlab.experiments import config, drive_kinds, takeups
+from beltlab.experiments.api import simulate
+from beltlab.experiments.errors import ConfigError
+from beltlab.experiments.sections import PositiveOr
 
 START = 'start_time = 10.0\nprofile = "harrison"'
 
@@ -66,8 +66,8 @@ def test_a_key_of_another_kind_is_named_with_its_kinds():
 def test_python_errors_name_the_arguments_not_the_command_line():
     """A value a Python caller gave is blamed on the arguments (the CLI prints the flag that
     passed it); a file's value that a change made invalid is blamed on the file."""
-    from experiments import compare, equivalent, optimize_start
-    from experiments.errors import on_command_line
+    from beltlab.experiments import compare, equivalent, optimize_start
+    from beltlab.experiments.errors import on_command_line
 
     cfg = loaded()
     calls = [lambda: cfg.replace({"drive.speed": -1.0}),
@@ -99,10 +99,8 @@ class ConstantForce(drive_kinds.FreePulley, drive_kinds.Powered):
 
 @pytest.fixture
 def constant_force_kind():
-    drive_kinds.DRIVE.register("constant-force", ConstantForce)
-    yield
-    del drive_kinds.KINDS["constant-force"]
-    drive_kinds.DRIVE.register("velocity", drive_kinds.VelocityDrive)  # rebuilds the union
+    drive_kinds.DRIVE.register("constant-force", ConstantForce)  # (conftest's registries_restored
+    # removes it after the test)
 
 
 def test_a_new_drive_kind_is_one_class(constant_force_kind):
@@ -120,7 +118,7 @@ def test_a_new_drive_kind_is_one_class(constant_force_kind):
 
 def test_every_number_of_every_section_has_its_unit():
     """The sections carry the units of their numeric keys (config.UNITS is built from them)."""
-    from experiments import sections, strands
+    from beltlab.experiments import sections, strands
 
     classes = [sections.Conveyor, sections.Belt, sections.LoadSection, sections.Brake, sections.Simulation,
                strands.Carry, strands.Return, drive_kinds.DriveUnit, *drive_kinds.KINDS.values(),
@@ -132,7 +130,7 @@ def test_every_number_of_every_section_has_its_unit():
 
 
 def test_the_drive_kind_states_itself_in_the_run_and_its_summary():
-    from experiments.summary import format_summary
+    from beltlab.experiments.summary import format_summary
 
     coupling = '\nmode = "coupling"\nnominal_force = 2e4\nslip = 0.04\nstart_factor = 1.2'
     cfg = loaded(START + coupling, t_end=1.0)
@@ -177,7 +175,7 @@ def test_numpy_numbers_and_close_law_parameters():
 
 
 def test_the_front_door_refuses_bad_paths_in_one_line(tmp_path):
-    from experiments import open_dataset
+    from beltlab.experiments import open_dataset
 
     cfg = loaded(t_end=0.5)
     (tmp_path / "folder.nc").mkdir()
@@ -203,7 +201,7 @@ def test_replace_gives_integrator_options_to_the_integrator_that_runs():
 def test_optimize_start_and_fit_give_datasets():
     import pandas as pd
 
-    from experiments import fit, optimize_start
+    from beltlab.experiments import fit, optimize_start
 
     ds = optimize_start(loaded(t_end=12.0), 10.0, points=1)
     peaks = ds.peak_tension.values

@@ -3,11 +3,11 @@ in every run file (checked against the stored fields), CF attributes, provenance
 
 import numpy as np
 import pytest
+from conftest import small_config
 
-from experiments import config, run, summary
-from experiments.cli import main
-from experiments.output import open_dataset
-from tests.conftest import small_config
+from beltlab.experiments import config, run, summary
+from beltlab.experiments.cli import main
+from beltlab.experiments.output import open_dataset
 
 
 @pytest.fixture(scope="module")

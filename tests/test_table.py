@@ -4,10 +4,10 @@ stage, predictor, prescribed motion and update, on linear, frictional and nonlin
 
 import numpy as np
 import pytest
+from test_compiled import FIXED_STEP, ring
 
-import integrators
-from rheology import Nordell4, Voigt, VoigtSag
-from tests.test_compiled import FIXED_STEP, ring
+from beltlab import integrators
+from beltlab.rheology import Nordell4, Voigt, VoigtSag
 
 
 def wilson_step(self, s):

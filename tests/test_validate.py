@@ -4,9 +4,9 @@ against published numbers."""
 import numpy as np
 import pytest
 
-from experiments import measures
-from experiments import validation as validate
-from experiments.cli import main
+from beltlab.experiments import measures
+from beltlab.experiments import validation as validate
+from beltlab.experiments.cli import main
 
 
 def test_period_measures_recover_a_known_period():
@@ -49,7 +49,7 @@ def test_cli_writes_the_report(tmp_path):
     for name in ("validation.md", "validation.nc", "validation.csv", "validation_against_published.pdf",
                  "lodewijks_starts.png"):
         assert (tmp_path / name).exists(), name
-    from experiments import open_dataset
+    from beltlab.experiments import open_dataset
 
     with open_dataset(tmp_path / "validation.nc") as ds:  # provenance: each case's config text
         assert "[conveyor]" in ds.attrs["config_lodewijks1996"] and "git_commit" in ds.attrs

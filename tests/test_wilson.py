@@ -2,10 +2,10 @@
 
 import numpy as np
 import pytest
+from systems import Cubic, Oscillator
 
-import integrators
-from integrators import IntegratorError, OptionError, create, integrate
-from tests.systems import Cubic, Oscillator
+from beltlab import integrators
+from beltlab.integrators import IntegratorError, OptionError, create, integrate
 
 
 def run(system, dt, t_end, **options):
