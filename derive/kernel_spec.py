@@ -6,8 +6,10 @@ use it without importing each other.
 
 from __future__ import annotations
 
+import ast
 import hashlib
 import inspect
+import textwrap
 from pathlib import Path
 
 from beltlab.rheology import Law
@@ -29,14 +31,48 @@ def module_name(law: type[Law]) -> str:
     return law.name.replace("-", "_")
 
 
+def _own_sources(law: type[Law]) -> list[str]:
+    """The source text a law follows from: its class statement (or, for a class a factory
+    makes, that factory's source), and, transitively, the module-level functions and classes
+    that text names (helpers such as a half-square energy).  Raises OSError or TypeError when a
+    source cannot be read."""
+    module = inspect.getmodule(law)
+    try:
+        first = inspect.getsource(law)
+    except OSError:  # made by a factory (``prony(arms)``): its energies name it
+        factory = law.energies.__qualname__.split(".<locals>")[0]
+        first = inspect.getsource(getattr(module, factory))
+    texts, seen, todo = [first], set(), [first]
+    while todo:
+        for node in ast.walk(ast.parse(textwrap.dedent(todo.pop()))):
+            name = node.id if isinstance(node, ast.Name) else None
+            obj = getattr(module, name, None) if name and name not in seen else None
+            if (inspect.isfunction(obj) or inspect.isclass(obj)) and inspect.getmodule(obj) is module \
+                    and obj is not law:
+                seen.add(name)
+                text = inspect.getsource(obj)
+                texts.append(text)
+                todo.append(text)
+    return texts
+
+
 def source_hash(law: type[Law]) -> str | None:
-    """A digest, without sympy, of the sources a generated module follows from: the law's
-    module, the law base, the derivation and the printer.  While it matches the module's, the
-    module is current.  None when a source cannot be read (then the energies decide)."""
+    """A digest, without sympy, of what a generated module follows from: the law's own source
+    (``_own_sources``) and declared data (name, title, parameters, internal coordinates), the
+    law base, the derivation and the printer; an edit to another law of the same file leaves
+    it as it is.  While it matches the module's, the module is current.  None when a source
+    cannot be read (then the energies decide)."""
     here = Path(__file__).resolve().parent
     try:
-        files = sorted({Path(inspect.getsourcefile(law)).resolve(), Path(_law_module.__file__).resolve(),
-                        here / "symbolic.py", here / "codegen.py"})
-        return hashlib.sha256(b"".join(f.read_bytes() for f in files)).hexdigest()[:16]
-    except (TypeError, OSError):
+        own = _own_sources(law)
+        files = (Path(_law_module.__file__).resolve(), here / "symbolic.py", here / "codegen.py")
+        declared = tuple((p.name, p.unit) for p in law.parameters)
+        data = repr((law.name, law.title, declared, tuple(law.internal)))
+    except (TypeError, OSError, SyntaxError):
         return None
+    h = hashlib.sha256()
+    for chunk in (*own, data):
+        h.update(chunk.encode() + b"\0")
+    for f in files:
+        h.update(f.read_bytes() + b"\0")
+    return h.hexdigest()[:16]

@@ -65,3 +65,52 @@ def test_current_generated_kernels_load_without_sympy():
             "assert load(Voigt).source == 'generated'; assert 'sympy' not in sys.modules")
     subprocess.run([sys.executable, "-c", code], check=True)
 
+
+def test_a_stamp_covers_its_own_law_and_helpers_only(tmp_path, monkeypatch):
+    """Two laws in one user file: editing one law's class changes that law's stamp alone; editing a
+    helper both use changes both."""
+    import importlib
+    import sys
+
+    from beltlab.derive.kernel_spec import source_hash
+
+    text = '''
+from beltlab.rheology import Law, Parameter
+
+
+def half_square(c, x, l):
+    return c * x**2 / (2 * l)
+
+
+class A(Law):
+    name, title = "stamp-a", "a"
+    parameters = (Parameter("EA", "N", "stiffness"),)
+
+    @staticmethod
+    def energies(s):
+        return half_square(s.EA, s.delta, s.l), 0 * s.delta_dot
+
+
+class B(Law):
+    name, title = "stamp-b", "b"
+    parameters = (Parameter("EA", "N", "stiffness"),)
+
+    @staticmethod
+    def energies(s):
+        return half_square(s.EA, s.delta, s.l), 0 * s.delta_dot
+'''
+    monkeypatch.syspath_prepend(str(tmp_path))
+
+    def stamps(source, name):
+        (tmp_path / f"{name}.py").write_text(source)
+        importlib.invalidate_caches()
+        module = importlib.import_module(name)
+        out = source_hash(module.A), source_hash(module.B)
+        monkeypatch.delitem(sys.modules, name)
+        return out
+
+    a, b = stamps(text, "stamplaws0")
+    a1, b1 = stamps(text.replace('"stamp-a", "a"', '"stamp-a", "a, edited"'), "stamplaws1")
+    a2, b2 = stamps(text.replace("c * x**2 / (2 * l)", "0.5 * c * x**2 / l"), "stamplaws2")
+    assert None not in (a, b) and a1 != a and b1 == b
+    assert a2 != a and b2 != b

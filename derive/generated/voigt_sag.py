@@ -10,7 +10,7 @@ import numpy  # noqa: F401  (used by printed functions such as numpy.tanh)
 
 LAW = "voigt-sag"
 ENERGY_HASH = "3505e5d704341ce2"
-SOURCE_HASH = "203b72519b4d30e4"  # of the law's source files: while it matches, no sympy is needed to trust this
+SOURCE_HASH = "f4bf97f93cc58b57"  # of the law's source files: while it matches, no sympy is needed to trust this
 ARGUMENTS = ('delta', 'delta_dot', 'q', 'q_dot', 'l', 'EA', 'eta', 'w', 'a', 'eta_s')
 INTERNAL = ('q',)
 LINEAR = False
