@@ -19,6 +19,7 @@ from dataclasses import dataclass, field
 import numpy as np
 import scipy.sparse as sps
 
+from beltlab.derive.errors import DerivationError
 from beltlab.derive.kernels import Kernels, load
 from beltlab.rheology import Law
 
@@ -178,8 +179,25 @@ def prestrain(kernels: Kernels, l: float, params: tuple, tension: float,
             step = np.linalg.solve(K, (rhs - call(kernels.forces, eps))[free])
             eps[free] += step
             if np.max(np.abs(step)) <= 1e-14 * max(1.0, np.max(np.abs(eps))):
+                stable_at_rest(kernels, l, params, tension, eps)
                 return eps, free == slice(None)
-    raise ValueError(f"law {kernels.law.name!r}: no rest state under tension {tension:g} N")
+    raise DerivationError(f"{kernels.law.where()}: no rest state under tension {tension:g} N")
+
+
+def stable_at_rest(kernels: Kernels, l: float, params: tuple, tension: float, eps: np.ndarray) -> None:
+    """A ``DerivationError`` unless the element is stable at its rest state ``eps`` under
+    ``tension`` with these parameter values: U convex there (∂f/∂(δ, q) positive semi-definite)
+    and D non-negative (∂f/∂(δ̇, q̇) positive semi-definite), to rounding."""
+    size, zero = kernels.size, np.zeros(kernels.size)
+    checks = ((kernels.stiffness, "stiffness", "U must be convex at rest under the pretension"),
+              (kernels.damping, "damping", "D must be non-negative"))
+    for kernel, name, what in checks:
+        M = np.array(kernel(eps[0], 0.0, *eps[1:], *zero[1:], l, *params), dtype=float).reshape(size, size)
+        lowest = float(np.linalg.eigvalsh((M + M.T) / 2)[0])
+        if not np.isfinite(M).all() or lowest < -1e-9 * max(np.abs(M).max(), 1e-300):
+            raise DerivationError(f"{kernels.law.where()}: {what} ({tension:g} N): the element's "
+                                  f"{name} matrix has the eigenvalue {lowest:.4g} "
+                                  f"(element of {l:g} m, parameters {', '.join(f'{p:g}' for p in params)})")
 
 
 @dataclass

@@ -7,11 +7,22 @@ from dataclasses import dataclass
 
 import sympy as sp
 
+from beltlab.derive.errors import DerivationError
 from beltlab.rheology import Law
 
+__all__ = ["DerivationError", "ElementEquations", "RingEquations", "element_equations", "ring_equations"]
 
-class DerivationError(ValueError):
-    """A law's energies do not give a well-posed element."""
+
+def _negative_minor(M: sp.Matrix, at: dict):
+    """The first principal minor (1×1, then 2×2) of ``M`` at ``at`` that sympy proves negative,
+    under the symbols' assumptions (parameters > 0 or >= 0, l > 0): (its indices, its value), or
+    None.  A matrix with one is not positive semi-definite there, whatever the parameters."""
+    n = M.shape[0]
+    for idx in [(i,) for i in range(n)] + [(i, j) for i in range(n) for j in range(i + 1, n)]:
+        minor = sp.simplify(M.extract(list(idx), list(idx)).det().subs(at))
+        if minor.is_negative:
+            return idx, minor
+    return None
 
 
 @dataclass(frozen=True)
@@ -54,14 +65,26 @@ def element_equations(law: type[Law]) -> ElementEquations:
     s, U, D = law.symbolic_energies()
     coords, rates = (s.delta, *s.q), (s.delta_dot, *s.q_dot)
     if U.free_symbols & set(rates) or D.free_symbols & set(coords):
-        raise DerivationError(f"law {law.name!r}: U must depend on elongations only and D on rates only")
+        wrong = sorted(map(str, (U.free_symbols & set(rates)) | (D.free_symbols & set(coords))))
+        raise DerivationError(f"{law.where()}: U must depend on elongations only and D on rates only "
+                              f"(it uses {', '.join(wrong)} where it may not)")
     forces = tuple(sp.simplify(sp.diff(U, c) + sp.diff(D, r)) for c, r in zip(coords, rates, strict=True))
     K = sp.Matrix([[sp.simplify(sp.diff(f, c)) for c in coords] for f in forces])
     C = sp.Matrix([[sp.simplify(sp.diff(f, r)) for r in rates] for f in forces])
     if s.q and sp.simplify(C[1:, 1:].det()) == 0:
         raise DerivationError(
-            f"law {law.name!r}: the damping block of the internal coordinates {', '.join(law.internal)} "
+            f"{law.where()}: the damping block of the internal coordinates {', '.join(law.internal)} "
             "is singular; every internal coordinate needs its own dashpot (dD/dq_dot)")
+    names = [str(c) for c in coords]
+    rest = {x: 0 for x in (*coords, *rates)}
+    for M, what, energy, of in ((K, "stiffness", "U must be convex at rest", coords),
+                                (C, "damping", "D must be non-negative", rates)):
+        if (bad := _negative_minor(M, rest)) is not None:
+            idx, value = bad
+            entry = f"∂²{'U' if M is K else 'D'}/∂{of[idx[0]]}²" if len(idx) == 1 \
+                else f"the {what} minor of {', '.join(names[i] for i in idx)}"
+            raise DerivationError(f"{law.where()}: {energy}: {entry} = {value} < 0 for every parameter in "
+                                  "its range")
     power = sp.simplify(sum(r * sp.diff(D, r) for r in rates))
     return ElementEquations(s, U, D, forces, K, C, power)
 

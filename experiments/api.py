@@ -8,13 +8,12 @@ changes it, revalidated) and returns a Dataset; the command line calls the same 
 
 from __future__ import annotations
 
-import itertools
 from pathlib import Path
 
 import xarray as xr
 
 from beltlab.experiments import config as _config
-from beltlab.experiments.errors import BeltlabError
+from beltlab.experiments.errors import ARGUMENTS, BeltlabError, ConfigError
 from beltlab.experiments.settings import Config
 
 __all__ = ["load", "simulate", "compare", "sweep", "fit", "optimize_start", "validate", "Config"]
@@ -27,7 +26,17 @@ def load(path: str | Path | None = None, overrides: dict | None = None) -> Confi
     return _config.load(path, overrides)
 
 
-def simulate(cfg: Config, out: str | Path | None = None, stream: bool | None = None,
+def scenario(cfg: Config | str | Path | None) -> Config:
+    """``cfg`` as a Config: a Config as it is, a TOML path loaded, None the embedded default."""
+    if cfg is None or isinstance(cfg, (str, Path)):
+        return load(cfg)
+    if not isinstance(cfg, Config):
+        raise ConfigError(ARGUMENTS, "cfg", type(cfg).__name__,
+                          "must be a Config (from beltlab.load) or the path of a TOML config")
+    return cfg
+
+
+def simulate(cfg: Config | str | Path, out: str | Path | None = None, stream: bool | None = None,
              progress: bool | None = False, compress: bool = False) -> xr.Dataset:
     """Run ``cfg``; always a Dataset.  With ``out`` the run is also written there (netCDF,
     atomically); its node and element fields stream to the file while it runs when ``stream``
@@ -36,6 +45,7 @@ def simulate(cfg: Config, out: str | Path | None = None, stream: bool | None = N
     the file's floats (zlib level 1)."""
     from beltlab.experiments import run
 
+    cfg = scenario(cfg)
     big = run.field_bytes(cfg) > run.STREAM_ABOVE
     if out is None:
         if stream:
@@ -57,7 +67,7 @@ def compare(cfg: Config | None = None, laws=("voigt", "maxwell", "nordell4"),
     """Every law × integrator (× start profile) on one conveyor (laws by the equivalent-law rule)."""
     from beltlab.experiments import comparison as _compare
 
-    return _compare.compare(cfg if cfg is not None else load(), laws, integrators, profiles or None,
+    return _compare.compare(scenario(cfg), laws, integrators, profiles or None,
                             progress=progress)
 
 
@@ -68,10 +78,12 @@ def sweep(cfg: Config | None, parameters: dict[str, list], outdir: str | Path, w
     from beltlab.experiments import output
     from beltlab.experiments import sweeps as _sweep
 
-    base = cfg if cfg is not None else load()
-    points = [dict(zip(parameters, combo, strict=True)) for combo in itertools.product(*parameters.values())]
-    for p in points:  # every point is a valid config before any run starts
-        _config.variant(base, p)
+    base = scenario(cfg)
+    for key, value in (("workers", workers), ("batch", batch)):
+        if isinstance(value, bool) or not isinstance(value, int) or value < 1:
+            raise ConfigError(ARGUMENTS, key, value, "must be a whole number >= 1")
+    points = _sweep.grid(parameters, ARGUMENTS)
+    _sweep.checked_points(base, {}, points, ARGUMENTS)
     spec = {"base": base, "points": points, "fixed": {}, "batch": batch, "names": list(parameters),
             "text": repr(parameters)}
     outdir = Path(outdir)
@@ -91,7 +103,12 @@ def fit(law: str, data):
         with tempfile.TemporaryDirectory() as tmp:
             path = Path(tmp) / "data.csv"
             data.to_csv(path, index=False)
-            return _fit.dataset(_fit.fit(law, path)).assign_attrs(data_file="a pandas DataFrame")
+            try:
+                return _fit.dataset(_fit.fit(law, path)).assign_attrs(data_file="a pandas DataFrame")
+            except ConfigError as e:  # named as the caller gave it, not by the temporary file
+                source = ARGUMENTS if e.source == str(path) else e.source
+                value = "a pandas DataFrame" if e.value == str(path) else e.value
+                raise ConfigError(source, e.key, value, e.allowed) from None
     return _fit.dataset(_fit.fit(law, data))
 
 
@@ -101,7 +118,7 @@ def optimize_start(cfg: Config | None, max_start: float, points: int = 4,
     Dataset over ``candidate``; the config's own start and the reduction are its attributes."""
     from beltlab.experiments import optimize
 
-    r = optimize.optimize(cfg if cfg is not None else load(), max_start, points=points, progress=progress)
+    r = optimize.optimize(scenario(cfg), max_start, points=points, progress=progress)
     return optimize.dataset(r)
 
 

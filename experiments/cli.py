@@ -6,9 +6,11 @@ import argparse
 import sys
 import warnings
 
+from beltlab.derive.laws import LawError
 from beltlab.experiments.commands import (
     DEFAULT_OUT,
     DESCRIPTION,
+    OneLineParser,
     cmd_crosscheck,
     cmd_derive,
     cmd_equations,
@@ -18,7 +20,7 @@ from beltlab.experiments.commands import (
     conveyor_args,
     number_type,
 )
-from beltlab.experiments.errors import BeltlabError, ConfigError, on_command_line
+from beltlab.experiments.errors import BeltlabError, ConfigError, RunFailed, on_command_line
 from beltlab.experiments.study_commands import (
     cmd_compare,
     cmd_fit,
@@ -45,7 +47,7 @@ def parser() -> argparse.ArgumentParser:
     from beltlab.derive.laws import LAWS
     from beltlab.experiments import __version__
 
-    p = argparse.ArgumentParser(prog="beltlab", description=DESCRIPTION, formatter_class=_Help)
+    p = OneLineParser(prog="beltlab", description=DESCRIPTION, formatter_class=_Help)
     p.add_argument("--version", action="version", version=f"beltlab {__version__}")
     sub = p.add_subparsers(dest="command", required=True, metavar="COMMAND")
 
@@ -59,7 +61,7 @@ def parser() -> argparse.ArgumentParser:
                    help="an integrator option, e.g. --set beta=0.3 (repeatable)")
     r.add_argument("--out", help="output file (.nc); default beltlab-out/<conveyor>.nc")
     r.add_argument("--force", action="store_true", help="overwrite an existing output file")
-    r.add_argument("--checkpoint-every", type=number_type(float), metavar="S",
+    r.add_argument("--checkpoint-every", type=number_type(float, positive=True), metavar="S",
                    help="write OUT.nc.ckpt (the --out file name + .ckpt) every S seconds of simulated time "
                         "(fixed-step integrators)")
     r.add_argument("--resume", action="store_true", help="continue from OUT.nc.ckpt")
@@ -123,14 +125,16 @@ def parser() -> argparse.ArgumentParser:
     sw = sub.add_parser("sweep", help="many runs on a Dask cluster (resumable), combined")
     sw.add_argument("sweep", metavar="SWEEP.toml")
     sw.add_argument("--scheduler", help="address of a running Dask scheduler (default: a LocalCluster)")
-    sw.add_argument("--workers", type=number_type(int), default=2, help="LocalCluster workers")
+    sw.add_argument("--workers", type=number_type(int, positive=True), default=2, help="LocalCluster workers")
     sw.add_argument("--out", default=str(DEFAULT_OUT / "sweep"), help="output folder")
     sw.set_defaults(func=cmd_sweep)
 
     op = sub.add_parser("optimize-start", help="the start profile with the lowest peak tension")
     conveyor_args(op)
-    op.add_argument("--start-time", type=number_type(float), required=True, help="longest start allowed, s")
-    op.add_argument("--points", type=number_type(int), default=4, help="start times tried per profile")
+    op.add_argument("--start-time", type=number_type(float, positive=True), required=True,
+                    help="longest start allowed, s")
+    op.add_argument("--points", type=number_type(int, positive=True), default=4,
+                    help="start times tried per profile")
     op.add_argument("--out", default=str(DEFAULT_OUT / "optimize"), help="output folder")
     op.add_argument("--force", action="store_true", help="overwrite an earlier optimize.csv")
     op.set_defaults(func=cmd_optimize_start)
@@ -172,8 +176,12 @@ _warned: set[str] = set()
 
 
 def _warn(message, category, filename, lineno, file=None, line=None):
-    """Each cause once per command, however many runs raise it."""
-    text = str(message)
+    """Each cause once per command, however many runs raise it, on one line; a numerical
+    library's own warning says whose it is."""
+    text = " ".join(str(message).split())
+    origin = next((lib for lib in ("numpy", "scipy") if f"{lib}/" in str(filename).replace("\\", "/")), None)
+    if origin is not None or (category is RuntimeWarning and "overflow" in text):
+        text = f"{origin or 'numpy'} reports: {text} (a numerical difficulty; check the results)"
     if text not in _warned:
         _warned.add(text)
         print(f"beltlab: warning: {text}", file=sys.stderr)
@@ -213,7 +221,10 @@ def main(argv: list[str] | None = None) -> int:
         previous = None
     try:
         return args.func(args)
-    except BeltlabError as e:
+    except RunFailed as e:  # it started and could not go on: not bad input
+        print(f"beltlab: error: {e}", file=sys.stderr)
+        return 3
+    except (BeltlabError, LawError) as e:
         shown = on_command_line(e) if isinstance(e, ConfigError) else e
         print(f"beltlab: error: {shown}", file=sys.stderr)
         return 2

@@ -4,26 +4,41 @@ the argument helpers every command shares."""
 from __future__ import annotations
 
 import argparse
+import math
 import sys
 import time
 from pathlib import Path
 
-from beltlab.experiments.errors import FLAGS, ConfigError
+from beltlab.experiments.errors import ARGUMENTS, FLAGS, ConfigError
 
 DEFAULT_OUT = Path("beltlab-out")
 DESCRIPTION = ("Longitudinal dynamics of belt conveyors: viscoelastic belt laws from energies, "
                "pluggable integrators, xarray outputs.")
 
 
-def number_type(kind):
-    """Parse a number of ``kind``; its range is for the config validation to judge."""
+def number_type(kind, positive: bool = False):
+    """Parse a finite number of ``kind`` (int: a whole number, never truncated); with
+    ``positive`` it must be > 0.  Other ranges are for the config validation to judge."""
+    what = "a whole number" if kind is int else "a finite number"
+
     def parse(text):
         try:
             value = kind(text)
         except ValueError:
-            raise argparse.ArgumentTypeError(f"{text!r} is not a {kind.__name__}") from None
+            raise argparse.ArgumentTypeError(f"{text!r} is not {what}") from None
+        if kind is float and not math.isfinite(value):
+            raise argparse.ArgumentTypeError(f"{text!r} is not {what}")
+        if positive and not value > 0:
+            raise argparse.ArgumentTypeError(f"{text!r}: must be {what} > 0")
         return value
     return parse
+
+
+class OneLineParser(argparse.ArgumentParser):
+    """An argument parser whose errors are one line, as every other error of the CLI."""
+
+    def error(self, message):
+        self.exit(2, f"{self.prog}: error: {message} (see {self.prog} --help)\n")
 
 
 def _settings(items: list[str] | None) -> dict:
@@ -101,7 +116,7 @@ def cmd_run(args) -> int:
         raise ConfigError("command line", "--stream", "", "not with --checkpoint-every, --resume or "
                           "--keep-partial: a streamed run keeps nothing but the finished file")
     streaming = run.streams(cfg, True if args.stream else None, ckpt is not None or args.keep_partial)
-    est = run.check_resources(cfg, streamed=streaming)
+    est = run.check_resources(cfg, streamed=streaming, checkpointed=ckpt is not None)
     if est["seconds"] > 60:
         print(f"estimate: about {est['seconds']:.3g} s of compute ({est['steps']:.3g} steps of "
               f"{cfg.conveyor['elements']} elements at {resources.DOF_STEPS_PER_S:.0e} DOF-steps/s; the "
@@ -141,6 +156,8 @@ def load_scenario(path, overrides: dict, settings: dict | None = None):
                 and overrides.get("simulation.output_interval") is not None:
             raise ConfigError("command line", "--output-interval", e.value, e.allowed) from None
         given = {k: v for k, v in overrides.items() if k in _FLAGGED and v is not None}
+        if e.source == ARGUMENTS and e.key in given:  # the flag itself is named already
+            raise
         if given and _loads(path, {k: v for k, v in overrides.items() if k not in given}):
             shown = ", ".join(f"{FLAGS[k.split('.')[-1]]} {v:g}" for k, v in given.items())
             raise e.noted(f"with {shown}") from None

@@ -6,6 +6,7 @@ the command line and the equivalent-law conversion (``experiments.equivalent``).
 
 from __future__ import annotations
 
+import difflib
 from pathlib import Path
 
 from beltlab.experiments.equivalent import convert
@@ -27,6 +28,11 @@ def loads(text_: str, source: str = "<string>", overrides: dict | None = None) -
         if isinstance(raw.get("simulation", {}), dict) else None
     settings = overrides.pop("set", {}) or {}
     for flag, value in overrides.items():
+        if "." not in flag and flag not in FLAGS:  # a misspelt flag name is the caller's, not the file's
+            close = difflib.get_close_matches(flag.replace("-", "_"), list(FLAGS), n=1)
+            hint = f"did you mean {close[0]!r}? " if close else ""
+            raise ConfigError(ARGUMENTS, flag, value, f"unknown override; {hint}the flag names are "
+                              f"{', '.join(FLAGS)}, or a dotted key such as 'simulation.t_end'")
         set_key(raw, ".".join(FLAGS.get(flag) or [flag]), value, source)
     if settings:  # --set key=value: options of the integrator that runs
         chosen = raw.get("simulation", {}).get("integrator", "wilson")

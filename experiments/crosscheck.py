@@ -22,6 +22,7 @@ import xarray as xr
 
 from beltlab import integrators
 from beltlab.experiments import config, energy, run
+from beltlab.experiments.errors import RunFailed
 
 FIXED = ("wilson", "newmark", "newmark-linear", "hht", "generalized-alpha")
 ADAPTIVE = ("bdf", "radau", "lsoda")
@@ -92,6 +93,15 @@ def tight(ds: xr.Dataset) -> xr.DataArray:
     return ds.tension.isel(element=int(ds.attrs["tight_element"]))
 
 
+def observed_order(dts, errors) -> float:
+    """The slope of log error against log dt over the steps that did not diverge (NaN with
+    fewer than two)."""
+    ok = np.isfinite(errors) & (np.asarray(errors) > 0)
+    if ok.sum() < 2:
+        return float("nan")
+    return float(np.polyfit(np.log(np.asarray(dts)[ok]), np.log(np.asarray(errors)[ok]), 1)[0])
+
+
 def crosscheck(cfg, halvings: int = 4) -> xr.Dataset:
     interval = cfg.simulation.output_interval
     dts = tuple(interval / 2**k for k in range(1, halvings + 1))  # all land on the output times
@@ -100,12 +110,20 @@ def crosscheck(cfg, halvings: int = 4) -> xr.Dataset:
     errors = np.full((len(FIXED), len(dts)), np.nan)
     names = FIXED + ADAPTIVE
     peak, peak_time, residual = (np.full(len(names), np.nan) for _ in range(3))
-    histories = {}
+    histories, diverged = {}, []
     for i, name in enumerate(FIXED):
         for j, dt in enumerate(dts):
-            ds = _run(cfg, name, dt)
+            try:
+                ds = _run(cfg, name, dt)
+            except RunFailed:  # a conditionally stable method beyond its limit: the error is unbounded
+                errors[i, j], ds = np.inf, None
+                diverged.append(f"{name} at dt = {dt:g} s")
+                continue
             T = tight(ds).sel(time=ref.time, method="nearest", tolerance=dt / 4)
             errors[i, j] = float(np.abs(T.values - ref.values).max()) / scale
+        if ds is None:  # even the finest step diverged
+            histories[name] = np.full(ref.sizes["time"], np.nan)
+            continue
         histories[name] = tight(ds).sel(time=ref.time, method="nearest", tolerance=dt / 4).values
         peak[i], peak_time[i] = float(tight(ds).max()), float(tight(ds).idxmax())
         residual[i] = energy.relative_residual(ds)
@@ -114,7 +132,7 @@ def crosscheck(cfg, halvings: int = 4) -> xr.Dataset:
         histories[name] = tight(ds).sel(time=ref.time, method="nearest", tolerance=dts[-1] / 4).values
         peak[i], peak_time[i] = float(tight(ds).max()), float(tight(ds).idxmax())
         residual[i] = energy.relative_residual(ds)
-    order = [np.polyfit(np.log(dts), np.log(e), 1)[0] for e in errors]
+    order = [observed_order(dts, e) for e in errors]
     decay = np.array([[decay_per_period(name, w) for w in OMEGA_DT] for name in FIXED])
     rho = [spectral_radius_at_infinity(n, integrators.REGISTRY[n].options) for n in FIXED]
     rho_measured = [spectral_radius(n, 1e6) for n in FIXED]
@@ -125,7 +143,8 @@ def crosscheck(cfg, halvings: int = 4) -> xr.Dataset:
 
     return xr.Dataset(
         {
-            "error": var(("fixed", "dt"), errors, "1", "max |T_tight - T_ref| / max |T_ref|"),
+            "error": var(("fixed", "dt"), errors, "1",
+                         "max |T_tight - T_ref| / max |T_ref| (inf: the run diverged)"),
             "observed_order": var(("fixed",), order, "1", "slope of log error against log dt"),
             "peak_tension": var(("integrator",), peak, "N", "peak tight-side tension"),
             "peak_time": var(("integrator",), peak_time, "s", "time of the peak tight-side tension"),
@@ -150,6 +169,7 @@ def crosscheck(cfg, halvings: int = 4) -> xr.Dataset:
         },
         attrs={"Conventions": run.CONVENTIONS, "title": "beltlab crosscheck",
                "peak_spread": spread, "reference": "radau rtol=1e-10 atol=1e-12",
+               "diverged": "; ".join(diverged) or "none",
                "config": cfg.text, "config_overrides": json.dumps(dict(cfg.overrides), default=repr)},
     )
 
@@ -160,7 +180,8 @@ def report(ds: xr.Dataset) -> str:
              f"  {'integrator':18s}" + "".join(f"  dt={d:<8g}" for d in dts) + "  order"]
     for name in ds.fixed.values:
         e = ds.error.sel(fixed=name).values
-        lines.append(f"  {name:18s}" + "".join(f"  {x:<11.3e}" for x in e)
+        cells = ("diverged" if np.isinf(x) else f"{x:.3e}" for x in e)
+        lines.append(f"  {name:18s}" + "".join(f"  {c:<11s}" for c in cells)
                      + f"  {float(ds.observed_order.sel(fixed=name)):.2f}")
     lines += ["", "Agreement and energy balance (finest dt; adaptive at their tolerances):",
               f"  {'integrator':18s}  {'peak (kN)':>10s}  {'at (s)':>7s}  {'energy residual':>15s}"]

@@ -22,6 +22,11 @@ class ConfigError(BeltlabError):
                             self.allowed)
 
 
+class RunFailed(BeltlabError):
+    """A run that started and could not go on: a non-finite state, no Newton convergence, or a
+    tension outside its physical range.  The CLI prints it as one line and exits 3."""
+
+
 MISSING = object()
 ARGUMENTS = "arguments"  # the source of a value a Python caller passed (the CLI names its flag instead)
 FLAGS = {"law": "--law", "integrator": "--integrator", "dt": "--dt", "t_end": "--t-end",

@@ -54,10 +54,10 @@ RCOND = 1e-8  # singular values of the Jacobian below this fraction of the large
 def read(path: str | Path) -> tuple[str, np.ndarray, np.ndarray]:
     path = Path(path)
     try:
-        lines = path.read_text().strip().splitlines()
+        lines = path.read_text(encoding="utf-8").strip().splitlines()
         header = [h.strip() for h in lines[0].split(",")]
         rows = np.array([[float(v) for v in ln.split(",")] for ln in lines[1:] if ln.strip()])
-    except (OSError, ValueError, IndexError) as e:
+    except (OSError, ValueError, IndexError) as e:  # (a UnicodeDecodeError is a ValueError)
         reason = e.strerror if isinstance(e, OSError) and e.strerror else e
         raise ConfigError(ARGUMENTS, "data", str(path),
                           f"must be a readable CSV of numbers with a header ({reason})") from None
@@ -66,7 +66,9 @@ def read(path: str | Path) -> tuple[str, np.ndarray, np.ndarray]:
         raise ConfigError(str(path), "header", ",".join(header),
                           "must be 't,G' (relaxation) or 'f,E1,E2' (dynamic) with at least 3 rows")
     if not np.isfinite(rows).all() or (rows[:, 0] < 0).any():
-        raise ConfigError(str(path), "data", "", "must be finite, with times or frequencies >= 0")
+        bad = int(np.argmax(~np.isfinite(rows).all(axis=1) | (rows[:, 0] < 0)))
+        raise ConfigError(str(path), f"row {bad + 1}", ",".join(f"{v:g}" for v in rows[bad]),
+                          "must be finite, with times or frequencies >= 0")
     return kinds[tuple(header)], rows[:, 0], rows[:, 1:]
 
 

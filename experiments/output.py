@@ -68,6 +68,8 @@ def from_disk(ds: xr.Dataset) -> xr.Dataset:
 def open_dataset(path: str | Path, **kwargs) -> xr.Dataset:
     """Open a beltlab netCDF file (lazily: close it when done), its time in float seconds as the
     run had it in memory.  ``kwargs`` go to ``xarray.open_dataset``."""
+    if Path(path).is_dir():
+        raise ConfigError(ARGUMENTS, "path", str(path), "is a folder, not a netCDF file")
     if not Path(path).is_file():
         raise ConfigError(ARGUMENTS, "path", str(path), "no such file")
     try:

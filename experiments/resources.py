@@ -17,6 +17,9 @@ def sampling(sim, warn: bool = False) -> tuple[int, int, int]:
     interval is not a multiple of the step."""
     n_steps = max(1, round(sim.t_end / sim.dt))
     stride = max(1, round(sim.output_interval / sim.dt))
+    if warn and not math.isclose(n_steps * sim.dt, sim.t_end, rel_tol=1e-9):
+        warnings.warn(f"t_end = {sim.t_end:g} s is not a multiple of dt = {sim.dt:g} s; the run ends at "
+                      f"{n_steps * sim.dt:g} s ({n_steps} steps)", stacklevel=3)
     if warn and not math.isclose(stride * sim.dt, sim.output_interval, rel_tol=1e-9):
         warnings.warn(f"output_interval = {sim.output_interval:g} s is not a multiple of dt = "
                       f"{sim.dt:g} s; saving every {stride} steps ({stride * sim.dt:g} s)", stacklevel=3)
@@ -52,14 +55,24 @@ def available_memory() -> int:
         return 2**62
 
 
-def estimate(cfg: Config, streamed: bool = False) -> dict[str, float]:
+CHUNK_ROW_BYTES = 8 * 16  # a step's time-dependent inputs in a compiled chunk: times, loads, resistances,
+# drive parameters and the prescribed DOFs' motion (a few drives: 16 numbers a step at most)
+
+
+def estimate(cfg: Config, streamed: bool = False, checkpointed: bool = False) -> dict[str, float]:
     """Memory (bytes), file size (bytes, uncompressed) and compute time (s) of a run, from its
-    config alone, before anything is built."""
+    config alone, before anything is built.  The memory counts what grows: the samples (fields
+    and per-sample records), a compiled chunk's inputs (at most ``CHUNK_STEPS`` steps, whatever
+    the output interval) and, with checkpoints, a copy of the records while one is written."""
+    from beltlab.integrators.driver import CHUNK_STEPS
+
     n = cfg.conveyor.elements
-    n_steps, _, n_samples = sampling(cfg.simulation)
+    n_steps, stride, n_samples = sampling(cfg.simulation)
     small = n_samples * (SAMPLE_BYTES + 8 * len(cfg.drives))
     fields = field_bytes(cfg)
-    return {"memory": n * BUILD_BYTES_PER_ELEMENT + small + (0 if streamed else fields),
+    kept = small + (0 if streamed else fields)
+    chunk = min(stride, CHUNK_STEPS) * CHUNK_ROW_BYTES * 2  # (a block evaluated ahead, and its slice)
+    return {"memory": n * BUILD_BYTES_PER_ELEMENT + kept + chunk + (kept if checkpointed else 0),
             "file": fields + small, "seconds": n_steps * (n + 2) / DOF_STEPS_PER_S,
             "samples": n_samples, "steps": n_steps}
 
@@ -71,10 +84,11 @@ def _blame(cfg: Config, key: str):
     return (ARGUMENTS, name, value) if name in cfg.overrides else (cfg.source, key, value)
 
 
-def check_resources(cfg: Config, streamed: bool = False, path: str | Path | None = None) -> dict[str, float]:
+def check_resources(cfg: Config, streamed: bool = False, path: str | Path | None = None,
+                    checkpointed: bool = False) -> dict[str, float]:
     """Refuse, before it starts, a run whose memory cannot fit, or whose streamed file (at
     ``path``, written uncompressed) cannot fit on its disk: one line naming the key."""
-    est = estimate(cfg, streamed)
+    est = estimate(cfg, streamed, checkpointed)
     if streamed and path is not None:
         import shutil
 

@@ -6,6 +6,7 @@ import dataclasses
 import hashlib
 import json
 import warnings
+from collections.abc import Mapping
 from pathlib import Path
 
 import numpy as np
@@ -15,7 +16,7 @@ from beltlab import integrators
 from beltlab.experiments import __version__, checks, observables, summary
 from beltlab.experiments.config import Config
 from beltlab.experiments.conveyor import Conveyor, build
-from beltlab.experiments.errors import BeltlabError
+from beltlab.experiments.errors import BeltlabError, RunFailed
 from beltlab.experiments.output import COMPRESSION, atomic_path, open_dataset, stamp, to_file
 from beltlab.experiments.output import variable as _var
 from beltlab.experiments.resources import (  # noqa: F401  (run.field_bytes, run.STREAM_ABOVE: the run layer's)
@@ -63,9 +64,35 @@ class Stream:
         self.nc.close()
 
 
+class OutOfRange(Exception):
+    """A sampled tension outside the physical range of ``tension_limits``."""
+
+
+BREAKING_FACTOR = 100  # a tension over this many breaking strengths has left the model's domain
+COMPRESSION_FACTOR = 1  # and so has a compression over this many breaking strengths
+UNRATED = (1e4, 100)  # without a breaking strength: the same two limits in pretensions
+
+
+def tension_limits(conv: Conveyor) -> tuple[float, float]:
+    """(lowest, highest) total tension of a sample, N, beyond which the run stops as failed:
+    -COMPRESSION_FACTOR and BREAKING_FACTOR × the belt's breaking strength, or, without one,
+    -UNRATED[1] and UNRATED[0] × the pretension.  The model carries compression (it has no slack
+    belt: a negative tension is warned of, and a harsh start of a short belt reaches tens of
+    pretensions), so the lower limit is a compression no belt model can mean; both catch a state
+    that has left the model's domain, such as a diverging step.  No limit where the belt states no
+    breaking strength and the pretension is zero."""
+    T0, breaking = conv.pretension, conv.config.belt["breaking_strength"]
+    if breaking:
+        return -COMPRESSION_FACTOR * breaking, BREAKING_FACTOR * breaking
+    if T0 > 0:
+        return -UNRATED[1] * T0, UNRATED[0] * T0
+    return -np.inf, np.inf
+
+
 class Recorder:
     """Keeps the observables at the sampled steps only, so memory follows the samples; with a
-    stream, the fields go to the file as they come."""
+    stream, the fields go to the file as they come.  A sample whose tension leaves
+    ``tension_limits`` raises ``OutOfRange`` before it is kept."""
 
     def __init__(self, conv: Conveyor, n_samples: int, stream: Stream | None = None):
         self.conv = conv
@@ -75,6 +102,10 @@ class Recorder:
                      else np.zeros(o.shape(conv, n_samples), dtype=o.dtype) for o in self.observables}
         self._max_iter = 0
         self.count = 0  # samples filled
+        self.limits = tension_limits(conv)
+        self.limits_why = (f"-{COMPRESSION_FACTOR:g} and {BREAKING_FACTOR:g} x the breaking strength"
+                           if conv.config.belt["breaking_strength"] else
+                           f"-{UNRATED[1]:g} and {UNRATED[0]:g} x the pretension")
 
     def close(self) -> None:
         if self.stream is not None:
@@ -93,6 +124,18 @@ class Recorder:
             arr[:count] = saved[key][:count]
         self.count = count
 
+    def within_limits(self, t: float, tension: np.ndarray) -> None:
+        low, high = self.limits
+        if tension.min() >= low and tension.max() <= high:  # (NaN fails both: the next check says it)
+            return
+        if not np.isfinite(tension).all():
+            e = int(np.argmax(~np.isfinite(tension)))
+        else:
+            e = int(np.argmin(tension)) if tension.min() < low else int(np.argmax(tension))
+        raise OutOfRange(f"tension {tension[e]:.4g} N in element {e} (s = {self.conv.s_element[e]:g} m) at "
+                         f"t = {t:.6g} s is outside its physical range [{low:.4g}, {high:.4g}] N "
+                         f"({self.limits_why})")
+
     def truncated(self) -> Recorder:
         """The samples filled so far (a partial run)."""
         out = Recorder(self.conv, self.count)
@@ -102,7 +145,10 @@ class Recorder:
     def __call__(self, i: int, s: integrators.State) -> None:
         sample = observables.Sample(self.conv, s, max(self._max_iter, s.iterations))
         for obs in self.observables:
-            self.data[obs.name][i] = obs.compute(sample)
+            value = obs.compute(sample)
+            if obs.name == "tension":
+                self.within_limits(s.t, np.asarray(value))
+            self.data[obs.name][i] = value
         self._max_iter = 0
         self.count = i + 1
 
@@ -117,7 +163,7 @@ def simulate(cfg: Config, progress: bool | None = None, checkpoint: str | Path |
     ``stream_to`` writes the run to that netCDF file while it goes (atomically: the
     file appears when the run is done) and returns the dataset opened lazily from it:
     close it when done; ``compress`` compresses its floats (zlib level 1)."""
-    check_resources(cfg, streamed=stream_to is not None, path=stream_to)
+    check_resources(cfg, streamed=stream_to is not None, path=stream_to, checkpointed=checkpoint is not None)
     if stream_to is not None:
         if checkpoint is not None or keep_partial:
             raise BeltlabError("a streamed run takes no checkpoint and keeps no partial result")
@@ -215,11 +261,11 @@ def _steps(cfg, conv, stepper, rec, steps, progress, checkpoint, checkpoint_ever
                 np.savez(f, x=s.x, v=s.v, a=s.a, k=s.k, t=s.t, count=rec.count,
                          fingerprint=fingerprint, **rec.arrays(), **stepper.solver_state())
         if resume:
-            state = restore(checkpoint, fingerprint, state, rec)
-            stepper.restore_solver_state(np.load(checkpoint))
+            state, saved = restore(checkpoint, fingerprint, state, rec)
+            stepper.restore_solver_state(saved)
     try:
         integrators.integrate(stepper, state, n_steps, stride, rec, progress, save, every, sim.compiled)
-    except integrators.IntegratorError as e:
+    except (integrators.IntegratorError, OutOfRange) as e:
         if keep_partial and rec.count:
             ds = to_dataset(conv, rec.truncated())
             ds.attrs.update(partial=1, failure=str(e))
@@ -227,23 +273,51 @@ def _steps(cfg, conv, stepper, rec, steps, progress, checkpoint, checkpoint_ever
                 ds = summary.with_summary(ds)
             warnings.warn(f"run failed, partial result kept: {e}", stacklevel=3)
             return ds
-        raise BeltlabError(f"run failed: {e} (pass --keep-partial to keep the samples before it)") \
+        raise RunFailed(f"run failed: {e} (pass --keep-partial to keep the samples before it)") \
             from None
     ds = to_dataset(conv, rec)
     ds.attrs["time_stepping"] = stepper.path
     return ds
 
 
-def restore(path, fingerprint: str, state: integrators.State, rec: Recorder) -> integrators.State:
+def restore(path, fingerprint: str, state: integrators.State, rec: Recorder):
+    """(the state a checkpoint holds, everything it holds), its records restored into ``rec``; a
+    one-line error for a file that is missing, not a checkpoint, or another config's."""
+    import zipfile
+
     try:
-        saved = np.load(path)
+        with np.load(path, allow_pickle=False) as f:
+            saved = {k: f[k] for k in f.files}
     except OSError as e:
-        raise BeltlabError(f"--resume: no checkpoint at {path} ({e.strerror or e})") from None
+        if getattr(e, "strerror", None):
+            raise BeltlabError(f"--resume: no checkpoint at {path} ({e.strerror})") from None
+        raise BeltlabError(f"--resume: {path} is not a beltlab checkpoint ({e})") from None
+    except (ValueError, EOFError, zipfile.BadZipFile):
+        raise BeltlabError(f"--resume: {path} is not a beltlab checkpoint (not a NumPy .npz archive of "
+                           "arrays); remove it, or run without --resume") from None
+    missing = [k for k in ("fingerprint", "count", "t", "x", "v", "a", "k") if k not in saved]
+    if missing:
+        raise BeltlabError(f"--resume: {path} is not a beltlab checkpoint (no {', '.join(missing)})")
     if str(saved["fingerprint"]) != fingerprint:
         raise BeltlabError(f"--resume: {path} was written by a different config; refusing to mix runs")
-    rec.restore(saved, int(saved["count"]))
+    try:
+        rec.restore(saved, int(saved["count"]))
+    except (KeyError, ValueError, IndexError) as e:
+        raise BeltlabError(f"--resume: {path} does not hold this run's records ({e})") from None
     return dataclasses.replace(state, t=float(saved["t"]), x=saved["x"], v=saved["v"], a=saved["a"],
-                               k=int(saved["k"]))
+                               k=int(saved["k"])), saved
+
+
+def effective_json(cfg: Config) -> str:
+    """The tables the run used (after every override and the equivalent-law conversion), as
+    JSON: the file's text alone does not say what was run when flags or overrides changed it."""
+    def plain(value):
+        if isinstance(value, Mapping):
+            return {k: plain(v) for k, v in value.items()}
+        if isinstance(value, (list, tuple)):
+            return [plain(v) for v in value]
+        return value
+    return json.dumps(plain(cfg.raw), sort_keys=True, default=repr)
 
 
 def resistance_curves(conv: Conveyor) -> dict:
@@ -367,8 +441,9 @@ def to_dataset(conv: Conveyor, rec: Recorder) -> xr.Dataset:
         "v_eps": cfg.simulation.v_eps,
         "kernels": conv.ring.kernels.source,
         "config_source": cfg.source,
-        "config": cfg.text,
+        "config": cfg.text,  # the file as written
         "config_overrides": json.dumps(dict(cfg.overrides), default=repr),
+        "config_effective": effective_json(cfg),  # what was run: every table after the overrides
         **{f"law_{k}": v for k, v in law.values.items()},
         "law_holds_pretension": int(conv.ring.holds_pretension),
         **{f"integrator_{k}": v for k, v in cfg.integrator_options.items()},

@@ -12,7 +12,7 @@ from importlib import resources
 from pathlib import Path
 
 from beltlab import integrators
-from beltlab.derive.laws import LAWS, get_law
+from beltlab.derive.laws import LAWS, LawError, get_law
 from beltlab.experiments.errors import ConfigError
 
 PROFILES = ("linear", "harrison", "nordell", "parabolic", "s-curve", "piecewise")
@@ -40,13 +40,23 @@ def choice(*options):
 
 
 def known_law(v):
-    """A registered law, ``module:Class`` or an entry point (``derive.laws.get_law``)."""
+    """A registered law, ``module:Class`` or an entry point (``derive.laws.get_law``); a law
+    from a user's module is derived here, so that what is wrong with it is said before a run."""
     if not isinstance(v, str):
         return "must be a law name"
     try:
-        get_law(v)
+        law = get_law(v)
     except KeyError as e:
+        if ":" in v:
+            return e.args[0]
         return f"must be one of {', '.join(map(repr, LAWS))}, or module:Class ({e.args[0]})"
+    if v not in LAWS:
+        from beltlab.derive.symbolic import element_equations
+
+        try:
+            element_equations(law)
+        except LawError as e:
+            return str(e)
     return None
 
 
@@ -169,6 +179,9 @@ def read(path: str | Path | None, embedded: str) -> tuple[str, str]:
         return str(path), Path(path).read_text(encoding="utf-8")
     except OSError as e:
         raise ConfigError(str(path), "file", str(path), f"cannot be read ({e.strerror})") from None
+    except UnicodeDecodeError as e:
+        raise ConfigError(str(path), "file", str(path), f"is not UTF-8 text (byte {e.object[e.start]:#04x} "
+                          f"at offset {e.start}); TOML files are UTF-8") from None
 
 
 def parse_toml(text: str, source: str) -> dict:

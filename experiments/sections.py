@@ -252,6 +252,19 @@ class Simulation(Section):
     v_eps: Positive = 0.01
     compiled: checked(boolean, bool) = True
 
+    MIN_DT: ClassVar = 1e-12  # s: far below any belt wave's period; near 1e-154 the schemes'
+    # coefficients (6/(θ·dt)² of Wilson-θ) overflow
+    MAX_STEPS: ClassVar = 1e12  # a run of more steps would take years of compute
+
+    @model_validator(mode="after")
+    def _steps(self):
+        if self.dt < self.MIN_DT:
+            raise Problem("dt", self.dt, f"must be >= {self.MIN_DT:g} s")
+        if self.t_end / self.dt > self.MAX_STEPS:
+            raise Problem("dt", self.dt, f"gives {self.t_end / self.dt:.3g} steps to t_end = "
+                          f"{self.t_end:g} s; at most {self.MAX_STEPS:g} steps are allowed")
+        return self
+
 
 
 

@@ -89,6 +89,12 @@ def cmd_compare(args) -> int:
     from beltlab.experiments import figures, output
 
     if args.cases:
+        given = [flag for flag, value in (("--laws", args.laws), ("--integrators", args.integrators),
+                                          ("--profiles", args.profiles)) if value is not None]
+        if given:
+            raise ConfigError("command line", given[0], getattr(args, given[0][2:]),
+                              "not with --cases: the load cases run the config's own law, integrator "
+                              "and start profile")
         return cmd_cases(args)
     laws = compare.parse_list("--laws", args.laws, compare.known_law, ("voigt", "maxwell", "nordell4"))
     ints = compare.parse_list("--integrators", args.integrators, compare.KNOWN_INTEGRATORS,
@@ -147,12 +153,13 @@ def cmd_fit(args) -> int:
     from beltlab.experiments import fitting as fit
 
     outdir = out_dir(args.out)
-    refuse_overwrite([outdir / f"fit_{args.law}.nc", outdir / f"fit_{args.law}.png"], args.force)
+    stem = "fit_" + "".join(c if c.isalnum() or c in "-_" else "_" for c in args.law)  # module:Class too
+    refuse_overwrite([outdir / f"{stem}.nc", outdir / f"{stem}.png"], args.force)
     r = fit.fit(args.law, args.data)
     print(fit.report(r))
     print("for a config:\n" + fit.toml(r), end="")
-    files = [output.write_netcdf(fit.dataset(r), outdir / f"fit_{args.law}.nc"),
-             *figures.save_both(fit.figure(r), outdir / f"fit_{args.law}")]
+    files = [output.write_netcdf(fit.dataset(r), outdir / f"{stem}.nc"),
+             *figures.save_both(fit.figure(r), outdir / stem)]
     print("\n".join(f"wrote {f}" for f in files))
     return 0
 

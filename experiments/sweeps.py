@@ -36,7 +36,7 @@ import numpy as np
 import xarray as xr
 from pydantic import model_validator
 
-from beltlab.experiments import config
+from beltlab.experiments import config, schema
 from beltlab.experiments.errors import MISSING, BeltlabError, ConfigError
 from beltlab.experiments.schema import choice, table, text
 from beltlab.experiments.sections import Problem, Section, checked, validated
@@ -71,21 +71,52 @@ class SweepFile(Section):
         return self
 
 
-def _values(name: str, spec, source: str) -> list:
+def swept_values(name: str, spec, source: str) -> list:
+    """The values of one swept key: a non-empty list, or {start, stop, num} (num evenly spaced
+    values from start to stop, both included); a one-line error naming ``parameters.<name>``."""
+    key = f"parameters.{name}"
     if isinstance(spec, list) and spec:
         return spec
     if isinstance(spec, dict) and set(spec) == {"start", "stop", "num"}:
-        return list(np.linspace(spec["start"], spec["stop"], int(spec["num"])))
-    raise ConfigError(source, f"parameters.{name}", spec,
-                      "must be a non-empty list or a table {start, stop, num}")
+        for end in ("start", "stop"):
+            if (why := schema.number()(spec[end])) is not None:
+                raise ConfigError(source, f"{key}.{end}", spec[end], why)
+        if (why := _whole(1)(spec["num"])) is not None:
+            raise ConfigError(source, f"{key}.num", spec["num"], f"{why} (the number of values)")
+        return list(np.linspace(spec["start"], spec["stop"], spec["num"]))
+    raise ConfigError(source, key, spec, "must be a non-empty list or a table {start, stop, num}")
+
+
+def grid(parameters: dict, source: str) -> list[dict]:
+    """Every combination of the swept keys' values (``swept_values``)."""
+    if not isinstance(parameters, dict) or not parameters:
+        raise ConfigError(source, "parameters", parameters, "must be a table of at least one parameter")
+    values = {name: swept_values(name, s, source) for name, s in parameters.items()}
+    return [dict(zip(values, combo, strict=True)) for combo in itertools.product(*values.values())]
+
+
+def checked_points(base, fixed: dict, points: list[dict], source: str) -> None:
+    """Every point is a valid config before any run starts: a one-line error naming the sweep's
+    own key (``base``, ``overrides.<key>`` or ``parameters.<key>``) otherwise."""
+    try:
+        config.variant(base, fixed)
+    except ConfigError as e:
+        where = "base" if e.key == "file" else f"overrides ({e.key})"
+        raise ConfigError(source, where, e.value, e.allowed) from None
+    for p in points:
+        try:
+            config.variant(base, {**fixed, **p})
+        except ConfigError as e:
+            raise ConfigError(source, f"parameters ({e.key})", e.value, e.allowed) from None
 
 
 def load(path: str | Path) -> dict:
     source = str(path)
     try:
-        spec = tomllib.loads(Path(path).read_text())
-    except (OSError, tomllib.TOMLDecodeError) as e:
-        raise ConfigError(source, "file", source, f"must be a readable TOML sweep file ({e})") from None
+        text = Path(path).read_text(encoding="utf-8")
+        spec = tomllib.loads(text)
+    except (OSError, UnicodeDecodeError, tomllib.TOMLDecodeError) as e:
+        raise ConfigError(source, "file", source, f"must be a readable UTF-8 TOML sweep file ({e})") from None
     try:
         sweep = validated(SweepFile, spec)
     except Problem as p:
@@ -93,20 +124,15 @@ def load(path: str | Path) -> dict:
     base, sampling = sweep.base, sweep.sampling
     if base is not None:
         base = str((Path(path).parent / base).resolve())
-    values = {name: _values(name, s, source) for name, s in spec["parameters"].items()}
     if sampling == "grid":
-        points = [dict(zip(values, combo, strict=True)) for combo in itertools.product(*values.values())]
+        points = grid(spec["parameters"], source)
     else:
+        values = {name: swept_values(name, s, source) for name, s in spec["parameters"].items()}
         points = design(values, sampling, sweep.samples, sweep.seed, source)
     fixed = spec.get("overrides", {})
-    # every point must be a valid config: fail before any run starts
-    for p in points:
-        try:
-            config.variant(base, {**fixed, **p})
-        except ConfigError as e:
-            raise ConfigError(source, f"parameters ({e.key})", e.value, e.allowed) from None
-    return {"base": base, "points": points, "fixed": fixed, "batch": sweep.batch, "names": list(values),
-            "text": Path(path).read_text(), "sampling": sampling, "seed": sweep.seed}
+    checked_points(base, fixed, points, source)
+    return {"base": base, "points": points, "fixed": fixed, "batch": sweep.batch,
+            "names": list(spec["parameters"]), "text": text, "sampling": sampling, "seed": sweep.seed}
 
 
 def _numeric(vals) -> bool:

@@ -34,6 +34,13 @@ LOCK = 1000.0  # a locked carriage: a brake this many times its pull
 OVERSPEED = 0.01  # a winch's gear holds: this fraction over its speed costs the whole pull
 
 
+def _placed(position: float, L: float, n: int) -> bool:
+    """Whether a carriage at ``position`` sits on a return-strand node of a ring of ``n``
+    elements, away from the drive and the tail."""
+    l = 2 * L / n
+    return l / 2 <= position < L - l / 2 and 1 <= node_of(position, l) <= n // 2 - 1
+
+
 def node_of(position: float, l: float) -> int:
     """The node a carriage at ``position`` sits on (halves round up, away from the drive)."""
     return int(np.floor(position / l + 0.5))
@@ -106,10 +113,12 @@ class Carriage(_TakeUp):
             raise Problem("end_stop", self.end_stop, "needs takeup.travel: the stops sit at ±travel")
         L, n = info.context["L"], info.context["n"]
         pos, l = self.position, 2 * L / n
-        if not (l / 2 <= pos < L - l / 2 and 1 <= node_of(pos, l) <= n // 2 - 1):
+        if not _placed(pos, L, n):
+            fewest = next((m for m in range(4, 1 << 20, 2) if _placed(pos, L, m)), None)
+            hint = f"; {fewest} or more elements place it there" if fewest is not None and fewest > n else ""
             raise Problem("position", pos, f"must lie on the return strand, away from the drive and the "
                           f"tail: {l / 2:g} <= position < {L - l / 2:g} m (one element l = {l:g} m "
-                          f"from s = 0 and s = L)")
+                          f"from s = 0 and s = L, with {n} elements){hint}")
         return self
 
     def make(self, l, g, v_eps, stopping):

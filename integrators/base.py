@@ -139,7 +139,10 @@ class Integrator:
                                   f"{', '.join(sorted(cls.options))}")
             if isinstance(value, bool) or not isinstance(value, (int, float)) or not math.isfinite(value):
                 raise OptionError(key, value, "must be a finite number")
+            if isinstance(cls.options[key], int) and not float(value).is_integer():
+                raise OptionError(key, value, "must be a whole number")  # a count: never truncated
         opts = {**cls.options, **options}
+        opts = {k: int(v) if isinstance(cls.options[k], int) else v for k, v in opts.items()}
         cls.check_options(opts)
         return opts
 

@@ -38,6 +38,11 @@ def compiled_loop(stepper: Integrator):
     return loop
 
 
+CHUNK_STEPS = 1 << 14  # the most steps a loop runs between two returns: its inputs, evaluated a
+# chunk at a time (``inputs.ChunkInputs``), then hold rows for at most this many steps, however
+# many steps lie between two saved samples; a return costs tens of µs, under 1 % of such a chunk
+
+
 def integrate(stepper: Integrator, state: State, n_steps: int, every: int,
               observe: Callable[[int, State], None], progress: bool | None = None,
               checkpoint: Callable[[State], None] | None = None, checkpoint_every: int = 0,
@@ -67,7 +72,7 @@ def integrate(stepper: Integrator, state: State, n_steps: int, every: int,
               unit="step", mininterval=0.5, leave=False) as bar:
         worst = 0  # Newton iterations: the most of a step since the last sample
         while state.k < n_steps:  # chunks between the samples and checkpoints
-            stop = min(n_steps, (state.k // every + 1) * every)
+            stop = min(n_steps, (state.k // every + 1) * every, state.k + CHUNK_STEPS)
             if checkpoint_every:
                 stop = min(stop, (state.k // checkpoint_every + 1) * checkpoint_every)
             k0 = state.k

@@ -4,7 +4,7 @@ Nothing here knows about conveyors or time stepping.
 """
 
 from beltlab.rheology.belts import SteelCordBelt
-from beltlab.rheology.law import Law, LawSymbols, Parameter, ParameterError, energy_hash
+from beltlab.rheology.law import Law, LawError, LawSymbols, Parameter, ParameterError, energy_hash
 from beltlab.rheology.laws import (
     LAWS,
     Burgers,
@@ -23,6 +23,7 @@ from beltlab.rheology.laws import (
 __all__ = [
     "LAWS",
     "Law",
+    "LawError",
     "LawSymbols",
     "Parameter",
     "ParameterError",

@@ -44,6 +44,11 @@ class Parameter:
         return float(value)
 
 
+class LawError(ValueError):
+    """A law's definition or energies cannot be used: one line naming the law, what is wrong and
+    what is expected."""
+
+
 class LawSymbols(SimpleNamespace):
     """The sympy symbols a law's energies are written in."""
 
@@ -112,12 +117,51 @@ class Law:
         return s
 
     @classmethod
+    def where(cls) -> str:
+        """The law as a user finds it: its name, module and class."""
+        return f"law {getattr(cls, 'name', cls.__name__)!r} ({cls.__module__}:{cls.__qualname__})"
+
+    @classmethod
     def symbolic_energies(cls) -> tuple[LawSymbols, sp.Expr, sp.Expr]:
+        """(symbols, U, D), or a ``LawError`` saying what is wrong with ``energies``."""
         import sympy as sp
 
+        where = cls.where()
+        if cls.energies is Law.energies:
+            raise LawError(f"{where}: has no energies; define a staticmethod energies(s) that returns (U, D)")
         s = cls.symbols()
-        U, D = cls.energies(s)
-        return s, sp.sympify(U), sp.sympify(D)
+        known = [k for k in vars(s) if k not in ("q", "q_dot")] + [q.name for q in (*s.q, *s.q_dot)]
+        try:
+            out = cls.energies(s)
+        except AttributeError as e:
+            name = getattr(e, "name", None) or e
+            raise LawError(f"{where}: energies(s) uses s.{name}, which the law does not declare; s holds "
+                           f"{', '.join(known)} (declare a Parameter, or an internal coordinate)") from None
+        except Exception as e:  # noqa: BLE001  (a user's code: whatever it raised, said in one line)
+            raise LawError(f"{where}: energies(s) raised {type(e).__name__}: {e}") from None
+        if not (isinstance(out, (tuple, list)) and len(out) == 2):
+            raise LawError(f"{where}: energies(s) must return (U, D), two sympy expressions; it returned "
+                           f"{type(out).__name__} {str(out)[:60]!r}")
+        exprs = []
+        for label, value in zip("UD", out, strict=True):
+            if isinstance(value, str):
+                raise LawError(f"{where}: {label} is the text {value[:40]!r}; write it with the symbols of s "
+                               "(e.g. s.EA * s.delta**2 / (2 * s.l)), not as a string")
+            try:
+                expr = sp.sympify(value, strict=True)
+            except (sp.SympifyError, TypeError):
+                raise LawError(f"{where}: {label} is a {type(value).__name__}, "
+                               "not a sympy expression") from None
+            if not isinstance(expr, sp.Expr):
+                raise LawError(f"{where}: {label} is a {type(expr).__name__}, not a scalar sympy expression")
+            exprs.append(expr)
+        U, D = exprs
+        declared = {v for k, v in vars(s).items() if k not in ("q", "q_dot")} | set(s.q) | set(s.q_dot)
+        extra = sorted(str(x) for x in (U.free_symbols | D.free_symbols) - declared)
+        if extra:
+            raise LawError(f"{where}: the energies hold the free symbol(s) {', '.join(extra)}, which are no "
+                           "parameter, coordinate or rate of the law; declare each as a Parameter")
+        return s, U, D
 
 
 def energy_hash(law: type[Law]) -> str:

@@ -220,11 +220,16 @@ def get_law(name: str) -> type[Law]:
     if ":" in name:
         module, _, attr = name.partition(":")
         try:
-            cls = getattr(importlib.import_module(module), attr)
-        except (ImportError, AttributeError) as e:
-            raise KeyError(f"law {name!r}: cannot import {attr!r} from module {module!r} ({e})") from None
+            found = importlib.import_module(module)
+        except Exception as e:  # noqa: BLE001  (a user's module: a syntax error, or whatever it raised)
+            raise KeyError(f"law {name!r}: module {module!r} cannot be imported ({type(e).__name__}: "
+                           f"{e})") from None
+        cls = getattr(found, attr, None)
+        if cls is None:
+            raise KeyError(f"law {name!r}: module {module!r} ({getattr(found, '__file__', '?')}) has no "
+                           f"{attr!r}") from None
         if not (isinstance(cls, type) and issubclass(cls, Law)):
-            raise KeyError(f"law {name!r}: {attr!r} is not a subclass of rheology.Law")
+            raise KeyError(f"law {name!r}: {attr!r} is not a subclass of beltlab.rheology.Law")
         return cls
     for ep in entry_points(group="beltlab.laws"):
         if ep.name == name:

@@ -147,9 +147,10 @@ def test_checkpoint_resume_equals_an_uninterrupted_run(tmp_path, write_config, i
 def test_keep_partial_marks_the_result(tmp_path, write_config, capsys):
     path = write_config(t_end=4.0)
     out = tmp_path / "p.nc"
-    # a Newton that may not iterate enough fails at the first hard step
+    # a Newton that may not iterate enough fails at the first hard step: a run that started and
+    # failed exits 3 (bad input exits 2), with or without --keep-partial
     assert main(["run", str(path), "--out", str(out), "--dt", "0.1", "--set", "newton_max_iter=1",
-                 "--set", "newton_rtol=1e-15", "--set", "newton_atol=0"]) == 2
+                 "--set", "newton_rtol=1e-15", "--set", "newton_atol=0"]) == 3
     assert "--keep-partial" in capsys.readouterr().err and not out.exists()
     assert main(["run", str(path), "--out", str(out), "--dt", "0.1", "--set", "newton_max_iter=1",
                  "--set", "newton_rtol=1e-15", "--set", "newton_atol=0", "--keep-partial"]) == 3

@@ -10,7 +10,7 @@ import numpy  # noqa: F401  (used by printed functions such as numpy.tanh)
 
 LAW = "burgers"
 ENERGY_HASH = "ef8bbd34b96bb1ad"
-SOURCE_HASH = "495a735faca99905"  # of the law's source files: while it matches, no sympy is needed to trust this
+SOURCE_HASH = "a312a510aec86f8c"  # of the law's source files: while it matches, no sympy is needed to trust this
 ARGUMENTS = ('delta', 'delta_dot', 'q1', 'q2', 'q1_dot', 'q2_dot', 'l', 'EA1', 'eta1', 'EA2', 'eta2')
 INTERNAL = ('q1', 'q2')
 LINEAR = True

@@ -10,7 +10,7 @@ import numpy  # noqa: F401  (used by printed functions such as numpy.tanh)
 
 LAW = "maxwell"
 ENERGY_HASH = "7c09032aa135e8da"
-SOURCE_HASH = "5c12dba99abacdb1"  # of the law's source files: while it matches, no sympy is needed to trust this
+SOURCE_HASH = "a985c70604149118"  # of the law's source files: while it matches, no sympy is needed to trust this
 ARGUMENTS = ('delta', 'delta_dot', 'q', 'q_dot', 'l', 'EA', 'eta')
 INTERNAL = ('q',)
 LINEAR = True

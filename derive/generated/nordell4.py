@@ -10,7 +10,7 @@ import numpy  # noqa: F401  (used by printed functions such as numpy.tanh)
 
 LAW = "nordell4"
 ENERGY_HASH = "91d49d5c69f0a588"
-SOURCE_HASH = "f261ccb8d27e5f25"  # of the law's source files: while it matches, no sympy is needed to trust this
+SOURCE_HASH = "e0717c40ac2e4f66"  # of the law's source files: while it matches, no sympy is needed to trust this
 ARGUMENTS = ('delta', 'delta_dot', 'q', 'q_dot', 'l', 'K1', 'eta1', 'K2', 'eta2')
 INTERNAL = ('q',)
 LINEAR = True

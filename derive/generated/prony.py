@@ -10,7 +10,7 @@ import numpy  # noqa: F401  (used by printed functions such as numpy.tanh)
 
 LAW = "prony"
 ENERGY_HASH = "17bdfa3ef2d72111"
-SOURCE_HASH = "c15f6a409e0f4e51"  # of the law's source files: while it matches, no sympy is needed to trust this
+SOURCE_HASH = "c060279f32591e53"  # of the law's source files: while it matches, no sympy is needed to trust this
 ARGUMENTS = ('delta', 'delta_dot', 'q_1', 'q_2', 'q_1_dot', 'q_2_dot', 'l', 'EA_inf', 'EA_1', 'eta_1', 'EA_2', 'eta_2')
 INTERNAL = ('q_1', 'q_2')
 LINEAR = True

@@ -10,7 +10,7 @@ import numpy  # noqa: F401  (used by printed functions such as numpy.tanh)
 
 LAW = "voigt"
 ENERGY_HASH = "15ae1f98d5d5ba33"
-SOURCE_HASH = "d4d8c1a24ea1c330"  # of the law's source files: while it matches, no sympy is needed to trust this
+SOURCE_HASH = "c7899c8c90621967"  # of the law's source files: while it matches, no sympy is needed to trust this
 ARGUMENTS = ('delta', 'delta_dot', 'l', 'EA', 'eta')
 INTERNAL = ()
 LINEAR = True

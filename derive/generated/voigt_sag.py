@@ -10,7 +10,7 @@ import numpy  # noqa: F401  (used by printed functions such as numpy.tanh)
 
 LAW = "voigt-sag"
 ENERGY_HASH = "3505e5d704341ce2"
-SOURCE_HASH = "f4bf97f93cc58b57"  # of the law's source files: while it matches, no sympy is needed to trust this
+SOURCE_HASH = "58773c69116f361a"  # of the law's source files: while it matches, no sympy is needed to trust this
 ARGUMENTS = ('delta', 'delta_dot', 'q', 'q_dot', 'l', 'EA', 'eta', 'w', 'a', 'eta_s')
 INTERNAL = ('q',)
 LINEAR = False

@@ -10,7 +10,7 @@ import numpy  # noqa: F401  (used by printed functions such as numpy.tanh)
 
 LAW = "zener"
 ENERGY_HASH = "0e22c8a7da6b6a8d"
-SOURCE_HASH = "748a351a62ef5870"  # of the law's source files: while it matches, no sympy is needed to trust this
+SOURCE_HASH = "0cab10fbdea5ae69"  # of the law's source files: while it matches, no sympy is needed to trust this
 ARGUMENTS = ('delta', 'delta_dot', 'q', 'q_dot', 'l', 'EA', 'EA1', 'eta1')
 INTERNAL = ('q',)
 LINEAR = True
