@@ -205,6 +205,8 @@ SUBCOMMANDS = {  # bad values of each flag (they never start a run)
     "equations": {"LAW": ["kelvin", "x:y", "os:path", ""]},
     "fit": {"LAW": ["kelvin", "voigt-sag"], "DATA": ["missing.csv", "case.toml", "."]},
     "resistance": {"--laws": ["kelvin", ""]},
+    "reproduce": {"--out": ["", " "], "--bogus": ["1"]},
+    "derive": {"--bogus": ["1"], "--check": ["yes"]},
 }
 CONFIG_BREAKS = [  # (old, new) in the small config, or raw bytes for a whole file
     b"\xe9t\xe9 = 1\n", b"\x7fELF\x02\x01\x01\x00\x00\x00", b"", b"[conveyor\n",
@@ -308,6 +310,8 @@ def argv_of(case, folder) -> list[str]:
         return ["sweep", str(sweep), flag, value, *out]
     if command in ("validate", "resistance"):
         return [command, flag, value, *out]
+    if command in ("reproduce", "derive"):  # (--check takes no value: "--check=yes" is refused)
+        return [command, f"{flag}={value}"]
     conveyor = [] if command == "crosscheck" else [str(cfg)]
     extra = ["--start-time", "10"] if command == "optimize-start" and flag != "--start-time" else []
     return [command, *conveyor, *extra, f"{flag}={value}", *out]
