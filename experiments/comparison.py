@@ -27,7 +27,11 @@ def parse_list(flag: str, text: str | None, known, default: tuple[str, ...]) -> 
     """A comma-separated flag's names; ``known``: the names, or a one-line check of one name."""
     if text is None:
         return default
-    chosen = tuple(x.strip() for x in text.split(",") if x.strip())
+    chosen = tuple(x.strip() for x in text.split(","))
+    if len(chosen) > 1 and "" in chosen:  # "voigt,,zener" or a trailing comma: a name left out
+        raise ConfigError("command line", flag, text, "must be a comma-separated list of names, with no "
+                          "empty name between commas")
+    chosen = tuple(x for x in chosen if x)
     return _checked("command line", flag, text, chosen, known, "a comma-separated list of")
 
 
