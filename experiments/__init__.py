@@ -13,12 +13,12 @@ try:
 except PackageNotFoundError:  # running from a source tree that is not installed
     __version__ = "0+unknown"
 
-_API = ("load", "simulate", "compare", "sweep", "fit", "optimize_start", "validate")
+_API = ("load", "simulate", "compare", "sweep", "fit", "identify", "optimize_start", "validate")
 
 
 def __getattr__(name):
     # on first use, so that `import beltlab.experiments` (and the CLI's start-up) stays light; the study
-    # modules have other names (comparison, sweeps, fitting, validation), so these never clash
+    # modules have other names (comparison, sweeps, fitting, identification, validation), so these never clash
     if name in _API:
         from beltlab.experiments import api
 

@@ -16,7 +16,7 @@ from beltlab.experiments import config as _config
 from beltlab.experiments.errors import ARGUMENTS, BeltlabError, ConfigError
 from beltlab.experiments.settings import Config
 
-__all__ = ["load", "simulate", "compare", "sweep", "fit", "optimize_start", "validate", "Config"]
+__all__ = ["load", "simulate", "compare", "sweep", "fit", "identify", "optimize_start", "validate", "Config"]
 
 
 def load(path: str | Path | None = None, overrides: dict | None = None) -> Config:
@@ -110,6 +110,17 @@ def fit(law: str, data):
                 value = "a pandas DataFrame" if e.value == str(path) else e.value
                 raise ConfigError(source, e.key, value, e.allowed) from None
     return _fit.dataset(_fit.fit(law, data))
+
+
+def identify(record: str | Path, cfg: Config | str | Path | None = None,
+             laws=("voigt", "maxwell", "zener"), free=(), progress: bool | None = False) -> xr.Dataset:
+    """Which law explains a measured start (``beltlab identify``): each law of ``laws`` fitted
+    to ``record`` (a netCDF path) over runs of the scenario ``cfg``, with 95 % intervals,
+    correlations, identifiability notes, AICc, BIC and Akaike weights; ``free`` names dotted
+    numeric keys fitted too.  The Dataset of ``identify.nc``."""
+    from beltlab.experiments import identification as _identify
+
+    return _identify.identify(scenario(cfg), record, tuple(laws), tuple(free), progress)
 
 
 def optimize_start(cfg: Config | None, max_start: float, points: int = 4,

@@ -24,6 +24,7 @@ from beltlab.experiments.errors import BeltlabError, ConfigError, RunFailed, on_
 from beltlab.experiments.study_commands import (
     cmd_compare,
     cmd_fit,
+    cmd_identify,
     cmd_optimize_start,
     cmd_resistance,
     cmd_sweep,
@@ -150,6 +151,20 @@ def parser() -> argparse.ArgumentParser:
                          "figure")
     ft.add_argument("--force", action="store_true", help="overwrite earlier outputs")
     ft.set_defaults(func=cmd_fit)
+
+    idn = sub.add_parser("identify", help="which belt law explains a measured start: laws fitted to a "
+                         "record, with intervals and AICc ranking")
+    idn.add_argument("record", metavar="RECORD.nc",
+                     help="netCDF with a time coordinate (s) and any of tension (time, element), velocity "
+                          "(time, node), takeup_displacement (time), drive_force (time, drive); a variable's "
+                          "noise attribute is its sigma (estimated from the residuals without one)")
+    idn.add_argument("--config", help="the scenario TOML (default: the embedded DT1307)")
+    idn.add_argument("--laws", help="comma-separated candidate laws (default voigt,maxwell,zener)")
+    idn.add_argument("--free", help="comma-separated dotted numeric keys fitted too, e.g. drive.start_time")
+    idn.add_argument("--out", default=str(DEFAULT_OUT / "identify"),
+                     help="output folder: identify.nc, identify.md, identify.csv and the figures")
+    idn.add_argument("--force", action="store_true", help="overwrite earlier outputs")
+    idn.set_defaults(func=cmd_identify)
 
     d = sub.add_parser("derive", help="regenerate derive/generated/ and docs/equations.md")
     d.add_argument("--check", action="store_true", help="exit 1 if generated code is stale")

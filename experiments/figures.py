@@ -319,3 +319,66 @@ def comparison_figures(ds: xr.Dataset, outdir: str | Path) -> list[Path]:
     if "profile" in ds.dims:
         files += save_both(profile_comparison(ds), outdir / "compare_profiles")
     return files
+
+
+def identify_fit(ds: xr.Dataset):
+    """The record against each law's fit, a panel per channel, in its own unit."""
+    n = ds.sizes["channel"]
+    with plt.rc_context(STYLE):
+        fig, axes = plt.subplots(n, 1, figsize=(COLUMN[0], 1.3 * n + 0.6), sharex=True, squeeze=False,
+                                 layout="constrained")
+        for c, ax in enumerate(axes[:, 0]):
+            ax.plot(ds.time, ds.measured[c], ".", ms=1.5, color="0.6", label="record")
+            for i, law in enumerate(ds.law.values):
+                ax.plot(ds.time, ds.fitted[i, c], ("-", "--", ":", "-.")[i % 4], color="0.1", label=str(law))
+            ax.set_ylabel(f"{ds.channel.values[c]}\n[{ds.channel_units.values[c]}]", fontsize=6)
+        axes[-1, 0].set_xlabel("Time [s]")
+        fig.suptitle(f"identify: best law {ds.attrs['best_law']}", fontsize=8)
+        legend_below(fig, axes[-1, 0], ncol=min(4, ds.sizes["law"] + 1))
+    return fig
+
+
+def identify_residuals(ds: xr.Dataset):
+    """Fitted minus measured, per channel and law."""
+    n = ds.sizes["channel"]
+    with plt.rc_context(STYLE):
+        fig, axes = plt.subplots(n, 1, figsize=(COLUMN[0], 1.1 * n + 0.6), sharex=True, squeeze=False,
+                                 layout="constrained")
+        for c, ax in enumerate(axes[:, 0]):
+            for i, law in enumerate(ds.law.values):
+                ax.plot(ds.time, ds.fitted[i, c] - ds.measured[c], ("-", "--", ":", "-.")[i % 4],
+                        color=("0.1", "0.4", "0.6", "0.8")[i % 4], label=str(law), lw=0.7)
+            ax.axhline(0, color="0.5", lw=0.4)
+            ax.set_ylabel(f"{ds.channel.values[c]}\n[{ds.channel_units.values[c]}]", fontsize=6)
+        axes[-1, 0].set_xlabel("Time [s]")
+        legend_below(fig, axes[-1, 0], ncol=min(4, ds.sizes["law"]))
+    return fig
+
+
+def identify_intervals(ds: xr.Dataset):
+    """Each law's estimates with their 95 % intervals, relative to the best law's (or to the
+    law's own estimate where the best law lacks the parameter)."""
+    with plt.rc_context(STYLE):
+        fig, ax = plt.subplots(figsize=COLUMN, layout="constrained")
+        rows, labels = 0, []
+        for i, law in enumerate(ds.law.values):
+            for j, name in enumerate(ds.parameter.values):
+                e = float(ds.estimate[i, j])
+                if not np.isfinite(e):
+                    continue
+                lo, hi = float(ds.lower[i, j]), float(ds.upper[i, j])
+                ax.errorbar([e], [rows], xerr=[[e - lo], [hi - e]], fmt="o", ms=3, color="0.1", capsize=2)
+                labels.append(f"{law}: {name}")
+                rows += 1
+        ax.set_xscale("log")
+        ax.set_yticks(range(rows), labels, fontsize=6)
+        ax.invert_yaxis()
+        ax.set_xlabel("Estimate with its 95 % interval (parameter's own unit)")
+    return fig
+
+
+def identify_figures(ds: xr.Dataset, outdir: str | Path) -> list[Path]:
+    outdir = Path(outdir)
+    return [*save_both(identify_fit(ds), outdir / "identify_fit"),
+            *save_both(identify_residuals(ds), outdir / "identify_residuals"),
+            *save_both(identify_intervals(ds), outdir / "identify_intervals")]

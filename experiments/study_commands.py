@@ -138,6 +138,25 @@ def cmd_sweep(args) -> int:
     return 0
 
 
+def cmd_identify(args) -> int:
+    from beltlab.experiments import comparison, figures, output
+    from beltlab.experiments import identification as idf
+
+    laws = comparison.parse_list("--laws", args.laws, comparison.known_law, ("voigt", "maxwell", "zener"))
+    free = tuple(k.strip() for k in (args.free or "").split(",") if k.strip())
+    outdir = out_dir(args.out)
+    refuse_overwrite([outdir / "identify.nc", outdir / "identify.md", outdir / "identify.csv"], args.force)
+    cfg = load_scenario(args.config, {})
+    ds = idf.identify(cfg, args.record, laws, free, progress=None)
+    files = [output.write_netcdf(ds, outdir / "identify.nc"),
+             output.write_text(outdir / "identify.md", idf.markdown(ds)),
+             output.write_text(outdir / "identify.csv", idf.csv(ds)),
+             *figures.identify_figures(ds, outdir)]
+    print(idf.markdown(ds), end="")
+    print("\n".join(f"wrote {f}" for f in files))
+    return 0
+
+
 def cmd_optimize_start(args) -> int:
     from beltlab.experiments import optimize, output
 

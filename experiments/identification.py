@@ -1,0 +1,396 @@
+"""`beltlab identify`: which belt law explains a measured start.
+
+Each candidate law's parameters are estimated by weighted least squares over full dynamic runs
+of the scenario with its law replaced (``scipy.optimize.least_squares``, bounded, in the
+logarithms of the parameters, from the scenario's values converted by the equivalent-law rule).
+Per law: the estimates with 95 % intervals from the Jacobian at the optimum (a Gaussian in the
+log-parameters: exp(log p ± 1.96 σ)), their correlations, an identifiability warning, the RMS
+residual of each channel, and AICc, BIC and Akaike weights; the laws are ranked by AICc.
+
+A record is a netCDF file with a ``time`` coordinate (s) and one or more of a run's variables:
+``tension`` (time, element), ``velocity`` (time, node), ``takeup_displacement`` (time) and
+``drive_force`` (time, drive), over any subset of the elements or nodes, placed by their
+``s_element`` or ``s_node`` coordinates (a run's own file, cut down, is a record).  A variable's
+``noise`` attribute is its measurement σ in its units; without one, σ is estimated per variable
+from the residuals at the optimum (maximum likelihood) and the result says so.
+
+Modelling choices, stated: the noise is Gaussian, independent between samples and channels; the
+record's times are matched by linear interpolation of the run's samples; a parameter starts from
+the equivalent-law value and may move three decades either way; the intervals are the Jacobian's
+(no profile likelihood), and are marked so in the output.
+"""
+
+from __future__ import annotations
+
+import math
+import warnings
+from dataclasses import dataclass, field
+
+import numpy as np
+import xarray as xr
+
+from beltlab.experiments import config, output, run
+from beltlab.experiments.errors import ARGUMENTS, BeltlabError, ConfigError
+
+VARIABLES = {"tension": "element", "velocity": "node", "takeup_displacement": None, "drive_force": "drive"}
+SPAN = math.log(1e3)  # how far a parameter may move from its start, in log units
+Z95 = 1.959963984540054  # the two-sided 95 % point of the normal distribution
+ILL_CONDITIONED = 1e8  # the Fisher matrix's condition number above which a law is not identified
+DECADE = 10.0  # an interval wider than this factor is not identified either
+
+
+@dataclass(frozen=True)
+class Channel:
+    """One measured series: a variable at one element, node or drive (or a scalar series)."""
+
+    variable: str
+    index: int | None  # in the scenario's ring; None for a time series of its own
+    label: str
+    units: str
+    values: np.ndarray
+    sigma: float | None  # the measurement σ, if the record states it
+
+
+@dataclass(frozen=True)
+class Record:
+    source: str
+    time: np.ndarray
+    channels: tuple[Channel, ...]
+
+    @property
+    def samples(self) -> int:
+        return len(self.time) * len(self.channels)
+
+
+def _bad(source: str, key: str, value, allowed: str):
+    return ConfigError(source, key, value, allowed)
+
+
+def read_record(path, cfg) -> Record:
+    """The channels of a record, matched to the scenario ``cfg``; one-line errors otherwise."""
+    source = str(path)
+    ds = output.open_dataset(path)
+    try:
+        if "time" not in ds.coords:
+            raise _bad(source, "time", None, "a record needs a time coordinate (s)")
+        time = np.asarray(ds.time.values, dtype=float)
+        if len(time) < 3 or not np.isfinite(time).all() or np.any(np.diff(time) <= 0):
+            raise _bad(source, "time", f"{len(time)} values", "must be at least 3 finite times, "
+                       "strictly increasing")
+        unknown = sorted(set(ds.data_vars) - set(VARIABLES) - {"s_element", "s_node"})
+        present = [v for v in VARIABLES if v in ds.data_vars]
+        if not present:
+            raise _bad(source, "variables", sorted(ds.data_vars),
+                       f"a record holds one or more of {', '.join(VARIABLES)}")
+        if unknown and not ds.attrs.get("beltlab_version"):  # a run's own file holds more: ignored
+            raise _bad(source, unknown[0], "(variable)",
+                       f"is not a record variable; use {', '.join(VARIABLES)}")
+        from beltlab.experiments.conveyor import build
+
+        conv = build(cfg)
+        units = {"tension": "N", "velocity": "m s-1", "takeup_displacement": "m", "drive_force": "N"}
+        channels = []
+        for name in present:
+            var, dim = ds[name], VARIABLES[name]
+            given = var.attrs.get("units")
+            if given is not None and given != units[name]:
+                raise _bad(source, f"{name}.units", given, f"must be {units[name]!r}")
+            sigma = var.attrs.get("noise")
+            if sigma is not None and not (isinstance(sigma, (int, float, np.floating)) and sigma > 0):
+                raise _bad(source, f"{name}.noise", sigma,
+                           "must be a number > 0 (σ, in the variable's units)")
+            if dim is None:
+                indices, labels = [None], [name]
+                columns = [np.asarray(var.values, dtype=float)]
+            else:
+                indices, labels, columns = [], [], []
+                for k in range(var.sizes[dim]):
+                    index = _placed(ds, var, dim, k, conv, source, name)
+                    indices.append(index)
+                    labels.append(f"{name} {dim} {index}")
+                    columns.append(np.asarray(var.isel({dim: k}).values, dtype=float))
+            for index, label, values in zip(indices, labels, columns, strict=True):
+                if values.shape != time.shape or not np.isfinite(values).all():
+                    raise _bad(source, label, "NaN or a wrong shape", "must be finite at every time")
+                channels.append(Channel(name, index, label, units[name], values,
+                                        None if sigma is None else float(sigma)))
+        return Record(source, time, tuple(channels))
+    finally:
+        ds.close()
+
+
+def _placed(ds, var, dim, k, conv, source, name) -> int:
+    """The scenario's index of the record's k-th element, node or drive, by its position."""
+    if dim == "drive":
+        index = int(var[dim].values[k]) if dim in var.coords else k
+        if not 0 <= index < len(conv.drive_nodes):
+            raise _bad(source, f"{name}.drive", index, f"the scenario has {len(conv.drive_nodes)} drive(s)")
+        return index
+    coord = "s_element" if dim == "element" else "s_node"
+    grid = conv.s_element if dim == "element" else conv.s_node
+    if coord in ds.coords and ds[coord].dims == (dim,):
+        s = float(ds[coord].values[k])
+        index = int(np.argmin(np.abs(grid - s)))
+        if abs(grid[index] - s) > 1e-6 * max(1.0, float(grid[-1])):
+            raise _bad(source, f"{name}.{coord}", s, f"is no {dim} of the scenario (its {dim}s sit every "
+                       f"{conv.element_length:g} m)")
+        return index
+    index = int(var[dim].values[k]) if dim in var.coords else k
+    if not 0 <= index < conv.n:
+        raise _bad(source, f"{name}.{dim}", index, f"the scenario has {conv.n} {dim}s")
+    return index
+
+
+@dataclass
+class LawFit:
+    law: str
+    names: list[str]
+    estimate: np.ndarray
+    lower: np.ndarray
+    upper: np.ndarray
+    correlation: np.ndarray
+    fitted: np.ndarray  # (channel, time)
+    rms: np.ndarray  # per channel
+    sigma: np.ndarray  # per channel: stated or estimated
+    aicc: float
+    bic: float
+    condition: float
+    evaluations: int
+    warnings: list[str] = field(default_factory=list)
+    interval_method: str = "jacobian"
+
+
+def simulated(cfg, record: Record) -> np.ndarray:
+    """The record's channels as the run of ``cfg`` gives them at the record's times."""
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")  # a candidate's warnings (it creeps, say) are not the fit's
+        ds = run.simulate(cfg, progress=False)
+    t = ds.time.values
+    out = np.empty((len(record.channels), len(record.time)))
+    for c, ch in enumerate(record.channels):
+        series = ds[ch.variable].values if ch.index is None else \
+            ds[ch.variable].isel({VARIABLES[ch.variable]: ch.index}).values
+        out[c] = np.interp(record.time, t, series)
+    return out
+
+
+def _candidate(cfg, law: str):
+    """The scenario with ``law``, its parameters from the scenario's by the equivalent-law rule
+    (or the scenario's own, when it has that law)."""
+    if cfg.belt.law == law:
+        return cfg
+    try:
+        return config.variant(cfg, {"law": law})
+    except ConfigError as e:
+        raise ConfigError(ARGUMENTS, "laws", law,
+                          f"cannot be simulated with this scenario: {e.allowed}") from None
+
+
+def fit_law(cfg, record: Record, law: str, free: tuple[str, ...] = (), progress=None) -> LawFit:
+    """One law's weighted least-squares fit to the record (see the module's docstring)."""
+    from scipy.optimize import least_squares
+    from tqdm import tqdm
+
+    base = _candidate(cfg, law)
+    names = list(base.law_object.values)
+    keys = [f"belt.parameters.{n}" for n in names] + list(free)
+    start = np.array([float(base.law_object.values[n]) for n in names]
+                     + [float(_get(base, k)) for k in free])
+    if np.any(start <= 0):
+        bad = keys[int(np.argmax(start <= 0))]
+        raise ConfigError(ARGUMENTS, "free", bad, "must start > 0: the fit works in log-parameters")
+    sim_end = {"t_end": float(record.time[-1])}
+    measured = np.array([ch.values for ch in record.channels])
+    stated = np.array([np.nan if ch.sigma is None else ch.sigma for ch in record.channels])
+    scale = np.where(np.isfinite(stated), stated, np.maximum(np.std(measured, axis=1), 1e-300))
+    count = [0]
+    bar = tqdm(desc=f"identify {law}", unit="run", leave=False,
+               disable=None if progress is None else not progress)
+
+    def model(logp):
+        values = dict(zip(keys, np.exp(logp).tolist(), strict=True))
+        count[0] += 1
+        bar.update(1)
+        return simulated(base.replace({**sim_end, **values}), record)
+
+    def residual(logp):
+        return ((model(logp) - measured) / scale[:, None]).ravel()
+
+    x0 = np.log(start)
+    try:
+        res = least_squares(residual, x0, bounds=(x0 - SPAN, x0 + SPAN), x_scale=1.0, diff_step=1e-4,
+                            method="trf", xtol=1e-10, ftol=1e-10, gtol=1e-10, max_nfev=60 * len(x0))
+    except BeltlabError as e:  # a run of the fit failed (a parameter set it cannot step)
+        bar.close()
+        raise BeltlabError(f"identify: law {law!r}: {e}") from None
+    bar.close()
+    fitted = model(res.x)
+    resid = fitted - measured
+    rms = np.sqrt(np.mean(resid**2, axis=1))
+    sigma = np.where(np.isfinite(stated), stated, np.maximum(rms, 1e-300))
+    # the Jacobian in units of σ: its rows rescaled from ``scale`` to ``sigma``
+    J = res.jac * np.repeat(scale / sigma, len(record.time))[:, None]
+    fisher = J.T @ J
+    eig = np.linalg.eigvalsh(fisher)
+    condition = float(eig[-1] / eig[0]) if eig[0] > 0 else math.inf
+    try:
+        cov = np.linalg.inv(fisher)
+    except np.linalg.LinAlgError:
+        cov = np.full_like(fisher, np.inf)
+    sd = np.sqrt(np.clip(np.diag(cov), 0, np.inf))
+    est = np.exp(res.x)
+    lower, upper = np.exp(res.x - Z95 * sd), np.exp(res.x + Z95 * sd)
+    with np.errstate(invalid="ignore", divide="ignore"):
+        corr = cov / np.outer(sd, sd)
+    notes = []
+    if np.isnan(stated).any():
+        notes.append("sigma estimated from the residuals for "
+                     + ", ".join(sorted({ch.variable for ch in record.channels if ch.sigma is None})))
+    wide = [keys[i] for i in range(len(keys)) if not upper[i] / lower[i] <= DECADE]
+    if condition > ILL_CONDITIONED or wide:
+        w, V = np.linalg.eigh(fisher)
+        flat = V[:, 0]
+        parts = " ".join(f"{flat[i]:+.2f}·ln {keys[i].removeprefix('belt.parameters.')}"
+                         for i in np.argsort(-np.abs(flat)) if abs(flat[i]) > 0.1)
+        notes.append(f"not identified: Fisher condition {condition:.3g}"
+                     + (f", intervals over a decade for {', '.join(wide)}" if wide else "")
+                     + f"; flat direction {parts}")
+    n, k = measured.size, len(keys)
+    unknown = int(np.isnan(stated).sum())  # the estimated σ's are parameters of the likelihood too
+    loglik = -0.5 * float(np.sum((resid / sigma[:, None]) ** 2)) \
+        - float(np.sum(len(record.time) * np.log(sigma))) - 0.5 * n * math.log(2 * math.pi)
+    kk = k + unknown
+    aic = 2 * kk - 2 * loglik
+    aicc = aic + (2 * kk * (kk + 1) / (n - kk - 1) if n - kk - 1 > 0 else math.inf)
+    bic = kk * math.log(n) - 2 * loglik
+    return LawFit(law, [k_.removeprefix("belt.parameters.") for k_ in keys], est, lower, upper, corr, fitted,
+                  rms, sigma, aicc, bic, condition, count[0], notes)
+
+
+def _get(cfg, key: str):
+    """The value of a dotted key in the tables the scenario runs (``Scenario.raw``)."""
+    value = cfg.raw
+    try:
+        for part in key.split("."):
+            value = value[part]
+    except (KeyError, TypeError):
+        raise ConfigError(ARGUMENTS, "free", key, "must be a dotted numeric key of the scenario, "
+                          "e.g. carry.resistance") from None
+    if isinstance(value, bool) or not isinstance(value, (int, float)):
+        raise ConfigError(ARGUMENTS, "free", key, f"is {value!r}: only a numeric key can be freed")
+    return value
+
+
+def identify(cfg, record_path, laws=("voigt", "maxwell", "zener"), free: tuple[str, ...] = (),
+             progress=None) -> xr.Dataset:
+    """Fit each law to the record and rank them by AICc; the result's Dataset (see the module)."""
+    laws = tuple(laws)
+    if not laws or len(set(laws)) != len(laws):
+        raise ConfigError(ARGUMENTS, "laws", ",".join(laws), "must be one or more laws, each once")
+    record = read_record(record_path, cfg)
+    for law in laws:  # every candidate can be simulated before the first fit
+        _candidate(cfg, law)
+    fits = [fit_law(cfg, record, law, tuple(free), progress) for law in laws]
+    return dataset(record, fits, cfg)
+
+
+def dataset(record: Record, fits: list[LawFit], cfg) -> xr.Dataset:
+    names = list(dict.fromkeys(n for f in fits for n in f.names))
+    table = {k: np.full((len(fits), len(names)), np.nan) for k in ("estimate", "lower", "upper")}
+    correlation = np.full((len(fits), len(names), len(names)), np.nan)
+    for i, f in enumerate(fits):
+        cols = [names.index(n) for n in f.names]
+        correlation[i][np.ix_(cols, cols)] = f.correlation
+        for j, col in enumerate(cols):
+            table["estimate"][i, col], table["lower"][i, col], table["upper"][i, col] = \
+                f.estimate[j], f.lower[j], f.upper[j]
+    aicc = np.array([f.aicc for f in fits])
+    delta = aicc - np.min(aicc)
+    weight = np.exp(-delta / 2)
+    weight /= weight.sum()
+    best = fits[int(np.argmin(aicc))].law
+    units = {}
+    for f in fits:
+        law = type(_candidate(cfg, f.law).law_object)
+        units |= {p.name: p.unit for p in law.parameters}
+    par_units = ", ".join(f"{n}: {units.get(n, '1')}" for n in names)
+
+    def var(dims, data, unit, long_name, **extra):
+        return (dims, np.asarray(data), {"units": unit, "long_name": long_name, **extra})
+
+    ds = xr.Dataset(
+        {
+            "estimate": var(("law", "parameter"), table["estimate"], "1",
+                            f"least-squares estimate (each parameter in its own unit: {par_units})"),
+            "lower": var(("law", "parameter"), table["lower"], "1", "lower end of the 95 % interval"),
+            "upper": var(("law", "parameter"), table["upper"], "1", "upper end of the 95 % interval"),
+            "correlation": var(("law", "parameter", "parameter_other"), correlation, "1",
+                               "correlation of the log-parameter estimates"),
+            "aicc": var(("law",), aicc, "1", "corrected Akaike information criterion"),
+            "bic": var(("law",), [f.bic for f in fits], "1", "Bayesian information criterion"),
+            "akaike_weight": var(("law",), weight, "1", "Akaike weight from AICc"),
+            "rms_residual": var(("law", "channel"), [f.rms for f in fits], "1",
+                                "RMS of fitted minus measured, in the channel's unit (see channel_units)"),
+            "fisher_condition": var(("law",), [f.condition for f in fits], "1",
+                                    "condition number of the Fisher matrix in log-parameters"),
+            "fitted": var(("law", "channel", "time"), [f.fitted for f in fits], "1",
+                          "the fitted law's run at the record's times, in the channel's unit"),
+            "measured": var(("channel", "time"), [c.values for c in record.channels], "1",
+                            "the record, in the channel's unit"),
+        },
+        coords={
+            "law": ("law", [f.law for f in fits], {"long_name": "candidate belt law", "units": "1"}),
+            "parameter": ("parameter", names, {"long_name": "law parameter or freed key", "units": "1"}),
+            "parameter_other": ("parameter_other", names, {"long_name": "law parameter or freed key",
+                                                           "units": "1"}),
+            "channel": ("channel", [c.label for c in record.channels], {"long_name": "record channel",
+                                                                       "units": "1"}),
+            "channel_units": ("channel", [c.units for c in record.channels],
+                              {"long_name": "unit of the channel", "units": "1"}),
+            "time": ("time", record.time, {"units": "s", "long_name": "time of the record",
+                                           "standard_name": "time", "axis": "T"}),
+        },
+        attrs={"Conventions": run.CONVENTIONS, "title": "beltlab identify", "best_law": best,
+               "record": record.source, "config_source": cfg.source, "config": cfg.text,
+               "interval_method": "jacobian (Gaussian in log-parameters)",
+               "notes": "; ".join(f"{f.law}: {n}" for f in fits for n in f.warnings) or "none",
+               "evaluations": ", ".join(f"{f.law}: {f.evaluations}" for f in fits)},
+    )
+    output.stamp(ds)
+    return ds
+
+
+def ranking(ds: xr.Dataset) -> list[dict]:
+    order = np.argsort(ds.aicc.values)
+    best = float(ds.aicc.min())
+    rows = []
+    for i in order:
+        law = str(ds.law.values[i])
+        est = {str(p): (float(ds.estimate[i, j]), float(ds.lower[i, j]), float(ds.upper[i, j]))
+               for j, p in enumerate(ds.parameter.values) if np.isfinite(ds.estimate[i, j])}
+        rows.append({"law": law, "aicc": float(ds.aicc[i]), "delta_aicc": float(ds.aicc[i]) - best,
+                     "akaike_weight": float(ds.akaike_weight[i]), "bic": float(ds.bic[i]),
+                     "rms": [float(x) for x in ds.rms_residual[i].values], "estimates": est})
+    return rows
+
+
+def markdown(ds: xr.Dataset) -> str:
+    lines = ["| rank | law | ΔAICc | Akaike weight | BIC | estimates (95 % interval) |",
+             "|---:|---|---:|---:|---:|---|"]
+    for k, r in enumerate(ranking(ds), start=1):
+        est = "; ".join(f"{p} = {e:.4g} [{lo:.4g}, {hi:.4g}]" for p, (e, lo, hi) in r["estimates"].items())
+        lines.append(f"| {k} | {r['law']} | {r['delta_aicc']:.2f} | {r['akaike_weight']:.3f} | "
+                     f"{r['bic']:.1f} | {est} |")
+    lines.append("")
+    lines.append(f"best law: {ds.attrs['best_law']}; intervals: {ds.attrs['interval_method']}; "
+                 f"notes: {ds.attrs['notes']}")
+    return "\n".join(lines) + "\n"
+
+
+def csv(ds: xr.Dataset) -> str:
+    out = ["law,aicc,delta_aicc,akaike_weight,bic,parameter,estimate,lower,upper"]
+    for r in ranking(ds):
+        for p, (e, lo, hi) in r["estimates"].items():
+            out.append(f"{r['law']},{r['aicc']:.6g},{r['delta_aicc']:.6g},{r['akaike_weight']:.6g},"
+                       f"{r['bic']:.6g},{p},{e:.8g},{lo:.8g},{hi:.8g}")
+    return "\n".join(out) + "\n"

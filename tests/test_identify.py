@@ -1,0 +1,136 @@
+"""`beltlab identify` against a known truth: records made by beltlab's own runs of a zener belt
+(EA = 1e8 N, EA1 = 5e7 N, eta1 = 1e8 N s: a relaxation time of 2 s, inside the 5 s start's time
+scale), on a 40-element, 500 m ring, with seeded Gaussian noise of 1 % of each variable's standard
+deviation (stated in the record's ``noise`` attribute).
+
+Where the laws cannot be told apart, this says so rather than testing it: zener nests voigt
+(EA1 → ∞ makes its arm a dashpot) and, with a relaxation time far above the record's length,
+its arm acts as a second spring, so a zener record is then fitted about as well by voigt with a
+stiffer EA, and the ranking rests on AICc's penalty alone.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+from conftest import small_config
+
+from beltlab import load
+from beltlab.experiments import identification as idf
+from beltlab.experiments import run
+from beltlab.experiments.cli import main
+from beltlab.experiments.errors import ConfigError
+
+TRUE = {"EA": 1.0e8, "EA1": 5.0e7, "eta1": 1.0e8}
+ELEMENTS = [5, 20, 39]
+
+
+@pytest.fixture(scope="module")
+def scenario(tmp_path_factory):
+    path = tmp_path_factory.mktemp("identify") / "scenario.toml"
+    path.write_text(small_config(elements=40, t_end=20.0, start_time=5.0, dt=0.01, output_interval=0.1))
+    return path
+
+
+@pytest.fixture(scope="module")
+def truth_run(scenario):
+    cfg = load(scenario).replace({"belt.law": "zener", "belt.parameters": TRUE})
+    return run.simulate(cfg, progress=False)
+
+
+def record(truth_run, path, seed: int, noise: float = 0.01, variables=("tension", "takeup_displacement")):
+    keep = truth_run[list(variables)].isel(element=ELEMENTS)
+    rng = np.random.default_rng(seed)
+    rec = keep.copy()
+    for v in variables:
+        sigma = noise * float(np.std(keep[v].values))
+        rec[v] = keep[v] + rng.normal(0.0, sigma, keep[v].shape)
+        rec[v].attrs = dict(keep[v].attrs, noise=sigma)
+    rec.attrs = {}
+    rec.to_netcdf(path)
+    return path
+
+
+def test_a_zener_record_ranks_zener_first_with_its_truth_inside(scenario, truth_run, tmp_path, capsys):
+    """The issue's case: three tension channels and the take-up travel, 1 % noise; the CLI writes
+    its files and ranks zener first among voigt, maxwell and zener."""
+    rec = record(truth_run, tmp_path / "record.nc", seed=7)
+    out = tmp_path / "out"
+    assert main(["identify", str(rec), "--config", str(scenario), "--laws", "voigt,maxwell,zener",
+                 "--out", str(out)]) == 0
+    ds = idf.output.open_dataset(out / "identify.nc")
+    assert ds.attrs["best_law"] == "zener" and float(ds.akaike_weight.sel(law="zener")) > 0.99
+    z = ds.sel(law="zener")
+    for name, value in TRUE.items():
+        assert float(z.lower.sel(parameter=name)) <= value <= float(z.upper.sel(parameter=name)), name
+    assert np.isnan(float(ds.estimate.sel(law="voigt", parameter="EA1")))  # a parameter voigt lacks
+    corr = z.correlation.sel(parameter=list(TRUE), parameter_other=list(TRUE)).values
+    np.testing.assert_allclose(np.diag(corr), 1.0, rtol=1e-12)
+    np.testing.assert_allclose(corr, corr.T, atol=1e-12)
+    assert np.all(np.abs(corr) <= 1 + 1e-12)
+    text = (out / "identify.md").read_text()
+    assert text.index("| 1 | zener") < text.index("| 2 |") and "best law: zener" in capsys.readouterr().out
+    assert {p.name for p in out.iterdir()} >= {"identify.nc", "identify.md", "identify.csv",
+                                               "identify_fit.png", "identify_residuals.pdf",
+                                               "identify_intervals.png"}
+    ds.close()
+
+
+def test_recovery_over_six_seeds(scenario, truth_run, tmp_path):
+    """Six seeds of the zener record: zener ranks above voigt in every one, and its true
+    parameters fall inside the 95 % intervals in at least 15 of the 18 cases (at the nominal rate
+    17.1 are expected; 15 is the binomial 95 % lower bound)."""
+    cfg = load(scenario)
+    inside = 0
+    for seed in range(6):
+        rec = record(truth_run, tmp_path / f"r{seed}.nc", seed=100 + seed)
+        ds = idf.identify(cfg, rec, ("voigt", "zener"))
+        assert ds.attrs["best_law"] == "zener", seed
+        z = ds.sel(law="zener")
+        inside += sum(float(z.lower.sel(parameter=n)) <= v <= float(z.upper.sel(parameter=n))
+                      for n, v in TRUE.items())
+    assert inside >= 15, inside
+
+
+def test_a_parameter_the_record_does_not_see_is_flagged(scenario, truth_run, tmp_path):
+    """The drive's inertia, freed: the drive follows its speed profile, so the inertia moves only
+    the drive force, which this record does not hold; the Fisher matrix is singular along it."""
+    rec = record(truth_run, tmp_path / "r.nc", seed=3)
+    ds = idf.identify(load(scenario), rec, ("voigt",), free=("drive.inertia",))
+    notes = ds.attrs["notes"]
+    assert "not identified" in notes and "drive.inertia" in notes, notes
+    assert float(ds.fisher_condition.sel(law="voigt")) > idf.ILL_CONDITIONED
+
+
+@pytest.mark.parametrize("case", ["nan", "time", "variable", "node", "units", "law"])
+def test_a_bad_record_is_one_line_and_writes_nothing(case, scenario, truth_run, tmp_path, capsys):
+    import xarray as xr
+
+    rec = xr.open_dataset(record(truth_run, tmp_path / "ok.nc", seed=1)).load()
+    config = scenario
+    laws = "voigt"
+    if case == "nan":
+        rec["tension"][3, 1] = np.nan
+    elif case == "time":
+        rec = rec.assign_coords(time=rec.time.values[::-1].copy())
+    elif case == "variable":
+        rec["strain_gauge"] = rec.takeup_displacement * 2
+    elif case == "node":
+        rec = rec.assign_coords(s_element=rec.s_element + 3.0)
+    elif case == "units":
+        rec["tension"].attrs["units"] = "kN"
+    else:  # a zener scenario has no rule to a maxwell belt's parameters
+        config = tmp_path / "zener.toml"
+        config.write_text(scenario.read_text().replace('law = "voigt"', 'law = "zener"').replace(
+            "EA = 1.0e8\neta = 1000000.0", "EA = 1.0e8\nEA1 = 5.0e7\neta1 = 1.0e8"))
+        laws = "maxwell"
+    bad = tmp_path / "bad.nc"
+    rec.attrs = {}
+    rec.to_netcdf(bad)
+    out = tmp_path / "out"
+    assert main(["identify", str(bad), "--config", str(config), "--laws", laws, "--out", str(out)]) == 2
+    err = capsys.readouterr().err.strip()
+    assert err.startswith("beltlab: error:") and "\n" not in err, err
+    assert not out.exists() or not any(out.iterdir())
+    with pytest.raises(ConfigError):
+        idf.identify(load(config), bad, (laws,))
