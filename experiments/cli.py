@@ -161,6 +161,10 @@ def parser() -> argparse.ArgumentParser:
     idn.add_argument("--config", help="the scenario TOML (default: the embedded DT1307)")
     idn.add_argument("--laws", help="comma-separated candidate laws (default voigt,maxwell,zener)")
     idn.add_argument("--free", help="comma-separated dotted numeric keys fitted too, e.g. drive.start_time")
+    idn.add_argument("--predict", metavar="RECORD2.nc",
+                     help="a second record the fitted laws predict without refitting (another start)")
+    idn.add_argument("--predict-config", metavar="SCENARIO2.toml",
+                     help="the second record's scenario (default: --config)")
     idn.add_argument("--out", default=str(DEFAULT_OUT / "identify"),
                      help="output folder: identify.nc, identify.md, identify.csv and the figures")
     idn.add_argument("--force", action="store_true", help="overwrite earlier outputs")

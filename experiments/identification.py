@@ -158,6 +158,7 @@ class LawFit:
     evaluations: int
     warnings: list[str] = field(default_factory=list)
     interval_method: str = "jacobian"
+    keys: list[str] = field(default_factory=list)  # the scenario keys the estimates set
 
 
 def simulated(cfg, record: Record) -> np.ndarray:
@@ -264,7 +265,32 @@ def fit_law(cfg, record: Record, law: str, free: tuple[str, ...] = (), progress=
     aicc = aic + (2 * kk * (kk + 1) / (n - kk - 1) if n - kk - 1 > 0 else math.inf)
     bic = kk * math.log(n) - 2 * loglik
     return LawFit(law, [k_.removeprefix("belt.parameters.") for k_ in keys], est, lower, upper, corr, fitted,
-                  rms, sigma, aicc, bic, condition, count[0], notes)
+                  rms, sigma, aicc, bic, condition, count[0], notes, keys=keys)
+
+
+@dataclass(frozen=True)
+class Prediction:
+    law: str
+    predicted: np.ndarray  # (channel, time) of the second record
+    rms: np.ndarray  # per channel, in its unit
+    score: float  # RMS of the residuals in units of σ (1: as good as the noise)
+
+
+def predict(fit: LawFit, cfg, record: Record, fitted_sigma: dict[str, float]) -> Prediction:
+    """The fitted law, not refitted, run on the scenario of a second record (another start
+    profile or start time): its error per channel, and in units of σ (the record's own, else the
+    σ the fit found for the same variable)."""
+    base = _candidate(cfg, fit.law)
+    values = dict(zip(fit.keys, fit.estimate.tolist(), strict=True))
+    with_end = base.replace({"t_end": float(record.time[-1]), **values})
+    out = simulated(with_end, record)
+    measured = np.array([ch.values for ch in record.channels])
+    sigma = np.array([ch.sigma if ch.sigma is not None else fitted_sigma.get(ch.variable, np.nan)
+                      for ch in record.channels])
+    sigma = np.where(np.isfinite(sigma), sigma, np.maximum(np.std(measured, axis=1), 1e-300))
+    resid = out - measured
+    return Prediction(fit.law, out, np.sqrt(np.mean(resid**2, axis=1)),
+                      float(np.sqrt(np.mean((resid / sigma[:, None]) ** 2))))
 
 
 def _get(cfg, key: str):
@@ -282,16 +308,52 @@ def _get(cfg, key: str):
 
 
 def identify(cfg, record_path, laws=("voigt", "maxwell", "zener"), free: tuple[str, ...] = (),
-             progress=None) -> xr.Dataset:
-    """Fit each law to the record and rank them by AICc; the result's Dataset (see the module)."""
+             progress=None, predict_path=None, predict_cfg=None) -> xr.Dataset:
+    """Fit each law to the record and rank them by AICc; with ``predict_path`` the fitted laws
+    also predict that second record, run on ``predict_cfg`` (default: ``cfg``), without refitting.
+    The result's Dataset (see the module)."""
     laws = tuple(laws)
     if not laws or len(set(laws)) != len(laws):
         raise ConfigError(ARGUMENTS, "laws", ",".join(laws), "must be one or more laws, each once")
     record = read_record(record_path, cfg)
+    second_cfg = cfg if predict_cfg is None else predict_cfg
+    second = None if predict_path is None else read_record(predict_path, second_cfg)
     for law in laws:  # every candidate can be simulated before the first fit
         _candidate(cfg, law)
+        if second is not None:
+            _candidate(second_cfg, law)
     fits = [fit_law(cfg, record, law, tuple(free), progress) for law in laws]
-    return dataset(record, fits, cfg)
+    ds = dataset(record, fits, cfg)
+    if second is not None:
+        predictions = []
+        for f in fits:
+            found = {ch.variable: s for ch, s in zip(record.channels, f.sigma, strict=True)}
+            predictions.append(predict(f, second_cfg, second, found))
+        ds = with_predictions(ds, second, predictions, second_cfg)
+    return ds
+
+
+def with_predictions(ds: xr.Dataset, record: Record, predictions: list[Prediction], cfg) -> xr.Dataset:
+    """The identify Dataset with the second record, each law's prediction of it and its errors."""
+    dims = ("predicted_channel", "predicted_time")
+    extra = xr.Dataset(
+        {"predicted": (("law", *dims), np.array([p.predicted for p in predictions]),
+                       {"units": "1", "long_name": "the fitted law's prediction of the second record, in the "
+                        "channel's unit"}),
+         "predicted_measured": (dims, np.array([c.values for c in record.channels]),
+                                {"units": "1", "long_name": "the second record, in the channel's unit"}),
+         "prediction_rms": (("law", "predicted_channel"), np.array([p.rms for p in predictions]),
+                            {"units": "1", "long_name": "RMS prediction error, in the channel's unit"}),
+         "prediction_score": (("law",), np.array([p.score for p in predictions]),
+                              {"units": "1", "long_name": "RMS prediction error in units of sigma"})},
+        coords={"predicted_channel": ("predicted_channel", [c.label for c in record.channels],
+                                      {"long_name": "channel of the second record", "units": "1"}),
+                "predicted_time": ("predicted_time", record.time,
+                                   {"units": "s", "long_name": "time of the second record"})})
+    out = ds.merge(extra)
+    out.attrs.update(predict_record=record.source, predict_config_source=cfg.source,
+                     best_predicting_law=predictions[int(np.argmin([p.score for p in predictions]))].law)
+    return out
 
 
 def dataset(record: Record, fits: list[LawFit], cfg) -> xr.Dataset:
@@ -384,6 +446,11 @@ def markdown(ds: xr.Dataset) -> str:
     lines.append("")
     lines.append(f"best law: {ds.attrs['best_law']}; intervals: {ds.attrs['interval_method']}; "
                  f"notes: {ds.attrs['notes']}")
+    if "prediction_score" in ds:
+        lines += ["", f"prediction of {ds.attrs['predict_record']} (not refitted), RMS error in units of σ:"]
+        lines += [f"- {law}: {float(s):.3g}" for law, s in zip(ds.law.values, ds.prediction_score.values,
+                                                                 strict=True)]
+        lines.append(f"best predicting law: {ds.attrs['best_predicting_law']}")
     return "\n".join(lines) + "\n"
 
 

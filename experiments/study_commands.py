@@ -147,7 +147,11 @@ def cmd_identify(args) -> int:
     outdir = out_dir(args.out)
     refuse_overwrite([outdir / "identify.nc", outdir / "identify.md", outdir / "identify.csv"], args.force)
     cfg = load_scenario(args.config, {})
-    ds = idf.identify(cfg, args.record, laws, free, progress=None)
+    if args.predict_config is not None and args.predict is None:
+        raise ConfigError("command line", "--predict-config", args.predict_config, "needs --predict RECORD2")
+    second = None if args.predict_config is None else load_scenario(args.predict_config, {})
+    ds = idf.identify(cfg, args.record, laws, free, progress=None, predict_path=args.predict,
+                      predict_cfg=second)
     files = [output.write_netcdf(ds, outdir / "identify.nc"),
              output.write_text(outdir / "identify.md", idf.markdown(ds)),
              output.write_text(outdir / "identify.csv", idf.csv(ds)),

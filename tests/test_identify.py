@@ -134,3 +134,24 @@ def test_a_bad_record_is_one_line_and_writes_nothing(case, scenario, truth_run, 
     assert not out.exists() or not any(out.iterdir())
     with pytest.raises(ConfigError):
         idf.identify(load(config), bad, (laws,))
+
+
+def test_the_fitted_laws_predict_another_start(scenario, truth_run, tmp_path, capsys):
+    """Fitted on the 5 s start, predicting a 2 s start of the same belt (its own scenario, not
+    refitted): zener predicts it to about the noise (score near 1), voigt, fitted well enough to
+    the first, does not (its score several times zener's)."""
+    first = record(truth_run, tmp_path / "first.nc", seed=11)
+    fast = tmp_path / "fast.toml"
+    fast.write_text(scenario.read_text().replace("start_time = 5.0", "start_time = 2.0"))
+    zener = load(fast).replace({"belt.law": "zener", "belt.parameters": TRUE})
+    fast_truth = run.simulate(zener, progress=False)
+    second = record(fast_truth, tmp_path / "second.nc", seed=12)
+    out = tmp_path / "out"
+    assert main(["identify", str(first), "--config", str(scenario), "--laws", "voigt,zener",
+                 "--predict", str(second), "--predict-config", str(fast), "--out", str(out)]) == 0
+    ds = idf.output.open_dataset(out / "identify.nc")
+    score = dict(zip(ds.law.values, ds.prediction_score.values, strict=True))
+    assert score["zener"] < 1.5 and score["voigt"] > 3 * score["zener"], score
+    assert ds.attrs["best_predicting_law"] == "zener"
+    assert "best predicting law: zener" in capsys.readouterr().out
+    ds.close()
