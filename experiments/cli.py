@@ -170,9 +170,9 @@ def parser() -> argparse.ArgumentParser:
     idn.add_argument("--force", action="store_true", help="overwrite earlier outputs")
     idn.set_defaults(func=cmd_identify)
 
-    d = sub.add_parser("derive", help="regenerate derive/generated/ and docs/equations.md")
+    d = sub.add_parser("derive", help="regenerate derive/generated/, docs/equations.md and docs/reference/")
     d.add_argument("--check", action="store_true", help="exit 1 if generated code is stale")
-    d.set_defaults(func=cmd_derive)
+    d.set_defaults(func=cmd_derive, root=p)  # (the CLI's reference is written from its own parser)
 
     e = sub.add_parser("equations", help="print a law's derived element equations")
     e.add_argument("law", metavar="LAW", help="one of: " + ", ".join(LAWS))

@@ -252,7 +252,7 @@ def cmd_figures(args) -> int:
     return 0
 
 
-def _derived(progress: bool | None = None) -> dict:
+def _derived(root: argparse.ArgumentParser, progress: bool | None = None) -> dict:
     """build.outputs(), law by law with a progress bar (a terminal only)."""
     from tqdm import tqdm
 
@@ -262,6 +262,9 @@ def _derived(progress: bool | None = None) -> dict:
     for law in tqdm(list(build.LAWS.values()), unit="law", desc="derive", leave=False, disable=progress):
         files[build.GENERATED / f"{build.module_name(law)}.py"] = build.generate(law)
     files[build.DOCS] = build.equations_markdown()
+    from beltlab.experiments import reference
+
+    files.update(reference.outputs(root))  # the scenario keys and the CLI, read from the code
     return files
 
 
@@ -269,7 +272,7 @@ def cmd_derive(args) -> int:
     from beltlab.derive import build
     from beltlab.derive.atomic import write_text
 
-    files = _derived(None)
+    files = _derived(args.root, None)
     if args.check:
         stale = build.stale(files)
         for path in stale:

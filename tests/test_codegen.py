@@ -32,6 +32,9 @@ def test_checked_in_code_is_current():
 def test_check_fails_after_an_edit(tmp_path, monkeypatch, capsys):
     monkeypatch.setattr(build, "GENERATED", tmp_path / "generated")
     monkeypatch.setattr(build, "DOCS", tmp_path / "docs" / "equations.md")
+    from beltlab.experiments import reference
+
+    monkeypatch.setattr(reference, "DOCS", tmp_path / "docs" / "reference")
     (tmp_path / "generated").mkdir()
     assert main(["derive"]) == 0
     assert main(["derive", "--check"]) == 0
@@ -114,3 +117,24 @@ class B(Law):
     a2, b2 = stamps(text.replace("c * x**2 / (2 * l)", "0.5 * c * x**2 / l"), "stamplaws2")
     assert None not in (a, b) and a1 != a and b1 == b
     assert a2 != a and b2 != b
+
+
+def test_the_references_are_current_and_complete():
+    """docs/reference/ is what the code says now (``beltlab derive`` rewrites it), whatever the
+    terminal's width; it lists every key of every table and kind, and every command."""
+    import os
+    from unittest import mock
+
+    from beltlab.experiments import drive_kinds, reference, sections, takeups
+    from beltlab.experiments.cli import parser
+
+    with mock.patch.dict(os.environ, {"COLUMNS": "37"}):
+        files = reference.outputs(parser())
+    for path, text in files.items():
+        assert path.read_text("utf-8") == text, f"{path.name} is stale: run `beltlab derive`"
+    keys = files[reference.DOCS / "config.md"]
+    for cls in (sections.Conveyor, sections.Simulation, *drive_kinds.KINDS.values(), *takeups.KINDS.values()):
+        missing = [k for k in cls.model_fields if f"| `{k}` |" not in keys]
+        assert not missing, (cls.__name__, missing)
+    commands = files[reference.DOCS / "cli.md"]
+    assert all(f"## `beltlab {c}`" in commands for c in ("run", "identify", "derive", "sweep", "fit"))

@@ -1,0 +1,130 @@
+"""The references that are read from the code, so that they cannot drift from it: every key of a
+scenario (from the pydantic models: type, unit, default, what is allowed, description), every
+integrator option and law parameter, and every command and option of the CLI (from argparse).
+`beltlab derive` writes them to ``docs/reference/``; `beltlab derive --check` fails when they
+are stale."""
+
+from __future__ import annotations
+
+import argparse
+import types
+import typing
+from pathlib import Path
+
+from pydantic_core import PydanticUndefined
+
+DOCS = Path(__file__).resolve().parents[1] / "docs" / "reference"
+PROBES = (object(), "", -1e300, -1, 0, 0.5, 1e300, [], True)  # values a check is asked about
+
+
+def _allowed(field) -> str:
+    """What a key allows, in its own check's words: the check is asked about a few bad values
+    and its answers are listed (the one-line messages a user would see)."""
+    checks = [m.func for m in field.metadata if hasattr(m, "func")]
+    said = []
+    for before in checks:
+        for probe in PROBES:
+            try:
+                before(probe)
+            except Exception as e:  # noqa: BLE001  (a check's refusal, whatever its type)
+                text = str(getattr(e, "context", None) and e.context.get("why") or e).strip()
+                if text and text not in said:
+                    said.append(text)
+    return "; ".join(said) or "any value of its type"
+
+
+def _type(annotation) -> str:
+    args = [a for a in typing.get_args(annotation) if a is not type(None)]
+    if typing.get_origin(annotation) is typing.Literal:
+        return " | ".join(repr(a) for a in typing.get_args(annotation))
+    if args and typing.get_origin(annotation) in (typing.Union, types.UnionType):
+        return " or ".join(_type(a) for a in args) + " (optional)"
+    return getattr(annotation, "__name__", str(annotation)).replace("typing.", "")
+
+
+def _cell(text) -> str:
+    return str(text).replace("|", "\\|").replace("\n", " ")
+
+
+def _table(title: str, cls, note: str = "") -> list[str]:
+    units = getattr(cls, "units", {})
+    lines = [f"### {title}", ""]
+    doc = (cls.__doc__ or "").strip().split("\n\n")[0].replace("\n", " ")
+    if doc and not doc.startswith("A discriminated"):
+        lines += [doc, ""]
+    if note:
+        lines += [note, ""]
+    lines += ["| key | type | unit | default | allowed | description |", "|---|---|---|---|---|---|"]
+    for name, field in cls.model_fields.items():
+        default = "required" if field.is_required() else (
+            "—" if field.default in (None, PydanticUndefined) else repr(field.default))
+        kind, unit = _cell(_type(field.annotation)), units.get(name, "")
+        lines.append(f"| `{name}` | {kind} | {unit} | {_cell(default)} | {_cell(_allowed(field))} "
+                     f"| {_cell(field.description or '')} |")
+    return lines + [""]
+
+
+def config_reference() -> str:
+    from beltlab import integrators
+    from beltlab.derive.laws import LAWS
+    from beltlab.experiments import drive_kinds, sections, strands, takeups
+
+    out = ["# Scenario keys (generated)", "",
+           "Written by `beltlab derive` from the scenario's pydantic models; do not edit by hand. Every "
+           "numeric key is in SI units. *allowed* lists what the key's own check answers to values it "
+           "refuses.", "", "## Tables", ""]
+    for cls in (sections.Conveyor, sections.Belt, strands.Carry, strands.Return, sections.LoadSection,
+                sections.Brake, sections.Simulation, drive_kinds.DriveUnit):
+        out += _table(f"[{getattr(cls, 'toml_table', cls.__name__.lower())}] ({cls.__name__})", cls)
+    out += ["## Drive kinds: [drive], by `mode`", ""]
+    for name, cls in drive_kinds.KINDS.items():
+        out += _table(f"mode = {name!r} ({cls.__name__})", cls)
+    out += ["## Take-up kinds: [takeup], by `kind`", ""]
+    for name, cls in takeups.KINDS.items():
+        out += _table(f"kind = {name!r} ({cls.__name__})", cls)
+    out += ["## Integrator options: [simulation.NAME]", "",
+            "| integrator | option | default | allowed |", "|---|---|---|---|"]
+    for name, cls in integrators.REGISTRY.items():
+        for key, default in cls.options.items():
+            allowed = cls.ranges.get(key, (None, None, "a finite number"))[2]
+            out.append(f"| `{name}` | `{key}` | {default!r} | {_cell(allowed)} |")
+    out += ["", "## Law parameters: [belt.parameters], by `belt.law`", "",
+            "| law | parameter | unit | allowed | description |", "|---|---|---|---|---|"]
+    for name, law in LAWS.items():
+        for p in law.parameters:
+            out.append(f"| `{name}` | `{p.name}` | {p.unit} | {_cell(p.allowed)} | {_cell(p.long_name)} |")
+    return "\n".join(out).rstrip() + "\n"
+
+
+def cli_reference(p: argparse.ArgumentParser) -> str:
+    """The reference of the command line whose root parser is ``p``."""
+    import os
+    from unittest import mock
+
+    with mock.patch.dict(os.environ, {"COLUMNS": "100"}):  # argparse wraps at the terminal's width
+        return _cli_reference(p)
+
+
+def _cli_reference(p) -> str:
+    out = ["# Command line (generated)", "",
+           "Written by `beltlab derive` from the command line's own parser; do not edit by hand. "
+           "`beltlab COMMAND --help` prints the same.", ""]
+    sub = next(a for a in p._actions if isinstance(a, argparse._SubParsersAction))  # noqa: SLF001
+    helps = {c.dest: c.help for c in sub._choices_actions}  # noqa: SLF001
+    for name, command in sub.choices.items():
+        out += [f"## `beltlab {name}`", "", helps.get(name, "") or "", "", "```text",
+                command.format_usage().strip().replace("usage: ", ""), "```", "",
+                "| argument | default | what it is |", "|---|---|---|"]
+        for action in command._actions:  # noqa: SLF001
+            if isinstance(action, argparse._HelpAction):  # noqa: SLF001
+                continue
+            names = ", ".join(action.option_strings) or (action.metavar or action.dest)
+            default = "" if action.default in (None, False, argparse.SUPPRESS) else repr(action.default)
+            out.append(f"| `{_cell(names)}` | {_cell(default)} | {_cell(action.help or '')} |")
+        out.append("")
+    return "\n".join(out).rstrip() + "\n"
+
+
+def outputs(p: argparse.ArgumentParser) -> dict[Path, str]:
+    """The reference files and their text; ``p`` is the CLI's root parser."""
+    return {DOCS / "config.md": config_reference(), DOCS / "cli.md": cli_reference(p)}
