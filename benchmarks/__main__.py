@@ -465,6 +465,52 @@ def scaling_plot(rows, path):
     save(fig, Path(path))
 
 
+IDENTIFY_LAWS = {"voigt": ("drive.start_time",), "maxwell": ("drive.start_time",), "zener": (), "burgers": ()}
+
+
+def identify_run(figure: str | None = None, workers: int = 2) -> dict:
+    """`beltlab identify` at the size the issue names: a 200-element DT1307, a 60 s record at
+    dt = 1 ms (samples every 0.1 s: the drive tension, a carry and a return element, and the
+    take-up travel, 1 % noise) made by a zener belt, four laws with three or four free
+    parameters each (voigt and maxwell free the drive's start time too). Target: under 2 minutes."""
+    import tempfile
+
+    import beltlab
+    from beltlab.experiments import config, figures, identification, run
+
+    cfg = beltlab.load(overrides={"elements": 200, "t_end": 60.0, "dt": 0.001,
+                                  "simulation.output_interval": 0.1})
+    truth = config.variant(cfg, {"law": "zener"})
+    made = run.simulate(truth.replace({"belt.parameters.EA1": 2 * truth.law_object.values["EA1"]}),
+                        progress=False)
+    keep = made[["tension", "takeup_displacement"]].isel(element=[0, 50, 199])
+    rng = np.random.default_rng(2026)
+    for name in ("tension", "takeup_displacement"):
+        sigma = 0.01 * float(keep[name].std())
+        keep[name] = keep[name] + rng.normal(0.0, sigma, keep[name].shape)
+        keep[name].attrs.update(units={"tension": "N"}.get(name, "m"), noise=sigma)
+    keep.attrs = {}
+    with tempfile.TemporaryDirectory() as tmp:
+        path = Path(tmp) / "record.nc"
+        keep.to_netcdf(path)
+        start = time.perf_counter()
+        fits = {}
+        record = identification.read_record(path, cfg)
+        with identification.Runs(workers) as runs:
+            for law, free in IDENTIFY_LAWS.items():
+                t0 = time.perf_counter()
+                f = identification.fit_law(cfg, record, law, free, False, runs)
+                fits[law] = {"seconds": time.perf_counter() - t0, "runs": f.evaluations, "aicc": f.aicc,
+                             "free": len(f.names)}
+                fits[law]["fit"] = f
+        wall = time.perf_counter() - start
+    ds = identification.dataset(record, [v.pop("fit") for v in fits.values()], cfg)
+    if figure:
+        figures.save(figures.identify_fit(ds), Path(figure))
+    return {"wall_s": wall, "workers": workers, "best_law": ds.attrs["best_law"], "laws": fits,
+            "target_s": 120.0, "ok": wall < 120.0}
+
+
 def main(argv=None):
     p = argparse.ArgumentParser(prog="python -m benchmarks")
     p.add_argument("--quick", action="store_true", help="n ≤ 1000, fewer steps, no overland run")
@@ -474,10 +520,21 @@ def main(argv=None):
                    help="simulated seconds of the overland case (default 120; 0 skips it)")
     p.add_argument("--laws", action="store_true",
                    help="only the laws compiled against their references, n = 1 000 ... 30 000")
+    p.add_argument("--identify", action="store_true",
+                   help="only `identify` on a 200-element, 60 s record, four laws (its figure beside --json)")
     args = p.parse_args(argv)
     began = header(sys.argv[1:] if argv is None else argv)  # the code as it was when the run began
     sizes = SIZES[:2] if args.quick else SIZES
     budget = 1e6 if args.quick else 1e7  # DOF-steps per measurement
+    if args.identify:
+        figure = str(Path(args.json).with_name("identify_fit.png")) if args.json else None
+        results = {**began, "identify": (r := identify_run(figure))}
+        print(f"identify: {r['wall_s']:.1f} s for four laws on {r['workers']} workers (target 120 s), best "
+              f"{r['best_law']}; " + ", ".join(f"{k} {v['seconds']:.1f} s / {v['runs']} runs"
+                                                for k, v in r["laws"].items()))
+        if args.json:
+            write_json(args.json, results)
+        return
     if args.laws:
         results = {**began, "laws": every_law(SIZES[1:], 1e7)}
         report_laws(results["laws"])

@@ -114,16 +114,19 @@ def fit(law: str, data):
 
 def identify(record: str | Path, cfg: Config | str | Path | None = None,
              laws=("voigt", "maxwell", "zener"), free=(), progress: bool | None = False,
-             predict: str | Path | None = None, predict_cfg: Config | str | Path | None = None) -> xr.Dataset:
+             predict: str | Path | None = None, predict_cfg: Config | str | Path | None = None,
+             workers: int = 1) -> xr.Dataset:
     """Which law explains a measured start (``beltlab identify``): each law of ``laws`` fitted
     to ``record`` (a netCDF path) over runs of the scenario ``cfg``, with 95 % intervals,
     correlations, identifiability notes, AICc, BIC and Akaike weights; ``free`` names dotted
     numeric keys fitted too; ``predict`` is a second record the fitted laws predict, without
-    refitting, on ``predict_cfg`` (default: ``cfg``).  The Dataset of ``identify.nc``."""
+    refitting, on ``predict_cfg`` (default: ``cfg``); ``workers`` processes run the Jacobian's
+    finite differences.  The Dataset of ``identify.nc``."""
     from beltlab.experiments import identification as _identify
 
     second = None if predict_cfg is None else scenario(predict_cfg)
-    return _identify.identify(scenario(cfg), record, tuple(laws), tuple(free), progress, predict, second)
+    return _identify.identify(scenario(cfg), record, tuple(laws), tuple(free), progress, predict, second,
+                              workers)
 
 
 def optimize_start(cfg: Config | None, max_start: float, points: int = 4,

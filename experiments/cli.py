@@ -165,6 +165,8 @@ def parser() -> argparse.ArgumentParser:
                      help="a second record the fitted laws predict without refitting (another start)")
     idn.add_argument("--predict-config", metavar="SCENARIO2.toml",
                      help="the second record's scenario (default: --config)")
+    idn.add_argument("--workers", type=number_type(int, positive=True), default=2,
+                     help="processes for the Jacobian's runs (1: all in this one)")
     idn.add_argument("--out", default=str(DEFAULT_OUT / "identify"),
                      help="output folder: identify.nc, identify.md, identify.csv and the figures")
     idn.add_argument("--force", action="store_true", help="overwrite earlier outputs")

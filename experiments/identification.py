@@ -187,8 +187,50 @@ def _candidate(cfg, law: str):
                           f"cannot be simulated with this scenario: {e.allowed}") from None
 
 
-def fit_law(cfg, record: Record, law: str, free: tuple[str, ...] = (), progress=None) -> LawFit:
-    """One law's weighted least-squares fit to the record (see the module's docstring)."""
+FD_STEP = 1e-4  # the finite-difference step of the Jacobian, relative to max(1, |log p|)
+TOL = 1e-8  # least_squares' xtol, ftol and gtol: a cost change of 1e-8 is far below the noise's
+MAX_STEPS_PER_PARAMETER = 20  # trial points per free parameter; a law that cannot fit stops there
+
+
+def _simulated_task(task):
+    """A worker's run (module-level, so that it pickles): the record's channels of a scenario."""
+    scenario, record = task
+    return simulated(scenario, record)
+
+
+class Runs:
+    """The runs of a fit: here, or the Jacobian's columns in ``workers`` processes at once (a pool
+    forked from this process, so that a law or kind registered here is known there too)."""
+
+    def __init__(self, workers: int = 1):
+        import multiprocessing
+        from concurrent.futures import ProcessPoolExecutor
+
+        if isinstance(workers, bool) or not isinstance(workers, int) or workers < 1:
+            raise ConfigError(ARGUMENTS, "workers", workers, "must be a whole number >= 1")
+        self.pool = None if workers == 1 else ProcessPoolExecutor(
+            workers, mp_context=multiprocessing.get_context("fork"))
+
+    def __call__(self, scenarios: list, record: Record) -> list[np.ndarray]:
+        if self.pool is None or len(scenarios) == 1:
+            return [simulated(s, record) for s in scenarios]
+        return list(self.pool.map(_simulated_task, [(s, record) for s in scenarios]))
+
+    def close(self) -> None:
+        if self.pool is not None:
+            self.pool.shutdown()
+
+    def __enter__(self):
+        return self
+
+    def __exit__(self, *exc):
+        self.close()
+
+
+def fit_law(cfg, record: Record, law: str, free: tuple[str, ...] = (), progress=None,
+            runs: Runs | None = None) -> LawFit:
+    """One law's weighted least-squares fit to the record (see the module's docstring); the
+    Jacobian's finite differences run through ``runs`` (in parallel where it has workers)."""
     from scipy.optimize import least_squares
     from tqdm import tqdm
 
@@ -208,19 +250,45 @@ def fit_law(cfg, record: Record, law: str, free: tuple[str, ...] = (), progress=
     bar = tqdm(desc=f"identify {law}", unit="run", leave=False,
                disable=None if progress is None else not progress)
 
+    runs = runs or Runs(1)
+    seen: dict[bytes, np.ndarray] = {}  # the residuals of the last points, for the Jacobian's base
+
+    def scenario(logp):
+        return base.replace({**sim_end, **dict(zip(keys, np.exp(logp).tolist(), strict=True))})
+
+    def weighted(out):
+        return ((out - measured) / scale[:, None]).ravel()
+
     def model(logp):
-        values = dict(zip(keys, np.exp(logp).tolist(), strict=True))
         count[0] += 1
         bar.update(1)
-        return simulated(base.replace({**sim_end, **values}), record)
+        return runs([scenario(logp)], record)[0]
 
     def residual(logp):
-        return ((model(logp) - measured) / scale[:, None]).ravel()
+        r = weighted(model(logp))
+        if len(seen) > 8:
+            seen.clear()
+        seen[logp.tobytes()] = r
+        return r
 
     x0 = np.log(start)
+    lo, hi = x0 - SPAN, x0 + SPAN
+
+    def jacobian(logp):
+        f0 = seen.get(logp.tobytes())
+        if f0 is None:
+            f0 = residual(logp)
+        h = FD_STEP * np.maximum(1.0, np.abs(logp))
+        h = np.where(logp + h > hi, -h, h)  # inside the bounds
+        points = [logp + h[j] * np.eye(len(logp))[j] for j in range(len(logp))]
+        count[0] += len(points)
+        bar.update(len(points))
+        outs = runs([scenario(p) for p in points], record)
+        return np.column_stack([(weighted(o) - f0) / h[j] for j, o in enumerate(outs)])
+
     try:
-        res = least_squares(residual, x0, bounds=(x0 - SPAN, x0 + SPAN), x_scale=1.0, diff_step=1e-4,
-                            method="trf", xtol=1e-10, ftol=1e-10, gtol=1e-10, max_nfev=60 * len(x0))
+        res = least_squares(residual, x0, jac=jacobian, bounds=(lo, hi), x_scale=1.0, method="trf",
+                            xtol=TOL, ftol=TOL, gtol=TOL, max_nfev=MAX_STEPS_PER_PARAMETER * len(x0))
     except BeltlabError as e:  # a run of the fit failed (a parameter set it cannot step)
         bar.close()
         raise BeltlabError(f"identify: law {law!r}: {e}") from None
@@ -244,6 +312,9 @@ def fit_law(cfg, record: Record, law: str, free: tuple[str, ...] = (), progress=
     with np.errstate(invalid="ignore", divide="ignore"):
         corr = cov / np.outer(sd, sd)
     notes = []
+    if res.status == 0:
+        notes.append(f"stopped at its budget of {MAX_STEPS_PER_PARAMETER * len(x0)} trial points before "
+                     "converging (the law may not fit the record: compare its AICc)")
     if np.isnan(stated).any():
         notes.append("sigma estimated from the residuals for "
                      + ", ".join(sorted({ch.variable for ch in record.channels if ch.sigma is None})))
@@ -308,7 +379,7 @@ def _get(cfg, key: str):
 
 
 def identify(cfg, record_path, laws=("voigt", "maxwell", "zener"), free: tuple[str, ...] = (),
-             progress=None, predict_path=None, predict_cfg=None) -> xr.Dataset:
+             progress=None, predict_path=None, predict_cfg=None, workers: int = 1) -> xr.Dataset:
     """Fit each law to the record and rank them by AICc; with ``predict_path`` the fitted laws
     also predict that second record, run on ``predict_cfg`` (default: ``cfg``), without refitting.
     The result's Dataset (see the module)."""
@@ -322,7 +393,8 @@ def identify(cfg, record_path, laws=("voigt", "maxwell", "zener"), free: tuple[s
         _candidate(cfg, law)
         if second is not None:
             _candidate(second_cfg, law)
-    fits = [fit_law(cfg, record, law, tuple(free), progress) for law in laws]
+    with Runs(workers) as runs:
+        fits = [fit_law(cfg, record, law, tuple(free), progress, runs) for law in laws]
     ds = dataset(record, fits, cfg)
     if second is not None:
         predictions = []

@@ -155,3 +155,14 @@ def test_the_fitted_laws_predict_another_start(scenario, truth_run, tmp_path, ca
     assert ds.attrs["best_predicting_law"] == "zener"
     assert "best predicting law: zener" in capsys.readouterr().out
     ds.close()
+
+
+def test_the_jacobian_in_two_processes_is_the_jacobian_in_one(scenario, truth_run, tmp_path):
+    """The finite differences run in forked workers give the same fit, to the last bit (each run is
+    deterministic, and the columns are assembled in order)."""
+    rec = record(truth_run, tmp_path / "r.nc", seed=5)
+    one, two = (idf.identify(load(scenario), rec, ("voigt",), workers=w) for w in (1, 2))
+    np.testing.assert_array_equal(one.estimate.values, two.estimate.values)
+    assert one.attrs["evaluations"] == two.attrs["evaluations"]
+    with pytest.raises(ConfigError, match="workers = 0"):
+        idf.identify(load(scenario), rec, ("voigt",), workers=0)
