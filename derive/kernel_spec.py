@@ -7,6 +7,7 @@ use it without importing each other.
 from __future__ import annotations
 
 import ast
+import functools
 import hashlib
 import inspect
 import textwrap
@@ -56,6 +57,7 @@ def _own_sources(law: type[Law]) -> list[str]:
     return texts
 
 
+@functools.cache  # a class's source is read once a process: a ring is built for every run
 def source_hash(law: type[Law]) -> str | None:
     """A digest, without sympy, of what a generated module follows from: the law's own source
     (``_own_sources``) and declared data (name, title, parameters, internal coordinates), the
