@@ -321,38 +321,42 @@ def comparison_figures(ds: xr.Dataset, outdir: str | Path) -> list[Path]:
     return files
 
 
-def identify_fit(ds: xr.Dataset):
-    """The record against each law's fit, a panel per channel, in its own unit."""
+LAW_STYLES = ("-", "--", ":", "-.")  # line styles of the laws, in order (greyscale-safe)
+
+
+def _channel_panels(ds: xr.Dataset, draw, height: float, title: str | None = None, extra: int = 0):
+    """A panel per record channel, in its own unit: ``draw(ax, c)`` fills panel c."""
     n = ds.sizes["channel"]
     with plt.rc_context(STYLE):
-        fig, axes = plt.subplots(n, 1, figsize=(COLUMN[0], 1.3 * n + 0.6), sharex=True, squeeze=False,
+        fig, axes = plt.subplots(n, 1, figsize=(COLUMN[0], height * n + 0.6), sharex=True, squeeze=False,
                                  layout="constrained")
         for c, ax in enumerate(axes[:, 0]):
-            ax.plot(ds.time, ds.measured[c], ".", ms=1.5, color="0.6", label="record")
-            for i, law in enumerate(ds.law.values):
-                ax.plot(ds.time, ds.fitted[i, c], ("-", "--", ":", "-.")[i % 4], color="0.1", label=str(law))
+            draw(ax, c)
             ax.set_ylabel(f"{ds.channel.values[c]}\n[{ds.channel_units.values[c]}]", fontsize=6)
         axes[-1, 0].set_xlabel("Time [s]")
-        fig.suptitle(f"identify: best law {ds.attrs['best_law']}", fontsize=8)
-        legend_below(fig, axes[-1, 0], ncol=min(4, ds.sizes["law"] + 1))
+        if title:
+            fig.suptitle(title, fontsize=8)
+        legend_below(fig, axes[-1, 0], ncol=min(4, ds.sizes["law"] + extra))
     return fig
+
+
+def identify_fit(ds: xr.Dataset):
+    """The record against each law's fit, a panel per channel."""
+    def draw(ax, c):
+        ax.plot(ds.time, ds.measured[c], ".", ms=1.5, color="0.6", label="record")
+        for i, law in enumerate(ds.law.values):
+            ax.plot(ds.time, ds.fitted[i, c], LAW_STYLES[i % 4], color="0.1", label=str(law))
+    return _channel_panels(ds, draw, 1.3, f"identify: best law {ds.attrs['best_law']}", extra=1)
 
 
 def identify_residuals(ds: xr.Dataset):
     """Fitted minus measured, per channel and law."""
-    n = ds.sizes["channel"]
-    with plt.rc_context(STYLE):
-        fig, axes = plt.subplots(n, 1, figsize=(COLUMN[0], 1.1 * n + 0.6), sharex=True, squeeze=False,
-                                 layout="constrained")
-        for c, ax in enumerate(axes[:, 0]):
-            for i, law in enumerate(ds.law.values):
-                ax.plot(ds.time, ds.fitted[i, c] - ds.measured[c], ("-", "--", ":", "-.")[i % 4],
-                        color=("0.1", "0.4", "0.6", "0.8")[i % 4], label=str(law), lw=0.7)
-            ax.axhline(0, color="0.5", lw=0.4)
-            ax.set_ylabel(f"{ds.channel.values[c]}\n[{ds.channel_units.values[c]}]", fontsize=6)
-        axes[-1, 0].set_xlabel("Time [s]")
-        legend_below(fig, axes[-1, 0], ncol=min(4, ds.sizes["law"]))
-    return fig
+    def draw(ax, c):
+        for i, law in enumerate(ds.law.values):
+            ax.plot(ds.time, ds.fitted[i, c] - ds.measured[c], LAW_STYLES[i % 4],
+                    color=("0.1", "0.4", "0.6", "0.8")[i % 4], label=str(law), lw=0.7)
+        ax.axhline(0, color="0.5", lw=0.4)
+    return _channel_panels(ds, draw, 1.1)
 
 
 def identify_intervals(ds: xr.Dataset):
