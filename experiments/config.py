@@ -20,6 +20,9 @@ DEFAULT_NAME = "dt1307"
 def loads(text_: str, source: str = "<string>", overrides: dict | None = None) -> Config:
     """Validate TOML text; see :func:`load`."""
     raw = parse_toml(text_, source)
+    if overrides is not None and not isinstance(overrides, dict):
+        raise ConfigError(ARGUMENTS, "overrides", type(overrides).__name__,
+                          "must be a dict of flag names or dotted keys to values")
     overrides = {k: v for k, v in (overrides or {}).items() if v is not None}
     law = overrides.pop("law", None)
     if law is not None and (why := known_law(law)) is not None:
@@ -58,6 +61,9 @@ def load(path: str | Path | None = None, overrides: dict | None = None) -> Confi
     ``overrides`` maps flag names (``law``, ``integrator``, ``dt``, ``t_end``,
     ``elements``) or ``"section.key"`` to values; they pass the same checks.
     """
+    if path is not None and not isinstance(path, (str, Path)):
+        raise ConfigError(ARGUMENTS, "path", type(path).__name__,
+                          "must be the path of a TOML file (str or pathlib.Path), or None for the default")
     source, text_ = read(path, f"{DEFAULT_NAME}.toml")
     return loads(text_, source, overrides)
 

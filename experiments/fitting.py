@@ -52,6 +52,9 @@ RCOND = 1e-8  # singular values of the Jacobian below this fraction of the large
 
 
 def read(path: str | Path) -> tuple[str, np.ndarray, np.ndarray]:
+    if not isinstance(path, (str, Path)):
+        raise ConfigError(ARGUMENTS, "data", type(path).__name__,
+                          "must be the path of a CSV file, or a pandas DataFrame")
     path = Path(path)
     try:
         lines = path.read_text(encoding="utf-8").strip().splitlines()

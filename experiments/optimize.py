@@ -41,7 +41,8 @@ def optimize(path, max_start: float, overrides: dict | None = None, points: int 
     """``progress``: a bar of the runs done (None: only on a terminal)."""
     overrides = {k: v for k, v in (overrides or {}).items() if v is not None}
     base = config.variant(path, overrides)
-    if not (max_start > 0 and np.isfinite(max_start)):
+    if isinstance(max_start, bool) or not isinstance(max_start, (int, float)) \
+            or not (max_start > 0 and np.isfinite(max_start)):
         raise ConfigError(ARGUMENTS, "max_start", max_start, "must be a finite number > 0")
     if not (isinstance(points, int) and points >= 1):
         raise ConfigError(ARGUMENTS, "points", points, "must be a whole number >= 1")

@@ -81,6 +81,8 @@ def open_dataset(path: str | Path, **kwargs) -> xr.Dataset:
 
 def target(path: str | Path) -> Path:
     """A netCDF file to write: a name ending in .nc, not a folder."""
+    if not isinstance(path, (str, Path)):
+        raise ConfigError(ARGUMENTS, "out", type(path).__name__, "must be a file name (str or pathlib.Path)")
     if not str(path).strip():
         raise ConfigError(ARGUMENTS, "out", str(path), "must be a file name ending in .nc, not empty")
     out = Path(path)

@@ -244,6 +244,9 @@ def replace(cfg: Config, changes: dict[str, Any], source: str | None = None) -> 
     None removes the key.  An error in a changed key names the caller's arguments (``source``,
     default "arguments"); one in a key the changes left names the config's source.  ``law``
     sets ``belt.law`` only: the equivalent-law rule is ``experiments.equivalent.convert``."""
+    if not isinstance(changes, dict):
+        raise ConfigError(source or ARGUMENTS, "changes", type(changes).__name__,
+                          "must be a dict of dotted keys to values, e.g. {'belt.parameters.eta': 1e8}")
     raw = thaw(cfg.raw)
     file_integrator = cfg.file_integrator  # owns the plain options
     runs = changes.get("integrator", changes.get("simulation.integrator", cfg.simulation.integrator))

@@ -446,3 +446,20 @@ def test_a_run_file_says_what_was_run(tmp_path):
     assert "eta = 1000000.0" in ds.attrs["config"] and used["simulation"]["t_end"] == 0.5
     assert used["belt"]["law"] == "zener" and set(used["belt"]["parameters"]) == {"EA", "EA1", "eta1"}
     assert used["belt"]["parameters"]["EA"] == ds.attrs["law_EA"]
+
+
+def test_the_python_api_refuses_wrong_types_in_one_line(tmp_path):
+    """What a Python caller can pass wrong that a shell cannot: each a ConfigError naming the
+    argument, not a TypeError from deep inside."""
+    import beltlab
+
+    path = tmp_path / "small.toml"
+    path.write_text(small_config(t_end=0.5))
+    cfg = beltlab.load(path)
+    calls = {"path": lambda: beltlab.load(123), "overrides": lambda: beltlab.load(overrides=[1]),
+             "changes": lambda: cfg.replace(5), "out": lambda: beltlab.simulate(cfg, out=123),
+             "data": lambda: beltlab.fit("voigt", 42), "max_start": lambda: beltlab.optimize_start(cfg, "a")}
+    for key, call in calls.items():
+        with pytest.raises(ConfigError) as e:
+            call()
+        assert e.value.key == key and "\n" not in str(e.value), str(e.value)
