@@ -4,8 +4,9 @@ Each candidate law's parameters are estimated by weighted least squares over ful
 of the scenario with its law replaced (``scipy.optimize.least_squares``, bounded, in the
 logarithms of the parameters, from the scenario's values converted by the equivalent-law rule).
 Per law: the estimates with 95 % intervals from the Jacobian at the optimum (a Gaussian in the
-log-parameters: exp(log p ± 1.96 σ)), their correlations, an identifiability warning, the RMS
-residual of each channel, and AICc, BIC and Akaike weights; the laws are ranked by AICc.
+log-parameters: exp(log p ± 1.96 σ)), or from the profile likelihood where that Gaussian is not
+to be trusted (see ``fit_law``), their correlations, an identifiability warning, the RMS residual
+of each channel, and AICc, BIC and Akaike weights; the laws are ranked by AICc.
 
 A record is a netCDF file with a ``time`` coordinate (s) and one or more of a run's variables:
 ``tension`` (time, element), ``velocity`` (time, node), ``takeup_displacement`` (time) and
@@ -16,8 +17,8 @@ from the residuals at the optimum (maximum likelihood) and the result says so.
 
 Modelling choices, stated: the noise is Gaussian, independent between samples and channels; the
 record's times are matched by linear interpolation of the run's samples; a parameter starts from
-the equivalent-law value and may move three decades either way; the intervals are the Jacobian's
-(no profile likelihood), and are marked so in the output.
+the equivalent-law value and may move three decades either way; each interval's method is in
+the output (``interval_method``).
 """
 
 from __future__ import annotations
@@ -302,11 +303,14 @@ def fit_law(cfg, record: Record, law: str, free: tuple[str, ...] = (), progress=
     fisher = J.T @ J
     eig = np.linalg.eigvalsh(fisher)
     condition = float(eig[-1] / eig[0]) if eig[0] > 0 else math.inf
-    try:
-        cov = np.linalg.inv(fisher)
-    except np.linalg.LinAlgError:
-        cov = np.full_like(fisher, np.inf)
-    sd = np.sqrt(np.clip(np.diag(cov), 0, np.inf))
+    # the pseudo-inverse: a direction the record does not see (below 1/ILL_CONDITIONED of the
+    # largest eigenvalue) leaves the others' variances as they are; its parameters are profiled
+    cov = np.linalg.pinv(fisher, rcond=1 / ILL_CONDITIONED, hermitian=True)
+    unseen = np.zeros(len(keys), dtype=bool)
+    w, V = np.linalg.eigh(fisher)
+    for j in np.nonzero(w < w[-1] / ILL_CONDITIONED)[0]:
+        unseen |= np.abs(V[:, j]) > 0.1
+    sd = np.where(unseen, np.inf, np.sqrt(np.clip(np.diag(cov), 0, np.inf)))
     est = np.exp(res.x)
     lower, upper = np.exp(res.x - Z95 * sd), np.exp(res.x + Z95 * sd)
     with np.errstate(invalid="ignore", divide="ignore"):
@@ -319,14 +323,47 @@ def fit_law(cfg, record: Record, law: str, free: tuple[str, ...] = (), progress=
         notes.append("sigma estimated from the residuals for "
                      + ", ".join(sorted({ch.variable for ch in record.channels if ch.sigma is None})))
     wide = [keys[i] for i in range(len(keys)) if not upper[i] / lower[i] <= DECADE]
+    flat = np.zeros(len(keys))
     if condition > ILL_CONDITIONED or wide:
-        w, V = np.linalg.eigh(fisher)
         flat = V[:, 0]
         parts = " ".join(f"{flat[i]:+.2f}·ln {keys[i].removeprefix('belt.parameters.')}"
                          for i in np.argsort(-np.abs(flat)) if abs(flat[i]) > 0.1)
         notes.append(f"not identified: Fisher condition {condition:.3g}"
                      + (f", intervals over a decade for {', '.join(wide)}" if wide else "")
                      + f"; flat direction {parts}")
+
+    def in_sigma(logp):  # the residuals in units of the σ found: the profile's measure
+        return ((model(logp) - measured) / sigma[:, None]).ravel()
+
+    def chi2(logp):
+        return float(np.sum(in_sigma(logp) ** 2))
+
+    # Where the Gaussian in log-parameters is not to be trusted, the profile likelihood instead: a
+    # parameter in the flat direction or with a wide interval, or one whose χ² at its interval's
+    # ends is not the quadratic's (by more than half: the likelihood is skewed there)
+    best = chi2(res.x)
+    profiled = []
+    for i in range(len(keys)):
+        suspect = keys[i] in wide or abs(flat[i]) > 0.1 or not np.isfinite(sd[i])
+        if not suspect:
+            expected = (Z95 * sd[i]) ** 2 * fisher[i, i]
+            for side in (-1.0, 1.0):
+                x = res.x.copy()
+                x[i] = np.clip(x[i] + side * Z95 * sd[i], lo[i], hi[i])
+                if abs((chi2(x) - best) / expected - 1) > 0.5:
+                    suspect = True
+                    break
+        if suspect:
+            a, b = _profile(i, res.x, best, in_sigma, lo, hi, sd[i])
+            lower[i], upper[i] = np.exp(a), np.exp(b)
+            profiled.append(keys[i].removeprefix("belt.parameters."))
+            if a <= lo[i] or b >= hi[i]:
+                notes.append(f"the profile of {profiled[-1]} stays within the 95 % level out to the search "
+                             "bound (three decades from its start) on the "
+                             + " and ".join(s for s, hit in (("low", a <= lo[i]), ("high", b >= hi[i]))
+                                            if hit)
+                             + " side: unbounded by this record")
+    method = "jacobian" if not profiled else f"profile likelihood for {', '.join(profiled)}; jacobian else"
     n, k = measured.size, len(keys)
     unknown = int(np.isnan(stated).sum())  # the estimated σ's are parameters of the likelihood too
     loglik = -0.5 * float(np.sum((resid / sigma[:, None]) ** 2)) \
@@ -336,7 +373,63 @@ def fit_law(cfg, record: Record, law: str, free: tuple[str, ...] = (), progress=
     aicc = aic + (2 * kk * (kk + 1) / (n - kk - 1) if n - kk - 1 > 0 else math.inf)
     bic = kk * math.log(n) - 2 * loglik
     return LawFit(law, [k_.removeprefix("belt.parameters.") for k_ in keys], est, lower, upper, corr, fitted,
-                  rms, sigma, aicc, bic, condition, count[0], notes, keys=keys)
+                  rms, sigma, aicc, bic, condition, count[0], notes, interval_method=method, keys=keys)
+
+
+CHI2_95 = 3.841458820694124  # the 95 % point of χ² with one degree of freedom
+
+
+def _profile(i: int, x_best: np.ndarray, best: float, residual, lo: np.ndarray, hi: np.ndarray, sd: float):
+    """The 95 % profile-likelihood interval of log-parameter i: where min over the others of χ²,
+    with parameter i held, rises by CHI2_95 above the optimum, each side found by doubling steps
+    and then bisection; a side that stays below up to the search bound ends at the bound."""
+    from scipy.optimize import least_squares
+
+    others = [j for j in range(len(x_best)) if j != i]
+
+    def profiled(value, start):
+        x = start.copy()
+        x[i] = value
+        if not others:
+            return float(np.sum(residual(x) ** 2)), x
+
+        def sub(y):
+            z = x.copy()
+            z[others] = y
+            return residual(z)
+
+        r = least_squares(sub, x[others], bounds=(lo[others], hi[others]), method="trf", xtol=1e-6,
+                          ftol=1e-6, max_nfev=5 * len(others) + 5, diff_step=1e-4)
+        x[others] = r.x
+        return float(np.sum(r.fun**2)), x
+
+    ends = []
+    for side in (-1.0, 1.0):  # (a lower χ² met on the way is the optimum from then on)
+        bound = lo[i] if side < 0 else hi[i]
+        step = max(Z95 * sd, 0.05) if np.isfinite(sd) else 0.5
+        inside, start, outside = x_best[i], x_best.copy(), None
+        while outside is None:
+            trial = x_best[i] + side * step
+            if side * (trial - bound) >= 0:
+                trial = bound
+            value, start = profiled(trial, start)
+            best = min(best, value)
+            if value - best >= CHI2_95:
+                outside = trial
+            elif trial == bound:
+                break
+            else:
+                inside, step = trial, 2 * step
+        if outside is None:
+            ends.append(bound)
+            continue
+        for _ in range(5):  # bisection between the last point inside and the first outside
+            mid = (inside + outside) / 2
+            value, start = profiled(mid, start)
+            best = min(best, value)
+            inside, outside = (mid, outside) if value - best < CHI2_95 else (inside, mid)
+        ends.append((inside + outside) / 2)
+    return ends[0], ends[1]
 
 
 @dataclass(frozen=True)
@@ -460,6 +553,8 @@ def dataset(record: Record, fits: list[LawFit], cfg) -> xr.Dataset:
             "upper": var(("law", "parameter"), table["upper"], "1", "upper end of the 95 % interval"),
             "correlation": var(("law", "parameter", "parameter_other"), correlation, "1",
                                "correlation of the log-parameter estimates"),
+            "interval_method": (("law",), np.array([f.interval_method for f in fits], dtype=object),
+                                {"long_name": "how the 95 % intervals were found"}),
             "aicc": var(("law",), aicc, "1", "corrected Akaike information criterion"),
             "bic": var(("law",), [f.bic for f in fits], "1", "Bayesian information criterion"),
             "akaike_weight": var(("law",), weight, "1", "Akaike weight from AICc"),
@@ -486,7 +581,8 @@ def dataset(record: Record, fits: list[LawFit], cfg) -> xr.Dataset:
         },
         attrs={"Conventions": run.CONVENTIONS, "title": "beltlab identify", "best_law": best,
                "record": record.source, "config_source": cfg.source, "config": cfg.text,
-               "interval_method": "jacobian (Gaussian in log-parameters)",
+               "interval_method": "; ".join(f"{f.law}: {f.interval_method}" for f in fits)
+               + " (jacobian: a Gaussian in the log-parameters)",
                "notes": "; ".join(f"{f.law}: {n}" for f in fits for n in f.warnings) or "none",
                "evaluations": ", ".join(f"{f.law}: {f.evaluations}" for f in fits)},
     )

@@ -60,6 +60,7 @@ def test_a_zener_record_ranks_zener_first_with_its_truth_inside(scenario, truth_
                  "--out", str(out)]) == 0
     ds = idf.output.open_dataset(out / "identify.nc")
     assert ds.attrs["best_law"] == "zener" and float(ds.akaike_weight.sel(law="zener")) > 0.99
+    assert str(ds.interval_method.sel(law="zener").item()) == "jacobian"  # a well-posed fit
     z = ds.sel(law="zener")
     for name, value in TRUE.items():
         assert float(z.lower.sel(parameter=name)) <= value <= float(z.upper.sel(parameter=name)), name
@@ -100,6 +101,14 @@ def test_a_parameter_the_record_does_not_see_is_flagged(scenario, truth_run, tmp
     notes = ds.attrs["notes"]
     assert "not identified" in notes and "drive.inertia" in notes, notes
     assert float(ds.fisher_condition.sel(law="voigt")) > idf.ILL_CONDITIONED
+    # its interval is the profile likelihood's, open to the search bounds; EA and eta stay the
+    # Jacobian's, unaffected by the direction the record does not see
+    method = str(ds.interval_method.sel(law="voigt").item())
+    assert method == "profile likelihood for drive.inertia; jacobian else", method
+    v = ds.sel(law="voigt")
+    assert float(v.upper.sel(parameter="drive.inertia")) / float(v.lower.sel(parameter="drive.inertia")) > 1e5
+    assert "unbounded by this record" in notes
+    assert float(v.upper.sel(parameter="EA")) / float(v.lower.sel(parameter="EA")) < 1.01
 
 
 @pytest.mark.parametrize("case", ["nan", "time", "variable", "node", "units", "law"])
