@@ -29,9 +29,10 @@ def stale(files: dict[Path, str] | None = None) -> list[Path]:
     return sorted(bad + extra)
 
 
-def write() -> list[Path]:
-    """Regenerate everything; return the files that changed."""
-    files = outputs()
+def write(files: dict[Path, str] | None = None) -> list[Path]:
+    """Write ``files`` (default: every generated file), removing generated modules that belong to
+    no law; return the files that changed."""
+    files = outputs() if files is None else files
     changed = stale(files)
     for path in changed:
         if path in files:

@@ -194,7 +194,7 @@ def cmd_reproduce(args) -> int:
     start = time.perf_counter()
     outdir = out_dir(args.out)
     refuse_overwrite([outdir / "dt1307.nc", outdir / "summary.csv"]
-           + ([] if args.no_compare else [outdir / "compare" / "compare.nc"]), args.force)
+                     + ([] if args.no_compare else [outdir / "compare" / "compare.nc"]), args.force)
     cfg = config.load(None)
     ds = run.simulate(cfg, progress=None)
     files = [output.write_netcdf(ds, outdir / "dt1307.nc"),
@@ -270,7 +270,6 @@ def _derived(root: argparse.ArgumentParser, progress: bool | None = None) -> dic
 
 def cmd_derive(args) -> int:
     from beltlab.derive import build
-    from beltlab.derive.atomic import write_text
 
     files = _derived(args.root, None)
     if args.check:
@@ -282,12 +281,7 @@ def cmd_derive(args) -> int:
             return 1
         print("generated code is up to date")
         return 0
-    changed = build.stale(files)  # as build.write(), from the files made above
-    for path in changed:
-        if path in files:
-            write_text(path, files[path])
-        else:
-            path.unlink()
+    changed = build.write(files)
     print("\n".join(f"wrote {p}" for p in changed) or "generated code is up to date")
     return 0
 

@@ -58,14 +58,6 @@ class Record:
     time: np.ndarray
     channels: tuple[Channel, ...]
 
-    @property
-    def samples(self) -> int:
-        return len(self.time) * len(self.channels)
-
-
-def _bad(source: str, key: str, value, allowed: str):
-    return ConfigError(source, key, value, allowed)
-
 
 def read_record(path, cfg) -> Record:
     """The channels of a record, matched to the scenario ``cfg``; one-line errors otherwise."""
@@ -73,19 +65,19 @@ def read_record(path, cfg) -> Record:
     ds = output.open_dataset(path)
     try:
         if "time" not in ds.coords:
-            raise _bad(source, "time", None, "a record needs a time coordinate (s)")
+            raise ConfigError(source, "time", None, "a record needs a time coordinate (s)")
         time = np.asarray(ds.time.values, dtype=float)
         if len(time) < 3 or not np.isfinite(time).all() or np.any(np.diff(time) <= 0):
-            raise _bad(source, "time", f"{len(time)} values", "must be at least 3 finite times, "
-                       "strictly increasing")
+            raise ConfigError(source, "time", f"{len(time)} values", "must be at least 3 finite times, "
+                              "strictly increasing")
         unknown = sorted(set(ds.data_vars) - set(VARIABLES) - {"s_element", "s_node"})
         present = [v for v in VARIABLES if v in ds.data_vars]
         if not present:
-            raise _bad(source, "variables", sorted(ds.data_vars),
-                       f"a record holds one or more of {', '.join(VARIABLES)}")
+            raise ConfigError(source, "variables", sorted(ds.data_vars),
+                              f"a record holds one or more of {', '.join(VARIABLES)}")
         if unknown and not ds.attrs.get("beltlab_version"):  # a run's own file holds more: ignored
-            raise _bad(source, unknown[0], "(variable)",
-                       f"is not a record variable; use {', '.join(VARIABLES)}")
+            raise ConfigError(source, unknown[0], "(variable)",
+                              f"is not a record variable; use {', '.join(VARIABLES)}")
         from beltlab.experiments.conveyor import build
 
         conv = build(cfg)
@@ -95,11 +87,11 @@ def read_record(path, cfg) -> Record:
             var, dim = ds[name], VARIABLES[name]
             given = var.attrs.get("units")
             if given is not None and given != units[name]:
-                raise _bad(source, f"{name}.units", given, f"must be {units[name]!r}")
+                raise ConfigError(source, f"{name}.units", given, f"must be {units[name]!r}")
             sigma = var.attrs.get("noise")
             if sigma is not None and not (isinstance(sigma, (int, float, np.floating)) and sigma > 0):
-                raise _bad(source, f"{name}.noise", sigma,
-                           "must be a number > 0 (σ, in the variable's units)")
+                raise ConfigError(source, f"{name}.noise", sigma,
+                                  "must be a number > 0 (σ, in the variable's units)")
             if dim is None:
                 indices, labels = [None], [name]
                 columns = [np.asarray(var.values, dtype=float)]
@@ -112,7 +104,7 @@ def read_record(path, cfg) -> Record:
                     columns.append(np.asarray(var.isel({dim: k}).values, dtype=float))
             for index, label, values in zip(indices, labels, columns, strict=True):
                 if values.shape != time.shape or not np.isfinite(values).all():
-                    raise _bad(source, label, "NaN or a wrong shape", "must be finite at every time")
+                    raise ConfigError(source, label, "NaN or a wrong shape", "must be finite at every time")
                 channels.append(Channel(name, index, label, units[name], values,
                                         None if sigma is None else float(sigma)))
         return Record(source, time, tuple(channels))
@@ -125,7 +117,8 @@ def _placed(ds, var, dim, k, conv, source, name) -> int:
     if dim == "drive":
         index = int(var[dim].values[k]) if dim in var.coords else k
         if not 0 <= index < len(conv.drive_nodes):
-            raise _bad(source, f"{name}.drive", index, f"the scenario has {len(conv.drive_nodes)} drive(s)")
+            raise ConfigError(source, f"{name}.drive", index,
+                              f"the scenario has {len(conv.drive_nodes)} drive(s)")
         return index
     coord = "s_element" if dim == "element" else "s_node"
     grid = conv.s_element if dim == "element" else conv.s_node
@@ -133,12 +126,12 @@ def _placed(ds, var, dim, k, conv, source, name) -> int:
         s = float(ds[coord].values[k])
         index = int(np.argmin(np.abs(grid - s)))
         if abs(grid[index] - s) > 1e-6 * max(1.0, float(grid[-1])):
-            raise _bad(source, f"{name}.{coord}", s, f"is no {dim} of the scenario (its {dim}s sit every "
-                       f"{conv.element_length:g} m)")
+            raise ConfigError(source, f"{name}.{coord}", s,
+                              f"is no {dim} of the scenario (its {dim}s sit every {conv.element_length:g} m)")
         return index
     index = int(var[dim].values[k]) if dim in var.coords else k
     if not 0 <= index < conv.n:
-        raise _bad(source, f"{name}.{dim}", index, f"the scenario has {conv.n} {dim}s")
+        raise ConfigError(source, f"{name}.{dim}", index, f"the scenario has {conv.n} {dim}s")
     return index
 
 
