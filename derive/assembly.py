@@ -307,7 +307,7 @@ class Ring:
 
     def linear_form(self):
         """The fields of the integrators' ``LinearForm`` (M·a = g - K·x - C·v - f0
-        - (r + c(|v|))·tanh(v/v_eps) + drive forces), for the compiled loops; None for a
+        - (r + c(|v|))·tanh(v/v_eps) + a source term), for the compiled loops; None for a
         nonlinear law, or for node forces without an explicit form (see ``_node_form``)."""
         node = self._node_form()
         if not self.kernels.linear or node is None:
@@ -338,11 +338,11 @@ class Ring:
 
     def _node_form(self):
         """The node terms of the compiled forms: loads and resistance (``NodalFriction``, with
-        its speed curves) and a controller's ``compiled_form`` (the forms' ``drive``); None when
-        a node force, a controller or a carriage force has no explicit form."""
+        its speed curves) and a controller's ``source_term`` (an ``integrators.sources.SourceTerm``);
+        None when a node force, a controller or a carriage force has no explicit form."""
         nf, ctrl = self.node_force, self.controller
-        drive = None if ctrl is None else getattr(ctrl, "compiled_form", None)
-        if (ctrl is not None and drive is None) or getattr(self, "carriage", None) is not None \
+        source = None if ctrl is None else getattr(ctrl, "source_term", None)
+        if (ctrl is not None and source is None) or getattr(self, "carriage", None) is not None \
                 or not (nf is None or isinstance(nf, NodalFriction)):
             return None
         load, friction = np.zeros(self.n_dof), np.zeros(self.n_dof)
@@ -355,7 +355,8 @@ class Ring:
                 curves = np.zeros((self.n_dof, len(speeds)))
                 curves[: self.n] = nf.curves
         return {"load": load, "friction": friction, "v_eps": float(nf.v_eps) if nf else 1.0,
-                "varying_dofs": varying, "varying": vary, "speeds": speeds, "curves": curves, "drive": drive}
+                "varying_dofs": varying, "varying": vary, "speeds": speeds, "curves": curves,
+                "source": source}
 
     def _node_block(self, A) -> sps.csr_matrix:
         """An n×n node matrix placed in the node rows and columns of the DOF matrix."""

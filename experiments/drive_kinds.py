@@ -76,6 +76,7 @@ class Drive(Section):
                        "torque_curve": "[rpm, N m]"}
     toml_table: ClassVar = "drive"
     prescribed: ClassVar[bool] = False  # the drive pulley follows the profile (a velocity drive)
+    free_at_rest: ClassVar[bool] = False  # nothing but a brake holds the pulley at rest before a start
 
     @property
     def label(self) -> str:
@@ -165,6 +166,7 @@ class FreePulley:
     """No profile: the pulley moves under its forces from rest."""
 
     start_time = 0.0
+    free_at_rest: ClassVar[bool] = True
 
     @property
     def profile(self) -> str:
@@ -257,11 +259,12 @@ class TorqueDrive(FreePulley, Powered):
     def own_controller(self, cfg, nodes, n, resistance):
         if self.torque_curve is None:
             return None
-        standstill = drives.belt_force_curve(self)(0.0)[0]
+        control = drives.motor(self, n)
+        standstill = control(0.0, np.zeros(n), np.zeros(n), tangents=False)[0][0]
         if standstill <= resistance:
             warnings.warn(f"the motor's belt force at standstill ({standstill:g} N) does not exceed the "
                           f"running resistance {resistance:g} N: the belt may not start", stacklevel=4)
-        return drives.motor(self, n)
+        return control
 
     def pulley_load(self):
         return None if self.force is None else np.array(self.force, dtype=float).T
@@ -333,6 +336,7 @@ class CouplingDrive(_Starts, Powered):
     """A fluid coupling between a motor that follows the start profile and the head pulley."""
 
     mode: Literal["coupling"] = "coupling"
+    free_at_rest: ClassVar[bool] = True
     nominal_force: checked(number(0),
                            description="N, the belt force at nominal slip")
     slip: checked(number(0, hi=1),

@@ -14,14 +14,16 @@
   belt overshoots the reference speed afterwards to make it up; with it, the integral term
   ki·(x_ref - x_0) is clamped to the drives' total max_force (integrator clamping).
 
-Each controller also carries its explicit form as ``compiled_form`` (the ``drive`` of
-``integrators.compiled.LinearForm``: kind, source DOF, DOFs, constants, time-dependent numbers),
-so that the compiled loop evaluates the same forces and tangents without calling back here.
-Each takes ``tangents=False`` to give its force alone, (f, None, None): a sample needs no more.
+Each of the three is written once, as a compiled kernel (``integrators.sources``: the force on
+one drive node and its tangents at the head pulley's state), and its controller carries it as
+its ``source_term``: the Python reference (``source_controller``) and the compiled loops call
+that same kernel.  Each controller takes ``tangents=False`` to give its force alone,
+(f, None, None): a sample needs no more.
 """
 
 from __future__ import annotations
 
+import math
 import warnings
 
 import numpy as np
@@ -29,27 +31,7 @@ import scipy.sparse as sps
 
 from beltlab.experiments import profiles
 from beltlab.experiments.errors import BeltlabError
-
-
-def belt_force_curve(drive: dict):
-    """v -> (F, dF/dv) of a motor on its torque–speed curve, seen as a belt force at the pulley.
-
-    Between the points T(ω) is linear; below standstill it holds the locked-rotor torque,
-    beyond the last point it continues along the last segment.
-    """
-    rpm, T = np.array(drive.torque_curve, dtype=float).T
-    w = rpm * 2 * np.pi / 60
-    ratio = drive.gear_ratio / drive.pulley_radius  # ω_m per belt speed, 1/m
-    eta = drive.efficiency
-    slopes = np.diff(T) / np.diff(w)
-
-    def force(v: float) -> tuple[float, float]:
-        wm = v * ratio
-        if wm <= 0:
-            return eta * T[0] * ratio, 0.0
-        k = min(int(np.searchsorted(w, wm, side="right")) - 1, len(slopes) - 1)
-        return eta * (T[k] + slopes[k] * (wm - w[k])) * ratio, eta * slopes[k] * ratio**2
-    return force
+from beltlab.integrators import sources
 
 
 def _pattern(rows, cols, n: int):
@@ -66,48 +48,91 @@ def _pattern(rows, cols, n: int):
     return at
 
 
-def motor(drive: dict, n: int):
-    """The torque-curve motor on node 0 as a controller: a velocity tangent only."""
-    force = belt_force_curve(drive)
-    zero, head = sps.csr_matrix((n, n)), _pattern([0], [0], n)
+@sources.kernel
+def torque_curve_force(j, m, xs, vs, st, par):
+    """The motor on its torque–speed curve (mode = "torque"), st = (i/R, η, ω_1..K, T_1..K):
+    F = η·T(v·i/R)·i/R, T linear between the points, held below standstill, the last segment
+    continued beyond."""
+    ratio, eta = st[0], st[1]
+    K = (st.shape[0] - 2) // 2
+    wm = vs * ratio
+    if wm <= 0:
+        return eta * st[2 + K] * ratio, 0.0, 0.0
+    k = -1
+    while k + 1 < K and st[2 + k + 1] <= wm:
+        k += 1
+    k = min(k, K - 2)
+    q = k if k >= 0 else K - 1  # below the first point: from the last one, as numpy's T[-1]
+    s = k if k >= 0 else K - 2
+    slope = (st[2 + K + s + 1] - st[2 + K + s]) / (st[2 + s + 1] - st[2 + s])
+    return eta * (st[2 + K + q] + slope * (wm - st[2 + q])) * ratio, 0.0, eta * slope * ratio * ratio
+
+
+@sources.kernel
+def coupling_force(j, m, xs, vs, st, par):
+    """The fluid coupling, st = (atanh(1/k)/s_n, k), par = (v_m, F_n·(v_m/V)²):
+    F = F_n·(v_m/V)²·k·tanh(atanh(1/k)·(v_m - v)/(v_m·s_n))."""
+    gain, k = st[0], st[1]
+    vm, scale = par[0], par[1]
+    th = math.tanh(gain * (vm - vs) / vm)
+    return scale * k * th, 0.0, -scale * k * (1.0 - th * th) * gain / vm
+
+
+@sources.kernel
+def pi_force(j, m, xs, vs, st, par):
+    """The PI speed controller's force on the j-th of the m drive nodes,
+    st = (kp, ki, share_1..m, max_force_1..m, clamp), par = (x_ref, v_ref, on_1..m):
+    u = kp·(v_ref - v) + I, I = ki·(x_ref - x) clipped to ±clamp (anti-windup; inf without it, and
+    I then has no x tangent while it is clipped), F_j = on_j·max_j·tanh(share_j·u/max_j)
+    (share_j·u without a limit)."""
+    kp, ki, share, limit, clamp = st[0], st[1], st[2 + j], st[2 + m + j], st[2 + 2 * m]
+    on = par[2 + j]
+    integral = ki * (par[0] - xs)
+    held = abs(integral) >= clamp
+    a = share * (kp * (par[1] - vs) + min(max(integral, -clamp), clamp))
+    if math.isinf(limit):
+        F, dFa = a, 1.0
+    else:
+        th = math.tanh(a / limit)
+        F, dFa = limit * th, 1.0 - th * th
+    s = on * dFa * share
+    return on * F, 0.0 if held else -ki * s, -kp * s
+
+
+def source_controller(term: sources.SourceTerm, n: int):
+    """The controller (force and tangents over the n nodes) of a source term: its kernel called
+    row by row.  It carries the term as ``source_term`` for the compiled loops."""
+    rows = term.dofs
+    tangent = _pattern(rows, np.full(len(rows), term.source), n)
 
     def control(t, x, v, tangents=True):
-        F, dF = force(float(v[0]))
+        F, Fx, Fv = term.at(t, x[term.source], v[term.source])
         f = np.zeros(n)
-        f[0] = F
-        return (f, zero, head(-dF)) if tangents else (f, None, None)
+        f[rows] = F
+        return (f, tangent(-Fx), tangent(-Fv)) if tangents else (f, None, None)
+    control.source_term = term
+    return control
+
+
+def motor(drive: dict, n: int):
+    """The torque-curve motor on node 0 as a controller: a velocity tangent only."""
     rpm, T = np.array(drive.torque_curve, dtype=float).T
     ratio = drive.gear_ratio / drive.pulley_radius
-    control.compiled_form = {"kind": "table", "source": 0, "dofs": np.array([0]), "params": None,
-                             "static": np.r_[ratio, drive.efficiency, rpm * 2 * np.pi / 60, T]}
-    return control
+    return source_controller(sources.SourceTerm(
+        torque_curve_force, 0, [0], np.r_[ratio, drive.efficiency, rpm * 2 * np.pi / 60, T]), n)
 
 
 def coupling(drive: dict, n: int):
     """The fluid coupling on node 0 as a controller: a velocity tangent only."""
     shape = profiles.make(drive)
     V, Fn, sn, k = drive.speed, drive.nominal_force, drive.slip, drive.start_factor
-    gain = np.arctanh(1 / k) / sn
-    zero, head = sps.csr_matrix((n, n)), _pattern([0], [0], n)
 
-    def control(t, x, v, tangents=True):
-        vm = max(float(shape(t)[1]), 1e-9)  # the motor at rest transmits nothing
-        th = np.tanh(gain * (vm - v[0]) / vm)
-        scale = Fn * (vm / V) ** 2
-        f = np.zeros(n)
-        f[0] = scale * k * th
-        if not tangents:
-            return f, None, None
-        dF = -scale * k * (1 - th**2) * gain / vm
-        return f, zero, head(-dF)
-
-    def params(t):  # at the stage times t, a row each
+    def params(t):  # at a time, or a row each at the stage times; the motor at rest transmits nothing
         vm = np.maximum(shape(t)[1], 1e-9)
-        return np.column_stack([vm, Fn * (vm / V) ** 2])
+        return np.stack([vm, Fn * (vm / V) ** 2], axis=-1)
     params.vectorized = True
-    control.compiled_form = {"kind": "coupling", "source": 0, "dofs": np.array([0]), "params": params,
-                             "static": np.array([gain, k])}
-    return control
+    term = sources.SourceTerm(coupling_force, 0, [0], [np.arctanh(1 / k) / sn, k], params)
+    return source_controller(term, n)
 
 
 def _saturate(a: np.ndarray, limit: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
@@ -173,31 +198,16 @@ def speed_controller(cfg, nodes: np.ndarray, n: int, resistance: float):
         warnings.warn(f"the drives' max_force (together {limits.sum():g} N) is below the running "
                       f"resistance {resistance:g} N: the belt cannot reach the design speed", stacklevel=3)
     ref = reference(cfg, running_demand(cfg, resistance) if d.action == "stop" else 0.0)
-    tangent = _pattern(nodes, np.zeros(len(nodes)), n)  # every force depends on the first drive's state
     # anti-windup by clamping: the integral term never asks for more than all drives can give
     clamp = limits.sum() if d.anti_windup else np.inf
 
-    def control(t, x, v, tangents=True):
+    def params(t):  # at a time, or a row each at the stage times
         x_ref, v_ref = ref(t)
-        integral = ki * (float(x_ref) - x[0])
-        held = abs(integral) >= clamp
-        u = kp * (float(v_ref) - v[0]) + float(np.clip(integral, -clamp, clamp))
-        on = (t >= delays).astype(float)
-        F, dF = _saturate(shares * u, limits)
-        f = np.zeros(n)
-        f[nodes] = on * F
-        if not tangents:
-            return f, None, None
-        slope = on * dF * shares  # dF_i/du
-        return f, tangent(slope * (0.0 if held else ki)), tangent(slope * kp)
-
-    def params(t):  # at the stage times t, a row each
-        x_ref, v_ref = ref(t)
-        return np.column_stack([x_ref, v_ref, (t[:, None] >= delays).astype(float)])
+        on = (np.asarray(t)[..., None] >= delays).astype(float)
+        return np.concatenate([np.stack([x_ref, v_ref], axis=-1), on], axis=-1)
     params.vectorized = True
-    control.compiled_form = {"kind": "pi", "source": 0, "dofs": np.asarray(nodes), "params": params,
-                             "static": np.r_[kp, ki, shares, limits, clamp]}
-    return control
+    return source_controller(sources.SourceTerm(pi_force, 0, nodes, np.r_[kp, ki, shares, limits, clamp],
+                                                params), n)
 
 
 HOLDBACK_DAMPING = 1e9  # N s/m against reverse motion: 100 kN of rollback reverses at 0.15 mm/s

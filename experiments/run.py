@@ -331,9 +331,6 @@ def resistance_curves(conv: Conveyor) -> dict:
                                           "speed-dependent running resistance of the node")}
 
 
-FREE_AT_REST = ("torque", "coupling")  # drive modes whose pulley nothing but a brake holds at rest
-
-
 def _held_at_the_drive(ring):
     """The ring with its head pulley held at rest (as a brake or holdback holds it)."""
     return dataclasses.replace(ring, prescribed=np.array([0]), motion=lambda t: (np.zeros(1),) * 3,
@@ -346,7 +343,7 @@ def rest_on_slope(conv: Conveyor) -> np.ndarray:
     there the rest state is solved with the pulley held, as its brake or holdback holds it before
     the start, which then releases it."""
     ring, zeros = conv.ring, np.zeros(conv.ring.n_dof)
-    if conv.config.drive.mode in FREE_AT_REST:
+    if conv.config.drive.free_at_rest:
         ring = _held_at_the_drive(ring)
     try:
         return integrators.equilibrium(ring, 0.0, zeros)

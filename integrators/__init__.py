@@ -1,6 +1,7 @@
 """Time steppers over one small system protocol; each registered by name.
 
-Nothing here knows about belts or conveyors.
+Nothing here knows what a system models: its parts (masses, element kernels, node terms,
+prescribed DOFs) come from the caller.
 """
 
 # (numba_cache clears a stale cache of the loops on import, before any loop is called; the

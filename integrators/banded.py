@@ -2,7 +2,7 @@
 
 The free DOFs are put in reverse Cuthill–McKee order first.  That turns an
 endless ring (cyclic: a corner entry in the natural order) into a band of
-half-width 2, and keeps a take-up or per-element internal coordinates inside
+half-width 2, and keeps a DOF coupled to both sides of a chain, or per-element internal coordinates, inside
 a narrow band too, so one banded factorisation serves every system and no
 Sherman–Morrison correction is needed.  No pivoting: the effective matrices
 K + c_v·C + c_a·M of these methods are symmetric positive definite.
@@ -177,7 +177,7 @@ def forward(ab, lo, hi, b, saved, keep):
                 saved[i] = bi
             carry = forward_narrow(ab, 1, i, bi, carry, 0.0)
             b[i] = carry
-    elif lo == 2 and hi == 2:  # half-width 2 (an endless ring, a take-up): two neighbours
+    elif lo == 2 and hi == 2:  # half-width 2 (a closed chain, a DOF coupled to both sides): two neighbours
         c1, c2 = 0.0, 0.0  # b[i-1], b[i-2]
         for i in range(n):
             s = b[i]

@@ -267,7 +267,7 @@ def equilibrium(system: System, t: float, x: np.ndarray, v: np.ndarray | None = 
         K = sps.csr_matrix(system.tangents(t, x, v)[0])[free][:, free].tocsc()
         try:
             dx = spla.splu(K).solve(F)
-        except RuntimeError:  # singular: nothing holds the belt still (a creeping law)
+        except RuntimeError:  # singular: nothing holds the system still (a creeping law)
             raise IntegratorError("no static equilibrium: the stiffness at rest is singular") from None
         x[free] += dx
         if np.max(np.abs(dx)) <= rtol * max(1.0, np.max(np.abs(x))):

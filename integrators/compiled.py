@@ -7,10 +7,10 @@ table (``integrators.table``) is the reference; the tests hold the two to 1e-10.
 
 Solve: the effective matrix is factorised once (banded, see ``banded``).  With friction its
 diagonal changes with the velocity: modified Newton keeps the factors of an earlier tangent
-(``kslope`` its resistance part), across iterations and steps, refreshed by the reference's
+(``kslope`` its friction part), across iterations and steps, refreshed by the reference's
 rule (``REFRESH``, ``KEEP``); they live on the ``Compiled`` object, so that the chunks between
 samples do not change the arithmetic, and go into checkpoints.  Later iterations of a stage
-evaluate only the resistance again.  Newton stops, as the reference, at the first iterate whose
+evaluate only the friction again.  Newton stops, as the reference, at the first iterate whose
 correction is within the tolerance, proved without the solve when it can: a bound on |T⁻¹|
 (``terms.kept_bound``) times the residual, or times a bound on the residual from the tanh's
 Taylor remainder (``passes.correct_bounded``).  The passes over the rows are small compiled
@@ -26,16 +26,16 @@ import numba
 import numpy as np
 import scipy.sparse as sps
 
-from beltlab.integrators import banded
+from beltlab.integrators import banded, first_class
 from beltlab.integrators.base import Integrator, IntegratorError, State
 from beltlab.integrators.direct import direct_wide, down_penta, down_tri, up_saturated, up_update, update_all
 from beltlab.integrators.inputs import ChunkInputs
 from beltlab.integrators.passes import correct, correct_bounded, first_bad, predict, undo, within_tol
 from beltlab.integrators.rows import (
     all_constant,
+    friction_swept,
     linear_narrow,
     newton_update,
-    resistance_swept,
     solve_correct_ahead,
     stage_rows,
     stage_rows_again,
@@ -45,16 +45,16 @@ from beltlab.integrators.table import Table  # noqa: F401  (the methods' coeffic
 from beltlab.integrators.terms import (
     REFRESH,
     NodeTerms,
-    add_drive_forces,
+    add_source_forces,
     chunk_start,
     chunk_state,
     curve_tables,
-    drive_terms,
     inverse_bound,
     kept_bound,
     refactor,
     solve_kept,
     solve_kept_saving,
+    source_terms,
 )
 
 
@@ -65,10 +65,9 @@ class LinearForm(NodeTerms):
     ``load`` (g) and ``friction`` (r) are constant vectors plus
     ``varying(t) -> (dg, dr)`` on the DOFs ``varying_dofs``.  ``curves`` (n_dof × K, or None)
     tabulate c_i against ``speeds`` (K, from 0): linear in |v| between them, held beyond.
-    ``drive`` (or None) is a force on a few DOFs that depends on the state of one source DOF
-    s, in one of the explicit kinds of ``source_force``: a dict with ``kind`` ("pi", "table",
-    "coupling"), ``source`` (s), ``dofs`` (where it acts), ``static`` (its constants) and
-    ``params(t)`` (its time-dependent numbers, or None).  Each of these functions of time may
+    ``source`` (or None) is a ``sources.SourceTerm``: forces on a few DOFs that depend on the
+    state of one source DOF s, given by its compiled kernel, with its constants and its
+    time-dependent numbers ``params(t)``.  Each of these functions of time may
     take an array of times in one call (``vectorized = True``: see ``inputs._at_times``).
     """
 
@@ -86,7 +85,7 @@ class Compiled:
     """
 
     def __init__(self, stepper: Integrator, form: LinearForm):
-        self.stepper, self.form = stepper, form
+        self.stepper, self.form, self.run = stepper, form, None
         self.inputs = ChunkInputs(self)
         tab = stepper.table()
         self.table = np.array(tab, dtype=float)
@@ -121,15 +120,15 @@ class Compiled:
             raise IntegratorError(f"{stepper.name}: singular effective matrix")
         self.varying = where[np.asarray(f.varying_dofs, dtype=np.int64)]
         self.curve = curve_tables(self.nb, f, p)
-        self.drive = drive_terms(self.nb, f.drive, where)
+        self.source = source_terms(self.nb, f.source, where)
         self.smooth = bool(f.friction.any() or f.varying is not None or self.curve[1].any()
-                           or self.drive[0] != 0)
+                           or self.source[0])
         # carried from chunk to chunk: the kept factors, [kept, saturated, their age in steps], the
-        # friction signs and, for a drive force that couples its source into other rows, the kept
+        # friction signs and, for a source term that couples its source into other rows, the kept
         # rank-one correction
         self.kept, self.flags, self.sgn = self.lu.copy(), np.zeros(3, dtype=np.int64), np.zeros(nb)
         self.z = np.zeros(nb)
-        self.kslope = np.zeros(nb)  # the resistance's tangent in the kept factors
+        self.kslope = np.zeros(nb)  # the friction's tangent in the kept factors
         self.nu0 = inverse_bound(self.lu, self.base, np.zeros(nb), self.lo, self.hi)  # ||base⁻¹||∞ at most
 
     def solver_state(self) -> dict[str, np.ndarray]:
@@ -158,23 +157,26 @@ class Compiled:
         x, v, a = chunk_start(s, p)
         ahead = tuple(np.empty_like(x) for _ in range(4))  # the state ahead (see rows.solve_correct_ahead)
         nt = st.newton  # the one Newton's tolerances
-        status, where, iters, dof, flipped = _advance(
+        args = (
             steps, x, v, a, self.table, st.dt, self.mass, *self.bands, *self.border, self.f0, self.load,
-            self.friction, f.v_eps, self.varying, vg, vr, *self.curve, *self.drive, dpar, self.nb, xp, vp, ap,
-            self.base, self.lu, self.lo, self.hi, self.smooth, self.kept, self.flags, self.sgn, self.z,
+            self.friction, f.v_eps, self.varying, vg, vr, *self.curve, *self.source, dpar, self.nb, xp, vp,
+            ap, self.base, self.lu, self.lo, self.hi, self.smooth, self.kept, self.flags, self.sgn, self.z,
             self.kslope, self.nu0, nt.rtol, nt.atol, nt.max_iter, nt.KEEP, *ahead)
+        if self.run is None:  # (the arguments' types are the same from chunk to chunk)
+            self.run = first_class.entry(_advance, args)
+        status, where, iters, dof, flipped = self.run(*args)
         xva = ahead[:3] if flipped else (x, v, a)
         return chunk_state(self, s, steps, times, xva, status, where, iters, dof)
 
 
 @numba.njit(cache=True)
 def _advance(steps, x, v, a, tab, dt, mass, Kb, Cb, kp, ki, kx, cp, ci, cx, f0, load, fric, v_eps,
-             vdofs, vg, vr, speeds, has_curve, curves, hold, beyond, dkind, dsrc, drows, dstat, rank1, dpar,
-             nb, xp, vp, ap, base, lu0, lo, hi, smooth, lu, flags, sgn, z, kslope, nu0, rtol, atol, max_iter,
-             keep_steps, xn, vn, an, dn):
+             vdofs, vg, vr, speeds, has_curve, curves, hold, beyond, has_src, skern, dsrc, drows, dstat,
+             rank1, dpar, nb, xp, vp, ap, base, lu0, lo, hi, smooth, lu, flags, sgn, z, kslope, nu0, rtol,
+             atol, max_iter, keep_steps, xn, vn, an, dn):
     """Advance (x, v, a), in the permuted order; free DOFs are the first ``nb``.  ``lu`` (kept
     factors), ``flags`` ([kept, saturated, their age]), ``sgn`` (friction signs), ``z`` (the kept
-    rank-one column of a drive) and ``kslope`` (the resistance's tangent in the kept factors)
+    rank-one column of a source term) and ``kslope`` (the friction's tangent in the kept factors)
     carry from call to call.  Returns (status, step, largest iteration count, DOF, flipped):
     status 0 ok, 1 no Newton convergence, 2 non-finite, 3 singular matrix; the state is in
     (xn, vn, an) if flipped, else in (x, v, a).  Without friction one solve from d = 0 is exact,
@@ -190,7 +192,7 @@ def _advance(steps, x, v, a, tab, dt, mass, Kb, Cb, kp, ki, kx, cp, ci, cx, f0, 
     wp = np.zeros(nb + lo + hi)
     bor = np.zeros(nb)
     slope = np.zeros(nb)
-    col = np.zeros(nb)  # a drive's coupling of its source into the other rows (the tangent's column)
+    col = np.zeros(nb)  # a source term's coupling of its source into the other rows (the tangent's column)
     g = load.copy()
     r = fric.copy()
     b = np.empty(nb)
@@ -204,15 +206,15 @@ def _advance(steps, x, v, a, tab, dt, mass, Kb, Cb, kp, ki, kx, cp, ci, cx, f0, 
         any_curve = any_curve or has_curve[i]
     narrow = (lo == 1 and hi == 1) or (lo == 2 and hi == 2)
     lw, dg, up = lu0[:, :lo].copy(), lu0[:, lo].copy(), lu0[:, lo + 1:].copy()  # the factors' columns
-    force = np.zeros(nb)  # the resistance at the last Newton iterate, and the tangent of the solve's matrix
+    force = np.zeros(nb)  # the friction at the last Newton iterate, and the tangent of the solve's matrix
     zero = np.zeros(nb)
     used_kept = False
-    # f0 - g + the saturated resistance (r + held curve)·sign, and the prescribed DOFs' terms during
+    # f0 - g + the saturated friction (r + held curve)·sign, and the prescribed DOFs' terms during
     # a step: the constant part of the narrow direct step's rows
     c0 = np.empty(nb)
     for i in range(nb):
         c0[i] = f0[i] - g[i] + (r[i] + hold[i]) * sgn[i]
-    taylor = dkind == 0 and not any_curve  # the residual after a correction has a cheap bound
+    taylor = not has_src and not any_curve  # the residual after a correction has a cheap bound
     flipped, bad_ahead, scale_ahead = False, False, 0.0  # (updates made ahead swap the arrays)
     predicted, scale = False, 0.0  # whether d holds this stage's prediction (and its largest |d|)
     worst = 0
@@ -227,7 +229,7 @@ def _advance(steps, x, v, a, tab, dt, mass, Kb, Cb, kp, ki, kx, cp, ci, cx, f0, 
                 bor[ki[q]] += kx[q] * (x[i] + d[i])
             for q in range(cp[j], cp[j + 1]):
                 bor[ci[q]] += cx[q] * (cv * d[i] + nu_v * v[i] + nu_a * a[i])
-        direct = not smooth or (saturated and dkind == 0)
+        direct = not smooth or (saturated and not has_src)
         if direct and narrow:
             # the two narrow bands in registers (see direct.down_tri): the same solve, leaner
             for j in range(vdofs.shape[0]):
@@ -273,27 +275,27 @@ def _advance(steps, x, v, a, tab, dt, mass, Kb, Cb, kp, ki, kx, cp, ci, cx, f0, 
             converged, last = False, np.inf
             for it in range(1, max_iter + 1):
                 tol = rtol * scale + atol  # for the correction of the iterate d (as the reference)
-                swept = small = False  # swept: the kept factors' forward sweep made in the resistance's pass
+                swept = small = False  # swept: the kept factors' forward sweep made in the friction's pass
                 if it == 1 and narrow and kept and taylor:
                     linear_narrow(hi, nb, lo, x, v, a, d, mass, Kb, Cb, f0, g, bor, wp, cv, ca, nu_v, nu_a,
                                    al_v, al_a, b)
-                    curved, small = resistance_swept(hi, nb, lo, lu, wp, r, v_eps, cv, b, slope, force,
+                    curved, small = friction_swept(hi, nb, lo, lu, wp, r, v_eps, cv, b, slope, force,
                                                       saved, nu, tol)
                     swept = True
-                elif it == 1 and narrow and dkind == 0:
+                elif it == 1 and narrow and not has_src:
                     curved = stage_rows_narrow(hi, nb, lo, x, v, a, d, mass, Kb, Cb, f0, g, bor, wp, r,
                                                 has_curve, any_curve, speeds, curves, beyond, v_eps, cv, ca,
                                                 nu_v, nu_a, al_v, al_a, b, slope, force)
-                elif it == 1 or dkind != 0:
+                elif it == 1 or has_src:
                     curved = stage_rows(nb, lo, x, v, a, d, mass, Kb, Cb, f0, g, bor, yp, wp, r, has_curve,
                                          any_curve, speeds, curves, beyond, v_eps, cv, ca, nu_v, nu_a, al_v,
                                          al_a, b, slope, force)
-                else:  # the resistance alone: the linear rows' part of the residual follows from the solve
+                else:  # the friction alone: the linear rows' part of the residual follows from the solve
                     curved = stage_rows_again(nb, lo, v, a, d, wp, r, has_curve, any_curve, speeds, curves,
                                                beyond, v_eps, cv, nu_v, nu_a, kslope if used_kept else zero,
                                                b, slope, force)
-                if dkind != 0:  # the drive's forces and their tangent (the source's column)
-                    add_drive_forces(dkind, dsrc, drows, dstat, dpar[k], yp[lo + dsrc], wp[lo + dsrc], cv, b,
+                if has_src:  # the source term's forces and their tangent (the source's column)
+                    add_source_forces(skern, dsrc, drows, dstat, dpar[k], yp[lo + dsrc], wp[lo + dsrc], cv, b,
                                   slope, col)
                     curved = True
                 refreshed = fused = False

@@ -186,7 +186,7 @@ def csolve_saving(lu, lo, hi, nn, wn, width, edofs, blocks, b, t, saved, keep, z
 @numba.njit(inline="always")
 def crefactor(lu, jb, slope, lo, hi, nn, wn, width, edofs, blocks, t, col, z, rank1):
     """``terms._refactor`` for the condensed tangent: the node band's factors with the
-    resistance's slope, and z = B⁻¹·col for a drive's column."""
+    friction's slope, and z = B⁻¹·col for a source term's column."""
     if banded.factorise_shifted(lu, jb, slope, lo, hi) >= 0:
         return False
     if rank1:
@@ -200,7 +200,7 @@ def crefactor(lu, jb, slope, lo, hi, nn, wn, width, edofs, blocks, t, col, z, ra
 def cbound(lu, jb, slope, lo, hi, nn, wn, width, edofs, blocks, z, src, rank1, cb):
     """The constants of ``cproved`` for the kept tangent T into cb: [1 (known), ν ≥ ||S⁻¹||∞
     (``terms.inverse_bound``, S = jb + diag(slope)), g = the largest row sum of |G| over the
-    nodes, h1 = max ||D⁻¹||∞, h2 = max ||D⁻¹·C||∞, the drive column's factor (``with_column``)].
+    nodes, h1 = max ||D⁻¹||∞, h2 = max ||D⁻¹·C||∞, the source column's factor (``with_column``)].
     T⁻¹·b solves x_N = S⁻¹·(b_N − G·b_I), x_I = D⁻¹·b_I − D⁻¹·C·x_N, so
     |x_N| <= ν·(|b_N| + g·|b_I|) and |x_I| <= h1·|b_I| + h2·|x_N| (max norms)."""
     m = width - wn

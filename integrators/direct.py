@@ -12,11 +12,11 @@ from beltlab.integrators.passes import not_finite, update_row
 from beltlab.integrators.terms import residual_row, saturated_constant
 
 # The direct step of the linear loop (one solve from d = 0) for the two narrow bands that most
-# systems give (tridiagonal: a ring with its drive prescribed; half-width 2: an endless ring, a
-# take-up), with the neighbours carried in registers: the residual rows, fused with the forward
-# sweep, read x, v and a once and no padded copies of them; the factors are read as separate
+# systems give (tridiagonal: a chain with one DOF prescribed; half-width 2: a closed chain, a
+# DOF coupled to both sides), with the neighbours carried in registers: the residual rows, fused
+# with the forward sweep, read x, v and a once and no padded copies of them; the factors are read as separate
 # columns (``lw``, ``dg``, ``up``), each sweep only its own.  ``c0`` is f0 - g + the saturated
-# resistance (r + held curve)·sign + (the prescribed DOFs' terms), kept by the loop.
+# friction (r + held curve)·sign + (the prescribed DOFs' terms), kept by the loop.
 # (Band entries outside the matrix are 0, so the registers past the ends may hold 0.)
 
 
@@ -105,7 +105,7 @@ def up_update(h, nb, dg, up, b, x, v, a, dt, A_d, A_v, A_a, beta, gamma):
 
 @numba.njit(cache=True)
 def up_saturated(h, nb, dg, up, b, v, a, cv, nu_v, nu_a, r, has_curve, sgn, v_eps, beyond):
-    """The back substitution (h = 1 or 2) into b, and whether every resistance stays constant
+    """The back substitution (h = 1 or 2) into b, and whether every friction stays constant
     at the new velocities, on the side of its sign (if not, it stops there: b is not used).
     (The early return, not a flag carried through the loop: with the flag it ran 8x slower.)"""
     c1, c2 = 0.0, 0.0

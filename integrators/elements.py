@@ -3,13 +3,13 @@
 ``ElementForm`` describes a system M·a = F whose internal force is Eᵀ·f(E·x + ε0, E·v), with a
 constant strain operator E and per-element kernels f (forces), ∂f/∂ε and ∂f/∂ε̇ (tangents) that
 numba can compile (the generated ones of ``derive.generated``, or a law's lambdified ones),
-plus the node terms of ``compiled.LinearForm`` (loads, running resistance with its speed
-curves, a drive force).  The loop is the compiled loop's, with the stage solved by Newton on
+plus the node terms of ``compiled.LinearForm`` (loads, friction with its speed
+curves, a source term).  The loop is the compiled loop's, with the stage solved by Newton on
 the assembled band and the same kept-factor rule as the reference: the factors are refreshed
 from the current tangents when a correction shrinks by less than ``REFRESH`` or they are
 ``Newton.KEEP`` steps old, and Newton stops before a correction within the tolerance.  A law with
 constant tangents assembles them once; its factors then change only with the node terms, and
-after a correction only the resistance is evaluated again.  A law's internal coordinates are
+after a correction only the friction is evaluated again.  A law's internal coordinates are
 condensed out of the solve (``condense``), so that the band is the nodes' (``layout``).
 """
 
@@ -22,15 +22,15 @@ import numba
 import numpy as np
 import scipy.sparse as sps
 
-from beltlab.integrators import banded, condense, elements_loop, layout
+from beltlab.integrators import banded, condense, elements_loop, first_class, layout
 from beltlab.integrators.base import Integrator, State
 from beltlab.integrators.inputs import ChunkInputs
-from beltlab.integrators.terms import NodeTerms, chunk_start, chunk_state, curve_tables, drive_terms
+from beltlab.integrators.terms import NodeTerms, chunk_start, chunk_state, curve_tables, source_terms
 
 
 @dataclass(frozen=True, kw_only=True)
 class ElementForm(NodeTerms):
-    """M·a = external + g(t) - Eᵀ·f(E·x + ε0, E·v) - (r(t) + c(|v|))·tanh(v/v_eps) + drive.
+    """M·a = external + g(t) - Eᵀ·f(E·x + ε0, E·v) - (r(t) + c(|v|))·tanh(v/v_eps) + source.
 
     ``kernels`` are (forces, stiffness, damping) with the arguments
     (ε_0, ε̇_0, ε_1.., ε̇_1.., length, *params); forces returns ``size`` values, the tangents
@@ -114,9 +114,9 @@ def loop_parts_source(size: int, n_params: int, width: int, wn: int, jit: str) -
 # so a non-finite state is still caught.
 FASTMATH = ("afn", "arcp", "contract")  # written out in this order: the loop text stays the same
 HELPERS = ("np", "REFRESH", "_bound", "bound_proved", "condense_element", "correct",
-           "correct_rows", "cproved", "add_drive_forces", "first_bad", "inner_index", "largest_abs",
+           "correct_rows", "cproved", "add_source_forces", "first_bad", "inner_index", "largest_abs",
            "not_finite",
-           "predict", "rank_one", "_resistance", "within_tol", "undo", "update_row",
+           "predict", "rank_one", "_friction", "within_tol", "undo", "update_row",
            "within_proved", "banded")
 LAW_PARTS = ("_assemble", "_residual", "_advance_elements")  # copied into each law's loop
 SOLVE_PARTS = ("csolve", "csolve_kept", "csolve_saving", "crefactor")  # and these, from condense
@@ -285,7 +285,7 @@ class CompiledElements:
     """Runs ``stepper``'s method on an ``ElementForm`` in compiled chunks (see ``Compiled``)."""
 
     def __init__(self, stepper: Integrator, form: ElementForm):
-        self.stepper, self.form = stepper, form
+        self.stepper, self.form, self.run = stepper, form, None
         self.inputs = ChunkInputs(self)
         tab = stepper.table()
         self.table = np.array(tab, dtype=float)
@@ -309,13 +309,13 @@ class CompiledElements:
             for a in (f.mass, f.external, f.load, f.friction))
         self.varying = where[np.asarray(f.varying_dofs, dtype=np.int64)]
         self.curve = curve_tables(nb, f, p)
-        self.drive = drive_terms(nb, f.drive, where)
+        self.source = source_terms(nb, f.source, where)
         self.loop = element_loop(f.kernels, f.size, len(f.params), width, wn)
         self.params = np.ascontiguousarray(f.params, dtype=float)
         bands = self.lo + self.hi + 1
         self.jb = np.zeros((nn, bands))  # the assembled (condensed) tangent, kept for constant tangents
         self.kept, self.flags, self.z = np.zeros((nn, bands)), np.zeros(3, dtype=np.int64), np.zeros(nb)
-        self.kslope = np.zeros(nb)  # the resistance's tangent in the kept factors
+        self.kslope = np.zeros(nb)  # the friction's tangent in the kept factors
         self.nu0, self.nu0n = layout.constant_bound(f, self.table[1], self.table[2], lay)
         # bounds ||(kept tangent)⁻¹||∞ (terms._kept_bound; 0: not known), condense._cbound's, and
         # the first over the nodes' columns (elements_loop._bound)
@@ -358,14 +358,17 @@ class CompiledElements:
         times, vg, vr, dpar, xp, vp, ap = self.inputs(s, steps)
         x, v, a = chunk_start(s, p)
         nt = st.newton  # the one Newton's tolerances
-        status, where, iters, dof = self.loop(
+        args = (
             steps, x, v, a, self.table, st.dt, self.mass, self.external, self.load, self.friction,
-            f.v_eps, self.varying, vg, vr, *self.curve, *self.drive, dpar, self.nb, xp, vp, ap,
+            f.v_eps, self.varying, vg, vr, *self.curve, *self.source, dpar, self.nb, xp, vp, ap,
             self.edofs, self.eloc, self.eid, self.eps0, float(f.length), self.params,
             bool(f.constant_tangents),
             self.jb, self.lo, self.hi, self.kept, self.flags, self.z, self.bound,
             nt.rtol, nt.atol, nt.max_iter, np.iinfo(np.int64).max if st.system.linear else nt.KEEP,
             self.nn, self.bid, self.inv, self.G, self.cpl, self.nu0, self.nu0n, self.kslope)
+        if self.run is None:  # (the arguments' types are the same from chunk to chunk)
+            self.run = first_class.entry(self.loop, args)
+        status, where, iters, dof = self.run(*args)
         return chunk_state(self, s, steps, times, (x, v, a), status, where, iters, dof)
 
 

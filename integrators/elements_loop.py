@@ -40,7 +40,7 @@ from beltlab.integrators.passes import (  # noqa: F401  (with terms')
 )
 from beltlab.integrators.terms import (  # noqa: F401
     REFRESH,
-    add_drive_forces,
+    add_source_forces,
     curve_at,
     kept_bound,
     neumann,
@@ -74,9 +74,9 @@ def _bound(nu0, nu0n, lu, jb, slope, lo, hi, wn, width, z, src, rank1, nn, edofs
     """Bounds on |T⁻¹| of the kept tangent, over every column and over the nodes' (from nu0 and
     nu0n, ``layout.constant_bound``'s): ``terms.kept_bound`` over the whole band, or, with
     internal coordinates condensed out of it, the Neumann series alone (inf where it fails: then
-    ``condense.cbound``'s constants into cb, 0 in cb[0] else).  The resistance's slope is on
+    ``condense.cbound``'s constants into cb, 0 in cb[0] else).  The friction's slope is on
     the nodes' rows alone, so the series holds for the nodes' columns as for all of them (a
-    drive's may sit on a condensed row: the loop uses the second bound only without one)."""
+    source term's may sit on a condensed row: the loop uses the second bound only without one)."""
     cb[0] = 0.0
     if wn == width:
         nu = kept_bound(nu0, lu, jb, slope, lo, hi, z, src, rank1)
@@ -127,9 +127,9 @@ def _assemble(jb, mass, ca, cv, nn, lo, edofs, eloc, eid, eps0, y, w, l, params,
 
 def _residual(n, nb, nn, x, v, a, d, y, w, mass, external, g, r, edofs, eloc, eid, eps0, l, params, has_curve,
               speeds, curves, v_eps, cv, ca, nu_v, nu_a, al_v, al_a, b, slope, force, resist):
-    """The stage's residual -(M·a* - external - g + Eᵀ·f + resistance) at the iterate d into b,
-    with ``resist`` the resistance's tangent into slope and its force into force, else the
-    resistance taken as ``force`` (its first-order value after a correction)."""
+    """The stage's residual -(M·a* - external - g + Eᵀ·f + friction) at the iterate d into b,
+    with ``resist`` the friction's tangent into slope and its force into force, else the
+    friction taken as ``force`` (its first-order value after a correction)."""
     for i in range(n):
         y[i] = x[i] + d[i]
         w[i] = cv * d[i] + nu_v * v[i] + nu_a * a[i]
@@ -156,18 +156,18 @@ def _residual(n, nb, nn, x, v, a, d, y, w, mass, external, g, r, edofs, eloc, ei
                 s += eloc[kl, j, c] * fe[j]
             b[i] -= s
     if resist:
-        _resistance(nn, w, r, has_curve, speeds, curves, v_eps, cv, b, slope, force, False)
+        _friction(nn, w, r, has_curve, speeds, curves, v_eps, cv, b, slope, force, False)
     else:
         for i in range(nn):
             b[i] -= force[i]
 
 
 @numba.njit(cache=True)
-def _resistance(nn, w, r, has_curve, speeds, curves, v_eps, cv, b, slope, force, change):
-    """The running resistance of the first nn rows (the others, condensed, have none), as in
+def _friction(nn, w, r, has_curve, speeds, curves, v_eps, cv, b, slope, force, change):
+    """The friction of the first nn rows (the others, condensed, have none), as in
     compiled._advance: b less it at the velocities w (with ``change``, less its change since
     ``force``), its tangent into slope and its value into force (0 on a row without one: a
-    resistance switched off, a released brake, leaves no old value there)."""
+    friction switched off, a released brake, leaves no old value there)."""
     for i in range(nn):
         slope[i], F = 0.0, 0.0
         if r[i] != 0.0 or has_curve[i]:
@@ -181,9 +181,10 @@ def _resistance(nn, w, r, has_curve, speeds, curves, v_eps, cv, b, slope, force,
 
 
 def _advance_elements(steps, x, v, a, tab, dt, mass, external, load, fric, v_eps, vdofs, vg, vr,
-                      speeds, has_curve, curves, hold, beyond, dkind, dsrc, drows, dstat, rank1, dpar,
-                      nb, xp, vp, ap, edofs, eloc, eid, eps0, l, params, constant, jb, lo, hi, lu, flags, z,
-                      bound, rtol, atol, max_iter, keep_steps, nn, bid, inv, G, cpl, nu0, nu0n, kslope):
+                      speeds, has_curve, curves, hold, beyond, has_src, skern, dsrc, drows, dstat, rank1,
+                      dpar, nb, xp, vp, ap, edofs, eloc, eid, eps0, l, params, constant, jb, lo, hi, lu,
+                      flags, z, bound, rtol, atol, max_iter, keep_steps, nn, bid, inv, G, cpl, nu0, nu0n,
+                      kslope):
     """Advance (x, v, a), in the permuted order, in place; returns as ``compiled._advance``.
     ``lu`` (kept factors), ``flags`` ([kept, tangent assembled, the factors' age in steps]),
     ``z``, ``bound`` (terms.kept_bound of the kept factors, condense.cbound's constants, and
@@ -192,11 +193,11 @@ def _advance_elements(steps, x, v, a, tab, dt, mass, external, load, fric, v_eps
     element's), each element's internal coordinates (its last ``_WIDTH - _WN`` slots, numbered
     ``condense.inner_index``) are condensed out of the solve (``condense``; its blocks ``bid``,
     ``inv``, ``G`` and ``cpl`` carry with the tangent), and ``nu0`` bounds the inverse tangent
-    without the resistance when it is constant (else inf), ``nu0n`` its nodes' columns.
-    ``kslope``, the resistance's tangent in the kept factors, carries too: for a linear law
-    without a drive force the residual after a correction with them is kslope·Δ less the change
-    of the resistance (the element forces' change is the rest of the kept tangent times Δ), on
-    the node rows alone, so Newton evaluates only the resistance again, as the linear loop does,
+    without the friction when it is constant (else inf), ``nu0n`` its nodes' columns.
+    ``kslope``, the friction's tangent in the kept factors, carries too: for a linear law
+    without a source term the residual after a correction with them is kslope·Δ less the change
+    of the friction (the element forces' change is the rest of the kept tangent times Δ), on
+    the node rows alone, so Newton evaluates only the friction again, as the linear loop does,
     and bounds its correction with ``nun``."""
     _, cv, ca, nu_v, nu_a, al_v, al_a, p_v, p_a = tab[0], tab[1], tab[2], tab[3], tab[4], tab[5], \
         tab[6], tab[7], tab[8]
@@ -215,16 +216,16 @@ def _advance_elements(steps, x, v, a, tab, dt, mass, external, load, fric, v_eps
     saved = np.empty(nb)
     t = np.zeros(max(1, width - wn))
     blocks = (bid, inv, G, cpl)
-    force = np.zeros(nb)  # the resistance at the last iterate
-    again = constant and dkind == 0
+    force = np.zeros(nb)  # the friction at the last iterate
+    again = constant and not has_src
     taylor = again  # and no speed curves: the residual after a correction has a cheap bound
     smooth = True  # no speed curves
     for i in range(has_curve.shape[0]):
         smooth = smooth and not has_curve[i]
     taylor = taylor and smooth
     # tangents that change: after a correction, the stop proved from the residual with the
-    # resistance to first order, within its Taylor remainder rem, before the tanh is evaluated
-    estimate = not constant and dkind == 0 and smooth
+    # friction to first order, within its Taylor remainder rem, before the tanh is evaluated
+    estimate = not constant and not has_src and smooth
     rem = 0.0
     kept, fresh = flags[0] != 0, False
     assembled = flags[1] != 0
@@ -250,22 +251,22 @@ def _advance_elements(steps, x, v, a, tab, dt, mass, external, load, fric, v_eps
                 for i in range(nn):
                     w[i] = cv * d[i] + nu_v * v[i] + nu_a * a[i]
                     b[i] *= kslope[i]
-                rows = nn  # the condensed rows are 0 (no resistance there): set only for a solve
-                _resistance(nn, w, r, has_curve, speeds, curves, v_eps, cv, b, slope, force, True)
+                rows = nn  # the condensed rows are 0 (no friction there): set only for a solve
+                _friction(nn, w, r, has_curve, speeds, curves, v_eps, cv, b, slope, force, True)
             else:
                 resist = not (estimate and it > 1)
                 _residual(n, nb, nn, x, v, a, d, y, w, mass, external, g, r, edofs, eloc, eid, eps0, l,
                           params, has_curve, speeds, curves, v_eps, cv, ca, nu_v, nu_a, al_v, al_a, b, slope,
                           force, resist)
                 rows = nb
-            if dkind != 0:
-                add_drive_forces(dkind, dsrc, drows, dstat, dpar[k], y[dsrc], w[dsrc], cv, b, slope, col)
+            if has_src:
+                add_source_forces(skern, dsrc, drows, dstat, dpar[k], y[dsrc], w[dsrc], cv, b, slope, col)
             if estimate and it > 1:  # (the factors are kept: made at the first iteration at the latest)
                 if within_proved(b, rows, nn, rem, nu, cb, tol):
                     converged = True
                     worst = max(worst, it - 1)
                     break
-                _resistance(nn, w, r, has_curve, speeds, curves, v_eps, cv, b, slope, force, True)
+                _friction(nn, w, r, has_curve, speeds, curves, v_eps, cv, b, slope, force, True)
             if not kept:
                 if not (constant and assembled):
                     if not _assemble(jb, mass, ca, cv, nn, lo, edofs, eloc, eid, eps0, y, w, l, params,
@@ -304,7 +305,7 @@ def _advance_elements(steps, x, v, a, tab, dt, mass, external, load, fric, v_eps
             fresh = False
             if taylor and it == 1:  # and a bound on the next residual (passes._correct_bounded)
                 size_, scale, residual = correct_rows(nb, nn, d, b, slope, kslope, r, v_eps, cv)
-            elif estimate:  # the resistance to first order, force + slope·b, within rem: the Taylor
+            elif estimate:  # the friction to first order, force + slope·b, within rem: the Taylor
                 # remainder alone (kslope = slope: F expanded at this iterate, whatever factors solved b)
                 size_, scale, rem = correct_rows(nb, nn, d, b, slope, slope, r, v_eps, cv)
                 for i in range(nn):

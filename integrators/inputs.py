@@ -1,4 +1,4 @@
-"""The time-dependent inputs of the compiled loops (loads, resistances, drive parameters and
+"""The time-dependent inputs of the compiled loops (loads, frictions, source parameters and
 prescribed motion), evaluated in Python a block of chunks ahead: one evaluation costs tens of
 µs, as much as a hundred compiled steps of a small ring."""
 
@@ -37,7 +37,7 @@ class ChunkInputs:
 
 def chunk_inputs(loop, s: State, steps: int):
     """The time-dependent inputs of a compiled loop's ``steps`` steps on from ``s``, evaluated in
-    Python: (times, varying loads, varying resistances, drive parameters at the stages, and the
+    Python: (times, varying loads, varying frictions, source parameters at the stages, and the
     prescribed DOFs' x, v, a at the step ends)."""
     st, f = loop.stepper, loop.form
     nv, nf = len(loop.varying), len(st.fixed)
@@ -46,10 +46,10 @@ def chunk_inputs(loop, s: State, steps: int):
     vg, vr = np.zeros((steps, nv)), np.zeros((steps, nv))
     if f.varying is not None:
         vg[:], vr[:] = (_rows(y, steps, nv, "varying") for y in _at_times(f.varying, stage))
-    params = None if f.drive is None else f.drive.get("params")
+    params = None if f.source is None else f.source.params
     dpar = np.zeros((steps, 1))
     if params is not None:
-        dpar = _rows(_at_times(params, stage), steps, None, "drive params")
+        dpar = _rows(_at_times(params, stage), steps, None, "source params")
     xp, vp, ap = (np.zeros((steps, nf)) for _ in range(3))
     if nf:
         xp[:], vp[:], ap[:] = (_rows(y, steps, nf, "motion") for y in _at_times(st.system.motion, times))

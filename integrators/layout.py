@@ -41,7 +41,7 @@ def _pairs(E: sps.spmatrix, group: np.ndarray, groups: int) -> tuple[np.ndarray,
 
 def internal_dofs(form, free: np.ndarray) -> np.ndarray:
     """The free DOFs the solve condenses out (see ``condense``): massless, of one element only,
-    without a load, resistance or a drive on them, grouped by element; none unless every
+    without a load, friction or a source term on them, grouped by element; none unless every
     element has the same number (the laws' internal coordinates).  (Their rows of the residual
     are then the element forces alone: ``elements_loop._residual`` writes them so.)"""
     E = sps.csr_matrix(form.E)
@@ -54,8 +54,8 @@ def internal_dofs(form, free: np.ndarray) -> np.ndarray:
     ok[np.asarray(form.varying_dofs, dtype=np.int64)] = False
     if form.curves is not None:
         ok[np.any(np.asarray(form.curves) != 0.0, axis=1)] = False
-    if form.drive is not None:
-        ok[[form.drive["source"], *np.asarray(form.drive["dofs"], dtype=np.int64)]] = False
+    if form.source is not None:
+        ok[[form.source.source, *form.source.dofs]] = False
     inner = ok[dof]
     per = np.bincount(owner[inner], minlength=E.shape[0] // form.size)
     if not inner.any() or np.any(per != per[0]):
@@ -133,7 +133,7 @@ def layout(form, free: np.ndarray, fixed: np.ndarray, condense: bool = True) -> 
 
 def constant_bound(form, cv: float, ca: float, lay: Layout) -> tuple[float, float]:
     """Bounds on the largest row sum of |A⁻¹| for a law with constant tangents, A = ca·M +
-    Eᵀ·(∂f/∂ε + cv·∂f/∂ε̇)·E over the free DOFs (the stage tangent without the resistance),
+    Eᵀ·(∂f/∂ε + cv·∂f/∂ε̇)·E over the free DOFs (the stage tangent without the friction),
     as ``terms._inverse_bound`` bounds it: when the comparison matrix ⟨A⟩ factorises with
     positive pivots it is an M-matrix, |A⁻¹| <= ⟨A⟩⁻¹ (Ostrowski), and ⟨A⟩⁻¹·1 bounds the row
     sums.  (over every column, over the nodes' columns alone): the second, ⟨A⟩⁻¹·1 with the

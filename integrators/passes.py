@@ -104,7 +104,7 @@ def stepped(d, x, v, a, dt, A_d, A_v, A_a, beta, gamma):
     return x1, v + dt * ((1 - gamma) * a + gamma * a1), a1
 
 
-# half the largest |tanh''|, 4/(3·sqrt 3)/2: the Taylor remainder of the resistance's tanh
+# half the largest |tanh''|, 4/(3·sqrt 3)/2: the Taylor remainder of the friction's tanh
 HALF_TANH2 = 0.3849001794597505
 
 
@@ -112,7 +112,7 @@ HALF_TANH2 = 0.3849001794597505
 def correct_bounded(nb, d, b, slope, kslope, r, v_eps, cv):
     """``correct`` (d += b; the largest |b| and |d|) with, in the same pass, a bound on
     the largest |residual| after the correction b, solved with the linear rows' matrix +
-    diag(kslope), when the resistance is r·tanh(v*/v_eps) with no speed curves: per row
+    diag(kslope), when the friction is r·tanh(v*/v_eps) with no speed curves: per row
     |slope - kslope|·|b| (slope: the tangent before b) plus the tanh's Taylor remainder
     |r|·max|tanh''|/2·(cv·b/v_eps)²."""
     size, scale, worst, nan = 0.0, 0.0, 0.0, False
@@ -131,7 +131,7 @@ def correct_bounded(nb, d, b, slope, kslope, r, v_eps, cv):
 @numba.njit(cache=True)
 def correct_rows(nb, nn, d, b, slope, kslope, r, v_eps, cv):
     """``correct`` over nb rows with ``correct_bounded``'s bound on the next residual over the
-    first nn, the only rows with a resistance: (the largest |b|, the largest |d|, the bound; NaN
+    first nn, the only rows with a friction: (the largest |b|, the largest |d|, the bound; NaN
     for a NaN in b)."""
     size, scale, worst = correct_bounded(nn, d, b, slope, kslope, r, v_eps, cv)
     rest, ahead = correct(nb - nn, d[nn:], b[nn:])

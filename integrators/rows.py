@@ -1,5 +1,5 @@
 """The compiled linear loop's passes over the rows in a Newton stage: the stage residual rows,
-the resistance, the first correction fused with the update, the Newton update and the later
+the friction, the first correction fused with the update, the Newton update and the later
 iterations (each pass a small function of its own: LLVM compiled these loops several times
 slower inside one large function; the direct step's passes are in ``direct``)."""
 
@@ -17,26 +17,26 @@ from beltlab.integrators.terms import curve_at, residual_row, saturated_constant
 @numba.njit(cache=True)
 def stage_rows(nb, lo, x, v, a, d, mass, Kb, Cb, f0, g, bor, yp, wp, r, has_curve, any_curve, speeds, curves,
                 beyond, v_eps, cv, ca, nu_v, nu_a, al_v, al_a, b, slope, force):
-    """A Newton iteration's rows at the stage increment d: b = -(residual), the resistance's
+    """A Newton iteration's rows at the stage increment d: b = -(residual), the friction's
     tangent in ``slope`` and its force in ``force`` (on its rows), x* and v* in ``yp`` and
-    ``wp`` (padded by lo in front).  Returns whether some resistance is on its smooth part (or
+    ``wp`` (padded by lo in front).  Returns whether some friction is on its smooth part (or
     on a speed curve that may change)."""
     for i in range(nb):
         yp[lo + i] = x[i] + d[i]
         wp[lo + i] = cv * d[i] + nu_v * v[i] + nu_a * a[i]
     for i in range(nb):
         b[i] = -residual_row(i, mass, Kb, Cb, f0, g, bor, yp, wp, ca * d[i] + al_v * v[i] + al_a * a[i])
-    return _resistance(nb, lo, wp, r, has_curve, any_curve, speeds, curves, beyond, v_eps, cv, b, slope,
+    return _friction(nb, lo, wp, r, has_curve, any_curve, speeds, curves, beyond, v_eps, cv, b, slope,
                        force)
 
 
-# The resistance is a pass of its own after the linear rows: in the loop of the band rows, with
+# The friction is a pass of its own after the linear rows: in the loop of the band rows, with
 # their neighbours in registers, the tanh made the whole pass twice as slow.
 
 @numba.njit(cache=True)
-def _resistance(nb, lo, wp, r, has_curve, any_curve, speeds, curves, beyond, v_eps, cv, b, slope, force):
-    """b -= the resistance at the velocities wp (padded by lo in front); its tangent in
-    ``slope`` and its force in ``force``.  Whether some resistance is on its smooth part (or
+def _friction(nb, lo, wp, r, has_curve, any_curve, speeds, curves, beyond, v_eps, cv, b, slope, force):
+    """b -= the friction at the velocities wp (padded by lo in front); its tangent in
+    ``slope`` and its force in ``force``.  Whether some friction is on its smooth part (or
     on a speed curve that may change)."""
     curved = 0
     for i in range(nb):
@@ -58,10 +58,10 @@ def _resistance(nb, lo, wp, r, has_curve, any_curve, speeds, curves, beyond, v_e
 
 
 @numba.njit(cache=True)
-def resistance_swept(h, nb, lo, lu, wp, r, v_eps, cv, b, slope, force, saved, bound, tol):
-    """``_resistance`` without speed curves fused with the forward sweep of the kept factors
+def friction_swept(h, nb, lo, lu, wp, r, v_eps, cv, b, slope, force, saved, bound, tol):
+    """``_friction`` without speed curves fused with the forward sweep of the kept factors
     ``lu`` of a narrow band (h = 1 or 2), the residual kept in ``saved``: (whether some
-    resistance is on its smooth part, ``passes._small`` of the residual: its correction is within
+    friction is on its smooth part, ``passes._small`` of the residual: its correction is within
     tol, proved without it).  (As passes of their own, the tanh and the sweep's chain cost a
     third more.)"""
     small, c1, c2 = bound > 0.0 and math.isfinite(bound), 0.0, 0.0
@@ -90,7 +90,7 @@ def solve_correct_ahead(h, nb, lu, swept, b, d, slope, kslope, r, v_eps, cv, x, 
     ``_correct_bounded`` and, ahead of the decision it feeds, with ``newton_update`` into
     xn, vn, an and dn, the state and prediction if d converged with b (its arithmetic, so the
     two paths are the same to the bit); ``swept``: b has been through the forward sweep already
-    (``resistance_swept``).  (size, scale, worst as ``_correct_bounded``; whether an acceleration
+    (``friction_swept``).  (size, scale, worst as ``_correct_bounded``; whether an acceleration
     ahead is not finite; the largest |prediction| ahead.)"""
     if not swept:
         banded.forward(lu, h, h, b, b, False)
@@ -121,7 +121,7 @@ def solve_correct_ahead(h, nb, lu, swept, b, d, slope, kslope, r, v_eps, cv, x, 
 
 @numba.njit(cache=True)
 def all_constant(nb, lo, wp, b, cv, r, has_curve, v_eps, beyond):
-    """Every resistance stays constant at the velocities after the correction b."""
+    """Every friction stays constant at the velocities after the correction b."""
     for i in range(nb):
         if (r[i] != 0.0 or has_curve[i]) and not saturated_constant(
                 wp[lo + i] + cv * b[i], 1.0 if wp[lo + i] > 0 else -1.0, v_eps, beyond[i]):
@@ -132,7 +132,7 @@ def all_constant(nb, lo, wp, b, cv, r, has_curve, v_eps, beyond):
 @numba.njit(cache=True)
 def newton_update(nb, lo, saturated, d, b, wp, cv, r, hold, has_curve, sgn, c0, f0, g, x, v, a, dt, A_d, A_v,
                    A_a, beta, gamma, p_v, p_a):
-    """The update after a converged Newton stage; when every resistance was constant, their
+    """The update after a converged Newton stage; when every friction was constant, their
     signs (and ``c0``, see ``direct._down_tri``) for a direct step next; and the next stage's
     prediction into d (``passes._predict``, fused: a pass less).  (Whether a new acceleration is not
     finite, the largest |d| predicted.)"""
@@ -154,7 +154,7 @@ def stage_rows_again(nb, lo, v, a, d, wp, r, has_curve, any_curve, speeds, curve
                       nu_a, kslope, b, slope, force):
     """``stage_rows`` after a correction b (already added to d) that solved J·b = -G with
     J = (the linear rows' matrix) + diag(kslope): the residual's linear part is then known, and
-    only the resistance is evaluated again, -G' = kslope·b - (F(v*') - F(v*)).  (It leaves out
+    only the friction is evaluated again, -G' = kslope·b - (F(v*') - F(v*)).  (It leaves out
     the solve's own residual, roundoff, where the whole residual would carry the roundoff of
     K·x*.)  b becomes -G'; wp, slope and force are those at the new d."""
     curved = False
@@ -184,7 +184,7 @@ def stage_rows_narrow(h, nb, lo, x, v, a, d, mass, Kb, Cb, f0, g, bor, wp, r, ha
     """``stage_rows`` (the same arithmetic) for the bands of half-width h = 1 or 2, with x*
     and v* of the neighbours in registers; wp is written, yp is not."""
     linear_narrow(h, nb, lo, x, v, a, d, mass, Kb, Cb, f0, g, bor, wp, cv, ca, nu_v, nu_a, al_v, al_a, b)
-    return _resistance(nb, lo, wp, r, has_curve, any_curve, speeds, curves, beyond, v_eps, cv, b, slope,
+    return _friction(nb, lo, wp, r, has_curve, any_curve, speeds, curves, beyond, v_eps, cv, b, slope,
                        force)
 
 

@@ -1,5 +1,5 @@
 """The small compiled pieces the loops share: the smoothed friction and its speed curves, the
-drive forces of one source DOF, the kept factors with a rank-one column, the residual row and
+source term's forces, the kept factors with a rank-one column, the residual row and
 the Newmark-form update (inlined into ``compiled._advance`` and ``elements_loop``; the linear
 loop's passes over the rows are in ``rows``)."""
 
@@ -16,12 +16,13 @@ from beltlab.integrators import banded
 from beltlab.integrators.base import IntegratorError, State, describe
 from beltlab.integrators.newton import Newton
 from beltlab.integrators.passes import largest_abs
+from beltlab.integrators.sources import SourceTerm, address, no_source
 
 
 @dataclass(frozen=True, kw_only=True)
 class NodeTerms:
-    """The node terms both compiled forms share: the load g(t) and the running resistance
-    (r(t) + c(|v|))·tanh(v/v_eps) per DOF, their time-varying DOFs, and the drive forces."""
+    """The node terms both compiled forms share: the load g(t) and the friction
+    (r(t) + c(|v|))·tanh(v/v_eps) per DOF, their time-varying DOFs, and a source term."""
 
     load: np.ndarray
     friction: np.ndarray
@@ -30,12 +31,7 @@ class NodeTerms:
     varying: Callable[[float], tuple[np.ndarray, np.ndarray]] | None = None
     speeds: np.ndarray | None = None
     curves: np.ndarray | None = None
-    drive: dict | None = None
-
-
-# Kinds of a drive force (see ``_source_force``): how the forces depend on the source DOF.
-PI, TABLE, COUPLING = 1, 2, 3
-KINDS = {"pi": PI, "table": TABLE, "coupling": COUPLING}
+    source: SourceTerm | None = None
 
 
 REFRESH = Newton.REFRESH  # the one Newton's refresh rule
@@ -66,7 +62,7 @@ def _tanh(u):
 
 @numba.njit(inline="always")
 def smooth_tanh(w, R, dc, v_eps, cv):
-    """The resistance R·tanh(w/v_eps) at the velocity w, with dc = dR/d|w|: (its force, its
+    """The friction R·tanh(w/v_eps) at the velocity w, with dc = dR/d|w|: (its force, its
     tangent times cv, 1 on the tanh's smooth part, else 0).  (Scalars only: an inlined function
     that takes arrays costs their reference counts in every row, three times the pass.)"""
     u = w / v_eps
@@ -89,7 +85,7 @@ def _stays_saturated(u, sign):
 
 @numba.njit(inline="always")
 def saturated_constant(w, sign, v_eps, beyond):
-    """The resistance at velocity w is constant: saturated on the side of ``sign`` and, with a
+    """The friction at velocity w is constant: saturated on the side of ``sign`` and, with a
     speed curve, at or beyond its last speed ``beyond`` (where the curve is held)."""
     return _stays_saturated(w / v_eps, sign) and abs(w) >= beyond
 
@@ -109,62 +105,17 @@ def curve_at(speeds, curves, i, u):
     return lo + slope * (u - speeds[k]), slope
 
 
-@numba.njit(cache=True)
-def _source_force(kind, j, xs, vs, st, par, m):
-    """(F, dF/dx_s, dF/dv_s) of the j-th of the m DOFs a drive force acts on, at the source
-    state (xs, vs).  Kinds, with their constants ``st`` and time-dependent ``par``:
-
-    PI: st = (kp, ki, share_1..m, limit_1..m, clamp), par = (x_ref, v_ref, on_1..m);
-        u = kp·(v_ref - vs) + I, I = ki·(x_ref - xs) clipped to ±clamp (anti-windup; inf
-        without it, and I then has no x tangent while it is clipped),
-        F_j = on_j·limit_j·tanh(share_j·u/limit_j) (share_j·u for an infinite limit).
-    TABLE: st = (ratio, eta, w_1..K, T_1..K): F = eta·T(vs·ratio)·ratio, T linear between the
-        points, the first held below 0, the last segment continued beyond.
-    COUPLING: st = (gain, k), par = (v_m, scale): F = scale·k·tanh(gain·(v_m - vs)/v_m).
-    """
-    if kind == PI:
-        kp, ki, share, limit, clamp = st[0], st[1], st[2 + j], st[2 + m + j], st[2 + 2 * m]
-        on = par[2 + j]
-        integral = ki * (par[0] - xs)
-        held = abs(integral) >= clamp
-        a = share * (kp * (par[1] - vs) + min(max(integral, -clamp), clamp))
-        if math.isinf(limit):
-            F, dFa = a, 1.0
-        else:
-            th = math.tanh(a / limit)
-            F, dFa = limit * th, 1.0 - th * th
-        s = on * dFa * share
-        return on * F, 0.0 if held else -ki * s, -kp * s
-    if kind == TABLE:
-        ratio, eta = st[0], st[1]
-        K = (st.shape[0] - 2) // 2
-        wm = vs * ratio
-        if wm <= 0:
-            return eta * st[2 + K] * ratio, 0.0, 0.0
-        k = -1
-        while k + 1 < K and st[2 + k + 1] <= wm:
-            k += 1
-        k = min(k, K - 2)
-        q = k if k >= 0 else K - 1  # below the first point: from the last one, as numpy's T[-1]
-        s = k if k >= 0 else K - 2
-        slope = (st[2 + K + s + 1] - st[2 + K + s]) / (st[2 + s + 1] - st[2 + s])
-        return eta * (st[2 + K + q] + slope * (wm - st[2 + q])) * ratio, 0.0, eta * slope * ratio * ratio
-    # COUPLING
-    gain, k = st[0], st[1]
-    vm, scale = par[0], par[1]
-    th = math.tanh(gain * (vm - vs) / vm)
-    return scale * k * th, 0.0, -scale * k * (1.0 - th * th) * gain / vm
-
-
 @numba.njit(inline="always")
-def add_drive_forces(dkind, dsrc, drows, dstat, par, xs, vs, cv, b, slope, col):
-    """Add the drives' forces of one source DOF to the residual ``b`` and their tangent to the
-    diagonal ``slope`` (at the source) or the kept column ``col`` (elsewhere)."""
-    for j in range(drows.shape[0]):
-        F, Fx, Fv = _source_force(dkind, j, xs, vs, dstat, par, drows.shape[0])
-        i = drows[j]
+def add_source_forces(kern, src, rows, constants, par, xs, vs, cv, b, slope, col):
+    """Add a source term's forces (``sources``: its kernel ``kern`` at the source state (xs, vs))
+    to the residual ``b`` and their tangent to the diagonal ``slope`` (at the source) or the
+    kept column ``col`` (elsewhere)."""
+    m = rows.shape[0]
+    for j in range(m):
+        F, Fx, Fv = kern(j, m, xs, vs, constants, par)
+        i = rows[j]
         b[i] += F
-        if i == dsrc:
+        if i == src:
             slope[i] -= Fx + cv * Fv
         else:
             col[i] = -(Fx + cv * Fv)
@@ -172,7 +123,7 @@ def add_drive_forces(dkind, dsrc, drows, dstat, par, xs, vs, cv, b, slope, col):
 
 @numba.njit(inline="always")
 def refactor(lu, base, slope, lo, hi, col, z, rank1):
-    """Factors of base + diag(slope), and for a drive coupling its source into other rows the
+    """Factors of base + diag(slope), and for a source term coupling its source into other rows the
     kept rank-one column z = (those factors)⁻¹·col.  False for a zero pivot."""
     if banded.factorise_shifted(lu, base, slope, lo, hi) >= 0:
         return False
@@ -188,8 +139,8 @@ def inverse_bound(lu, base, slope, lo, hi):
     """A bound on the largest row sum of |A⁻¹|, A = base + diag(slope) (band), factors in ``lu``.  When the
     comparison matrix ⟨A⟩ (|diagonal|, -|off-diagonal|) factorises with positive pivots it
     is an M-matrix and |A⁻¹| <= ⟨A⟩⁻¹ (Ostrowski), so ⟨A⟩⁻¹·1 bounds the row sums (exactly,
-    for a belt's chain, whose couplings are negative already); else |(LU)⁻¹| <= ⟨U⟩⁻¹·⟨L⟩⁻¹
-    for the triangular factors (a take-up's couplings of both sides have opposite signs)."""
+    for a chain, whose couplings are negative already); else |(LU)⁻¹| <= ⟨U⟩⁻¹·⟨L⟩⁻¹
+    for the triangular factors (a DOF coupled to both sides of a chain, with opposite signs)."""
     n = lu.shape[0]
     m = np.empty_like(lu)
     for i in range(n):
@@ -319,12 +270,13 @@ def curve_tables(nb: int, f: NodeTerms, p: np.ndarray):
     return speeds, has, curves, np.where(has, curves[:, -1], 0.0), np.where(has, speeds[-1], 0.0)
 
 
-def drive_terms(nb: int, d: dict | None, where: np.ndarray):
-    """The drive force ``d`` of a form, its DOFs renumbered by ``where``: (kind, source row,
-    rows, constants, whether it couples the source into other rows)."""
-    if d is None:
-        return 0, 0, np.zeros(0, dtype=np.int64), np.zeros(1), False
-    src, rows = int(where[d["source"]]), where[np.asarray(d["dofs"], dtype=np.int64)]
+def source_terms(nb: int, term, where: np.ndarray):
+    """The source term of a form (``sources.SourceTerm``, or None), its DOFs renumbered by
+    ``where``: (whether there is one, its kernel, source row, rows, constants, whether it couples
+    the source into other rows)."""
+    if term is None:
+        return False, address(no_source), 0, np.zeros(0, dtype=np.int64), np.zeros(1), False
+    src, rows = int(where[term.source]), where[np.asarray(term.dofs, dtype=np.int64)]
     if src >= nb or np.any(rows >= nb):
-        raise ValueError("a drive force on or from a prescribed DOF has no compiled form")
-    return KINDS[d["kind"]], src, rows, np.asarray(d["static"], dtype=float), bool(np.any(rows != src))
+        raise ValueError("a source term on or from a prescribed DOF has no compiled form")
+    return True, address(term.kernel), src, rows, term.constants, bool(np.any(rows != src))

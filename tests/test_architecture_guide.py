@@ -13,4 +13,4 @@ def test_architecture_guide_runs():
     namespace: dict = {}
     for code in blocks:
         exec(compile(code, str(DOC), "exec"), namespace)  # noqa: S102
-    assert {"Spring", "ConstantForce", "Counterweight", "Bossak"} <= set(namespace)
+    assert {"Spring", "LinearMotor", "Counterweight", "Bossak"} <= set(namespace)

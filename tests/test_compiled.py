@@ -276,7 +276,7 @@ def test_drive_forces_compiled_match_reference(name, mode):
     standstill along its curve, the coupling through its slip."""
     cfg = config.loads(dt1307(mode, hard=True), overrides={"elements": 120})
     r = run.build(cfg).ring
-    assert r.linear_form()["drive"] is not None
+    assert r.linear_form()["source"] is not None
     ref, fast = both(name, r, steps=300, dt=0.01, atol=1e-15)
     for a, b in ((fast.x, ref.x), (fast.v, ref.v)):
         assert np.max(np.abs(a - b)) <= 1e-10 * np.max(np.abs(b))
@@ -290,31 +290,65 @@ def test_drive_starts_of_dt1307_run_compiled(mode):
         <= 1e-9 * np.max(np.abs(ref.drive_force.values))
 
 
-@pytest.mark.parametrize("mode", DRIVES)
-def test_drive_explicit_forms_equal_the_callables(mode):
-    """Forces and tangents of each explicit form, evaluated as the compiled loop does, against
-    the Python controller over the whole range: standstill to overspeed, before and after the
-    tail drive's delay, into and out of the limits, every segment of the torque curve."""
-    from beltlab.integrators.terms import KINDS, _source_force
+def drive_formula(cfg, t: float, x: float, v: float) -> np.ndarray:
+    """Each drive node's force at head-pulley state (x, v), written out here from the drive
+    kinds' stated physics (the torque curve, the coupling's tanh, the PI with its limits)."""
+    d = cfg.drive
+    if d.mode == "torque":
+        rpm, T = np.array(d.torque_curve, dtype=float).T
+        w, ratio = rpm * 2 * np.pi / 60, d.gear_ratio / d.pulley_radius
+        wm = v * ratio
+        if wm <= 0:
+            torque = T[0]
+        elif wm >= w[-1]:  # the last segment continued
+            torque = T[-1] + (T[-1] - T[-2]) / (w[-1] - w[-2]) * (wm - w[-1])
+        else:
+            torque = np.interp(wm, w, T)
+        return np.array([d.efficiency * torque * ratio])
+    vm = max(float(d.motion()(t)[1]), 1e-9)
+    if d.mode == "coupling":
+        k, scale = d.start_factor, d.nominal_force * (vm / d.speed) ** 2
+        return np.array([scale * k * np.tanh(np.arctanh(1 / k) / d.slip * (vm - v) / vm)])
+    x_ref = float(d.motion()(t)[0])
+    shares = np.array([u.share for u in cfg.drives])
+    limits = np.array([u.max_force or np.inf for u in cfg.drives])
+    clamp = limits.sum() if d.anti_windup else np.inf
+    u = d.kp * (vm - v) + np.clip(d.ki * (x_ref - x), -clamp, clamp)
+    on = np.array([t >= u_.delay for u_ in cfg.drives], dtype=float)
+    return on * np.where(np.isinf(limits), shares * u, limits * np.tanh(shares * u / limits))
 
-    r = run.build(config.loads(dt1307(mode, hard=True), overrides={"elements": 120})).ring
-    form = r.linear_form()["drive"]
-    rows, src = np.asarray(form["dofs"]), form["source"]
+
+@pytest.mark.parametrize("mode", DRIVES)
+def test_drive_kernels_against_their_formulas(mode):
+    """Each drive kind's kernel, which the reference and the compiled loops both call, against
+    its physics written out independently (``drive_formula``), over standstill to overspeed,
+    before and after the tail drive's delay, into and out of the limits; and its tangents
+    against central differences of the formula, away from its kinks."""
+    cfg = config.loads(dt1307(mode, hard=True), overrides={"elements": 120})
+    term = run.build(cfg).ring.controller.source_term
     rng = np.random.default_rng(7)
-    got, want = [], []
-    for k, (t, x0, v0) in enumerate(zip(rng.uniform(0, 70, 300), rng.uniform(-5, 200, 300),
+    got, want, fd, smooth = [], [], [], []
+    for k, (t, x0, v0) in enumerate(zip(rng.uniform(0.1, 70, 300), rng.uniform(-5, 200, 300),
                                         rng.uniform(-1, 7, 300), strict=True)):
-        par = np.zeros(1) if form["params"] is None else form["params"](np.array([t]))[0]
-        if form["kind"] == "pi" and k % 2:  # near the reference: inside the limits
-            x0, v0 = par[0] + rng.normal(0, 0.01), par[1] + rng.normal(0, 0.01)
-        x, v = np.zeros(r.n), np.zeros(r.n)
-        x[src], v[src] = x0, v0
-        f, Kc, Cc = r.controller(t, x, v)
-        for j, i in enumerate(rows):
-            F, Fx, Fv = _source_force(KINDS[form["kind"]], j, x0, v0, form["static"], par, len(rows))
-            got.append((F, -Fx, -Fv))
-            want.append((f[i], Kc.toarray()[i, src], Cc.toarray()[i, src]))
-    got, want = np.array(got), np.array(want)
-    # each column to 1e-12 of its largest value (1 - tanh² deep in saturation is rounding)
-    assert np.all(np.abs(got - want) <= 1e-12 * np.maximum(np.abs(want).max(axis=0), 1e-300))
-    assert np.ptp(want[:, 0]) > 0 and np.any(want[:, 2] != 0)
+        if mode != "torque" and mode != "coupling" and k % 2:  # near the reference: inside the limits
+            x_ref, v_ref = cfg.drive.motion()(t)[:2]
+            x0, v0 = float(x_ref) + rng.normal(0, 0.01), float(v_ref) + rng.normal(0, 0.01)
+        F, Fx, Fv = term.at(t, x0, v0)
+        f0 = drive_formula(cfg, t, x0, v0)
+        h, s = 1e-6, 1e-3
+        dx = (drive_formula(cfg, t, x0 + h, v0) - drive_formula(cfg, t, x0 - h, v0)) / (2 * h)
+        dv = (drive_formula(cfg, t, x0, v0 + h) - drive_formula(cfg, t, x0, v0 - h)) / (2 * h)
+        bend = [np.abs(drive_formula(cfg, t, x0 + a * s, v0 + b * s) - 2 * f0
+                       + drive_formula(cfg, t, x0 - a * s, v0 - b * s)) for a, b in ((1, 0), (0, 1))]
+        got.append(np.c_[F, Fx, Fv])
+        want.append(f0)
+        fd.append(np.c_[dx, dv])
+        smooth.append(np.maximum(*bend) <= 1e-4 * np.maximum(np.abs(f0), 1.0))  # no kink within s
+    got, want, fd, smooth = (np.concatenate(y) for y in (got, want, fd, smooth))
+    scale = np.abs(want).max()
+    assert np.all(np.abs(got[:, 0] - want) <= 1e-12 * scale)
+    assert np.ptp(want) > 0 and np.any(got[:, 2] != 0)
+    for c in (1, 2):  # dF/dx, dF/dv
+        assert smooth.sum() > 50
+        err = np.abs(got[smooth, c] - fd[smooth, c - 1])
+        assert np.all(err <= 1e-5 * np.abs(fd[smooth, c - 1]).max() + 1e-9 * scale), (c, err.max())

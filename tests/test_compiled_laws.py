@@ -94,7 +94,7 @@ def test_a_nonlinear_law_under_a_drive_force(method, mode):
         "eta = 2.0e8 ", "eta = 2.0e8\nw = 1800.0\na = 1.2\neta_s = 1.0e6 ")
     cfg = config.loads(text, overrides={"elements": 120})
     r = run.build(cfg).ring
-    assert r.linear_form() is None and r.element_form()["drive"] is not None
+    assert r.linear_form() is None and r.element_form()["source"] is not None
     ref, fast = elements_and_reference(method, r, steps=200, dt=0.01, atol=1e-15)
     agree(fast, ref)
 
@@ -366,10 +366,10 @@ def test_the_condensed_bound_holds_for_the_solve_it_skips(case):
             T[inner, i] = loop.cpl[q, :, c]
             for c2, i2 in nodes:
                 T[i, i2] += loop.G[q, c] @ loop.cpl[q, :, c2]
-    if loop.drive[-1]:  # the kept tangent B + col·e_srcᵀ, with z = B⁻¹·col (the drives' coupling)
-        src = loop.drive[1]
+    if loop.source[-1]:  # the kept tangent B + col·e_srcᵀ, with z = B⁻¹·col (the drives' coupling)
+        src = loop.source[2]
         T[:, src] += T @ loop.z
-    assert bool(loop.drive[-1]) == (case == "two-drive") == (cb[5] > 1.0)  # the column's factor
+    assert bool(loop.source[-1]) == (case == "two-drive") == (cb[5] > 1.0)  # the column's factor
     rng = np.random.default_rng(1)
     proved = 0
     for _ in range(200):

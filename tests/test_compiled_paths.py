@@ -256,7 +256,7 @@ def test_the_first_correction_fused_with_the_update_ahead_is_the_separate_passes
     assert out == (*corrected, bad, scale)
     for p, q in ((b, b1), (xn, x1), (vn, v1), (an, a1), (dn, d1), (x, x0), (v, v0), (a, a0)):
         np.testing.assert_array_equal(p, q)
-    banded.forward(lu, h, h, rhs, rhs, False)  # swept: the forward sweep made before (rows.resistance_swept)
+    banded.forward(lu, h, h, rhs, rhs, False)  # swept: the forward sweep made before (rows.friction_swept)
     assert solve_correct_ahead(h, n, lu, True, rhs, d_in, slope, kslope, r, 0.01, 700.0, *ahead) == out
     np.testing.assert_array_equal(rhs, b1)
     b[n // 2] = np.nan
@@ -284,11 +284,11 @@ def test_updates_made_ahead_carry_across_chunks(driven, speed):
 
 @pytest.mark.parametrize("h", [1, 2])
 def test_the_resistance_with_the_forward_sweep_is_the_separate_passes(h):
-    """``rows.resistance_swept`` gives the bits of ``_resistance``, ``passes.within_tol`` and the
+    """``rows.friction_swept`` gives the bits of ``_friction``, ``passes.within_tol`` and the
     forward sweep one after another, the residual in ``saved``; some rows on the tanh's smooth
     part, some saturated, some without resistance; and a bound that proves it."""
     from beltlab.integrators.passes import within_tol
-    from beltlab.integrators.rows import _resistance, resistance_swept
+    from beltlab.integrators.rows import _friction, friction_swept
 
     n, rng = 400, np.random.default_rng(11)
     ab = rng.normal(0.0, 0.3, (n, 2 * h + 1))
@@ -302,12 +302,12 @@ def test_the_resistance_with_the_forward_sweep_is_the_separate_passes(h):
     for bound, tol in ((1e-6, 1e-9), (1e-12, 1e-9), (np.inf, 1.0)):
         b1, s1, f1, b2, s2, f2, saved = (np.zeros(n) for _ in range(7))
         b1[:], b2[:] = b0, b0
-        curved = _resistance(n, h, wp, r, np.zeros(n, bool), False, np.zeros(1), np.zeros((n, 1)), np.ones(n),
+        curved = _friction(n, h, wp, r, np.zeros(n, bool), False, np.zeros(1), np.zeros((n, 1)), np.ones(n),
                              0.01, 700.0, b1, s1, f1)
         small = within_tol(b1, bound, tol)
         raw = b1.copy()
         banded.forward(lu, h, h, b1, b1, False)
-        swept = resistance_swept(h, n, h, lu, wp, r, 0.01, 700.0, b2, s2, f2, saved, bound, tol)
+        swept = friction_swept(h, n, h, lu, wp, r, 0.01, 700.0, b2, s2, f2, saved, bound, tol)
         assert swept == (curved, small)
         for p, q in ((b2, b1), (s2, s1), (f2, f1), (saved, raw)):
             np.testing.assert_array_equal(p, q)

@@ -88,3 +88,22 @@ def test_private_names_stay_private(name):
     used = sorted(f"{m}.{n}" for m, n in imported(name, MODULES[name])
                   if n and n.startswith("_") and not n.startswith("__") and m in MODULES and m != name)
     assert not used, used
+
+
+# the words, also inside identifiers (``_resistance``, ``drive_terms``); not ``driver`` or ``beltlab``
+BELT_WORDS = r"(?<![a-z])(drive(?!r)|driven|take-?up|takeup|pulley|belt(?!lab)|strand|tension|resistance)"
+
+
+def test_integrators_know_no_belts():
+    """No file of ``integrators/`` names a drive, take-up, pulley, belt, strand, tension or
+    resistance, in code or prose: the steppers know only the parts a system supplies (and the
+    reader sees a word that is there)."""
+    import re
+
+    pattern = re.compile(BELT_WORDS, re.IGNORECASE)
+    assert all(pattern.search(w) for w in ("the drive's force", "_resistance", "drive_terms", "Tension"))
+    assert not pattern.search("beltlab.integrators.driver derived")
+    found = [f"{path.relative_to(ROOT)}:{i}: {line.strip()}"
+             for path in sorted((ROOT / "integrators").rglob("*.py"))
+             for i, line in enumerate(path.read_text().splitlines(), 1) if pattern.search(line)]
+    assert not found, "\n".join(found)
