@@ -3,8 +3,10 @@
 Each case is a config in ``experiments/cases/`` whose comments give the provenance of every
 input; the published results and their bands are here, with their sources.  A band is a
 relative tolerance (±); a row without one is shown and not judged (a value read from a figure,
-or one the source gives only roughly).  One set of modelling choices serves every profile:
-``choices`` (dotted config keys) are applied to every run of a case alike.
+or one the source gives only roughly), and an "open" row is one that depends on an input no
+source states.  Each published value names the unknown that could explain a miss of it, and each
+case lists the sourced choices its config makes (``SOURCED``).  One set of modelling choices
+serves every profile: ``choices`` (dotted config keys) are applied to every run of a case alike.
 """
 
 from __future__ import annotations
@@ -33,6 +35,32 @@ class Published:
     value: float
     band: float | None  # relative (0.1 = ±10 %); None: shown, not judged
     source: str
+    unknown: str = ""  # the input no source states that could explain a miss
+    open: bool = False  # the value depends on such an input: shown as "open", not judged
+
+
+# The named unknowns (what a miss is traced to), from the readings at the sources
+# (../shared/validation/published-cases.md, "Readings at the sources").
+RESISTANCE_AT_LOW_SPEED = ("the share of the running resistance that acts at low speed: not published "
+                           "(his speed-dependent resistances, ch. 4-5, give f = 0.018 at speed only)")
+STATIC_TENSION = ("the static tension: his slack-side strain of about 0.0042 is 16.8-19.2 kN, "
+                  "T_t = 21.33 kN gives 0.0051")
+POST_START_DRIVE = "the post-start drive: not published (what held the pulley after the start)"
+HARRISON_DRIVE = ("the wound-rotor torque steps and their timing: not published in what is readable "
+                  "(1985, section 3, Fig. 2b: a first plateau of about 1.6 m/s at about 4 s)")
+HARRISON_TAKEUP = ("the take-up's position and its carriage's mass on the strands: a few tens of metres, "
+                   "20 t on four strands; his mass-spring estimate is 24 s")
+
+SOURCED = {  # the sourced choices each case's config makes (its comments cite each line)
+    "Lodewijks 1996": ("offset start as a step in the set point (Fig. 8.38; taken over one 0.01 s step); "
+                       "drive held to the set point (Fig. 8.38); take-up a hanging 42.66 kN including the "
+                       "1606 kg reduced pulley mass (eqs. 8.7-8.9, 8.16); belt damping zeta = 0.05 over "
+                       "18.3 s (Fig. 8.42), eta = 1.227 MN s; resistance at speed 31.32 + 4.23 kN (ch. 8), "
+                       "held from rest (assumed)"),
+    "Harrison 1985": ("loop mass 79 kg/m and wave speed 1450 m/s (the author's estimates); take-up 20 t on "
+                      "four strands; T1 - T2 = 151 kN split evenly (assumed); drive a flat torque plateau "
+                      "(assumed stand-in for the wound-rotor steps)"),
+}
 
 
 def _profiles(V: float) -> dict[str, dict]:
@@ -50,9 +78,15 @@ TABLE_8_7 = {  # profile: (y_max m, strain at the drive entry)
     "Harrison": (9.345, 0.0303), "Nordell": (10.748, 0.0382)}
 POST_START_PERIOD = 18.3  # s, Fig. 8.41-8.42 (read from a figure)
 
-HARRISON = (Published("stress-wave period", "s", 7.3, 0.10, HARRISON_SOURCE + " (7.3 ± 0.4 s)"),
-            Published("take-up period", "s", 25.0, 0.10, HARRISON_SOURCE + " (23.0-26.7 s)"),
-            Published("carriage travel", "m", 2.0, None, HARRISON_SOURCE + " (about 2 m)"))
+HARRISON = (Published("stress-wave period", "s", 7.3, 0.10, HARRISON_SOURCE + " (7.3 ± 0.4 s)",
+                      HARRISON_DRIVE),
+            Published("take-up period", "s", 25.0, 0.10, HARRISON_SOURCE + " (23.0-26.7 s)", HARRISON_TAKEUP),
+            Published("carriage travel", "m", 2.0, None, HARRISON_SOURCE + " (about 2 m)", HARRISON_DRIVE))
+# a_max of Table 8.7: the peak set-point acceleration of each profile (the offset's step aside), which
+# checks the profiles as implemented (his eq. 6.2 for Nordell's) against his table
+PEAK_ACCELERATION = {"linear with offset": 0.155, "linear": 0.170, "linear with a rest": 0.170,
+                     "Harrison": 0.268, "Nordell": 0.341}
+SLACK_STRAIN = 0.0042  # the take-up side's strain from t = 0.6 s, Fig. 8.41-8.42 (read from a figure)
 
 
 _V, _RC, _RR, _EA = 5.11, 31320.0, 4230.0, 4.2137e6  # the case's speed, strand resistances, EA
@@ -158,12 +192,12 @@ def case(name: str, changes: dict | None = None) -> config.Config:
 
 def _row(case_, variant, pub: Published, model: float) -> dict:
     dev = model / pub.value - 1
-    judged = pub.band is not None
+    judged = pub.band is not None and not pub.open
+    result = ("pass" if abs(dev) <= pub.band else "FAIL") if judged else "open" if pub.open else "shown"
     return {"case": case_, "variant": variant, "quantity": pub.quantity, "units": pub.units,
             "published": pub.value, "beltlab": model, "deviation": dev,
-            "band": pub.band if judged else np.nan,
-            "result": ("pass" if abs(dev) <= pub.band else "FAIL") if judged else "shown",
-            "source": pub.source}
+            "band": pub.band if judged else np.nan, "result": result, "source": pub.source,
+            "unknown": pub.unknown if result in ("FAIL", "open") else "", "choices": SOURCED.get(case_, "")}
 
 
 def _run(cfg):
@@ -193,16 +227,26 @@ def lodewijks(choices: dict | None = None, profiles: tuple[str, ...] | None = No
         strain = measures.drive_entry_strain(ds, EA or _static_stiffness(cfg))
         y_pub, eps_pub = TABLE_8_7[name]
         rows.append(_row("Lodewijks 1996", name, Published("peak drive-entry strain", "1", eps_pub, 0.10,
-                                                           LODEWIJKS_SOURCE), float(strain.max())))
+                                                           LODEWIJKS_SOURCE, RESISTANCE_AT_LOW_SPEED),
+                         float(strain.max())))
         travel = ds.takeup_displacement.max() if "takeup_displacement" in ds else np.nan
         rows.append(_row("Lodewijks 1996", name, Published("peak take-up travel", "m", y_pub, 0.10,
-                                                           LODEWIJKS_SOURCE), float(travel)))
+                                                           LODEWIJKS_SOURCE, RESISTANCE_AT_LOW_SPEED),
+                         float(travel)))
+        rows.append(_row("Lodewijks 1996", name, Published(
+            "peak set-point acceleration (a_max)", "m s-2", PEAK_ACCELERATION[name], 0.01, LODEWIJKS_SOURCE,
+            "the profile's definition"), _peak_set_acceleration(cfg)))
         after = cfg.drive.start_time + 2.0
         P = measures.dominant_period(strain.values, ds.time.values, after, 5.0, 60.0)
         reference = name == "linear with offset"
         rows.append(_row("Lodewijks 1996", name, Published("post-start period", "s", POST_START_PERIOD,
-                                                           0.10 if reference else None, FIGURE_SOURCE), P))
+                                                           None, FIGURE_SOURCE, POST_START_DRIVE,
+                                                           open=reference), P))
         if reference:
+            slack = ds.tension.isel(element=_takeup_side_element(cfg, ds)).sel(time=slice(0.6, 2.0))
+            rows.append(_row("Lodewijks 1996", name, Published(
+                "take-up side strain from 0.6 s (mean to 2 s)", "1", SLACK_STRAIN, None, FIGURE_SOURCE,
+                STATIC_TENSION, open=True), float(slack.mean()) / (EA or _static_stiffness(cfg))))
             entry = ds.tension.isel(element=ds.sizes["element"] - 1).sel(time=slice(after + 10.0, None))
             rows.append(_row("Lodewijks 1996", name, Published(
                 "running tension at the drive entry (mean after the start)", "N", 56880.0, 0.02,
@@ -213,6 +257,27 @@ def lodewijks(choices: dict | None = None, profiles: tuple[str, ...] | None = No
                 "time of the largest take-up travel", "s", 14.7, None, FIGURE_SOURCE),
                 float(ds.takeup_displacement.idxmax("time")) if "takeup_displacement" in ds else np.nan))
     return rows, runs
+
+
+def _peak_set_acceleration(cfg) -> float:
+    """The largest set-point acceleration of the start, over its duration, leaving out a step
+    (a change of speed within one time step): Table 8.7's a_max counts the ramps alone."""
+    t = np.arange(0.0, cfg.drive.start_time + cfg.simulation.dt, cfg.simulation.dt / 4)
+    a = np.asarray(cfg.drive.motion()(t)[2])
+    points = getattr(cfg.drive, "points", None)
+    if points is not None:  # a piecewise start: its segments shorter than a time step are steps
+        tp = np.array(points, dtype=float)[:, 0]
+        short = np.nonzero(np.diff(tp) <= cfg.simulation.dt)[0]
+        for i in short:
+            a[(t >= tp[i]) & (t < tp[i + 1])] = 0.0
+    return float(np.max(a))
+
+
+def _takeup_side_element(cfg, ds) -> int:
+    """The element just after the take-up on the return strand (its slack side)."""
+    s = ds.s_element.values if "s_element" in ds else None
+    position = cfg.takeup.position
+    return int(np.argmin(np.abs(s - position - 0.5 * (s[1] - s[0])))) if s is not None else 1
 
 
 def _static_stiffness(cfg) -> float:
@@ -260,16 +325,22 @@ def validate(choices: dict | None = None, quick: bool = False,
 
 
 def markdown(df: pd.DataFrame) -> str:
-    lines = ["| case | variant | quantity | published | beltlab | deviation | band | result |",
-             "| --- | --- | --- | --- | --- | --- | --- | --- |"]
+    lines = ["| case | variant | quantity | published | beltlab | deviation | band | result | "
+             "what could explain a miss |",
+             "| --- | --- | --- | --- | --- | --- | --- | --- | --- |"]
     for r in df.to_dict("records"):
         band = "–" if r["band"] != r["band"] else f"±{r['band']:.0%}"
         unit = "" if r["units"] == "1" else f" {r['units']}"
         lines.append(f"| {r['case']} | {r['variant']} | {r['quantity']} | {r['published']:.4g}{unit} | "
-                     f"{r['beltlab']:.4g}{unit} | {r['deviation']:+.1%} | {band} | {r['result']} |")
-    judged = df[df.result != "shown"]
-    lines += ["", f"{(judged.result == 'pass').sum()} of {len(judged)} judged rows within their band. "
+                     f"{r['beltlab']:.4g}{unit} | {r['deviation']:+.1%} | {band} | {r['result']} | "
+                     f"{r.get('unknown', '')} |")
+    judged = df[df.result.isin(("pass", "FAIL"))]
+    lines += ["", f"{(judged.result == 'pass').sum()} of {len(judged)} judged rows within their band; "
+              f"{(df.result == 'open').sum()} open (they depend on an input no source states). "
               "Sources: " + "; ".join(sorted(set(df.source))) + "."]
+    if "choices" in df:
+        lines += ["", "Sourced choices in force:"]
+        lines += [f"- {c}: {SOURCED[c]}" for c in dict.fromkeys(df.case) if c in SOURCED]
     warned = df[df.caveat.astype(bool)].drop_duplicates(["case", "variant"]) if "caveat" in df else df[:0]
     if len(warned):
         lines += ["", "Warnings of the runs (their rows are judged as computed; a slack belt or a slipping "
@@ -290,7 +361,8 @@ def to_dataset(df: pd.DataFrame, choices: dict | None = None) -> xr.Dataset:
                     {"long_name": "1 where the deviation is within the band", "units": "1"})},
         coords={"row": ("row", np.arange(len(df), dtype=np.int32), {"long_name": "row", "units": "1"}),
                 **{c: ("row", df[c].to_numpy(str).astype(object), {"long_name": c, "units": "1"})
-                   for c in ("case", "variant", "quantity", "units", "source", "caveat") if c in df}})
+                   for c in ("case", "variant", "quantity", "units", "source", "caveat", "unknown",
+                             "choices") if c in df}})
     ds.attrs.update(title="beltlab validation against published cases",
                     modelling_choices=json.dumps(choices or {}, default=repr),
                     comment="published and beltlab values are in the units of the row's `units` coordinate",

@@ -27,9 +27,10 @@ def against_published(df: pd.DataFrame):
         for yi, band in zip(y, df.band.to_numpy(float), strict=True):
             if band == band:
                 ax.plot([1 - band, 1 + band], [yi, yi], color="0.8", lw=4, solid_capstyle="butt")
-        judged = df.result.to_numpy() != "shown"
+        judged = np.isin(df.result.to_numpy(), ("pass", "FAIL"))
         ax.plot(ratio[judged], y[judged], "ko", ms=3, label="judged (grey: band)")
-        ax.plot(ratio[~judged], y[~judged], "o", mfc="white", mec="k", ms=3, label="shown, not judged")
+        ax.plot(ratio[~judged], y[~judged], "o", mfc="white", mec="k", ms=3,
+                label="shown or open, not judged")
         ax.axvline(1.0, color="k", lw=0.5)
         labels = [f"{c.split()[0]}, {v}: {SHORT.get(q, q)}"
                   for c, v, q in zip(df.case, df.variant, df.quantity, strict=True)]

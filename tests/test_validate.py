@@ -26,12 +26,12 @@ def test_lodewijks_running_tension_matches_the_published_value(quick):
     df, runs = quick
     row = df[df.quantity.str.startswith("running tension")].iloc[0]
     assert row.beltlab == pytest.approx(56880.0, rel=0.02)  # T_t + F_U, Lodewijks (1996) ch. 8
-    assert set(df.result) <= {"pass", "FAIL", "shown"} and len(runs) == 1
+    assert set(df.result) <= {"pass", "FAIL", "shown", "open"} and len(runs) == 1
 
 
 def test_report_judges_each_row_by_its_band(quick):
     df, _ = quick
-    judged = df[df.result != "shown"]
+    judged = df[df.result.isin(("pass", "FAIL"))]
     assert ((judged.deviation.abs() <= judged.band) == (judged.result == "pass")).all()
     text = validate.markdown(df)
     assert "Table 8.7" in text and text.count("\n| Lodewijks") == len(df)
@@ -83,11 +83,31 @@ def test_harrison_candidates_table_has_the_checked_in_rows():
 
 def test_a_run_that_goes_slack_says_so_beside_its_rows(quick):
     # the report keeps each run's warnings (a slack belt is outside the model) instead of hiding them
-    cfg = validate.case("lodewijks1996", validate._profiles(5.11)["Nordell"])  # slack after 32 s
+    import re
+
+    cfg = validate.case("lodewijks1996", validate._profiles(5.11)["Nordell"])  # slack after the start
     ds = validate._run(cfg)
-    assert "slack belt: negative tension first at t = 32" in ds.attrs["caveats"]
-    assert float(ds.tension.min()) < 0  # the run's own tension says it too
+    said = re.search(r"slack belt: negative tension first at t = ([0-9.]+) s", ds.attrs["caveats"])
+    assert said is not None
+    first = ds.time.values[np.argmax((ds.tension < 0).any("element").values)]
+    assert float(ds.tension.min()) < 0 and float(said.group(1)) == pytest.approx(first, abs=0.05)
     df, _ = quick
     assert df.caveat.str.startswith("drive slip at drive 0").all()  # the reference start: T1/T2 > 3
     text = validate.markdown(df.assign(caveat="slack belt: negative tension first at t = 1 s"))
     assert "Warnings of the runs" in text and "slack belt" in text
+
+
+@pytest.mark.parametrize("name", list(validate.TABLE_8_7))
+def test_each_start_profile_has_the_peak_acceleration_of_table_8_7(name):
+    """The five starts as implemented (his eq. 6.2 for Nordell's) against the a_max column of
+    Lodewijks' Table 8.7 (the offset's step aside, which his column leaves out)."""
+    cfg = validate.case("lodewijks1996", validate._profiles(5.11)[name])
+    assert validate._peak_set_acceleration(cfg) == pytest.approx(validate.PEAK_ACCELERATION[name], rel=0.01)
+
+
+def test_rows_that_depend_on_an_unpublished_input_are_open_and_name_it(quick):
+    df, _ = quick
+    open_ = df[df.result == "open"]
+    assert set(open_.quantity) == {"post-start period", "take-up side strain from 0.6 s (mean to 2 s)"}
+    assert open_.unknown.str.len().min() > 20 and (df[df.result == "pass"].unknown == "").all()
+    assert "Sourced choices in force" in validate.markdown(df)
