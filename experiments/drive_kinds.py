@@ -24,7 +24,7 @@ from pydantic import model_validator
 
 from beltlab.experiments import drives, profiles
 from beltlab.experiments.errors import MISSING
-from beltlab.experiments.schema import PROFILES, boolean, choice, fraction, number, time_series
+from beltlab.experiments.schema import PROFILES, boolean, choice, fraction, number, rotor_steps, time_series
 from beltlab.experiments.schema import torque_curve as motor_curve
 from beltlab.experiments.sections import (
     Kinds,
@@ -73,7 +73,8 @@ class Drive(Section):
                        "pulley_radius": "m",
                        "efficiency": "1", "kp": "N s m-1", "ki": "N m-1", "nominal_force": "N", "slip": "1",
                        "start_factor": "1", "points": "[s, m s-1]", "force": "[s, N]",
-                       "torque_curve": "[rpm, N m]"}
+                       "torque_curve": "[rpm, N m]", "synchronous_speed": "rpm",
+                       "breakdown_torque": "N m", "rotor_steps": "[s, 1]", "motors": "1"}
     toml_table: ClassVar = "drive"
     prescribed: ClassVar[bool] = False  # the drive pulley follows the profile (a velocity drive)
     free_at_rest: ClassVar[bool] = False  # nothing but a brake holds the pulley at rest before a start
@@ -276,6 +277,38 @@ class TorqueDrive(FreePulley, Powered):
                 f"{self.pulley_radius:g} m, efficiency {self.efficiency:g}")
 
 
+class WoundRotorDrive(FreePulley, Powered):
+    """Slip-ring induction motors on the free head pulley, their rotor resistance switched out in
+    steps: each step's torque–slip curve is Kloss's, T(s) = 2·T_b/(s/s_b + s_b/s), with the
+    breakdown slip s_b of that step's rotor resistance (s_b grows in proportion to it)."""
+
+    mode: Literal["wound_rotor"] = "wound_rotor"
+    synchronous_speed: checked(number(0), float, description="rpm, the motors' synchronous speed")
+    breakdown_torque: checked(number(0), float,
+                              description="N m, each motor's breakdown (pull-out) torque")
+    rotor_steps: checked(rotor_steps, Pairs,
+                         description="[[t, s_b], ...]: the breakdown slip of each resistor step from "
+                                     "its switching time (s), the last with the rotor short-circuited")
+    motors: checked(number(0), float, description="motors on the pulley") = 1.0
+    gear_ratio: checked(number(0), float, description="motor speed / pulley speed")
+    pulley_radius: checked(number(0), float, description="m")
+    efficiency: checked(fraction, float) = 1.0
+    action: ClassVar[str] = "start"
+
+    def own_controller(self, cfg, nodes, n, resistance):
+        control = drives.wound_rotor(self, n)
+        standstill = control(0.0, np.zeros(n), np.zeros(n), tangents=False)[0][0]
+        if standstill <= resistance:
+            warnings.warn(f"the motors' belt force at standstill ({standstill:g} N) does not exceed the "
+                          f"running resistance {resistance:g} N: the belt may not start", stacklevel=4)
+        return control
+
+    def powered(self):
+        return (f"wound-rotor drive: {self.motors:g} motor(s) of breakdown torque {self.breakdown_torque:g} "
+                f"N m at {self.synchronous_speed:g} rpm synchronous, {len(self.rotor_steps)} rotor step(s), "
+                f"gear {self.gear_ratio:g}, pulley radius {self.pulley_radius:g} m")
+
+
 class _PI(Drive):
     kp: checked(number(0), float,
                 description="N s/m, the proportional gain")
@@ -355,7 +388,8 @@ class CouplingDrive(_Starts, Powered):
 
 KINDS: dict[str, type[Drive]] = {
     "velocity": VelocityDrive, "coast": CoastDrive, "torque": TorqueDrive,
-    "controlled": ControlledDrive, "controlled-stop": ControlledStop, "coupling": CouplingDrive}
+    "controlled": ControlledDrive, "controlled-stop": ControlledStop, "coupling": CouplingDrive,
+    "wound_rotor": WoundRotorDrive}
 
 
 def _tag(data: Any) -> str:

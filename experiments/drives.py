@@ -99,6 +99,36 @@ def pi_force(j, m, xs, vs, st, par):
     return on * F, 0.0 if held else -ki * s, -kp * s
 
 
+@sources.kernel
+def wound_rotor_force(j, m, xs, vs, st, par):
+    """Slip-ring motors on Kloss's torque–slip curve, st = (i/R, motors·η, ω_s, T_b), par = (s_b):
+    ω_m = v·i/R, slip s = 1 - ω_m/ω_s, T(s) = 2·T_b·s·s_b/(s² + s_b²) per motor (the Kloss
+    formula 2·T_b/(s/s_b + s_b/s), its generator branch above synchronous speed included), and
+    F = motors·η·T·i/R."""
+    ratio, scale, ws, Tb = st[0], st[1], st[2], st[3]
+    sb = par[0]
+    s = 1.0 - vs * ratio / ws
+    q = s * s + sb * sb
+    T = 2.0 * Tb * s * sb / q
+    dT = 2.0 * Tb * sb * (sb * sb - s * s) / (q * q)  # dT/ds
+    return scale * T * ratio, 0.0, scale * dT * ratio * (-ratio / ws)
+
+
+def wound_rotor(drive, n: int):
+    """The wound-rotor motors on node 0 as a controller: each resistor step's breakdown slip from
+    its switching time on (a velocity tangent only)."""
+    times, slips = np.array(drive.rotor_steps, dtype=float).T
+    ratio = drive.gear_ratio / drive.pulley_radius
+
+    def params(t):  # at a time, or a row each at the stage times: the breakdown slip then
+        k = np.searchsorted(times, t, side="right") - 1
+        return np.asarray(slips[k])[..., None]
+    params.vectorized = True
+    constants = [ratio, drive.motors * drive.efficiency, drive.synchronous_speed * 2 * np.pi / 60,
+                 drive.breakdown_torque]
+    return source_controller(sources.SourceTerm(wound_rotor_force, 0, [0], constants, params), n)
+
+
 def source_controller(term: sources.SourceTerm, n: int):
     """The controller (force and tangents over the n nodes) of a source term: its kernel called
     row by row.  It carries the term as ``source_term`` for the compiled loops."""

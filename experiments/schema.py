@@ -154,6 +154,21 @@ def fraction(v):
     return None if v <= 1 else "must be in (0, 1]"
 
 
+def rotor_steps(v):
+    """[[t, s_b], ...]: the breakdown slip of each resistor step from the time it is switched in,
+    from 0, times increasing strictly, slips > 0 falling (resistance is switched out)."""
+    if not (isinstance(v, list) and len(v) >= 1 and all(
+            isinstance(p, list) and len(p) == 2 and number()(p[0]) is None and number()(p[1]) is None
+            for p in v)):
+        return "must be a list of [t, s_b] pairs of finite numbers (s, breakdown slip)"
+    t, s = [p[0] for p in v], [p[1] for p in v]
+    if t[0] != 0 or not _increasing(t):
+        return "times must start at 0 and increase strictly"
+    if any(x <= 0 for x in s) or not _increasing(s[::-1]):
+        return "breakdown slips must be > 0 and fall strictly from step to step (resistance switched out)"
+    return None
+
+
 def torque_curve(v):
     """[[rpm, N·m], ...] from standstill, speeds increasing, the torque not rising past its maximum."""
     if (why := _not_pairs(v, "rpm", "N m")) is not None:

@@ -57,9 +57,11 @@ SOURCED = {  # the sourced choices each case's config makes (its comments cite e
                        "1606 kg reduced pulley mass (eqs. 8.7-8.9, 8.16); belt damping zeta = 0.05 over "
                        "18.3 s (Fig. 8.42), eta = 1.227 MN s; resistance at speed 31.32 + 4.23 kN (ch. 8), "
                        "held from rest (assumed)"),
-    "Harrison 1985": ("loop mass 79 kg/m and wave speed 1450 m/s (the author's estimates); take-up 20 t on "
-                      "four strands; T1 - T2 = 151 kN split evenly (assumed); drive a flat torque plateau "
-                      "(assumed stand-in for the wound-rotor steps)"),
+    "Harrison 1985": ("loop mass 79 kg/m and wave speed 1450 m/s (the author's estimates); take-up 20 t "
+                      "on four strands; T1 - T2 = 151 kN split evenly (assumed); three wound-rotor motors "
+                      "on one pulley in two rotor steps (1985, section 3), Kloss curves, the first step's "
+                      "speed at T1 - T2 the 1.6 m/s plateau of Fig. 2b; breakdown torque, step time and "
+                      "gear assumed"),
 }
 
 
@@ -146,32 +148,39 @@ CANDIDATES = {  # what each candidate modelling choice does to the Lodewijks dev
 
 
 def harrison_candidates() -> dict[str, dict]:
-    """Each assumed input of ``experiments/cases/harrison1985.toml`` changed alone, and the
-    paper's other loop mass and power, all from the case's own values."""
+    """Each assumed input of ``experiments/cases/harrison1985.toml`` changed alone, the paper's
+    other loop mass and power, and the flat-torque stand-in the case used before its wound-rotor
+    drive, all from the case's own values."""
     cfg = case("harrison1985")
-    curve = [list(p) for p in cfg.drive.torque_curve]
-    if len(curve) != 4:
-        raise ValueError("harrison1985.toml: the candidates expect its torque curve's four points "
-                         "(flat from rest, its end, the running point, no torque)")
-    V, EA, m = cfg.drive.speed, cfg.law_object.values["EA"], cfg.belt.mass
+    d = cfg.drive
+    steps = [list(p) for p in d.rotor_steps]
+    if len(steps) != 2:
+        raise ValueError("harrison1985.toml: the candidates expect its two rotor steps")
+    V, EA, m = d.speed, cfg.law_object.values["EA"], cfg.belt.mass
     total = cfg.carry.resistance + cfg.return_.resistance  # T1 - T2
-    running = total * cfg.drive.pulley_radius / cfg.drive.gear_ratio  # N m at the motor
     eta, l = cfg.law_object.values.get("eta", 0.0), 2 * cfg.conveyor.length / cfg.conveyor.elements
-
-    def torque(flat: float, scale: float = 1.0) -> dict:  # the flat part at flat x the running torque
-        T = running * scale
-        return {"drive.torque_curve": [[0.0, flat * T], [curve[1][0], flat * T], [curve[2][0], T],
-                                       [curve[3][0], 0.0]]}
-    flat = curve[0][1] / running
     power = 900e3 / V  # N: the paper's "about 900 kW" as a belt force
+    ratio = d.gear_ratio / d.pulley_radius
+    running = total / ratio  # N m at the motors, together
+    flat = {"drive.mode": "torque", "drive.rotor_steps": None, "drive.synchronous_speed": None,
+            "drive.breakdown_torque": None, "drive.motors": None,
+            "drive.torque_curve": [[0.0, 1.4 * running], [0.81 * V * ratio * 60 / (2 * np.pi), 1.4 * running],
+                                   [V * ratio * 60 / (2 * np.pi), running],
+                                   [1.04 * V * ratio * 60 / (2 * np.pi), 0.0]]}
     return {
         "as checked in": {},
-        f"starting torque 120 % ({flat * 100:.0f} % assumed)": torque(1.2),
-        "starting torque 200 %": torque(2.0),
+        f"second rotor step at 5 s ({steps[1][0]:g} s assumed)":
+            {"drive.rotor_steps": [steps[0], [5.0, steps[1][1]]]},
+        "second rotor step at 20 s": {"drive.rotor_steps": [steps[0], [20.0, steps[1][1]]]},
+        f"breakdown torque x 0.8 ({d.breakdown_torque:g} N m assumed)":
+            {"drive.breakdown_torque": 0.8 * d.breakdown_torque},
+        "breakdown torque x 1.25": {"drive.breakdown_torque": 1.25 * d.breakdown_torque},
+        "the earlier stand-in: a flat 140 % torque to 0.81 V, falling through T1 - T2 at V": flat,
         "loop mass 39 kg/m (the paper's other figure), EA = c^2 m": {
             "belt.mass": 39.0, "belt.parameters.EA": EA / m * 39.0},
-        f"resistance from the 900 kW figure ({power / 1e3:.0f} kN), torque with it": {
-            "carry.resistance": power / 2, "return.resistance": power / 2, **torque(flat, power / total)},
+        f"resistance from the 900 kW figure ({power / 1e3:.0f} kN), breakdown torque with it": {
+            "carry.resistance": power / 2, "return.resistance": power / 2,
+            "drive.breakdown_torque": d.breakdown_torque * power / total},
         "resistance 2:1 carry:return (even split assumed)": {
             "carry.resistance": total * 2 / 3, "return.resistance": total / 3},
         f"drive inertia 5 t ({cfg.drives[0].inertia / 1e3:g} t assumed)": {"drive.inertia": 5000.0},
@@ -243,10 +252,13 @@ def lodewijks(choices: dict | None = None, profiles: tuple[str, ...] | None = No
                                                            None, FIGURE_SOURCE, POST_START_DRIVE,
                                                            open=reference), P))
         if reference:
-            slack = ds.tension.isel(element=_takeup_side_element(cfg, ds)).sel(time=slice(0.6, 2.0))
+            side = _takeup_side_element(cfg, ds)
+            at_rest = np.nan if side is None else float(ds.tension.isel(element=side).sel(
+                time=slice(0.6, 2.0)).mean())
+            slack = at_rest / (EA or _static_stiffness(cfg))
             rows.append(_row("Lodewijks 1996", name, Published(
                 "take-up side strain from 0.6 s (mean to 2 s)", "1", SLACK_STRAIN, None, FIGURE_SOURCE,
-                STATIC_TENSION, open=True), float(slack.mean()) / (EA or _static_stiffness(cfg))))
+                STATIC_TENSION, open=True), slack))
             entry = ds.tension.isel(element=ds.sizes["element"] - 1).sel(time=slice(after + 10.0, None))
             rows.append(_row("Lodewijks 1996", name, Published(
                 "running tension at the drive entry (mean after the start)", "N", 56880.0, 0.02,
@@ -273,11 +285,14 @@ def _peak_set_acceleration(cfg) -> float:
     return float(np.max(a))
 
 
-def _takeup_side_element(cfg, ds) -> int:
-    """The element just after the take-up on the return strand (its slack side)."""
-    s = ds.s_element.values if "s_element" in ds else None
-    position = cfg.takeup.position
-    return int(np.argmin(np.abs(s - position - 0.5 * (s[1] - s[0])))) if s is not None else 1
+def _takeup_side_element(cfg, ds) -> int | None:
+    """The element just after the take-up on the return strand (its slack side); None without a
+    take-up placed on the ring."""
+    position = getattr(cfg.takeup, "position", None)
+    if position is None or "s_element" not in ds:
+        return None
+    s = ds.s_element.values
+    return int(np.argmin(np.abs(s - position - 0.5 * (s[1] - s[0]))))
 
 
 def _static_stiffness(cfg) -> float:

@@ -118,6 +118,47 @@ def test_torque_curve_steady_speed_is_where_the_belt_force_meets_the_resistance(
     assert float(ds.drive_force.isel(time=0, drive=0)) == pytest.approx(eta * 300.0 * i / R)
 
 
+def wound_rotor_config(steps, t_end: float = 25.0, **more) -> config.Config:
+    text = small_config(t_end=t_end, **SHORT).replace("start_time = 10.0\n", "").replace(
+        'profile = "harrison"', 'mode = "wound_rotor"\nsynchronous_speed = 1000.0\nbreakdown_torque = 150.0\n'
+        f'rotor_steps = {steps}\nmotors = 2\ngear_ratio = 20.0\npulley_radius = 0.5\nefficiency = 0.95')
+    return config.loads(text, overrides=more or None)
+
+
+def kloss_force(v, s_b, motors=2, Tb=150.0, i=20.0, R=0.5, eta=0.95, n_s=1000.0):
+    """The belt force of the test's motors, from Kloss's formula written out."""
+    s = 1 - v * i / R / (n_s * 2 * np.pi / 60)
+    return motors * eta * 2 * Tb / (s / s_b + s_b / s) * i / R
+
+
+def test_wound_rotor_runs_where_kloss_meets_the_resistance_on_each_step():
+    """A first resistor step, then the rotor short-circuited: on each the belt settles where the
+    Kloss torque (written out here) meets the running resistance, and at standstill the drive's
+    force is Kloss's at slip 1."""
+    cfg = wound_rotor_config([[0, 2.0], [50.0, 0.2]], t_end=70.0)
+    ds = run.simulate(cfg, progress=False)
+    resistance = build(cfg).node_resistance.sum()
+    for t, s_b, hi in ((49.9, 2.0, 1.0), (70.0, 0.2, 1.05)):
+        v_steady = brentq(lambda v, s_b=s_b: kloss_force(v, s_b) - resistance * np.tanh(v / 0.01), 0.05,
+                          hi * 1000 * 2 * np.pi / 60 * 0.5 / 20 * 0.999)
+        v = float(ds.velocity.sel(time=t, method="nearest").mean())
+        assert v == pytest.approx(v_steady, rel=5e-3), (t, v, v_steady)
+    assert float(ds.drive_force.isel(time=0, drive=0)) == pytest.approx(kloss_force(0.0, 2.0), rel=1e-12)
+    assert ds.attrs["time_stepping"] == "compiled"
+
+
+def test_wound_rotor_compiled_equals_the_reference():
+    cfg = wound_rotor_config([[0, 2.0], [5.0, 0.2]], t_end=8.0)
+    fast = run.simulate(cfg, progress=False)
+    ref = run.simulate(config.replace(cfg, {"simulation.compiled": False}), progress=False)
+    assert float(abs(fast.tension - ref.tension).max()) <= 1e-8 * float(abs(ref.tension).max())
+
+
+def test_wound_rotor_steps_that_add_resistance_are_refused():
+    with pytest.raises(config.ConfigError, match="rotor_steps.*fall strictly"):
+        wound_rotor_config([[0, 0.2], [5.0, 2.0]])
+
+
 def controlled_stop(stop_time: float, t_end: float) -> config.Config:
     return config.loads(small_config(t_end=t_end, eta=2.0e7).replace("start_time = 10.0\n", "").replace(
         'profile = "harrison"', f'profile = "linear"\nmode = "controlled"\naction = "stop"\n'

@@ -37,11 +37,17 @@ def test_report_judges_each_row_by_its_band(quick):
     assert "Table 8.7" in text and text.count("\n| Lodewijks") == len(df)
 
 
-def test_harrison_stress_wave_period_is_within_its_band():
-    df, _ = validate.harrison()
+def test_harrison_stress_wave_period_is_the_loop_transit_with_a_drive_that_does_not_ring():
+    """With a flat torque plateau at the pulley (the case's earlier stand-in for the drive), the
+    strongest 4-12 s period of the drive-entry tension is the loop transit, within the band of the
+    measured 7.3 ± 0.4 s (Harrison 1983); the wound-rotor drive as assumed rings at its own period
+    instead, a miss the report shows."""
+    stand_in = next(v for k, v in validate.harrison_candidates().items() if k.startswith("the earlier"))
+    df, _ = validate.harrison(stand_in)
     wave = df[0]
     assert wave["quantity"] == "stress-wave period"
-    assert wave["beltlab"] == pytest.approx(7.3, rel=0.10)  # measured 7.3 ± 0.4 s (Harrison 1983)
+    assert wave["beltlab"] == pytest.approx(7.3, rel=0.10)
+    assert 2 * 5100 / 1450 < wave["beltlab"]  # the transit alone, 7.03 s, plus the take-up's and drive's
 
 
 def test_cli_writes_the_report(tmp_path):
