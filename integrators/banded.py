@@ -71,7 +71,7 @@ def band(rows, cols, values, n: int, lo: int, hi: int) -> np.ndarray:
     return flat.reshape(n, w)
 
 
-@numba.njit(cache=True)
+@numba.njit(cache=True, fastmath=False)
 def factorise(ab, lo, hi):
     """A = L·D·U in place: the unit lower factor below the diagonal, the unit upper above it
     and the inverse pivots D⁻¹ on it (a multiply is cheaper than a divide in the sweeps, and
@@ -80,7 +80,7 @@ def factorise(ab, lo, hi):
     return factorise_shifted(ab, ab, np.zeros(ab.shape[0]), lo, hi)
 
 
-@numba.njit(cache=True)
+@numba.njit(cache=True, fastmath=False)
 def factorise_shifted(lu, ab, shift, lo, hi):
     """``factorise`` of ab + diag(shift), into lu (which may be ab itself)."""
     n = ab.shape[0]
@@ -135,13 +135,13 @@ def back_row(ab, lo, hi, b, i):
     b[i] = s
 
 
-@numba.njit(cache=True)
+@numba.njit(cache=True, fastmath=False)
 def solve(ab, lo, hi, b):
     """Solve in place with the factors from ``factorise``."""
     solve_saving(ab, lo, hi, b, b, False)
 
 
-@numba.njit(cache=True)
+@numba.njit(cache=True, fastmath=False)
 def solve_saving(ab, lo, hi, b, saved, keep):
     """``solve``, and when ``keep`` the right-hand side copied into ``saved`` on the way (for a
     re-solve with other factors); returns the largest |solution| (0 when not ``keep``).  The

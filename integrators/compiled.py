@@ -157,11 +157,11 @@ class Compiled:
         x, v, a = chunk_start(s, p)
         ahead = tuple(np.empty_like(x) for _ in range(4))  # the state ahead (see rows.solve_correct_ahead)
         nt = st.newton  # the one Newton's tolerances
-        args = (
-            steps, x, v, a, self.table, st.dt, self.mass, *self.bands, *self.border, self.f0, self.load,
-            self.friction, f.v_eps, self.varying, vg, vr, *self.curve, *self.source, dpar, self.nb, xp, vp,
-            ap, self.base, self.lu, self.lo, self.hi, self.smooth, self.kept, self.flags, self.sgn, self.z,
-            self.kslope, self.nu0, nt.rtol, nt.atol, nt.max_iter, nt.KEEP, *ahead)
+        args = (steps, (x, v, a), ahead, (self.table, st.dt), (self.mass, *self.bands, self.f0, self.nb),
+                (*self.border, xp, vp, ap), (self.load, self.varying, vg, vr),
+                (self.friction, f.v_eps, *self.curve), (*self.source, dpar),
+                (self.base, self.lu, self.lo, self.hi, self.smooth, self.kept, self.flags, self.sgn, self.z,
+                 self.kslope, self.nu0), (nt.rtol, nt.atol, nt.max_iter, nt.KEEP))
         if self.run is None:  # (the arguments' types are the same from chunk to chunk)
             self.run = first_class.entry(_advance, args)
         status, where, iters, dof, flipped = self.run(*args)
@@ -170,17 +170,31 @@ class Compiled:
 
 
 @numba.njit(cache=True)
-def _advance(steps, x, v, a, tab, dt, mass, Kb, Cb, kp, ki, kx, cp, ci, cx, f0, load, fric, v_eps,
-             vdofs, vg, vr, speeds, has_curve, curves, hold, beyond, has_src, skern, dsrc, drows, dstat,
-             rank1, dpar, nb, xp, vp, ap, base, lu0, lo, hi, smooth, lu, flags, sgn, z, kslope, nu0, rtol,
-             atol, max_iter, keep_steps, xn, vn, an, dn):
-    """Advance (x, v, a), in the permuted order; free DOFs are the first ``nb``.  ``lu`` (kept
+def _advance(steps, state, ahead, method, linear, prescribed, loads, node, source, solver, newton):
+    """Advance ``state`` (x, v, a), in the permuted order; free DOFs are the first ``nb``.  The
+    groups: ``ahead`` (xn, vn, an, dn), ``method`` (the table, dt), ``linear`` (mass, the K and C
+    bands, f0, nb), ``prescribed`` (the border columns kp, ki, kx, cp, ci, cx of K and C, and the
+    prescribed DOFs' xp, vp, ap), ``loads`` (load, the varying DOFs, their load and friction rows),
+    ``node`` (friction, v_eps and the speed curves: speeds, has_curve, curves, hold, beyond),
+    ``source`` (has_src, its kernel, source row, rows, constants, rank1, its params rows), ``solver``
+    (base, lu0, lo, hi, smooth, lu, flags, sgn, z, kslope, nu0) and ``newton`` (rtol, atol,
+    max_iter, keep_steps).  ``lu`` (kept
     factors), ``flags`` ([kept, saturated, their age]), ``sgn`` (friction signs), ``z`` (the kept
     rank-one column of a source term) and ``kslope`` (the friction's tangent in the kept factors)
     carry from call to call.  Returns (status, step, largest iteration count, DOF, flipped):
     status 0 ok, 1 no Newton convergence, 2 non-finite, 3 singular matrix; the state is in
     (xn, vn, an) if flipped, else in (x, v, a).  Without friction one solve from d = 0 is exact,
     fused with the residual (forward sweep) and the update (back sweep): one pass each way."""
+    x, v, a = state
+    xn, vn, an, dn = ahead
+    tab, dt = method
+    mass, Kb, Cb, f0, nb = linear
+    kp, ki, kx, cp, ci, cx, xp, vp, ap = prescribed
+    load, vdofs, vg, vr = loads
+    fric, v_eps, speeds, has_curve, curves, hold, beyond = node
+    has_src, skern, dsrc, drows, dstat, rank1, dpar = source
+    base, lu0, lo, hi, smooth, lu, flags, sgn, z, kslope, nu0 = solver
+    rtol, atol, max_iter, keep_steps = newton
     _, cv, ca, nu_v, nu_a, al_v, al_a, p_v, p_a = tab[0], tab[1], tab[2], tab[3], tab[4], tab[5], \
         tab[6], tab[7], tab[8]
     q_x, q_v, q_a, q_ap, A_d, A_v, A_a, beta, gamma = tab[9], tab[10], tab[11], tab[12], tab[13], \
@@ -215,6 +229,13 @@ def _advance(steps, x, v, a, tab, dt, mass, Kb, Cb, kp, ki, kx, cp, ci, cx, f0, 
     for i in range(nb):
         c0[i] = f0[i] - g[i] + (r[i] + hold[i]) * sgn[i]
     taylor = not has_src and not any_curve  # the residual after a correction has a cheap bound
+    # the groups the passes take (see rows); the state's arrays swap, so they are grouped per call
+    rows = (mass, Kb, Cb, f0, g, bor)
+    fr = (r, has_curve, any_curve, speeds, curves, beyond, v_eps)
+    stage = (cv, ca, nu_v, nu_a, al_v, al_a)
+    update = (dt, A_d, A_v, A_a, beta, gamma, p_v, p_a)
+    signs = (hold, sgn, c0)
+    out = (b, slope, force)
     flipped, bad_ahead, scale_ahead = False, False, 0.0  # (updates made ahead swap the arrays)
     predicted, scale = False, 0.0  # whether d holds this stage's prediction (and its largest |d|)
     worst = 0
@@ -241,17 +262,16 @@ def _advance(steps, x, v, a, tab, dt, mass, Kb, Cb, kp, ki, kx, cp, ci, cx, f0, 
                 for q in range(cp[j], cp[j + 1]):
                     c0[ci[q]] = f0[ci[q]] - g[ci[q]] + (r[ci[q]] + hold[ci[q]]) * sgn[ci[q]] + bor[ci[q]]
             if tri:
-                down_tri(nb, x, v, a, mass, c0, Kb, Cb, lw, nu_v, nu_a, al_v, al_a, b)
+                down_tri(nb, (x, v, a), mass, c0, Kb, Cb, lw, stage, b)
             else:
-                down_penta(nb, x, v, a, mass, c0, Kb, Cb, lw, nu_v, nu_a, al_v, al_a, b)
+                down_penta(nb, (x, v, a), mass, c0, Kb, Cb, lw, stage, b)
             if not smooth:
-                bad = up_update(hi, nb, dg, up, b, x, v, a, dt, A_d, A_v, A_a, beta, gamma)
+                bad = up_update(hi, nb, dg, up, b, (x, v, a), update)
             else:
                 # (the update made ahead in this back sweep, as in Newton's, ran 3x slower: its own pass)
-                saturated = up_saturated(hi, nb, dg, up, b, v, a, cv, nu_v, nu_a, r, has_curve, sgn, v_eps,
-                                          beyond)
+                saturated = up_saturated(hi, nb, dg, up, b, (x, v, a), stage, fr, sgn)
                 if saturated:
-                    bad = update_all(nb, b, x, v, a, dt, A_d, A_v, A_a, beta, gamma)
+                    bad = update_all(nb, b, (x, v, a), update)
             for j in range(n - nb):
                 for q in range(kp[j], kp[j + 1]):
                     c0[ki[q]] = f0[ki[q]] - g[ki[q]] + (r[ki[q]] + hold[ki[q]]) * sgn[ki[q]]
@@ -259,9 +279,8 @@ def _advance(steps, x, v, a, tab, dt, mass, Kb, Cb, kp, ki, kx, cp, ci, cx, f0, 
                     c0[ci[q]] = f0[ci[q]] - g[ci[q]] + (r[ci[q]] + hold[ci[q]]) * sgn[ci[q]]
             worst = max(worst, 1)
         elif direct:
-            stays, bad = direct_wide(nb, lo, hi, x, v, a, mass, Kb, Cb, f0, g, bor, yp, wp, lu0, r, hold,
-                                      sgn, has_curve, smooth, v_eps, beyond, cv, nu_v, nu_a, al_v, al_a, b,
-                                      dt, A_d, A_v, A_a, beta, gamma)
+            stays, bad = direct_wide(nb, (lo, hi), (x, v, a), rows, (yp, wp), lu0, fr, signs, smooth, stage,
+                                     b, update)
             saturated = stays if smooth else saturated
             worst = max(worst, 1)
         predicted = predicted and not (direct and (saturated or not smooth))
@@ -277,23 +296,16 @@ def _advance(steps, x, v, a, tab, dt, mass, Kb, Cb, kp, ki, kx, cp, ci, cx, f0, 
                 tol = rtol * scale + atol  # for the correction of the iterate d (as the reference)
                 swept = small = False  # swept: the kept factors' forward sweep made in the friction's pass
                 if it == 1 and narrow and kept and taylor:
-                    linear_narrow(hi, nb, lo, x, v, a, d, mass, Kb, Cb, f0, g, bor, wp, cv, ca, nu_v, nu_a,
-                                   al_v, al_a, b)
-                    curved, small = friction_swept(hi, nb, lo, lu, wp, r, v_eps, cv, b, slope, force,
-                                                      saved, nu, tol)
+                    linear_narrow(hi, nb, lo, (x, v, a), d, rows, wp, stage, b)
+                    curved, small = friction_swept(hi, nb, lo, lu, wp, fr, cv, out, saved, nu, tol)
                     swept = True
                 elif it == 1 and narrow and not has_src:
-                    curved = stage_rows_narrow(hi, nb, lo, x, v, a, d, mass, Kb, Cb, f0, g, bor, wp, r,
-                                                has_curve, any_curve, speeds, curves, beyond, v_eps, cv, ca,
-                                                nu_v, nu_a, al_v, al_a, b, slope, force)
+                    curved = stage_rows_narrow(hi, nb, lo, (x, v, a), d, rows, wp, fr, stage, out)
                 elif it == 1 or has_src:
-                    curved = stage_rows(nb, lo, x, v, a, d, mass, Kb, Cb, f0, g, bor, yp, wp, r, has_curve,
-                                         any_curve, speeds, curves, beyond, v_eps, cv, ca, nu_v, nu_a, al_v,
-                                         al_a, b, slope, force)
+                    curved = stage_rows(nb, lo, (x, v, a), d, rows, yp, wp, fr, stage, out)
                 else:  # the friction alone: the linear rows' part of the residual follows from the solve
-                    curved = stage_rows_again(nb, lo, v, a, d, wp, r, has_curve, any_curve, speeds, curves,
-                                               beyond, v_eps, cv, nu_v, nu_a, kslope if used_kept else zero,
-                                               b, slope, force)
+                    curved = stage_rows_again(nb, lo, (x, v, a), d, wp, fr, stage,
+                                               kslope if used_kept else zero, out)
                 if has_src:  # the source term's forces and their tangent (the source's column)
                     add_source_forces(skern, dsrc, drows, dstat, dpar[k], yp[lo + dsrc], wp[lo + dsrc], cv, b,
                                   slope, col)
@@ -315,8 +327,8 @@ def _advance(steps, x, v, a, tab, dt, mass, Kb, Cb, kp, ki, kx, cp, ci, cx, f0, 
                         break
                     if it == 1 and taylor and narrow and not rank1:  # one pass each way, the update ahead
                         size, after, residual, bad_ahead, scale_ahead = solve_correct_ahead(
-                            hi, nb, lu, swept, b, d, slope, kslope, r, v_eps, cv, x, v, a, xn, vn, an, dn, dt,
-                            A_d, A_v, A_a, beta, gamma, p_v, p_a)
+                            hi, nb, lu, swept, b, d, (slope, kslope), fr, cv, (x, v, a), (xn, vn, an, dn),
+                            update)
                         fused = True
                     else:
                         size = solve_kept_saving(lu, lo, hi, b, saved, not fresh and it > 1, z, dsrc, rank1)
@@ -362,8 +374,8 @@ def _advance(steps, x, v, a, tab, dt, mass, Kb, Cb, kp, ki, kx, cp, ci, cx, f0, 
                 x, v, a, d, xn, vn, an, dn = xn, vn, an, dn, x, v, a, d
                 flipped, bad, scale = not flipped, bad_ahead, scale_ahead
             else:
-                bad, scale = newton_update(nb, lo, saturated, d, b, wp, cv, r, hold, has_curve, sgn, c0, f0,
-                                              g, x, v, a, dt, A_d, A_v, A_a, beta, gamma, p_v, p_a)
+                bad, scale = newton_update(nb, lo, saturated, d, b, wp, cv, fr, signs, rows, (x, v, a),
+                                                update)
             predicted = True  # d holds the next stage's prediction
         for j in range(n - nb):
             i = nb + j

@@ -165,28 +165,34 @@ def sweep_lines(m: int, wn: int, recover: bool) -> list[str]:
 
 
 @numba.njit(inline="always")
-def csolve_kept(lu, lo, hi, nn, wn, width, edofs, blocks, b, t, z, src, rank1):
-    """``csolve`` with the kept tangent B + col·e_srcᵀ, as ``terms._solve_kept``."""
+def csolve_kept(lu, lo, hi, layout, blocks, b, t, column):
+    """``csolve`` with the kept tangent B + col·e_srcᵀ, as ``terms._solve_kept``; ``layout`` is
+    (nn, wn, width, edofs), ``column`` (z, src, rank1)."""
+    nn, wn, width, edofs = layout
+    z, src, rank1 = column
     csolve(lu, lo, hi, nn, wn, width, edofs, blocks, b, t)
     rank_one(b, z, src, rank1)
 
 
 @numba.njit(inline="always")
-def csolve_saving(lu, lo, hi, nn, wn, width, edofs, blocks, b, t, saved, keep, z, src, rank1):
+def csolve_saving(lu, lo, hi, layout, blocks, b, t, saved, keep, column):
     """``csolve_kept``, the right-hand side into ``saved`` and the largest |correction|
     returned when ``keep`` (else 0), as ``terms._solve_kept_saving``."""
+    wn, width, rank1 = layout[1], layout[2], column[2]
     if width == wn and not rank1:  # nothing condensed: the band's fused sweeps
         return banded.solve_saving(lu, lo, hi, b, saved, keep)
     if keep:
         saved[:] = b
-    csolve_kept(lu, lo, hi, nn, wn, width, edofs, blocks, b, t, z, src, rank1)
+    csolve_kept(lu, lo, hi, layout, blocks, b, t, column)
     return largest_abs(b) if keep else 0.0
 
 
 @numba.njit(inline="always")
-def crefactor(lu, jb, slope, lo, hi, nn, wn, width, edofs, blocks, t, col, z, rank1):
+def crefactor(lu, jb, slope, lo, hi, layout, blocks, t, col, column):
     """``terms._refactor`` for the condensed tangent: the node band's factors with the
     friction's slope, and z = B⁻¹·col for a source term's column."""
+    nn, wn, width, edofs = layout
+    z, rank1 = column[0], column[2]
     if banded.factorise_shifted(lu, jb, slope, lo, hi) >= 0:
         return False
     if rank1:
@@ -197,12 +203,14 @@ def crefactor(lu, jb, slope, lo, hi, nn, wn, width, edofs, blocks, t, col, z, ra
 
 
 @numba.njit(inline="always")
-def cbound(lu, jb, slope, lo, hi, nn, wn, width, edofs, blocks, z, src, rank1, cb):
+def cbound(lu, jb, slope, lo, hi, layout, blocks, column, cb):
     """The constants of ``cproved`` for the kept tangent T into cb: [1 (known), ν ≥ ||S⁻¹||∞
     (``terms.inverse_bound``, S = jb + diag(slope)), g = the largest row sum of |G| over the
     nodes, h1 = max ||D⁻¹||∞, h2 = max ||D⁻¹·C||∞, the source column's factor (``with_column``)].
     T⁻¹·b solves x_N = S⁻¹·(b_N − G·b_I), x_I = D⁻¹·b_I − D⁻¹·C·x_N, so
     |x_N| <= ν·(|b_N| + g·|b_I|) and |x_I| <= h1·|b_I| + h2·|x_N| (max norms)."""
+    nn, wn, width, edofs = layout
+    z, src, rank1 = column
     m = width - wn
     bid, inv, G, cpl = blocks
     rows = np.zeros(nn)

@@ -17,12 +17,16 @@ from beltlab.integrators.terms import residual_row, saturated_constant
 # with the forward sweep, read x, v and a once and no padded copies of them; the factors are read as separate
 # columns (``lw``, ``dg``, ``up``), each sweep only its own.  ``c0`` is f0 - g + the saturated
 # friction (r + held curve)·sign + (the prescribed DOFs' terms), kept by the loop.
-# (Band entries outside the matrix are 0, so the registers past the ends may hold 0.)
+# (Band entries outside the matrix are 0, so the registers past the ends may hold 0.)  The
+# arguments come in the groups of ``rows`` (``state``, ``rows``, ``friction``, ``stage``,
+# ``update``, ``signs``).
 
 
 @numba.njit(cache=True)
-def down_tri(nb, x, v, a, mass, c0, Kb, Cb, lw, nu_v, nu_a, al_v, al_a, b):
+def down_tri(nb, state, mass, c0, Kb, Cb, lw, stage, b):
     """b = L⁻¹·(-(residual rows)) for a tridiagonal band."""
+    x, v, a = state
+    nu_v, nu_a, al_v, al_a = stage[2], stage[3], stage[4], stage[5]
     xm, wm, carry = 0.0, 0.0, 0.0
     x0 = x[0]
     w0 = nu_v * v[0] + nu_a * a[0]
@@ -43,8 +47,10 @@ def down_tri(nb, x, v, a, mass, c0, Kb, Cb, lw, nu_v, nu_a, al_v, al_a, b):
 
 
 @numba.njit(cache=True)
-def down_penta(nb, x, v, a, mass, c0, Kb, Cb, lw, nu_v, nu_a, al_v, al_a, b):
+def down_penta(nb, state, mass, c0, Kb, Cb, lw, stage, b):
     """As ``down_tri`` for a band of half-width 2."""
+    x, v, a = state
+    nu_v, nu_a, al_v, al_a = stage[2], stage[3], stage[4], stage[5]
     xm2, wm2, xm1, wm1, bm2, bm1 = 0.0, 0.0, 0.0, 0.0, 0.0, 0.0
     x0, w0, ad0, x1, w1, ad1 = 0.0, 0.0, 0.0, 0.0, 0.0, 0.0
     if nb > 0:
@@ -90,9 +96,11 @@ def _up_row(h, i, dg, up, b, c1, c2):
 # loops of a step, LLVM compiles these loops several times slower.
 
 @numba.njit(cache=True)
-def up_update(h, nb, dg, up, b, x, v, a, dt, A_d, A_v, A_a, beta, gamma):
+def up_update(h, nb, dg, up, b, state, update):
     """The back substitution (h = 1 or 2) fused with the update; whether a new acceleration is not
     finite."""
+    x, v, a = state
+    dt, A_d, A_v, A_a, beta, gamma = update[0], update[1], update[2], update[3], update[4], update[5]
     bad = False
     c1, c2 = 0.0, 0.0
     for i in range(nb - 1, -1, -1):
@@ -104,10 +112,13 @@ def up_update(h, nb, dg, up, b, x, v, a, dt, A_d, A_v, A_a, beta, gamma):
 
 
 @numba.njit(cache=True)
-def up_saturated(h, nb, dg, up, b, v, a, cv, nu_v, nu_a, r, has_curve, sgn, v_eps, beyond):
+def up_saturated(h, nb, dg, up, b, state, stage, friction, sgn):
     """The back substitution (h = 1 or 2) into b, and whether every friction stays constant
     at the new velocities, on the side of its sign (if not, it stops there: b is not used).
     (The early return, not a flag carried through the loop: with the flag it ran 8x slower.)"""
+    v, a = state[1], state[2]
+    cv, nu_v, nu_a = stage[0], stage[2], stage[3]
+    r, has_curve, beyond, v_eps = friction[0], friction[1], friction[5], friction[6]
     c1, c2 = 0.0, 0.0
     for i in range(nb - 1, -1, -1):
         bi = _up_row(h, i, dg, up, b, c1, c2)
@@ -120,9 +131,11 @@ def up_saturated(h, nb, dg, up, b, v, a, cv, nu_v, nu_a, r, has_curve, sgn, v_ep
 
 
 @numba.njit(cache=True)
-def update_all(nb, d, x, v, a, dt, A_d, A_v, A_a, beta, gamma):
+def update_all(nb, d, state, update):
     """The update of every free DOF from its stage increment d; whether a new acceleration is not
     finite."""
+    x, v, a = state
+    dt, A_d, A_v, A_a, beta, gamma = update[0], update[1], update[2], update[3], update[4], update[5]
     bad = False
     for i in range(nb):
         update_row(i, d[i], x, v, a, dt, A_d, A_v, A_a, beta, gamma)
@@ -131,13 +144,20 @@ def update_all(nb, d, x, v, a, dt, A_d, A_v, A_a, beta, gamma):
 
 
 @numba.njit(cache=True)
-def direct_wide(nb, lo, hi, x, v, a, mass, Kb, Cb, f0, g, bor, yp, wp, lu0, r, hold, sgn, has_curve, smooth,
-                 v_eps, beyond, cv, nu_v, nu_a, al_v, al_a, b, dt, A_d, A_v, A_a, beta, gamma):
+def direct_wide(nb, band, state, rows, padded, lu0, friction, signs, smooth, stage, b, update):
     """The direct step of a wider band: one solve from d = 0 with the factors ``lu0``, exact
     without friction and with friction that stays saturated (a constant ±r), the residual fused
     with the forward sweep and the back sweep with the update (or, with friction, with the check
     that it stayed saturated).  (Whether it stayed saturated, whether a new acceleration is not
-    finite.)"""
+    finite.)  ``band`` is (lo, hi), ``padded`` (yp, wp)."""
+    lo, hi = band
+    x, v, a = state
+    mass, Kb, Cb, f0, g, bor = rows
+    yp, wp = padded
+    r, has_curve, beyond, v_eps = friction[0], friction[1], friction[5], friction[6]
+    hold, sgn = signs[0], signs[1]
+    cv, nu_v, nu_a, al_v, al_a = stage[0], stage[2], stage[3], stage[4], stage[5]
+    dt, A_d, A_v, A_a, beta, gamma = update[0], update[1], update[2], update[3], update[4], update[5]
     for i in range(nb):
         yp[lo + i] = x[i]
         wp[lo + i] = nu_v * v[i] + nu_a * a[i]
@@ -155,5 +175,5 @@ def direct_wide(nb, lo, hi, x, v, a, mass, Kb, Cb, f0, g, bor, yp, wp, lu0, r, h
                                                                beyond[i]):
             return False, False  # b is not used: Newton follows (see up_saturated)
     if smooth:
-        bad = update_all(nb, b, x, v, a, dt, A_d, A_v, A_a, beta, gamma)
+        bad = update_all(nb, b, state, update)
     return True, bad

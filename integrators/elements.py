@@ -113,6 +113,10 @@ def loop_parts_source(size: int, n_params: int, width: int, wn: int, jit: str) -
 # fused multiply-adds: a few ulps, 1.1-1.6× on voigt-sag.  No assumptions about NaN or infinity,
 # so a non-finite state is still caught.
 FASTMATH = ("afn", "arcp", "contract")  # written out in this order: the loop text stays the same
+# (The helpers the loops share are compiled with fastmath=False, said explicitly: numba's option
+# inheritance would otherwise compile one with these flags when a law's loop calls it first, and
+# the linear loop would then run that build in the same process: its chunks no longer repeat
+# the same bits, as tests/test_compiled_paths.py's chunk test found after a law's loop had run.)
 HELPERS = ("np", "REFRESH", "_bound", "bound_proved", "condense_element", "correct",
            "correct_rows", "cproved", "add_source_forces", "first_bad", "inner_index", "largest_abs",
            "not_finite",
@@ -358,14 +362,14 @@ class CompiledElements:
         times, vg, vr, dpar, xp, vp, ap = self.inputs(s, steps)
         x, v, a = chunk_start(s, p)
         nt = st.newton  # the one Newton's tolerances
-        args = (
-            steps, x, v, a, self.table, st.dt, self.mass, self.external, self.load, self.friction,
-            f.v_eps, self.varying, vg, vr, *self.curve, *self.source, dpar, self.nb, xp, vp, ap,
-            self.edofs, self.eloc, self.eid, self.eps0, float(f.length), self.params,
-            bool(f.constant_tangents),
-            self.jb, self.lo, self.hi, self.kept, self.flags, self.z, self.bound,
-            nt.rtol, nt.atol, nt.max_iter, np.iinfo(np.int64).max if st.system.linear else nt.KEEP,
-            self.nn, self.bid, self.inv, self.G, self.cpl, self.nu0, self.nu0n, self.kslope)
+        args = (steps, (x, v, a), (self.table, st.dt), (self.mass, self.external),
+                (self.load, self.varying, vg, vr), (self.friction, f.v_eps, *self.curve),
+                (*self.source, dpar), (self.nb, xp, vp, ap),
+                (self.edofs, self.eloc, self.eid, self.eps0, float(f.length), self.params,
+                 bool(f.constant_tangents)),
+                (self.jb, self.lo, self.hi, self.kept, self.flags, self.z, self.bound, self.nn, self.bid,
+                 self.inv, self.G, self.cpl, self.nu0, self.nu0n, self.kslope),
+                (nt.rtol, nt.atol, nt.max_iter, np.iinfo(np.int64).max if st.system.linear else nt.KEEP))
         if self.run is None:  # (the arguments' types are the same from chunk to chunk)
             self.run = first_class.entry(self.loop, args)
         status, where, iters, dof = self.run(*args)

@@ -70,13 +70,15 @@ _SIZE = _WIDTH = _WN = 0
 
 
 @numba.njit(inline="always")
-def _bound(nu0, nu0n, lu, jb, slope, lo, hi, wn, width, z, src, rank1, nn, edofs, blocks, cb):
+def _bound(nu0, nu0n, lu, jb, slope, lo, hi, layout, blocks, column, cb):
     """Bounds on |T⁻¹| of the kept tangent, over every column and over the nodes' (from nu0 and
     nu0n, ``layout.constant_bound``'s): ``terms.kept_bound`` over the whole band, or, with
     internal coordinates condensed out of it, the Neumann series alone (inf where it fails: then
     ``condense.cbound``'s constants into cb, 0 in cb[0] else).  The friction's slope is on
     the nodes' rows alone, so the series holds for the nodes' columns as for all of them (a
     source term's may sit on a condensed row: the loop uses the second bound only without one)."""
+    nn, wn, width, edofs = layout
+    z, src, rank1 = column
     cb[0] = 0.0
     if wn == width:
         nu = kept_bound(nu0, lu, jb, slope, lo, hi, z, src, rank1)
@@ -85,14 +87,16 @@ def _bound(nu0, nu0n, lu, jb, slope, lo, hi, wn, width, z, src, rank1, nn, edofs
     nun = with_column(nun, z, src, rank1) if nun >= 0.0 else math.inf
     if nu >= 0.0:
         return with_column(nu, z, src, rank1), nun
-    cbound(lu, jb, slope, lo, hi, nn, wn, width, edofs, blocks, z, src, rank1, cb)
+    cbound(lu, jb, slope, lo, hi, layout, blocks, column, cb)
     return math.inf, nun
 
 
-def _assemble(jb, mass, ca, cv, nn, lo, edofs, eloc, eid, eps0, y, w, l, params, blocks):
+def _assemble(jb, mass, ca, cv, nn, lo, elements, y, w, blocks):
     """The effective tangent ca·M + Eᵀ·(∂f/∂ε + cv·∂f/∂ε̇)·E over the free DOFs: the nodes'
     band (``jb``, nn rows), each element's internal coordinates condensed into it (``condense``:
-    ``blocks`` is (bid, D⁻¹, G, C)); False for a singular internal block."""
+    ``blocks`` is (bid, D⁻¹, G, C), ``elements`` (edofs, eloc, eid, eps0, l, params)); False for a
+    singular internal block."""
+    edofs, eloc, eid, eps0, l, params = elements
     bid, inv, G, cpl = blocks
     size, width, wn = _SIZE, _WIDTH, _WN
     m = width - wn
@@ -125,11 +129,19 @@ def _assemble(jb, mass, ca, cv, nn, lo, edofs, eloc, eid, eps0, y, w, l, params,
     return True
 
 
-def _residual(n, nb, nn, x, v, a, d, y, w, mass, external, g, r, edofs, eloc, eid, eps0, l, params, has_curve,
-              speeds, curves, v_eps, cv, ca, nu_v, nu_a, al_v, al_a, b, slope, force, resist):
+def _residual(n, nb, nn, state, d, padded, loads, elements, friction, stage, out, resist):
     """The stage's residual -(M·a* - external - g + Eᵀ·f + friction) at the iterate d into b,
     with ``resist`` the friction's tangent into slope and its force into force, else the
-    friction taken as ``force`` (its first-order value after a correction)."""
+    friction taken as ``force`` (its first-order value after a correction).  The groups are those
+    of ``rows``; ``padded`` is (y, w), ``loads`` (mass, external, g), ``elements`` as
+    ``_assemble``'s."""
+    x, v, a = state
+    y, w = padded
+    mass, external, g = loads
+    edofs, eloc, eid, eps0, l, params = elements
+    r, has_curve, speeds, curves, v_eps = friction[0], friction[1], friction[3], friction[4], friction[6]
+    cv, ca, nu_v, nu_a, al_v, al_a = stage
+    b, slope, force = out
     for i in range(n):
         y[i] = x[i] + d[i]
         w[i] = cv * d[i] + nu_v * v[i] + nu_a * a[i]
@@ -180,12 +192,13 @@ def _friction(nn, w, r, has_curve, speeds, curves, v_eps, cv, b, slope, force, c
         force[i] = F
 
 
-def _advance_elements(steps, x, v, a, tab, dt, mass, external, load, fric, v_eps, vdofs, vg, vr,
-                      speeds, has_curve, curves, hold, beyond, has_src, skern, dsrc, drows, dstat, rank1,
-                      dpar, nb, xp, vp, ap, edofs, eloc, eid, eps0, l, params, constant, jb, lo, hi, lu,
-                      flags, z, bound, rtol, atol, max_iter, keep_steps, nn, bid, inv, G, cpl, nu0, nu0n,
-                      kslope):
-    """Advance (x, v, a), in the permuted order, in place; returns as ``compiled._advance``.
+def _advance_elements(steps, state, method, masses, loads, node, source, prescribed, elements, solver,
+                      newton):
+    """Advance ``state`` (x, v, a), in the permuted order, in place; returns as
+    ``compiled._advance``.  The groups: ``method`` (the table, dt), ``masses`` (mass, external),
+    ``loads``, ``node``, ``source`` and ``newton`` as ``compiled._advance``'s, ``prescribed`` (nb,
+    xp, vp, ap), ``elements`` (edofs, eloc, eid, eps0, l, params, constant) and ``solver`` (jb,
+    lo, hi, lu, flags, z, bound, nn, bid, inv, G, cpl, nu0, nu0n, kslope).
     ``lu`` (kept factors), ``flags`` ([kept, tangent assembled, the factors' age in steps]),
     ``z``, ``bound`` (terms.kept_bound of the kept factors, condense.cbound's constants, and
     the first's over the nodes' columns: ``_bound``) and ``jb`` (the assembled tangent)
@@ -199,6 +212,16 @@ def _advance_elements(steps, x, v, a, tab, dt, mass, external, load, fric, v_eps
     of the friction (the element forces' change is the rest of the kept tangent times Δ), on
     the node rows alone, so Newton evaluates only the friction again, as the linear loop does,
     and bounds its correction with ``nun``."""
+    x, v, a = state
+    tab, dt = method
+    mass, external = masses
+    load, vdofs, vg, vr = loads
+    fric, v_eps, speeds, has_curve, curves, hold, beyond = node
+    has_src, skern, dsrc, drows, dstat, rank1, dpar = source
+    nb, xp, vp, ap = prescribed
+    edofs, eloc, eid, eps0, l, params, constant = elements
+    jb, lo, hi, lu, flags, z, bound, nn, bid, inv, G, cpl, nu0, nu0n, kslope = solver
+    rtol, atol, max_iter, keep_steps = newton
     _, cv, ca, nu_v, nu_a, al_v, al_a, p_v, p_a = tab[0], tab[1], tab[2], tab[3], tab[4], tab[5], \
         tab[6], tab[7], tab[8]
     q_x, q_v, q_a, q_ap, A_d, A_v, A_a, beta, gamma = tab[9], tab[10], tab[11], tab[12], tab[13], \
@@ -216,7 +239,11 @@ def _advance_elements(steps, x, v, a, tab, dt, mass, external, load, fric, v_eps
     saved = np.empty(nb)
     t = np.zeros(max(1, width - wn))
     blocks = (bid, inv, G, cpl)
+    # the groups the parts take (see rows and condense)
+    els, lay, column = (edofs, eloc, eid, eps0, l, params), (nn, wn, width, edofs), (z, dsrc, rank1)
+    fr = (r, has_curve, False, speeds, curves, beyond, v_eps)
     force = np.zeros(nb)  # the friction at the last iterate
+    stage, out = (cv, ca, nu_v, nu_a, al_v, al_a), (b, slope, force)
     again = constant and not has_src
     taylor = again  # and no speed curves: the residual after a correction has a cheap bound
     smooth = True  # no speed curves
@@ -255,9 +282,7 @@ def _advance_elements(steps, x, v, a, tab, dt, mass, external, load, fric, v_eps
                 _friction(nn, w, r, has_curve, speeds, curves, v_eps, cv, b, slope, force, True)
             else:
                 resist = not (estimate and it > 1)
-                _residual(n, nb, nn, x, v, a, d, y, w, mass, external, g, r, edofs, eloc, eid, eps0, l,
-                          params, has_curve, speeds, curves, v_eps, cv, ca, nu_v, nu_a, al_v, al_a, b, slope,
-                          force, resist)
+                _residual(n, nb, nn, (x, v, a), d, (y, w), (mass, external, g), els, fr, stage, out, resist)
                 rows = nb
             if has_src:
                 add_source_forces(skern, dsrc, drows, dstat, dpar[k], y[dsrc], w[dsrc], cv, b, slope, col)
@@ -269,16 +294,14 @@ def _advance_elements(steps, x, v, a, tab, dt, mass, external, load, fric, v_eps
                 _friction(nn, w, r, has_curve, speeds, curves, v_eps, cv, b, slope, force, True)
             if not kept:
                 if not (constant and assembled):
-                    if not _assemble(jb, mass, ca, cv, nn, lo, edofs, eloc, eid, eps0, y, w, l, params,
-                                     blocks):
+                    if not _assemble(jb, mass, ca, cv, nn, lo, els, y, w, blocks):
                         return 3, k, worst, 0
                     assembled = True
-                if not crefactor(lu, jb, slope, lo, hi, nn, wn, width, edofs, blocks, t, col, z, rank1):
+                if not crefactor(lu, jb, slope, lo, hi, lay, blocks, t, col, column):
                     return 3, k, worst, 0
                 kslope[:] = slope
                 kept, fresh, age = True, True, 0
-                nu, nun = _bound(nu0, nu0n, lu, jb, slope, lo, hi, wn, width, z, dsrc, rank1, nn, edofs,
-                                 blocks, cb)
+                nu, nun = _bound(nu0, nu0n, lu, jb, slope, lo, hi, lay, blocks, column, cb)
             elif within_tol(b[:rows], nun if rows == nn else nu, tol) or cproved(b, rows, nn, cb, tol):
                 # its correction is within tol, proved without it (compiled.py)
                 converged = True
@@ -286,22 +309,19 @@ def _advance_elements(steps, x, v, a, tab, dt, mass, external, load, fric, v_eps
                 break
             b[rows:] = 0.0
             # (the first correction cannot refresh the factors: nothing to save for it)
-            size_ = csolve_saving(lu, lo, hi, nn, wn, width, edofs, blocks, b, t, saved,
-                                   not fresh and it > 1, z, dsrc, rank1)
+            size_ = csolve_saving(lu, lo, hi, lay, blocks, b, t, saved, not fresh and it > 1, column)
             refreshed = size_ > tol and size_ > REFRESH * last and not fresh
             if refreshed:
-                if not constant and not _assemble(jb, mass, ca, cv, nn, lo, edofs, eloc, eid, eps0, y, w, l,
-                                                  params, blocks):
+                if not constant and not _assemble(jb, mass, ca, cv, nn, lo, els, y, w, blocks):
                     return 3, k, worst, 0
-                if not crefactor(lu, jb, slope, lo, hi, nn, wn, width, edofs, blocks, t, col, z, rank1):
+                if not crefactor(lu, jb, slope, lo, hi, lay, blocks, t, col, column):
                     return 3, k, worst, 0
                 kslope[:] = slope
                 age = 0
-                nu, nun = _bound(nu0, nu0n, lu, jb, slope, lo, hi, wn, width, z, dsrc, rank1, nn, edofs,
-                                 blocks, cb)
+                nu, nun = _bound(nu0, nu0n, lu, jb, slope, lo, hi, lay, blocks, column, cb)
                 for i in range(nb):
                     b[i] = saved[i]
-                csolve_kept(lu, lo, hi, nn, wn, width, edofs, blocks, b, t, z, dsrc, rank1)
+                csolve_kept(lu, lo, hi, lay, blocks, b, t, column)
             fresh = False
             if taylor and it == 1:  # and a bound on the next residual (passes._correct_bounded)
                 size_, scale, residual = correct_rows(nb, nn, d, b, slope, kslope, r, v_eps, cv)

@@ -24,7 +24,7 @@ def first_bad(y):
     return 0
 
 
-@numba.njit(cache=True)
+@numba.njit(cache=True, fastmath=False)
 def within_tol(b, bound, tol):
     """bound·max|b| <= tol, with 0 < bound < inf that of ``terms._kept_bound``: the correction of the
     residual -b is within tol (False for a NaN in b)."""
@@ -62,7 +62,7 @@ def largest_abs(b):
     return _as_float(size)
 
 
-@numba.njit(cache=True)
+@numba.njit(cache=True, fastmath=False)
 def predict(nb, d, v, a, p_v, p_a):
     """The predicted stage increment; its largest |d|."""
     for i in range(nb):
@@ -70,7 +70,7 @@ def predict(nb, d, v, a, p_v, p_a):
     return largest_abs(d[:nb])
 
 
-@numba.njit(cache=True)
+@numba.njit(cache=True, fastmath=False)
 def undo(nb, d, b):
     """d -= b, and b = 0: the iterate before a correction that was within the tolerance."""
     for i in range(nb):
@@ -78,7 +78,7 @@ def undo(nb, d, b):
         b[i] = 0.0
 
 
-@numba.njit(cache=True)
+@numba.njit(cache=True, fastmath=False)
 def correct(nb, d, b):
     """d += b; (the largest |b|, the largest |d|: NaN for a NaN)."""
     for i in range(nb):
@@ -108,7 +108,7 @@ def stepped(d, x, v, a, dt, A_d, A_v, A_a, beta, gamma):
 HALF_TANH2 = 0.3849001794597505
 
 
-@numba.njit(cache=True)
+@numba.njit(cache=True, fastmath=False)
 def correct_bounded(nb, d, b, slope, kslope, r, v_eps, cv):
     """``correct`` (d += b; the largest |b| and |d|) with, in the same pass, a bound on
     the largest |residual| after the correction b, solved with the linear rows' matrix +
@@ -128,7 +128,7 @@ def correct_bounded(nb, d, b, slope, kslope, r, v_eps, cv):
     return (math.nan, math.nan, math.nan) if nan else (size, scale, worst)
 
 
-@numba.njit(cache=True)
+@numba.njit(cache=True, fastmath=False)
 def correct_rows(nb, nn, d, b, slope, kslope, r, v_eps, cv):
     """``correct`` over nb rows with ``correct_bounded``'s bound on the next residual over the
     first nn, the only rows with a friction: (the largest |b|, the largest |d|, the bound; NaN

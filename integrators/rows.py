@@ -1,7 +1,13 @@
 """The compiled linear loop's passes over the rows in a Newton stage: the stage residual rows,
 the friction, the first correction fused with the update, the Newton update and the later
 iterations (each pass a small function of its own: LLVM compiled these loops several times
-slower inside one large function; the direct step's passes are in ``direct``)."""
+slower inside one large function; the direct step's passes are in ``direct``).
+
+Their arguments come in groups (tuples), the same in every pass: ``state`` (x, v, a); ``rows``
+(mass, Kb, Cb, f0, g, bor: the linear rows, see ``terms.residual_row``); ``friction`` (r,
+has_curve, any_curve, speeds, curves, beyond, v_eps); ``stage`` (cv, ca, nu_v, nu_a, al_v, al_a:
+the stage's coefficients, ``table.Table``); ``update`` (dt, A_d, A_v, A_a, beta, gamma, p_v, p_a:
+the update's and the prediction's); ``signs`` (hold, sgn, c0); ``out`` (b, slope, force)."""
 
 from __future__ import annotations
 
@@ -15,29 +21,33 @@ from beltlab.integrators.terms import curve_at, residual_row, saturated_constant
 
 
 @numba.njit(cache=True)
-def stage_rows(nb, lo, x, v, a, d, mass, Kb, Cb, f0, g, bor, yp, wp, r, has_curve, any_curve, speeds, curves,
-                beyond, v_eps, cv, ca, nu_v, nu_a, al_v, al_a, b, slope, force):
+def stage_rows(nb, lo, state, d, rows, yp, wp, friction, stage, out):
     """A Newton iteration's rows at the stage increment d: b = -(residual), the friction's
     tangent in ``slope`` and its force in ``force`` (on its rows), x* and v* in ``yp`` and
     ``wp`` (padded by lo in front).  Returns whether some friction is on its smooth part (or
     on a speed curve that may change)."""
+    x, v, a = state
+    mass, Kb, Cb, f0, g, bor = rows
+    cv, ca, nu_v, nu_a, al_v, al_a = stage
+    b = out[0]
     for i in range(nb):
         yp[lo + i] = x[i] + d[i]
         wp[lo + i] = cv * d[i] + nu_v * v[i] + nu_a * a[i]
     for i in range(nb):
         b[i] = -residual_row(i, mass, Kb, Cb, f0, g, bor, yp, wp, ca * d[i] + al_v * v[i] + al_a * a[i])
-    return _friction(nb, lo, wp, r, has_curve, any_curve, speeds, curves, beyond, v_eps, cv, b, slope,
-                       force)
+    return _friction(nb, lo, wp, friction, cv, out)
 
 
 # The friction is a pass of its own after the linear rows: in the loop of the band rows, with
 # their neighbours in registers, the tanh made the whole pass twice as slow.
 
 @numba.njit(cache=True)
-def _friction(nb, lo, wp, r, has_curve, any_curve, speeds, curves, beyond, v_eps, cv, b, slope, force):
+def _friction(nb, lo, wp, friction, cv, out):
     """b -= the friction at the velocities wp (padded by lo in front); its tangent in
     ``slope`` and its force in ``force``.  Whether some friction is on its smooth part (or
     on a speed curve that may change)."""
+    r, has_curve, any_curve, speeds, curves, beyond, v_eps = friction
+    b, slope, force = out
     curved = 0
     for i in range(nb):
         s = 0.0
@@ -58,12 +68,14 @@ def _friction(nb, lo, wp, r, has_curve, any_curve, speeds, curves, beyond, v_eps
 
 
 @numba.njit(cache=True)
-def friction_swept(h, nb, lo, lu, wp, r, v_eps, cv, b, slope, force, saved, bound, tol):
+def friction_swept(h, nb, lo, lu, wp, friction, cv, out, saved, bound, tol):
     """``_friction`` without speed curves fused with the forward sweep of the kept factors
     ``lu`` of a narrow band (h = 1 or 2), the residual kept in ``saved``: (whether some
     friction is on its smooth part, ``passes._small`` of the residual: its correction is within
     tol, proved without it).  (As passes of their own, the tanh and the sweep's chain cost a
     third more.)"""
+    r, v_eps = friction[0], friction[6]
+    b, slope, force = out
     small, c1, c2 = bound > 0.0 and math.isfinite(bound), 0.0, 0.0
     curved = 0
     for i in range(nb):
@@ -83,18 +95,23 @@ def friction_swept(h, nb, lo, lu, wp, r, v_eps, cv, b, slope, force, saved, boun
 
 
 @numba.njit(cache=True)
-def solve_correct_ahead(h, nb, lu, swept, b, d, slope, kslope, r, v_eps, cv, x, v, a, xn, vn, an, dn, dt,
-                         A_d, A_v, A_a, beta, gamma, p_v, p_a):
+def solve_correct_ahead(h, nb, lu, swept, b, d, slopes, friction, cv, state, ahead, update):
     """The first correction of a Newton stage with the kept factors ``lu`` of a narrow band
     (h = 1 or 2) in one pass each way: the solve, fused in its back sweep with
     ``_correct_bounded`` and, ahead of the decision it feeds, with ``newton_update`` into
     xn, vn, an and dn, the state and prediction if d converged with b (its arithmetic, so the
     two paths are the same to the bit); ``swept``: b has been through the forward sweep already
     (``friction_swept``).  (size, scale, worst as ``_correct_bounded``; whether an acceleration
-    ahead is not finite; the largest |prediction| ahead.)"""
+    ahead is not finite; the largest |prediction| ahead.)  ``slopes`` is (slope, kslope), ``ahead``
+    (xn, vn, an, dn)."""
+    slope, kslope = slopes
+    r, v_eps = friction[0], friction[6]
+    x, v, a = state
+    xn, vn, an, dn = ahead
+    dt, A_d, A_v, A_a, beta, gamma, p_v, p_a = update
     if not swept:
         banded.forward(lu, h, h, b, b, False)
-    size, scale, worst, nan, bad, ahead = 0.0, 0.0, 0.0, False, False, 0.0
+    size, scale, worst, nan, bad, largest = 0.0, 0.0, 0.0, False, False, 0.0
     c = cv / v_eps
     c1, c2 = 0.0, 0.0
     for i in range(nb - 1, -1, -1):
@@ -113,10 +130,10 @@ def solve_correct_ahead(h, nb, lu, swept, b, d, slope, kslope, r, v_eps, cv, x, 
         bad |= not_finite(a1)
         e = p_v * v1 + p_a * a1
         dn[i] = e
-        ahead = max(ahead, abs(e))
+        largest = max(largest, abs(e))
     if nan:
-        return math.nan, math.nan, math.nan, bad, ahead
-    return size, scale, worst, bad, ahead
+        return math.nan, math.nan, math.nan, bad, largest
+    return size, scale, worst, bad, largest
 
 
 @numba.njit(cache=True)
@@ -130,12 +147,16 @@ def all_constant(nb, lo, wp, b, cv, r, has_curve, v_eps, beyond):
 
 
 @numba.njit(cache=True)
-def newton_update(nb, lo, saturated, d, b, wp, cv, r, hold, has_curve, sgn, c0, f0, g, x, v, a, dt, A_d, A_v,
-                   A_a, beta, gamma, p_v, p_a):
+def newton_update(nb, lo, saturated, d, b, wp, cv, friction, signs, rows, state, update):
     """The update after a converged Newton stage; when every friction was constant, their
     signs (and ``c0``, see ``direct._down_tri``) for a direct step next; and the next stage's
     prediction into d (``passes._predict``, fused: a pass less).  (Whether a new acceleration is not
     finite, the largest |d| predicted.)"""
+    r, has_curve = friction[0], friction[1]
+    hold, sgn, c0 = signs
+    f0, g = rows[3], rows[4]
+    x, v, a = state
+    dt, A_d, A_v, A_a, beta, gamma, p_v, p_a = update
     bad = False
     scale = 0.0
     for i in range(nb):
@@ -150,13 +171,16 @@ def newton_update(nb, lo, saturated, d, b, wp, cv, r, hold, has_curve, sgn, c0, 
 
 
 @numba.njit(cache=True)
-def stage_rows_again(nb, lo, v, a, d, wp, r, has_curve, any_curve, speeds, curves, beyond, v_eps, cv, nu_v,
-                      nu_a, kslope, b, slope, force):
+def stage_rows_again(nb, lo, state, d, wp, friction, stage, kslope, out):
     """``stage_rows`` after a correction b (already added to d) that solved J·b = -G with
     J = (the linear rows' matrix) + diag(kslope): the residual's linear part is then known, and
     only the friction is evaluated again, -G' = kslope·b - (F(v*') - F(v*)).  (It leaves out
     the solve's own residual, roundoff, where the whole residual would carry the roundoff of
     K·x*.)  b becomes -G'; wp, slope and force are those at the new d."""
+    v, a = state[1], state[2]
+    r, has_curve, any_curve, speeds, curves, beyond, v_eps = friction
+    cv, nu_v, nu_a = stage[0], stage[2], stage[3]
+    b, slope, force = out
     curved = False
     for i in range(nb):
         bi = kslope[i] * b[i]
@@ -179,27 +203,28 @@ def stage_rows_again(nb, lo, v, a, d, wp, r, has_curve, any_curve, speeds, curve
 
 
 @numba.njit(cache=True)
-def stage_rows_narrow(h, nb, lo, x, v, a, d, mass, Kb, Cb, f0, g, bor, wp, r, has_curve, any_curve, speeds,
-                       curves, beyond, v_eps, cv, ca, nu_v, nu_a, al_v, al_a, b, slope, force):
+def stage_rows_narrow(h, nb, lo, state, d, rows, wp, friction, stage, out):
     """``stage_rows`` (the same arithmetic) for the bands of half-width h = 1 or 2, with x*
     and v* of the neighbours in registers; wp is written, yp is not."""
-    linear_narrow(h, nb, lo, x, v, a, d, mass, Kb, Cb, f0, g, bor, wp, cv, ca, nu_v, nu_a, al_v, al_a, b)
-    return _friction(nb, lo, wp, r, has_curve, any_curve, speeds, curves, beyond, v_eps, cv, b, slope,
-                       force)
+    linear_narrow(h, nb, lo, state, d, rows, wp, stage, out[0])
+    return _friction(nb, lo, wp, friction, stage[0], out)
 
 
 @numba.njit(inline="always")
-def linear_narrow(h, nb, lo, x, v, a, d, mass, Kb, Cb, f0, g, bor, wp, cv, ca, nu_v, nu_a, al_v, al_a, b):
+def linear_narrow(h, nb, lo, state, d, rows, wp, stage, b):
     """The linear rows of ``stage_rows_narrow``: b = -(their residual), wp = v*."""
     if h == 1:
-        _linear_tri(nb, lo, x, v, a, d, mass, Kb, Cb, f0, g, bor, wp, cv, ca, nu_v, nu_a, al_v, al_a, b)
+        _linear_tri(nb, lo, state, d, rows, wp, stage, b)
     else:
-        _linear_penta(nb, lo, x, v, a, d, mass, Kb, Cb, f0, g, bor, wp, cv, ca, nu_v, nu_a, al_v, al_a, b)
+        _linear_penta(nb, lo, state, d, rows, wp, stage, b)
 
 
 @numba.njit(cache=True)
-def _linear_tri(nb, lo, x, v, a, d, mass, Kb, Cb, f0, g, bor, wp, cv, ca, nu_v, nu_a, al_v, al_a, b):
+def _linear_tri(nb, lo, state, d, rows, wp, stage, b):
     """b = -(the linear rows' residual) at the stage increment d, tridiagonal; v* into wp."""
+    x, v, a = state
+    mass, Kb, Cb, f0, g, bor = rows
+    cv, ca, nu_v, nu_a, al_v, al_a = stage
     ym1, wm1, y0, w0 = 0.0, 0.0, 0.0, 0.0
     if nb > 0:
         y0 = x[0] + d[0]
@@ -219,8 +244,11 @@ def _linear_tri(nb, lo, x, v, a, d, mass, Kb, Cb, f0, g, bor, wp, cv, ca, nu_v, 
 
 
 @numba.njit(cache=True)
-def _linear_penta(nb, lo, x, v, a, d, mass, Kb, Cb, f0, g, bor, wp, cv, ca, nu_v, nu_a, al_v, al_a, b):
+def _linear_penta(nb, lo, state, d, rows, wp, stage, b):
     """As ``_linear_tri`` for a band of half-width 2."""
+    x, v, a = state
+    mass, Kb, Cb, f0, g, bor = rows
+    cv, ca, nu_v, nu_a, al_v, al_a = stage
     ym2, wm2, ym1, wm1, y0, w0, y1, w1 = 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0
     if nb > 0:
         y0 = x[0] + d[0]

@@ -90,7 +90,7 @@ def saturated_constant(w, sign, v_eps, beyond):
     return _stays_saturated(w / v_eps, sign) and abs(w) >= beyond
 
 
-@numba.njit(cache=True)
+@numba.njit(cache=True, fastmath=False)
 def curve_at(speeds, curves, i, u):
     """(c_i(u), dc_i/du) at u = |v| >= 0: linear between the speeds, held beyond the last
     (``NodalFriction.curve``)."""
@@ -134,7 +134,7 @@ def refactor(lu, base, slope, lo, hi, col, z, rank1):
     return True
 
 
-@numba.njit(cache=True)
+@numba.njit(cache=True, fastmath=False)
 def inverse_bound(lu, base, slope, lo, hi):
     """A bound on the largest row sum of |A⁻¹|, A = base + diag(slope) (band), factors in ``lu``.  When the
     comparison matrix ⟨A⟩ (|diagonal|, -|off-diagonal|) factorises with positive pivots it
@@ -160,7 +160,7 @@ def inverse_bound(lu, base, slope, lo, hi):
     return np.max(np.abs(y))
 
 
-@numba.njit(cache=True)
+@numba.njit(cache=True, fastmath=False)
 def kept_bound(nu0, lu, base, slope, lo, hi, z, src, rank1):
     """A bound on the largest row sum of |T⁻¹|, T the kept tangent B + col·e_srcᵀ (factors of
     B = A + diag(slope) in lu, z = B⁻¹·col), from nu0, A's (``inverse_bound``), by

@@ -74,13 +74,13 @@ def test_the_narrow_rows_are_the_general_rows():
         out = []
         for f in (stage_rows, stage_rows_narrow):
             b, slope, force, wp = np.zeros(nb), np.zeros(nb), np.zeros(nb), np.zeros(nb + 2 * lo)
-            common = (x, v, a, d, c.mass, *c.bands, c.f0, c.load, np.zeros(nb))
-            tail = (c.friction, c.curve[1], False, c.curve[0], c.curve[2], c.curve[4], 0.01, T[1], T[2],
-                    T[3], T[4], T[5], T[6], b, slope, force)
+            rows = (c.mass, *c.bands, c.f0, c.load, np.zeros(nb))
+            friction = (c.friction, c.curve[1], False, c.curve[0], c.curve[2], c.curve[4], 0.01)
+            stage, out_ = (T[1], T[2], T[3], T[4], T[5], T[6]), (b, slope, force)
             if f is stage_rows:
-                curved = f(nb, lo, *common, np.zeros(nb + 2 * lo), wp, *tail)
+                curved = f(nb, lo, (x, v, a), d, rows, np.zeros(nb + 2 * lo), wp, friction, stage, out_)
             else:
-                curved = f(c.hi, nb, lo, *common, wp, *tail)
+                curved = f(c.hi, nb, lo, (x, v, a), d, rows, wp, friction, stage, out_)
             out.append((curved, b, slope, force, wp))
         assert out[0][0] == out[1][0]
         for p, q in zip(out[0][1:], out[1][1:], strict=True):
@@ -246,21 +246,23 @@ def test_the_first_correction_fused_with_the_update_ahead_is_the_separate_passes
     banded.solve(lu, h, h, b1)
     corrected = correct_bounded(n, d1, b1, slope, kslope, r, 0.01, 700.0)
     zeros = np.zeros(n)
-    bad, scale = newton_update(n, h, False, d1, b1, np.zeros(n + 2 * h), 700.0, r, zeros, zeros.astype(bool),
-                                zeros, zeros.copy(), zeros, zeros, x1, v1, a1, *coef)
+    friction = (r, zeros.astype(bool), False, np.zeros(1), np.zeros((n, 1)), np.ones(n), 0.01)
+    rows = (zeros, zeros, zeros, zeros, zeros, zeros)  # f0 and g: no sign to set (not saturated)
+    bad, scale = newton_update(n, h, False, d1, b1, np.zeros(n + 2 * h), 700.0, friction,
+                                (zeros, zeros.copy(), zeros.copy()), rows, (x1, v1, a1), coef)
     xn, vn, an, dn = (np.full(n, np.nan) for _ in range(4))
     x0, v0, a0 = x.copy(), v.copy(), a.copy()
-    ahead = (x, v, a, xn, vn, an, dn, *coef)
+    ahead = ((slope, kslope), friction, 700.0, (x, v, a), (xn, vn, an, dn), coef)
     rhs, d_in = b.copy(), d.copy()
-    out = solve_correct_ahead(h, n, lu, False, b, d, slope, kslope, r, 0.01, 700.0, *ahead)
+    out = solve_correct_ahead(h, n, lu, False, b, d, *ahead)
     assert out == (*corrected, bad, scale)
     for p, q in ((b, b1), (xn, x1), (vn, v1), (an, a1), (dn, d1), (x, x0), (v, v0), (a, a0)):
         np.testing.assert_array_equal(p, q)
     banded.forward(lu, h, h, rhs, rhs, False)  # swept: the forward sweep made before (rows.friction_swept)
-    assert solve_correct_ahead(h, n, lu, True, rhs, d_in, slope, kslope, r, 0.01, 700.0, *ahead) == out
+    assert solve_correct_ahead(h, n, lu, True, rhs, d_in, *ahead) == out
     np.testing.assert_array_equal(rhs, b1)
     b[n // 2] = np.nan
-    assert np.isnan(solve_correct_ahead(h, n, lu, False, b, d, slope, kslope, r, 0.01, 700.0, *ahead)[0])
+    assert np.isnan(solve_correct_ahead(h, n, lu, False, b, d, *ahead)[0])
 
 
 @pytest.mark.parametrize("speed", [0.0, 2.0])
@@ -302,12 +304,12 @@ def test_the_resistance_with_the_forward_sweep_is_the_separate_passes(h):
     for bound, tol in ((1e-6, 1e-9), (1e-12, 1e-9), (np.inf, 1.0)):
         b1, s1, f1, b2, s2, f2, saved = (np.zeros(n) for _ in range(7))
         b1[:], b2[:] = b0, b0
-        curved = _friction(n, h, wp, r, np.zeros(n, bool), False, np.zeros(1), np.zeros((n, 1)), np.ones(n),
-                             0.01, 700.0, b1, s1, f1)
+        friction = (r, np.zeros(n, bool), False, np.zeros(1), np.zeros((n, 1)), np.ones(n), 0.01)
+        curved = _friction(n, h, wp, friction, 700.0, (b1, s1, f1))
         small = within_tol(b1, bound, tol)
         raw = b1.copy()
         banded.forward(lu, h, h, b1, b1, False)
-        swept = friction_swept(h, n, h, lu, wp, r, 0.01, 700.0, b2, s2, f2, saved, bound, tol)
+        swept = friction_swept(h, n, h, lu, wp, friction, 700.0, (b2, s2, f2), saved, bound, tol)
         assert swept == (curved, small)
         for p, q in ((b2, b1), (s2, s1), (f2, f1), (saved, raw)):
             np.testing.assert_array_equal(p, q)

@@ -107,3 +107,14 @@ def test_integrators_know_no_belts():
              for path in sorted((ROOT / "integrators").rglob("*.py"))
              for i, line in enumerate(path.read_text().splitlines(), 1) if pattern.search(line)]
     assert not found, "\n".join(found)
+
+
+def test_no_function_of_the_integrators_takes_more_than_twelve_parameters():
+    """The steppers take their arguments in groups (tuples of the state, the rows, the friction,
+    the stage's coefficients, ...), not as dozens of arrays."""
+    long = [f"{path.name}:{node.lineno} {node.name}"
+            for path in sorted((ROOT / "integrators").rglob("*.py"))
+            for node in ast.walk(ast.parse(path.read_text()))
+            if isinstance(node, ast.FunctionDef | ast.AsyncFunctionDef)
+            and len(node.args.posonlyargs) + len(node.args.args) + len(node.args.kwonlyargs) > 12]
+    assert not long, long
