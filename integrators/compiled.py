@@ -262,16 +262,16 @@ def _advance(steps, state, ahead, method, linear, prescribed, loads, node, sourc
                 for q in range(cp[j], cp[j + 1]):
                     c0[ci[q]] = f0[ci[q]] - g[ci[q]] + (r[ci[q]] + hold[ci[q]]) * sgn[ci[q]] + bor[ci[q]]
             if tri:
-                down_tri(nb, (x, v, a), mass, c0, Kb, Cb, lw, stage, b)
+                down_tri(nb, x, v, a, mass, c0, Kb, Cb, lw, stage, b)
             else:
-                down_penta(nb, (x, v, a), mass, c0, Kb, Cb, lw, stage, b)
+                down_penta(nb, x, v, a, mass, c0, Kb, Cb, lw, stage, b)
             if not smooth:
-                bad = up_update(hi, nb, dg, up, b, (x, v, a), update)
+                bad = up_update(hi, nb, dg, up, b, x, v, a, update)
             else:
                 # (the update made ahead in this back sweep, as in Newton's, ran 3x slower: its own pass)
                 saturated = up_saturated(hi, nb, dg, up, b, (x, v, a), stage, fr, sgn)
                 if saturated:
-                    bad = update_all(nb, b, (x, v, a), update)
+                    bad = update_all(nb, b, x, v, a, update)
             for j in range(n - nb):
                 for q in range(kp[j], kp[j + 1]):
                     c0[ki[q]] = f0[ki[q]] - g[ki[q]] + (r[ki[q]] + hold[ki[q]]) * sgn[ki[q]]

@@ -23,9 +23,8 @@ from beltlab.integrators.terms import residual_row, saturated_constant
 
 
 @numba.njit(cache=True)
-def down_tri(nb, state, mass, c0, Kb, Cb, lw, stage, b):
+def down_tri(nb, x, v, a, mass, c0, Kb, Cb, lw, stage, b):
     """b = L⁻¹·(-(residual rows)) for a tridiagonal band."""
-    x, v, a = state
     nu_v, nu_a, al_v, al_a = stage[2], stage[3], stage[4], stage[5]
     xm, wm, carry = 0.0, 0.0, 0.0
     x0 = x[0]
@@ -47,9 +46,8 @@ def down_tri(nb, state, mass, c0, Kb, Cb, lw, stage, b):
 
 
 @numba.njit(cache=True)
-def down_penta(nb, state, mass, c0, Kb, Cb, lw, stage, b):
+def down_penta(nb, x, v, a, mass, c0, Kb, Cb, lw, stage, b):
     """As ``down_tri`` for a band of half-width 2."""
-    x, v, a = state
     nu_v, nu_a, al_v, al_a = stage[2], stage[3], stage[4], stage[5]
     xm2, wm2, xm1, wm1, bm2, bm1 = 0.0, 0.0, 0.0, 0.0, 0.0, 0.0
     x0, w0, ad0, x1, w1, ad1 = 0.0, 0.0, 0.0, 0.0, 0.0, 0.0
@@ -96,10 +94,9 @@ def _up_row(h, i, dg, up, b, c1, c2):
 # loops of a step, LLVM compiles these loops several times slower.
 
 @numba.njit(cache=True)
-def up_update(h, nb, dg, up, b, state, update):
+def up_update(h, nb, dg, up, b, x, v, a, update):
     """The back substitution (h = 1 or 2) fused with the update; whether a new acceleration is not
     finite."""
-    x, v, a = state
     dt, A_d, A_v, A_a, beta, gamma = update[0], update[1], update[2], update[3], update[4], update[5]
     bad = False
     c1, c2 = 0.0, 0.0
@@ -131,10 +128,9 @@ def up_saturated(h, nb, dg, up, b, state, stage, friction, sgn):
 
 
 @numba.njit(cache=True)
-def update_all(nb, d, state, update):
+def update_all(nb, d, x, v, a, update):
     """The update of every free DOF from its stage increment d; whether a new acceleration is not
     finite."""
-    x, v, a = state
     dt, A_d, A_v, A_a, beta, gamma = update[0], update[1], update[2], update[3], update[4], update[5]
     bad = False
     for i in range(nb):
@@ -175,5 +171,5 @@ def direct_wide(nb, band, state, rows, padded, lu0, friction, signs, smooth, sta
                                                                beyond[i]):
             return False, False  # b is not used: Newton follows (see up_saturated)
     if smooth:
-        bad = update_all(nb, b, state, update)
+        bad = update_all(nb, b, x, v, a, update)
     return True, bad
