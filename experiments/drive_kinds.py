@@ -229,6 +229,15 @@ class Powered(Drive):
         return super().describe()
 
 
+def _warned_if_weak(control, n: int, resistance: float):
+    """A motor's controller, with a warning when its force at standstill cannot start the belt."""
+    standstill = control(0.0, np.zeros(n), np.zeros(n), tangents=False)[0][0]
+    if standstill <= resistance:
+        warnings.warn(f"the motor's belt force at standstill ({standstill:g} N) does not exceed the "
+                      f"running resistance {resistance:g} N: the belt may not start", stacklevel=5)
+    return control
+
+
 class TorqueDrive(FreePulley, Powered):
     """A force–time profile at the pulley, or a motor on its torque–speed curve through a gear."""
 
@@ -260,12 +269,7 @@ class TorqueDrive(FreePulley, Powered):
     def own_controller(self, cfg, nodes, n, resistance):
         if self.torque_curve is None:
             return None
-        control = drives.motor(self, n)
-        standstill = control(0.0, np.zeros(n), np.zeros(n), tangents=False)[0][0]
-        if standstill <= resistance:
-            warnings.warn(f"the motor's belt force at standstill ({standstill:g} N) does not exceed the "
-                          f"running resistance {resistance:g} N: the belt may not start", stacklevel=4)
-        return control
+        return _warned_if_weak(drives.motor(self, n), n, resistance)
 
     def pulley_load(self):
         return None if self.force is None else np.array(self.force, dtype=float).T
@@ -296,12 +300,7 @@ class WoundRotorDrive(FreePulley, Powered):
     action: ClassVar[str] = "start"
 
     def own_controller(self, cfg, nodes, n, resistance):
-        control = drives.wound_rotor(self, n)
-        standstill = control(0.0, np.zeros(n), np.zeros(n), tangents=False)[0][0]
-        if standstill <= resistance:
-            warnings.warn(f"the motors' belt force at standstill ({standstill:g} N) does not exceed the "
-                          f"running resistance {resistance:g} N: the belt may not start", stacklevel=4)
-        return control
+        return _warned_if_weak(drives.wound_rotor(self, n), n, resistance)
 
     def powered(self):
         return (f"wound-rotor drive: {self.motors:g} motor(s) of breakdown torque {self.breakdown_torque:g} "
