@@ -115,9 +115,10 @@ def fit(law: str, data):
 def identify(record: str | Path, cfg: Config | str | Path | None = None,
              laws=("voigt", "maxwell", "zener"), free=(), progress: bool | None = False,
              predict: str | Path | None = None, predict_cfg: Config | str | Path | None = None,
-             workers: int = 1) -> xr.Dataset:
+             workers: int = 1, columns: str | Path | None = None) -> xr.Dataset:
     """Which law explains a measured start (``beltlab identify``): each law of ``laws`` fitted
-    to ``record`` (a netCDF path) over runs of the scenario ``cfg``, with 95 % intervals,
+    to ``record`` (a netCDF path, or a CSV one with ``columns``, the TOML that maps its columns)
+    over runs of the scenario ``cfg``, with 95 % intervals,
     correlations, identifiability notes, AICc, BIC and Akaike weights; ``free`` names dotted
     numeric keys fitted too; ``predict`` is a second record the fitted laws predict, without
     refitting, on ``predict_cfg`` (default: ``cfg``); ``workers`` processes run the Jacobian's
@@ -126,7 +127,7 @@ def identify(record: str | Path, cfg: Config | str | Path | None = None,
 
     second = None if predict_cfg is None else scenario(predict_cfg)
     return _identify.identify(scenario(cfg), record, tuple(laws), tuple(free), progress, predict, second,
-                              workers)
+                              workers, columns)
 
 
 def optimize_start(cfg: Config | None, max_start: float, points: int = 4,

@@ -158,6 +158,9 @@ def parser() -> argparse.ArgumentParser:
                      help="netCDF with a time coordinate (s) and any of tension (time, element), velocity "
                           "(time, node), takeup_displacement (time), drive_force (time, drive); a variable's "
                           "noise attribute is its sigma (estimated from the residuals without one)")
+    idn.add_argument("--columns", metavar="COLUMNS.toml",
+                     help="for a CSV record (a time column, s, and a column per channel): the TOML of its "
+                          "[columns.NAME] tables, each with variable, s (m) or drive, and noise (optional)")
     idn.add_argument("--config", help="the scenario TOML (default: the embedded DT1307)")
     idn.add_argument("--laws", help="comma-separated candidate laws (default voigt,maxwell,zener)")
     idn.add_argument("--free", help="comma-separated dotted numeric keys fitted too, e.g. drive.start_time")

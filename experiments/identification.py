@@ -31,7 +31,7 @@ import numpy as np
 import xarray as xr
 
 from beltlab.experiments import config, output, run
-from beltlab.experiments.errors import ARGUMENTS, BeltlabError, ConfigError
+from beltlab.experiments.errors import ARGUMENTS, MISSING, BeltlabError, ConfigError
 
 VARIABLES = {"tension": "element", "velocity": "node", "takeup_displacement": None, "drive_force": "drive"}
 SPAN = math.log(1e3)  # how far a parameter may move from its start, in log units
@@ -59,10 +59,80 @@ class Record:
     channels: tuple[Channel, ...]
 
 
-def read_record(path, cfg) -> Record:
-    """The channels of a record, matched to the scenario ``cfg``; one-line errors otherwise."""
+COLUMN_KEYS = ("variable", "s", "drive", "noise")
+
+
+def csv_record(path, columns) -> xr.Dataset:
+    """A CSV record as the netCDF record it stands for: a ``time`` column (s) and one column per
+    channel, mapped by ``columns``, a TOML file of tables ``[columns.NAME]`` (NAME a CSV column)
+    with ``variable`` (one of ``VARIABLES``, in its units), ``s`` (m, the element's or node's
+    position along the loop: ``s_element`` of tension, ``s_node`` of velocity), ``drive`` (the
+    drive's index, for drive_force) and ``noise`` (σ, optional; one per variable)."""
+    import pandas as pd
+
+    from beltlab.experiments.schema import parse_toml, read
+
+    if columns is None:
+        raise ConfigError(str(path), "--columns", MISSING,
+                          "a CSV record needs the TOML that maps its columns")
+    where, text = read(columns, "")
+    table = parse_toml(text, where).get("columns")
+    if not isinstance(table, dict) or not table:
+        raise ConfigError(where, "columns", MISSING if table is None else table,
+                          "must be tables [columns.NAME], one per CSV column")
+    try:
+        frame = pd.read_csv(path)
+    except (OSError, ValueError, UnicodeDecodeError) as e:
+        raise ConfigError(str(path), "(file)", str(path), f"cannot be read as CSV ({e})") from None
+    if "time" not in frame:
+        raise ConfigError(str(path), "time", MISSING, "a CSV record needs a time column (s)")
+    groups: dict[str, list] = {}
+    for name, spec in table.items():
+        key = f"columns.{name}"
+        if name not in frame:
+            raise ConfigError(where, key, name, f"is not a column of {path}; its columns: {', '.join(frame)}")
+        if not isinstance(spec, dict) or set(spec) - set(COLUMN_KEYS):
+            raise ConfigError(where, key, spec, f"must be a table of {', '.join(COLUMN_KEYS)}")
+        variable = spec.get("variable")
+        if variable not in VARIABLES:
+            raise ConfigError(where, f"{key}.variable", MISSING if variable is None else variable,
+                              f"must be one of {', '.join(VARIABLES)}")
+        where_key = {"element": "s", "node": "s", "drive": "drive", None: None}[VARIABLES[variable]]
+        at = spec.get(where_key) if where_key else None
+        if where_key and not (isinstance(at, (int, float)) and not isinstance(at, bool) and np.isfinite(at)):
+            what = "position s (m)" if where_key == "s" else "drive index"
+            raise ConfigError(where, f"{key}.{where_key}", MISSING if at is None else at,
+                              f"{variable} needs its {what}")
+        groups.setdefault(variable, []).append((name, at, spec.get("noise")))
+    data_vars, coords = {}, {"time": ("time", frame["time"].to_numpy(float), {"units": "s"})}
+    for variable, cols in groups.items():
+        noises = {n for _, _, n in cols}
+        if len(noises) > 1:
+            raise ConfigError(where, f"columns (variable {variable}).noise", sorted(map(str, noises)),
+                              "must be one σ for all the columns of a variable")
+        attrs = {} if None in noises else {"noise": next(iter(noises))}
+        values = np.column_stack([frame[name].to_numpy(float) for name, _, _ in cols])
+        dim = VARIABLES[variable]
+        if dim is None:
+            if len(cols) > 1:
+                raise ConfigError(where, f"columns (variable {variable})", [c[0] for c in cols],
+                                  "takes one column")
+            data_vars[variable] = ("time", values[:, 0], attrs)
+        else:
+            data_vars[variable] = (("time", dim), values, attrs)
+            positions = np.array([at for _, at, _ in cols], dtype=float)
+            if dim == "drive":
+                coords["drive"] = (dim, positions.astype(int))
+            else:
+                coords[f"s_{dim}"] = (dim, positions, {"units": "m"})
+    return xr.Dataset(data_vars, coords)
+
+
+def read_record(path, cfg, columns=None) -> Record:
+    """The channels of a record (netCDF; or CSV with the TOML ``columns`` that maps them, see
+    ``csv_record``), matched to the scenario ``cfg``; one-line errors otherwise."""
     source = str(path)
-    ds = output.open_dataset(path)
+    ds = csv_record(path, columns) if str(path).lower().endswith(".csv") else output.open_dataset(path)
     try:
         if "time" not in ds.coords:
             raise ConfigError(source, "time", None, "a record needs a time coordinate (s)")
@@ -465,16 +535,17 @@ def _get(cfg, key: str):
 
 
 def identify(cfg, record_path, laws=("voigt", "maxwell", "zener"), free: tuple[str, ...] = (),
-             progress=None, predict_path=None, predict_cfg=None, workers: int = 1) -> xr.Dataset:
+             progress=None, predict_path=None, predict_cfg=None, workers: int = 1,
+             columns=None) -> xr.Dataset:
     """Fit each law to the record and rank them by AICc; with ``predict_path`` the fitted laws
     also predict that second record, run on ``predict_cfg`` (default: ``cfg``), without refitting.
     The result's Dataset (see the module)."""
     laws = tuple(laws)
     if not laws or len(set(laws)) != len(laws):
         raise ConfigError(ARGUMENTS, "laws", ",".join(laws), "must be one or more laws, each once")
-    record = read_record(record_path, cfg)
+    record = read_record(record_path, cfg, columns)
     second_cfg = cfg if predict_cfg is None else predict_cfg
-    second = None if predict_path is None else read_record(predict_path, second_cfg)
+    second = None if predict_path is None else read_record(predict_path, second_cfg, columns)
     for law in laws:  # every candidate can be simulated before the first fit
         _candidate(cfg, law)
         if second is not None:

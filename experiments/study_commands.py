@@ -151,7 +151,7 @@ def cmd_identify(args) -> int:
         raise ConfigError("command line", "--predict-config", args.predict_config, "needs --predict RECORD2")
     second = None if args.predict_config is None else load_scenario(args.predict_config, {})
     ds = idf.identify(cfg, args.record, laws, free, progress=None, predict_path=args.predict,
-                      predict_cfg=second, workers=args.workers)
+                      predict_cfg=second, workers=args.workers, columns=args.columns)
     files = [output.write_netcdf(ds, outdir / "identify.nc"),
              output.write_text(outdir / "identify.md", idf.markdown(ds)),
              output.write_text(outdir / "identify.csv", idf.csv(ds)),

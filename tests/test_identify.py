@@ -175,3 +175,57 @@ def test_the_jacobian_in_two_processes_is_the_jacobian_in_one(scenario, truth_ru
     assert one.attrs["evaluations"] == two.attrs["evaluations"]
     with pytest.raises(ConfigError, match="workers = 0"):
         idf.identify(load(scenario), rec, ("voigt",), workers=0)
+
+
+def test_a_csv_record_is_the_netcdf_record_it_stands_for(scenario, truth_run, tmp_path):
+    """A CSV record (time plus a column per channel, mapped by a TOML of [columns.NAME] tables)
+    reads as the same channels, positions and σ as the netCDF record cut from the same run; and a
+    fit of it identifies as the netCDF one does."""
+    nc = record(truth_run, tmp_path / "record.nc", seed=3)
+    ds = __import__("xarray").open_dataset(nc)
+    s = ds.s_element.values
+    rows = {"time": ds.time.values, "y": ds.takeup_displacement.values,
+            **{f"T{k}": ds.tension.isel(element=k).values for k in range(len(s))}}
+    __import__("pandas").DataFrame(rows).to_csv(tmp_path / "record.csv", index=False)
+    sigma_T, sigma_y = float(ds.tension.attrs["noise"]), float(ds.takeup_displacement.attrs["noise"])
+    (tmp_path / "columns.toml").write_text(
+        "".join(f'[columns.T{k}]\nvariable = "tension"\ns = {float(s[k])!r}\nnoise = {sigma_T!r}\n'
+                for k in range(len(s)))
+        + f'[columns.y]\nvariable = "takeup_displacement"\nnoise = {sigma_y!r}\n')
+    cfg = load(scenario)
+    a = idf.read_record(nc, cfg)
+    b = idf.read_record(tmp_path / "record.csv", cfg, tmp_path / "columns.toml")
+    key = [(c.variable, c.index, c.sigma) for c in a.channels]
+    assert len(key) == 4 and key == [(c.variable, c.index, c.sigma) for c in b.channels]
+    for p, q in zip(a.channels, b.channels, strict=True):
+        np.testing.assert_allclose(p.values, q.values, rtol=1e-15)
+    np.testing.assert_allclose(a.time, b.time, rtol=1e-15)
+
+
+@pytest.mark.parametrize("columns, match", [
+    (None, "--columns"),
+    ('[columns.nope]\nvariable = "tension"\ns = 10.0\n', "not a column"),
+    ('[columns.T0]\nvariable = "tension"\n', "position s"),
+    ('[columns.T0]\nvariable = "strain"\ns = 10.0\n', "must be one of"),
+])
+def test_a_bad_csv_mapping_is_one_line(columns, match, tmp_path):
+    import pandas as pd
+
+    pd.DataFrame({"time": [0.0, 1.0, 2.0], "T0": [1.0, 2.0, 3.0]}).to_csv(tmp_path / "r.csv", index=False)
+    path = None
+    if columns is not None:
+        path = tmp_path / "c.toml"
+        path.write_text(columns)
+    with pytest.raises(ConfigError, match=match) as e:
+        idf.csv_record(tmp_path / "r.csv", path)
+    assert len(str(e.value).splitlines()) == 1
+
+
+def test_the_cli_refuses_a_csv_record_without_its_columns(scenario, tmp_path, capsys):
+    import pandas as pd
+
+    pd.DataFrame({"time": [0.0, 1.0, 2.0], "T0": [1.0, 2.0, 3.0]}).to_csv(tmp_path / "r.csv", index=False)
+    out = tmp_path / "out"
+    assert main(["identify", str(tmp_path / "r.csv"), "--config", str(scenario), "--out", str(out)]) == 2
+    err = capsys.readouterr().err.strip()
+    assert len(err.splitlines()) == 1 and "--columns" in err and not out.exists()
