@@ -1,4 +1,4 @@
-"""`python -m benchmarks [--quick] [--laws] [--json benchmarks/results.json] [--plot F] [--overland T]`
+"""`python -m benchmarks [--quick] [--laws] [--json benchmarks/results/0.1.0.json] [--plot F] [--overland T]`
 
 DOF-steps per second of the fixed-step methods on a ring (n elements, drive prescribed), for
 n ∈ {100, 1 000, 10 000, 30 000}, each method, and two cases: ``linear`` (Kelvin–Voigt, no
@@ -514,7 +514,7 @@ def identify_run(figure: str | None = None, workers: int = 2) -> dict:
 def main(argv=None):
     p = argparse.ArgumentParser(prog="python -m benchmarks")
     p.add_argument("--quick", action="store_true", help="n ≤ 1000, fewer steps, no overland run")
-    p.add_argument("--json", help="write the results here (e.g. benchmarks/results.json)")
+    p.add_argument("--json", help="write the results here (e.g. benchmarks/results/0.1.0.json)")
     p.add_argument("--plot", help="write a log-log plot of time per step against n here (PNG)")
     p.add_argument("--overland", type=float, default=120.0, metavar="T",
                    help="simulated seconds of the overland case (default 120; 0 skips it)")
