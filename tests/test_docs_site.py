@@ -54,3 +54,16 @@ def test_the_gallery_has_eight_executed_examples_each_with_a_figure():
         assert "file_format: mystnb" in text and "{code-cell} python" in text, page.name
         assert "plt.subplots" in text and "print(" in text, page.name  # its figure and its numbers
         assert page.stem in index, page.name
+
+
+def test_the_figures_guide_runs(tmp_path, monkeypatch):
+    import matplotlib
+
+    matplotlib.use("Agg")
+    monkeypatch.chdir(tmp_path)
+    blocks = re.findall(r"```python\n(.*?)```", (ROOT / "docs" / "figures.md").read_text(), re.S)
+    namespace: dict = {}
+    for code in blocks:
+        exec(compile(code, "figures.md", "exec"), namespace)  # noqa: S102
+    assert sorted(p.suffix for p in namespace["files"]).count(".pdf") == 4
+    assert all(p.stat().st_size > 5_000 for p in namespace["files"])
