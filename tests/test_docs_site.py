@@ -67,3 +67,19 @@ def test_the_figures_guide_runs(tmp_path, monkeypatch):
         exec(compile(code, "figures.md", "exec"), namespace)  # noqa: S102
     assert sorted(p.suffix for p in namespace["files"]).count(".pdf") == 4
     assert all(p.stat().st_size > 5_000 for p in namespace["files"])
+
+
+def test_the_integrator_tables_are_the_schemes_textbook_coefficients():
+    """The generated tables hold each scheme's published coefficients: HHT-α has
+    γ = 1/2 − α and β = (1 − α)²/4 (Hilber, Hughes & Taylor 1977; α = −0.05 → 11/20, 441/1600),
+    the average-acceleration Newmark rule β = 1/4, γ = 1/2 with ca = 4/Δt², and Wilson-θ
+    a* = 6/(θΔt)²·d (θ = 1.4 → 150/(49·Δt²))."""
+    text = (ROOT / "docs" / "reference" / "integrators.md").read_text()
+
+    def entry(method, field):
+        part = text.split(f"## `{method}`")[1].split("## ")[0]
+        return re.search(rf"\| `{field}` \| `([^`]*)` \|", part).group(1)
+    assert (entry("hht", "gamma"), entry("hht", "beta")) == ("11/20", "441/1600")
+    newmark = (entry("newmark", "beta"), entry("newmark", "gamma"), entry("newmark", "ca"))
+    assert newmark == ("1/4", "1/2", "4/Δt**2")
+    assert entry("wilson", "ca") == "150/(49*Δt**2)"
