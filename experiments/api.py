@@ -20,9 +20,21 @@ __all__ = ["load", "simulate", "compare", "sweep", "fit", "identify", "optimize_
 
 
 def load(path: str | Path | None = None, overrides: dict | None = None) -> Config:
-    """A validated config: ``path`` (TOML; None: the embedded DT1307 default) with ``overrides``
-    (dotted keys such as ``"belt.parameters.eta"``, or the flags ``law``, ``integrator``, ``dt``,
-    ``t_end``, ``elements``)."""
+    """A validated, immutable scenario.
+
+    Parameters
+    ----------
+    path : str or Path, optional
+        A scenario TOML; None gives the embedded DT1307 default.
+    overrides : dict, optional
+        Dotted keys such as ``"belt.parameters.eta"``, or the flags ``law``, ``integrator``,
+        ``dt``, ``t_end`` and ``elements``.
+
+    Returns
+    -------
+    Config
+        The scenario; ``cfg.replace({...})`` gives a changed one, validated again.
+    """
     return _config.load(path, overrides)
 
 
@@ -38,11 +50,28 @@ def scenario(cfg: Config | str | Path | None) -> Config:
 
 def simulate(cfg: Config | str | Path, out: str | Path | None = None, stream: bool | None = None,
              progress: bool | None = False, compress: bool = False) -> xr.Dataset:
-    """Run ``cfg``; always a Dataset.  With ``out`` the run is also written there (netCDF,
-    atomically); its node and element fields stream to the file while it runs when ``stream``
-    is True, or when None and they exceed ``run.STREAM_ABOVE`` (the same rule as `beltlab run`),
-    and the Dataset is then the file opened lazily (close it when done).  ``compress`` compresses
-    the file's floats (zlib level 1)."""
+    """Run a scenario.
+
+    Parameters
+    ----------
+    cfg : Config, str or Path
+        The scenario, or the path of its TOML.
+    out : str or Path, optional
+        A netCDF file the run is also written to, atomically.
+    stream : bool, optional
+        Stream the node and element fields to ``out`` while the run goes on; None does so when
+        they exceed ``run.STREAM_ABOVE`` (the rule of ``beltlab run``).
+    progress : bool, optional
+        A progress bar; None shows one only on a terminal.
+    compress : bool
+        Compress the file's floats (zlib level 1).
+
+    Returns
+    -------
+    xarray.Dataset
+        The run (CF attributes, the scenario as written and as run); with a streamed ``out``
+        the file opened lazily (close it when done).
+    """
     from beltlab.experiments import run
 
     cfg = scenario(cfg)
@@ -64,7 +93,25 @@ def simulate(cfg: Config | str | Path, out: str | Path | None = None, stream: bo
 def compare(cfg: Config | None = None, laws=("voigt", "maxwell", "nordell4"),
             integrators=("wilson", "newmark", "bdf"), profiles=None,
             progress: bool | None = False) -> xr.Dataset:
-    """Every law × integrator (× start profile) on one conveyor (laws by the equivalent-law rule)."""
+    """Every law × integrator (× start profile) on one conveyor.
+
+    Parameters
+    ----------
+    cfg : Config, optional
+        The conveyor (None: the embedded default); the other laws take its parameters by the
+        equivalent-law rule.
+    laws, integrators : sequence of str
+        Law and integrator names (``module:Class`` for a user's).
+    profiles : sequence of str, optional
+        Start profiles to compare too.
+    progress : bool, optional
+        A progress bar; None shows one only on a terminal.
+
+    Returns
+    -------
+    xarray.Dataset
+        ``compare.nc``: the histories and peaks over ``law`` × ``integrator`` (× ``profile``).
+    """
     from beltlab.experiments import comparison as _compare
 
     return _compare.compare(scenario(cfg), laws, integrators, profiles or None,
@@ -73,8 +120,26 @@ def compare(cfg: Config | None = None, laws=("voigt", "maxwell", "nordell4"),
 
 def sweep(cfg: Config | None, parameters: dict[str, list], outdir: str | Path, workers: int = 2,
           address: str | None = None, batch: int = 4) -> xr.Dataset:
-    """A grid of runs over dotted keys (``{"belt.parameters.eta": [1e8, 2e8]}``) on Dask, written
-    to ``outdir/runs`` (resumable) and combined into ``outdir/sweep.nc``, which is returned."""
+    """A grid of runs over dotted keys, on Dask.
+
+    Parameters
+    ----------
+    cfg : Config, optional
+        The base scenario (None: the embedded default).
+    parameters : dict of str to list
+        The grid, e.g. ``{"belt.parameters.eta": [1e8, 2e8]}``.
+    outdir : str or Path
+        Each run is written to ``outdir/runs`` (a run already there is not run again).
+    workers : int
+        Local Dask worker processes; ``address`` connects to a running scheduler instead.
+    batch : int
+        Runs per task.
+
+    Returns
+    -------
+    xarray.Dataset
+        ``outdir/sweep.nc``: each run's summary over ``run``, with the swept keys as coordinates.
+    """
     from beltlab.experiments import output
     from beltlab.experiments import sweeps as _sweep
 
@@ -93,8 +158,21 @@ def sweep(cfg: Config | None, parameters: dict[str, list], outdir: str | Path, w
 
 
 def fit(law: str, data):
-    """A law's parameters from a relaxation curve or DMA data: a CSV path (``t,G`` or
-    ``f,E1,E2``), or a pandas DataFrame with those columns.  Returns the fit's Dataset."""
+    """A law's parameters from a relaxation curve or DMA data.
+
+    Parameters
+    ----------
+    law : str
+        The law's name.
+    data : str, Path or pandas.DataFrame
+        A CSV path, or a DataFrame, with the columns ``t,G`` (relaxation) or ``f,E1,E2``
+        (storage and loss moduli per unit strain).
+
+    Returns
+    -------
+    xarray.Dataset
+        The estimates (``value``), their ``sigma`` and covariance, the data and the fitted model.
+    """
     import tempfile
 
     from beltlab.experiments import fitting as _fit
@@ -116,13 +194,34 @@ def identify(record: str | Path, cfg: Config | str | Path | None = None,
              laws=("voigt", "maxwell", "zener"), free=(), progress: bool | None = False,
              predict: str | Path | None = None, predict_cfg: Config | str | Path | None = None,
              workers: int = 1, columns: str | Path | None = None) -> xr.Dataset:
-    """Which law explains a measured start (``beltlab identify``): each law of ``laws`` fitted
-    to ``record`` (a netCDF path, or a CSV one with ``columns``, the TOML that maps its columns)
-    over runs of the scenario ``cfg``, with 95 % intervals,
-    correlations, identifiability notes, AICc, BIC and Akaike weights; ``free`` names dotted
-    numeric keys fitted too; ``predict`` is a second record the fitted laws predict, without
-    refitting, on ``predict_cfg`` (default: ``cfg``); ``workers`` processes run the Jacobian's
-    finite differences.  The Dataset of ``identify.nc``."""
+    """Which law explains a measured start (``beltlab identify``).
+
+    Parameters
+    ----------
+    record : str or Path
+        A netCDF record, or a CSV one with ``columns``.
+    cfg : Config, str or Path, optional
+        The scenario the record was measured on (None: the embedded default).
+    laws : sequence of str
+        The candidate laws, each fitted over full runs of the scenario.
+    free : sequence of str
+        Dotted numeric keys fitted too (nuisance parameters).
+    progress : bool, optional
+        A progress bar over the model evaluations.
+    predict : str or Path, optional
+        A second record the fitted laws predict, without refitting, on ``predict_cfg``
+        (default: ``cfg``).
+    workers : int
+        Processes for the Jacobian's finite differences.
+    columns : str or Path, optional
+        The TOML that maps a CSV record's columns.
+
+    Returns
+    -------
+    xarray.Dataset
+        ``identify.nc``: estimates with 95 % intervals, correlations, identifiability notes,
+        AICc, BIC, Akaike weights and the fitted histories; ``best_law`` in its attributes.
+    """
     from beltlab.experiments import identification as _identify
 
     second = None if predict_cfg is None else scenario(predict_cfg)
@@ -132,8 +231,25 @@ def identify(record: str | Path, cfg: Config | str | Path | None = None,
 
 def optimize_start(cfg: Config | None, max_start: float, points: int = 4,
                    progress: bool | None = False) -> xr.Dataset:
-    """Start profiles and times up to ``max_start`` ranked by peak tension (best first), as a
-    Dataset over ``candidate``; the config's own start and the reduction are its attributes."""
+    """Start profiles and times ranked by peak tension.
+
+    Parameters
+    ----------
+    cfg : Config, optional
+        The scenario (None: the embedded default).
+    max_start : float
+        The longest start time tried, s.
+    points : int
+        Start times per profile.
+    progress : bool, optional
+        A progress bar.
+
+    Returns
+    -------
+    xarray.Dataset
+        The candidates, best first, over ``candidate``; the scenario's own start and the
+        reduction are its attributes.
+    """
     from beltlab.experiments import optimize
 
     r = optimize.optimize(scenario(cfg), max_start, points=points, progress=progress)
@@ -141,7 +257,21 @@ def optimize_start(cfg: Config | None, max_start: float, points: int = 4,
 
 
 def validate(choices: dict | None = None, quick: bool = False) -> xr.Dataset:
-    """The published cases against beltlab, as the table's Dataset (``beltlab validate``)."""
+    """The published cases against beltlab (``beltlab validate``).
+
+    Parameters
+    ----------
+    choices : dict, optional
+        Dotted scenario keys applied to every run of every case alike.
+    quick : bool
+        Lodewijks' reference start alone.
+
+    Returns
+    -------
+    xarray.Dataset
+        A row per published value: published, beltlab, deviation, band, result, the source,
+        the unknown that could explain a miss, and the sourced choices in force.
+    """
     from beltlab.experiments import validation as _validate
 
     df, _ = _validate.validate(choices, quick=quick)
