@@ -428,16 +428,18 @@ def drive_runs(t_end: float, elements: int = 200, repeat: int = 2 * REPEAT + 1) 
 
 def cold_compile() -> tuple[float, float]:
     """Seconds to get the element loop of voigt-sag running in a fresh process: with an empty
-    loop cache (it compiles) and again with the cache that run left (numba loads it)."""
+    numba cache (the loop and the law's passes compile) and again with the cache that run left
+    (numba loads them)."""
     import os
 
-    code = ("import time, numpy as np, integrators; from benchmarks.__main__ import ring; "
+    code = ("import time, numpy as np; from beltlab import integrators; "
+            "from benchmarks.__main__ import ring; "
             "r = ring(100, 'sag'); st = integrators.create('wilson', r, 1e-3); "
             "s = st.init(0.0, np.zeros(r.n_dof), np.zeros(r.n_dof)); "
             "t0 = time.perf_counter(); integrators.integrate(st, s, 2, 1, lambda k, s: None, False); "
             "print(time.perf_counter() - t0)")
     with tempfile.TemporaryDirectory() as tmp:
-        env = {**os.environ, "BELTLAB_CACHE": tmp}
+        env = {**os.environ, "NUMBA_CACHE_DIR": tmp}
         cold, warm = (float(subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
                                            check=True, env=env).stdout.split()[-1]) for _ in range(2))
     return cold, warm

@@ -334,6 +334,7 @@ class Ring:
         return {"mass": self.mass.diagonal(), "external": self._external.copy(), "E": self.E,
                 "eps0": self._eps0, "size": self.size, "length": float(self.element_length),
                 "params": params, "kernels": (k.forces, k.stiffness, k.damping),
+                "passes": (k.element_forces, k.element_tangents),
                 "constant_tangents": bool(k.linear), **node}
 
     def _node_form(self):

@@ -12,6 +12,7 @@ import sympy as sp
 from sympy.printing.numpy import NumPyPrinter
 
 from beltlab.derive.kernel_spec import KERNELS, SCALAR, source_hash
+from beltlab.derive.passes import passes_source
 from beltlab.derive.symbolic import ElementEquations, element_equations
 from beltlab.rheology import Law, energy_hash
 
@@ -24,6 +25,7 @@ U = $potential
 D = $dissipation
 """
 
+import numba
 import numpy  # noqa: F401  (used by printed functions such as numpy.tanh)
 
 LAW = "$name"
@@ -32,7 +34,7 @@ SOURCE_HASH = "$source"  # of the law's source files: while it matches, no sympy
 ARGUMENTS = $arguments
 INTERNAL = $internal
 LINEAR = $linear
-$functions''')
+$functions$passes''')
 
 FUNCTION = Template('''
 
@@ -83,4 +85,5 @@ def generate(law: type[Law]) -> str:
         internal=repr(tuple(law.internal)),
         linear=eq.linear,
         functions=functions,
+        passes=passes_source(len(eq.forces), len(law.parameters)),
     )

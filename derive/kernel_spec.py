@@ -67,7 +67,8 @@ def source_hash(law: type[Law]) -> str | None:
     here = Path(__file__).resolve().parent
     try:
         own = _own_sources(law)
-        files = (Path(_law_module.__file__).resolve(), here / "symbolic.py", here / "codegen.py")
+        printers = (here / f for f in ("symbolic.py", "codegen.py", "passes.py"))
+        files = (Path(_law_module.__file__).resolve(), *printers)
         declared = tuple((p.name, p.unit) for p in law.parameters)
         data = repr((law.name, law.title, declared, tuple(law.internal)))
     except (TypeError, OSError, SyntaxError):

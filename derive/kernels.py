@@ -8,6 +8,7 @@ from collections.abc import Callable
 from dataclasses import dataclass
 
 from beltlab.derive.kernel_spec import KERNELS, SCALAR, module_name, source_hash
+from beltlab.derive.passes import compiled_passes
 from beltlab.rheology import Law, energy_hash
 
 
@@ -21,6 +22,8 @@ class Kernels:
     damping: Callable
     potential: Callable
     power: Callable
+    element_forces: Callable  # the element passes of ``derive.passes``, compiled by numba
+    element_tangents: Callable
 
     @property
     def size(self) -> int:
@@ -42,7 +45,10 @@ def lambdified(law: type[Law]) -> Kernels:
     for name, _ in KERNELS:
         e = exprs[name]
         funcs[name] = sp.lambdify(args, e[0] if name in SCALAR else e, "numpy")
-    return Kernels(law, "lambdify", eq.linear, **funcs)
+    element_forces, element_tangents = compiled_passes(funcs["forces"], funcs["stiffness"], funcs["damping"],
+                                                       len(exprs["forces"]), len(law.parameters))
+    return Kernels(law, "lambdify", eq.linear, **funcs, element_forces=element_forces,
+                   element_tangents=element_tangents)
 
 
 def load(law: type[Law]) -> Kernels:
@@ -55,7 +61,8 @@ def load(law: type[Law]) -> Kernels:
     # The source digest answers without sympy; after an edit the energies decide.
     if mod is not None and ((digest := source_hash(law)) is not None and getattr(mod, "SOURCE_HASH", None)
                             == digest or mod.ENERGY_HASH == energy_hash(law)):
-        return Kernels(law, "generated", mod.LINEAR, *(getattr(mod, n) for n, _ in KERNELS))
+        return Kernels(law, "generated", mod.LINEAR, *(getattr(mod, n) for n, _ in KERNELS),
+                       mod.element_forces, mod.element_tangents)
     if mod is not None:
         warnings.warn(f"derive/generated/{module_name(law)}.py is stale; using lambdify "
                       "(run `beltlab derive`)", stacklevel=2)

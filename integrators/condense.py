@@ -85,23 +85,32 @@ def condense_element(e, loc, wn, m, inv, G, cpl):
     return True
 
 
-# The lines that each law's loop replaces with these sweeps written out for its element's sizes
-# (``sweep_lines``), so that an element's values stay in registers.
-_ELIMINATE = "_eliminate(nn, m, wn, edofs, bid, G, b)"
-_RECOVER = "_recover(nn, m, wn, edofs, bid, inv, cpl, b, t)"
-
-
 @numba.njit(inline="always")
 def csolve(lu, lo, hi, nn, wn, width, edofs, blocks, b, t):
     """b ← T⁻¹·b with the node band's factors ``lu`` (nn rows) and the elements' blocks; b over
-    the free DOFs, nodes first; an element's first ``wn`` of ``width`` slots are its nodes (both
-    constants of the loop, so that its loops unroll), the only ones ``edofs`` need hold.
+    the free DOFs, nodes first; an element's first ``wn`` of ``width`` slots are its nodes, the
+    only ones ``edofs`` need hold.
     ``blocks`` is (bid, D⁻¹, G, C); ``t`` is m scratch values."""
     m = width - wn
     bid, inv, G, cpl = blocks
     if m == 0:
         banded.solve(lu, lo, hi, b)
         return
+    # (literal sizes for a ring's elements, two node slots and up to three internal coordinates:
+    # the inlined sweeps unroll: it pays on the element laws of ``python -m benchmarks --laws``)
+    if wn == 2 and m == 1:
+        _sweeps(lu, lo, hi, nn, 1, 2, edofs, blocks, b, t)
+    elif wn == 2 and m == 2:
+        _sweeps(lu, lo, hi, nn, 2, 2, edofs, blocks, b, t)
+    elif wn == 2 and m == 3:
+        _sweeps(lu, lo, hi, nn, 3, 2, edofs, blocks, b, t)
+    else:
+        _sweeps(lu, lo, hi, nn, m, wn, edofs, blocks, b, t)
+
+
+@numba.njit(inline="always")
+def _sweeps(lu, lo, hi, nn, m, wn, edofs, blocks, b, t):
+    bid, inv, G, cpl = blocks
     _eliminate(nn, m, wn, edofs, bid, G, b)
     banded.solve(lu, lo, hi, b[:nn])
     _recover(nn, m, wn, edofs, bid, inv, cpl, b, t)
@@ -109,59 +118,79 @@ def csolve(lu, lo, hi, nn, wn, width, edofs, blocks, b, t):
 
 @numba.njit(inline="always")
 def _eliminate(nn, m, wn, edofs, bid, G, b):
-    """b_N -= G·b_I, element by element."""
+    """b_N -= G·b_I, element by element.  Up to three internal coordinates an element, its b_I
+    are held in scalars (with a literal m, in registers: every store to b could alias them
+    otherwise: it pays for prony's three arms in ``python -m benchmarks --laws``)."""
+    if m > 3:
+        for e in range(edofs.shape[0]):
+            k = bid[e]
+            for c in range(wn):
+                i = edofs[e, c]
+                if 0 <= i < nn:
+                    s = 0.0
+                    for j in range(m):
+                        s += G[k, c, j] * b[inner_index(nn, e, m, j)]
+                    b[i] -= s
+        return
     for e in range(edofs.shape[0]):
         k = bid[e]
+        q = inner_index(nn, e, m, 0)
+        b0 = b[q]
+        b1 = b[q + 1] if m > 1 else 0.0
+        b2 = b[q + 2] if m > 2 else 0.0
         for c in range(wn):
             i = edofs[e, c]
             if 0 <= i < nn:
-                s = 0.0
-                for j in range(m):
-                    s += G[k, c, j] * b[inner_index(nn, e, m, j)]
+                s = 0.0 + G[k, c, 0] * b0
+                if m > 1:
+                    s += G[k, c, 1] * b1
+                if m > 2:
+                    s += G[k, c, 2] * b2
                 b[i] -= s
 
 
 @numba.njit(inline="always")
 def _recover(nn, m, wn, edofs, bid, inv, cpl, b, t):
-    """b_I = D⁻¹·(b_I - C·x_N), element by element, x_N in b_N."""
+    """b_I = D⁻¹·(b_I - C·x_N), element by element, x_N in b_N; up to three internal
+    coordinates in scalars, as ``_eliminate``."""
+    if m > 3:
+        for e in range(edofs.shape[0]):
+            k = bid[e]
+            for j in range(m):
+                s = b[inner_index(nn, e, m, j)]
+                for c in range(wn):
+                    i = edofs[e, c]
+                    if 0 <= i < nn:
+                        s -= cpl[k, j, c] * b[i]
+                t[j] = s
+            for j in range(m):
+                s = 0.0
+                for i in range(m):
+                    s += inv[k, j, i] * t[i]
+                b[inner_index(nn, e, m, j)] = s
+        return
     for e in range(edofs.shape[0]):
         k = bid[e]
-        for j in range(m):
-            s = b[inner_index(nn, e, m, j)]
-            for c in range(wn):
-                i = edofs[e, c]
-                if 0 <= i < nn:
-                    s -= cpl[k, j, c] * b[i]
-            t[j] = s
-        for j in range(m):
-            s = 0.0
-            for i in range(m):
-                s += inv[k, j, i] * t[i]
-            b[inner_index(nn, e, m, j)] = s
-
-
-def sweep_lines(m: int, wn: int, recover: bool) -> list[str]:
-    """The lines that stand for ``_ELIMINATE`` or, with ``recover``, ``_RECOVER`` in a law's
-    copy of ``csolve``, for m internal coordinates and wn node slots an element: the generic
-    loops' operations in their order (each sum from 0.0, which fastmath's contraction keeps, as
-    the loops' does), with the element's values in scalars where the loops keep them in memory
-    (``t``, and b reloaded after every store): for prony's three arms, the condensed solve
-    alone, 16 against 20-31 ns an element."""
-    if m == 0:  # (``csolve`` has returned by then)
-        return ["pass"]
-    lines = ["for e in range(edofs.shape[0]):", "    k = bid[e]", f"    base = nn + {m} * e"]
-    if not recover:
-        lines += [f"    b{j} = b[base + {j}]" for j in range(m)]
+        q = inner_index(nn, e, m, 0)
+        t0 = b[q]
+        t1 = b[q + 1] if m > 1 else 0.0
+        t2 = b[q + 2] if m > 2 else 0.0
         for c in range(wn):
-            terms = "".join(f" + G[k, {c}, {j}] * b{j}" for j in range(m))
-            lines += [f"    i = edofs[e, {c}]", "    if 0 <= i < nn:", f"        b[i] -= 0.0{terms}"]
-        return lines
-    lines += [f"    t{j} = b[base + {j}]" for j in range(m)]
-    for c in range(wn):
-        lines += [f"    i = edofs[e, {c}]", "    if 0 <= i < nn:", "        x = b[i]",
-                  *(f"        t{j} -= cpl[k, {j}, {c}] * x" for j in range(m))]
-    return lines + [f"    b[base + {j}] = 0.0" + "".join(f" + inv[k, {j}, {i}] * t{i}" for i in range(m))
-                    for j in range(m)]
+            i = edofs[e, c]
+            if 0 <= i < nn:
+                x = b[i]
+                t0 -= cpl[k, 0, c] * x
+                if m > 1:
+                    t1 -= cpl[k, 1, c] * x
+                if m > 2:
+                    t2 -= cpl[k, 2, c] * x
+        for j in range(m):
+            s = 0.0 + inv[k, j, 0] * t0
+            if m > 1:
+                s += inv[k, j, 1] * t1
+            if m > 2:
+                s += inv[k, j, 2] * t2
+            b[q + j] = s
 
 
 @numba.njit(inline="always")

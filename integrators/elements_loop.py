@@ -1,10 +1,10 @@
 """The element loop's compiled code: the residual, the assembled tangent and the stepping loop.
 
-Each law's loop is these functions' text and the condensed solve's (``elements.SOLVE_PARTS``),
-with the law's element lines in place of ``_FORCES`` and ``_TANGENT``, the solve's sweeps
-written out (``condense.sweep_lines``) and its element's sizes as ``_SIZE``, ``_WIDTH`` and ``_WN``
-(``elements.loop_parts_source``: a generated module in the user cache that imports the helpers
-from here, or the same text compiled in memory), so that numba inlines the law's kernels.
+One compiled loop serves every element law.  A law enters as its element passes
+(``elements.FORCES`` and ``elements.TANGENTS``: derive prints them for each law with its kernels
+inlined), passed as first-class functions (``first_class``), so that the loop is compiled once
+and cached, and the passes once per law.  A pass runs over all the elements: one call per
+residual or tangent, not one per element.
 """
 
 from __future__ import annotations
@@ -14,59 +14,42 @@ import math
 import numba
 import numpy as np
 
-from beltlab.integrators import banded  # noqa: F401  (and the solve's: the names a generated loop module imports from here)
-from beltlab.integrators.condense import (  # noqa: F401
+from beltlab.integrators.condense import (
     bound_proved,
     cbound,
     condense_element,
     cproved,
     crefactor,
-    csolve,
     csolve_kept,
     csolve_saving,
-    inner_index,
     within_proved,
 )
-from beltlab.integrators.passes import (  # noqa: F401  (with terms')
+from beltlab.integrators.passes import (
     correct,
     correct_rows,
     first_bad,
-    largest_abs,
     not_finite,
     predict,
     undo,
     update_row,
     within_tol,
 )
-from beltlab.integrators.terms import (  # noqa: F401
+from beltlab.integrators.terms import (
     REFRESH,
     add_source_forces,
     curve_at,
     kept_bound,
     neumann,
-    rank_one,
     smooth_tanh,
     with_column,
 )
 
-# The lines that each law's loop replaces with its element's forces and with its tangent
-# ∂f/∂ε + cv·∂f/∂ε̇ (row-major), as tuples (``elements._law_lines``).
-_FORCES = "fe = _forces(e, nn, edofs, eloc, kl, eps0, y, w, l, params)"
-_TANGENT = "kt = _tangent(e, nn, edofs, eloc, kl, eps0, y, w, l, params, cv)"
-
-
-def _forces(e, nn, edofs, eloc, k, eps0, y, w, l, p):
-    raise NotImplementedError
-
-
-def _tangent(e, nn, edofs, eloc, k, eps0, y, w, l, p, cv):
-    raise NotImplementedError
-
-
-# An element's coordinates, DOFs and node DOFs (the rest condensed), constants of each loop (set in
-# its text), so that LLVM unrolls the loops over them: 2-3× faster forces and condensed solves
-# than with array shapes.
-_SIZE = _WIDTH = _WN = 0
+# Reciprocals and fused multiply-adds in the loop's own arithmetic (the passes have theirs); no
+# assumption about NaN or infinity, so a non-finite state is still caught.  (The helpers the
+# loops share are compiled with fastmath=False, said explicitly: numba's option inheritance
+# would otherwise compile one with these flags when this loop calls it first, and the linear
+# loop would then run that build in the same process.)
+FASTMATH = {"arcp", "contract"}
 
 
 @numba.njit(inline="always")
@@ -91,31 +74,41 @@ def _bound(nu0, nu0n, lu, jb, slope, lo, hi, layout, blocks, column, cb):
     return math.inf, nun
 
 
+@numba.njit(cache=True, fastmath=FASTMATH)
 def _assemble(jb, mass, ca, cv, nn, lo, elements, y, w, blocks):
     """The effective tangent ca·M + Eᵀ·(∂f/∂ε + cv·∂f/∂ε̇)·E over the free DOFs: the nodes'
     band (``jb``, nn rows), each element's internal coordinates condensed into it (``condense``:
-    ``blocks`` is (bid, D⁻¹, G, C), ``elements`` (edofs, eloc, eid, eps0, l, params)); False for a
+    ``blocks`` is (bid, D⁻¹, G, C), ``elements`` (edofs, eloc, eid, eps0, l, params, forces,
+    tangents, kt): the law's passes, and its elements' tangents over their slots); False for a
     singular internal block."""
-    edofs, eloc, eid, eps0, l, params = elements
-    bid, inv, G, cpl = blocks
-    size, width, wn = _SIZE, _WIDTH, _WN
-    m = width - wn
-    loc = np.zeros((width, width))
+    edofs, eloc, eid, eps0, l, params, _, tangents, kt = elements
+    width, wn = eloc.shape[2], edofs.shape[1]
+    tangents(nn, edofs, eloc, eid, eps0, y, w, l, params, cv, kt)
     jb[:, :] = 0.0
     for i in range(nn):
         jb[i, lo] = ca * mass[i]
+    # (literal sizes for a ring's elements, two node slots and up to three internal coordinates:
+    # the inlined loops unroll: the assembly of voigt-sag's tangent, ``python -m benchmarks --laws``)
+    if wn == 2 and width == 3:
+        return _into_band(jb, nn, lo, edofs, kt, blocks, 2, 3)
+    if wn == 2 and width == 4:
+        return _into_band(jb, nn, lo, edofs, kt, blocks, 2, 4)
+    if wn == 2 and width == 5:
+        return _into_band(jb, nn, lo, edofs, kt, blocks, 2, 5)
+    return _into_band(jb, nn, lo, edofs, kt, blocks, wn, width)
+
+
+@numba.njit(inline="always")
+def _into_band(jb, nn, lo, edofs, kt, blocks, wn, width):
+    """Each element's tangent over its slots (kt) into the band, its internal coordinates
+    condensed first; False for a singular internal block."""
+    bid, inv, G, cpl = blocks
+    m = width - wn
+    loc = np.zeros((width, width))
     for e in range(edofs.shape[0]):
-        kl = eid[e]
-        kt = _tangent(e, nn, edofs, eloc, kl, eps0, y, w, l, params, cv)
         for ci in range(width):
             for cj in range(width):
-                s = 0.0
-                for p in range(size):
-                    if eloc[kl, p, ci] == 0.0:
-                        continue
-                    for q in range(size):
-                        s += eloc[kl, p, ci] * kt[p * size + q] * eloc[kl, q, cj]
-                loc[ci, cj] = s
+                loc[ci, cj] = kt[e, ci * width + cj]
         if m > 0 and not condense_element(bid[e], loc, wn, m, inv, G, cpl):
             return False
         for ci in range(wn):
@@ -129,6 +122,7 @@ def _assemble(jb, mass, ca, cv, nn, lo, elements, y, w, blocks):
     return True
 
 
+@numba.njit(cache=True, fastmath=FASTMATH)
 def _residual(n, nb, nn, state, d, padded, loads, elements, friction, stage, out, resist):
     """The stage's residual -(M·a* - external - g + Eᵀ·f + friction) at the iterate d into b,
     with ``resist`` the friction's tangent into slope and its force into force, else the
@@ -138,35 +132,17 @@ def _residual(n, nb, nn, state, d, padded, loads, elements, friction, stage, out
     x, v, a = state
     y, w = padded
     mass, external, g = loads
-    edofs, eloc, eid, eps0, l, params = elements
+    edofs, eloc, eid, eps0, l, params, forces, _, _ = elements
     r, has_curve, speeds, curves, v_eps = friction[0], friction[1], friction[3], friction[4], friction[6]
     cv, ca, nu_v, nu_a, al_v, al_a = stage
     b, slope, force = out
     for i in range(n):
         y[i] = x[i] + d[i]
         w[i] = cv * d[i] + nu_v * v[i] + nu_a * a[i]
-    split = _WIDTH > _WN  # the internal rows have no mass or load (layout): the forces write them
+    split = eloc.shape[2] > edofs.shape[1]  # internal rows: no mass or load (layout), the forces write them
     for i in range(nn if split else nb):
         b[i] = -(mass[i] * (ca * d[i] + al_v * v[i] + al_a * a[i]) - external[i] - g[i])
-    for e in range(edofs.shape[0]):
-        kl = eid[e]
-        fe = _forces(e, nn, edofs, eloc, kl, eps0, y, w, l, params)
-        if split:
-            for c in range(_WN):
-                i = edofs[e, c]
-                if 0 <= i < nb:
-                    b[i] -= eloc[kl, 0, c] * fe[0]
-            for j in range(1, _SIZE):
-                b[inner_index(nn, e, _SIZE - 1, j - 1)] = -fe[j]
-            continue
-        for c in range(_WIDTH):
-            i = edofs[e, c]
-            if i < 0 or i >= nb:
-                continue
-            s = 0.0
-            for j in range(_SIZE):
-                s += eloc[kl, j, c] * fe[j]
-            b[i] -= s
+    forces(nn, nb, edofs, eloc, eid, eps0, y, w, l, params, b)
     if resist:
         _friction(nn, w, r, has_curve, speeds, curves, v_eps, cv, b, slope, force, False)
     else:
@@ -174,7 +150,7 @@ def _residual(n, nb, nn, state, d, padded, loads, elements, friction, stage, out
             b[i] -= force[i]
 
 
-@numba.njit(cache=True)
+@numba.njit(cache=True, fastmath=False)
 def _friction(nn, w, r, has_curve, speeds, curves, v_eps, cv, b, slope, force, change):
     """The friction of the first nn rows (the others, condensed, have none), as in
     compiled._advance: b less it at the velocities w (with ``change``, less its change since
@@ -192,18 +168,20 @@ def _friction(nn, w, r, has_curve, speeds, curves, v_eps, cv, b, slope, force, c
         force[i] = F
 
 
-def _advance_elements(steps, state, method, masses, loads, node, source, prescribed, elements, solver,
+@numba.njit(cache=True, fastmath=FASTMATH)
+def advance_elements(steps, state, method, masses, loads, node, source, prescribed, elements, solver,
                       newton):
     """Advance ``state`` (x, v, a), in the permuted order, in place; returns as
     ``compiled._advance``.  The groups: ``method`` (the table, dt), ``masses`` (mass, external),
     ``loads``, ``node``, ``source`` and ``newton`` as ``compiled._advance``'s, ``prescribed`` (nb,
-    xp, vp, ap), ``elements`` (edofs, eloc, eid, eps0, l, params, constant) and ``solver`` (jb,
+    xp, vp, ap), ``elements`` (edofs, eloc, eid, eps0, l, params, constant, forces, tangents,
+    kt: the law's passes and its elements' tangents) and ``solver`` (jb,
     lo, hi, lu, flags, z, bound, nn, bid, inv, G, cpl, nu0, nu0n, kslope).
     ``lu`` (kept factors), ``flags`` ([kept, tangent assembled, the factors' age in steps]),
     ``z``, ``bound`` (terms.kept_bound of the kept factors, condense.cbound's constants, and
     the first's over the nodes' columns: ``_bound``) and ``jb`` (the assembled tangent)
     carry from call to call.  The free nodes are the first ``nn`` DOFs (``edofs`` holds each
-    element's), each element's internal coordinates (its last ``_WIDTH - _WN`` slots, numbered
+    element's), each element's internal coordinates (its last width - wn slots, numbered
     ``condense.inner_index``) are condensed out of the solve (``condense``; its blocks ``bid``,
     ``inv``, ``G`` and ``cpl`` carry with the tangent), and ``nu0`` bounds the inverse tangent
     without the friction when it is constant (else inf), ``nu0n`` its nodes' columns.
@@ -219,7 +197,7 @@ def _advance_elements(steps, state, method, masses, loads, node, source, prescri
     fric, v_eps, speeds, has_curve, curves, hold, beyond = node
     has_src, skern, dsrc, drows, dstat, rank1, dpar = source
     nb, xp, vp, ap = prescribed
-    edofs, eloc, eid, eps0, l, params, constant = elements
+    edofs, eloc, eid, eps0, l, params, constant, forces, tangents, kt = elements
     jb, lo, hi, lu, flags, z, bound, nn, bid, inv, G, cpl, nu0, nu0n, kslope = solver
     rtol, atol, max_iter, keep_steps = newton
     _, cv, ca, nu_v, nu_a, al_v, al_a, p_v, p_a = tab[0], tab[1], tab[2], tab[3], tab[4], tab[5], \
@@ -227,7 +205,7 @@ def _advance_elements(steps, state, method, masses, loads, node, source, prescri
     q_x, q_v, q_a, q_ap, A_d, A_v, A_a, beta, gamma = tab[9], tab[10], tab[11], tab[12], tab[13], \
         tab[14], tab[15], tab[16], tab[17]
     n = x.shape[0]
-    width, wn = _WIDTH, _WN
+    width, wn = eloc.shape[2], edofs.shape[1]
     d = np.zeros(n)
     y = np.zeros(n)
     w = np.zeros(n)
@@ -240,7 +218,8 @@ def _advance_elements(steps, state, method, masses, loads, node, source, prescri
     t = np.zeros(max(1, width - wn))
     blocks = (bid, inv, G, cpl)
     # the groups the parts take (see rows and condense)
-    els, lay, column = (edofs, eloc, eid, eps0, l, params), (nn, wn, width, edofs), (z, dsrc, rank1)
+    els, lay, column = (edofs, eloc, eid, eps0, l, params, forces, tangents, kt), (nn, wn, width, edofs), \
+        (z, dsrc, rank1)
     fr = (r, has_curve, False, speeds, curves, beyond, v_eps)
     force = np.zeros(nb)  # the friction at the last iterate
     stage, out = (cv, ca, nu_v, nu_a, al_v, al_a), (b, slope, force)

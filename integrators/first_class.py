@@ -1,39 +1,63 @@
-"""A cached compiled loop called with compiled kernels among its arguments.
+"""Compiled functions passed to a cached compiled loop: typed by their signature, called by address.
 
 numba types a compiled function passed as an argument by its identity, which differs in each
-process, so its cache would never be hit.  Typed as a first-class function of the kernel's
-signature (``sources.KERNEL``) instead, one compilation serves every kernel of that signature
-and is cached like any other; the kernel is then called through its address (pass it as its
-``sources.Address``: a kernel itself has its address looked up at every call).
+process, so the loop's cache would never be hit.  Typed as a first-class function of a fixed
+signature instead (``types.FunctionType``), one compilation of the loop serves every function of
+that signature and is cached like any other.  A function goes in as its ``Address``, taken
+once: passed as itself, numba looks its address up at every call (tens of µs).
 """
 
 from __future__ import annotations
 
+import functools
 import warnings
+from collections.abc import Callable
 
+from numba.core import types
 from numba.core.dispatcher import Dispatcher
 from numba.core.errors import NumbaExperimentalFeatureWarning
 
-from beltlab.integrators.sources import KERNEL, Address
+
+class Address:
+    """A compiled function as the address of its wrapper for ``signature`` (numba's
+    wrapper-address protocol); compiled for it, or loaded from numba's cache, when made."""
+
+    def __init__(self, fn: Callable, signature):
+        from numba.experimental.function_type import _get_wrapper_address
+
+        self.fn, self.sig = fn, signature
+        with warnings.catch_warnings():  # (the feature is marked experimental; it is what is used)
+            warnings.simplefilter("ignore", NumbaExperimentalFeatureWarning)
+            self.address = _get_wrapper_address(fn, signature)
+
+    def __wrapper_address__(self) -> int:
+        return self.address
+
+    def signature(self):
+        return self.sig
+
+
+@functools.cache
+def address(fn: Callable, signature) -> Address:
+    """``fn``'s ``Address`` for ``signature``, made once per function and signature."""
+    return Address(fn, signature)
 
 
 def _type(dispatcher: Dispatcher, value):
-    if isinstance(value, (Dispatcher, Address)):
-        return KERNEL
+    if isinstance(value, Address):
+        return types.FunctionType(value.sig)
     if isinstance(value, tuple):
-        from numba.core import types
-
         return types.BaseTuple.from_types([_type(dispatcher, v) for v in value])
     return dispatcher.typeof_pyval(value)
 
 
 def entry(dispatcher: Dispatcher, args: tuple):
-    """The compiled entry of ``dispatcher`` for ``args``, its kernels typed by their signature;
-    compiled, or loaded from numba's cache, on the first call of these types."""
+    """The compiled entry of ``dispatcher`` for ``args``, the functions among them typed by their
+    signature; compiled, or loaded from numba's cache, on the first call of these types."""
     sig = tuple(_type(dispatcher, a) for a in args)
     found = dispatcher.overloads.get(sig)
     if found is None:
-        with warnings.catch_warnings():  # (the feature is marked experimental; it is what is used)
+        with warnings.catch_warnings():
             warnings.simplefilter("ignore", NumbaExperimentalFeatureWarning)
             dispatcher.compile(sig)
         found = dispatcher.overloads[sig]

@@ -4,8 +4,8 @@ numba keys a cached function by the stamp of its own file only, not by the files
 functions it inlines: after an edit or an upgrade of ``terms.py``, ``rows.py`` or
 ``banded.py``, the cached ``compiled._advance`` would still run the old code.  On import the
 package's cache (``integrators/__pycache__``) is cleared when a digest of its sources has
-changed.  (The element loops of the laws carry such a digest in their own files: see
-``elements.loop_module_source``.)
+changed.  (A law's element passes, in its generated module in ``derive/generated``, inline only
+that file's kernels, which numba's stamp of the file covers.)
 
 Limits: a cache elsewhere (``NUMBA_CACHE_DIR``, or numba's user-wide cache on a read-only
 install) is not cleared; and a process that imported the old sources and compiles after an

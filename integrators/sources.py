@@ -13,7 +13,6 @@ kernel with the :func:`kernel` decorator.
 
 from __future__ import annotations
 
-import functools
 import os
 from collections.abc import Callable
 from dataclasses import dataclass
@@ -21,6 +20,8 @@ from dataclasses import dataclass
 import numba
 import numpy as np
 from numba import types
+
+from beltlab.integrators import first_class
 
 SIGNATURE = types.UniTuple(types.float64, 3)(types.int64, types.int64, types.float64, types.float64,
                                              types.float64[::1], types.float64[::1])
@@ -34,26 +35,9 @@ def kernel(fn: Callable) -> Callable:
     return numba.njit(SIGNATURE, cache=file.endswith(".py") and os.path.isfile(file))(fn)
 
 
-class Address:
-    """A kernel as the address of its compiled wrapper (numba's wrapper-address protocol), taken
-    once: a loop that takes the kernel itself looks its address up at every call (tens of µs)."""
-
-    def __init__(self, kernel: Callable):
-        from numba.experimental.function_type import _get_wrapper_address
-
-        self.kernel, self.address = kernel, _get_wrapper_address(kernel, SIGNATURE)
-
-    def __wrapper_address__(self) -> int:
-        return self.address
-
-    def signature(self):
-        return SIGNATURE
-
-
-@functools.cache
-def address(kernel: Callable) -> Address:
-    """The kernel's ``Address``, made once per kernel."""
-    return Address(kernel)
+def address(kernel: Callable):
+    """The kernel's ``first_class.Address``, made once per kernel."""
+    return first_class.address(kernel, SIGNATURE)
 
 
 @kernel

@@ -47,7 +47,8 @@ _TQ0, _TQ1, _TQ2 = 1.12811678491632931402e2, 2.23548839060100448583e3, 4.8440630
 def _tanh(u):
     """tanh to within 4e-16 relative: z itself below 1e-8, a rational form below 0.625, from
     exp above, (1 - e)/(1 + e) with e = exp(-2z) <= 0.29, no cancellation (expm1 there took
-    twice the time, the libm tanh numba calls two to three times)."""
+    twice the time, the libm tanh numba calls two to three times: it pays on the tanh rows of
+    ``python -m benchmarks``, docs/performance.md)."""
     z = abs(u)
     if z < 1e-8:  # tanh(z) = z·(1 - z²/3 ...) is z to double precision; and no denormal squares
         t = z
@@ -166,7 +167,9 @@ def kept_bound(nu0, lu, base, slope, lo, hi, z, src, rank1):
     B = A + diag(slope) in lu, z = B⁻¹·col), from nu0, A's (``inverse_bound``), by
     ``neumann`` while it applies, else B's own (always, for nu0 = inf: the element loop,
     whose A changes with the state); ``with_column`` adds the column.  A residual G has a
-    correction of at most max|G| times it, and the loops stop on that (see ``newton.Newton``)."""
+    correction of at most max|G| times it, and the loops stop on that (see ``newton.Newton``).
+    (The proved stop saves a solve a step: it pays on the tanh rows of ``python -m benchmarks``,
+    docs/performance.md.)"""
     nu = neumann(nu0, slope)
     if nu < 0.0:
         nu = inverse_bound(lu, base, slope, lo, hi)

@@ -3,6 +3,7 @@
 
 import numpy as np
 import pytest
+import scipy.sparse as sps
 from test_compiled import FIXED_STEP, close, curve_ring, dt1307, ring, whole_run
 
 from beltlab import integrators
@@ -195,41 +196,74 @@ def test_chunks_and_a_restored_state_do_not_change_the_arithmetic(method, make, 
     assert np.max(np.abs(x5 - one.x)) <= 1e-6 * np.max(np.abs(one.x))
 
 
-def test_the_loops_of_a_generated_and_a_user_law_are_files_in_the_user_cache(tmp_path, monkeypatch):
-    """Each law's loop is a module in the user cache (so numba caches it), its text the same
-    every time: the generated kernels imported, a user's lambdified kernels as source."""
+def test_no_law_writes_a_loop_into_the_user_cache(tmp_path, monkeypatch):
+    """A generated law's passes come from its module in derive/generated; a user's law gets the
+    same printed passes compiled in memory.  Running both compiled writes nothing into the
+    user's cache folders."""
     from beltlab.derive.generated import voigt_sag
-    from beltlab.integrators import elements
 
-    monkeypatch.setenv("BELTLAB_CACHE", str(tmp_path))
-    monkeypatch.setattr(elements, "_ELEMENTS", {})
-    generated = tuple(getattr(voigt_sag, k) for k in ("forces", "stiffness", "damping"))
-    user = ring(law("user")).element_form()["kernels"]
-    for kernels, size, n_params, width in ((generated, 2, 5, 3), (user, 1, 3, 2)):
-        text = elements.loop_module_source(kernels, size, n_params, width, 2)
-        assert text == elements.loop_module_source(kernels, size, n_params, width, 2)
-        loop = elements.element_loop(kernels, size, n_params, width, 2)
-        path = tmp_path / "loops" / f"{loop.py_func.__module__}.py"
-        assert path.read_text() == text
-    sag = next((tmp_path / "loops").glob("*voigt_sag*.py"))
-    assert "from beltlab.derive.generated.voigt_sag import" in sag.read_text()
-    assert len(list((tmp_path / "loops").glob("loop_lambdified_*.py"))) == 1
+    for var in ("BELTLAB_CACHE", "XDG_CACHE_HOME"):
+        (tmp_path / var).mkdir()
+        monkeypatch.setenv(var, str(tmp_path / var))
+    forms = {name: ring(law(name), driven=True).element_form() for name in ("voigt-sag", "user")}
+    assert forms["voigt-sag"]["passes"] == (voigt_sag.element_forces, voigt_sag.element_tangents)
+    assert all(p.py_func.__code__.co_filename == "<beltlab element passes>" for p in forms["user"]["passes"])
+    for name in forms:
+        agree(*elements_and_reference("wilson", ring(law(name), driven=True))[::-1])
+    assert not any(tmp_path.rglob("*.*"))
 
 
-@pytest.mark.parametrize("name", ["prony", "user"])
-def test_a_loop_compiled_in_memory_matches_the_reference(tmp_path, monkeypatch, name):
-    """Where the user cache cannot be written (here a file stands in its place), the loop is
-    compiled in memory from the same text, the law's element forces written into its residual:
-    it matches the reference, for a law with internal coordinates and for a user law."""
-    from beltlab.integrators import elements
+def _passes_case(name, split=True):
+    """A ring of ``name`` laid out as the element loop lays it out (its internal coordinates
+    condensed, or with ``split`` False an E that scales them, which keeps them in the band), and
+    a random state in that order."""
+    from beltlab.integrators import layout
 
-    (tmp_path / "cache").write_text("")
-    monkeypatch.setenv("BELTLAB_CACHE", str(tmp_path / "cache"))
-    monkeypatch.setattr(elements, "_ELEMENTS", {})
-    ref, fast = elements_and_reference("wilson", ring(law(name), driven=True))
-    assert not any(k[0] == "loop" and getattr(v, "py_func", v).__module__.startswith("loop_")
-                   for k, v in elements._ELEMENTS.items())
-    agree(fast, ref)
+    r = ring(law(name), n=12, takeup=None)
+    st = integrators.create("wilson", r, 1e-3)
+    form = r.element_form()
+    if not split:
+        E = form["E"].tolil()
+        E[3, r.n + 1] = 2.0  # element 1's internal coordinate, doubled: not split any more
+        form["E"] = E.tocsr()
+    f = ElementForm(**form)
+    lay = layout.layout(f, st.free, st.fixed)
+    rng = np.random.default_rng(len(name))
+    x, v = rng.normal(0.0, 1e-3, r.n_dof), rng.normal(0.0, 1e-2, r.n_dof)
+    x[r.n:] = abs(x[r.n:])  # (the sag law's coordinate stays positive: ε0 + x)
+    return r, f, lay, x, v
+
+
+@pytest.mark.parametrize("name, split", [("maxwell", True), ("maxwell", False), ("prony", True),
+                                         ("voigt-sag", True), ("user", True), ("burgers", False)])
+def test_the_element_passes_are_the_kernels_assembled(name, split):
+    """The printed passes (derive.passes), run over a ring's elements in the loop's layout, give
+    Eᵀ·f(E·x + ε0, E·v) and each element's Eᵀ·(∂f/∂ε + cv·∂f/∂ε̇)·E as numpy computes them from
+    the kernels and the strain operator, for internal coordinates condensed and kept in the band."""
+    r, f, lay, x, v = _passes_case(name, split)
+    n_el, width = lay.edofs.shape
+    wn = lay.wn
+    assert (width > wn) == split or f.size == 1
+    p = lay.perm
+    y, w = np.ascontiguousarray(x[p]), np.ascontiguousarray(v[p])
+    E = sps.csr_matrix(f.E)[:, p]  # columns in the loop's order
+    eps0 = np.ascontiguousarray(np.asarray(f.eps0, dtype=float).reshape(n_el, f.size))
+    edofs = np.ascontiguousarray(lay.edofs[:, :wn])
+    strains = (E @ y + f.eps0).reshape(n_el, f.size).T
+    rates = (E @ w).reshape(n_el, f.size).T
+    args = (strains[0], rates[0], *strains[1:], *rates[1:], f.length, *f.params)
+    forces = np.column_stack([np.broadcast_to(np.asarray(c, dtype=float), n_el) for c in f.kernels[0](*args)])
+    b = np.zeros(lay.nb)
+    f.passes[0](lay.nn, lay.nb, edofs, lay.eloc, lay.eid, eps0, y, w, f.length, f.params, b)
+    np.testing.assert_allclose(b, -(E.T @ forces.ravel())[: lay.nb], rtol=1e-12, atol=1e-9)
+    cv = 0.37
+    K, C = (np.column_stack([np.broadcast_to(np.asarray(c, dtype=float), n_el) for c in k(*args)])
+            .reshape(n_el, f.size, f.size) for k in f.kernels[1:])
+    kt = np.zeros((n_el, width * width))
+    f.passes[1](lay.nn, edofs, lay.eloc, lay.eid, eps0, y, w, f.length, f.params, cv, kt)
+    Ee = lay.eloc[lay.eid]  # each element's rows of E over its slots
+    np.testing.assert_allclose(kt.reshape(n_el, width, width),
+                               np.einsum("epa,epq,eqb->eab", Ee, K + cv * C, Ee), rtol=1e-12, atol=1e-6)
 
 
 def test_the_layout_of_a_long_ring_condenses_every_element():
@@ -255,15 +289,14 @@ def test_the_layout_of_a_long_ring_condenses_every_element():
     assert np.allclose(E[:, 1], [0.0, 0.0, 1.0])
 
 
-@pytest.mark.parametrize("m, wn", [(0, 2), (1, 2), (2, 2), (3, 2), (2, 3), (1, 1)])
-def test_the_written_out_condensed_solve_is_the_generic_one(m, wn):
-    """A law's loop solves with ``condense.csolve`` whose sweeps are written out for its
-    element's sizes (``condense.sweep_lines``): on a chain of random blocks, shared and not, with
-    a prescribed node and padded slots, compiled with the loops' fastmath, it gives the generic
-    loops' solution bit for bit, and that solves T·x = b."""
+@pytest.mark.parametrize("m, wn", [(0, 2), (1, 2), (2, 2), (3, 2), (4, 2), (2, 3), (1, 1)])
+def test_the_condensed_solve_solves(m, wn):
+    """``condense.csolve`` (its sweeps with up to three internal coordinates held in scalars, and
+    loops past that), inlined into a caller compiled with the loop's fastmath: on a chain of
+    random blocks, shared and not, with a prescribed node and padded slots, it solves T·x = b."""
     import numba
 
-    from beltlab.integrators import banded, condense, elements, elements_loop
+    from beltlab.integrators import banded, condense, elements_loop
 
     rng = np.random.default_rng(10 * m + wn)
     n_el = 40
@@ -293,22 +326,15 @@ def test_the_written_out_condensed_solve_is_the_generic_one(m, wn):
             if 0 <= i + j < nn:
                 lu[i, 1 + j] = S[i, i + j]
     assert banded.factorise(lu, 1, 1) < 0
-    scope = dict(vars(elements_loop))
-    exec(elements.loop_parts_source(1 + m, 0, wn + m, wn, "numba.njit"), scope)
     b = rng.normal(size=nb)
 
-    def in_a_loop(solve):  # inlined into a caller compiled with the loops' fastmath, as in a loop
-        def run(lu, edofs, blocks, b, t):
-            solve(lu, 1, 1, nn, wn, wn + m, edofs, blocks, b, t)
+    @numba.njit(fastmath=elements_loop.FASTMATH)
+    def in_a_loop(lu, edofs, blocks, b, t):
+        condense.csolve(lu, 1, 1, nn, wn, wn + m, edofs, blocks, b, t)
 
-        return numba.njit(fastmath=set(elements.FASTMATH))(run)
-
-    x = {}
-    for name, solve in (("written out", scope["csolve"]), ("generic", condense.csolve)):
-        x[name] = b.copy()
-        in_a_loop(solve)(lu, edofs, (bid, inv, G, C), x[name], np.zeros(m))
-    np.testing.assert_array_equal(x["written out"], x["generic"])
-    np.testing.assert_allclose(A @ x["generic"], b, atol=1e-12)
+    x = b.copy()
+    in_a_loop(lu, edofs, (bid, inv, G, C), x, np.zeros(max(m, 1)))
+    np.testing.assert_allclose(A @ x, b, atol=1e-12)
 
 
 def test_a_strain_operator_that_is_not_split_keeps_its_internal_coordinates_in_the_band():

@@ -6,11 +6,12 @@ U = EA*(delta - q)**2/(2*l)
 D = eta*q_dot**2/(2*l)
 """
 
+import numba
 import numpy  # noqa: F401  (used by printed functions such as numpy.tanh)
 
 LAW = "maxwell"
 ENERGY_HASH = "7c09032aa135e8da"
-SOURCE_HASH = "a985c70604149118"  # of the law's source files: while it matches, no sympy is needed to trust this
+SOURCE_HASH = "f76da69abbfd88cf"  # of the law's source files: while it matches, no sympy is needed to trust this
 ARGUMENTS = ('delta', 'delta_dot', 'q', 'q_dot', 'l', 'EA', 'eta')
 INTERNAL = ('q',)
 LINEAR = True
@@ -43,3 +44,109 @@ def potential(delta, delta_dot, q, q_dot, l, EA, eta):
 def power(delta, delta_dot, q, q_dot, l, EA, eta):
     """Power dissipated in the element, W."""
     return eta*q_dot**2/l
+
+
+# -- element passes (printed by derive.passes) ------------------------------------------------
+
+_SIZE, _PARAMS = 2, 2
+_f, _k, _c = (numba.njit(inline="always")(k) for k in (forces, stiffness, damping))
+
+
+@numba.njit(inline="always")
+def _strains(nn, e, edofs, eloc, kl, eps0, y, w, wn, split):
+    """Element e's strains and rates (ε, ε̇) of its 2 coordinates."""
+    s0 = eps0[e, 0]
+    s1 = eps0[e, 1]
+    u0 = 0.0
+    u1 = 0.0
+    for c in range(wn):
+        i = edofs[e, c]
+        if i >= 0:
+            s0 += eloc[kl, 0, c] * y[i]
+            u0 += eloc[kl, 0, c] * w[i]
+            if not split:
+                s1 += eloc[kl, 1, c] * y[i]
+                u1 += eloc[kl, 1, c] * w[i]
+    if split:
+        q = nn + e * 1
+        s1 += y[q + 0]
+        u1 = w[q + 0]
+    return (s0, s1), (u0, u1)
+
+
+@numba.njit(inline="always")
+def _forces_over(nn, nb, edofs, eloc, eid, eps0, y, w, l, params, b, wn, split):
+    p0 = params[0]
+    p1 = params[1]
+    for e in range(edofs.shape[0]):
+        kl = eid[e]
+        (s0, s1), (u0, u1) = _strains(nn, e, edofs, eloc, kl, eps0, y, w, wn, split)
+        t = _f(s0, u0, s1, u1, l, p0, p1)
+        f0 = float(t[0])
+        f1 = float(t[1])
+        if split:
+            for c in range(wn):
+                i = edofs[e, c]
+                if 0 <= i < nb:
+                    b[i] -= eloc[kl, 0, c] * f0
+            q = nn + e * 1
+            b[q + 0] = -f1
+        else:
+            for c in range(wn):
+                i = edofs[e, c]
+                if 0 <= i < nb:
+                    b[i] -= 0.0 + eloc[kl, 0, c] * f0 + eloc[kl, 1, c] * f1
+
+
+@numba.njit(cache=True, fastmath=set(('afn', 'arcp', 'contract')))
+def element_forces(nn, nb, edofs, eloc, eid, eps0, y, w, l, params, b):
+    """b -= Eᵀ·f over the elements, at the strains E·y + ε0 and rates E·w."""
+    wn = edofs.shape[1]
+    split = eloc.shape[2] > wn
+    if wn == 2 and split:  # (literal arguments: the inlined loops unroll and lose the tests)
+        _forces_over(nn, nb, edofs, eloc, eid, eps0, y, w, l, params, b, 2, True)
+    elif wn == 2:
+        _forces_over(nn, nb, edofs, eloc, eid, eps0, y, w, l, params, b, 2, False)
+    else:
+        _forces_over(nn, nb, edofs, eloc, eid, eps0, y, w, l, params, b, wn, split)
+
+
+@numba.njit(inline="always")
+def _tangents_over(nn, edofs, eloc, eid, eps0, y, w, l, params, cv, kt, wn, split, width):
+    p0 = params[0]
+    p1 = params[1]
+    for e in range(edofs.shape[0]):
+        kl = eid[e]
+        (s0, s1), (u0, u1) = _strains(nn, e, edofs, eloc, kl, eps0, y, w, wn, split)
+        tk = _k(s0, u0, s1, u1, l, p0, p1)
+        tc = _c(s0, u0, s1, u1, l, p0, p1)
+        k0 = float(tk[0]) + cv * float(tc[0])
+        k1 = float(tk[1]) + cv * float(tc[1])
+        k2 = float(tk[2]) + cv * float(tc[2])
+        k3 = float(tk[3]) + cv * float(tc[3])
+        for ci in range(width):
+            for cj in range(width):
+                s = 0.0
+                a = eloc[kl, 0, ci]
+                if a != 0.0:
+                    s += a * k0 * eloc[kl, 0, cj]
+                    s += a * k1 * eloc[kl, 1, cj]
+                a = eloc[kl, 1, ci]
+                if a != 0.0:
+                    s += a * k2 * eloc[kl, 0, cj]
+                    s += a * k3 * eloc[kl, 1, cj]
+                kt[e, ci * width + cj] = s
+
+
+@numba.njit(cache=True, fastmath=set(('afn', 'arcp', 'contract')))
+def element_tangents(nn, edofs, eloc, eid, eps0, y, w, l, params, cv, kt):
+    """kt[e] = Eₑᵀ·(∂f/∂ε + cv·∂f/∂ε̇)·Eₑ of each element over its slots (row-major), at the
+    strains E·y + ε0 and rates E·w."""
+    wn = edofs.shape[1]
+    split = eloc.shape[2] > wn
+    if wn == 2 and split:  # (literal arguments: the inlined loops unroll and lose the tests)
+        _tangents_over(nn, edofs, eloc, eid, eps0, y, w, l, params, cv, kt, 2, True, 3)
+    elif wn == 2:
+        _tangents_over(nn, edofs, eloc, eid, eps0, y, w, l, params, cv, kt, 2, False, 2)
+    else:
+        _tangents_over(nn, edofs, eloc, eid, eps0, y, w, l, params, cv, kt, wn, split, eloc.shape[2])

@@ -6,11 +6,12 @@ U = EA_1*(delta - q_1)**2/(2*l) + EA_2*(delta - q_2)**2/(2*l) + EA_inf*delta**2/
 D = eta_1*q_1_dot**2/(2*l) + eta_2*q_2_dot**2/(2*l)
 """
 
+import numba
 import numpy  # noqa: F401  (used by printed functions such as numpy.tanh)
 
 LAW = "prony"
 ENERGY_HASH = "17bdfa3ef2d72111"
-SOURCE_HASH = "c060279f32591e53"  # of the law's source files: while it matches, no sympy is needed to trust this
+SOURCE_HASH = "140e1ef100488dcb"  # of the law's source files: while it matches, no sympy is needed to trust this
 ARGUMENTS = ('delta', 'delta_dot', 'q_1', 'q_2', 'q_1_dot', 'q_2_dot', 'l', 'EA_inf', 'EA_1', 'eta_1', 'EA_2', 'eta_2')
 INTERNAL = ('q_1', 'q_2')
 LINEAR = True
@@ -49,3 +50,135 @@ def potential(delta, delta_dot, q_1, q_2, q_1_dot, q_2_dot, l, EA_inf, EA_1, eta
 def power(delta, delta_dot, q_1, q_2, q_1_dot, q_2_dot, l, EA_inf, EA_1, eta_1, EA_2, eta_2):
     """Power dissipated in the element, W."""
     return (eta_1*q_1_dot**2 + eta_2*q_2_dot**2)/l
+
+
+# -- element passes (printed by derive.passes) ------------------------------------------------
+
+_SIZE, _PARAMS = 3, 5
+_f, _k, _c = (numba.njit(inline="always")(k) for k in (forces, stiffness, damping))
+
+
+@numba.njit(inline="always")
+def _strains(nn, e, edofs, eloc, kl, eps0, y, w, wn, split):
+    """Element e's strains and rates (ε, ε̇) of its 3 coordinates."""
+    s0 = eps0[e, 0]
+    s1 = eps0[e, 1]
+    s2 = eps0[e, 2]
+    u0 = 0.0
+    u1 = 0.0
+    u2 = 0.0
+    for c in range(wn):
+        i = edofs[e, c]
+        if i >= 0:
+            s0 += eloc[kl, 0, c] * y[i]
+            u0 += eloc[kl, 0, c] * w[i]
+            if not split:
+                s1 += eloc[kl, 1, c] * y[i]
+                u1 += eloc[kl, 1, c] * w[i]
+                s2 += eloc[kl, 2, c] * y[i]
+                u2 += eloc[kl, 2, c] * w[i]
+    if split:
+        q = nn + e * 2
+        s1 += y[q + 0]
+        u1 = w[q + 0]
+        s2 += y[q + 1]
+        u2 = w[q + 1]
+    return (s0, s1, s2), (u0, u1, u2)
+
+
+@numba.njit(inline="always")
+def _forces_over(nn, nb, edofs, eloc, eid, eps0, y, w, l, params, b, wn, split):
+    p0 = params[0]
+    p1 = params[1]
+    p2 = params[2]
+    p3 = params[3]
+    p4 = params[4]
+    for e in range(edofs.shape[0]):
+        kl = eid[e]
+        (s0, s1, s2), (u0, u1, u2) = _strains(nn, e, edofs, eloc, kl, eps0, y, w, wn, split)
+        t = _f(s0, u0, s1, s2, u1, u2, l, p0, p1, p2, p3, p4)
+        f0 = float(t[0])
+        f1 = float(t[1])
+        f2 = float(t[2])
+        if split:
+            for c in range(wn):
+                i = edofs[e, c]
+                if 0 <= i < nb:
+                    b[i] -= eloc[kl, 0, c] * f0
+            q = nn + e * 2
+            b[q + 0] = -f1
+            b[q + 1] = -f2
+        else:
+            for c in range(wn):
+                i = edofs[e, c]
+                if 0 <= i < nb:
+                    b[i] -= 0.0 + eloc[kl, 0, c] * f0 + eloc[kl, 1, c] * f1 + eloc[kl, 2, c] * f2
+
+
+@numba.njit(cache=True, fastmath=set(('afn', 'arcp', 'contract')))
+def element_forces(nn, nb, edofs, eloc, eid, eps0, y, w, l, params, b):
+    """b -= Eᵀ·f over the elements, at the strains E·y + ε0 and rates E·w."""
+    wn = edofs.shape[1]
+    split = eloc.shape[2] > wn
+    if wn == 2 and split:  # (literal arguments: the inlined loops unroll and lose the tests)
+        _forces_over(nn, nb, edofs, eloc, eid, eps0, y, w, l, params, b, 2, True)
+    elif wn == 2:
+        _forces_over(nn, nb, edofs, eloc, eid, eps0, y, w, l, params, b, 2, False)
+    else:
+        _forces_over(nn, nb, edofs, eloc, eid, eps0, y, w, l, params, b, wn, split)
+
+
+@numba.njit(inline="always")
+def _tangents_over(nn, edofs, eloc, eid, eps0, y, w, l, params, cv, kt, wn, split, width):
+    p0 = params[0]
+    p1 = params[1]
+    p2 = params[2]
+    p3 = params[3]
+    p4 = params[4]
+    for e in range(edofs.shape[0]):
+        kl = eid[e]
+        (s0, s1, s2), (u0, u1, u2) = _strains(nn, e, edofs, eloc, kl, eps0, y, w, wn, split)
+        tk = _k(s0, u0, s1, s2, u1, u2, l, p0, p1, p2, p3, p4)
+        tc = _c(s0, u0, s1, s2, u1, u2, l, p0, p1, p2, p3, p4)
+        k0 = float(tk[0]) + cv * float(tc[0])
+        k1 = float(tk[1]) + cv * float(tc[1])
+        k2 = float(tk[2]) + cv * float(tc[2])
+        k3 = float(tk[3]) + cv * float(tc[3])
+        k4 = float(tk[4]) + cv * float(tc[4])
+        k5 = float(tk[5]) + cv * float(tc[5])
+        k6 = float(tk[6]) + cv * float(tc[6])
+        k7 = float(tk[7]) + cv * float(tc[7])
+        k8 = float(tk[8]) + cv * float(tc[8])
+        for ci in range(width):
+            for cj in range(width):
+                s = 0.0
+                a = eloc[kl, 0, ci]
+                if a != 0.0:
+                    s += a * k0 * eloc[kl, 0, cj]
+                    s += a * k1 * eloc[kl, 1, cj]
+                    s += a * k2 * eloc[kl, 2, cj]
+                a = eloc[kl, 1, ci]
+                if a != 0.0:
+                    s += a * k3 * eloc[kl, 0, cj]
+                    s += a * k4 * eloc[kl, 1, cj]
+                    s += a * k5 * eloc[kl, 2, cj]
+                a = eloc[kl, 2, ci]
+                if a != 0.0:
+                    s += a * k6 * eloc[kl, 0, cj]
+                    s += a * k7 * eloc[kl, 1, cj]
+                    s += a * k8 * eloc[kl, 2, cj]
+                kt[e, ci * width + cj] = s
+
+
+@numba.njit(cache=True, fastmath=set(('afn', 'arcp', 'contract')))
+def element_tangents(nn, edofs, eloc, eid, eps0, y, w, l, params, cv, kt):
+    """kt[e] = Eₑᵀ·(∂f/∂ε + cv·∂f/∂ε̇)·Eₑ of each element over its slots (row-major), at the
+    strains E·y + ε0 and rates E·w."""
+    wn = edofs.shape[1]
+    split = eloc.shape[2] > wn
+    if wn == 2 and split:  # (literal arguments: the inlined loops unroll and lose the tests)
+        _tangents_over(nn, edofs, eloc, eid, eps0, y, w, l, params, cv, kt, 2, True, 4)
+    elif wn == 2:
+        _tangents_over(nn, edofs, eloc, eid, eps0, y, w, l, params, cv, kt, 2, False, 2)
+    else:
+        _tangents_over(nn, edofs, eloc, eid, eps0, y, w, l, params, cv, kt, wn, split, eloc.shape[2])

@@ -6,11 +6,12 @@ U = EA*delta**2/(2*l)
 D = delta_dot**2*eta/(2*l)
 """
 
+import numba
 import numpy  # noqa: F401  (used by printed functions such as numpy.tanh)
 
 LAW = "voigt"
 ENERGY_HASH = "15ae1f98d5d5ba33"
-SOURCE_HASH = "c7899c8c90621967"  # of the law's source files: while it matches, no sympy is needed to trust this
+SOURCE_HASH = "0a782fb52a705aa1"  # of the law's source files: while it matches, no sympy is needed to trust this
 ARGUMENTS = ('delta', 'delta_dot', 'l', 'EA', 'eta')
 INTERNAL = ()
 LINEAR = True
@@ -39,3 +40,83 @@ def potential(delta, delta_dot, l, EA, eta):
 def power(delta, delta_dot, l, EA, eta):
     """Power dissipated in the element, W."""
     return delta_dot**2*eta/l
+
+
+# -- element passes (printed by derive.passes) ------------------------------------------------
+
+_SIZE, _PARAMS = 1, 2
+_f, _k, _c = (numba.njit(inline="always")(k) for k in (forces, stiffness, damping))
+
+
+@numba.njit(inline="always")
+def _strains(nn, e, edofs, eloc, kl, eps0, y, w, wn, split):
+    """Element e's strains and rates (ε, ε̇) of its 1 coordinates."""
+    s0 = eps0[e, 0]
+    u0 = 0.0
+    for c in range(wn):
+        i = edofs[e, c]
+        if i >= 0:
+            s0 += eloc[kl, 0, c] * y[i]
+            u0 += eloc[kl, 0, c] * w[i]
+    return (s0,), (u0,)
+
+
+@numba.njit(inline="always")
+def _forces_over(nn, nb, edofs, eloc, eid, eps0, y, w, l, params, b, wn, split):
+    p0 = params[0]
+    p1 = params[1]
+    for e in range(edofs.shape[0]):
+        kl = eid[e]
+        (s0,), (u0,) = _strains(nn, e, edofs, eloc, kl, eps0, y, w, wn, split)
+        t = _f(s0, u0, l, p0, p1)
+        f0 = float(t[0])
+        for c in range(wn):
+            i = edofs[e, c]
+            if 0 <= i < nb:
+                b[i] -= eloc[kl, 0, c] * f0
+
+
+@numba.njit(cache=True, fastmath=set(('afn', 'arcp', 'contract')))
+def element_forces(nn, nb, edofs, eloc, eid, eps0, y, w, l, params, b):
+    """b -= Eᵀ·f over the elements, at the strains E·y + ε0 and rates E·w."""
+    wn = edofs.shape[1]
+    split = eloc.shape[2] > wn
+    if wn == 2 and split:  # (literal arguments: the inlined loops unroll and lose the tests)
+        _forces_over(nn, nb, edofs, eloc, eid, eps0, y, w, l, params, b, 2, True)
+    elif wn == 2:
+        _forces_over(nn, nb, edofs, eloc, eid, eps0, y, w, l, params, b, 2, False)
+    else:
+        _forces_over(nn, nb, edofs, eloc, eid, eps0, y, w, l, params, b, wn, split)
+
+
+@numba.njit(inline="always")
+def _tangents_over(nn, edofs, eloc, eid, eps0, y, w, l, params, cv, kt, wn, split, width):
+    p0 = params[0]
+    p1 = params[1]
+    for e in range(edofs.shape[0]):
+        kl = eid[e]
+        (s0,), (u0,) = _strains(nn, e, edofs, eloc, kl, eps0, y, w, wn, split)
+        tk = _k(s0, u0, l, p0, p1)
+        tc = _c(s0, u0, l, p0, p1)
+        k0 = float(tk[0]) + cv * float(tc[0])
+        for ci in range(width):
+            for cj in range(width):
+                s = 0.0
+                a = eloc[kl, 0, ci]
+                if a != 0.0:
+                    s += a * k0 * eloc[kl, 0, cj]
+                kt[e, ci * width + cj] = s
+
+
+@numba.njit(cache=True, fastmath=set(('afn', 'arcp', 'contract')))
+def element_tangents(nn, edofs, eloc, eid, eps0, y, w, l, params, cv, kt):
+    """kt[e] = Eₑᵀ·(∂f/∂ε + cv·∂f/∂ε̇)·Eₑ of each element over its slots (row-major), at the
+    strains E·y + ε0 and rates E·w."""
+    wn = edofs.shape[1]
+    split = eloc.shape[2] > wn
+    if wn == 2 and split:  # (literal arguments: the inlined loops unroll and lose the tests)
+        _tangents_over(nn, edofs, eloc, eid, eps0, y, w, l, params, cv, kt, 2, True, 2)
+    elif wn == 2:
+        _tangents_over(nn, edofs, eloc, eid, eps0, y, w, l, params, cv, kt, 2, False, 2)
+    else:
+        _tangents_over(nn, edofs, eloc, eid, eps0, y, w, l, params, cv, kt, wn, split, eloc.shape[2])
