@@ -36,7 +36,6 @@ PASSES = Template('''
 
 # -- element passes (printed by derive.passes) ------------------------------------------------
 
-_SIZE, _PARAMS = $size, $n_params
 _f, _k, _c = (numba.njit(inline="always")(k) for k in ($forces, $stiffness, $damping))
 
 

@@ -11,7 +11,7 @@ import numpy  # noqa: F401  (used by printed functions such as numpy.tanh)
 
 LAW = "burgers"
 ENERGY_HASH = "ef8bbd34b96bb1ad"
-SOURCE_HASH = "0193883c5093345f"  # of the law's source files: while it matches, no sympy is needed to trust this
+SOURCE_HASH = "4199ab62b5026b29"  # of the law's source files: while it matches, no sympy is needed to trust this
 ARGUMENTS = ('delta', 'delta_dot', 'q1', 'q2', 'q1_dot', 'q2_dot', 'l', 'EA1', 'eta1', 'EA2', 'eta2')
 INTERNAL = ('q1', 'q2')
 LINEAR = True
@@ -52,7 +52,6 @@ def power(delta, delta_dot, q1, q2, q1_dot, q2_dot, l, EA1, eta1, EA2, eta2):
 
 # -- element passes (printed by derive.passes) ------------------------------------------------
 
-_SIZE, _PARAMS = 3, 4
 _f, _k, _c = (numba.njit(inline="always")(k) for k in (forces, stiffness, damping))
 
 

@@ -11,7 +11,7 @@ import numpy  # noqa: F401  (used by printed functions such as numpy.tanh)
 
 LAW = "maxwell"
 ENERGY_HASH = "7c09032aa135e8da"
-SOURCE_HASH = "f76da69abbfd88cf"  # of the law's source files: while it matches, no sympy is needed to trust this
+SOURCE_HASH = "b5b38c8d72fdeeef"  # of the law's source files: while it matches, no sympy is needed to trust this
 ARGUMENTS = ('delta', 'delta_dot', 'q', 'q_dot', 'l', 'EA', 'eta')
 INTERNAL = ('q',)
 LINEAR = True
@@ -48,7 +48,6 @@ def power(delta, delta_dot, q, q_dot, l, EA, eta):
 
 # -- element passes (printed by derive.passes) ------------------------------------------------
 
-_SIZE, _PARAMS = 2, 2
 _f, _k, _c = (numba.njit(inline="always")(k) for k in (forces, stiffness, damping))
 
 

@@ -11,7 +11,7 @@ import numpy  # noqa: F401  (used by printed functions such as numpy.tanh)
 
 LAW = "nordell4"
 ENERGY_HASH = "91d49d5c69f0a588"
-SOURCE_HASH = "0638e3f4fcd85c5f"  # of the law's source files: while it matches, no sympy is needed to trust this
+SOURCE_HASH = "c891a949e79d10d4"  # of the law's source files: while it matches, no sympy is needed to trust this
 ARGUMENTS = ('delta', 'delta_dot', 'q', 'q_dot', 'l', 'K1', 'eta1', 'K2', 'eta2')
 INTERNAL = ('q',)
 LINEAR = True
@@ -51,7 +51,6 @@ def power(delta, delta_dot, q, q_dot, l, K1, eta1, K2, eta2):
 
 # -- element passes (printed by derive.passes) ------------------------------------------------
 
-_SIZE, _PARAMS = 2, 4
 _f, _k, _c = (numba.njit(inline="always")(k) for k in (forces, stiffness, damping))
 
 

@@ -11,7 +11,7 @@ import numpy  # noqa: F401  (used by printed functions such as numpy.tanh)
 
 LAW = "prony"
 ENERGY_HASH = "17bdfa3ef2d72111"
-SOURCE_HASH = "140e1ef100488dcb"  # of the law's source files: while it matches, no sympy is needed to trust this
+SOURCE_HASH = "cdb4553da8656113"  # of the law's source files: while it matches, no sympy is needed to trust this
 ARGUMENTS = ('delta', 'delta_dot', 'q_1', 'q_2', 'q_1_dot', 'q_2_dot', 'l', 'EA_inf', 'EA_1', 'eta_1', 'EA_2', 'eta_2')
 INTERNAL = ('q_1', 'q_2')
 LINEAR = True
@@ -54,7 +54,6 @@ def power(delta, delta_dot, q_1, q_2, q_1_dot, q_2_dot, l, EA_inf, EA_1, eta_1, 
 
 # -- element passes (printed by derive.passes) ------------------------------------------------
 
-_SIZE, _PARAMS = 3, 5
 _f, _k, _c = (numba.njit(inline="always")(k) for k in (forces, stiffness, damping))
 
 

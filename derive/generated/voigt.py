@@ -11,7 +11,7 @@ import numpy  # noqa: F401  (used by printed functions such as numpy.tanh)
 
 LAW = "voigt"
 ENERGY_HASH = "15ae1f98d5d5ba33"
-SOURCE_HASH = "0a782fb52a705aa1"  # of the law's source files: while it matches, no sympy is needed to trust this
+SOURCE_HASH = "ac5552c7bda9a35e"  # of the law's source files: while it matches, no sympy is needed to trust this
 ARGUMENTS = ('delta', 'delta_dot', 'l', 'EA', 'eta')
 INTERNAL = ()
 LINEAR = True
@@ -44,7 +44,6 @@ def power(delta, delta_dot, l, EA, eta):
 
 # -- element passes (printed by derive.passes) ------------------------------------------------
 
-_SIZE, _PARAMS = 1, 2
 _f, _k, _c = (numba.njit(inline="always")(k) for k in (forces, stiffness, damping))
 
 

@@ -11,7 +11,7 @@ import numpy  # noqa: F401  (used by printed functions such as numpy.tanh)
 
 LAW = "voigt-sag"
 ENERGY_HASH = "3505e5d704341ce2"
-SOURCE_HASH = "6af205f0ac387914"  # of the law's source files: while it matches, no sympy is needed to trust this
+SOURCE_HASH = "e0f45c69032ee037"  # of the law's source files: while it matches, no sympy is needed to trust this
 ARGUMENTS = ('delta', 'delta_dot', 'q', 'q_dot', 'l', 'EA', 'eta', 'w', 'a', 'eta_s')
 INTERNAL = ('q',)
 LINEAR = False
@@ -51,7 +51,6 @@ def power(delta, delta_dot, q, q_dot, l, EA, eta, w, a, eta_s):
 
 # -- element passes (printed by derive.passes) ------------------------------------------------
 
-_SIZE, _PARAMS = 2, 5
 _f, _k, _c = (numba.njit(inline="always")(k) for k in (forces, stiffness, damping))
 
 

@@ -11,7 +11,7 @@ import numpy  # noqa: F401  (used by printed functions such as numpy.tanh)
 
 LAW = "zener"
 ENERGY_HASH = "0e22c8a7da6b6a8d"
-SOURCE_HASH = "1dc050c6f4ae5e25"  # of the law's source files: while it matches, no sympy is needed to trust this
+SOURCE_HASH = "4e1cb09ff3fa03d9"  # of the law's source files: while it matches, no sympy is needed to trust this
 ARGUMENTS = ('delta', 'delta_dot', 'q', 'q_dot', 'l', 'EA', 'EA1', 'eta1')
 INTERNAL = ('q',)
 LINEAR = True
@@ -50,7 +50,6 @@ def power(delta, delta_dot, q, q_dot, l, EA, EA1, eta1):
 
 # -- element passes (printed by derive.passes) ------------------------------------------------
 
-_SIZE, _PARAMS = 2, 3
 _f, _k, _c = (numba.njit(inline="always")(k) for k in (forces, stiffness, damping))
 
 

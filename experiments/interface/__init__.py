@@ -1,0 +1,1 @@
+"""The Python front door and the command line."""

@@ -1,0 +1,1 @@
+"""Studies over runs: law and integrator comparisons, cross-checks, sweeps, fits, identification, optimisation, validation."""
