@@ -188,7 +188,8 @@ def scipy_fd(n, t_end=0.1):
 def bdf_vs_fixed(t_end=25.0, elements=1000):
     """Wall time of bdf and wilson on the DT1307 default, each at the coarsest setting whose
     tight-side peak is within 0.1 % of a fine Wilson-θ reference (dt = 1 ms)."""
-    from beltlab.experiments import config, run
+    from beltlab.experiments.runs import run
+    from beltlab.experiments.scenario import config
 
     def peak(over):
         cfg = config.load(None, {"elements": elements, "t_end": t_end, **over})
@@ -221,7 +222,8 @@ def overland(t_end: float) -> dict:
     one = {k: os.environ.get(k, "1") for k in ("OPENBLAS_NUM_THREADS", "OMP_NUM_THREADS", "MKL_NUM_THREADS")}
     with tempfile.TemporaryDirectory() as tmp:
         out = Path(tmp) / "o.nc"
-        cmd = ["/usr/bin/time", "-v", sys.executable, "-m", "beltlab.experiments.cli", "run", str(cfg),
+        cli = "beltlab.experiments.interface.cli"
+        cmd = ["/usr/bin/time", "-v", sys.executable, "-m", cli, "run", str(cfg),
                "--t-end", str(t_end), "--out", str(out)]
         t0 = time.perf_counter()
         p = subprocess.run(cmd, capture_output=True, text=True, env={**os.environ, **one})
@@ -246,11 +248,11 @@ def startup(repeat: int = 5) -> dict:
     after one run that fills the cache; as installed here, and with dask hidden as in an install
     without the ``parallel`` extra (xarray then does not import dask.array), alternating."""
     hide = ("import sys; sys.modules['dask'] = None\n"
-            "from beltlab.experiments.cli import entry; entry()")
+            "from beltlab.experiments.interface.cli import entry; entry()")
     walls = {"installed": [], "without_dask": []}
     with tempfile.TemporaryDirectory() as tmp:
         args = ["run", "--t-end", "0.1", "--force", "--out", str(Path(tmp) / "s.nc")]
-        cmds = {"installed": [sys.executable, "-m", "beltlab.experiments.cli", *args],
+        cmds = {"installed": [sys.executable, "-m", "beltlab.experiments.interface.cli", *args],
                 "without_dask": [sys.executable, "-c", hide, *args]}
         subprocess.run(cmds["installed"], capture_output=True, check=True)
         for _ in range(repeat):
@@ -278,7 +280,7 @@ def linear_run(elements: int = 10000, steps: int = 10000) -> dict:
         cfg = Path(tmp) / "linear.toml"
         cfg.write_text(text)
         for n_steps in (100, steps, 100, steps):  # the first pair warms numba's cache
-            cmd = [sys.executable, "-m", "beltlab.experiments.cli", "run", str(cfg),
+            cmd = [sys.executable, "-m", "beltlab.experiments.interface.cli", "run", str(cfg),
                    "--elements", str(elements),
                    "--dt", "0.001", "--t-end", f"{n_steps / 1000:g}", "--output-interval", "0.1",
                    "--out", str(Path(tmp) / "l.nc"), "--force"]
@@ -401,7 +403,8 @@ def drive_runs(t_end: float, elements: int = 200, repeat: int = 2 * REPEAT + 1) 
     VM's drifting speed moves least."""
     import warnings
 
-    from beltlab.experiments import config, run
+    from beltlab.experiments.runs import run
+    from beltlab.experiments.scenario import config
 
     out = []
     for mode in ("pi", "torque", "coupling", "two-drive"):
@@ -447,7 +450,7 @@ def cold_compile() -> tuple[float, float]:
 
 def scaling_plot(rows, path):
     """Time per step against n, log-log, with an O(n) guide."""
-    from beltlab.experiments.figures import COLUMN, STYLE, plt, save
+    from beltlab.experiments.plots.figures import COLUMN, STYLE, plt, save
 
     n = np.array([r["n"] for r in rows], dtype=float)
     with plt.rc_context(STYLE):
@@ -478,7 +481,10 @@ def identify_run(figure: str | None = None, workers: int = 2) -> dict:
     import tempfile
 
     import beltlab
-    from beltlab.experiments import config, figures, identification, run
+    from beltlab.experiments.plots import figures
+    from beltlab.experiments.runs import run
+    from beltlab.experiments.scenario import config
+    from beltlab.experiments.studies import identification
 
     cfg = beltlab.load(overrides={"elements": 200, "t_end": 60.0, "dt": 0.001,
                                   "simulation.output_interval": 0.1})
@@ -640,7 +646,7 @@ def report_laws(law_rows):
 def header(argv: list[str]) -> dict:
     """What a results file says of its run: the machine, the repeats, the date and the code
     (beltlab's version and commit, the packages), as a dataset's provenance does."""
-    from beltlab.experiments import output
+    from beltlab.experiments.runs import output
 
     started = datetime.datetime.now(datetime.UTC).isoformat(timespec="seconds")
     command = shlex.join(["python", "-m", "benchmarks", *argv])

@@ -1,6 +1,6 @@
 """Conveyor configs, scenarios, runs → xarray.Dataset → netCDF, figures, and the `beltlab` CLI.
 
-The Python front door (``beltlab.experiments.api``, also reached as ``import beltlab``)::
+The Python front door (``beltlab.experiments.interface.api``, also reached as ``import beltlab``)::
 
     from beltlab.experiments import load, simulate, compare, sweep, fit, optimize_start, validate
     from beltlab.experiments import open_dataset   # a beltlab netCDF file, time in float seconds
@@ -20,11 +20,11 @@ def __getattr__(name):
     # on first use, so that `import beltlab.experiments` (and the CLI's start-up) stays light; the study
     # modules have other names (comparison, sweeps, fitting, identification, validation), so these never clash
     if name in _API:
-        from beltlab.experiments import api
+        from beltlab.experiments.interface import api
 
         return getattr(api, name)
     if name == "open_dataset":
-        from beltlab.experiments import output
+        from beltlab.experiments.runs import output
 
         return output.open_dataset
     raise AttributeError(f"module 'beltlab.experiments' has no attribute {name!r}")

@@ -62,7 +62,8 @@ def registries_restored():
     """Every registry as it was before the test: a test that registers (or removes) a law, an
     integrator, an observable, a drive kind or a take-up kind leaves nothing behind."""
     from beltlab import integrators
-    from beltlab.experiments import drive_kinds, observables, takeups
+    from beltlab.experiments.runs import observables
+    from beltlab.experiments.scenario import drive_kinds, takeups
     from beltlab.rheology import LAWS
 
     plain = [(registry, dict(registry)) for registry in (LAWS, integrators.REGISTRY, observables.SAMPLED)]

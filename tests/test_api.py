@@ -6,9 +6,11 @@ import numpy as np
 import pytest
 import scipy.linalg as sla
 
-from beltlab.experiments import api, config, equivalent, load, simulate
+from beltlab.experiments import load, simulate
 from beltlab.experiments.errors import ConfigError
-from beltlab.experiments.output import open_dataset
+from beltlab.experiments.interface import api
+from beltlab.experiments.runs.output import open_dataset
+from beltlab.experiments.scenario import config, equivalent
 from beltlab.rheology import Voigt, register_law
 
 SHORT = {"t_end": 20.0, "elements": 50}

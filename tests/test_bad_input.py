@@ -20,9 +20,9 @@ from test_compiled import ring
 
 from beltlab import integrators
 from beltlab.derive.laws import LawError
-from beltlab.experiments import run
-from beltlab.experiments.cli import main
 from beltlab.experiments.errors import BeltlabError, ConfigError
+from beltlab.experiments.interface.cli import main
+from beltlab.experiments.runs import run
 from beltlab.integrators import driver
 from beltlab.rheology import Voigt
 
@@ -424,7 +424,7 @@ def test_compare_cases_refuses_the_flags_it_would_ignore(capsys, tmp_path):
 
 
 def test_a_diverging_method_is_marked_in_the_crosscheck_not_fitted():
-    from beltlab.experiments.crosscheck import observed_order
+    from beltlab.experiments.studies.crosscheck import observed_order
 
     dts = np.array([0.05, 0.025, 0.0125, 0.00625])
     assert observed_order(dts, np.array([np.inf, np.inf, 4e-4, 1e-4])) == pytest.approx(2.0)

@@ -4,7 +4,8 @@ import numpy as np
 import pytest
 from conftest import small_config
 
-from beltlab.experiments import config, run
+from beltlab.experiments.runs import run
+from beltlab.experiments.scenario import config
 
 
 def test_slip_is_flagged_on_a_case_built_to_slip():

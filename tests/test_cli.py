@@ -12,8 +12,8 @@ import pytest
 from conftest import small_config
 
 from beltlab.experiments import __version__
-from beltlab.experiments.cli import main, parser
-from beltlab.experiments.output import open_dataset
+from beltlab.experiments.interface.cli import main, parser
+from beltlab.experiments.runs.output import open_dataset
 
 
 def one_line_error(capsys, *words):
@@ -61,7 +61,7 @@ def test_figures_on_a_file_that_is_not_netcdf(tmp_path, capsys):
 
 
 def test_an_impossible_memory_request_is_refused_before_anything_starts(tmp_path, capsys, monkeypatch):
-    from beltlab.experiments import resources
+    from beltlab.experiments.runs import resources
     monkeypatch.setattr(resources, "available_memory", lambda: 16 * 2**30)  # whatever this machine has
     out = tmp_path / "o.nc"
     start = time.perf_counter()
@@ -102,7 +102,8 @@ def test_each_warning_once(tmp_path, write_config, capsys):
 
 
 def test_crosscheck_does_not_warn_about_its_own_unstable_runs(write_config):
-    from beltlab.experiments import config, crosscheck
+    from beltlab.experiments.scenario import config
+    from beltlab.experiments.studies import crosscheck
     cfg = config.load(write_config(t_end=0.5))
     with warnings.catch_warnings():
         warnings.simplefilter("error")
@@ -110,7 +111,7 @@ def test_crosscheck_does_not_warn_about_its_own_unstable_runs(write_config):
 
 
 def test_sweep_runs_record_their_warnings(tmp_path, write_config):
-    from beltlab.experiments import sweeps as sweep
+    from beltlab.experiments.studies import sweeps as sweep
     base = write_config(t_end=1.0)
     (name,) = sweep.run_batch(str(base), {}, [{"law": "maxwell"}], str(tmp_path))
     with open_dataset(tmp_path / name) as ds:
@@ -135,7 +136,8 @@ def test_a_terminated_run_removes_its_temporary_file(tmp_path):
     cfg.write_text(small_config(elements=20000, length=5000.0, t_end=200.0, dt=0.002,
                                 takeup='kind = "gravity"\nmass = 8000.0\nposition = 500.0'))
     out = tmp_path / "o.nc"
-    argv = [sys.executable, "-m", "beltlab.experiments.cli", "run", str(cfg), "--stream", "--out", str(out)]
+    cli = "beltlab.experiments.interface.cli"
+    argv = [sys.executable, "-m", cli, "run", str(cfg), "--stream", "--out", str(out)]
     p = subprocess.Popen(argv, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True)
     deadline = time.time() + 60
     while time.time() < deadline and not list(tmp_path.glob(".o.nc.*.tmp")) and p.poll() is None:
@@ -156,7 +158,7 @@ def test_a_terminated_run_removes_its_temporary_file(tmp_path):
 def test_a_long_run_prints_its_estimate_before_starting(tmp_path, write_config, capsys, monkeypatch):
     """The estimate is steps × DOFs / rate, from the config: 200 steps of 22 DOFs at a rate of 1
     DOF-step/s (patched, to make a short run look long) is 4400 s."""
-    from beltlab.experiments import resources
+    from beltlab.experiments.runs import resources
     monkeypatch.setattr(resources, "DOF_STEPS_PER_S", 1.0)
     assert main(["run", str(write_config(t_end=2.0)), "--out", str(tmp_path / "o.nc")]) == 0
     out = capsys.readouterr().out
@@ -180,7 +182,7 @@ def test_a_reader_that_has_gone_ends_the_command_quietly():
     import subprocess
     import sys
 
-    p = subprocess.Popen([sys.executable, "-m", "beltlab.experiments.cli", "equations", "burgers"],
+    p = subprocess.Popen([sys.executable, "-m", "beltlab.experiments.interface.cli", "equations", "burgers"],
                          stdout=subprocess.PIPE, stderr=subprocess.PIPE)
     p.stdout.close()
     err = p.stderr.read().decode()
@@ -193,7 +195,7 @@ def test_the_command_runs_with_the_collector_on(monkeypatch):
     import gc
     import weakref
 
-    from beltlab.experiments import cli
+    from beltlab.experiments.interface import cli
 
     class Node:
         pass
@@ -227,19 +229,19 @@ def test_an_interrupt_during_the_imports_ends_as_an_interrupted_command(monkeypa
     import importlib.abc
     import os
 
-    from beltlab import experiments
-    from beltlab.experiments import cli
+    from beltlab.experiments import runs
+    from beltlab.experiments.interface import cli
 
     class Interrupted(importlib.abc.MetaPathFinder):
         def find_spec(self, name, path, target=None):
-            if name == "beltlab.experiments.run":
+            if name == "beltlab.experiments.runs.run":
                 raise KeyboardInterrupt
 
     def leave(code):
         raise SystemExit(code)
 
-    monkeypatch.delitem(sys.modules, "beltlab.experiments.run")
-    monkeypatch.delattr(experiments, "run")
+    monkeypatch.delitem(sys.modules, "beltlab.experiments.runs.run")
+    monkeypatch.delattr(runs, "run")
     monkeypatch.setattr(sys, "meta_path", [Interrupted(), *sys.meta_path])
     monkeypatch.setattr(os, "_exit", leave)
     monkeypatch.setattr(sys, "path", list(sys.path))

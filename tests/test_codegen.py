@@ -4,7 +4,7 @@ tests/test_properties.py)."""
 import pytest
 
 from beltlab.derive import build, kernels
-from beltlab.experiments.cli import main
+from beltlab.experiments.interface.cli import main
 from beltlab.rheology import LAWS
 
 
@@ -32,7 +32,7 @@ def test_checked_in_code_is_current():
 def test_check_fails_after_an_edit(tmp_path, monkeypatch, capsys):
     monkeypatch.setattr(build, "GENERATED", tmp_path / "generated")
     monkeypatch.setattr(build, "DOCS", tmp_path / "docs" / "equations.md")
-    from beltlab.experiments import reference
+    from beltlab.experiments.interface import reference
 
     monkeypatch.setattr(reference, "DOCS", tmp_path / "docs" / "reference")
     (tmp_path / "generated").mkdir()
@@ -125,8 +125,9 @@ def test_the_references_are_current_and_complete():
     import os
     from unittest import mock
 
-    from beltlab.experiments import drive_kinds, reference, sections, takeups
-    from beltlab.experiments.cli import parser
+    from beltlab.experiments.interface import reference
+    from beltlab.experiments.interface.cli import parser
+    from beltlab.experiments.scenario import drive_kinds, sections, takeups
 
     with mock.patch.dict(os.environ, {"COLUMNS": "37"}):
         files = reference.outputs(parser())

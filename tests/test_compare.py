@@ -4,8 +4,8 @@ import numpy as np
 import pytest
 from PIL import Image
 
-from beltlab.experiments.cli import main
-from beltlab.experiments.output import open_dataset
+from beltlab.experiments.interface.cli import main
+from beltlab.experiments.runs.output import open_dataset
 
 
 @pytest.fixture(scope="module")

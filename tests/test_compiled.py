@@ -6,7 +6,8 @@ import scipy.sparse as sps
 
 from beltlab import integrators
 from beltlab.derive.assembly import NodalFriction, Ring
-from beltlab.experiments import config, run
+from beltlab.experiments.runs import run
+from beltlab.experiments.scenario import config
 from beltlab.integrators import banded
 from beltlab.integrators.compiled import Compiled, LinearForm
 from beltlab.rheology import Maxwell, Nordell4, Voigt

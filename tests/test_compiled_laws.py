@@ -7,7 +7,8 @@ import scipy.sparse as sps
 from test_compiled import FIXED_STEP, close, curve_ring, dt1307, ring, whole_run
 
 from beltlab import integrators
-from beltlab.experiments import config, run
+from beltlab.experiments.runs import run
+from beltlab.experiments.scenario import config
 from beltlab.integrators.driver import compiled_loop
 from beltlab.integrators.elements import CompiledElements, ElementForm
 from beltlab.rheology import Law, Parameter, make_law

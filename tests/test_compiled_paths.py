@@ -198,7 +198,8 @@ def test_inputs_evaluated_ahead_are_each_chunks_own(mode):
     fluid coupling (drive parameters)."""
     from importlib import resources
 
-    from beltlab.experiments import config, run
+    from beltlab.experiments.runs import run
+    from beltlab.experiments.scenario import config
     from beltlab.integrators.inputs import ChunkInputs, chunk_inputs
 
     text = resources.files("beltlab.experiments.configs").joinpath("dt1307.toml").read_text()

@@ -7,9 +7,9 @@ from importlib import resources
 import pytest
 from conftest import small_config
 
-from beltlab.experiments import config
-from beltlab.experiments.cli import main
 from beltlab.experiments.errors import ConfigError
+from beltlab.experiments.interface.cli import main
+from beltlab.experiments.scenario import config
 
 BASE = small_config()
 
@@ -108,7 +108,7 @@ def test_cli_process_exit_code(tmp_path):
     """The installed console entry point, as a user runs it: one line, exit 2, no traceback."""
     path = tmp_path / "bad.toml"
     path.write_text(BASE.replace("mass = 40.0", "mass = -40.0"))
-    p = subprocess.run([sys.executable, "-m", "beltlab.experiments.cli", "run", str(path), "--out",
+    p = subprocess.run([sys.executable, "-m", "beltlab.experiments.interface.cli", "run", str(path), "--out",
                         str(tmp_path / "o.nc")], capture_output=True, text=True)
     assert p.returncode == 2
     assert p.stderr.strip().count("\n") == 0 and "belt.mass = -40.0" in p.stderr

@@ -4,9 +4,10 @@ import numpy as np
 import pytest
 from conftest import small_config
 
-from beltlab.experiments import config, crosscheck
-from beltlab.experiments.cli import main
-from beltlab.experiments.output import open_dataset
+from beltlab.experiments.interface.cli import main
+from beltlab.experiments.runs.output import open_dataset
+from beltlab.experiments.scenario import config
+from beltlab.experiments.studies import crosscheck
 
 
 @pytest.fixture(scope="module")

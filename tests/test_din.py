@@ -3,7 +3,9 @@
 import pytest
 from conftest import small_config
 
-from beltlab.experiments import config, energy, run, summary
+from beltlab.experiments.model import energy
+from beltlab.experiments.runs import run, summary
+from beltlab.experiments.scenario import config
 
 
 def test_inclined_steady_tension_matches_din_22101(write_config):
@@ -40,7 +42,7 @@ def test_coasting_stop_distance_matches_the_energy_estimate():
     """From steady running with the drive off, the belt stops in about KE / total resistance."""
     import numpy as np
 
-    from beltlab.experiments.conveyor import build
+    from beltlab.experiments.model.conveyor import build
     text = small_config(t_end=40.0).replace("start_time = 10.0\n", "").replace(
         'profile = "harrison"', 'mode = "coast"')
     cfg = config.loads(text)
@@ -63,7 +65,7 @@ def test_coast_refuses_start_keys():
 def test_braked_stop_is_shorter_by_the_brake_work():
     import numpy as np
 
-    from beltlab.experiments.conveyor import build
+    from beltlab.experiments.model.conveyor import build
     B = 3000.0
     text = small_config(t_end=30.0).replace("start_time = 10.0\n", "").replace(
         'profile = "harrison"', f'mode = "coast"\nbrake_force = {B}')
@@ -80,7 +82,7 @@ def test_torque_drive_accelerates_the_loop_by_newtons_law():
     """A constant drive force F on the free pulley: the whole loop accelerates at (F - ΣR)/M."""
     import numpy as np
 
-    from beltlab.experiments.conveyor import build
+    from beltlab.experiments.model.conveyor import build
     F = 40000.0  # about twice the running resistance
     text = small_config(t_end=12.0).replace("start_time = 10.0\n", "").replace(
         'profile = "harrison"', f'mode = "torque"\nforce = [[0.0, {F}], [100.0, {F}]]')

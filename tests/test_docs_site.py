@@ -12,7 +12,7 @@ ROOT = Path(__file__).parents[1]
 
 
 def subcommands():
-    from beltlab.experiments.cli import parser
+    from beltlab.experiments.interface.cli import parser
 
     p = parser()
     action = next(a for a in p._actions if a.__class__.__name__ == "_SubParsersAction")

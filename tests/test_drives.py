@@ -10,8 +10,10 @@ from conftest import small_config
 from scipy.integrate import solve_ivp
 from scipy.optimize import brentq
 
-from beltlab.experiments import config, energy, profiles, run
-from beltlab.experiments.conveyor import build
+from beltlab.experiments.model import energy, profiles
+from beltlab.experiments.model.conveyor import build
+from beltlab.experiments.runs import run
+from beltlab.experiments.scenario import config
 
 V = 4.0
 
@@ -187,7 +189,7 @@ def test_controlled_stop_ramps_down_in_the_stop_time_and_holds():
 
 
 def test_a_controlled_stop_is_written_by_the_cli(tmp_path, capsys):
-    from beltlab.experiments.cli import main
+    from beltlab.experiments.interface.cli import main
 
     path = tmp_path / "stop.toml"
     path.write_text(controlled_stop(12.0, 14.0).text)
@@ -219,7 +221,7 @@ def test_too_weak_drives_are_warned_about():
 def test_two_drive_example_runs():
     from pathlib import Path
 
-    from beltlab.experiments import summary
+    from beltlab.experiments.runs import summary
     path = Path(__file__).parents[1] / "experiments" / "configs" / "two-drive.toml"
     cfg = config.load(path, {"t_end": 3.0, "elements": 100})
     assert [u.node for u in cfg.drives] == [0, 50] and cfg.drive.mode == "controlled"

@@ -4,9 +4,10 @@ import numpy as np
 import pytest
 from PIL import Image
 
-from beltlab.experiments import config, run, summary
-from beltlab.experiments.cli import main
-from beltlab.experiments.output import open_dataset
+from beltlab.experiments.interface.cli import main
+from beltlab.experiments.runs import run, summary
+from beltlab.experiments.runs.output import open_dataset
+from beltlab.experiments.scenario import config
 
 PAPER_STEADY, PAPER_PEAK = 378.61e3, 467.85e3
 FILES = ["dt1307.nc", "fig4_tension.png", "fig5_speed.png", "fig6_acceleration.png",

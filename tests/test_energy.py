@@ -1,6 +1,8 @@
 """Energy balance on the ring: drive work = ΔE + belt dissipation + resistance work."""
 
-from beltlab.experiments import config, energy, run
+from beltlab.experiments.model import energy
+from beltlab.experiments.runs import run
+from beltlab.experiments.scenario import config
 
 
 def test_energy_balance_small_ring(write_config):

@@ -6,8 +6,9 @@ import pytest
 from conftest import small_config
 from test_config import test_bad_config
 
-from beltlab.experiments import config, run, settings
-from beltlab.experiments.output import open_dataset
+from beltlab.experiments.runs import run
+from beltlab.experiments.runs.output import open_dataset
+from beltlab.experiments.scenario import config, settings
 
 G = 9.81
 HEAD = 'kind = "{kind}"\nmass = 2000.0\nposition = 50.0\n{extra}'
@@ -159,7 +160,7 @@ def test_bad_equipment(tmp_path, capsys, name, change, key):
 
 
 def test_compare_cases_writes_the_four_side_by_side(tmp_path, write_config):
-    from beltlab.experiments.cli import main
+    from beltlab.experiments.interface.cli import main
 
     path = write_config(t_end=3.0)
     assert main(["compare", str(path), "--cases", "--out", str(tmp_path / "o")]) == 0

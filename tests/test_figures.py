@@ -6,10 +6,12 @@ import pytest
 import xarray as xr
 from conftest import small_config
 
-from beltlab.experiments import comparison as compare
-from beltlab.experiments import config, figures, run
-from beltlab.experiments import fitting as fit
-from beltlab.experiments.figures import plt
+from beltlab.experiments.plots import figures
+from beltlab.experiments.plots.figures import plt
+from beltlab.experiments.runs import run
+from beltlab.experiments.scenario import config
+from beltlab.experiments.studies import comparison as compare
+from beltlab.experiments.studies import fitting as fit
 
 
 @pytest.fixture(scope="module")

@@ -3,9 +3,9 @@
 import numpy as np
 import pytest
 
-from beltlab.experiments import fitting as fit
-from beltlab.experiments.cli import main
-from beltlab.experiments.output import open_dataset
+from beltlab.experiments.interface.cli import main
+from beltlab.experiments.runs.output import open_dataset
+from beltlab.experiments.studies import fitting as fit
 
 
 def write(path, header, columns):

@@ -4,8 +4,9 @@ import numpy as np
 import pytest
 from conftest import small_config
 
-from beltlab.experiments import config, run, summary
-from beltlab.experiments.conveyor import build
+from beltlab.experiments.model.conveyor import build
+from beltlab.experiments.runs import run, summary
+from beltlab.experiments.scenario import config
 
 g, f, L, C = 9.81, 0.025, 500.0, 1.1
 BELT, IDL_C, IDL_R, LOAD, MT = 40.0, 20.0, 10.0, 60.0, 8000.0

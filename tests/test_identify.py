@@ -16,10 +16,10 @@ import pytest
 from conftest import small_config
 
 from beltlab import load
-from beltlab.experiments import identification as idf
-from beltlab.experiments import run
-from beltlab.experiments.cli import main
 from beltlab.experiments.errors import ConfigError
+from beltlab.experiments.interface.cli import main
+from beltlab.experiments.runs import run
+from beltlab.experiments.studies import identification as idf
 
 TRUE = {"EA": 1.0e8, "EA1": 5.0e7, "eta1": 1.0e8}
 ELEMENTS = [5, 20, 39]

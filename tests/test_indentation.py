@@ -20,9 +20,9 @@ from scipy.optimize import brentq
 from beltlab.derive.indentation import Cover, resistance, solve, spectrum
 from beltlab.derive.kernels import lambdified
 from beltlab.derive.material import material_functions, modulus, s_, t_
-from beltlab.experiments.cover import parse_cover
 from beltlab.experiments.errors import ConfigError
-from beltlab.experiments.output import open_dataset
+from beltlab.experiments.runs.output import open_dataset
+from beltlab.experiments.scenario.cover import parse_cover
 from beltlab.rheology import make_law, prony
 
 D, B, W, H = 0.133, 0.465, 1000.0, 0.005  # roll diameter, contact width, load, cover thickness
@@ -340,7 +340,7 @@ def _covers(tmp_path, diameter=0.133, speeds="[0.0, 0.5, 1.0, 2.0, 3.0]", thickn
 
 def test_cli_resistance_writes_dataset_table_and_figures(tmp_path, capsys):
 
-    from beltlab.experiments.cli import main
+    from beltlab.experiments.interface.cli import main
 
     out = tmp_path / "out"
     assert main(["resistance", str(_covers(tmp_path)), "--laws", "zener", "--out", str(out)]) == 0
@@ -366,7 +366,7 @@ def test_cli_resistance_writes_dataset_table_and_figures(tmp_path, capsys):
     ({"speeds": "[0.0, 2.0, 1.0]"}, "conditions.speeds"),
 ])
 def test_cli_resistance_bad_input(tmp_path, capsys, change, key):
-    from beltlab.experiments.cli import main
+    from beltlab.experiments.interface.cli import main
 
     out = tmp_path / "out"
     assert main(["resistance", str(_covers(tmp_path, **change)), "--out", str(out)]) == 2
@@ -376,7 +376,7 @@ def test_cli_resistance_bad_input(tmp_path, capsys, change, key):
 
 
 def test_cli_resistance_unknown_law(tmp_path, capsys):
-    from beltlab.experiments.cli import main
+    from beltlab.experiments.interface.cli import main
 
     args = ["resistance", str(_covers(tmp_path)), "--laws", "zener,nope", "--out", str(tmp_path / "o")]
     assert main(args) == 2

@@ -115,8 +115,9 @@ def test_every_integrator_runs_the_default_for_every_law(name, law):
     """The embedded DT1307, coarsened and short, so that the whole matrix stays fast."""
     import warnings
 
-    from beltlab.experiments import config, run
     from beltlab.experiments.errors import BeltlabError
+    from beltlab.experiments.runs import run
+    from beltlab.experiments.scenario import config
     cfg = config.load(None, {"law": law, "integrator": name, "elements": 100, "t_end": 1.0})
     with warnings.catch_warnings():
         warnings.simplefilter("ignore")  # Maxwell and Burgers warn that they creep
@@ -128,6 +129,6 @@ def test_every_integrator_runs_the_default_for_every_law(name, law):
         ds = run.simulate(cfg, progress=False)
     assert ds.attrs["law"] == law and ds.attrs["integrator"] == name
     assert np.isfinite(ds.tension).all() and np.isfinite(ds.drive_force).all()
-    from beltlab.experiments import profiles
+    from beltlab.experiments.model import profiles
     v_drive = profiles.make(cfg.drive)(ds.time.values)[1]
     np.testing.assert_allclose(ds.velocity.isel(node=0), v_drive, rtol=1e-12, atol=1e-12)

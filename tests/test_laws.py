@@ -8,10 +8,11 @@ from beltlab import integrators
 from beltlab.derive.assembly import Ring
 from beltlab.derive.material import material_functions, s_, t_, w_
 from beltlab.derive.symbolic import DerivationError, element_equations
-from beltlab.experiments import config, equivalent, run
-from beltlab.experiments.cli import main
 from beltlab.experiments.errors import ConfigError, on_command_line
-from beltlab.experiments.output import open_dataset
+from beltlab.experiments.interface.cli import main
+from beltlab.experiments.runs import run
+from beltlab.experiments.runs.output import open_dataset
+from beltlab.experiments.scenario import config, equivalent
 from beltlab.rheology import LAWS, Law, Maxwell, Parameter, ParameterError, make_law
 
 

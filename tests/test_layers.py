@@ -52,9 +52,9 @@ GRAPH = {name: {m for m, _ in imported(name, path) if m in MODULES and m != name
 
 def test_the_reader_sees_the_imports():
     """A reader that misses the ``beltlab.`` prefix would pass every rule below."""
-    assert "integrators" in GRAPH["experiments.run"]
-    assert "derive.kernels" in GRAPH["experiments.settings"] or any(
-        m.startswith("derive") for m in GRAPH["experiments.settings"] | GRAPH["experiments.run"])
+    assert "integrators" in GRAPH["experiments.runs.run"]
+    settings, run = GRAPH["experiments.scenario.settings"], GRAPH["experiments.runs.run"]
+    assert "derive.kernels" in settings or any(m.startswith("derive") for m in settings | run)
 
 
 def test_imports_point_one_way():

@@ -3,8 +3,10 @@
 import numpy as np
 import pytest
 
-from beltlab.experiments import comparison, config, observables, resources, run
-from beltlab.experiments.output import open_dataset
+from beltlab.experiments.runs import observables, resources, run
+from beltlab.experiments.runs.output import open_dataset
+from beltlab.experiments.scenario import config
+from beltlab.experiments.studies import comparison
 
 
 @pytest.fixture

@@ -2,8 +2,8 @@
 
 import pytest
 
-from beltlab.experiments import optimize
-from beltlab.experiments.cli import main
+from beltlab.experiments.interface.cli import main
+from beltlab.experiments.studies import optimize
 
 
 def test_best_start_is_no_worse_than_the_default_and_reproduces(write_config):
@@ -26,8 +26,8 @@ def test_cli(tmp_path, write_config, capsys):
 
 @pytest.mark.parametrize("jerk,ok", [(0.05, False), (1.0, True)])
 def test_s_curve_jerk_must_reach_the_speed(write_config, jerk, ok):
-    from beltlab.experiments import config
     from beltlab.experiments.errors import ConfigError
+    from beltlab.experiments.scenario import config
     text = write_config().read_text().replace('profile = "harrison"', f'profile = "s-curve"\njerk = {jerk}')
     if ok:
         assert config.loads(text).drive["jerk"] == jerk

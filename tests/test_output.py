@@ -2,7 +2,7 @@
 
 import pytest
 
-from beltlab.experiments.output import atomic_path, write_text
+from beltlab.experiments.runs.output import atomic_path, write_text
 
 
 def test_failed_write_leaves_old_file(tmp_path):
@@ -31,7 +31,8 @@ def test_streamed_run_equals_in_memory_and_holds_less(tmp_path):
 
     import xarray as xr
 
-    from beltlab.experiments import config, run
+    from beltlab.experiments.runs import run
+    from beltlab.experiments.scenario import config
 
     cfg = config.load(None, {"t_end": 10.0, "simulation.output_interval": 0.01})
     run.simulate(config.load(None, {"t_end": 0.1}), progress=False, stream_to=tmp_path / "warm.nc")
@@ -43,7 +44,7 @@ def test_streamed_run_equals_in_memory_and_holds_less(tmp_path):
         peaks[how] = tracemalloc.get_traced_memory()[1]
         tracemalloc.stop()
     a, b = out["memory"], out["stream"].load()
-    from beltlab.experiments.output import provenance
+    from beltlab.experiments.runs.output import provenance
 
     # the file has the stamp write_netcdf gives an in-memory run when it writes it
     assert set(a.data_vars) == set(b.data_vars)
@@ -58,7 +59,7 @@ def test_streamed_run_equals_in_memory_and_holds_less(tmp_path):
 
 @pytest.mark.parametrize("command", [["run", "--t-end", "1"], ["crosscheck"], ["resistance"]])
 def test_an_unwritable_out_is_one_line_before_any_run(tmp_path, capsys, command):
-    from beltlab.experiments.cli import main
+    from beltlab.experiments.interface.cli import main
 
     a_file = tmp_path / "file.txt"
     a_file.write_text("")

@@ -6,8 +6,9 @@ import numpy as np
 import pytest
 import xarray as xr
 
-from beltlab.experiments import config, run
-from beltlab.experiments.output import TIME_UNITS, open_dataset, write_netcdf
+from beltlab.experiments.runs import run
+from beltlab.experiments.runs.output import TIME_UNITS, open_dataset, write_netcdf
+from beltlab.experiments.scenario import config
 
 CF_TIME = {"units": "seconds since 2000-01-01 00:00:00", "calendar": "proleptic_gregorian",
            "standard_name": "time", "axis": "T"}

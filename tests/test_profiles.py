@@ -3,7 +3,7 @@
 import numpy as np
 import pytest
 
-from beltlab.experiments import profiles
+from beltlab.experiments.model import profiles
 
 V, TA = 5.0, 20.0
 MAKERS = {

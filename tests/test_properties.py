@@ -6,7 +6,9 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 
 from beltlab.derive import kernels
-from beltlab.experiments import config, energy, run
+from beltlab.experiments.model import energy
+from beltlab.experiments.runs import run
+from beltlab.experiments.scenario import config
 from beltlab.rheology import LAWS
 
 

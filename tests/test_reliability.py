@@ -12,10 +12,11 @@ from conftest import small_config
 from hypothesis import HealthCheck, example, given, settings
 from hypothesis import strategies as st
 
-from beltlab.experiments import config, run
-from beltlab.experiments.cli import main
 from beltlab.experiments.errors import ConfigError
-from beltlab.experiments.output import CREATED, open_dataset
+from beltlab.experiments.interface.cli import main
+from beltlab.experiments.runs import run
+from beltlab.experiments.runs.output import CREATED, open_dataset
+from beltlab.experiments.scenario import config
 
 BASE = small_config()
 
@@ -35,7 +36,7 @@ def test_same_config_gives_bit_identical_data(tmp_path, write_config):
 
 WRITER = """
 import sys, numpy as np, xarray as xr
-from beltlab.experiments.output import write_netcdf
+from beltlab.experiments.runs.output import write_netcdf
 ds = xr.Dataset({"x": (("a", "b"), np.random.default_rng(0).normal(size=(3000, 3000)))})
 print("ready", flush=True)
 write_netcdf(ds, sys.argv[1], compress=True)
@@ -102,7 +103,7 @@ def test_fuzzed_configs_raise_only_config_errors(mutations):
 
 def test_conditionally_stable_method_with_a_large_step_warns(write_config):
     cfg = config.loads(small_config(t_end=0.5, dt=0.05), overrides={"integrator": "newmark-linear"})
-    from beltlab.experiments import run
+    from beltlab.experiments.runs import run
     with pytest.warns(UserWarning, match="conditionally stable"):
         try:
             run.simulate(cfg, progress=False)
@@ -111,7 +112,7 @@ def test_conditionally_stable_method_with_a_large_step_warns(write_config):
 
 
 def test_slack_belt_is_flagged_not_hidden():
-    from beltlab.experiments import run
+    from beltlab.experiments.runs import run
     text = small_config(t_end=4.0, start_time=1.0, takeup='kind = "fixed"\ntension = 2.0e3')
     with pytest.warns(UserWarning, match="slack belt"):
         ds = run.simulate(config.loads(text), progress=False)
@@ -123,7 +124,8 @@ def test_checkpoint_resume_equals_an_uninterrupted_run(tmp_path, write_config, i
     path = write_config(t_end=12.0, dt=0.002, output_interval=0.1)
     whole, cut = tmp_path / "whole.nc", tmp_path / "cut.nc"
     assert main(["run", str(path), "--integrator", integrator, "--out", str(whole)]) == 0
-    cmd = [sys.executable, "-m", "beltlab.experiments.cli", "run", str(path), "--integrator", integrator,
+    cli = "beltlab.experiments.interface.cli"
+    cmd = [sys.executable, "-m", cli, "run", str(path), "--integrator", integrator,
            "--out", str(cut), "--checkpoint-every", "1"]
     p = subprocess.Popen(cmd, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
     ckpt = tmp_path / "cut.nc.ckpt"
@@ -157,7 +159,7 @@ def test_keep_partial_marks_the_result(tmp_path, write_config, capsys):
     assert f"partial run kept in {out}" in capsys.readouterr().err  # kept, and not called a success
     ds = open_dataset(out)
     assert ds.attrs["partial"] == 1 and "Newton" in ds.attrs["failure"] and ds.sizes["time"] >= 1
-    from beltlab.experiments import figures
+    from beltlab.experiments.plots import figures
 
     fig = figures.unit_histories(ds, *figures.PAPER["fig4_tension"])
     assert fig._suptitle.get_text().startswith("PARTIAL RUN, failed after t = ")

@@ -6,7 +6,9 @@ from conftest import small_config
 from test_config import test_bad_config
 
 from beltlab.derive.assembly import NodalFriction
-from beltlab.experiments import config, energy, run
+from beltlab.experiments.model import energy
+from beltlab.experiments.runs import run
+from beltlab.experiments.scenario import config
 
 CURVE = "resistance_curve = [[0, 0], [1, 800.0], [4, 1500.0], [6, 1600.0]]"
 RETURN_CURVE = "resistance_curve = [[0, 200.0], [4, 300.0]]"  # starts above 0: a Coulomb step
@@ -175,7 +177,7 @@ def test_indentation_config_runs_and_its_drive_force_balances_the_cover_resistan
     # the sum of the resistances (momentum): the return strand's total, and per carry roll the
     # cover's rolling resistance under the weight of belt and load, from derive.indentation.
     from beltlab.derive.indentation import resistance
-    from beltlab.experiments.cover import parse_cover
+    from beltlab.experiments.scenario.cover import parse_cover
 
     text = small_config(t_end=40.0, carry_res="", return_res="resistance = 300.0", eta=5.0e7)
     text = text.replace("load = 60.0", INDENT.split("[carry]\nidlers = 20.0\n")[1])

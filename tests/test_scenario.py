@@ -6,10 +6,10 @@ import numpy as np
 import pytest
 from conftest import small_config
 
-from beltlab.experiments import config, drive_kinds, takeups
-from beltlab.experiments.api import simulate
 from beltlab.experiments.errors import ConfigError
-from beltlab.experiments.sections import PositiveOr
+from beltlab.experiments.interface.api import simulate
+from beltlab.experiments.scenario import config, drive_kinds, takeups
+from beltlab.experiments.scenario.sections import PositiveOr
 
 START = 'start_time = 10.0\nprofile = "harrison"'
 
@@ -66,8 +66,9 @@ def test_a_key_of_another_kind_is_named_with_its_kinds():
 def test_python_errors_name_the_arguments_not_the_command_line():
     """A value a Python caller gave is blamed on the arguments (the CLI prints the flag that
     passed it); a file's value that a change made invalid is blamed on the file."""
-    from beltlab.experiments import compare, equivalent, optimize_start
+    from beltlab.experiments import compare, optimize_start
     from beltlab.experiments.errors import on_command_line
+    from beltlab.experiments.scenario import equivalent
 
     cfg = loaded()
     calls = [lambda: cfg.replace({"drive.speed": -1.0}),
@@ -118,7 +119,7 @@ def test_a_new_drive_kind_is_one_class(constant_force_kind):
 
 def test_every_number_of_every_section_has_its_unit():
     """The sections carry the units of their numeric keys (config.UNITS is built from them)."""
-    from beltlab.experiments import sections, strands
+    from beltlab.experiments.scenario import sections, strands
 
     classes = [sections.Conveyor, sections.Belt, sections.LoadSection, sections.Brake, sections.Simulation,
                strands.Carry, strands.Return, drive_kinds.DriveUnit, *drive_kinds.KINDS.values(),
@@ -130,7 +131,7 @@ def test_every_number_of_every_section_has_its_unit():
 
 
 def test_the_drive_kind_states_itself_in_the_run_and_its_summary():
-    from beltlab.experiments.summary import format_summary
+    from beltlab.experiments.runs.summary import format_summary
 
     coupling = '\nmode = "coupling"\nnominal_force = 2e4\nslip = 0.04\nstart_factor = 1.2'
     cfg = loaded(START + coupling, t_end=1.0)

@@ -5,9 +5,10 @@ import numpy as np
 import pytest
 from conftest import small_config
 
-from beltlab.experiments import config, run, summary
-from beltlab.experiments.cli import main
-from beltlab.experiments.output import open_dataset
+from beltlab.experiments.interface.cli import main
+from beltlab.experiments.runs import run, summary
+from beltlab.experiments.runs.output import open_dataset
+from beltlab.experiments.scenario import config
 
 
 @pytest.fixture(scope="module")

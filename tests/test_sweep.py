@@ -10,8 +10,8 @@ import numpy as np
 import pytest
 import xarray as xr
 
-from beltlab.experiments.cli import main
-from beltlab.experiments.output import open_dataset
+from beltlab.experiments.interface.cli import main
+from beltlab.experiments.runs.output import open_dataset
 
 SWEEP = """
 sampling = "grid"
@@ -32,7 +32,7 @@ def test_killed_sweep_resumes_without_losing_or_repeating(tmp_path):
     spec.write_text(SWEEP.format(t_end=20.0))
     out = tmp_path / "out"
     runs = out / "runs"
-    cmd = [sys.executable, "-m", "beltlab.experiments.cli", "sweep", str(spec), "--out", str(out)]
+    cmd = [sys.executable, "-m", "beltlab.experiments.interface.cli", "sweep", str(spec), "--out", str(out)]
     p = subprocess.Popen(cmd, start_new_session=True, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
     deadline = time.time() + 120
     while time.time() < deadline and len(list(runs.glob("*.nc"))) < 3 and p.poll() is None:
@@ -94,7 +94,7 @@ def test_a_run_does_not_import_dask(tmp_path):
     """A run, its file included, imports no dask of its own: without dask installed (hidden
     here) it runs as well."""
     code = ("import sys; sys.modules['dask'] = None\n"
-            "from beltlab.experiments.cli import main\n"
+            "from beltlab.experiments.interface.cli import main\n"
             "sys.exit(main(['run', '--t-end', '0.2', '--out', sys.argv[1]]))")
     out = tmp_path / "r.nc"
     p = subprocess.run([sys.executable, "-c", code, str(out)], capture_output=True, text=True)
@@ -122,7 +122,7 @@ def test_bad_sweep_files(tmp_path, capsys, text, key):
 
 def test_sensitivities_on_a_known_function():
     """Normalised derivatives and Sobol indices of peak = c·a²·b⁰·⁵ on a Latin-hypercube-like sample."""
-    from beltlab.experiments.sweeps import sensitivity, sobol_first_order
+    from beltlab.experiments.studies.sweeps import sensitivity, sobol_first_order
     rng = np.random.default_rng(0)
     a, b = rng.uniform(1, 2, 400), rng.uniform(1, 2, 400)
     ds = xr.Dataset({"peak_tension": ("run", 3 * a**2 * b**0.5)}, coords={"a": ("run", a), "b": ("run", b)})
@@ -133,7 +133,7 @@ def test_sensitivities_on_a_known_function():
 
 
 def test_latin_hypercube_has_one_point_per_stratum():
-    from beltlab.experiments.sweeps import design
+    from beltlab.experiments.studies.sweeps import design
 
     points = design({"a": [0.0, 10.0], "b": [5.0, 6.0]}, "lhs", 20, 3, "t")
     for name, (lo, hi) in (("a", (0.0, 10.0)), ("b", (5.0, 6.0))):
@@ -144,7 +144,7 @@ def test_latin_hypercube_has_one_point_per_stratum():
 def test_sobol_indices_of_the_ishigami_function():
     """S1 and ST of f = sin x1 + 7 sin² x2 + 0.1 x3⁴ sin x1 on [-π, π]³, known analytically
     (Ishigami & Homma 1990): S1 = 0.314, 0.442, 0; ST = 0.558, 0.442, 0.244."""
-    from beltlab.experiments.sweeps import design, sobol_indices
+    from beltlab.experiments.studies.sweeps import design, sobol_indices
 
     values = {"x1": [-np.pi, np.pi], "x2": [-np.pi, np.pi], "x3": [-np.pi, np.pi]}
     points = design(values, "sobol", 2048, 0, "t")

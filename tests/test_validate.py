@@ -4,9 +4,9 @@ against published numbers."""
 import numpy as np
 import pytest
 
-from beltlab.experiments import measures
-from beltlab.experiments import validation as validate
-from beltlab.experiments.cli import main
+from beltlab.experiments.interface.cli import main
+from beltlab.experiments.studies import measures
+from beltlab.experiments.studies import validation as validate
 
 
 def test_period_measures_recover_a_known_period():

@@ -12,9 +12,9 @@ from pathlib import Path
 
 import xarray as xr
 
-from beltlab.experiments import config as _config
 from beltlab.experiments.errors import ARGUMENTS, BeltlabError, ConfigError
-from beltlab.experiments.settings import Config
+from beltlab.experiments.scenario import config as _config
+from beltlab.experiments.scenario.settings import Config
 
 __all__ = ["load", "simulate", "compare", "sweep", "fit", "identify", "optimize_start", "validate", "Config"]
 
@@ -72,7 +72,7 @@ def simulate(cfg: Config | str | Path, out: str | Path | None = None, stream: bo
         The run (CF attributes, the scenario as written and as run); with a streamed ``out``
         the file opened lazily (close it when done).
     """
-    from beltlab.experiments import run
+    from beltlab.experiments.runs import run
 
     cfg = scenario(cfg)
     big = run.field_bytes(cfg) > run.STREAM_ABOVE
@@ -85,7 +85,7 @@ def simulate(cfg: Config | str | Path, out: str | Path | None = None, stream: bo
         if compress:
             raise BeltlabError("compress=True needs out=PATH: it compresses that file")
         return run.simulate(cfg, progress=progress)
-    from beltlab.experiments import output
+    from beltlab.experiments.runs import output
 
     return run.simulate_to(cfg, output.target(out), stream, progress, compress)
 
@@ -112,7 +112,7 @@ def compare(cfg: Config | None = None, laws=("voigt", "maxwell", "nordell4"),
     xarray.Dataset
         ``compare.nc``: the histories and peaks over ``law`` × ``integrator`` (× ``profile``).
     """
-    from beltlab.experiments import comparison as _compare
+    from beltlab.experiments.studies import comparison as _compare
 
     return _compare.compare(scenario(cfg), laws, integrators, profiles or None,
                             progress=progress)
@@ -140,8 +140,8 @@ def sweep(cfg: Config | None, parameters: dict[str, list], outdir: str | Path, w
     xarray.Dataset
         ``outdir/sweep.nc``: each run's summary over ``run``, with the swept keys as coordinates.
     """
-    from beltlab.experiments import output
-    from beltlab.experiments import sweeps as _sweep
+    from beltlab.experiments.runs import output
+    from beltlab.experiments.studies import sweeps as _sweep
 
     base = scenario(cfg)
     for key, value in (("workers", workers), ("batch", batch)):
@@ -175,7 +175,7 @@ def fit(law: str, data):
     """
     import tempfile
 
-    from beltlab.experiments import fitting as _fit
+    from beltlab.experiments.studies import fitting as _fit
 
     if hasattr(data, "to_csv"):
         with tempfile.TemporaryDirectory() as tmp:
@@ -222,7 +222,7 @@ def identify(record: str | Path, cfg: Config | str | Path | None = None,
         ``identify.nc``: estimates with 95 % intervals, correlations, identifiability notes,
         AICc, BIC, Akaike weights and the fitted histories; ``best_law`` in its attributes.
     """
-    from beltlab.experiments import identification as _identify
+    from beltlab.experiments.studies import identification as _identify
 
     second = None if predict_cfg is None else scenario(predict_cfg)
     return _identify.identify(scenario(cfg), record, tuple(laws), tuple(free), progress, predict, second,
@@ -250,7 +250,7 @@ def optimize_start(cfg: Config | None, max_start: float, points: int = 4,
         The candidates, best first, over ``candidate``; the scenario's own start and the
         reduction are its attributes.
     """
-    from beltlab.experiments import optimize
+    from beltlab.experiments.studies import optimize
 
     r = optimize.optimize(scenario(cfg), max_start, points=points, progress=progress)
     return optimize.dataset(r)
@@ -272,7 +272,7 @@ def validate(choices: dict | None = None, quick: bool = False) -> xr.Dataset:
         A row per published value: published, beltlab, deviation, band, result, the source,
         the unknown that could explain a miss, and the sourced choices in force.
     """
-    from beltlab.experiments import validation as _validate
+    from beltlab.experiments.studies import validation as _validate
 
     df, _ = _validate.validate(choices, quick=quick)
     return _validate.to_dataset(df, choices)

@@ -7,7 +7,8 @@ import sys
 import warnings
 
 from beltlab.derive.laws import LawError
-from beltlab.experiments.commands import (
+from beltlab.experiments.errors import BeltlabError, ConfigError, RunFailed, on_command_line
+from beltlab.experiments.interface.commands import (
     DEFAULT_OUT,
     DESCRIPTION,
     OneLineParser,
@@ -20,8 +21,7 @@ from beltlab.experiments.commands import (
     conveyor_args,
     number_type,
 )
-from beltlab.experiments.errors import BeltlabError, ConfigError, RunFailed, on_command_line
-from beltlab.experiments.study_commands import (
+from beltlab.experiments.interface.study_commands import (
     cmd_compare,
     cmd_fit,
     cmd_identify,
@@ -232,7 +232,7 @@ def _stdout_gone() -> bool:
 def main(argv: list[str] | None = None) -> int:
     import signal
 
-    from beltlab.experiments import output
+    from beltlab.experiments.runs import output
 
     argv = sys.argv[1:] if argv is None else list(argv)
     args = parser().parse_args(argv)
@@ -276,7 +276,8 @@ def entry() -> None:
     import gc
     import os
 
-    # as `python -m experiments.cli` does: a user's module:Class law next to the config is importable
+    # as `python -m beltlab.experiments.interface.cli` does: a user's module:Class law next to the
+    # config is importable
     if "" not in sys.path and os.getcwd() not in sys.path:
         sys.path.insert(0, os.getcwd())
     # The imports every command makes leave ~1e5 long-lived objects (numpy, pandas, xarray, numba)
@@ -287,7 +288,7 @@ def entry() -> None:
     # by its own `with` or `finally`.
     gc.disable()
     try:
-        from beltlab.experiments import run  # noqa: F401
+        from beltlab.experiments.runs import run  # noqa: F401
     except KeyboardInterrupt:  # before main's handler: end as it would
         print("beltlab: interrupted", file=sys.stderr)
         code = 130

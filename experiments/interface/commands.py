@@ -71,13 +71,13 @@ def out_dir(path: str) -> Path:
     """An --out folder: never empty (an empty --out would silently mean the current folder)."""
     if not str(path).strip():
         raise ConfigError("command line", "--out", path, "must be a folder name, not empty")
-    from beltlab.experiments import output
+    from beltlab.experiments.runs import output
 
     return output.writable(path)
 
 
 def _out_file(path: str | None, force: bool, default: Path) -> Path:
-    from beltlab.experiments import output
+    from beltlab.experiments.runs import output
 
     out = output.target(default if path is None else path)
     refuse_overwrite([out], force)
@@ -102,13 +102,13 @@ def flag_overrides(args) -> dict:
 
 
 def cmd_run(args) -> int:
-    from beltlab.experiments import resources, run, summary
+    from beltlab.experiments.runs import resources, run, summary
 
     settings = _settings(args.set)
     overrides = {**flag_overrides(args), "law": args.law, "integrator": args.integrator, "set": settings}
     cfg = load_scenario(args.config, overrides, settings)
     if args.case is not None:
-        from beltlab.experiments.settings import load_case
+        from beltlab.experiments.scenario.settings import load_case
 
         cfg = load_case(cfg, f"{args.case} {'stop' if cfg.drive['mode'] == 'coast' else 'start'}")
     stem = "-".join(cfg.conveyor["name"].lower().split())  # no spaces in a default file name
@@ -149,7 +149,7 @@ def cmd_run(args) -> int:
 
 def load_scenario(path, overrides: dict, settings: dict | None = None):
     """config.load, with a bad --set or --output-interval blamed on the command line."""
-    from beltlab.experiments import config
+    from beltlab.experiments.scenario import config
 
     try:
         return config.load(path, overrides)
@@ -177,7 +177,7 @@ def _loads(path, overrides: dict) -> bool:
     """Whether the config loads with these overrides (then a flag left out made it wrong)."""
     import warnings
 
-    from beltlab.experiments import config
+    from beltlab.experiments.scenario import config
 
     try:
         with warnings.catch_warnings():  # a config only asked about: its warnings are not the run's
@@ -189,7 +189,9 @@ def _loads(path, overrides: dict) -> bool:
 
 
 def cmd_reproduce(args) -> int:
-    from beltlab.experiments import config, figures, output, run, summary
+    from beltlab.experiments.plots import figures
+    from beltlab.experiments.runs import output, run, summary
+    from beltlab.experiments.scenario import config
 
     start = time.perf_counter()
     outdir = out_dir(args.out)
@@ -203,7 +205,7 @@ def cmd_reproduce(args) -> int:
     print(summary.format_summary(ds))
     print("  paper (Gao 2014): peak 467.85 kN, steady 378.61 kN")
     if not args.no_compare:
-        from beltlab.experiments import comparison as compare
+        from beltlab.experiments.studies import comparison as compare
 
         laws, ints = ("voigt", "maxwell", "nordell4"), ("wilson", "newmark", "bdf")
         print(f"comparing laws {', '.join(laws)} x integrators {', '.join(ints)} ...", flush=True)
@@ -221,7 +223,10 @@ def cmd_reproduce(args) -> int:
 
 
 def cmd_crosscheck(args) -> int:
-    from beltlab.experiments import config, crosscheck, figures, output
+    from beltlab.experiments.plots import figures
+    from beltlab.experiments.runs import output
+    from beltlab.experiments.scenario import config
+    from beltlab.experiments.studies import crosscheck
 
     overrides = {"elements": args.elements, "t_end": args.t_end}
     cfg = config.load(args.config, overrides)
@@ -235,7 +240,8 @@ def cmd_crosscheck(args) -> int:
 
 
 def cmd_figures(args) -> int:
-    from beltlab.experiments import figures, output
+    from beltlab.experiments.plots import figures
+    from beltlab.experiments.runs import output
 
     ds = output.open_dataset(args.file)
     if "tension" not in ds:
@@ -262,7 +268,7 @@ def _derived(root: argparse.ArgumentParser, progress: bool | None = None) -> dic
     for law in tqdm(list(build.LAWS.values()), unit="law", desc="derive", leave=False, disable=progress):
         files[build.GENERATED / f"{build.module_name(law)}.py"] = build.generate(law)
     files[build.DOCS] = build.equations_markdown()
-    from beltlab.experiments import reference
+    from beltlab.experiments.interface import reference
 
     files.update(reference.outputs(root))  # the scenario keys and the CLI, read from the code
     return files
@@ -289,7 +295,7 @@ def cmd_derive(args) -> int:
 def cmd_equations(args) -> int:
     from beltlab.derive.docs import describe
     from beltlab.derive.laws import get_law
-    from beltlab.experiments.schema import known_law
+    from beltlab.experiments.scenario.schema import known_law
 
     if (why := known_law(args.law)) is not None:  # a registered name, module:Class or an entry point
         raise ConfigError("command line", "LAW", args.law, why)

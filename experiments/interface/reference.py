@@ -15,7 +15,7 @@ from pathlib import Path
 
 from pydantic_core import PydanticUndefined
 
-DOCS = Path(__file__).resolve().parents[1] / "docs" / "reference"
+DOCS = Path(__file__).resolve().parents[2] / "docs" / "reference"
 PROBES = (object(), "", -1e300, -1, 0, 0.5, 1e300, [], True)  # values a check is asked about
 
 
@@ -69,7 +69,7 @@ def _table(title: str, cls, note: str = "") -> list[str]:
 def config_reference() -> str:
     from beltlab import integrators
     from beltlab.derive.laws import LAWS
-    from beltlab.experiments import drive_kinds, sections, strands, takeups
+    from beltlab.experiments.scenario import drive_kinds, sections, strands, takeups
 
     out = ["# Scenario keys (generated)", "",
            "Written by `beltlab derive` from the scenario's pydantic models; do not edit by hand. Every "
@@ -169,7 +169,7 @@ def integrators_reference() -> str:
     return "\n".join(lines)
 
 
-RESULTS = Path(__file__).resolve().parents[1] / "benchmarks" / "results"
+RESULTS = Path(__file__).resolve().parents[2] / "benchmarks" / "results"
 METHODS = ("wilson", "newmark", "hht", "generalized-alpha")
 
 

@@ -5,8 +5,8 @@ from __future__ import annotations
 
 from pathlib import Path
 
-from beltlab.experiments.commands import flag_overrides, load_scenario, out_dir, refuse_overwrite
 from beltlab.experiments.errors import ARGUMENTS, ConfigError
+from beltlab.experiments.interface.commands import flag_overrides, load_scenario, out_dir, refuse_overwrite
 
 
 def _choices(items: list[str] | None) -> dict:
@@ -27,8 +27,9 @@ def _choices(items: list[str] | None) -> dict:
 
 
 def cmd_validate(args) -> int:
-    from beltlab.experiments import output, validation_figures
-    from beltlab.experiments import validation as validate
+    from beltlab.experiments.plots import validation_figures
+    from beltlab.experiments.runs import output
+    from beltlab.experiments.studies import validation as validate
 
     outdir = out_dir(args.out)
     choices = _choices(args.choice)
@@ -70,7 +71,8 @@ def cmd_validate(args) -> int:
 
 
 def cmd_cases(args) -> int:
-    from beltlab.experiments import load_cases, output
+    from beltlab.experiments.runs import output
+    from beltlab.experiments.studies import load_cases
 
     outdir = out_dir(args.out)
     refuse_overwrite([outdir / "cases.nc"], args.force)
@@ -85,8 +87,9 @@ def cmd_cases(args) -> int:
 
 
 def cmd_compare(args) -> int:
-    from beltlab.experiments import comparison as compare
-    from beltlab.experiments import figures, output
+    from beltlab.experiments.plots import figures
+    from beltlab.experiments.runs import output
+    from beltlab.experiments.studies import comparison as compare
 
     if args.cases:
         given = [flag for flag, value in (("--laws", args.laws), ("--integrators", args.integrators),
@@ -99,7 +102,7 @@ def cmd_compare(args) -> int:
     laws = compare.parse_list("--laws", args.laws, compare.known_law, ("voigt", "maxwell", "nordell4"))
     ints = compare.parse_list("--integrators", args.integrators, compare.KNOWN_INTEGRATORS,
                               ("wilson", "newmark", "bdf"))
-    from beltlab.experiments.config import PROFILES
+    from beltlab.experiments.scenario.config import PROFILES
     profiles = compare.parse_list("--profiles", args.profiles, PROFILES, ()) or None
     overrides = flag_overrides(args)
     outdir = out_dir(args.out)
@@ -116,8 +119,8 @@ def cmd_compare(args) -> int:
 
 
 def cmd_sweep(args) -> int:
-    from beltlab.experiments import output
-    from beltlab.experiments import sweeps as sweep
+    from beltlab.experiments.runs import output
+    from beltlab.experiments.studies import sweeps as sweep
 
     spec = sweep.load(args.sweep)
     outdir = out_dir(args.out)
@@ -139,8 +142,10 @@ def cmd_sweep(args) -> int:
 
 
 def cmd_identify(args) -> int:
-    from beltlab.experiments import comparison, figures, output
-    from beltlab.experiments import identification as idf
+    from beltlab.experiments.plots import figures
+    from beltlab.experiments.runs import output
+    from beltlab.experiments.studies import comparison
+    from beltlab.experiments.studies import identification as idf
 
     laws = comparison.parse_list("--laws", args.laws, comparison.known_law, ("voigt", "maxwell", "zener"))
     free = tuple(k.strip() for k in (args.free or "").split(",") if k.strip())
@@ -162,7 +167,8 @@ def cmd_identify(args) -> int:
 
 
 def cmd_optimize_start(args) -> int:
-    from beltlab.experiments import optimize, output
+    from beltlab.experiments.runs import output
+    from beltlab.experiments.studies import optimize
 
     refuse_overwrite([out_dir(args.out) / "optimize.csv"], args.force)
     r = optimize.optimize(args.config, args.start_time, flag_overrides(args), args.points)
@@ -172,8 +178,9 @@ def cmd_optimize_start(args) -> int:
 
 
 def cmd_fit(args) -> int:
-    from beltlab.experiments import figures, output
-    from beltlab.experiments import fitting as fit
+    from beltlab.experiments.plots import figures
+    from beltlab.experiments.runs import output
+    from beltlab.experiments.studies import fitting as fit
 
     outdir = out_dir(args.out)
     stem = "fit_" + "".join(c if c.isalnum() or c in "-_" else "_" for c in args.law)  # module:Class too
@@ -188,7 +195,8 @@ def cmd_fit(args) -> int:
 
 
 def cmd_resistance(args) -> int:
-    from beltlab.experiments import output, resistance
+    from beltlab.experiments.model import resistance
+    from beltlab.experiments.runs import output
 
     spec = resistance.load(args.config)
     laws = resistance.parse_laws(args.laws, spec)

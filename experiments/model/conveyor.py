@@ -4,7 +4,7 @@ Loop coordinate s ∈ [0, 2L) from the drive pulley exit in the direction of
 travel: the return strand is [0, L), the carry strand [L, 2L).  Node i sits at
 s = i·l; node 0 is the (first) drive.  A velocity-driven node 0 is a prescribed
 DOF and the drive force is its reaction; in the other modes the drive nodes are
-free and their forces are applied (see ``experiments.drives``).
+free and their forces are applied (see ``experiments.model.drives``).
 """
 
 from __future__ import annotations
@@ -15,8 +15,8 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from beltlab.derive.assembly import NodalFriction, Ring
-from beltlab.experiments import drives, running
-from beltlab.experiments.settings import Config, Strand
+from beltlab.experiments.model import drives, running
+from beltlab.experiments.scenario.settings import Config, Strand
 
 
 def units(n: int) -> dict[str, tuple[int, int]]:
@@ -114,7 +114,7 @@ def element_resistance(cfg: Config, strand: Strand, mass: np.ndarray) -> np.ndar
     22101's C·f·g·m per element of moving mass m (so a load section adds its own)."""
     if strand.resistance is not None:
         return np.full(len(mass), strand.resistance / len(mass))
-    if strand.friction is None:  # it depends on the speed: experiments.running
+    if strand.friction is None:  # it depends on the speed: experiments.model.running
         return np.zeros(len(mass))
     return cfg.conveyor.C * strand.friction * cfg.conveyor.gravity * mass
 

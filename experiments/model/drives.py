@@ -29,8 +29,8 @@ import warnings
 import numpy as np
 import scipy.sparse as sps
 
-from beltlab.experiments import profiles
 from beltlab.experiments.errors import BeltlabError
+from beltlab.experiments.model import profiles
 from beltlab.integrators import sources
 
 

@@ -10,7 +10,7 @@ The covers and conditions come from a TOML file (the embedded `configs/covers.to
     temperatures = [0.0, 20.0]  # degC, increasing (optional: each cover's T_ref)
     design_speed = 5.0          # m/s, optional: marked in the figures
 
-    [cover.NAME]                # as a [belt.cover] table (experiments/cover.py), without temperature
+    [cover.NAME]                # as a [belt.cover] table (experiments/scenario/cover.py), without temperature
     law = "zener"
     ...
 
@@ -26,9 +26,9 @@ import numpy as np
 import xarray as xr
 
 from beltlab.derive.indentation import Cover, solve, spectrum
-from beltlab.experiments.cover import parse_cover
 from beltlab.experiments.errors import MISSING, ConfigError
-from beltlab.experiments.schema import parse_toml, read
+from beltlab.experiments.scenario.cover import parse_cover
+from beltlab.experiments.scenario.schema import parse_toml, read
 
 DEFAULT = "covers.toml"
 DEFAULT_LAWS = ("zener", "prony", "burgers")
@@ -223,7 +223,7 @@ def figures(ds: xr.Dataset, outdir: str | Path) -> list[Path]:
     import matplotlib.pyplot as plt
     import matplotlib.ticker
 
-    from beltlab.experiments.figures import COLUMN, DASHES, GREYS, STYLE, save_both
+    from beltlab.experiments.plots.figures import COLUMN, DASHES, GREYS, STYLE, save_both
 
     outdir = Path(outdir)
     laws = list(ds.law.values)

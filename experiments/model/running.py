@@ -12,7 +12,7 @@ from __future__ import annotations
 import numpy as np
 
 from beltlab.experiments.errors import ConfigError
-from beltlab.experiments.settings import Config, Strand
+from beltlab.experiments.scenario.settings import Config, Strand
 
 GRID_POINTS = 61  # on [0, 1.5 V]; plus each curve's own points and the breakaway's
 

@@ -19,9 +19,9 @@ import matplotlib.ticker  # noqa: E402
 import numpy as np  # noqa: E402
 import xarray as xr  # noqa: E402
 
-from beltlab.experiments.conveyor import units  # noqa: E402
-from beltlab.experiments.output import atomic_path  # noqa: E402
-from beltlab.experiments.summary import run_quantity  # noqa: E402
+from beltlab.experiments.model.conveyor import units  # noqa: E402
+from beltlab.experiments.runs.output import atomic_path  # noqa: E402
+from beltlab.experiments.runs.summary import run_quantity  # noqa: E402
 
 COLUMN = (3.5, 2.4)  # inches: one journal column
 STYLE = {
@@ -41,7 +41,7 @@ PAPER = {  # file stem: (variable, axis label, scale, label unit)
 
 def metadata(fmt: str) -> dict:
     """Provenance in the figure file: beltlab's version and commit, and the command line."""
-    from beltlab.experiments.output import provenance
+    from beltlab.experiments.runs.output import provenance
 
     p = provenance()
     creator = f"beltlab {p['beltlab_version']}" + (f" ({p['git_commit']})" if "git_commit" in p else "")

@@ -16,9 +16,9 @@ import warnings
 import numpy as np
 import xarray as xr
 
-from beltlab.experiments.output import sample_blocks
-from beltlab.experiments.output import variable as _var
-from beltlab.experiments.settings import Config
+from beltlab.experiments.runs.output import sample_blocks
+from beltlab.experiments.runs.output import variable as _var
+from beltlab.experiments.scenario.settings import Config
 
 
 def _first(flag: np.ndarray) -> int:

@@ -7,9 +7,9 @@ import math
 import warnings
 from pathlib import Path
 
-from beltlab.experiments import observables
 from beltlab.experiments.errors import ARGUMENTS, ConfigError
-from beltlab.experiments.settings import Config
+from beltlab.experiments.runs import observables
+from beltlab.experiments.scenario.settings import Config
 
 
 def sampling(sim, warn: bool = False) -> tuple[int, int, int]:

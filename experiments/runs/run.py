@@ -13,13 +13,13 @@ import numpy as np
 import xarray as xr
 
 from beltlab import integrators
-from beltlab.experiments import __version__, checks, observables, summary
-from beltlab.experiments.config import Config
-from beltlab.experiments.conveyor import Conveyor, build
+from beltlab.experiments import __version__
 from beltlab.experiments.errors import BeltlabError, RunFailed
-from beltlab.experiments.output import COMPRESSION, atomic_path, open_dataset, stamp, to_file
-from beltlab.experiments.output import variable as _var
-from beltlab.experiments.resources import (  # noqa: F401  (run.field_bytes, run.STREAM_ABOVE: the run layer's)
+from beltlab.experiments.model.conveyor import Conveyor, build
+from beltlab.experiments.runs import checks, observables, summary
+from beltlab.experiments.runs.output import COMPRESSION, atomic_path, open_dataset, stamp, to_file
+from beltlab.experiments.runs.output import variable as _var
+from beltlab.experiments.runs.resources import (  # noqa: F401  (run.field_bytes, run.STREAM_ABOVE: the run layer's)
     DOF_STEPS_PER_S,
     STREAM_ABOVE,
     available_memory,
@@ -28,6 +28,7 @@ from beltlab.experiments.resources import (  # noqa: F401  (run.field_bytes, run
     field_bytes,
     sampling,
 )
+from beltlab.experiments.scenario.config import Config
 
 CONVENTIONS = "CF-1.10"
 
@@ -198,7 +199,7 @@ def simulate_to(cfg: Config, out: str | Path, stream: bool | None = None, progre
     if streams(cfg, stream, keeps):
         return simulate(cfg, progress, stream_to=out, compress=compress)
     ds = simulate(cfg, progress, **keep)
-    from beltlab.experiments.output import write_netcdf
+    from beltlab.experiments.runs.output import write_netcdf
 
     write_netcdf(ds, out, compress)
     return ds

@@ -19,7 +19,7 @@ import math
 import numpy as np
 import xarray as xr
 
-from beltlab.experiments.output import sample_blocks
+from beltlab.experiments.runs.output import sample_blocks
 
 STEADY_WINDOW = 10.0  # s: the steady values are taken over the last this-many seconds
 SETTLED_SWING = 0.02  # the tight side's (max - min) / mean over the window, below which it is steady

@@ -1,7 +1,7 @@
 """Conveyor configs: read a TOML file (or the embedded default) with overrides, and the --law rule.
 
-The validation itself is ``experiments.settings``; this layer adds reading, the flag names of
-the command line and the equivalent-law conversion (``experiments.equivalent``).
+The validation itself is ``experiments.scenario.settings``; this layer adds reading, the flag names of
+the command line and the equivalent-law conversion (``experiments.scenario.equivalent``).
 """
 
 from __future__ import annotations
@@ -9,10 +9,19 @@ from __future__ import annotations
 import difflib
 from pathlib import Path
 
-from beltlab.experiments.equivalent import convert
 from beltlab.experiments.errors import ARGUMENTS, ConfigError
-from beltlab.experiments.schema import PROFILES, known_law, parse_toml, read
-from beltlab.experiments.settings import FLAGS, UNITS, Config, Scenario, Strand, replace, set_key, validate
+from beltlab.experiments.scenario.equivalent import convert
+from beltlab.experiments.scenario.schema import PROFILES, known_law, parse_toml, read
+from beltlab.experiments.scenario.settings import (
+    FLAGS,
+    UNITS,
+    Config,
+    Scenario,
+    Strand,
+    replace,
+    set_key,
+    validate,
+)
 
 __all__ = ["Config", "Scenario", "Strand", "PROFILES", "UNITS", "load", "loads", "replace", "validate"]
 DEFAULT_NAME = "dt1307"

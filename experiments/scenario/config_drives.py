@@ -4,10 +4,10 @@ from __future__ import annotations
 
 import warnings
 
-from beltlab.experiments.drive_kinds import DRIVE, Drive, DriveUnit, PlacedUnit
 from beltlab.experiments.errors import MISSING, ConfigError
-from beltlab.experiments.schema import tables
-from beltlab.experiments.sections import parse
+from beltlab.experiments.scenario.drive_kinds import DRIVE, Drive, DriveUnit, PlacedUnit
+from beltlab.experiments.scenario.schema import tables
+from beltlab.experiments.scenario.sections import parse
 
 
 def drives(raw: dict, source: str, L: float, n: int) -> tuple[Drive, tuple]:

@@ -16,7 +16,7 @@ Keys::
     eta1 = 4.0e3
 
 Every error is one `ConfigError` naming the key (e.g. ``belt.cover.thickness``), the value and
-what is allowed.  No import of experiments.config, which imports this module.
+what is allowed.  No import of experiments.scenario.config, which imports this module.
 """
 
 from __future__ import annotations

@@ -22,11 +22,19 @@ from typing import Any, ClassVar, Literal
 import numpy as np
 from pydantic import model_validator
 
-from beltlab.experiments import drives, profiles
 from beltlab.experiments.errors import MISSING
-from beltlab.experiments.schema import PROFILES, boolean, choice, fraction, number, rotor_steps, time_series
-from beltlab.experiments.schema import torque_curve as motor_curve
-from beltlab.experiments.sections import (
+from beltlab.experiments.model import drives, profiles
+from beltlab.experiments.scenario.schema import (
+    PROFILES,
+    boolean,
+    choice,
+    fraction,
+    number,
+    rotor_steps,
+    time_series,
+)
+from beltlab.experiments.scenario.schema import torque_curve as motor_curve
+from beltlab.experiments.scenario.sections import (
     Kinds,
     NonNegative,
     Number,

@@ -22,10 +22,10 @@ import dataclasses
 import numpy as np
 
 from beltlab.derive.laws import LAWS, Voigt, get_law
-from beltlab.experiments.conveyor import build
 from beltlab.experiments.errors import ARGUMENTS, ConfigError
-from beltlab.experiments.schema import known_law
-from beltlab.experiments.settings import frozen, replace
+from beltlab.experiments.model.conveyor import build
+from beltlab.experiments.scenario.schema import known_law
+from beltlab.experiments.scenario.settings import frozen, replace
 
 
 def first_frequency(cfg) -> float:
@@ -118,5 +118,6 @@ def convert(cfg, law: str):
                           f"rules: {', '.join(RULES)}); give its [belt.parameters] in a config") from None
     new = replace(cfg, {"belt.law": law, "belt.parameters": values})
     EA, eta = file_law.values["EA"], file_law.values["eta"]
-    rule = f"voigt EA={EA:g} N, eta={eta:g} N s at omega1 = {omega:.6g} rad/s (experiments/equivalent.py)"
+    rule = (f"voigt EA={EA:g} N, eta={eta:g} N s at omega1 = {omega:.6g} rad/s "
+            "(experiments/scenario/equivalent.py)")
     return dataclasses.replace(new, equivalent_to=rule, overrides=frozen({**cfg.overrides, "law": law}))

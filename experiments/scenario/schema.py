@@ -1,7 +1,7 @@
 """The one-line value checks of the config keys, their SI units, and reading TOML.
 
 Each check returns None when a value is allowed, else what is allowed; the typed sections
-(``experiments.sections`` and the kinds) run them before pydantic's own coercion.
+(``experiments.scenario.sections`` and the kinds) run them before pydantic's own coercion.
 """
 
 from __future__ import annotations

@@ -3,7 +3,7 @@
 Why pydantic v2: its discriminated unions give the drive and take-up kinds one class each, its
 validation context carries what a check needs from other tables (the length, the elements),
 and its errors carry the key path that our one-line messages need.  The value checks are the
-one-line checks of ``experiments.schema``, run before pydantic's own coercion, so that every
+one-line checks of ``experiments.scenario.schema``, run before pydantic's own coercion, so that every
 message still says what is allowed; :func:`parse` turns the first error into a ``ConfigError``
 naming the source, the dotted key and the value.
 
@@ -33,7 +33,7 @@ from pydantic import (
 from pydantic_core import PydanticCustomError
 
 from beltlab.experiments.errors import MISSING, ConfigError
-from beltlab.experiments.schema import (
+from beltlab.experiments.scenario.schema import (
     boolean,
     even_elements,
     known_integrator,

@@ -1,9 +1,9 @@
 """The validated scenario: TOML tables → a frozen ``Scenario`` of typed sections, and ``replace``.
 
 One validation layer for files, flags, sweeps and Python: every error names the source, the
-key, the value and what is allowed.  The sections are pydantic models (``experiments.sections``,
+key, the value and what is allowed.  The sections are pydantic models (``experiments.scenario.sections``,
 ``strands``, ``drive_kinds``, ``takeups``); reading files and the --law rule are in
-``experiments.config``.
+``experiments.scenario.config``.
 """
 
 from __future__ import annotations
@@ -17,20 +17,20 @@ from typing import Any
 
 from beltlab import integrators
 from beltlab.derive.laws import ParameterError, get_law, make_law
-from beltlab.experiments import sections, takeups
-from beltlab.experiments.config_drives import drives as _drives
-from beltlab.experiments.drive_kinds import DRIVE, CoastDrive, Drive, DriveUnit
 from beltlab.experiments.errors import ARGUMENTS, MISSING, ConfigError
-from beltlab.experiments.schema import known_integrator, tables
-from beltlab.experiments.sections import frozen, parse, suggest, thaw
-from beltlab.experiments.strands import Carry, Return, Strand
+from beltlab.experiments.scenario import sections, takeups
+from beltlab.experiments.scenario.config_drives import drives as _drives
+from beltlab.experiments.scenario.drive_kinds import DRIVE, CoastDrive, Drive, DriveUnit
+from beltlab.experiments.scenario.schema import known_integrator, tables
+from beltlab.experiments.scenario.sections import frozen, parse, suggest, thaw
+from beltlab.experiments.scenario.strands import Carry, Return, Strand
 
 __all__ = ["Scenario", "Config", "Strand", "UNITS", "replace", "validate", "set_key"]
 
 
 @dataclass(frozen=True, eq=False)
 class Scenario:
-    """A validated conveyor scenario: typed, immutable sections (``experiments.sections``), the
+    """A validated conveyor scenario: typed, immutable sections (``experiments.scenario.sections``), the
     drive as one of the drive kinds and the take-up as one of the take-up kinds.  Change it with
     :meth:`replace`, which validates again."""
 
@@ -42,7 +42,7 @@ class Scenario:
     carry: Carry
     return_: Return
     drive: Drive
-    takeup: Any  # one of experiments.takeups.KINDS
+    takeup: Any  # one of experiments.scenario.takeups.KINDS
     simulation: sections.Simulation
     integrator_options: Mapping
     drives: tuple = ()  # per drive unit: position, node, inertia, share, max_force, delay, ...
@@ -122,7 +122,7 @@ def _cover(belt: sections.Belt, strands, source: str):
     wanted = [s_ for s_ in strands if s_.model == "indentation"]
     cover = None
     if belt.cover is not None:
-        from beltlab.experiments.cover import parse_cover
+        from beltlab.experiments.scenario.cover import parse_cover
 
         cover = parse_cover(sections.thaw(belt.cover), source)
     elif wanted:
@@ -243,7 +243,7 @@ def replace(cfg: Config, changes: dict[str, Any], source: str | None = None) -> 
     ``"belt.parameters.eta"`` or ``"drive.profile"`` (the first ``[[drive]]`` table), a value of
     None removes the key.  An error in a changed key names the caller's arguments (``source``,
     default "arguments"); one in a key the changes left names the config's source.  ``law``
-    sets ``belt.law`` only: the equivalent-law rule is ``experiments.equivalent.convert``."""
+    sets ``belt.law`` only: the equivalent-law rule is ``experiments.scenario.equivalent.convert``."""
     if not isinstance(changes, dict):
         raise ConfigError(source or ARGUMENTS, "changes", type(changes).__name__,
                           "must be a dict of dotted keys to values, e.g. {'belt.parameters.eta': 1e8}")
@@ -262,7 +262,7 @@ def replace(cfg: Config, changes: dict[str, Any], source: str | None = None) -> 
         if "belt.law" in given and e.key.startswith("belt.parameters") and "belt.parameters" not in given:
             raise ConfigError(source or ARGUMENTS, e.key, e.value, f"{e.allowed} (the new law keeps this "
                               "config's parameters: give belt.parameters too, or take the equivalent-law "
-                              "rule, experiments.equivalent.convert(cfg, law))") from None
+                              "rule, experiments.scenario.equivalent.convert(cfg, law))") from None
         key = e.key.strip("[]")  # an unknown table is named [name]
         if key in given or any(key.startswith(f"{k}.") for k in given):
             raise ConfigError(source or ARGUMENTS, e.key, e.value, e.allowed) from None

@@ -13,8 +13,8 @@ from typing import Any, ClassVar
 from pydantic import model_validator
 
 from beltlab.experiments.errors import MISSING
-from beltlab.experiments.schema import choice, elevation_points, speed_curve, tables
-from beltlab.experiments.sections import (
+from beltlab.experiments.scenario.schema import choice, elevation_points, speed_curve, tables
+from beltlab.experiments.scenario.sections import (
     LoadSection,
     NonNegative,
     NonNegativeOr,

@@ -27,8 +27,8 @@ from pydantic import model_validator
 
 from beltlab.derive.assembly import CarriageForce
 from beltlab.experiments.errors import MISSING
-from beltlab.experiments.schema import boolean, choice, number, pair, strands
-from beltlab.experiments.sections import Kinds, NonNegativeOr, PositiveOr, Problem, Section, checked
+from beltlab.experiments.scenario.schema import boolean, choice, number, pair, strands
+from beltlab.experiments.scenario.sections import Kinds, NonNegativeOr, PositiveOr, Problem, Section, checked
 
 LOCK = 1000.0  # a locked carriage: a brake this many times its pull
 OVERSPEED = 0.01  # a winch's gear holds: this fraction over its speed costs the whole pull

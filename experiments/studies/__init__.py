@@ -1,1 +1,2 @@
-"""Studies over runs: law and integrator comparisons, cross-checks, sweeps, fits, identification, optimisation, validation."""
+"""Studies over runs: law and integrator comparisons, cross-checks, sweeps, fits, identification,
+optimisation and validation."""

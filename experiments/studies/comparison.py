@@ -12,10 +12,11 @@ import xarray as xr
 
 from beltlab import integrators
 from beltlab.derive.laws import LAWS
-from beltlab.experiments import config, observables, run, summary
 from beltlab.experiments.errors import ARGUMENTS, ConfigError
-from beltlab.experiments.schema import PROFILES, known_integrator, known_law
-from beltlab.experiments.summary import COLUMNS, frame, table  # noqa: F401  (the tables' columns)
+from beltlab.experiments.runs import observables, run, summary
+from beltlab.experiments.runs.summary import COLUMNS, frame, table  # noqa: F401  (the tables' columns)
+from beltlab.experiments.scenario import config
+from beltlab.experiments.scenario.schema import PROFILES, known_integrator, known_law
 
 
 def run_vars() -> tuple[str, ...]:

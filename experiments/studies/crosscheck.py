@@ -21,8 +21,10 @@ import scipy.sparse as sps
 import xarray as xr
 
 from beltlab import integrators
-from beltlab.experiments import config, energy, run
 from beltlab.experiments.errors import RunFailed
+from beltlab.experiments.model import energy
+from beltlab.experiments.runs import run
+from beltlab.experiments.scenario import config
 
 FIXED = ("wilson", "newmark", "newmark-linear", "hht", "generalized-alpha")
 ADAPTIVE = ("bdf", "radau", "lsoda")

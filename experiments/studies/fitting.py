@@ -22,7 +22,7 @@ import sympy as sp
 from beltlab.derive.laws import get_law
 from beltlab.derive.material import material_functions, s_, state_symbols, t_
 from beltlab.experiments.errors import ARGUMENTS, ConfigError
-from beltlab.experiments.schema import known_law
+from beltlab.experiments.scenario.schema import known_law
 
 
 @dataclass
@@ -209,7 +209,7 @@ def dataset(r: Fit):
 
 
 def figure(r: Fit):
-    from beltlab.experiments.figures import COLUMN, STYLE, legend_below, plt
+    from beltlab.experiments.plots.figures import COLUMN, STYLE, legend_below, plt
 
     with plt.rc_context(STYLE):
         fig, ax = plt.subplots(figsize=COLUMN, layout="constrained")

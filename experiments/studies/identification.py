@@ -30,8 +30,9 @@ from dataclasses import dataclass, field
 import numpy as np
 import xarray as xr
 
-from beltlab.experiments import config, output, run
 from beltlab.experiments.errors import ARGUMENTS, MISSING, BeltlabError, ConfigError
+from beltlab.experiments.runs import output, run
+from beltlab.experiments.scenario import config
 
 VARIABLES = {"tension": "element", "velocity": "node", "takeup_displacement": None, "drive_force": "drive"}
 SPAN = math.log(1e3)  # how far a parameter may move from its start, in log units
@@ -70,7 +71,7 @@ def csv_record(path, columns) -> xr.Dataset:
     drive's index, for drive_force) and ``noise`` (σ, optional; one per variable)."""
     import pandas as pd
 
-    from beltlab.experiments.schema import parse_toml, read
+    from beltlab.experiments.scenario.schema import parse_toml, read
 
     if columns is None:
         raise ConfigError(str(path), "--columns", MISSING,
@@ -148,7 +149,7 @@ def read_record(path, cfg, columns=None) -> Record:
         if unknown and not ds.attrs.get("beltlab_version"):  # a run's own file holds more: ignored
             raise ConfigError(source, unknown[0], "(variable)",
                               f"is not a record variable; use {', '.join(VARIABLES)}")
-        from beltlab.experiments.conveyor import build
+        from beltlab.experiments.model.conveyor import build
 
         conv = build(cfg)
         units = {"tension": "N", "velocity": "m s-1", "takeup_displacement": "m", "drive_force": "N"}

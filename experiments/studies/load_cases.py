@@ -1,13 +1,13 @@
 """The four standard load cases from one config, side by side: starting and stopping (power
-off from steady running), each loaded and empty (``experiments.settings.load_case``)."""
+off from steady running), each loaded and empty (``experiments.scenario.settings.load_case``)."""
 
 from __future__ import annotations
 
 import pandas as pd
 import xarray as xr
 
-from beltlab.experiments import run, summary
-from beltlab.experiments.settings import CASES, Config, load_case
+from beltlab.experiments.runs import run, summary
+from beltlab.experiments.scenario.settings import CASES, Config, load_case
 
 COLUMNS = {"peak_tension": ("peak tension", 1e-3, "kN"), "min_tension": ("lowest tension", 1e-3, "kN"),
            "max_takeup_travel": ("take-up travel", 1.0, "m"), "min_slip_margin": ("slip margin", 1.0, "1"),

@@ -11,8 +11,9 @@ import warnings
 
 import numpy as np
 
-from beltlab.experiments import config, run, summary
 from beltlab.experiments.errors import ARGUMENTS, ConfigError
+from beltlab.experiments.runs import run, summary
+from beltlab.experiments.scenario import config
 
 CANDIDATES = ("linear", "harrison", "nordell", "parabolic", "s-curve")
 JERK_FACTORS = (1.25, 2.0, 4.0)

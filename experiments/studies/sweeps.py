@@ -36,10 +36,10 @@ import numpy as np
 import xarray as xr
 from pydantic import model_validator
 
-from beltlab.experiments import config, schema
 from beltlab.experiments.errors import MISSING, BeltlabError, ConfigError
-from beltlab.experiments.schema import choice, table, text
-from beltlab.experiments.sections import Problem, Section, checked, validated
+from beltlab.experiments.scenario import config, schema
+from beltlab.experiments.scenario.schema import choice, table, text
+from beltlab.experiments.scenario.sections import Problem, Section, checked, validated
 
 
 def _whole(least: int):
@@ -218,7 +218,7 @@ def run_batch(base, fixed, points, outdir) -> list[str]:
     """One Dask task: the runs of a batch, each written atomically, skipping finished ones."""
     import warnings
 
-    from beltlab.experiments import output, run
+    from beltlab.experiments.runs import output, run
 
     done = []
     for p in points:
@@ -279,7 +279,7 @@ def execute(spec: dict, outdir: Path, address: str | None = None, workers: int =
 
 
 def combine(spec: dict, runs: Path) -> xr.Dataset:
-    from beltlab.experiments import output, summary
+    from beltlab.experiments.runs import output, summary
 
     rows = []
     for p in spec["points"]:

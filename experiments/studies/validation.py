@@ -20,7 +20,9 @@ import numpy as np
 import pandas as pd
 import xarray as xr
 
-from beltlab.experiments import config, measures, run
+from beltlab.experiments.runs import run
+from beltlab.experiments.scenario import config
+from beltlab.experiments.studies import measures
 
 CASES = resources.files("beltlab.experiments.cases")  # the cases' configs, shipped with the package
 LODEWIJKS_SOURCE = "Lodewijks (1996), Table 8.7"
@@ -109,7 +111,7 @@ def _indentation(breakaway: float) -> dict:
     import tomllib
 
     from beltlab.derive.indentation import resistance
-    from beltlab.experiments.cover import parse_cover
+    from beltlab.experiments.scenario.cover import parse_cover
 
     table = tomllib.loads(resources.files("beltlab.experiments.configs").joinpath("covers.toml").read_text())
     cover_table = table["cover"]["zener"]
