@@ -9,8 +9,9 @@ import scipy.linalg as sla
 from beltlab.experiments import load, simulate
 from beltlab.experiments.errors import ConfigError
 from beltlab.experiments.interface import api
+from beltlab.experiments.model import equivalent
 from beltlab.experiments.runs.output import open_dataset
-from beltlab.experiments.scenario import config, equivalent
+from beltlab.experiments.scenario import config
 from beltlab.rheology import Voigt, register_law
 
 SHORT = {"t_end": 20.0, "elements": 50}

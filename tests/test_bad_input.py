@@ -381,7 +381,7 @@ def test_the_python_api_refuses_what_the_cli_refuses(tmp_path):
     assert not (tmp_path / "sw").exists()
     ds = simulate(str(path))  # a path is a config too
     assert ds.attrs["conveyor"] == "small"
-    with pytest.raises(ConfigError, match="must be a Config"):
+    with pytest.raises(ConfigError, match="must be a Scenario"):
         simulate(42)
     with pytest.raises(ConfigError, match="newton_max_iter = 2.5: must be a whole number"):
         load(path, {"simulation.wilson.newton_max_iter": 2.5})

@@ -120,7 +120,7 @@ def test_torque_curve_steady_speed_is_where_the_belt_force_meets_the_resistance(
     assert float(ds.drive_force.isel(time=0, drive=0)) == pytest.approx(eta * 300.0 * i / R)
 
 
-def wound_rotor_config(steps, t_end: float = 25.0, **more) -> config.Config:
+def wound_rotor_config(steps, t_end: float = 25.0, **more) -> config.Scenario:
     text = small_config(t_end=t_end, **SHORT).replace("start_time = 10.0\n", "").replace(
         'profile = "harrison"', 'mode = "wound_rotor"\nsynchronous_speed = 1000.0\nbreakdown_torque = 150.0\n'
         f'rotor_steps = {steps}\nmotors = 2\ngear_ratio = 20.0\npulley_radius = 0.5\nefficiency = 0.95')
@@ -161,7 +161,7 @@ def test_wound_rotor_steps_that_add_resistance_are_refused():
         wound_rotor_config([[0, 0.2], [5.0, 2.0]])
 
 
-def controlled_stop(stop_time: float, t_end: float) -> config.Config:
+def controlled_stop(stop_time: float, t_end: float) -> config.Scenario:
     return config.loads(small_config(t_end=t_end, eta=2.0e7).replace("start_time = 10.0\n", "").replace(
         'profile = "harrison"', f'profile = "linear"\nmode = "controlled"\naction = "stop"\n'
         f"stop_time = {stop_time}\nkp = 2.0e5\nki = 5.0e4").replace("position = 50.0",

@@ -10,9 +10,10 @@ from beltlab.derive.material import material_functions, s_, t_, w_
 from beltlab.derive.symbolic import DerivationError, element_equations
 from beltlab.experiments.errors import ConfigError, on_command_line
 from beltlab.experiments.interface.cli import main
+from beltlab.experiments.model import equivalent
 from beltlab.experiments.runs import run
 from beltlab.experiments.runs.output import open_dataset
-from beltlab.experiments.scenario import config, equivalent
+from beltlab.experiments.scenario import config
 from beltlab.rheology import LAWS, Law, Maxwell, Parameter, ParameterError, make_law
 
 

@@ -63,6 +63,32 @@ def test_imports_point_one_way():
     assert not upward, upward
 
 
+# experiments' subpackages, in the order their imports point (each imports only those before it)
+ROLES = ("scenario", "model", "runs", "plots", "studies", "interface")
+# the imports that still point the other way (docs/architecture.md): none may be added
+DOWNWARD = {("experiments.scenario.config", "experiments.model.equivalent"),
+            ("experiments.scenario.drive_kinds", "experiments.model.drives"),
+            ("experiments.scenario.drive_kinds", "experiments.model.profiles")}
+
+
+def test_experiments_subpackages_import_in_their_order():
+    """scenario ← model ← runs ← plots ← studies ← interface, with the listed exceptions alone;
+    each exception is still there (else it is struck off the list)."""
+    def role(module):
+        parts = module.split(".")
+        return ROLES.index(parts[1]) if len(parts) > 2 and parts[0] == "experiments" and parts[1] in ROLES \
+            else None
+
+    seen = set()
+    for name, deps in GRAPH.items():
+        for dep in deps:
+            if role(name) is not None and role(dep) is not None and role(dep) > role(name):
+                seen.add((name, dep))
+    assert seen == DOWNWARD
+    assert all(role(m) is not None for m in MODULES if m.startswith("experiments.") and m.count(".") > 1
+               and m.split(".")[1] not in ("configs", "cases"))
+
+
 def test_no_import_cycles():
     # a module importing its own package's __init__ (a re-export) is not a cycle of the modules
     graph = {a: {b for b in deps if not a.startswith(b + ".")} for a, deps in GRAPH.items()}

@@ -68,7 +68,7 @@ def test_python_errors_name_the_arguments_not_the_command_line():
     passed it); a file's value that a change made invalid is blamed on the file."""
     from beltlab.experiments import compare, optimize_start
     from beltlab.experiments.errors import on_command_line
-    from beltlab.experiments.scenario import equivalent
+    from beltlab.experiments.model import equivalent
 
     cfg = loaded()
     calls = [lambda: cfg.replace({"drive.speed": -1.0}),

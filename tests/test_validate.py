@@ -5,7 +5,7 @@ import numpy as np
 import pytest
 
 from beltlab.experiments.interface.cli import main
-from beltlab.experiments.studies import measures
+from beltlab.experiments.runs import measures
 from beltlab.experiments.studies import validation as validate
 
 

@@ -14,12 +14,13 @@ import xarray as xr
 
 from beltlab.experiments.errors import ARGUMENTS, BeltlabError, ConfigError
 from beltlab.experiments.scenario import config as _config
-from beltlab.experiments.scenario.settings import Config
+from beltlab.experiments.scenario.settings import Scenario
 
-__all__ = ["load", "simulate", "compare", "sweep", "fit", "identify", "optimize_start", "validate", "Config"]
+__all__ = ["load", "simulate", "compare", "sweep", "fit", "identify", "optimize_start", "validate",
+           "Scenario"]
 
 
-def load(path: str | Path | None = None, overrides: dict | None = None) -> Config:
+def load(path: str | Path | None = None, overrides: dict | None = None) -> Scenario:
     """A validated, immutable scenario.
 
     Parameters
@@ -32,29 +33,29 @@ def load(path: str | Path | None = None, overrides: dict | None = None) -> Confi
 
     Returns
     -------
-    Config
+    Scenario
         The scenario; ``cfg.replace({...})`` gives a changed one, validated again.
     """
     return _config.load(path, overrides)
 
 
-def scenario(cfg: Config | str | Path | None) -> Config:
-    """``cfg`` as a Config: a Config as it is, a TOML path loaded, None the embedded default."""
+def scenario(cfg: Scenario | str | Path | None) -> Scenario:
+    """``cfg`` as a Scenario: a Scenario as it is, a TOML path loaded, None the embedded default."""
     if cfg is None or isinstance(cfg, (str, Path)):
         return load(cfg)
-    if not isinstance(cfg, Config):
+    if not isinstance(cfg, Scenario):
         raise ConfigError(ARGUMENTS, "cfg", type(cfg).__name__,
-                          "must be a Config (from beltlab.load) or the path of a TOML config")
+                          "must be a Scenario (from beltlab.load) or the path of a TOML config")
     return cfg
 
 
-def simulate(cfg: Config | str | Path, out: str | Path | None = None, stream: bool | None = None,
+def simulate(cfg: Scenario | str | Path, out: str | Path | None = None, stream: bool | None = None,
              progress: bool | None = False, compress: bool = False) -> xr.Dataset:
     """Run a scenario.
 
     Parameters
     ----------
-    cfg : Config, str or Path
+    cfg : Scenario, str or Path
         The scenario, or the path of its TOML.
     out : str or Path, optional
         A netCDF file the run is also written to, atomically.
@@ -90,14 +91,14 @@ def simulate(cfg: Config | str | Path, out: str | Path | None = None, stream: bo
     return run.simulate_to(cfg, output.target(out), stream, progress, compress)
 
 
-def compare(cfg: Config | None = None, laws=("voigt", "maxwell", "nordell4"),
+def compare(cfg: Scenario | None = None, laws=("voigt", "maxwell", "nordell4"),
             integrators=("wilson", "newmark", "bdf"), profiles=None,
             progress: bool | None = False) -> xr.Dataset:
     """Every law × integrator (× start profile) on one conveyor.
 
     Parameters
     ----------
-    cfg : Config, optional
+    cfg : Scenario, optional
         The conveyor (None: the embedded default); the other laws take its parameters by the
         equivalent-law rule.
     laws, integrators : sequence of str
@@ -118,13 +119,13 @@ def compare(cfg: Config | None = None, laws=("voigt", "maxwell", "nordell4"),
                             progress=progress)
 
 
-def sweep(cfg: Config | None, parameters: dict[str, list], outdir: str | Path, workers: int = 2,
+def sweep(cfg: Scenario | None, parameters: dict[str, list], outdir: str | Path, workers: int = 2,
           address: str | None = None, batch: int = 4) -> xr.Dataset:
     """A grid of runs over dotted keys, on Dask.
 
     Parameters
     ----------
-    cfg : Config, optional
+    cfg : Scenario, optional
         The base scenario (None: the embedded default).
     parameters : dict of str to list
         The grid, e.g. ``{"belt.parameters.eta": [1e8, 2e8]}``.
@@ -190,9 +191,9 @@ def fit(law: str, data):
     return _fit.dataset(_fit.fit(law, data))
 
 
-def identify(record: str | Path, cfg: Config | str | Path | None = None,
+def identify(record: str | Path, cfg: Scenario | str | Path | None = None,
              laws=("voigt", "maxwell", "zener"), free=(), progress: bool | None = False,
-             predict: str | Path | None = None, predict_cfg: Config | str | Path | None = None,
+             predict: str | Path | None = None, predict_cfg: Scenario | str | Path | None = None,
              workers: int = 1, columns: str | Path | None = None) -> xr.Dataset:
     """Which law explains a measured start (``beltlab identify``).
 
@@ -200,7 +201,7 @@ def identify(record: str | Path, cfg: Config | str | Path | None = None,
     ----------
     record : str or Path
         A netCDF record, or a CSV one with ``columns``.
-    cfg : Config, str or Path, optional
+    cfg : Scenario, str or Path, optional
         The scenario the record was measured on (None: the embedded default).
     laws : sequence of str
         The candidate laws, each fitted over full runs of the scenario.
@@ -229,13 +230,13 @@ def identify(record: str | Path, cfg: Config | str | Path | None = None,
                               workers, columns)
 
 
-def optimize_start(cfg: Config | None, max_start: float, points: int = 4,
+def optimize_start(cfg: Scenario | None, max_start: float, points: int = 4,
                    progress: bool | None = False) -> xr.Dataset:
     """Start profiles and times ranked by peak tension.
 
     Parameters
     ----------
-    cfg : Config, optional
+    cfg : Scenario, optional
         The scenario (None: the embedded default).
     max_start : float
         The longest start time tried, s.

@@ -195,8 +195,8 @@ def cmd_fit(args) -> int:
 
 
 def cmd_resistance(args) -> int:
-    from beltlab.experiments.model import resistance
     from beltlab.experiments.runs import output
+    from beltlab.experiments.studies import resistance
 
     spec = resistance.load(args.config)
     laws = resistance.parse_laws(args.laws, spec)

@@ -16,10 +16,10 @@ import numpy as np
 
 from beltlab.derive.assembly import NodalFriction, Ring
 from beltlab.experiments.model import drives, running
-from beltlab.experiments.scenario.settings import Config, Strand
+from beltlab.experiments.scenario.settings import Scenario, Strand
 
 
-def units(n: int) -> dict[str, tuple[int, int]]:
+def named_positions(n: int) -> dict[str, tuple[int, int]]:
     """(node, element) of the drive unit and of mid-carry and mid-return units.
 
     The drive unit's element is the tight side: the carry element entering the drive.
@@ -29,7 +29,7 @@ def units(n: int) -> dict[str, tuple[int, int]]:
 
 @dataclass
 class Conveyor:
-    config: Config
+    config: Scenario
     ring: Ring
     s_node: np.ndarray
     s_element: np.ndarray
@@ -72,10 +72,10 @@ class Conveyor:
     @property
     def tight_element(self) -> int:
         """The carry-strand element entering the drive."""
-        return units(self.n)["drive"][1]
+        return named_positions(self.n)["drive"][1]
 
 
-def elevation(cfg: Config) -> tuple[np.ndarray, np.ndarray]:
+def elevation(cfg: Scenario) -> tuple[np.ndarray, np.ndarray]:
     """The carry strand's profile (x, z), x along the belt from the tail: ``carry.elevation``,
     or the two-point profile of ``carry.lift``."""
     if cfg.carry.elevation is not None:
@@ -84,7 +84,7 @@ def elevation(cfg: Config) -> tuple[np.ndarray, np.ndarray]:
     return np.array([0.0, L]), np.array([0.0, cfg.carry.lift])
 
 
-def carry_ends(cfg: Config) -> tuple[np.ndarray, np.ndarray]:
+def carry_ends(cfg: Scenario) -> tuple[np.ndarray, np.ndarray]:
     """Per element, the carry-strand coordinate x (from the tail) at its start and end in the
     direction of travel: the carry strand runs tail to head, the return strand head to tail."""
     L, n = cfg.conveyor.length, cfg.conveyor.elements
@@ -95,7 +95,7 @@ def carry_ends(cfg: Config) -> tuple[np.ndarray, np.ndarray]:
     return xa, np.where(carry, xa + l, xa - l)
 
 
-def element_load(cfg: Config) -> tuple[np.ndarray, np.ndarray]:
+def element_load(cfg: Scenario) -> tuple[np.ndarray, np.ndarray]:
     """Per element, the bulk load (kg) and ∫ load dz (kg·m) over it: ``carry.load`` plus the
     ``load_section`` entries (sections add up where they overlap), nothing on the return."""
     xa, xb = carry_ends(cfg)
@@ -109,7 +109,7 @@ def element_load(cfg: Config) -> tuple[np.ndarray, np.ndarray]:
     return np.where(on_carry, mass, 0.0), np.where(on_carry, lift, 0.0)
 
 
-def element_resistance(cfg: Config, strand: Strand, mass: np.ndarray) -> np.ndarray:
+def element_resistance(cfg: Scenario, strand: Strand, mass: np.ndarray) -> np.ndarray:
     """Running resistance per element of a strand, N: the strand total shared equally, or DIN
     22101's C·f·g·m per element of moving mass m (so a load section adds its own)."""
     if strand.resistance is not None:
@@ -119,7 +119,7 @@ def element_resistance(cfg: Config, strand: Strand, mass: np.ndarray) -> np.ndar
     return cfg.conveyor.C * strand.friction * cfg.conveyor.gravity * mass
 
 
-def slope_force(cfg: Config) -> np.ndarray:
+def slope_force(cfg: Scenario) -> np.ndarray:
     """Gravity along the belt per element, N, positive in the direction of travel.
 
     Belt and load feel the rise of the profile over each element (the return strand
@@ -136,7 +136,7 @@ def lumped(per_element: np.ndarray) -> np.ndarray:
     return 0.5 * (per_element + np.roll(per_element, 1, axis=0))
 
 
-def pulley_forces(cfg: Config, l: float, n: int):
+def pulley_forces(cfg: Scenario, l: float, n: int):
     """(nodes, t -> (load, resistance)) of the pulleys whose forces vary in time: the free head
     pulley's force–time load (``drive.pulley_load``) and the brakes, each from its own delay (the
     drive kind's own and every ``[[brake]]``; a resistance, so a brake holds at rest).
@@ -162,7 +162,7 @@ def pulley_forces(cfg: Config, l: float, n: int):
     return nodes, varying
 
 
-def speed_tables(cfg: Config, load_per_m: np.ndarray) -> tuple[np.ndarray | None, np.ndarray | None]:
+def speed_tables(cfg: Scenario, load_per_m: np.ndarray) -> tuple[np.ndarray | None, np.ndarray | None]:
     """(speeds, node tables) of the resistance that depends on the speed; (None, None) if none does."""
     half = len(load_per_m) // 2
     weight = cfg.conveyor.gravity * (cfg.belt.mass + load_per_m)
@@ -175,7 +175,7 @@ def speed_tables(cfg: Config, load_per_m: np.ndarray) -> tuple[np.ndarray | None
     return speeds, lumped(per_element)
 
 
-def build(cfg: Config) -> Conveyor:
+def build(cfg: Scenario) -> Conveyor:
     L, n = cfg.conveyor.length, cfg.conveyor.elements
     g = cfg.conveyor.gravity
     l = 2 * L / n

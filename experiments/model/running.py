@@ -12,12 +12,12 @@ from __future__ import annotations
 import numpy as np
 
 from beltlab.experiments.errors import ConfigError
-from beltlab.experiments.scenario.settings import Config, Strand
+from beltlab.experiments.scenario.settings import Scenario, Strand
 
 GRID_POINTS = 61  # on [0, 1.5 V]; plus each curve's own points and the breakaway's
 
 
-def speed_grid(cfg: Config) -> np.ndarray:
+def speed_grid(cfg: Scenario) -> np.ndarray:
     """The speeds (m/s, from 0) the ring's resistance tables are given at."""
     V = cfg.drive.speed
     parts = [np.linspace(0.0, 1.5 * V, GRID_POINTS)]
@@ -29,7 +29,7 @@ def speed_grid(cfg: Config) -> np.ndarray:
     return np.unique(np.concatenate(parts))
 
 
-def element_table(cfg: Config, strand: Strand, name: str, weight_per_m: np.ndarray,
+def element_table(cfg: Scenario, strand: Strand, name: str, weight_per_m: np.ndarray,
                   speeds: np.ndarray) -> np.ndarray | None:
     """Per element of the strand, its resistance (N) at each of ``speeds``; None for the
     constant models (``resistance``, ``friction``).

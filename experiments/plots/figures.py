@@ -19,7 +19,7 @@ import matplotlib.ticker  # noqa: E402
 import numpy as np  # noqa: E402
 import xarray as xr  # noqa: E402
 
-from beltlab.experiments.model.conveyor import units  # noqa: E402
+from beltlab.experiments.model.conveyor import named_positions  # noqa: E402
 from beltlab.experiments.runs.output import atomic_path  # noqa: E402
 from beltlab.experiments.runs.summary import run_quantity  # noqa: E402
 
@@ -70,13 +70,13 @@ def legend_below(fig, ax=None, ncol: int = 3, **kw):
 
 def unit_label(ds: xr.Dataset, name: str) -> str:
     """A unit by its node's loop position, the same in every figure."""
-    node = units(ds.sizes["node"])[name][0]
+    node = named_positions(ds.sizes["node"])[name][0]
     return f"{name} unit (s = {float(ds.s_node[node]):.0f} m)"
 
 
 def unit_series(ds: xr.Dataset, variable: str, name: str) -> xr.DataArray:
     dim = "element" if variable == "tension" else "node"
-    return ds[variable].isel({dim: units(ds.sizes["node"])[name][dim == "element"]})
+    return ds[variable].isel({dim: named_positions(ds.sizes["node"])[name][dim == "element"]})
 
 
 def unit_histories(ds: xr.Dataset, variable: str, ylabel: str, scale: float, unit: str):

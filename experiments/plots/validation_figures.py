@@ -10,7 +10,7 @@ import numpy as np
 import pandas as pd
 
 from beltlab.experiments.plots.figures import STYLE, save_both
-from beltlab.experiments.studies import measures
+from beltlab.experiments.runs import measures
 
 DASHES = ["-", "--", "-.", ":", (0, (5, 1, 1, 1, 1, 1))]
 SHORT = {"peak drive-entry strain": "ε₁,max", "peak take-up travel": "y_max", "post-start period": "period",

@@ -18,7 +18,7 @@ import xarray as xr
 
 from beltlab.experiments.runs.output import sample_blocks
 from beltlab.experiments.runs.output import variable as _var
-from beltlab.experiments.scenario.settings import Config
+from beltlab.experiments.scenario.settings import Scenario
 
 
 def _first(flag: np.ndarray) -> int:
@@ -45,7 +45,7 @@ def slack(ds: xr.Dataset, out: dict) -> None:
                       "belt, so the results after that are not physical", stacklevel=4)
 
 
-def slip(ds: xr.Dataset, cfg: Config, out: dict) -> None:
+def slip(ds: xr.Dataset, cfg: Scenario, out: dict) -> None:
     """Per drive with wrap_angle and friction: T1 the element entering its pulley, T2 leaving it."""
     if all(u.wrap_angle is None for u in cfg.drives):
         return
@@ -76,7 +76,7 @@ def slip(ds: xr.Dataset, cfg: Config, out: dict) -> None:
                           f"t = {float(ds.time[worst]):.3g} s", stacklevel=4)
 
 
-def sag(ds: xr.Dataset, cfg: Config, out: dict) -> None:
+def sag(ds: xr.Dataset, cfg: Scenario, out: dict) -> None:
     a_c, a_r = cfg.carry.idler_spacing, cfg.return_.idler_spacing
     if a_c is None and a_r is None:
         return
@@ -96,7 +96,7 @@ def sag(ds: xr.Dataset, cfg: Config, out: dict) -> None:
                       f"{margin[worst]:.3g}) at t = {float(ds.time[worst]):.3g} s", stacklevel=4)
 
 
-def takeup(ds: xr.Dataset, cfg: Config, out: dict) -> None:
+def takeup(ds: xr.Dataset, cfg: Scenario, out: dict) -> None:
     if "takeup_node" not in ds.attrs:
         return
     t = int(ds.attrs["takeup_node"])
@@ -131,7 +131,7 @@ def light_takeup(conv, profile_peak_acceleration: float) -> None:
                       stacklevel=4)
 
 
-def apply(ds: xr.Dataset, cfg: Config) -> xr.Dataset:
+def apply(ds: xr.Dataset, cfg: Scenario) -> xr.Dataset:
     """The run with its checks' variables added (in place, in one update: each costs a merge)."""
     out: dict[str, xr.Variable] = {}
     slack(ds, out)

@@ -9,7 +9,7 @@ from pathlib import Path
 
 from beltlab.experiments.errors import ARGUMENTS, ConfigError
 from beltlab.experiments.runs import observables
-from beltlab.experiments.scenario.settings import Config
+from beltlab.experiments.scenario.settings import Scenario
 
 
 def sampling(sim, warn: bool = False) -> tuple[int, int, int]:
@@ -29,7 +29,7 @@ def sampling(sim, warn: bool = False) -> tuple[int, int, int]:
 STREAM_ABOVE = 2**30  # bytes of the fields above which `beltlab run` streams them to the file
 
 
-def field_bytes(cfg: Config) -> int:
+def field_bytes(cfg: Scenario) -> int:
     """Bytes of the (time, node | element) variables of the registry: the bulk of a run's output."""
     return 8 * len(observables.fields()) * sampling(cfg.simulation)[2] * cfg.conveyor.elements
 
@@ -59,7 +59,7 @@ CHUNK_ROW_BYTES = 8 * 16  # a step's time-dependent inputs in a compiled chunk: 
 # drive parameters and the prescribed DOFs' motion (a few drives: 16 numbers a step at most)
 
 
-def estimate(cfg: Config, streamed: bool = False, checkpointed: bool = False) -> dict[str, float]:
+def estimate(cfg: Scenario, streamed: bool = False, checkpointed: bool = False) -> dict[str, float]:
     """Memory (bytes), file size (bytes, uncompressed) and compute time (s) of a run, from its
     config alone, before anything is built.  The memory counts what grows: the samples (fields
     and per-sample records), a compiled chunk's inputs (at most ``CHUNK_STEPS`` steps, whatever
@@ -77,14 +77,14 @@ def estimate(cfg: Config, streamed: bool = False, checkpointed: bool = False) ->
             "samples": n_samples, "steps": n_steps}
 
 
-def _blame(cfg: Config, key: str):
+def _blame(cfg: Scenario, key: str):
     """Who gave the value of ``key``: the caller's arguments (a flag name) or the config."""
     section, name = key.split(".")
     value = cfg.conveyor[name] if section == "conveyor" else cfg.simulation[name]
     return (ARGUMENTS, name, value) if name in cfg.overrides else (cfg.source, key, value)
 
 
-def check_resources(cfg: Config, streamed: bool = False, path: str | Path | None = None,
+def check_resources(cfg: Scenario, streamed: bool = False, path: str | Path | None = None,
                     checkpointed: bool = False) -> dict[str, float]:
     """Refuse, before it starts, a run whose memory cannot fit, or whose streamed file (at
     ``path``, written uncompressed) cannot fit on its disk: one line naming the key."""

@@ -28,7 +28,7 @@ from beltlab.experiments.runs.resources import (  # noqa: F401  (run.field_bytes
     field_bytes,
     sampling,
 )
-from beltlab.experiments.scenario.config import Config
+from beltlab.experiments.scenario.config import Scenario
 
 CONVENTIONS = "CF-1.10"
 
@@ -154,7 +154,7 @@ class Recorder:
         self.count = i + 1
 
 
-def simulate(cfg: Config, progress: bool | None = None, checkpoint: str | Path | None = None,
+def simulate(cfg: Scenario, progress: bool | None = None, checkpoint: str | Path | None = None,
              checkpoint_every: float | None = None, resume: bool = False,
              keep_partial: bool = False, stream_to: str | Path | None = None,
              compress: bool = False) -> xr.Dataset:
@@ -174,7 +174,7 @@ def simulate(cfg: Config, progress: bool | None = None, checkpoint: str | Path |
     return _simulate(cfg, progress, checkpoint, checkpoint_every, resume, keep_partial)
 
 
-def streams(cfg: Config, stream: bool | None = None, keeps_state: bool = False) -> bool:
+def streams(cfg: Scenario, stream: bool | None = None, keeps_state: bool = False) -> bool:
     """The run policy: a run written to a file streams its node and element fields when asked,
     or (None) when they exceed STREAM_ABOVE, unless it keeps a checkpoint or a partial result,
     which need the fields in memory (then a warning says so)."""
@@ -188,7 +188,7 @@ def streams(cfg: Config, stream: bool | None = None, keeps_state: bool = False) 
     return bool(stream) or big
 
 
-def simulate_to(cfg: Config, out: str | Path, stream: bool | None = None, progress: bool | None = None,
+def simulate_to(cfg: Scenario, out: str | Path, stream: bool | None = None, progress: bool | None = None,
                 compress: bool = False, **keep) -> xr.Dataset:
     """Run ``cfg`` into the netCDF file ``out`` (atomically) under the run policy of
     :func:`streams`; ``keep`` are simulate's checkpoint and partial-result options.  Returns the
@@ -205,7 +205,7 @@ def simulate_to(cfg: Config, out: str | Path, stream: bool | None = None, progre
     return ds
 
 
-def _streamed(cfg: Config, progress, path, compress: bool) -> None:
+def _streamed(cfg: Scenario, progress, path, compress: bool) -> None:
     """The fields (``observables.fields()``) stream to ``path`` during the run; the small variables,
     the attributes and the checks (computed from the file, one variable at a time) are added after it."""
     ds = _simulate(cfg, progress, None, None, False, False, stream_to=path, compress=compress)
@@ -309,7 +309,7 @@ def restore(path, fingerprint: str, state: integrators.State, rec: Recorder):
                                k=int(saved["k"])), saved
 
 
-def effective_json(cfg: Config) -> str:
+def effective_json(cfg: Scenario) -> str:
     """The tables the run used (after every override and the equivalent-law conversion), as
     JSON: the file's text alone does not say what was run when flags or overrides changed it."""
     def plain(value):

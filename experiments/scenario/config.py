@@ -1,7 +1,7 @@
 """Conveyor configs: read a TOML file (or the embedded default) with overrides, and the --law rule.
 
 The validation itself is ``experiments.scenario.settings``; this layer adds reading, the flag names of
-the command line and the equivalent-law conversion (``experiments.scenario.equivalent``).
+the command line and the equivalent-law conversion (``experiments.model.equivalent``).
 """
 
 from __future__ import annotations
@@ -10,12 +10,11 @@ import difflib
 from pathlib import Path
 
 from beltlab.experiments.errors import ARGUMENTS, ConfigError
-from beltlab.experiments.scenario.equivalent import convert
+from beltlab.experiments.model.equivalent import convert
 from beltlab.experiments.scenario.schema import PROFILES, known_law, parse_toml, read
 from beltlab.experiments.scenario.settings import (
     FLAGS,
     UNITS,
-    Config,
     Scenario,
     Strand,
     replace,
@@ -23,10 +22,10 @@ from beltlab.experiments.scenario.settings import (
     validate,
 )
 
-__all__ = ["Config", "Scenario", "Strand", "PROFILES", "UNITS", "load", "loads", "replace", "validate"]
+__all__ = ["Scenario", "Strand", "PROFILES", "UNITS", "load", "loads", "replace", "validate"]
 DEFAULT_NAME = "dt1307"
 
-def loads(text_: str, source: str = "<string>", overrides: dict | None = None) -> Config:
+def loads(text_: str, source: str = "<string>", overrides: dict | None = None) -> Scenario:
     """Validate TOML text; see :func:`load`."""
     raw = parse_toml(text_, source)
     if overrides is not None and not isinstance(overrides, dict):
@@ -64,7 +63,7 @@ def loads(text_: str, source: str = "<string>", overrides: dict | None = None) -
     return convert(cfg, law)
 
 
-def load(path: str | Path | None = None, overrides: dict | None = None) -> Config:
+def load(path: str | Path | None = None, overrides: dict | None = None) -> Scenario:
     """Read a TOML config (the embedded default when ``path`` is None) and validate it.
 
     ``overrides`` maps flag names (``law``, ``integrator``, ``dt``, ``t_end``,
@@ -77,11 +76,11 @@ def load(path: str | Path | None = None, overrides: dict | None = None) -> Confi
     return loads(text_, source, overrides)
 
 
-def variant(base: Config | str | Path | None, overrides: dict | None = None) -> Config:
-    """``base`` with ``overrides``: a Config is changed with :func:`replace` (``law`` by the
+def variant(base: Scenario | str | Path | None, overrides: dict | None = None) -> Scenario:
+    """``base`` with ``overrides``: a Scenario is changed with :func:`replace` (``law`` by the
     equivalent-law rule), a path (None: the embedded default) is read with :func:`load`.  The
     studies take either, so Python callers pass objects and the CLI passes files."""
-    if not isinstance(base, Config):
+    if not isinstance(base, Scenario):
         return load(base, overrides)
     changes = {k: v for k, v in (overrides or {}).items() if v is not None}
     law = changes.pop("law", None)

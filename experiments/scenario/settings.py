@@ -25,7 +25,7 @@ from beltlab.experiments.scenario.schema import known_integrator, tables
 from beltlab.experiments.scenario.sections import frozen, parse, suggest, thaw
 from beltlab.experiments.scenario.strands import Carry, Return, Strand
 
-__all__ = ["Scenario", "Config", "Strand", "UNITS", "replace", "validate", "set_key"]
+__all__ = ["Scenario", "Scenario", "Strand", "UNITS", "replace", "validate", "set_key"]
 
 
 @dataclass(frozen=True, eq=False)
@@ -76,7 +76,6 @@ class Scenario:
         return replace(self, changes, source)
 
 
-Config = Scenario  # the name the studies use
 
 
 def _integrator_options(raw: dict, source: str, file_integrator: str | None):
@@ -238,12 +237,12 @@ def _option_key(key: str, integrator: str) -> str:
     return key
 
 
-def replace(cfg: Config, changes: dict[str, Any], source: str | None = None) -> Config:
+def replace(cfg: Scenario, changes: dict[str, Any], source: str | None = None) -> Scenario:
     """A new config with ``changes`` applied and validated again: dotted keys such as
     ``"belt.parameters.eta"`` or ``"drive.profile"`` (the first ``[[drive]]`` table), a value of
     None removes the key.  An error in a changed key names the caller's arguments (``source``,
     default "arguments"); one in a key the changes left names the config's source.  ``law``
-    sets ``belt.law`` only: the equivalent-law rule is ``experiments.scenario.equivalent.convert``."""
+    sets ``belt.law`` only: the equivalent-law rule is ``experiments.model.equivalent.convert``."""
     if not isinstance(changes, dict):
         raise ConfigError(source or ARGUMENTS, "changes", type(changes).__name__,
                           "must be a dict of dotted keys to values, e.g. {'belt.parameters.eta': 1e8}")
@@ -262,7 +261,7 @@ def replace(cfg: Config, changes: dict[str, Any], source: str | None = None) -> 
         if "belt.law" in given and e.key.startswith("belt.parameters") and "belt.parameters" not in given:
             raise ConfigError(source or ARGUMENTS, e.key, e.value, f"{e.allowed} (the new law keeps this "
                               "config's parameters: give belt.parameters too, or take the equivalent-law "
-                              "rule, experiments.scenario.equivalent.convert(cfg, law))") from None
+                              "rule, experiments.model.equivalent.convert(cfg, law))") from None
         key = e.key.strip("[]")  # an unknown table is named [name]
         if key in given or any(key.startswith(f"{k}.") for k in given):
             raise ConfigError(source or ARGUMENTS, e.key, e.value, e.allowed) from None
@@ -272,7 +271,7 @@ def replace(cfg: Config, changes: dict[str, Any], source: str | None = None) -> 
 CASES = ("loaded start", "empty start", "loaded stop", "empty stop")
 
 
-def load_case(cfg: Config, case: str) -> Config:
+def load_case(cfg: Scenario, case: str) -> Scenario:
     """One of the four standard cases from one config: ``"loaded"`` or ``"empty"`` (no bulk load
     on the carry strand), ``"start"`` (the config's own drive) or ``"stop"`` (power off from
     steady running: mode = "coast", the drives keeping their inertia, brakes and holdbacks)."""

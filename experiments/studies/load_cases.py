@@ -7,14 +7,14 @@ import pandas as pd
 import xarray as xr
 
 from beltlab.experiments.runs import run, summary
-from beltlab.experiments.scenario.settings import CASES, Config, load_case
+from beltlab.experiments.scenario.settings import CASES, Scenario, load_case
 
 COLUMNS = {"peak_tension": ("peak tension", 1e-3, "kN"), "min_tension": ("lowest tension", 1e-3, "kN"),
            "max_takeup_travel": ("take-up travel", 1.0, "m"), "min_slip_margin": ("slip margin", 1.0, "1"),
            "min_sag_margin": ("sag margin", 1.0, "1")}
 
 
-def cases(cfg: Config, progress=None) -> xr.Dataset:
+def cases(cfg: Scenario, progress=None) -> xr.Dataset:
     """Every case's summary numbers on a ``case`` dimension."""
     rows = []
     for name in CASES:

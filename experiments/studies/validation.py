@@ -20,9 +20,8 @@ import numpy as np
 import pandas as pd
 import xarray as xr
 
-from beltlab.experiments.runs import run
+from beltlab.experiments.runs import measures, run
 from beltlab.experiments.scenario import config
-from beltlab.experiments.studies import measures
 
 CASES = resources.files("beltlab.experiments.cases")  # the cases' configs, shipped with the package
 LODEWIJKS_SOURCE = "Lodewijks (1996), Table 8.7"
@@ -194,7 +193,7 @@ def harrison_candidates() -> dict[str, dict]:
     }
 
 
-def case(name: str, changes: dict | None = None) -> config.Config:
+def case(name: str, changes: dict | None = None) -> config.Scenario:
     """A published case's config (``experiments/cases/<name>.toml``), with ``changes``."""
     text = CASES.joinpath(f"{name}.toml").read_text()
     cfg = config.loads(text, f"<case {name}>")

@@ -119,5 +119,5 @@ def convert(cfg, law: str):
     new = replace(cfg, {"belt.law": law, "belt.parameters": values})
     EA, eta = file_law.values["EA"], file_law.values["eta"]
     rule = (f"voigt EA={EA:g} N, eta={eta:g} N s at omega1 = {omega:.6g} rad/s "
-            "(experiments/scenario/equivalent.py)")
+            "(experiments/model/equivalent.py)")
     return dataclasses.replace(new, equivalent_to=rule, overrides=frozen({**cfg.overrides, "law": law}))
