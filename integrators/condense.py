@@ -85,7 +85,14 @@ def condense_element(e, loc, wn, m, inv, G, cpl):
     return True
 
 
-@numba.njit(inline="always")
+# The element loop's fastmath flags (``elements_loop`` takes them from here): reciprocals and fused
+# multiply-adds, no assumption about NaN or infinity, so a non-finite state is still caught.
+FASTMATH = {"arcp", "contract"}
+
+
+# (Compiled on its own, not inlined: each of its callers would carry the four unrolled variants
+# of its sweeps, and compiling the element loop took 109 s instead of 49.)
+@numba.njit(cache=True, fastmath=FASTMATH)
 def csolve(lu, lo, hi, nn, wn, width, edofs, blocks, b, t):
     """b ← T⁻¹·b with the node band's factors ``lu`` (nn rows) and the elements' blocks; b over
     the free DOFs, nodes first; an element's first ``wn`` of ``width`` slots are its nodes, the

@@ -15,6 +15,7 @@ import numba
 import numpy as np
 
 from beltlab.integrators.condense import (
+    FASTMATH,
     bound_proved,
     cbound,
     condense_element,
@@ -44,12 +45,10 @@ from beltlab.integrators.terms import (
     with_column,
 )
 
-# Reciprocals and fused multiply-adds in the loop's own arithmetic (the passes have theirs); no
-# assumption about NaN or infinity, so a non-finite state is still caught.  (The helpers the
+# The loop's own arithmetic takes condense.FASTMATH (the passes have theirs).  (The helpers the
 # loops share are compiled with fastmath=False, said explicitly: numba's option inheritance
 # would otherwise compile one with these flags when this loop calls it first, and the linear
 # loop would then run that build in the same process.)
-FASTMATH = {"arcp", "contract"}
 
 
 @numba.njit(inline="always")

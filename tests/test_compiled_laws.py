@@ -297,7 +297,7 @@ def test_the_condensed_solve_solves(m, wn):
     random blocks, shared and not, with a prescribed node and padded slots, it solves T·x = b."""
     import numba
 
-    from beltlab.integrators import banded, condense, elements_loop
+    from beltlab.integrators import banded, condense
 
     rng = np.random.default_rng(10 * m + wn)
     n_el = 40
@@ -329,7 +329,7 @@ def test_the_condensed_solve_solves(m, wn):
     assert banded.factorise(lu, 1, 1) < 0
     b = rng.normal(size=nb)
 
-    @numba.njit(fastmath=elements_loop.FASTMATH)
+    @numba.njit(fastmath=condense.FASTMATH)
     def in_a_loop(lu, edofs, blocks, b, t):
         condense.csolve(lu, 1, 1, nn, wn, wn + m, edofs, blocks, b, t)
 
