@@ -15,7 +15,8 @@ The element's strains are gathered from its node slots (``edofs``, with its rows
 and, when its internal coordinates are condensed (``eloc`` wider than ``edofs``), from its own
 internal coordinates, numbered nn + e·m + j (m = size - 1).  The number of coordinates and of
 parameters are the law's, printed into the passes, so that the loops over them unroll; two node
-slots (a ring's element) are written as their own case for the same reason.
+slots (a ring's element) and three (a ring with a take-up carriage in some elements' strain, the
+slots then padded in every element) are written as their own cases for the same reason.
 
 For a generated law the passes are printed into its module in ``derive/generated`` (and numba
 caches them beside it); a user's law, which has no module, gets the same text compiled in memory
@@ -62,6 +63,10 @@ def element_forces(nn, nb, edofs, eloc, eid, eps0, y, w, l, params, b):
         _forces_over(nn, nb, edofs, eloc, eid, eps0, y, w, l, params, b, 2, True)
     elif wn == 2:
         _forces_over(nn, nb, edofs, eloc, eid, eps0, y, w, l, params, b, 2, False)
+    elif wn == 3 and split:  # (a take-up's carriage in an element's strain: three node slots)
+        _forces_over(nn, nb, edofs, eloc, eid, eps0, y, w, l, params, b, 3, True)
+    elif wn == 3:
+        _forces_over(nn, nb, edofs, eloc, eid, eps0, y, w, l, params, b, 3, False)
     else:
         _forces_over(nn, nb, edofs, eloc, eid, eps0, y, w, l, params, b, wn, split)
 
@@ -85,6 +90,10 @@ def element_tangents(nn, edofs, eloc, eid, eps0, y, w, l, params, cv, kt):
         _tangents_over(nn, edofs, eloc, eid, eps0, y, w, l, params, cv, kt, 2, True, $split_width)
     elif wn == 2:
         _tangents_over(nn, edofs, eloc, eid, eps0, y, w, l, params, cv, kt, 2, False, 2)
+    elif wn == 3 and split:
+        _tangents_over(nn, edofs, eloc, eid, eps0, y, w, l, params, cv, kt, 3, True, $split_width3)
+    elif wn == 3:
+        _tangents_over(nn, edofs, eloc, eid, eps0, y, w, l, params, cv, kt, 3, False, 3)
     else:
         _tangents_over(nn, edofs, eloc, eid, eps0, y, w, l, params, cv, kt, wn, split, eloc.shape[2])
 ''')
@@ -156,7 +165,8 @@ def passes_source(size: int, n_params: int, kernels: tuple[str, str, str] = KERN
         gather=_gather(size), strain_tuple=strains + one, rate_tuple=rates + one,
         strain_names=strains + one, rate_names=rates + one, call=call, hoist=hoist,
         scatter=_scatter(size),
-        tangent_rows=_slots(size), split_width=size + 1, cache=cache, fastmath=repr(FASTMATH))
+        tangent_rows=_slots(size), split_width=size + 1, split_width3=size + 2, cache=cache,
+        fastmath=repr(FASTMATH))
 
 
 def compiled_passes(forces: Callable, stiffness: Callable, damping: Callable, size: int,

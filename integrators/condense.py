@@ -111,6 +111,12 @@ def csolve(lu, lo, hi, nn, wn, width, edofs, blocks, b, t):
         _sweeps(lu, lo, hi, nn, 2, 2, edofs, blocks, b, t)
     elif wn == 2 and m == 3:
         _sweeps(lu, lo, hi, nn, 3, 2, edofs, blocks, b, t)
+    elif wn == 3 and m == 1:  # (a take-up's carriage in some elements' strain: three node slots)
+        _sweeps(lu, lo, hi, nn, 1, 3, edofs, blocks, b, t)
+    elif wn == 3 and m == 2:
+        _sweeps(lu, lo, hi, nn, 2, 3, edofs, blocks, b, t)
+    elif wn == 3 and m == 3:
+        _sweeps(lu, lo, hi, nn, 3, 3, edofs, blocks, b, t)
     else:
         _sweeps(lu, lo, hi, nn, m, wn, edofs, blocks, b, t)
 

@@ -94,6 +94,12 @@ def _assemble(jb, mass, ca, cv, nn, lo, elements, y, w, blocks):
         return _into_band(jb, nn, lo, edofs, kt, blocks, 2, 4)
     if wn == 2 and width == 5:
         return _into_band(jb, nn, lo, edofs, kt, blocks, 2, 5)
+    if wn == 3 and width == 4:  # (a take-up's carriage in some elements' strain: three node slots)
+        return _into_band(jb, nn, lo, edofs, kt, blocks, 3, 4)
+    if wn == 3 and width == 5:
+        return _into_band(jb, nn, lo, edofs, kt, blocks, 3, 5)
+    if wn == 3 and width == 6:
+        return _into_band(jb, nn, lo, edofs, kt, blocks, 3, 6)
     return _into_band(jb, nn, lo, edofs, kt, blocks, wn, width)
 
 

@@ -11,7 +11,7 @@ import numpy  # noqa: F401  (used by printed functions such as numpy.tanh)
 
 LAW = "burgers"
 ENERGY_HASH = "ef8bbd34b96bb1ad"
-SOURCE_HASH = "4199ab62b5026b29"  # of the law's source files: while it matches, no sympy is needed to trust this
+SOURCE_HASH = "96dd2d25649e71f9"  # of the law's source files: while it matches, no sympy is needed to trust this
 ARGUMENTS = ('delta', 'delta_dot', 'q1', 'q2', 'q1_dot', 'q2_dot', 'l', 'EA1', 'eta1', 'EA2', 'eta2')
 INTERNAL = ('q1', 'q2')
 LINEAR = True
@@ -120,6 +120,10 @@ def element_forces(nn, nb, edofs, eloc, eid, eps0, y, w, l, params, b):
         _forces_over(nn, nb, edofs, eloc, eid, eps0, y, w, l, params, b, 2, True)
     elif wn == 2:
         _forces_over(nn, nb, edofs, eloc, eid, eps0, y, w, l, params, b, 2, False)
+    elif wn == 3 and split:  # (a take-up's carriage in an element's strain: three node slots)
+        _forces_over(nn, nb, edofs, eloc, eid, eps0, y, w, l, params, b, 3, True)
+    elif wn == 3:
+        _forces_over(nn, nb, edofs, eloc, eid, eps0, y, w, l, params, b, 3, False)
     else:
         _forces_over(nn, nb, edofs, eloc, eid, eps0, y, w, l, params, b, wn, split)
 
@@ -175,5 +179,9 @@ def element_tangents(nn, edofs, eloc, eid, eps0, y, w, l, params, cv, kt):
         _tangents_over(nn, edofs, eloc, eid, eps0, y, w, l, params, cv, kt, 2, True, 4)
     elif wn == 2:
         _tangents_over(nn, edofs, eloc, eid, eps0, y, w, l, params, cv, kt, 2, False, 2)
+    elif wn == 3 and split:
+        _tangents_over(nn, edofs, eloc, eid, eps0, y, w, l, params, cv, kt, 3, True, 5)
+    elif wn == 3:
+        _tangents_over(nn, edofs, eloc, eid, eps0, y, w, l, params, cv, kt, 3, False, 3)
     else:
         _tangents_over(nn, edofs, eloc, eid, eps0, y, w, l, params, cv, kt, wn, split, eloc.shape[2])

@@ -11,7 +11,7 @@ import numpy  # noqa: F401  (used by printed functions such as numpy.tanh)
 
 LAW = "prony"
 ENERGY_HASH = "17bdfa3ef2d72111"
-SOURCE_HASH = "cdb4553da8656113"  # of the law's source files: while it matches, no sympy is needed to trust this
+SOURCE_HASH = "60b76d74c7015414"  # of the law's source files: while it matches, no sympy is needed to trust this
 ARGUMENTS = ('delta', 'delta_dot', 'q_1', 'q_2', 'q_1_dot', 'q_2_dot', 'l', 'EA_inf', 'EA_1', 'eta_1', 'EA_2', 'eta_2')
 INTERNAL = ('q_1', 'q_2')
 LINEAR = True
@@ -123,6 +123,10 @@ def element_forces(nn, nb, edofs, eloc, eid, eps0, y, w, l, params, b):
         _forces_over(nn, nb, edofs, eloc, eid, eps0, y, w, l, params, b, 2, True)
     elif wn == 2:
         _forces_over(nn, nb, edofs, eloc, eid, eps0, y, w, l, params, b, 2, False)
+    elif wn == 3 and split:  # (a take-up's carriage in an element's strain: three node slots)
+        _forces_over(nn, nb, edofs, eloc, eid, eps0, y, w, l, params, b, 3, True)
+    elif wn == 3:
+        _forces_over(nn, nb, edofs, eloc, eid, eps0, y, w, l, params, b, 3, False)
     else:
         _forces_over(nn, nb, edofs, eloc, eid, eps0, y, w, l, params, b, wn, split)
 
@@ -179,5 +183,9 @@ def element_tangents(nn, edofs, eloc, eid, eps0, y, w, l, params, cv, kt):
         _tangents_over(nn, edofs, eloc, eid, eps0, y, w, l, params, cv, kt, 2, True, 4)
     elif wn == 2:
         _tangents_over(nn, edofs, eloc, eid, eps0, y, w, l, params, cv, kt, 2, False, 2)
+    elif wn == 3 and split:
+        _tangents_over(nn, edofs, eloc, eid, eps0, y, w, l, params, cv, kt, 3, True, 5)
+    elif wn == 3:
+        _tangents_over(nn, edofs, eloc, eid, eps0, y, w, l, params, cv, kt, 3, False, 3)
     else:
         _tangents_over(nn, edofs, eloc, eid, eps0, y, w, l, params, cv, kt, wn, split, eloc.shape[2])

@@ -11,7 +11,7 @@ import numpy  # noqa: F401  (used by printed functions such as numpy.tanh)
 
 LAW = "voigt"
 ENERGY_HASH = "15ae1f98d5d5ba33"
-SOURCE_HASH = "ac5552c7bda9a35e"  # of the law's source files: while it matches, no sympy is needed to trust this
+SOURCE_HASH = "203eff8e3e7fb48a"  # of the law's source files: while it matches, no sympy is needed to trust this
 ARGUMENTS = ('delta', 'delta_dot', 'l', 'EA', 'eta')
 INTERNAL = ()
 LINEAR = True
@@ -84,6 +84,10 @@ def element_forces(nn, nb, edofs, eloc, eid, eps0, y, w, l, params, b):
         _forces_over(nn, nb, edofs, eloc, eid, eps0, y, w, l, params, b, 2, True)
     elif wn == 2:
         _forces_over(nn, nb, edofs, eloc, eid, eps0, y, w, l, params, b, 2, False)
+    elif wn == 3 and split:  # (a take-up's carriage in an element's strain: three node slots)
+        _forces_over(nn, nb, edofs, eloc, eid, eps0, y, w, l, params, b, 3, True)
+    elif wn == 3:
+        _forces_over(nn, nb, edofs, eloc, eid, eps0, y, w, l, params, b, 3, False)
     else:
         _forces_over(nn, nb, edofs, eloc, eid, eps0, y, w, l, params, b, wn, split)
 
@@ -117,5 +121,9 @@ def element_tangents(nn, edofs, eloc, eid, eps0, y, w, l, params, cv, kt):
         _tangents_over(nn, edofs, eloc, eid, eps0, y, w, l, params, cv, kt, 2, True, 2)
     elif wn == 2:
         _tangents_over(nn, edofs, eloc, eid, eps0, y, w, l, params, cv, kt, 2, False, 2)
+    elif wn == 3 and split:
+        _tangents_over(nn, edofs, eloc, eid, eps0, y, w, l, params, cv, kt, 3, True, 3)
+    elif wn == 3:
+        _tangents_over(nn, edofs, eloc, eid, eps0, y, w, l, params, cv, kt, 3, False, 3)
     else:
         _tangents_over(nn, edofs, eloc, eid, eps0, y, w, l, params, cv, kt, wn, split, eloc.shape[2])
