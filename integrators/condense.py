@@ -111,7 +111,7 @@ def csolve(lu, lo, hi, nn, wn, width, edofs, blocks, b, t):
         _sweeps(lu, lo, hi, nn, 2, 2, edofs, blocks, b, t)
     elif wn == 2 and m == 3:
         _sweeps(lu, lo, hi, nn, 3, 2, edofs, blocks, b, t)
-    elif wn == 3 and m == 1:  # (a take-up's carriage in some elements' strain: three node slots)
+    elif wn == 3 and m == 1:  # (three node slots: one DOF in some elements' strain pads every element)
         _sweeps(lu, lo, hi, nn, 1, 3, edofs, blocks, b, t)
     elif wn == 3 and m == 2:
         _sweeps(lu, lo, hi, nn, 2, 3, edofs, blocks, b, t)

@@ -94,7 +94,7 @@ def _assemble(jb, mass, ca, cv, nn, lo, elements, y, w, blocks):
         return _into_band(jb, nn, lo, edofs, kt, blocks, 2, 4)
     if wn == 2 and width == 5:
         return _into_band(jb, nn, lo, edofs, kt, blocks, 2, 5)
-    if wn == 3 and width == 4:  # (a take-up's carriage in some elements' strain: three node slots)
+    if wn == 3 and width == 4:  # (three node slots: one DOF in some elements' strain pads every element)
         return _into_band(jb, nn, lo, edofs, kt, blocks, 3, 4)
     if wn == 3 and width == 5:
         return _into_band(jb, nn, lo, edofs, kt, blocks, 3, 5)
