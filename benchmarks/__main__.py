@@ -351,8 +351,8 @@ def net_of_setup(n: int, steps: int, rate_with: float, setup: float) -> float:
 
 
 def every_law(sizes, budget) -> list[dict]:
-    """Each law with tanh resistance (wilson): compiled (the linear loop for voigt, the element
-    loop, which condenses internal coordinates, for the others) against its Python reference,
+    """Each law with tanh resistance (wilson): compiled (the one stepper, which condenses internal
+    coordinates and steps voigt directly while its resistance is saturated) against its Python reference,
     medians; element-steps (n a step, whatever internal coordinates the law adds), as many a
     measurement as in the methods' rows."""
     out = []

@@ -305,26 +305,9 @@ class Ring:
             K, C = K - dfdy * at, C - dfdv * at
         return K, C
 
-    def linear_form(self):
-        """The fields of the integrators' ``LinearForm`` (M·a = g - K·x - C·v - f0
-        - (r + c(|v|))·tanh(v/v_eps) + a source term), for the compiled loops; None for a
-        nonlinear law, or for node forces without an explicit form (see ``_node_form``)."""
-        node = self._node_form()
-        if not self.kernels.linear or node is None:
-            return None
-        nf, ctrl = self.node_force, self.controller
-        zero = np.zeros(self.n_dof)
-        self.node_force = self.controller = None
-        try:
-            K, C = (A.tocsr() for A in self.tangents(0.0, zero, zero))
-            f0 = -self.force(0.0, zero, zero)
-        finally:
-            self.node_force, self.controller = nf, ctrl
-        return {"mass": self.mass.diagonal(), "K": K, "C": C, "f0": f0, **node}
-
     def element_form(self):
         """The fields of the integrators' ``ElementForm`` (any law: its element kernels, the
-        strain operator and the pre-strain, with the node terms of ``linear_form``); None for
+        strain operator and the pre-strain, with its node terms); None for
         node forces without an explicit form or parameters that are not numbers."""
         node = self._node_form()
         params = np.array([float(p) if np.ndim(p) == 0 else np.nan for p in self._params])

@@ -128,7 +128,7 @@ class Integrator:
         has_mass = np.diff(self.M.tocsr().indptr) > 0
         self.massive = self.free[has_mass[self.free]]
         self.massless = self.free[~has_mass[self.free]]
-        self.newton = Newton.from_options(self.opts)  # the stage solve's, and the compiled loops' tolerances
+        self.newton = Newton.from_options(self.opts)  # the stage solve's, the stepper's tolerances
 
     @classmethod
     def validate(cls, options: dict) -> dict:

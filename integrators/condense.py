@@ -208,8 +208,8 @@ def _recover(nn, m, wn, edofs, bid, inv, cpl, b, t):
 
 @numba.njit(inline="always")
 def csolve_kept(lu, lo, hi, layout, blocks, b, t, column):
-    """``csolve`` with the kept tangent B + col·e_srcᵀ, as ``terms._solve_kept``; ``layout`` is
-    (nn, wn, width, edofs), ``column`` (z, src, rank1)."""
+    """``csolve`` with the kept tangent B + col·e_srcᵀ, the column by Sherman–Morrison
+    (``terms.rank_one``); ``layout`` is (nn, wn, width, edofs), ``column`` (z, src, rank1)."""
     nn, wn, width, edofs = layout
     z, src, rank1 = column
     csolve(lu, lo, hi, nn, wn, width, edofs, blocks, b, t)
@@ -219,7 +219,7 @@ def csolve_kept(lu, lo, hi, layout, blocks, b, t, column):
 @numba.njit(inline="always")
 def csolve_saving(lu, lo, hi, layout, blocks, b, t, saved, keep, column):
     """``csolve_kept``, the right-hand side into ``saved`` and the largest |correction|
-    returned when ``keep`` (else 0), as ``terms._solve_kept_saving``."""
+    returned when ``keep`` (else 0)."""
     wn, width, rank1 = layout[1], layout[2], column[2]
     if width == wn and not rank1:  # nothing condensed: the band's fused sweeps
         return banded.solve_saving(lu, lo, hi, b, saved, keep)
@@ -231,7 +231,7 @@ def csolve_saving(lu, lo, hi, layout, blocks, b, t, saved, keep, column):
 
 @numba.njit(inline="always")
 def crefactor(lu, jb, slope, lo, hi, layout, blocks, t, col, column):
-    """``terms._refactor`` for the condensed tangent: the node band's factors with the
+    """The kept factors of base + diag(slope) for the condensed tangent: the node band's factors with the
     friction's slope, and z = B⁻¹·col for a source term's column."""
     nn, wn, width, edofs = layout
     z, rank1 = column[0], column[2]

@@ -1,7 +1,10 @@
-"""The direct step of the compiled linear loop: one solve from d = 0, exact without friction
-and with friction that stays saturated (a constant ±r), the residual rows fused with the
-forward sweep and the back sweep with the update (or with the check that the friction stayed
-saturated)."""
+"""The stepper's direct step: for a law with one coordinate an element and constant tangents,
+one solve from d = 0 is exact without friction and with friction that stays saturated (a
+constant ±r).  The residual rows are fused with the forward sweep and the back sweep with the
+update (or with the check that the friction stayed saturated), over the constant bands of K and
+C that ``elements.direct_rows`` makes from the law's kernels.  It pays 2.4-2.9× on the linear
+step of ``python -m benchmarks`` (its ``lin`` columns, n = 1 000 and 10 000) and 2.3× on its
+saturated ``tanh`` rows at n = 100, against the same loop taking Newton's steps."""
 
 from __future__ import annotations
 
@@ -11,18 +14,18 @@ from beltlab.integrators import banded
 from beltlab.integrators.passes import not_finite, update_row
 from beltlab.integrators.terms import residual_row, saturated_constant
 
-# The direct step of the linear loop (one solve from d = 0) for the two narrow bands that most
+# The direct step (one solve from d = 0) for the two narrow bands that most
 # systems give (tridiagonal: a chain with one DOF prescribed; half-width 2: a closed chain, a
 # DOF coupled to both sides), with the neighbours carried in registers: the residual rows, fused
 # with the forward sweep, read x, v and a once and no padded copies of them; the factors are read as separate
 # columns (``lw``, ``dg``, ``up``), each sweep only its own.  ``c0`` is f0 - g + the saturated
 # friction (r + held curve)·sign + (the prescribed DOFs' terms), kept by the loop.
 # (Band entries outside the matrix are 0, so the registers past the ends may hold 0.)  The
-# arguments come in the groups of ``rows`` (``state``, ``rows``, ``friction``, ``stage``,
-# ``update``, ``signs``).
+# arguments come in the groups of ``elements_loop.advance_elements`` (``state``, ``rows``,
+# ``friction``, ``stage``, ``update``, ``signs``).
 
 
-@numba.njit(cache=True)
+@numba.njit(cache=True, fastmath=False)
 def down_tri(nb, x, v, a, mass, c0, Kb, Cb, lw, stage, b):
     """b = L⁻¹·(-(residual rows)) for a tridiagonal band."""
     nu_v, nu_a, al_v, al_a = stage[2], stage[3], stage[4], stage[5]
@@ -45,7 +48,7 @@ def down_tri(nb, x, v, a, mass, c0, Kb, Cb, lw, stage, b):
         xm, wm, x0, w0, ad0 = x0, w0, x1, w1, ad1
 
 
-@numba.njit(cache=True)
+@numba.njit(cache=True, fastmath=False)
 def down_penta(nb, x, v, a, mass, c0, Kb, Cb, lw, stage, b):
     """As ``down_tri`` for a band of half-width 2."""
     nu_v, nu_a, al_v, al_a = stage[2], stage[3], stage[4], stage[5]
@@ -93,7 +96,7 @@ def _up_row(h, i, dg, up, b, c1, c2):
 # Each sweep is a small function of its own, called once a step: in one function with the other
 # loops of a step, LLVM compiles these loops several times slower.
 
-@numba.njit(cache=True)
+@numba.njit(cache=True, fastmath=False)
 def up_update(h, nb, dg, up, b, x, v, a, update):
     """The back substitution (h = 1 or 2) fused with the update; whether a new acceleration is not
     finite."""
@@ -108,7 +111,7 @@ def up_update(h, nb, dg, up, b, x, v, a, update):
     return bad
 
 
-@numba.njit(cache=True)
+@numba.njit(cache=True, fastmath=False)
 def up_saturated(h, nb, dg, up, b, state, stage, friction, sgn):
     """The back substitution (h = 1 or 2) into b, and whether every friction stays constant
     at the new velocities, on the side of its sign (if not, it stops there: b is not used).
@@ -127,7 +130,7 @@ def up_saturated(h, nb, dg, up, b, state, stage, friction, sgn):
     return True
 
 
-@numba.njit(cache=True)
+@numba.njit(cache=True, fastmath=False)
 def update_all(nb, d, x, v, a, update):
     """The update of every free DOF from its stage increment d; whether a new acceleration is not
     finite."""
@@ -139,7 +142,7 @@ def update_all(nb, d, x, v, a, update):
     return bad
 
 
-@numba.njit(cache=True)
+@numba.njit(cache=True, fastmath=False)
 def direct_wide(nb, band, state, rows, padded, lu0, friction, signs, smooth, stage, b, update):
     """The direct step of a wider band: one solve from d = 0 with the factors ``lu0``, exact
     without friction and with friction that stays saturated (a constant ±r), the residual fused
@@ -173,3 +176,26 @@ def direct_wide(nb, band, state, rows, padded, lu0, friction, signs, smooth, sta
     if smooth:
         bad = update_all(nb, b, x, v, a, update)
     return True, bad
+
+
+@numba.njit(cache=True, fastmath=False)
+def saturated_signs(d, state, stage, friction, signs, rows):
+    """Whether every friction is saturated (constant) at the stage velocities of the increment
+    d; if so, their signs into sgn and the rows' constants into c0 (``down_tri``), for a direct
+    step next."""
+    v, a = state[1], state[2]
+    cv, nu_v, nu_a = stage[0], stage[2], stage[3]
+    r, has_curve, beyond, v_eps = friction[0], friction[1], friction[5], friction[6]
+    hold, sgn, c0 = signs
+    f0, g = rows[3], rows[4]
+    nb = f0.shape[0]
+    for i in range(nb):
+        if r[i] != 0.0 or has_curve[i]:
+            w = cv * d[i] + nu_v * v[i] + nu_a * a[i]
+            if not saturated_constant(w, 1.0 if w > 0 else -1.0, v_eps, beyond[i]):
+                return False
+    for i in range(nb):
+        if r[i] != 0.0 or has_curve[i]:
+            sgn[i] = 1.0 if cv * d[i] + nu_v * v[i] + nu_a * a[i] > 0 else -1.0
+        c0[i] = f0[i] - g[i] + (r[i] + hold[i]) * sgn[i]
+    return True

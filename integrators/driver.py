@@ -12,27 +12,17 @@ from beltlab.integrators.base import Integrator, IntegratorError, State, describ
 
 def compiled_loop(stepper: Integrator):
     """The compiled runner of ``stepper`` on its system, or None when either lacks the form
-    it needs: a method without a coefficient ``table``, or a system with neither a
-    ``linear_form()`` (the fields of ``LinearForm``: constant tangents, the fastest loop for
-    one coordinate per element) nor an ``element_form()`` (the fields of ``ElementForm``: any
-    element law, Newton on its kernels, internal coordinates condensed out of the solve, which
-    makes it the faster loop for a linear law with them too: 1.3-4× in ``python -m benchmarks``)."""
+    it needs: a method without a coefficient ``table``, or a system without an
+    ``element_form()`` (the fields of ``ElementForm``: its masses, its law's element kernels, its
+    node terms and its prescribed DOFs)."""
     if not hasattr(stepper, "table"):
         return None
-    system = stepper.system
-    elements = getattr(system, "element_form", lambda: None)()
-    form = getattr(system, "linear_form", lambda: None)() if elements is None or elements["size"] == 1 \
-        else None
-    if form is not None:
-        from beltlab.integrators.compiled import Compiled, LinearForm
-
-        loop = Compiled(stepper, LinearForm(**form))
-    elif elements is not None:
-        from beltlab.integrators.elements import CompiledElements, ElementForm
-
-        loop = CompiledElements(stepper, ElementForm(**elements))
-    else:
+    elements = getattr(stepper.system, "element_form", lambda: None)()
+    if elements is None:
         return None
+    from beltlab.integrators.elements import CompiledElements, ElementForm
+
+    loop = CompiledElements(stepper, ElementForm(**elements))
     if stepper.restored is not None:
         loop.restore_solver_state(stepper.restored)
     return loop

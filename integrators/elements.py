@@ -2,7 +2,7 @@
 
 ``ElementForm`` describes a system M·a = F whose internal force is Eᵀ·f(E·x + ε0, E·v), with a
 constant strain operator E and per-element kernels f (forces), ∂f/∂ε and ∂f/∂ε̇ (tangents),
-plus the node terms of ``compiled.LinearForm`` (loads, friction with its speed curves, a source
+plus the node terms (``terms.NodeTerms``: loads, friction with its speed curves, a source
 term).  The compiled loop (``elements_loop``) takes the kernels as two passes over the elements,
 of the signatures ``FORCES`` and ``TANGENTS`` (derive prints them for each law, see
 ``beltlab.derive.passes``):
@@ -16,13 +16,14 @@ where element e's DOFs are ``edofs[e]`` (its node slots, -1 a pad), its rows of 
 ``eloc[eid[e]]``, and, when ``eloc`` has more slots than ``edofs`` (its internal coordinates
 condensed), coordinate j >= 1 is DOF nn + e·(size - 1) + j - 1 itself (``layout``).
 
-The loop is the reference's algorithm: Newton on the assembled band with the same kept-factor
-rule (the factors are refreshed from the current tangents when a correction shrinks by less
-than ``REFRESH`` or they are ``Newton.KEEP`` steps old), stopping before a correction within the
-tolerance.  A law with constant tangents assembles them once; its factors then change only
-with the node terms, and after a correction only the friction is evaluated again.  A law's
-internal coordinates are condensed out of the solve (``condense``), so that the band is the
-nodes' (``layout``).
+The loop is the reference's algorithm (with a direct step for a linear law with one coordinate
+an element while its node terms are constant: ``direct``): Newton on the assembled band with
+the same kept-factor rule (the factors are refreshed from the current tangents when a
+correction shrinks by less than ``REFRESH`` or they are ``Newton.KEEP`` steps old), stopping
+before a correction within the tolerance.  A law with constant tangents assembles them once;
+its factors then change only with the node terms, and after a correction only the friction is
+evaluated again.  A law's internal coordinates are condensed out of the solve (``condense``),
+so that the band is the nodes' (``layout``).
 """
 
 from __future__ import annotations
@@ -53,8 +54,7 @@ class ElementForm(NodeTerms):
     ``kernels`` are (forces, stiffness, damping) with the arguments
     (ε_0, ε̇_0, ε_1.., ε̇_1.., length, *params); forces returns ``size`` values, the tangents
     size² (row-major).  ``passes`` are the compiled element passes over them (``FORCES``,
-    ``TANGENTS``).  E has ``size`` rows per element.  The node terms are those of
-    ``compiled.LinearForm``.
+    ``TANGENTS``).  E has ``size`` rows per element.  The node terms are ``terms.NodeTerms``'s.
     """
 
     mass: np.ndarray
@@ -70,7 +70,8 @@ class ElementForm(NodeTerms):
 
 
 class CompiledElements:
-    """Runs ``stepper``'s method on an ``ElementForm`` in compiled chunks (see ``Compiled``)."""
+    """Runs ``stepper``'s method on an ``ElementForm`` in compiled chunks; states are the
+    reference's.  The loop works in the layout's permuted order (``layout``)."""
 
     def __init__(self, stepper: Integrator, form: ElementForm):
         self.stepper, self.form, self.run = stepper, form, None
@@ -104,19 +105,23 @@ class CompiledElements:
         self.params = np.ascontiguousarray(f.params, dtype=float)
         bands = self.lo + self.hi + 1
         self.jb = np.zeros((nn, bands))  # the assembled (condensed) tangent, kept for constant tangents
-        self.kept, self.flags, self.z = np.zeros((nn, bands)), np.zeros(3, dtype=np.int64), np.zeros(nb)
+        self.kept, self.flags, self.z = np.zeros((nn, bands)), np.zeros(4, dtype=np.int64), np.zeros(nb)
         self.kslope = np.zeros(nb)  # the friction's tangent in the kept factors
         self.nu0, self.nu0n = layout.constant_bound(f, self.table[1], self.table[2], lay)
-        # bounds ||(kept tangent)⁻¹||∞ (terms._kept_bound; 0: not known), condense._cbound's, and
+        # bounds ||(kept tangent)⁻¹||∞ (terms.kept_bound; 0: not known), condense._cbound's, and
         # the first over the nodes' columns (elements_loop._bound)
         self.bound = np.zeros(8)
+        self.sgn = np.zeros(nb)  # the friction's signs while it stays saturated (direct)
+        node_terms = bool(np.any(self.friction) or f.varying is not None or self.curve[1].any()
+                          or self.source[0])
+        self.direct = (*direct_rows(f, lay, self.mass, self.table), self.sgn, node_terms)
 
     def solver_state(self) -> dict[str, np.ndarray]:
         return {"compiled_kept": self.kept, "compiled_flags": self.flags, "compiled_z": self.z,
                 "compiled_jb": self.jb, "compiled_bound": self.bound[[0, 7]],
                 "compiled_cbound": self.bound[1:7], "compiled_inv": self.inv,
                 "compiled_G": self.G, "compiled_cpl": self.cpl, "compiled_kslope": self.kslope,
-                "compiled_bid": self.bid, **banded.FACTORS}
+                "compiled_bid": self.bid, "compiled_sgn": self.sgn, **banded.FACTORS}
 
     def restore_solver_state(self, saved) -> None:
         """The state of ``solver_state``; a checkpoint of another layout is left out (the tangent
@@ -142,6 +147,10 @@ class CompiledElements:
             self.flags[0] = 0
         if not banded.factors_current(saved):
             self.flags[0] = 0
+        if "compiled_sgn" in saved and saved["compiled_sgn"].shape == self.sgn.shape:
+            self.sgn[:] = saved["compiled_sgn"]
+        else:  # (no signs: Newton makes the next step)
+            self.flags[3:] = 0
 
     def advance(self, s: State, steps: int) -> State:
         st, f, p = self.stepper, self.form, self.perm
@@ -155,14 +164,54 @@ class CompiledElements:
                  bool(f.constant_tangents), *self.passes, self.kt),
                 (self.jb, self.lo, self.hi, self.kept, self.flags, self.z, self.bound, self.nn, self.bid,
                  self.inv, self.G, self.cpl, self.nu0, self.nu0n, self.kslope),
-                (nt.rtol, nt.atol, nt.max_iter, np.iinfo(np.int64).max if st.system.linear else nt.KEEP))
+                (nt.rtol, nt.atol, nt.max_iter, np.iinfo(np.int64).max if st.system.linear else nt.KEEP),
+                self.direct)
         if self.run is None:  # (the arguments' types are the same from chunk to chunk)
             self.run = first_class.entry(elements_loop.advance_elements, args)
         status, where, iters, dof = self.run(*args)
         return chunk_state(self, s, steps, times, (x, v, a), status, where, iters, dof)
 
 
-__all__ = ["FORCES", "TANGENTS", "CompiledElements", "ElementForm"]
+__all__ = ["FORCES", "TANGENTS", "CompiledElements", "ElementForm", "direct_rows"]
+
+
+def direct_rows(f: ElementForm, lay: layout.Layout, mass: np.ndarray, table: np.ndarray) -> tuple:
+    """What the direct step (``direct``) needs of a law with one coordinate an element and constant
+    tangents, in the loop's order: (True, the bands of K and C over the free DOFs, f0 = the
+    element forces at rest less the external load, the prescribed DOFs' columns of K and C
+    (indptr, rows, values each), the factors of K + cv·C + ca·M as a band and as its columns
+    below, on and above the diagonal); (False, empty arrays) for any other law.  K = k·EᵀE and
+    C = c·EᵀE with k and c the law's tangents (its kernels at rest: constant), f0 = Eᵀ·f(ε0, 0)."""
+    nb, lo, hi, p = lay.nb, lay.lo, lay.hi, lay.perm
+    if not (f.constant_tangents and f.size == 1 and lay.nn == nb):
+        return _no_direct_rows(lo, hi)
+    E = sps.csr_matrix(f.E)
+    rest = (0.0, 0.0, float(f.length), *f.params)
+    k, c = (float(np.ravel(kern(*rest))[0]) for kern in f.kernels[1:])
+    eps0 = np.asarray(f.eps0, dtype=float).reshape(-1)
+    el = np.broadcast_to(np.asarray(f.kernels[0](eps0, np.zeros_like(eps0), float(f.length), *f.params),
+                                    dtype=float).reshape(-1), eps0.shape)
+    f0 = (E.T @ el - np.asarray(f.external, dtype=float))[p][:nb]
+    EE = (E.T @ E).tocsr()[p][:, p]
+    parts = []
+    for A in (k * EE, c * EE):
+        B = sps.csc_matrix(A[:nb, nb:])
+        parts += [banded.to_band(A[:nb, :nb], lo, hi),
+                  (B.indptr.astype(np.int64), B.indices.astype(np.int64), B.data.astype(float))]
+    (Kb, kb), (Cb, cb) = parts[:2], parts[2:]
+    lu0 = Kb + table[1] * Cb
+    lu0[:, lo] += table[2] * mass[:nb]
+    if banded.factorise(lu0, lo, hi) >= 0:  # (Newton's steps then report it)
+        return _no_direct_rows(lo, hi)
+    return (True, Kb, Cb, np.ascontiguousarray(f0), *kb, *cb, lu0, lu0[:, :lo].copy(), lu0[:, lo].copy(),
+            lu0[:, lo + 1:].copy())
+
+
+def _no_direct_rows(lo: int, hi: int) -> tuple:
+    """``direct_rows`` for a law without the direct step: False, and empty arrays of its types."""
+    e, i = np.zeros((0, lo + hi + 1)), np.zeros(1, dtype=np.int64)
+    return (False, e, e, np.zeros(0), i, i[:0], np.zeros(0), i, i[:0], np.zeros(0), e, np.zeros((0, lo)),
+            np.zeros(0), np.zeros((0, hi)))
 
 
 def _saved_blocks(saved, key: str, a: np.ndarray, bid: np.ndarray):

@@ -1,10 +1,11 @@
-"""The element loop's compiled code: the residual, the assembled tangent and the stepping loop.
+"""The compiled stepper: the residual, the assembled tangent and the stepping loop.
 
-One compiled loop serves every element law.  A law enters as its element passes
+One compiled loop serves every table scheme and every element law.  A law enters as its element passes
 (``elements.FORCES`` and ``elements.TANGENTS``: derive prints them for each law with its kernels
 inlined), passed as first-class functions (``first_class``), so that the loop is compiled once
 and cached, and the passes once per law.  A pass runs over all the elements: one call per
-residual or tangent, not one per element.
+residual or tangent, not one per element.  A linear law with one coordinate an element also
+takes the direct step (``direct``) while its node terms are constant.
 """
 
 from __future__ import annotations
@@ -24,6 +25,15 @@ from beltlab.integrators.condense import (
     csolve_kept,
     csolve_saving,
     within_proved,
+)
+from beltlab.integrators.direct import (
+    direct_wide,
+    down_penta,
+    down_tri,
+    saturated_signs,
+    up_saturated,
+    up_update,
+    update_all,
 )
 from beltlab.integrators.passes import (
     correct,
@@ -45,10 +55,9 @@ from beltlab.integrators.terms import (
     with_column,
 )
 
-# The loop's own arithmetic takes condense.FASTMATH (the passes have theirs).  (The helpers the
-# loops share are compiled with fastmath=False, said explicitly: numba's option inheritance
-# would otherwise compile one with these flags when this loop calls it first, and the linear
-# loop would then run that build in the same process.)
+# The loop's own arithmetic takes condense.FASTMATH (the passes have theirs).  (The helpers it
+# calls are compiled with the flags they state, fastmath=False where they say so: numba's option
+# inheritance would otherwise compile them with the loop's flags.)
 
 
 @numba.njit(inline="always")
@@ -132,7 +141,7 @@ def _residual(n, nb, nn, state, d, padded, loads, elements, friction, stage, out
     """The stage's residual -(M·a* - external - g + Eᵀ·f + friction) at the iterate d into b,
     with ``resist`` the friction's tangent into slope and its force into force, else the
     friction taken as ``force`` (its first-order value after a correction).  The groups are those
-    of ``rows``; ``padded`` is (y, w), ``loads`` (mass, external, g), ``elements`` as
+    of ``advance_elements``; ``padded`` is (y, w), ``loads`` (mass, external, g), ``elements`` as
     ``_assemble``'s."""
     x, v, a = state
     y, w = padded
@@ -158,7 +167,7 @@ def _residual(n, nb, nn, state, d, padded, loads, elements, friction, stage, out
 @numba.njit(cache=True, fastmath=False)
 def _friction(nn, w, r, has_curve, speeds, curves, v_eps, cv, b, slope, force, change):
     """The friction of the first nn rows (the others, condensed, have none), as in
-    compiled._advance: b less it at the velocities w (with ``change``, less its change since
+    the direct step: b less it at the velocities w (with ``change``, less its change since
     ``force``), its tangent into slope and its value into force (0 on a row without one: a
     friction switched off, a released brake, leaves no old value there)."""
     for i in range(nn):
@@ -175,17 +184,23 @@ def _friction(nn, w, r, has_curve, speeds, curves, v_eps, cv, b, slope, force, c
 
 @numba.njit(cache=True, fastmath=FASTMATH)
 def advance_elements(steps, state, method, masses, loads, node, source, prescribed, elements, solver,
-                      newton):
-    """Advance ``state`` (x, v, a), in the permuted order, in place; returns as
-    ``compiled._advance``.  The groups: ``method`` (the table, dt), ``masses`` (mass, external),
-    ``loads``, ``node``, ``source`` and ``newton`` as ``compiled._advance``'s, ``prescribed`` (nb,
+                      newton, direct):
+    """Advance ``state`` (x, v, a), in the permuted order, in place.  Returns (status, step,
+    largest iteration count, DOF): status 0 ok, 1 no Newton convergence, 2 non-finite, 3
+    singular matrix.  The groups: ``method`` (the table, dt), ``masses`` (mass, external),
+    ``loads`` (load, the varying DOFs, their load and friction rows), ``node`` (friction, v_eps and
+    the speed curves: speeds, has_curve, curves, hold, beyond), ``source`` (has_src, its kernel,
+    source row, rows, constants, rank1, its params rows), ``newton`` (rtol, atol, max_iter,
+    keep_steps), ``direct`` (``elements.direct_rows``'s, the friction signs sgn and whether
+    there are node terms: see ``direct``), ``prescribed`` (nb,
     xp, vp, ap), ``elements`` (edofs, eloc, eid, eps0, l, params, constant, forces, tangents,
     kt: the law's passes and its elements' tangents) and ``solver`` (jb,
     lo, hi, lu, flags, z, bound, nn, bid, inv, G, cpl, nu0, nu0n, kslope).
     ``lu`` (kept factors), ``flags`` ([kept, tangent assembled, the factors' age in steps]),
     ``z``, ``bound`` (terms.kept_bound of the kept factors, condense.cbound's constants, and
-    the first's over the nodes' columns: ``_bound``) and ``jb`` (the assembled tangent)
-    carry from call to call.  The free nodes are the first ``nn`` DOFs (``edofs`` holds each
+    the first's over the nodes' columns: ``_bound``), ``jb`` (the assembled tangent), the
+    friction's signs ``sgn`` and flags[3] (they were all saturated: a direct step next) carry
+    from call to call.  The free nodes are the first ``nn`` DOFs (``edofs`` holds each
     element's), each element's internal coordinates (its last width - wn slots, numbered
     ``condense.inner_index``) are condensed out of the solve (``condense``; its blocks ``bid``,
     ``inv``, ``G`` and ``cpl`` carry with the tangent), and ``nu0`` bounds the inverse tangent
@@ -193,7 +208,7 @@ def advance_elements(steps, state, method, masses, loads, node, source, prescrib
     ``kslope``, the friction's tangent in the kept factors, carries too: for a linear law
     without a source term the residual after a correction with them is kslope·Δ less the change
     of the friction (the element forces' change is the rest of the kept tangent times Δ), on
-    the node rows alone, so Newton evaluates only the friction again, as the linear loop does,
+    the node rows alone, so Newton evaluates only the friction again,
     and bounds its correction with ``nun``."""
     x, v, a = state
     tab, dt = method
@@ -222,7 +237,7 @@ def advance_elements(steps, state, method, masses, loads, node, source, prescrib
     saved = np.empty(nb)
     t = np.zeros(max(1, width - wn))
     blocks = (bid, inv, G, cpl)
-    # the groups the parts take (see rows and condense)
+    # the groups the parts take (see passes and condense)
     els, lay, column = (edofs, eloc, eid, eps0, l, params, forces, tangents, kt), (nn, wn, width, edofs), \
         (z, dsrc, rank1)
     fr = (r, has_curve, False, speeds, curves, beyond, v_eps)
@@ -243,6 +258,21 @@ def advance_elements(steps, state, method, masses, loads, node, source, prescrib
     age = flags[2]  # refreshed after ``keep_steps``, as the reference
     # cb: condense.cbound's, carried with the kept factors; nun: nu for a residual on the node rows alone
     nu, cb, nun = bound[0], bound[1:7], bound[7]
+    # the direct step (a law with one coordinate an element and constant tangents, see direct);
+    # its branch below is written out in the loop, not called: a call that unpacks its groups
+    # each step costs their arrays' reference counts, twice the sweeps at n = 100
+    has_direct, Kb, Cb, f0, kp, ki, kx, cp, ci, cx, lu0, lw, dg, up, sgn, node_terms = direct
+    saturated = flags[3] != 0  # the last step's friction was all saturated (signs in sgn)
+    bor = np.zeros(nb)  # the prescribed DOFs' terms in the rows of the direct step
+    lin_rows = (mass, Kb, Cb, f0, g, bor)
+    c0 = np.empty(nb if has_direct else 0)  # see direct.down_tri
+    signs = (hold, sgn, c0)
+    pads = (np.zeros(nb + lo + hi), np.zeros(nb + lo + hi))
+    padded, loads3 = (y, w), (mass, external, g)  # (made once: a tuple made costs its arrays' counts)
+    update = (dt, A_d, A_v, A_a, beta, gamma)
+    narrow = (lo == 1 and hi == 1) or (lo == 2 and hi == 2)
+    for i in range(c0.shape[0]):
+        c0[i] = f0[i] - g[i] + (r[i] + hold[i]) * sgn[i]
     worst = 0
     for k in range(steps):
         for j in range(vdofs.shape[0]):
@@ -251,96 +281,148 @@ def advance_elements(steps, state, method, masses, loads, node, source, prescrib
         for j in range(n - nb):
             i = nb + j
             d[i] = q_x * (xp[k, j] - x[i]) + q_v * v[i] + q_a * a[i] + q_ap * ap[k, j]
-        scale = predict(nb, d, v, a, p_v, p_a)
-        converged = False
-        last = np.inf
-        if age >= keep_steps:
-            kept = False
-        for it in range(1, max_iter + 1):
-            tol = rtol * scale + atol  # for the correction of the iterate d (as the reference)
-            if again and it > 1:  # b holds the last correction Δ
-                for i in range(nn):
-                    w[i] = cv * d[i] + nu_v * v[i] + nu_a * a[i]
-                    b[i] *= kslope[i]
-                rows = nn  # the condensed rows are 0 (no friction there): set only for a solve
-                _friction(nn, w, r, has_curve, speeds, curves, v_eps, cv, b, slope, force, True)
+        taken = False
+        if has_direct and (not node_terms or (saturated and not has_src)):
+            for j in range(n - nb):
+                i = nb + j
+                for q in range(kp[j], kp[j + 1]):
+                    bor[ki[q]] += kx[q] * (x[i] + d[i])
+                for q in range(cp[j], cp[j + 1]):
+                    bor[ci[q]] += cx[q] * (cv * d[i] + nu_v * v[i] + nu_a * a[i])
+            if narrow:  # the two narrow bands in registers (direct.down_tri)
+                for j in range(vdofs.shape[0]):
+                    q = vdofs[j]
+                    c0[q] = f0[q] - g[q] + (r[q] + hold[q]) * sgn[q]
+                for j in range(n - nb):
+                    for q in range(kp[j], kp[j + 1]):
+                        c0[ki[q]] = f0[ki[q]] - g[ki[q]] + (r[ki[q]] + hold[ki[q]]) * sgn[ki[q]] + bor[ki[q]]
+                    for q in range(cp[j], cp[j + 1]):
+                        c0[ci[q]] = f0[ci[q]] - g[ci[q]] + (r[ci[q]] + hold[ci[q]]) * sgn[ci[q]] + bor[ci[q]]
+                if lo == 1:
+                    down_tri(nb, x, v, a, mass, c0, Kb, Cb, lw, stage, b)
+                else:
+                    down_penta(nb, x, v, a, mass, c0, Kb, Cb, lw, stage, b)
+                if not node_terms:
+                    taken, bad = True, up_update(hi, nb, dg, up, b, x, v, a, update)
+                else:
+                    taken = up_saturated(hi, nb, dg, up, b, state, stage, fr, sgn)
+                    if taken:
+                        bad = update_all(nb, b, x, v, a, update)
+                for j in range(n - nb):
+                    for q in range(kp[j], kp[j + 1]):
+                        c0[ki[q]] = f0[ki[q]] - g[ki[q]] + (r[ki[q]] + hold[ki[q]]) * sgn[ki[q]]
+                    for q in range(cp[j], cp[j + 1]):
+                        c0[ci[q]] = f0[ci[q]] - g[ci[q]] + (r[ci[q]] + hold[ci[q]]) * sgn[ci[q]]
             else:
-                resist = not (estimate and it > 1)
-                _residual(n, nb, nn, (x, v, a), d, (y, w), (mass, external, g), els, fr, stage, out, resist)
-                rows = nb
-            if has_src:
-                add_source_forces(skern, dsrc, drows, dstat, dpar[k], y[dsrc], w[dsrc], cv, b, slope, col)
-            if estimate and it > 1:  # (the factors are kept: made at the first iteration at the latest)
-                if within_proved(b, rows, nn, rem, nu, cb, tol):
+                taken, bad = direct_wide(nb, (lo, hi), state, lin_rows, pads, lu0, fr, signs, node_terms,
+                                         stage, b, update)
+            for j in range(n - nb):
+                for q in range(kp[j], kp[j + 1]):
+                    bor[ki[q]] = 0.0
+                for q in range(cp[j], cp[j + 1]):
+                    bor[ci[q]] = 0.0
+            worst = max(worst, 1) if taken else worst
+            if taken and node_terms and age >= keep_steps:
+                # the reference refreshes its factors at this step's prediction, where the
+                # friction is saturated (its slope 0): those of the direct step
+                lu[:, :] = lu0
+                kslope[:] = 0.0
+                kept, age = True, 0
+                nu, nun = _bound(nu0, nu0n, lu, jb, kslope, lo, hi, lay, blocks, column, cb)
+        if not taken:
+            scale = predict(nb, d, v, a, p_v, p_a)
+            converged = False
+            last = np.inf
+            if age >= keep_steps:
+                kept = False
+            for it in range(1, max_iter + 1):
+                tol = rtol * scale + atol  # for the correction of the iterate d (as the reference)
+                if again and it > 1:  # b holds the last correction Δ
+                    for i in range(nn):
+                        w[i] = cv * d[i] + nu_v * v[i] + nu_a * a[i]
+                        b[i] *= kslope[i]
+                    rows = nn  # the condensed rows are 0 (no friction there): set only for a solve
+                    _friction(nn, w, r, has_curve, speeds, curves, v_eps, cv, b, slope, force, True)
+                else:
+                    resist = not (estimate and it > 1)
+                    _residual(n, nb, nn, state, d, padded, loads3, els, fr, stage, out,
+                              resist)
+                    rows = nb
+                if has_src:
+                    add_source_forces(skern, dsrc, drows, dstat, dpar[k], y[dsrc], w[dsrc], cv, b, slope, col)
+                if estimate and it > 1:  # (the factors are kept: made at the first iteration at the latest)
+                    if within_proved(b, rows, nn, rem, nu, cb, tol):
+                        converged = True
+                        worst = max(worst, it - 1)
+                        break
+                    _friction(nn, w, r, has_curve, speeds, curves, v_eps, cv, b, slope, force, True)
+                if not kept:
+                    if not (constant and assembled):
+                        if not _assemble(jb, mass, ca, cv, nn, lo, els, y, w, blocks):
+                            return 3, k, worst, 0
+                        assembled = True
+                    if not crefactor(lu, jb, slope, lo, hi, lay, blocks, t, col, column):
+                        return 3, k, worst, 0
+                    kslope[:] = slope
+                    kept, fresh, age = True, True, 0
+                    nu, nun = _bound(nu0, nu0n, lu, jb, slope, lo, hi, lay, blocks, column, cb)
+                elif within_tol(b[:rows], nun if rows == nn else nu, tol) or cproved(b, rows, nn, cb, tol):
+                    # its correction is within tol, proved without it (terms.kept_bound)
                     converged = True
                     worst = max(worst, it - 1)
                     break
-                _friction(nn, w, r, has_curve, speeds, curves, v_eps, cv, b, slope, force, True)
-            if not kept:
-                if not (constant and assembled):
-                    if not _assemble(jb, mass, ca, cv, nn, lo, els, y, w, blocks):
+                b[rows:] = 0.0
+                # (the first correction cannot refresh the factors: nothing to save for it)
+                size_ = csolve_saving(lu, lo, hi, lay, blocks, b, t, saved, not fresh and it > 1, column)
+                refreshed = size_ > tol and size_ > REFRESH * last and not fresh
+                if refreshed:
+                    if not constant and not _assemble(jb, mass, ca, cv, nn, lo, els, y, w, blocks):
                         return 3, k, worst, 0
-                    assembled = True
-                if not crefactor(lu, jb, slope, lo, hi, lay, blocks, t, col, column):
-                    return 3, k, worst, 0
-                kslope[:] = slope
-                kept, fresh, age = True, True, 0
-                nu, nun = _bound(nu0, nu0n, lu, jb, slope, lo, hi, lay, blocks, column, cb)
-            elif within_tol(b[:rows], nun if rows == nn else nu, tol) or cproved(b, rows, nn, cb, tol):
-                # its correction is within tol, proved without it (compiled.py)
-                converged = True
-                worst = max(worst, it - 1)
-                break
-            b[rows:] = 0.0
-            # (the first correction cannot refresh the factors: nothing to save for it)
-            size_ = csolve_saving(lu, lo, hi, lay, blocks, b, t, saved, not fresh and it > 1, column)
-            refreshed = size_ > tol and size_ > REFRESH * last and not fresh
-            if refreshed:
-                if not constant and not _assemble(jb, mass, ca, cv, nn, lo, els, y, w, blocks):
-                    return 3, k, worst, 0
-                if not crefactor(lu, jb, slope, lo, hi, lay, blocks, t, col, column):
-                    return 3, k, worst, 0
-                kslope[:] = slope
-                age = 0
-                nu, nun = _bound(nu0, nu0n, lu, jb, slope, lo, hi, lay, blocks, column, cb)
-                for i in range(nb):
-                    b[i] = saved[i]
-                csolve_kept(lu, lo, hi, lay, blocks, b, t, column)
-            fresh = False
-            if taylor and it == 1:  # and a bound on the next residual (passes._correct_bounded)
-                size_, scale, residual = correct_rows(nb, nn, d, b, slope, kslope, r, v_eps, cv)
-            elif estimate:  # the friction to first order, force + slope·b, within rem: the Taylor
-                # remainder alone (kslope = slope: F expanded at this iterate, whatever factors solved b)
-                size_, scale, rem = correct_rows(nb, nn, d, b, slope, slope, r, v_eps, cv)
-                for i in range(nn):
-                    force[i] += slope[i] * b[i]
-                residual = np.inf
-            else:
-                (size_, scale), residual = correct(nb, d, b), np.inf
-            if not np.isfinite(size_):
-                return 2, k, worst, first_bad(b)
-            if not refreshed and size_ <= tol:  # the reference stops before this correction
-                undo(nb, d, b)
-                converged = True
-                worst = max(worst, it - 1)
-                break
-            if it < max_iter and bound_proved(residual, nun, cb, rtol * scale + atol):  # (node rows)
-                converged = True  # the next correction is within tol, proved without it (as compiled.py)
-                worst = max(worst, it)
-                break
-            last = size_
-        if not converged:
-            return 1, k, worst, 0
-        bad = False
-        for i in range(nb):
-            update_row(i, d[i], x, v, a, dt, A_d, A_v, A_a, beta, gamma)
-            bad |= not_finite(a[i])
+                    if not crefactor(lu, jb, slope, lo, hi, lay, blocks, t, col, column):
+                        return 3, k, worst, 0
+                    kslope[:] = slope
+                    age = 0
+                    nu, nun = _bound(nu0, nu0n, lu, jb, slope, lo, hi, lay, blocks, column, cb)
+                    for i in range(nb):
+                        b[i] = saved[i]
+                    csolve_kept(lu, lo, hi, lay, blocks, b, t, column)
+                fresh = False
+                if taylor and it == 1:  # and a bound on the next residual (passes._correct_bounded)
+                    size_, scale, residual = correct_rows(nb, nn, d, b, slope, kslope, r, v_eps, cv)
+                elif estimate:  # the friction to first order, force + slope·b, within rem: the Taylor
+                    # remainder alone (kslope = slope: F expanded at this iterate, whatever factors solved b)
+                    size_, scale, rem = correct_rows(nb, nn, d, b, slope, slope, r, v_eps, cv)
+                    for i in range(nn):
+                        force[i] += slope[i] * b[i]
+                    residual = np.inf
+                else:
+                    (size_, scale), residual = correct(nb, d, b), np.inf
+                if not np.isfinite(size_):
+                    return 2, k, worst, first_bad(b)
+                if not refreshed and size_ <= tol:  # the reference stops before this correction
+                    undo(nb, d, b)
+                    converged = True
+                    worst = max(worst, it - 1)
+                    break
+                if it < max_iter and bound_proved(residual, nun, cb, rtol * scale + atol):  # (node rows)
+                    converged = True  # the next correction is within tol, proved without it (kept_bound)
+                    worst = max(worst, it)
+                    break
+                last = size_
+            if not converged:
+                return 1, k, worst, 0
+            if has_direct and node_terms and not has_src:  # a direct step next, if its friction stays
+                saturated = saturated_signs(d, state, stage, fr, signs, lin_rows)
+            bad = False
+            for i in range(nb):
+                update_row(i, d[i], x, v, a, dt, A_d, A_v, A_a, beta, gamma)
+                bad |= not_finite(a[i])
         for j in range(n - nb):
             i = nb + j
             x[i], v[i], a[i] = xp[k, j], vp[k, j], ap[k, j]
         age += 1
         if bad:
             return 2, k, worst, first_bad(a)
-    flags[0], flags[1], flags[2], bound[0], bound[7] = kept, assembled, age, nu, nun
+    flags[0], flags[1], flags[2], flags[3], bound[0], bound[7] = kept, assembled, age, saturated, nu, nun
     return 0, steps, worst, 0
 

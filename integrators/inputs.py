@@ -1,4 +1,4 @@
-"""The time-dependent inputs of the compiled loops (loads, frictions, source parameters and
+"""The time-dependent inputs of the compiled stepper (loads, frictions, source parameters and
 prescribed motion), evaluated in Python a block of chunks ahead: one evaluation costs tens of
 µs, as much as a hundred compiled steps of a small ring."""
 

@@ -134,7 +134,7 @@ def layout(form, free: np.ndarray, fixed: np.ndarray, condense: bool = True) -> 
 def constant_bound(form, cv: float, ca: float, lay: Layout) -> tuple[float, float]:
     """Bounds on the largest row sum of |A⁻¹| for a law with constant tangents, A = ca·M +
     Eᵀ·(∂f/∂ε + cv·∂f/∂ε̇)·E over the free DOFs (the stage tangent without the friction),
-    as ``terms._inverse_bound`` bounds it: when the comparison matrix ⟨A⟩ factorises with
+    as ``terms.inverse_bound`` bounds it: when the comparison matrix ⟨A⟩ factorises with
     positive pivots it is an M-matrix, |A⁻¹| <= ⟨A⟩⁻¹ (Ostrowski), and ⟨A⟩⁻¹·1 bounds the row
     sums.  (over every column, over the nodes' columns alone): the second, ⟨A⟩⁻¹·1 with the
     condensed DOFs' ones left out, bounds the correction of a residual that is 0 on their rows,

@@ -1,8 +1,8 @@
 """The one Newton of the fixed-step methods: modified Newton with kept factors, one set of
 tolerances (the options ``newton_rtol``, ``newton_atol``, ``newton_max_iter``).
 
-The Python steps solve their stage with ``Newton.solve``; the compiled loops run the same
-rule with the same object's tolerances (``Compiled`` and ``CompiledElements`` read them from
+The Python steps solve their stage with ``Newton.solve``; the compiled stepper runs the same
+rule with the same object's tolerances (``CompiledElements`` reads them from
 ``stepper.newton``).  The adaptive scipy methods keep their own.
 """
 
@@ -32,7 +32,7 @@ class Newton:
     system factorises once.  It stops at the first iterate whose
     correction would be at most rtol·(its step from the origin) + atol, and returns that
     iterate without the correction: so a compiled loop may stop on a proof that the
-    correction is that small (``terms._inverse_bound``) without computing it, and still
+    correction is that small (``terms.inverse_bound``) without computing it, and still
     take the steps of this reference."""
 
     REFRESH: ClassVar[float] = 0.1

@@ -1,8 +1,8 @@
-"""Keep numba's cache of the compiled loops in step with their sources.
+"""Keep numba's cache of the compiled stepper in step with its sources.
 
 numba keys a cached function by the stamp of its own file only, not by the files of the
-functions it inlines: after an edit or an upgrade of ``terms.py``, ``rows.py`` or
-``banded.py``, the cached ``compiled._advance`` would still run the old code.  On import the
+functions it inlines: after an edit or an upgrade of ``terms.py``, ``direct.py`` or
+``banded.py``, the cached ``elements_loop.advance_elements`` would still run the old code.  On import the
 package's cache (``integrators/__pycache__``) is cleared when a digest of its sources has
 changed.  (A law's element passes, in its generated module in ``derive/generated``, inline only
 that file's kernels, which numba's stamp of the file covers.)

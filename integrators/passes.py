@@ -1,4 +1,4 @@
-"""The loops' passes over the DOF vectors, shared by the compiled loops: the prediction, the
+"""The passes of the compiled stepper over the DOF vectors: the prediction, the
 correction and the update of a stage, their largest magnitudes and their checks."""
 
 from __future__ import annotations
@@ -26,7 +26,7 @@ def first_bad(y):
 
 @numba.njit(cache=True, fastmath=False)
 def within_tol(b, bound, tol):
-    """bound·max|b| <= tol, with 0 < bound < inf that of ``terms._kept_bound``: the correction of the
+    """bound·max|b| <= tol, with 0 < bound < inf that of ``terms.kept_bound``: the correction of the
     residual -b is within tol (False for a NaN in b)."""
     if not (bound > 0.0 and math.isfinite(bound)):
         return False

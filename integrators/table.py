@@ -1,7 +1,7 @@
 """Each fixed-step method as a table of coefficients, and one Python step over any table.
 
 A method supplies only ``table()``; ``TableMethod.step`` is the readable reference (and the
-test oracle of the compiled loops, which run the same table): the stage at t + c·Δt is
+test oracle of the compiled stepper, which runs the same table): the stage at t + c·Δt is
 solved by the shared Newton (``Integrator.solve_stage``), then the Newmark-form update.
 """
 

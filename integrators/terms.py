@@ -1,7 +1,6 @@
-"""The small compiled pieces the loops share: the smoothed friction and its speed curves, the
-source term's forces, the kept factors with a rank-one column, the residual row and
-the Newmark-form update (inlined into ``compiled._advance`` and ``elements_loop``; the linear
-loop's passes over the rows are in ``rows``)."""
+"""The stepper's small compiled node pieces: the smoothed friction and its speed curves, the
+source term's forces, bounds on the kept tangent's inverse with a rank-one column, the
+direct step's residual row, and the chunk's state in and out of the loop's order."""
 
 from __future__ import annotations
 
@@ -15,13 +14,12 @@ import numpy as np
 from beltlab.integrators import banded
 from beltlab.integrators.base import IntegratorError, State, describe
 from beltlab.integrators.newton import Newton
-from beltlab.integrators.passes import largest_abs
 from beltlab.integrators.sources import SourceTerm, address, no_source
 
 
 @dataclass(frozen=True, kw_only=True)
 class NodeTerms:
-    """The node terms both compiled forms share: the load g(t) and the friction
+    """The node terms of the compiled form: the load g(t) and the friction
     (r(t) + c(|v|))·tanh(v/v_eps) per DOF, their time-varying DOFs, and a source term."""
 
     load: np.ndarray
@@ -122,19 +120,6 @@ def add_source_forces(kern, src, rows, constants, par, xs, vs, cv, b, slope, col
             col[i] = -(Fx + cv * Fv)
 
 
-@numba.njit(inline="always")
-def refactor(lu, base, slope, lo, hi, col, z, rank1):
-    """Factors of base + diag(slope), and for a source term coupling its source into other rows the
-    kept rank-one column z = (those factors)⁻¹·col.  False for a zero pivot."""
-    if banded.factorise_shifted(lu, base, slope, lo, hi) >= 0:
-        return False
-    if rank1:
-        for i in range(z.shape[0]):
-            z[i] = col[i]
-        banded.solve(lu, lo, hi, z)
-    return True
-
-
 @numba.njit(cache=True, fastmath=False)
 def inverse_bound(lu, base, slope, lo, hi):
     """A bound on the largest row sum of |A⁻¹|, A = base + diag(slope) (band), factors in ``lu``.  When the
@@ -201,31 +186,12 @@ def with_column(nu, z, src, rank1):
 
 
 @numba.njit(inline="always")
-def solve_kept(lu, lo, hi, b, z, src, rank1):
-    """Solve with the kept tangent B + col·e_srcᵀ (Sherman–Morrison with z = B⁻¹·col)."""
-    banded.solve(lu, lo, hi, b)
-    rank_one(b, z, src, rank1)
-
-
-@numba.njit(inline="always")
 def rank_one(b, z, src, rank1):
     """b = B⁻¹·r made T⁻¹·r, T = B + col·e_srcᵀ and z = B⁻¹·col (Sherman–Morrison)."""
     if rank1:
         f = b[src] / (1.0 + z[src])
         for i in range(b.shape[0]):
             b[i] -= f * z[i]
-
-
-@numba.njit(inline="always")
-def solve_kept_saving(lu, lo, hi, b, saved, keep, z, src, rank1):
-    """``solve_kept``, the right-hand side into ``saved`` when ``keep``; the largest
-    |correction| when ``keep``, else 0 (see ``banded.solve_saving``)."""
-    if not rank1:
-        return banded.solve_saving(lu, lo, hi, b, saved, keep)
-    if keep:
-        saved[:] = b
-    solve_kept(lu, lo, hi, b, z, src, rank1)
-    return largest_abs(b) if keep else 0.0
 
 
 @numba.njit(inline="always")

@@ -1,4 +1,4 @@
-"""The compiled fixed-step loops against the Python reference steps, and the banded solver."""
+"""The compiled fixed-step stepper against the Python reference steps, and the banded solver."""
 
 import numpy as np
 import pytest
@@ -9,7 +9,7 @@ from beltlab.derive.assembly import NodalFriction, Ring
 from beltlab.experiments.runs import run
 from beltlab.experiments.scenario import config
 from beltlab.integrators import banded
-from beltlab.integrators.compiled import Compiled, LinearForm
+from beltlab.integrators.elements import CompiledElements, ElementForm
 from beltlab.rheology import Maxwell, Nordell4, Voigt
 
 FIXED_STEP = ("wilson", "newmark", "newmark-linear", "hht", "generalized-alpha")
@@ -36,7 +36,7 @@ def both(name, r, steps=150, dt=1e-3, speed=0.0, atol=0.0):
     ref = s0
     for _ in range(steps):
         ref = st.step(ref)
-    return ref, Compiled(st, LinearForm(**r.linear_form())).advance(s0, steps)
+    return ref, CompiledElements(st, ElementForm(**r.element_form())).advance(s0, steps)
 
 
 @pytest.mark.parametrize("name", FIXED_STEP)
@@ -54,14 +54,16 @@ def test_compiled_matches_reference(name, law, case):
         assert np.max(np.abs(a - b)) <= tol * np.max(np.abs(b))
 
 
-def test_no_linear_form_for_a_nonlinear_law():
+def test_every_law_runs_on_the_one_stepper_and_only_a_linear_one_steps_directly():
+    """A linear law with one coordinate an element (voigt) and a nonlinear one (voigt-sag) both
+    run on ``CompiledElements``; only the first has the direct step's rows."""
     from beltlab.rheology import VoigtSag
 
-    r = Ring(law=VoigtSag(EA=2e8, eta=2e6, w=500.0, a=1.2, eta_s=1e6), element_length=10.0,
-             node_mass=np.full(8, 2000.0), pretension=1e5)
-    assert r.linear_form() is None and r.element_form() is not None
-    st = integrators.create("wilson", r, 1e-3)
-    assert type(integrators.driver.compiled_loop(st)).__name__ == "CompiledElements"
+    for law, direct in ((Voigt(EA=2e8, eta=2e6), True), (VoigtSag(EA=2e8, eta=2e6, w=500.0, a=1.2, eta_s=1e6),
+                                                         False)):
+        r = Ring(law=law, element_length=10.0, node_mass=np.full(8, 2000.0), pretension=1e5)
+        loop = integrators.driver.compiled_loop(integrators.create("wilson", r, 1e-3))
+        assert isinstance(loop, CompiledElements) and loop.direct[0] is direct
 
 
 @pytest.mark.parametrize("lo", [1, 2, 3])
@@ -205,7 +207,7 @@ def test_speed_curves_compiled_match_reference(name, case):
     law = Voigt(EA=2e8, eta=2e6) if name != "hht" else Nordell4(K1=2e8, eta1=2e6, K2=1e8, eta2=5e7)
     r = curve_ring(law, driven=case == "start", flat_tail=case == "free-drive",
                    curve_from_zero=case != "running")
-    assert r.linear_form()["curves"] is not None
+    assert r.element_form()["curves"] is not None
     speed = {"start": 0.0, "free-drive": 0.0, "running": 3.5, "across-the-table": 2.9}[case]
     ref, fast = both(name, r, steps=300, speed=speed)
     for a, b in ((fast.x, ref.x), (fast.v, ref.v)):
@@ -277,7 +279,7 @@ def test_drive_forces_compiled_match_reference(name, mode):
     standstill along its curve, the coupling through its slip."""
     cfg = config.loads(dt1307(mode, hard=True), overrides={"elements": 120})
     r = run.build(cfg).ring
-    assert r.linear_form()["source"] is not None
+    assert r.element_form()["source"] is not None
     ref, fast = both(name, r, steps=300, dt=0.01, atol=1e-15)
     for a, b in ((fast.x, ref.x), (fast.v, ref.v)):
         assert np.max(np.abs(a - b)) <= 1e-10 * np.max(np.abs(b))

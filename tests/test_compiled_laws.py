@@ -67,7 +67,7 @@ def agree(fast, ref, tol=1e-10):
 @pytest.mark.parametrize("case", ["friction", "free-drive"])
 def test_every_law_compiled_matches_reference(method, name, case):
     """Law × scheme × drive kind (prescribed with resistance; a free pulley under a force and
-    brake) through the element kernels, the linear laws included (their general path)."""
+    brake) through the element kernels, the linear laws included (voigt with its direct step)."""
     r = ring(law(name), driven=case == "friction")
     if name == "voigt-sag" and method == "newmark-linear":
         # conditionally stable, and its sag coordinate's first-order equation is stiff: the
@@ -98,25 +98,23 @@ def test_a_nonlinear_law_under_a_drive_force(method, mode):
         "eta = 2.0e8 ", "eta = 2.0e8\nw = 1800.0\na = 1.2\neta_s = 1.0e6 ")
     cfg = config.loads(text, overrides={"elements": 120})
     r = run.build(cfg).ring
-    assert r.linear_form() is None and r.element_form()["source"] is not None
+    assert r.element_form()["source"] is not None
     ref, fast = elements_and_reference(method, r, steps=200, dt=0.01, atol=1e-15)
     agree(fast, ref)
 
 
-def test_the_loop_picks_the_linear_form_for_one_coordinate_per_element():
-    """The linear loop for voigt; the element loop, which condenses internal coordinates, for
-    a linear law with them and for a nonlinear law."""
-    st = integrators.create("wilson", ring(law("voigt")), 1e-3)
-    assert type(compiled_loop(st)).__name__ == "Compiled"
+SAG = ('law = "voigt"', 'law = "voigt-sag"')
+
+
+def test_the_stepper_condenses_one_internal_coordinate_an_element():
+    """For a law with internal coordinates (a linear one and a nonlinear one) the stepper's band
+    holds the nodes and the take-up alone: one internal coordinate an element is condensed."""
     for name in ("zener", "voigt-sag"):
         st = integrators.create("wilson", ring(law(name)), 1e-3)
         loop = compiled_loop(st)
         massive = np.count_nonzero(st.system.mass.diagonal()[st.free] > 0)  # the nodes and the take-up
         assert isinstance(loop, CompiledElements)
         assert loop.nn == massive and len(st.free) - loop.nn == st.system.n  # one per element, condensed
-
-
-SAG = ('law = "voigt"', 'law = "voigt-sag"')
 
 
 def test_a_voigt_sag_run_compiled_equals_python():
@@ -472,7 +470,7 @@ def test_a_brake_released_where_no_resistance_is_left_matches_the_reference(name
 def test_the_solver_state_is_a_snapshot_that_later_steps_leave_alone(name, compiled):
     """The solver state taken at a checkpoint holds its arrays as they were there: the steps
     after it, in the same run, refresh the factors and age the kept tangent but not the saved
-    copy (the linear and element loops, and the Python path's sparse Jacobian)."""
+    copy (the compiled stepper, and the Python path's sparse Jacobian)."""
     r = ring(law(name), driven=False)
     st = integrators.create("wilson", r, 1e-3)
     taken = []

@@ -1,7 +1,6 @@
-"""The compiled loop's narrow-band paths and its Newton against the Python reference: the direct
-step and the first Newton rows with the neighbours in registers (tridiagonal: a prescribed drive;
-half-width 2: a free drive or a take-up), the first correction fused with the update made
-ahead, the later Newton iterations that evaluate only the resistance, the tanh, and a
+"""The compiled stepper's narrow-band paths and its Newton against the Python reference: the
+direct step (tridiagonal: a prescribed drive; half-width 2: a free drive or a take-up) and its
+rows against the reference's tangents, the direct step against Newton alone, the tanh, and a
 checkpoint from before the kept tangent was saved."""
 
 import numpy as np
@@ -11,8 +10,7 @@ from test_compiled import FIXED_STEP, both, ring
 from beltlab import integrators
 from beltlab.derive.assembly import NodalFriction, Ring
 from beltlab.integrators import banded
-from beltlab.integrators.compiled import Compiled, LinearForm
-from beltlab.integrators.rows import stage_rows, stage_rows_narrow
+from beltlab.integrators.elements import CompiledElements, ElementForm
 from beltlab.integrators.terms import _tanh
 from beltlab.rheology import Voigt, Zener, make_law
 
@@ -44,7 +42,7 @@ def test_the_narrow_bands_match_the_reference(driven, width, case, name):
     (Newton), and running saturated (the direct step with the resistance's signs)."""
     r = ring(Voigt(EA=2e8, eta=2e6), friction=case != "linear", driven=driven, takeup=None)
     st = integrators.create(name, r, 1e-3)
-    loop = Compiled(st, LinearForm(**r.linear_form()))
+    loop = CompiledElements(st, ElementForm(**r.element_form()))
     assert (loop.lo, loop.hi) == (width, width)
     ref, fast = both(name, r, steps=200, speed=2.0 if case == "running" else 0.0, atol=1e-14)
     for a, b in ((fast.x, ref.x), (fast.v, ref.v)):
@@ -59,43 +57,16 @@ def test_a_take_up_on_a_free_ring_is_a_band_of_half_width_2_and_matches():
     assert np.max(np.abs(fast.x - ref.x)) <= 1e-10 * np.max(np.abs(ref.x))
 
 
-def test_the_narrow_rows_are_the_general_rows():
-    """The first Newton iteration's rows with the neighbours in registers give the same bits as
-    the general rows over the padded copies."""
-    for driven in (True, False):
-        r = ring(Voigt(EA=2e8, eta=2e6), driven=driven, takeup=None)
-        st = integrators.create("wilson", r, 1e-3)
-        c = Compiled(st, LinearForm(**r.linear_form()))
-        nb, lo = c.nb, c.lo
-        assert (lo, c.hi) == ((1, 1) if driven else (2, 2))
-        rng = np.random.default_rng(1)
-        x, v, a, d = (rng.normal(0, s, len(c.perm)) for s in (1.0, 0.01, 0.1, 1e-4))
-        T = c.table
-        out = []
-        for f in (stage_rows, stage_rows_narrow):
-            b, slope, force, wp = np.zeros(nb), np.zeros(nb), np.zeros(nb), np.zeros(nb + 2 * lo)
-            rows = (c.mass, *c.bands, c.f0, c.load, np.zeros(nb))
-            friction = (c.friction, c.curve[1], False, c.curve[0], c.curve[2], c.curve[4], 0.01)
-            stage, out_ = (T[1], T[2], T[3], T[4], T[5], T[6]), (b, slope, force)
-            if f is stage_rows:
-                curved = f(nb, lo, (x, v, a), d, rows, np.zeros(nb + 2 * lo), wp, friction, stage, out_)
-            else:
-                curved = f(c.hi, nb, lo, (x, v, a), d, rows, wp, friction, stage, out_)
-            out.append((curved, b, slope, force, wp))
-        assert out[0][0] == out[1][0]
-        for p, q in zip(out[0][1:], out[1][1:], strict=True):
-            np.testing.assert_array_equal(p, q)
-
-
 @pytest.mark.parametrize("name", ["wilson", "hht"])
 @pytest.mark.parametrize("law", ["burgers", "prony"])
 def test_the_wide_bands_match_the_reference(name, law):
-    """Laws with more internal coordinates (half-widths 3 and 6): the general paths."""
+    """Laws with more internal coordinates (condensed out of the band) on a free ring with a
+    take-up, whose band is wider than 2: the general paths."""
     params = {"burgers": {"EA1": 2e8, "eta1": 2e9, "EA2": 1e8, "eta2": 5e7},
               "prony": {"EA_inf": 1.5e8, "EA": [3e7, 2e7, 1e7], "eta": [3e6, 2e7, 1e8]}}[law]
     r = ring(make_law(law, params), driven=False)
     st = integrators.create(name, r, 1e-3)
-    assert Compiled(st, LinearForm(**r.linear_form())).lo > 2
+    assert CompiledElements(st, ElementForm(**r.element_form())).lo > 2
     ref, fast = both(name, r, steps=150, atol=1e-14)
     assert np.max(np.abs(fast.x - ref.x)) <= 1e-10 * np.max(np.abs(ref.x))
 
@@ -111,10 +82,10 @@ def test_a_checkpoint_without_the_kept_tangent_factorises_afresh(left_out):
     r = ring(Voigt(EA=2e8, eta=2e6), driven=False)
     st = integrators.create("wilson", r, 1e-3, newton_rtol=1e-15, newton_atol=1e-17)
     s0 = st.init(0.0, np.zeros(r.n_dof), np.zeros(r.n_dof))
-    a = Compiled(st, LinearForm(**r.linear_form()))
+    a = CompiledElements(st, ElementForm(**r.element_form()))
     mid = a.advance(s0, 90)  # (not at 100: the factors' age, 20 steps, would refresh them anyway)
     saved = {k: v.copy() for k, v in a.solver_state().items() if k != left_out}
-    b = Compiled(st, LinearForm(**r.linear_form()))
+    b = CompiledElements(st, ElementForm(**r.element_form()))
     b.restore_solver_state(saved)
     assert b.flags[0] == 0
     end = b.advance(mid, 100)
@@ -123,9 +94,34 @@ def test_a_checkpoint_without_the_kept_tangent_factorises_afresh(left_out):
         ref = st.step(ref)
     assert np.max(np.abs(end.x - ref.x)) <= 1e-10 * np.max(np.abs(ref.x))
     # with the tangent saved, the restored loop repeats the same bits
-    c = Compiled(st, LinearForm(**r.linear_form()))
+    c = CompiledElements(st, ElementForm(**r.element_form()))
     c.restore_solver_state({k: v.copy() for k, v in a.solver_state().items()})
     np.testing.assert_array_equal(c.advance(mid, 50).x, a.advance(mid, 50).x)
+
+
+def test_a_checkpoint_while_running_saturated_carries_the_friction_signs():
+    """Running saturated, the steps are direct on the friction's signs: a checkpoint with them
+    continues in the same bits; one without them (an older one) takes a Newton step first, and
+    both stay with the reference."""
+    r = ring(Voigt(EA=2e8, eta=2e6), driven=False)
+    st = integrators.create("wilson", r, 1e-3, newton_rtol=1e-13, newton_atol=1e-16)
+    s0 = st.init(0.0, np.zeros(r.n_dof), np.r_[np.full(r.n, 2.0), np.zeros(r.n_dof - r.n)])
+    a = CompiledElements(st, ElementForm(**r.element_form()))
+    mid = a.advance(s0, 90)
+    assert a.flags[3] == 1 and np.count_nonzero(a.sgn == 1.0) == r.n  # every node's friction forward
+    state = {k: v.copy() for k, v in a.solver_state().items()}
+    ends = []
+    for saved in (state, {k: v for k, v in state.items() if k != "compiled_sgn"}):
+        b = CompiledElements(st, ElementForm(**r.element_form()))
+        b.restore_solver_state({k: v.copy() for k, v in saved.items()})
+        assert b.flags[3] == (1 if "compiled_sgn" in saved else 0)
+        ends.append(b.advance(mid, 100))
+    np.testing.assert_array_equal(ends[0].x, a.advance(mid, 100).x)
+    ref = s0
+    for _ in range(190):
+        ref = st.step(ref)
+    for end in ends:
+        assert np.max(np.abs(end.x - ref.x)) <= 1e-10 * np.max(np.abs(ref.x))
 
 
 @pytest.mark.parametrize("lo", [1, 2])
@@ -162,7 +158,7 @@ def test_a_friction_ring_with_nodes_in_the_smooth_zone_and_others_saturated():
         ref = s0
         for _ in range(150):
             ref = st.step(ref)
-        fast = Compiled(st, LinearForm(**r.linear_form())).advance(s0, 150)
+        fast = CompiledElements(st, ElementForm(**r.element_form())).advance(s0, 150)
         assert np.max(np.abs(fast.x - ref.x)) <= 1e-10 * np.max(np.abs(ref.x)), name
 
 
@@ -210,7 +206,7 @@ def test_inputs_evaluated_ahead_are_each_chunks_own(mode):
     st = integrators.create("wilson", ring, 1e-3)
     zero = np.zeros(ring.n_dof)
     s = st.init(0.0, zero, zero)
-    loop = Compiled(st, LinearForm(**ring.linear_form()))
+    loop = CompiledElements(st, ElementForm(**ring.element_form()))
     ahead = ChunkInputs(loop)
     used = 0
     for k, steps in [(0, 100), (100, 100), (200, 37), (237, 250), (487, 100), (50, 100), (50, 3000)]:
@@ -226,53 +222,13 @@ def test_inputs_evaluated_ahead_are_each_chunks_own(mode):
     assert len(once.block[0]) == 100  # a run of one chunk evaluates that chunk alone
 
 
-@pytest.mark.parametrize("h", [1, 2])
-def test_the_first_correction_fused_with_the_update_ahead_is_the_separate_passes(h):
-    """``rows.solve_correct_ahead`` (the solve, its correction with the Taylor bound and the
-    update made ahead into other arrays, in one pass each way) gives the bits of the solve,
-    ``correct_bounded`` and ``newton_update`` one after another, and leaves x, v and a alone;
-    a NaN in the residual comes out as a NaN size."""
-    from beltlab.integrators.passes import correct_bounded
-    from beltlab.integrators.rows import newton_update, solve_correct_ahead
-
-    n, rng = 500, np.random.default_rng(7)
-    ab = rng.normal(0.0, 0.3, (n, 2 * h + 1))
-    ab[:, h] = 4.0
-    lu = ab.copy()
-    banded.factorise(lu, h, h)
-    x, v, a, d, b = (rng.normal(0.0, s, n) for s in (1.0, 0.01, 0.1, 1e-4, 1e-3))
-    slope, kslope, r = rng.uniform(0, 1e6, n), rng.uniform(0, 1e6, n), rng.uniform(0, 300, n)
-    coef = (1e-3, 1.4e6, -2.1e3, -0.4, 1 / 6, 0.5, 1.4e-3, 9.8e-7)  # dt, A_d, A_v, A_a, beta, gamma, p_v, p_a
-    x1, v1, a1, d1, b1 = (y.copy() for y in (x, v, a, d, b))
-    banded.solve(lu, h, h, b1)
-    corrected = correct_bounded(n, d1, b1, slope, kslope, r, 0.01, 700.0)
-    zeros = np.zeros(n)
-    friction = (r, zeros.astype(bool), False, np.zeros(1), np.zeros((n, 1)), np.ones(n), 0.01)
-    rows = (zeros, zeros, zeros, zeros, zeros, zeros)  # f0 and g: no sign to set (not saturated)
-    bad, scale = newton_update(n, h, False, d1, b1, np.zeros(n + 2 * h), 700.0, friction,
-                                (zeros, zeros.copy(), zeros.copy()), rows, (x1, v1, a1), coef)
-    xn, vn, an, dn = (np.full(n, np.nan) for _ in range(4))
-    x0, v0, a0 = x.copy(), v.copy(), a.copy()
-    ahead = ((slope, kslope), friction, 700.0, (x, v, a), (xn, vn, an, dn), coef)
-    rhs, d_in = b.copy(), d.copy()
-    out = solve_correct_ahead(h, n, lu, False, b, d, *ahead)
-    assert out == (*corrected, bad, scale)
-    for p, q in ((b, b1), (xn, x1), (vn, v1), (an, a1), (dn, d1), (x, x0), (v, v0), (a, a0)):
-        np.testing.assert_array_equal(p, q)
-    banded.forward(lu, h, h, rhs, rhs, False)  # swept: the forward sweep made before (rows.friction_swept)
-    assert solve_correct_ahead(h, n, lu, True, rhs, d_in, *ahead) == out
-    np.testing.assert_array_equal(rhs, b1)
-    b[n // 2] = np.nan
-    assert np.isnan(solve_correct_ahead(h, n, lu, False, b, d, *ahead)[0])
-
-
 @pytest.mark.parametrize("speed", [0.0, 2.0])
 @pytest.mark.parametrize("driven", [True, False])
-def test_updates_made_ahead_carry_across_chunks(driven, speed):
-    """From rest in the smooth zone of the tanh every step's Newton takes the fused first
-    correction, whose update made ahead swaps the state's arrays; running saturated, the steps
-    are direct (their update in place) after a first Newton stage: chunks of one step, of seven
-    and one chunk give the same bits, and stay with the reference."""
+def test_chunks_do_not_change_the_direct_steps(driven, speed):
+    """From rest in the smooth zone of the tanh every step is Newton's; running saturated, the
+    steps are direct after a first Newton stage, their friction signs carried from chunk to
+    chunk: chunks of one step, of seven and one chunk give the same bits, and stay with the
+    reference."""
     def run(every, compiled):
         r = ring(Voigt(EA=2e8, eta=2e6), driven=driven, takeup=None)
         st = integrators.create("wilson", r, 1e-3)
@@ -284,35 +240,49 @@ def test_updates_made_ahead_carry_across_chunks(driven, speed):
             np.testing.assert_array_equal(p, q)
     assert np.max(np.abs(one.x - ref.x)) <= 1e-8 * np.max(np.abs(ref.x))
 
+@pytest.mark.parametrize("driven", [True, False])
+def test_the_direct_rows_are_the_references_tangents_and_force(driven):
+    """``elements.direct_rows`` (K and C from the law's tangents at rest, f0 from its forces at the
+    pre-strain) against the reference's sparse tangents and force at rest, in the loop's order:
+    the bands, the prescribed columns and f0."""
+    import scipy.sparse as sps
 
-@pytest.mark.parametrize("h", [1, 2])
-def test_the_resistance_with_the_forward_sweep_is_the_separate_passes(h):
-    """``rows.friction_swept`` gives the bits of ``_friction``, ``passes.within_tol`` and the
-    forward sweep one after another, the residual in ``saved``; some rows on the tanh's smooth
-    part, some saturated, some without resistance; and a bound that proves it."""
-    from beltlab.integrators.passes import within_tol
-    from beltlab.integrators.rows import _friction, friction_swept
+    r = ring(Voigt(EA=2e8, eta=2e6), driven=driven, takeup=5)
+    st = integrators.create("wilson", r, 1e-3)
+    loop = CompiledElements(st, ElementForm(**r.element_form()))
+    ok, Kb, Cb, f0, kp, ki, kx, cp, ci, cx = loop.direct[:10]
+    assert ok
+    zero = np.zeros(r.n_dof)
+    nf, r.node_force = r.node_force, None  # the law alone, as the rows hold it
+    K, C = (A.tocsr()[loop.perm][:, loop.perm] for A in r.tangents(0.0, zero, zero))
+    force = r.force(0.0, zero, zero)[loop.perm]
+    r.node_force = nf
+    nb = loop.nb
+    for band, (p, i, x), A in ((Kb, (kp, ki, kx), K), (Cb, (cp, ci, cx), C)):
+        np.testing.assert_allclose(band, banded.to_band(A[:nb, :nb], loop.lo, loop.hi), rtol=1e-14, atol=0)
+        rim = sps.csc_matrix((x, i, p), shape=(nb, r.n_dof - nb)).toarray()
+        np.testing.assert_allclose(rim, A[:nb, nb:].toarray(), rtol=1e-14, atol=0)
+    np.testing.assert_allclose(f0, -force[:nb], rtol=1e-14, atol=1e-9 * np.max(np.abs(force)))
 
-    n, rng = 400, np.random.default_rng(11)
-    ab = rng.normal(0.0, 0.3, (n, 2 * h + 1))
-    ab[:, h] = 4.0
-    lu = ab.copy()
-    banded.factorise(lu, h, h)
-    wp = np.concatenate([np.zeros(h), rng.normal(0.0, 0.05, n), np.zeros(h)])
-    r = rng.uniform(0, 300, n)
-    r[::9] = 0.0
-    b0 = rng.normal(0.0, 1.0, n)
-    for bound, tol in ((1e-6, 1e-9), (1e-12, 1e-9), (np.inf, 1.0)):
-        b1, s1, f1, b2, s2, f2, saved = (np.zeros(n) for _ in range(7))
-        b1[:], b2[:] = b0, b0
-        friction = (r, np.zeros(n, bool), False, np.zeros(1), np.zeros((n, 1)), np.ones(n), 0.01)
-        curved = _friction(n, h, wp, friction, 700.0, (b1, s1, f1))
-        small = within_tol(b1, bound, tol)
-        raw = b1.copy()
-        banded.forward(lu, h, h, b1, b1, False)
-        swept = friction_swept(h, n, h, lu, wp, friction, 700.0, (b2, s2, f2), saved, bound, tol)
-        assert swept == (curved, small)
-        for p, q in ((b2, b1), (s2, s1), (f2, f1), (saved, raw)):
-            np.testing.assert_array_equal(p, q)
-    assert curved and not small and within_tol(raw, 1e-12, 1e-9)
 
+@pytest.mark.parametrize("case", ["linear", "running", "smooth"])
+def test_the_direct_step_is_newtons_step(case):
+    """The same loop with its direct step switched off (every step Newton's) and on: the same
+    states within the (tight) Newton tolerance, linear, running saturated, and from rest through the
+    tanh's smooth zone into saturation (2 s at 0.1 m/s², 20·v_eps = 0.2 m/s; direct steps only
+    after it).  The states differ in their last bits: the direct steps were taken."""
+    r = ring(Voigt(EA=2e8, eta=2e6), friction=case != "linear", driven=True, takeup=5)
+    st = integrators.create("wilson", r, 1e-3, newton_rtol=1e-13, newton_atol=1e-16)
+    speed = 2.0 if case == "running" else 0.0
+    s0 = st.init(0.0, np.zeros(r.n_dof), np.r_[np.full(r.n, speed), np.zeros(r.n_dof - r.n)])
+    out = []
+    for direct in (True, False):
+        loop = CompiledElements(st, ElementForm(**r.element_form()))
+        assert loop.direct[0]
+        if not direct:
+            loop.direct = (False, *loop.direct[1:])
+        out.append(loop.advance(s0, 3000 if case == "smooth" else 400))
+    a, b = out
+    assert not np.array_equal(a.x, b.x)
+    for p, q in ((a.x, b.x), (a.v, b.v)):
+        assert np.max(np.abs(p - q)) <= 1e-10 * np.max(np.abs(q))

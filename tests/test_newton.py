@@ -49,7 +49,7 @@ def test_one_set_of_tolerances_for_the_python_steps_and_the_compiled_loops(name)
 def test_the_compiled_loop_stops_at_the_reference_iteration_limit(max_iter, sag):
     """newton_max_iter counts the iteration that tests the last correction: where the reference
     runs out, the compiled loops (which may prove that test without the solve) run out too, at
-    the same step: the linear loop (voigt) and the element loop (voigt-sag)."""
+    the same step: the stepper on a linear law (voigt) and on a nonlinear one (voigt-sag)."""
     from beltlab.rheology import Voigt
 
     r = ring(VoigtSag(EA=2e8, eta=2e6, w=500.0, a=1.2, eta_s=1e6) if sag else Voigt(EA=2e8, eta=2e6),
