@@ -166,8 +166,8 @@ def _residual(n, nb, nn, state, d, padded, loads, elements, friction, stage, out
 
 @numba.njit(cache=True, fastmath=False)
 def _friction(nn, w, r, has_curve, speeds, curves, v_eps, cv, b, slope, force, change):
-    """The friction of the first nn rows (the others, condensed, have none), as in
-    the direct step: b less it at the velocities w (with ``change``, less its change since
+    """The friction of the first nn rows (the others, condensed, have none): b less it at
+    the velocities w (with ``change``, less its change since
     ``force``), its tangent into slope and its value into force (0 on a row without one: a
     friction switched off, a released brake, leaves no old value there)."""
     for i in range(nn):

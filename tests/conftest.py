@@ -51,35 +51,6 @@ t_end = {t_end}
 output_interval = {output_interval}
 """
 
-@pytest.fixture(scope="session", autouse=True)
-def _stepper_compiled_once():
-    """The compiled stepper, compiled (or loaded from numba's cache) by one test process at a
-    time: on an empty cache the workers of ``pytest -n`` would otherwise each compile the same
-    stepper at once, on the same two cores; the others then wait and load it from the cache.
-    (It changes no result: every test still runs its own steps.)"""
-    import fcntl
-    import tempfile
-    from pathlib import Path
-
-    import numpy as np
-
-    from beltlab import integrators
-    from beltlab.derive.assembly import NodalFriction, Ring
-    from beltlab.rheology import Voigt
-
-    ring = Ring(law=Voigt(EA=2e8, eta=2e6), element_length=10.0, node_mass=np.full(6, 2000.0),
-                pretension=1e5, node_force=NodalFriction(np.zeros(6), np.full(6, 50.0), 0.01))
-    with open(Path(tempfile.gettempdir()) / "beltlab-tests-compile.lock", "w") as lock:
-        fcntl.flock(lock, fcntl.LOCK_EX)
-        try:
-            st = integrators.create("wilson", ring, 1e-3)
-            s = st.init(0.0, np.zeros(ring.n_dof), np.zeros(ring.n_dof))
-            integrators.integrate(st, s, 2, 1, lambda k, s: None, False)
-        finally:
-            fcntl.flock(lock, fcntl.LOCK_UN)
-    yield
-
-
 DEFAULTS = dict(length=500.0, elements=20, eta=1.0e6, load=60.0, carry_res="friction = 0.025",
                 return_res="friction = 0.025", start_time=10.0, profile="harrison",
                 takeup='kind = "gravity"\nmass = 8000.0\nposition = 50.0', dt=0.01, t_end=20.0,

@@ -6,6 +6,7 @@ import scipy.sparse as sps
 
 from beltlab import integrators
 from beltlab.derive.assembly import NodalFriction, Ring
+from beltlab.experiments.model import drives
 from beltlab.experiments.runs import run
 from beltlab.experiments.scenario import config
 from beltlab.integrators import banded
@@ -308,11 +309,11 @@ def drive_formula(cfg, t: float, x: float, v: float) -> np.ndarray:
         else:
             torque = np.interp(wm, w, T)
         return np.array([d.efficiency * torque * ratio])
-    vm = max(float(d.motion()(t)[1]), 1e-9)
+    vm = max(float(drives.motion(d)(t)[1]), 1e-9)
     if d.mode == "coupling":
         k, scale = d.start_factor, d.nominal_force * (vm / d.speed) ** 2
         return np.array([scale * k * np.tanh(np.arctanh(1 / k) / d.slip * (vm - v) / vm)])
-    x_ref = float(d.motion()(t)[0])
+    x_ref = float(drives.motion(d)(t)[0])
     shares = np.array([u.share for u in cfg.drives])
     limits = np.array([u.max_force or np.inf for u in cfg.drives])
     clamp = limits.sum() if d.anti_windup else np.inf
@@ -334,7 +335,7 @@ def test_drive_kernels_against_their_formulas(mode):
     for k, (t, x0, v0) in enumerate(zip(rng.uniform(0.1, 70, 300), rng.uniform(-5, 200, 300),
                                         rng.uniform(-1, 7, 300), strict=True)):
         if mode != "torque" and mode != "coupling" and k % 2:  # near the reference: inside the limits
-            x_ref, v_ref = cfg.drive.motion()(t)[:2]
+            x_ref, v_ref = drives.motion(cfg.drive)(t)[:2]
             x0, v0 = float(x_ref) + rng.normal(0, 0.01), float(v_ref) + rng.normal(0, 0.01)
         F, Fx, Fv = term.at(t, x0, v0)
         f0 = drive_formula(cfg, t, x0, v0)

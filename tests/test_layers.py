@@ -65,14 +65,11 @@ def test_imports_point_one_way():
 
 # experiments' subpackages, in the order their imports point (each imports only those before it)
 ROLES = ("scenario", "model", "runs", "plots", "studies", "interface")
-# the imports that still point the other way (docs/architecture.md): none may be added
-DOWNWARD = {("experiments.scenario.drive_kinds", "experiments.model.drives"),
-            ("experiments.scenario.drive_kinds", "experiments.model.profiles")}
 
 
 def test_experiments_subpackages_import_in_their_order():
-    """scenario ← model ← runs ← plots ← studies ← interface, with the listed exceptions alone;
-    each exception is still there (else it is struck off the list)."""
+    """scenario ← model ← runs ← plots ← studies ← interface: no module imports one of a later
+    role (the scenario is data; what it gives the ring is built in the model)."""
     def role(module):
         parts = module.split(".")
         return ROLES.index(parts[1]) if len(parts) > 2 and parts[0] == "experiments" and parts[1] in ROLES \
@@ -83,7 +80,7 @@ def test_experiments_subpackages_import_in_their_order():
         for dep in deps:
             if role(name) is not None and role(dep) is not None and role(dep) > role(name):
                 seen.add((name, dep))
-    assert seen == DOWNWARD
+    assert seen == set()
     assert all(role(m) is not None for m in MODULES if m.startswith("experiments.") and m.count(".") > 1
                and m.split(".")[1] not in ("configs", "cases"))
 

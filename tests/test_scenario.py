@@ -118,6 +118,65 @@ def test_a_new_drive_kind_is_one_class(constant_force_kind):
         loaded('mode = "constant-force"\nforce = -1.0')
 
 
+class StraightLine(drive_kinds.FreePulley, drive_kinds.Powered):
+    """A motor on a straight force-speed line, F = 3e4·(1 - v/5), its controller registered
+    with the model (the form of docs/architecture.md)."""
+
+    mode: Literal["straight-line"] = "straight-line"
+    action: ClassVar[str] = "start"
+
+
+class StraightLineOnItsClass(StraightLine):
+    """The same motor in the earlier form: the controller a method of its class."""
+
+    mode: Literal["straight-line-method"] = "straight-line-method"
+
+    def own_controller(self, cfg, nodes, n, resistance):
+        return _straight_line(n)
+
+
+def _straight_line(n):
+    from types import SimpleNamespace
+
+    from beltlab.experiments.model import drives
+
+    line = SimpleNamespace(torque_curve=[[0.0, 3e4], [60 * 5.0 / (2 * np.pi), 0.0]], gear_ratio=1.0,
+                           pulley_radius=1.0, efficiency=1.0)
+    return drives.motor(line, n)
+
+
+def test_a_drive_kind_is_data_and_its_forces_are_the_models():
+    """A drive kind's own forces registered with ``model.drives.own_controller`` run as the same
+    forces written as a method of the kind (the earlier form, still served), to the bit, and as
+    the torque kind's same straight line; a take-up kind's pull likewise (``model.takeups``)."""
+    from beltlab.experiments.model import drives
+    from beltlab.experiments.model import takeups as takeup_physics
+
+    drives.own_controller.register(StraightLine)(lambda drive, cfg, nodes, n, resistance: _straight_line(n))
+    drive_kinds.DRIVE.register("straight-line", StraightLine)
+    drive_kinds.DRIVE.register("straight-line-method", StraightLineOnItsClass)
+    runs = [simulate(loaded(f'mode = "{mode}"', t_end=2.0))
+            for mode in ("straight-line", "straight-line-method")]
+    torque = simulate(loaded('mode = "torque"\ntorque_curve = [[0, 3e4], [%r, 0]]\ngear_ratio = 1.0\n'
+                             'pulley_radius = 1.0' % (60 * 5.0 / (2 * np.pi)), t_end=2.0))
+    assert float(abs(runs[0].tension - runs[1].tension).max()) == 0.0
+    assert float(abs(runs[0].tension - torque.tension).max()) == 0.0
+    assert float(runs[0].velocity.isel(time=-1, node=0)) > 0.01  # the motor moved the belt
+
+    class Lever(takeups.Carriage):
+        kind: Literal["lever"]
+
+        def pull_and_friction(self, g):  # the earlier form
+            return 1.0 * self.mass * g, 0.0
+
+    takeups.TAKEUP.register("lever", Lever)
+    gravity = loaded(t_end=2.0)
+    lever = gravity.replace({"takeup.kind": "lever"})
+    g = 9.81
+    assert takeup_physics.make(lever.takeup, 25.0, g, 0.01, False) == \
+        takeup_physics.make(gravity.takeup, 25.0, g, 0.01, False)
+
+
 def test_every_number_of_every_section_has_its_unit():
     """The sections carry the units of their numeric keys (config.UNITS is built from them)."""
     from beltlab.experiments.scenario import sections, strands

@@ -15,7 +15,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from beltlab.derive.assembly import NodalFriction, Ring
-from beltlab.experiments.model import drives, running
+from beltlab.experiments.model import drives, running, takeups
 from beltlab.experiments.scenario.settings import Scenario, Strand
 
 
@@ -227,8 +227,8 @@ def build(cfg: Scenario) -> Conveyor:
     V = np.full(n, cfg.drive.speed)
     running = float(np.sum((R + forces.curve(V)[0]) * np.tanh(V / cfg.simulation.v_eps)) - G.sum())
 
-    takeup = cfg.takeup.make(l, g, cfg.simulation.v_eps, cfg.drive.stopping)
-    profile = None if coast else cfg.drive.motion()
+    takeup = takeups.make(cfg.takeup, l, g, cfg.simulation.v_eps, cfg.drive.stopping)
+    profile = None if coast else drives.motion(cfg.drive)
 
     def motion(t):  # t a time, or an array of them (a row each: see integrators.inputs._at_times)
         x, v, a = profile(t)

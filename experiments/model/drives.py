@@ -19,10 +19,16 @@ one drive node and its tangents at the head pulley's state), and its controller 
 its ``source_term``: the Python reference (``source_controller``) and the compiled loops call
 that same kernel.  Each controller takes ``tangents=False`` to give its force alone,
 (f, None, None): a sample needs no more.
+
+What each drive kind of the scenario (``scenario.drive_kinds``, data alone) gives the ring is
+here too: its motion (``motion``), the forces of its own that depend on the belt state
+(``own_controller``; a new kind registers its own with ``@own_controller.register(Kind)``),
+and the acceleration its start holds the belt to (``target_acceleration``).
 """
 
 from __future__ import annotations
 
+import functools
 import math
 import warnings
 
@@ -31,6 +37,7 @@ import scipy.sparse as sps
 
 from beltlab.experiments.errors import BeltlabError
 from beltlab.experiments.model import profiles
+from beltlab.experiments.scenario import drive_kinds as kinds
 from beltlab.integrators import sources
 
 
@@ -183,7 +190,7 @@ def reference(cfg, demand: float = 0.0):
     ramps from the design speed to 0 over stop_time by the same profile's shape, with the
     position offset demand/ki that holds the running demand at t = 0."""
     d = cfg.drive
-    shape = d.motion()
+    shape = motion(d)
     if d.action == "start":
         return lambda t: shape(t)[:2]
     V, offset = d.speed, demand / d.ki
@@ -284,9 +291,72 @@ def _sum(a, b):
 
 
 def make(cfg, nodes: np.ndarray, n: int, resistance: float):
-    """The controller a config's drives need, or None: the drive kind's own and the holdbacks."""
+    """The controller a config's drives need, or None: the drive kind's own (switched off at
+    its ``power_off``) and the holdbacks."""
     held = [u.node for u in cfg.drives if u.holdback]
-    own = cfg.drive.controller(cfg, nodes, n, resistance)
+    own = own_controller(cfg.drive, cfg, nodes, n, resistance)
+    off = getattr(cfg.drive, "power_off", None)
+    if own is not None and off is not None:
+        own = switched_off(own, off, n)
     if not held or cfg.drive.prescribed:  # a prescribed pulley needs no holdback
         return own
     return holdback(np.array(held), n) if own is None else _sum(own, holdback(np.array(held), n))
+
+
+# -- what each drive kind gives the ring ------------------------------------------------------
+
+@functools.singledispatch
+def motion(drive):
+    """t -> (x, v, a) of the pulley (prescribed) or of its reference (tracked): the start profile."""
+    return profiles.make(drive)
+
+
+@motion.register(kinds.ControlledStop)
+def _(drive):
+    return profiles.make({**drive, "start_time": drive.stop_time})  # from the speed to 0 in stop_time
+
+
+@functools.singledispatch
+def own_controller(drive, cfg, nodes: np.ndarray, n: int, resistance: float):
+    """The forces of a drive kind's own that depend on the belt state (a controller), or None.
+    (A kind written for the earlier form, with an ``own_controller`` method of its own, keeps it.)"""
+    method = getattr(drive, "own_controller", None)
+    return None if method is None else method(cfg, nodes, n, resistance)
+
+
+@own_controller.register(kinds.TorqueDrive)
+def _(drive, cfg, nodes, n, resistance):
+    return None if drive.torque_curve is None else _warned_if_weak(motor(drive, n), n, resistance)
+
+
+@own_controller.register(kinds.WoundRotorDrive)
+def _(drive, cfg, nodes, n, resistance):
+    return _warned_if_weak(wound_rotor(drive, n), n, resistance)
+
+
+@own_controller.register(kinds.ControlledDrive)
+@own_controller.register(kinds.ControlledStop)
+def _(drive, cfg, nodes, n, resistance):
+    return speed_controller(cfg, nodes, n, resistance)
+
+
+@own_controller.register(kinds.CouplingDrive)
+def _(drive, cfg, nodes, n, resistance):
+    return coupling(drive, n)
+
+
+def _warned_if_weak(control, n: int, resistance: float):
+    """A motor's controller, with a warning when its force at standstill cannot start the belt."""
+    standstill = control(0.0, np.zeros(n), np.zeros(n), tangents=False)[0][0]
+    if standstill <= resistance:
+        warnings.warn(f"the motor's belt force at standstill ({standstill:g} N) does not exceed the "
+                      f"running resistance {resistance:g} N: the belt may not start", stacklevel=5)
+    return control
+
+
+def target_acceleration(drive) -> float | None:
+    """The belt's largest acceleration in a start the drive holds it to (m/s²), or None when
+    the belt's motion is not set by a start profile (free pulleys, couplings, stops)."""
+    if not isinstance(drive, kinds.VelocityDrive | kinds.ControlledDrive):
+        return None
+    return float(np.max(motion(drive)(np.linspace(0.0, drive.start_time, 2001))[2]))

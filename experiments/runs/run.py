@@ -15,6 +15,7 @@ import xarray as xr
 from beltlab import integrators
 from beltlab.experiments import __version__
 from beltlab.experiments.errors import BeltlabError, RunFailed
+from beltlab.experiments.model import drives
 from beltlab.experiments.model.conveyor import Conveyor, build
 from beltlab.experiments.runs import checks, observables, summary
 from beltlab.experiments.runs.output import COMPRESSION, atomic_path, open_dataset, stamp, to_file
@@ -239,7 +240,7 @@ def _simulate(cfg, progress, checkpoint, checkpoint_every, resume, keep_partial,
     if hasattr(stepper, "solve"):  # adaptive: its own bar, on simulated time
         stepper.progress = progress
     check_step(conv, stepper)
-    if (accel := cfg.drive.target_acceleration()) is not None:
+    if (accel := drives.target_acceleration(cfg.drive)) is not None:
         checks.light_takeup(conv, accel)
     n_steps, stride, n_samples = sampling(sim, warn=True)
     stream = None if stream_to is None else Stream(stream_to, conv, n_samples, compress)

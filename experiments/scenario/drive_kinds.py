@@ -4,26 +4,26 @@ A ``[drive]`` table (the first ``[[drive]]``) is one of these, picked by ``mode`
 controlled drive, ``action``): pydantic's discriminated union ``DRIVE``.  Each kind owns
 
 - its keys (the fields) and the checks across them;
-- whether the drive pulley is prescribed (``prescribed``) and its motion (``motion``);
-- the forces that depend on the belt state, with their tangents (``controller``);
+- whether the drive pulley is prescribed (``prescribed``);
 - the force–time load on the free pulley (``pulley_load``) and its brakes (``brakes``);
 - whether the run is a stop (``stopping``) and its one summary line (``describe``).
 
 The keys of one drive unit (position, inertia, share, ...) are ``DriveUnit``'s, for every drive.
-A new kind is one class, registered with ``DRIVE.register(tag, cls)`` (here or from a user's
-module); ``tests/test_scenario.py`` adds one.
+The kinds are data: what each gives the ring that is physics (its motion, the forces that
+depend on the belt state, with their tangents) is built in ``model.drives``.  A new kind is one
+class, registered with ``DRIVE.register(tag, cls)`` (here or from a user's module), with its
+forces, if it has any of its own, registered with ``model.drives.own_controller``;
+``tests/test_scenario.py`` and ``docs/architecture.md`` add one each.
 """
 
 from __future__ import annotations
 
-import warnings
 from typing import Any, ClassVar, Literal
 
 import numpy as np
 from pydantic import model_validator
 
 from beltlab.experiments.errors import MISSING
-from beltlab.experiments.model import drives, profiles
 from beltlab.experiments.scenario.schema import (
     PROFILES,
     boolean,
@@ -95,14 +95,6 @@ class Drive(Section):
     def stopping(self) -> bool:
         return False
 
-    def motion(self):
-        """t -> (x, v, a) of the pulley (prescribed) or of its reference (tracked)."""
-        return profiles.make(self)
-
-    def controller(self, cfg, nodes: np.ndarray, n: int, resistance: float):
-        """The drive's own forces that depend on the belt state, or None."""
-        return None
-
     def pulley_load(self):
         """(t, F) points of a force–time load on the free head pulley, or None."""
         return None
@@ -110,11 +102,6 @@ class Drive(Section):
     def brakes(self) -> list[tuple[int, float, float]]:
         """(node, force N, from t s) of the brakes this kind applies at the head pulley."""
         return []
-
-    def target_acceleration(self) -> float | None:
-        """The belt's largest acceleration in a start the drive holds it to (m/s²), or None when
-        the belt's motion is not set by a profile (free pulleys, couplings, stops)."""
-        return None
 
     def describe(self) -> str:
         """The kind in one line, for the run's summary."""
@@ -193,9 +180,6 @@ class VelocityDrive(_Starts):
     def describe(self):
         return f"velocity drive: the head pulley follows the {self._ramp_text()}"
 
-    def target_acceleration(self):
-        return float(np.max(self.motion()(np.linspace(0.0, self.start_time, 2001))[2]))
-
 
 class CoastDrive(FreePulley, Drive):
     """Power off from steady running: the pulleys run free, braked by ``brake_force``."""
@@ -222,28 +206,12 @@ class CoastDrive(FreePulley, Drive):
 class Powered(Drive):
     power_off: PositiveOr = None  # s: the drives lose power then
 
-    def controller(self, cfg, nodes, n, resistance):
-        own = self.own_controller(cfg, nodes, n, resistance)
-        return own if own is None or self.power_off is None else drives.switched_off(own, self.power_off, n)
-
-    def own_controller(self, cfg, nodes, n, resistance):
-        return None
-
     def describe(self):
         text = self.powered()
         return text if self.power_off is None else f"{text}; power off at {self.power_off:g} s"
 
     def powered(self) -> str:
         return super().describe()
-
-
-def _warned_if_weak(control, n: int, resistance: float):
-    """A motor's controller, with a warning when its force at standstill cannot start the belt."""
-    standstill = control(0.0, np.zeros(n), np.zeros(n), tangents=False)[0][0]
-    if standstill <= resistance:
-        warnings.warn(f"the motor's belt force at standstill ({standstill:g} N) does not exceed the "
-                      f"running resistance {resistance:g} N: the belt may not start", stacklevel=5)
-    return control
 
 
 class TorqueDrive(FreePulley, Powered):
@@ -274,11 +242,6 @@ class TorqueDrive(FreePulley, Powered):
                     raise Problem(k, getattr(self, k), "only with torque_curve")
         return self
 
-    def own_controller(self, cfg, nodes, n, resistance):
-        if self.torque_curve is None:
-            return None
-        return _warned_if_weak(drives.motor(self, n), n, resistance)
-
     def pulley_load(self):
         return None if self.force is None else np.array(self.force, dtype=float).T
 
@@ -307,9 +270,6 @@ class WoundRotorDrive(FreePulley, Powered):
     efficiency: checked(fraction, float) = 1.0
     action: ClassVar[str] = "start"
 
-    def own_controller(self, cfg, nodes, n, resistance):
-        return _warned_if_weak(drives.wound_rotor(self, n), n, resistance)
-
     def powered(self):
         return (f"wound-rotor drive: {self.motors:g} motor(s) of breakdown torque {self.breakdown_torque:g} "
                 f"N m at {self.synchronous_speed:g} rpm synchronous, {len(self.rotor_steps)} rotor step(s), "
@@ -323,17 +283,12 @@ class _PI(Drive):
                 description="N/m, the integral gain")
     anti_windup: checked(boolean, bool) = False
 
-    def own_controller(self, cfg, nodes, n, resistance):
-        return drives.speed_controller(cfg, nodes, n, resistance)
-
 
 class ControlledDrive(_Starts, _PI, Powered):
     """A VFD speed controller: one PI loop on the head pulley shares its demand over the drives."""
 
     mode: Literal["controlled"] = "controlled"
     action: Literal["start"] = "start"
-
-    target_acceleration = VelocityDrive.target_acceleration
 
     def powered(self):
         return (f"controlled drive: PI (kp {self.kp:g} N s/m, ki {self.ki:g} N/m"
@@ -361,12 +316,6 @@ class ControlledStop(_Shaped, _PI):
     def stopping(self) -> bool:
         return True
 
-    def controller(self, cfg, nodes, n, resistance):
-        return drives.speed_controller(cfg, nodes, n, resistance)
-
-    def motion(self):
-        return profiles.make({**self, "start_time": self.stop_time})
-
     def describe(self):
         return (f"controlled stop: PI (kp {self.kp:g} N s/m, ki {self.ki:g} N/m) from {self.speed:g} m/s "
                 f"to 0 by the {self.profile} profile in {self.stop_time:g} s")
@@ -384,9 +333,6 @@ class CouplingDrive(_Starts, Powered):
     start_factor: checked(number(1),
                           description="stall force / nominal force")
     action: ClassVar[str] = "start"
-
-    def own_controller(self, cfg, nodes, n, resistance):
-        return drives.coupling(self, n)
 
     def powered(self):
         return (f"fluid coupling: {self.nominal_force / 1e3:g} kN at slip {self.slip:g}, start factor "

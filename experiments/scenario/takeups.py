@@ -1,5 +1,5 @@
-"""Take-ups, one class per kind: each owns its keys, its pull on the carriage, its carriage
-force (friction, band, damping, speed limit, end stops) and the pretension it sets.
+"""Take-ups, one class per kind: its keys and their checks, data alone (what a kind gives the
+ring, its pull, carriage force and pretension, is built in ``model.takeups``).
 
 - ``gravity``: a counterweight of ``mass`` pulls M·g (vertical; a horizontal carriage adds its
   rail ``friction``, N);
@@ -19,19 +19,14 @@ capstan) or ``locked_during_stop`` (a brake 1000× the pull: it creeps below 1e-
 
 from __future__ import annotations
 
-from dataclasses import dataclass
 from typing import ClassVar, Literal
 
 import numpy as np
 from pydantic import model_validator
 
-from beltlab.derive.assembly import CarriageForce
 from beltlab.experiments.errors import MISSING
 from beltlab.experiments.scenario.schema import boolean, choice, number, pair, strands
 from beltlab.experiments.scenario.sections import Kinds, NonNegativeOr, PositiveOr, Problem, Section, checked
-
-LOCK = 1000.0  # a locked carriage: a brake this many times its pull
-OVERSPEED = 0.01  # a winch's gear holds: this fraction over its speed costs the whole pull
 
 
 def _placed(position: float, L: float, n: int) -> bool:
@@ -46,32 +41,12 @@ def node_of(position: float, l: float) -> int:
     return int(np.floor(position / l + 0.5))
 
 
-@dataclass(frozen=True)
-class TakeUp:
-    """What a take-up gives the ring: its node, pretension and the carriage's terms."""
-
-    node: int | None
-    pretension: float  # N, uniform at rest
-    mass: float = 0.0  # kg the carriage accelerates
-    pull: float | None = None  # N, constant (its weight for gravity)
-    reeving: float = 2.0
-    carriage: CarriageForce | None = None
-
-    def ring_fields(self) -> dict:
-        return {"takeup_node": self.node, "pretension": self.pretension, "takeup_mass": self.mass,
-                "takeup_weight": self.pull, "reeving": self.reeving, "carriage": self.carriage}
-
-
 class _TakeUp(Section):
     toml_table: ClassVar = "takeup"
     units: ClassVar = {"tension": "N", "mass": "kg", "position": "m", "travel": "m", "reeving": "1",
                        "inertia": "kg", "end_stop": "N m-1", "brake_force": "N", "friction": "N", "band": "N",
                        "speed": "m s-1", "damping": "N s m-1"}
     kind: str
-
-    def make(self, l: float, g: float, v_eps: float, stopping: bool) -> TakeUp:
-        """The take-up's terms for elements of length ``l``; ``stopping``: a stop run."""
-        raise NotImplementedError
 
     @classmethod
     def misplaced(cls, key: str) -> str | None:
@@ -88,9 +63,6 @@ class Fixed(_TakeUp):
     kind: Literal["fixed"]
     tension: checked(number(0), float, description="N, uniform")
 
-    def make(self, l, g, v_eps, stopping):
-        return TakeUp(None, self.tension)
-
 
 class Carriage(_TakeUp):
     """A carriage of ``mass`` at ``position`` on the return strand, hung on ``reeving`` strands."""
@@ -103,9 +75,6 @@ class Carriage(_TakeUp):
     end_stop: PositiveOr = None  # N/m beyond ±travel
     brake_force: PositiveOr = None  # N, in a stop
     locked_during_stop: checked(boolean, bool | None) = None
-
-    def pull_and_friction(self, g: float) -> tuple[float, float]:
-        raise NotImplementedError
 
     @model_validator(mode="after")
     def _carriage(self, info):
@@ -121,30 +90,10 @@ class Carriage(_TakeUp):
                           f"from s = 0 and s = L, with {n} elements){hint}")
         return self
 
-    def make(self, l, g, v_eps, stopping):
-        r = self.reeving
-        pull, friction = self.pull_and_friction(g)
-        if stopping and self.locked_during_stop:
-            friction += LOCK * pull
-        elif stopping and self.brake_force:
-            friction += self.brake_force
-        carriage = CarriageForce(friction=friction, v_eps=v_eps, **self.carriage_terms(pull),
-                                 travel=self.travel if self.end_stop else np.inf,
-                                 end_stiffness=self.end_stop or 0.0)
-        trivial = carriage == CarriageForce(v_eps=v_eps)
-        return TakeUp(node_of(self.position, l), pull / r, self.mass + self.inertia, pull, r,
-                      None if trivial else carriage)
-
-    def carriage_terms(self, pull: float) -> dict:
-        return {}
-
 
 class Gravity(Carriage):
     kind: Literal["gravity"]
     friction: NonNegativeOr = None  # N, rail friction of a horizontal carriage
-
-    def pull_and_friction(self, g):
-        return self.mass * g, self.friction or 0.0
 
 
 class _Held(Carriage):
@@ -163,25 +112,15 @@ class _Held(Carriage):
             raise Problem("band", list(self.band), "must be [low, high] with 0 < low < high (N)")
         return self
 
-    def pull_and_friction(self, g):
-        low, high = self.band or (self.tension, self.tension)
-        return self.reeving * (low + high) / 2, self.reeving * (high - low) / 2
-
 
 class Winch(_Held):
     kind: Literal["winch"]
     speed: checked(number(0), float, description="m/s, the winch's speed")
 
-    def carriage_terms(self, pull):
-        return {"speed_limit": self.speed, "limit_damping": pull / (OVERSPEED * self.speed)}
-
 
 class Hydraulic(_Held):
     kind: Literal["hydraulic"]
     damping: NonNegativeOr = None  # N s/m
-
-    def carriage_terms(self, pull):
-        return {"damping": self.damping or 0.0}
 
 
 KINDS = {"gravity": Gravity, "winch": Winch, "hydraulic": Hydraulic, "fixed": Fixed}

@@ -20,6 +20,7 @@ import numpy as np
 import pandas as pd
 import xarray as xr
 
+from beltlab.experiments.model import drives
 from beltlab.experiments.runs import measures, run
 from beltlab.experiments.scenario import config
 from beltlab.experiments.scenario.strands import BEARING
@@ -308,7 +309,7 @@ def _peak_set_acceleration(cfg) -> float:
     """The largest set-point acceleration of the start, over its duration, leaving out a step
     (a change of speed within one time step): Table 8.7's a_max counts the ramps alone."""
     t = np.arange(0.0, cfg.drive.start_time + cfg.simulation.dt, cfg.simulation.dt / 4)
-    a = np.asarray(cfg.drive.motion()(t)[2])
+    a = np.asarray(drives.motion(cfg.drive)(t)[2])
     points = getattr(cfg.drive, "points", None)
     if points is not None:  # a piecewise start: its segments shorter than a time step are steps
         tp = np.array(points, dtype=float)[:, 0]
