@@ -51,48 +51,6 @@ t_end = {t_end}
 output_interval = {output_interval}
 """
 
-# The files that compile nothing, run first on the other worker while one compiles the stepper
-# (pytest-xdist hands out files in collection order): see ``pytest_collection_modifyitems``.
-FIRST = "test_compiled.py"
-LIGHT = ("test_layers.py", "test_codegen.py", "test_table.py", "test_profiles.py", "test_docs.py",
-         "test_doc_links.py", "test_docs_site.py")
-
-
-def pytest_collection_modifyitems(config, items):
-    """test_compiled.py first, then the files that compile nothing, then the rest in their order:
-    on an empty cache one worker compiles the stepper while the other runs those."""
-    def rank(item):
-        name = item.path.name
-        return 0 if name == FIRST else 1 if name in LIGHT else 2
-    items.sort(key=rank)  # (stable: each file's tests keep their order)
-
-
-@pytest.fixture(scope="session", autouse=True)
-def _one_compile_at_a_time():
-    """The compiled stepper's entry compiled (or loaded from numba's cache) by one test process
-    at a time, under a file lock: a worker that needs it while another compiles it waits, then
-    loads it from the cache, instead of compiling it too on the same two cores.  (It changes no
-    result: every test runs its own steps.)"""
-    import fcntl
-    import tempfile
-    from pathlib import Path
-
-    from beltlab.integrators import first_class
-
-    entry, path = first_class.entry, Path(tempfile.gettempdir()) / "beltlab-tests-compile.lock"
-
-    def locked(dispatcher, args):
-        with open(path, "w") as lock:
-            fcntl.flock(lock, fcntl.LOCK_EX)
-            try:
-                return entry(dispatcher, args)
-            finally:
-                fcntl.flock(lock, fcntl.LOCK_UN)
-    first_class.entry = locked
-    yield
-    first_class.entry = entry
-
-
 DEFAULTS = dict(length=500.0, elements=20, eta=1.0e6, load=60.0, carry_res="friction = 0.025",
                 return_res="friction = 0.025", start_time=10.0, profile="harrison",
                 takeup='kind = "gravity"\nmass = 8000.0\nposition = 50.0', dt=0.01, t_end=20.0,
