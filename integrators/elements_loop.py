@@ -177,7 +177,7 @@ def _friction(nn, w, r, has_curve, speeds, curves, v_eps, cv, b, slope, force, c
             if has_curve[i]:
                 c_, dc = curve_at(speeds, curves, i, abs(w[i]))
                 R += c_
-            F, slope[i], _ = smooth_tanh(w[i], R, dc, v_eps, cv)
+            F, slope[i] = smooth_tanh(w[i], R, dc, v_eps, cv)
         b[i] -= F - force[i] if change else F
         force[i] = F
 
@@ -268,7 +268,7 @@ def advance_elements(steps, state, method, masses, loads, node, source, prescrib
     c0 = np.empty(nb if has_direct else 0)  # see direct.down_tri
     signs = (hold, sgn, c0)
     pads = (np.zeros(nb + lo + hi), np.zeros(nb + lo + hi))
-    padded, loads3 = (y, w), (mass, external, g)  # (made once: a tuple made costs its arrays' counts)
+    padded, row_loads = (y, w), (mass, external, g)  # (made once: a tuple made costs its arrays' counts)
     update = (dt, A_d, A_v, A_a, beta, gamma)
     narrow = (lo == 1 and hi == 1) or (lo == 2 and hi == 2)
     for i in range(c0.shape[0]):
@@ -345,7 +345,7 @@ def advance_elements(steps, state, method, masses, loads, node, source, prescrib
                     _friction(nn, w, r, has_curve, speeds, curves, v_eps, cv, b, slope, force, True)
                 else:
                     resist = not (estimate and it > 1)
-                    _residual(n, nb, nn, state, d, padded, loads3, els, fr, stage, out,
+                    _residual(n, nb, nn, state, d, padded, row_loads, els, fr, stage, out,
                               resist)
                     rows = nb
                 if has_src:

@@ -62,17 +62,16 @@ def _tanh(u):
 @numba.njit(inline="always")
 def smooth_tanh(w, R, dc, v_eps, cv):
     """The friction R·tanh(w/v_eps) at the velocity w, with dc = dR/d|w|: (its force, its
-    tangent times cv, 1 on the tanh's smooth part, else 0).  (Scalars only: an inlined function
+    tangent times cv).  (Scalars only: an inlined function
     that takes arrays costs their reference counts in every row, three times the pass.)"""
     u = w / v_eps
-    th, s, k = 1.0 if u > 0 else -1.0, 0.0, 0
+    th, s = 1.0 if u > 0 else -1.0, 0.0
     if abs(u) < SATURATED:
         th = _tanh(u)
         s = cv * R / v_eps * (1.0 - th * th)
-        k = 1
     if dc != 0.0:
         s += cv * dc * abs(th)
-    return R * th, s, k
+    return R * th, s
 
 
 @numba.njit(inline="always")

@@ -354,9 +354,14 @@ def _warned_if_weak(control, n: int, resistance: float):
     return control
 
 
+@functools.singledispatch
 def target_acceleration(drive) -> float | None:
     """The belt's largest acceleration in a start the drive holds it to (m/s²), or None when
     the belt's motion is not set by a start profile (free pulleys, couplings, stops)."""
-    if not isinstance(drive, kinds.VelocityDrive | kinds.ControlledDrive):
-        return None
+    return None
+
+
+@target_acceleration.register(kinds.VelocityDrive)
+@target_acceleration.register(kinds.ControlledDrive)
+def _(drive):
     return float(np.max(motion(drive)(np.linspace(0.0, drive.start_time, 2001))[2]))

@@ -83,10 +83,10 @@ def _(takeup, pull):
     return {"damping": takeup.damping or 0.0}
 
 
+@functools.singledispatch
 def make(takeup, l: float, g: float, v_eps: float, stopping: bool) -> TakeUp:
-    """The take-up's terms for elements of length ``l``; ``stopping``: a stop run."""
-    if isinstance(takeup, kinds.Fixed):
-        return TakeUp(None, takeup.tension)
+    """The take-up's terms for elements of length ``l``; ``stopping``: a stop run.  A carriage
+    kind's, from its pull and carriage terms."""
     r = takeup.reeving
     pull, friction = pull_and_friction(takeup, g)
     if stopping and takeup.locked_during_stop:
@@ -99,3 +99,8 @@ def make(takeup, l: float, g: float, v_eps: float, stopping: bool) -> TakeUp:
     trivial = carriage == CarriageForce(v_eps=v_eps)
     return TakeUp(kinds.node_of(takeup.position, l), pull / r, takeup.mass + takeup.inertia, pull, r,
                   None if trivial else carriage)
+
+
+@make.register(kinds.Fixed)
+def _(takeup, l, g, v_eps, stopping):
+    return TakeUp(None, takeup.tension)  # no carriage: a uniform tension
